@@ -1,0 +1,13 @@
+#pragma once
+/// The subcommands of `rod`.
+#include <string>
+#include <vector>
+
+namespace rod::cli {
+
+/// `rod render SCENE... -o OUT [rpict options] [--method path --spp N ...]`.
+int run_render(const std::vector<std::string>& args);
+/// `rod diff TEST REFERENCE [--mask M]`: prints metrics as JSON.
+int run_diff(const std::vector<std::string>& args);
+
+}  // namespace rod::cli

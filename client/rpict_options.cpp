@@ -1,0 +1,142 @@
+#include "rpict_options.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <span>
+
+#include <fmt/format.h>
+
+namespace rod::cli {
+namespace {
+
+/// rpict's parameter options that take a fixed number of values (rpict(1) and
+/// `rpict -defaults`), other than the view, -x/-y/-pa and -lr/-lw which RoD uses.
+/// Boolean toggles (-bv, -i, -u, -w, ...) may carry a trailing + or -.
+const std::map<std::string, int>& rpict_value_options() {
+  static const std::map<std::string, int> options = {
+      {"-ab", 1}, {"-aa", 1}, {"-ar", 1}, {"-ad", 1}, {"-as", 1}, {"-av", 3}, {"-aw", 1},
+      {"-af", 1}, {"-ae", 1}, {"-ai", 1}, {"-aE", 1}, {"-aI", 1}, {"-ap", 1}, {"-am", 1},
+      {"-dj", 1}, {"-ds", 1}, {"-dt", 1}, {"-dc", 1}, {"-dr", 1}, {"-dp", 1}, {"-ss", 1},
+      {"-st", 1}, {"-ps", 1}, {"-pt", 1}, {"-pj", 1}, {"-pm", 1}, {"-pd", 1}, {"-ms", 1},
+      {"-me", 3}, {"-ma", 3}, {"-mg", 1}, {"-t", 1},  {"-e", 1},  {"-n", 1},  {"-r", 1},
+      {"-z", 1},  {"-S", 1},  {"-ro", 1}, {"-P", 1},  {"-PP", 1}, {"-cs", 1}, {"-cw", 2},
+      {"-pc", 8}, {"-pr", 1}, {"-lr", 1}, {"-lw", 1}};
+  return options;
+}
+
+bool is_toggle(const std::string& word) {
+  static const char* toggles[] = {"-bv", "-dv", "-i", "-u", "-w", "-I", "-co"};
+  for (const char* t : toggles) {
+    const std::string s = t;
+    if (word == s || word == s + "+" || word == s + "-") return true;
+  }
+  return false;
+}
+
+Expected<double> number(const std::vector<std::string>& args, std::size_t i, const std::string& opt) {
+  if (i >= args.size()) return fail(ErrorCode::invalid_input, opt + ": missing value");
+  const char* s = args[i].c_str();
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s, &end);
+  if (end == s || *end != '\0' || errno == ERANGE || !std::isfinite(v))
+    return fail(ErrorCode::invalid_input, fmt::format("{}: expected a number, found \"{}\"", opt, args[i]));
+  return v;
+}
+
+Expected<int> integer(const std::vector<std::string>& args, std::size_t i, const std::string& opt,
+                      int lo, int hi) {
+  auto v = number(args, i, opt);
+  if (!v) return unexpected(v.error());
+  if (*v != std::floor(*v) || *v < lo || *v > hi)
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: {} is not a whole number in [{}, {}]", opt, args[i], lo, hi));
+  return int(*v);
+}
+
+}  // namespace
+
+Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::string>& args,
+                                                      RpictOptions& out) {
+  std::vector<std::string> rest;
+  const std::span<const std::string> words(args);
+  for (std::size_t i = 0; i < args.size();) {
+    const std::string& a = args[i];
+    if (a == "--") {  // everything after is positional
+      rest.insert(rest.end(), args.begin() + std::ptrdiff_t(i), args.end());
+      break;
+    }
+    if (a.rfind("-v", 0) == 0 && a.size() >= 3) {
+      auto used = parse_view_option(words, i, out.view);
+      if (!used) return unexpected(used.error());
+      if (*used > 0) {
+        i += std::size_t(*used);
+        continue;
+      }
+    }
+    if (a == "-x" || a == "-y") {
+      auto v = integer(args, i + 1, a, 1, 32768);
+      if (!v) return unexpected(v.error());
+      (a == "-x" ? out.x_max : out.y_max) = *v;
+      i += 2;
+      continue;
+    }
+    if (a == "-pa") {
+      auto v = number(args, i + 1, a);
+      if (!v) return unexpected(v.error());
+      if (*v < 0) return fail(ErrorCode::invalid_input, "-pa: pixel aspect must be >= 0");
+      out.pixel_aspect = *v;
+      i += 2;
+      continue;
+    }
+    if (a == "-lr") {
+      auto v = integer(args, i + 1, a, -1000000, 1000000);
+      if (!v) return unexpected(v.error());
+      out.lr = *v;
+      i += 2;
+      continue;
+    }
+    if (a == "-lw") {
+      auto v = number(args, i + 1, a);
+      if (!v) return unexpected(v.error());
+      if (*v < 0 || *v >= 1) return fail(ErrorCode::invalid_input, "-lw: must be in [0, 1)");
+      out.lw = *v;
+      i += 2;
+      continue;
+    }
+    if (const auto it = rpict_value_options().find(a); it != rpict_value_options().end()) {
+      const int n = it->second;
+      if (i + std::size_t(n) >= args.size())
+        return fail(ErrorCode::invalid_input, fmt::format("{}: expected {} value(s)", a, n));
+      std::string shown = a;
+      for (int k = 1; k <= n; ++k) shown += " " + args[i + std::size_t(k)];
+      out.not_used_by_path.push_back(shown);
+      i += std::size_t(n) + 1;
+      continue;
+    }
+    if (is_toggle(a)) {
+      out.not_used_by_path.push_back(a);
+      ++i;
+      continue;
+    }
+    rest.push_back(a);
+    ++i;
+  }
+  return rest;
+}
+
+std::string rpict_options_help() {
+  return R"(rpict options (same names and meanings as rpict(1)):
+  -vt{v|l|c|h|a|s} -vp X Y Z -vd X Y Z -vu X Y Z -vh DEG -vv DEG -vo D -va D -vs S -vl L
+  -vf FILE     view file (lines starting rview/rpict/VIEW=; the last one counts)
+  -x N -y N    maximum picture size (default 512 x 512), shrunk to keep -pa
+  -pa F        pixel aspect (default 1; 0 = exact -x/-y)
+  -lr N        reflection limit (default 7; <= 0: Russian roulette only)
+  -lw F        Russian roulette weight (default 1e-4)
+  -ab -aa -ar -ad -as -av -aw -af -dj -ds -dt -dc -dr -dp -ps -pt -pj ...
+               accepted; the ambient and source settings do not change --method path)";
+}
+
+}  // namespace rod::cli

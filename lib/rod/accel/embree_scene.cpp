@@ -1,0 +1,185 @@
+#include "rod/accel/embree_scene.h"
+
+#include <cstring>
+#include <limits>
+#include <string>
+
+#include <embree3/rtcore.h>
+
+#include "rod/core/log.h"
+
+namespace rod {
+
+struct EmbreeScene::Handles {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  unsigned triangle_geom = RTC_INVALID_GEOMETRY_ID;
+  unsigned quadric_geom = RTC_INVALID_GEOMETRY_ID;
+  std::span<const Quadric> quadrics;
+  ~Handles() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+namespace {
+
+void quadric_bounds_fn(const RTCBoundsFunctionArguments* args) {
+  const auto* quadrics = static_cast<const Quadric*>(args->geometryUserPtr);
+  Vec3d lo, hi;
+  quadric_bounds(quadrics[args->primID], lo, hi);
+  // Round outwards so that float bounds contain the double surface.
+  constexpr float grow = 1e-6f;
+  auto* b = args->bounds_o;
+  b->lower_x = float(lo.x) - grow * (1 + std::fabs(float(lo.x)));
+  b->lower_y = float(lo.y) - grow * (1 + std::fabs(float(lo.y)));
+  b->lower_z = float(lo.z) - grow * (1 + std::fabs(float(lo.z)));
+  b->upper_x = float(hi.x) + grow * (1 + std::fabs(float(hi.x)));
+  b->upper_y = float(hi.y) + grow * (1 + std::fabs(float(hi.y)));
+  b->upper_z = float(hi.z) + grow * (1 + std::fabs(float(hi.z)));
+}
+
+/// rtcIntersect1/rtcOccluded1 call these with N == 1 (we never trace packets).
+void quadric_intersect_fn(const RTCIntersectFunctionNArguments* args) {
+  if (!args->valid[0]) return;
+  const auto* quadrics = static_cast<const Quadric*>(args->geometryUserPtr);
+  RTCRayHit* rh = reinterpret_cast<RTCRayHit*>(args->rayhit);
+  RTCRay& ray = rh->ray;
+  const Vec3d org{ray.org_x, ray.org_y, ray.org_z};
+  const Vec3d dir{ray.dir_x, ray.dir_y, ray.dir_z};
+  const double t = intersect_quadric(quadrics[args->primID], org, dir, ray.tnear, ray.tfar);
+  if (t < 0) return;
+  ray.tfar = float(t);
+  RTCHit& hit = rh->hit;
+  hit.u = hit.v = 0;
+  hit.Ng_x = hit.Ng_y = 0;
+  hit.Ng_z = 1;
+  hit.primID = args->primID;
+  hit.geomID = args->geomID;
+  hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+}
+
+void quadric_occluded_fn(const RTCOccludedFunctionNArguments* args) {
+  if (!args->valid[0]) return;
+  const auto* quadrics = static_cast<const Quadric*>(args->geometryUserPtr);
+  RTCRay* ray = reinterpret_cast<RTCRay*>(args->ray);
+  const Vec3d org{ray->org_x, ray->org_y, ray->org_z};
+  const Vec3d dir{ray->dir_x, ray->dir_y, ray->dir_z};
+  if (intersect_quadric(quadrics[args->primID], org, dir, ray->tnear, ray->tfar) >= 0)
+    ray->tfar = -std::numeric_limits<float>::infinity();
+}
+
+void embree_error(void*, RTCError code, const char* message) {
+  logger()->error("embree error {}: {}", int(code), message ? message : "");
+}
+
+}  // namespace
+
+Expected<std::unique_ptr<EmbreeScene>> EmbreeScene::build(
+    std::span<const Vec3f> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
+    std::span<const Quadric> quadrics) {
+  std::unique_ptr<EmbreeScene> result(new EmbreeScene());
+  result->m_handles = std::make_unique<Handles>();
+  Handles& h = *result->m_handles;
+  h.device = rtcNewDevice(nullptr);
+  if (!h.device)
+    return fail(ErrorCode::internal, "embree: cannot create a device (error " +
+                                         std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+  rtcSetDeviceErrorFunction(h.device, embree_error, nullptr);
+  h.scene = rtcNewScene(h.device);
+  rtcSetSceneBuildQuality(h.scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneFlags(h.scene, RTC_SCENE_FLAG_ROBUST);
+
+  if (!triangles.empty()) {
+    RTCGeometry geom = rtcNewGeometry(h.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    // Embree reads vertex buffers with 16-byte loads: the shared buffer it allocates
+    // is padded; we copy the positions in once at build time.
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                          vertices.size()));
+    auto* idx = static_cast<std::uint32_t*>(
+        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                3 * sizeof(std::uint32_t), triangles.size()));
+    if (!v || !idx) {
+      rtcReleaseGeometry(geom);
+      return fail(ErrorCode::internal, "embree: cannot allocate the triangle buffers");
+    }
+    std::memcpy(v, vertices.data(), vertices.size_bytes());
+    std::memcpy(idx, triangles.data(), triangles.size_bytes());
+    rtcCommitGeometry(geom);
+    h.triangle_geom = rtcAttachGeometry(h.scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  if (!quadrics.empty()) {
+    h.quadrics = quadrics;
+    RTCGeometry geom = rtcNewGeometry(h.device, RTC_GEOMETRY_TYPE_USER);
+    rtcSetGeometryUserPrimitiveCount(geom, unsigned(quadrics.size()));
+    rtcSetGeometryUserData(geom, const_cast<Quadric*>(quadrics.data()));
+    rtcSetGeometryBoundsFunction(geom, quadric_bounds_fn, nullptr);
+    rtcSetGeometryIntersectFunction(geom, quadric_intersect_fn);
+    rtcSetGeometryOccludedFunction(geom, quadric_occluded_fn);
+    rtcCommitGeometry(geom);
+    h.quadric_geom = rtcAttachGeometry(h.scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(h.scene);
+  if (const RTCError err = rtcGetDeviceError(h.device); err != RTC_ERROR_NONE)
+    return fail(ErrorCode::internal, "embree: scene build failed (error " +
+                                         std::to_string(int(err)) + ")");
+  return result;
+}
+
+EmbreeScene::~EmbreeScene() = default;
+
+bool EmbreeScene::intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar,
+                            RawHit& hit) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh;
+  rh.ray.org_x = org.x;
+  rh.ray.org_y = org.y;
+  rh.ray.org_z = org.z;
+  rh.ray.dir_x = dir.x;
+  rh.ray.dir_y = dir.y;
+  rh.ray.dir_z = dir.z;
+  rh.ray.tnear = tnear;
+  rh.ray.tfar = tfar;
+  rh.ray.time = 0;
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(m_handles->scene, &context, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  hit.t = rh.ray.tfar;
+  hit.u = rh.hit.u;
+  hit.v = rh.hit.v;
+  hit.is_quadric = rh.hit.geomID == m_handles->quadric_geom;
+  hit.prim = rh.hit.primID;
+  return true;
+}
+
+bool EmbreeScene::occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray;
+  ray.org_x = org.x;
+  ray.org_y = org.y;
+  ray.org_z = org.z;
+  ray.dir_x = dir.x;
+  ray.dir_y = dir.y;
+  ray.dir_z = dir.z;
+  ray.tnear = tnear;
+  ray.tfar = tfar;
+  ray.time = 0;
+  ray.mask = 0xFFFFFFFFu;
+  ray.id = 0;
+  ray.flags = 0;
+  rtcOccluded1(m_handles->scene, &context, &ray);
+  return ray.tfar < 0;
+}
+
+void* EmbreeScene::native_scene() const { return m_handles->scene; }
+
+}  // namespace rod

@@ -1,0 +1,46 @@
+#pragma once
+/// The one place that calls Embree 3 (STYLE.md): a device and a scene built once from
+/// triangles and exact quadrics (user geometry), then only traversed.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "rod/accel/quadric.h"
+#include "rod/core/expected.h"
+#include "rod/math/vec.h"
+
+namespace rod {
+
+struct RawHit {
+  float t = 0;
+  float u = 0, v = 0;           ///< barycentrics for triangles
+  bool is_quadric = false;
+  std::uint32_t prim = 0;       ///< triangle or quadric index
+};
+
+class EmbreeScene {
+ public:
+  /// Builds the BVH; `quadrics` must outlive the scene (the intersection callbacks read it).
+  static Expected<std::unique_ptr<EmbreeScene>> build(
+      std::span<const Vec3f> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
+      std::span<const Quadric> quadrics);
+  ~EmbreeScene();
+  EmbreeScene(const EmbreeScene&) = delete;
+  EmbreeScene& operator=(const EmbreeScene&) = delete;
+
+  /// Nearest hit with tnear < t < tfar.
+  bool intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, RawHit& hit) const;
+  /// Any hit with tnear < t < tfar.
+  bool occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) const;
+
+  /// The raw Embree scene handle, for the micro-benchmark of plain rtcIntersect1.
+  void* native_scene() const;
+
+ private:
+  EmbreeScene() = default;
+  struct Handles;
+  std::unique_ptr<Handles> m_handles;
+};
+
+}  // namespace rod

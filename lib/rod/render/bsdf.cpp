@@ -1,0 +1,268 @@
+#include "rod/render/bsdf.h"
+
+#include <cmath>
+
+namespace rod {
+namespace {
+
+constexpr float kTiny = 1e-6f;  // Radiance's FTINY
+
+Vec3f reflect(const Vec3f& wo, const Vec3f& n) { return n * (2 * dot(wo, n)) - wo; }
+
+Vec3f cosine_hemisphere(const Vec3f& n, Sampler& s) {
+  // Malley's method: a uniform point on the disc lifted to the hemisphere.
+  const float u1 = s.next(), u2 = s.next();
+  const float r = std::sqrt(u1), phi = 2 * kPi * u2;
+  const float z = std::sqrt(std::max(0.0f, 1 - u1));
+  return Frame::from_normal(n).to_world({r * std::cos(phi), r * std::sin(phi), z});
+}
+
+/// Radiance's Gaussian facet distribution (Ward 1992, as sampled by normal.c's
+/// gaussamp): tan(delta) = sqrt(-alpha^2 ln u); density over the solid angle of the
+/// direction m about the axis `a`, normalised over the hemisphere.
+float gaussian_density(float alpha2, float cos_delta) {
+  if (cos_delta <= 0) return 0;
+  const float c2 = cos_delta * cos_delta;
+  const float tan2 = (1 - c2) / c2;
+  return std::exp(-tan2 / alpha2) / (kPi * alpha2 * c2 * cos_delta);
+}
+
+Vec3f sample_gaussian(const Vec3f& axis, float alpha2, Sampler& s) {
+  const float phi = 2 * kPi * s.next();
+  const float u = 1 - s.next();  // (0, 1]
+  const float tan_delta = std::sqrt(-alpha2 * std::log(u));
+  const Frame f = Frame::from_normal(axis);
+  return normalize(f.to_world({tan_delta * std::cos(phi), tan_delta * std::sin(phi), 1}));
+}
+
+/// The four lobes of Radiance's plastic/metal/trans ("normal" materials), with the
+/// energy split of normal.c: specular first, then transmission of what is left, then
+/// diffuse reflection of the rest.
+struct NormalLobes {
+  Rgb diffuse_reflect, diffuse_transmit, specular_reflect, specular_transmit;
+  float alpha2 = 0;
+  bool pure = false;  ///< zero roughness: the specular lobes are mirror-like (delta)
+  float p[4] = {0, 0, 0, 0};  ///< selection probabilities: diffuse R, specular R, diffuse T, specular T
+};
+
+NormalLobes normal_lobes(const Material& m, float cos_o) {
+  NormalLobes l;
+  l.alpha2 = m.roughness * m.roughness;
+  l.pure = l.alpha2 <= kTiny;
+  float rspec = m.specularity, fest = 0;
+  if (l.pure && rspec >= 0.01f) {
+    fest = radiance_fresnel_estimate(cos_o);
+    rspec += fest * (1 - rspec);
+  }
+  float trans = 0, tspec = 0;
+  if (m.kind == MaterialKind::trans) {
+    trans = m.transmissivity * (1 - rspec);
+    tspec = trans * m.transmitted_specular;
+  }
+  const float tdiff = trans - tspec;
+  const float rdiff = std::max(0.0f, 1 - trans - rspec);
+  l.diffuse_reflect = m.color * rdiff;
+  l.diffuse_transmit = m.color * tdiff;
+  l.specular_transmit = m.color * tspec;
+  if (m.kind != MaterialKind::metal) {
+    l.specular_reflect = Rgb(rspec);
+  } else if (fest > kTiny) {
+    const float d = rspec * (1 - fest);
+    l.specular_reflect = Rgb(fest) + m.color * d;
+  } else {
+    l.specular_reflect = m.color * rspec;
+  }
+  const float w[4] = {brightness(l.diffuse_reflect), brightness(l.specular_reflect),
+                      brightness(l.diffuse_transmit), brightness(l.specular_transmit)};
+  const float total = w[0] + w[1] + w[2] + w[3];
+  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[i]) / total : 0;
+  return l;
+}
+
+Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
+                float cos_o, float& pdf) {
+  const float cos_i = dot(n, wi);
+  Rgb value;
+  pdf = 0;
+  if (cos_i > 0) {
+    value += l.diffuse_reflect * (cos_i / kPi);
+    pdf += l.p[0] * cos_i / kPi;
+    if (!l.pure && l.p[1] > 0) {
+      const Vec3f h = normalize(wi + wo);
+      const float cos_d = dot(n, h);
+      const float c2 = cos_d * cos_d;
+      if (cos_d > 0) {
+        // normal.c's dirnorm: f cos_i = rs exp(-tan^2 d / a^2) / (4 pi a^2 cos_o).
+        value += l.specular_reflect *
+                 (std::exp(-((1 - c2) / c2) / l.alpha2) / (4 * kPi * l.alpha2 * cos_o));
+        pdf += l.p[1] * gaussian_density(l.alpha2, cos_d) / (4 * std::max(dot(wo, h), kTiny));
+      }
+    }
+  } else if (cos_i < 0) {
+    value += l.diffuse_transmit * (-cos_i / kPi);
+    pdf += l.p[2] * (-cos_i) / kPi;
+    if (!l.pure && l.p[3] > 0) {
+      const float d = gaussian_density(l.alpha2, dot(wi, -wo));
+      value += l.specular_transmit * d;
+      pdf += l.p[3] * d;
+    }
+  }
+  return value;
+}
+
+}  // namespace
+
+float radiance_fresnel_estimate(float cos_incidence) {
+  return std::exp(-5.85f * cos_incidence) - 0.00287989916f;
+}
+
+void thin_glass(const Rgb& tn, float ior, float pdot, Rgb& reflect, Rgb& transmit) {
+  pdot = std::max(pdot, 1e-4f);
+  const float cos2 = std::sqrt(1 - (1 - pdot * pdot) / (ior * ior));
+  const float se = (pdot - ior * cos2) / (pdot + ior * cos2);
+  const float sm = (1 / pdot - ior / cos2) / (1 / pdot + ior / cos2);
+  const float re = se * se, rm = sm * sm;
+  for (int c = 0; c < 3; ++c) {
+    const float d = std::pow(std::max(tn[c], 0.0f), 1 / cos2);
+    const float d2 = d * d;
+    transmit[c] = 0.5f * ((1 - re) * (1 - re) * d / (1 - re * re * d2) +
+                          (1 - rm) * (1 - rm) * d / (1 - rm * rm * d2));
+    reflect[c] = 0.5f * (re * (1 + (1 - 2 * re) * d2) / (1 - re * re * d2) +
+                         rm * (1 + (1 - 2 * rm) * d2) / (1 - rm * rm * d2));
+  }
+}
+
+float fresnel_dielectric(float cos_i, float eta, float& cos_t) {
+  const float sin2_t = (1 - cos_i * cos_i) / (eta * eta);
+  if (sin2_t >= 1) {
+    cos_t = 0;
+    return 1;
+  }
+  cos_t = std::sqrt(1 - sin2_t);
+  const float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+  const float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+  return 0.5f * (rs * rs + rp * rp);
+}
+
+Rgb eval_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, const Vec3f& wi,
+              float& pdf) {
+  pdf = 0;
+  switch (m.kind) {
+    case MaterialKind::plastic:
+    case MaterialKind::metal:
+    case MaterialKind::trans: {
+      const Vec3f n = dot(n_front, wo) < 0 ? -n_front : n_front;  // two-sided, as Radiance
+      const float cos_o = std::max(dot(n, wo), 0.001f);            // normal.c's pdot floor
+      return eval_normal(normal_lobes(m, cos_o), n, wo, wi, cos_o, pdf);
+    }
+    default:
+      return {};
+  }
+}
+
+bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampler& s,
+                 BsdfSample& out) {
+  const bool front = dot(n_front, wo) >= 0;
+  const Vec3f n = front ? n_front : -n_front;
+  const float cos_o = dot(n, wo);
+  out = BsdfSample{};
+  switch (m.kind) {
+    case MaterialKind::plastic:
+    case MaterialKind::metal:
+    case MaterialKind::trans: {
+      const float pdot = std::max(cos_o, 0.001f);
+      const NormalLobes l = normal_lobes(m, pdot);
+      const float u = s.next();
+      int lobe = 0;
+      float acc = l.p[0];
+      while (lobe < 3 && u >= acc) acc += l.p[++lobe];
+      if (l.p[lobe] <= 0) return false;
+      if (l.pure && (lobe == 1 || lobe == 3)) {
+        out.delta = true;
+        out.transmitted = lobe == 3;
+        out.wi = lobe == 1 ? reflect(wo, n) : -wo;
+        out.weight = (lobe == 1 ? l.specular_reflect : l.specular_transmit) / l.p[lobe];
+        out.pdf = l.p[lobe];
+        return true;
+      }
+      switch (lobe) {
+        case 0: out.wi = cosine_hemisphere(n, s); break;
+        case 1: {
+          const Vec3f h = sample_gaussian(n, l.alpha2, s);
+          out.wi = reflect(wo, h);
+          if (dot(out.wi, n) <= 0) return false;  // below the surface: absorbed
+          break;
+        }
+        case 2: out.wi = cosine_hemisphere(-n, s); break;
+        default:
+          out.wi = sample_gaussian(-wo, l.alpha2, s);
+          if (dot(out.wi, n) >= 0) return false;
+          break;
+      }
+      out.transmitted = dot(out.wi, n) < 0;
+      // One-sample MIS over the lobes: the weight is the sum of the lobes over the sum of
+      // their pdfs; with pure specular lobes only the continuous ones are summed.
+      float pdf = 0;
+      const Rgb value = eval_normal(l, n, wo, out.wi, pdot, pdf);
+      if (!(pdf > 0)) return false;
+      out.pdf = pdf;
+      out.weight = value / pdf;
+      return true;
+    }
+    case MaterialKind::mirror:
+      out.delta = true;
+      out.wi = reflect(wo, n);
+      out.weight = m.color;
+      out.pdf = 1;
+      return true;
+    case MaterialKind::glass: {
+      Rgb refl, trans;
+      thin_glass(m.color, m.ior, std::fabs(cos_o), refl, trans);
+      const float br = std::max(0.0f, brightness(refl)), bt = std::max(0.0f, brightness(trans));
+      if (br + bt <= 0) return false;
+      const float pr = br / (br + bt);
+      out.delta = true;
+      if (s.next() < pr) {
+        out.wi = reflect(wo, n);
+        out.weight = refl / pr;
+        out.pdf = pr;
+      } else {
+        out.wi = -wo;
+        out.weight = trans / (1 - pr);
+        out.pdf = 1 - pr;
+        out.transmitted = true;
+      }
+      return true;
+    }
+    case MaterialKind::dielectric: {
+      // Entering when wo is on the front (outside) side; eta = n_transmitted / n_incident.
+      const float eta = front ? m.ior : 1 / m.ior;
+      float cos_t = 0;
+      const float f = fresnel_dielectric(std::fabs(cos_o), eta, cos_t);
+      out.delta = true;
+      out.weight = Rgb(1.0f);
+      if (s.next() < f) {
+        out.wi = reflect(wo, n);
+        out.pdf = f;
+      } else {
+        out.wi = normalize(-wo / eta + n * (std::fabs(cos_o) / eta - cos_t));
+        out.pdf = 1 - f;
+        out.transmitted = true;
+      }
+      return true;
+    }
+    case MaterialKind::invisible:
+      out.delta = true;
+      out.wi = -wo;
+      out.weight = Rgb(1.0f);
+      out.pdf = 1;
+      out.transmitted = true;
+      return true;
+    case MaterialKind::light:
+    case MaterialKind::glow:
+      return false;
+  }
+  return false;
+}
+
+}  // namespace rod

@@ -1,0 +1,41 @@
+#pragma once
+/// Scattering by Radiance's materials, for Monte Carlo path tracing: evaluation,
+/// sampling and pdfs. Conventions: `wo` points away from the surface towards where the
+/// light goes (the viewer), `wi` towards where it comes from; both unit length; `n` is
+/// the surface's front-side unit normal. Values are f * |cos(n, wi)|.
+#include "rod/math/vec.h"
+#include "rod/render/sampler.h"
+#include "rod/scene/material.h"
+
+namespace rod {
+
+struct BsdfSample {
+  Vec3f wi;
+  Rgb weight;          ///< f |cos| / pdf
+  float pdf = 0;       ///< solid-angle pdf; meaningless for delta lobes
+  bool delta = false;  ///< mirror, glass, refraction, pass-through: no MIS, no NEE
+  bool transmitted = false;
+};
+
+/// f |cos| for a pair of directions, and the pdf with which sample_bsdf picks wi.
+/// Delta lobes contribute nothing here.
+Rgb eval_bsdf(const Material& m, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf);
+
+/// Draws wi; false when the path ends (absorbed, or the sample fell below the surface).
+bool sample_bsdf(const Material& m, const Vec3f& n, const Vec3f& wo, Sampler& sampler,
+                 BsdfSample& out);
+
+/// Radiance's estimate of the Fresnel factor for pure specular plastic/metal/trans
+/// (normal.c: FRESNE(ci) = exp(-5.85 ci) - 0.00287989916), used where specularity >= 0.01.
+float radiance_fresnel_estimate(float cos_incidence);
+
+/// Reflectance and transmittance of a thin glass pane (Radiance's `glass`): Fresnel at
+/// both faces, absorption along the refracted path, all interreflections summed.
+void thin_glass(const Rgb& transmissivity, float ior, float cos_incidence, Rgb& reflect,
+                Rgb& transmit);
+
+/// Unpolarised Fresnel reflectance of a dielectric boundary (eta = n_t / n_i); sets
+/// cos_t to the refracted cosine, returns 1 on total internal reflection.
+float fresnel_dielectric(float cos_i, float eta, float& cos_t);
+
+}  // namespace rod

@@ -1,0 +1,71 @@
+#include "rod/render/light_sampling.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace rod {
+
+bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample& out) {
+  const auto cdf = scene.light_cdf();
+  if (cdf.empty()) return false;
+  const float u = s.next();
+  const auto index = std::size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+  const std::size_t chosen = std::min(index, cdf.size() - 1);
+  const Light& l = scene.lights()[chosen];
+  const float u1 = s.next(), u2 = s.next();
+  out.light = std::uint32_t(chosen);
+  out.radiance = scene.materials()[l.material].color;
+  switch (l.shape) {
+    case LightShape::triangle: {
+      const float su = std::sqrt(u1);
+      const Vec3f p = l.p0 * (1 - su) + l.p1 * (su * (1 - u2)) + l.p2 * (su * u2);
+      const Vec3f d = p - from;
+      const float d2 = length_squared(d);
+      if (!(d2 > 0)) return false;
+      out.distance = std::sqrt(d2);
+      out.wi = d / out.distance;
+      const float cos_l = -dot(out.wi, l.normal);
+      if (cos_l <= 0) return false;  // lights emit from their front side only
+      out.pdf = l.select_probability * d2 / (l.area * cos_l);
+      return true;
+    }
+    case LightShape::sphere: {
+      const Vec3f to_centre = l.p0 - from;
+      const float d2 = length_squared(to_centre);
+      const float r2 = l.radius * l.radius;
+      if (d2 <= r2) return false;
+      const float d = std::sqrt(d2);
+      const float sin2_max = r2 / d2;
+      const float cos_max = std::sqrt(std::max(0.0f, 1 - sin2_max));
+      const float one_minus_cos_max = sin2_max / (1 + cos_max);
+      // Uniform in the cone that the sphere subtends (pbrt 4, Sphere::Sample).
+      const float one_minus_cos = u1 * one_minus_cos_max;
+      const float cos_t = 1 - one_minus_cos;
+      const float sin_t = std::sqrt(std::max(0.0f, one_minus_cos * (2 - one_minus_cos)));
+      const float phi = 2 * kPi * u2;
+      const Frame f = Frame::from_normal(to_centre / d);
+      out.wi = normalize(f.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t}));
+      // Distance to the near intersection with the sphere.
+      const float b = dot(out.wi, to_centre);
+      const float disc = std::max(0.0f, r2 - (d2 - b * b));
+      out.distance = std::max(0.0f, b - std::sqrt(disc));
+      out.pdf = l.select_probability / (2 * kPi * one_minus_cos_max);
+      return true;
+    }
+    case LightShape::distant: {
+      const float one_minus_cos = u1 * l.one_minus_cos;
+      const float cos_t = 1 - one_minus_cos;
+      const float sin_t = std::sqrt(std::max(0.0f, one_minus_cos * (2 - one_minus_cos)));
+      const float phi = 2 * kPi * u2;
+      const Frame f = Frame::from_normal(l.direction);
+      out.wi = normalize(f.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t}));
+      out.distance = std::numeric_limits<float>::infinity();
+      out.pdf = l.select_probability / (2 * kPi * l.one_minus_cos);
+      return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace rod

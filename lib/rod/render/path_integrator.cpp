@@ -1,0 +1,111 @@
+#include "rod/render/path_integrator.h"
+
+#include <cmath>
+
+#include "rod/render/bsdf.h"
+#include "rod/render/light_sampling.h"
+
+namespace rod {
+namespace {
+
+float power_heuristic(float a, float b) {
+  const float a2 = a * a, b2 = b * b;
+  return a2 + b2 > 0 ? a2 / (a2 + b2) : 0;
+}
+
+bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && std::isfinite(c.b); }
+
+}  // namespace
+
+Ray spawn_ray(const Scene& scene, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float tfar) {
+  // An offset of ~100 float ulps of the scene's largest coordinate clears the surface
+  // without visible light leaks at the scales Radiance scenes use (mm to km).
+  const float eps = 1e-5f * scene.scale();
+  const Vec3f side = dot(dir, n) >= 0 ? n : -n;
+  return Ray{p + side * eps, dir, 0.0f, tfar};
+}
+
+Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const PathSettings& settings,
+               RayCounters& counters) {
+  const auto materials = scene.materials();
+  const auto lights = scene.lights();
+  Rgb radiance, beta(1.0f);
+  Ray ray = camera_ray;
+  bool specular = true;      // the previous vertex was delta (or the camera): no MIS
+  float prev_pdf = 0;        // BSDF pdf of the direction that made `ray`
+  Vec3f prev_position = ray.org;
+  std::int32_t medium = -1;  // dielectric the ray travels inside, or -1
+  int reflections = 0;
+  ++counters.camera;
+  for (int depth = 0; depth < PathSettings::kMaxDepth; ++depth) {
+    SurfaceHit hit;
+    if (!scene.intersect(ray, hit)) {
+      for (const std::uint32_t li : scene.distant_lights()) {
+        const Light& l = lights[li];
+        if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
+        const float w = specular ? 1.0f : power_heuristic(prev_pdf, scene.light_pdf(li, ray.org, ray.dir, ray.org));
+        radiance += beta * materials[l.material].color * w;
+      }
+      break;
+    }
+    if (medium >= 0) {
+      const Rgb& t = materials[std::size_t(medium)].color;
+      beta *= Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
+    }
+    const Material& m = materials[hit.material];
+    const Vec3f wo = -ray.dir;
+    const bool front = dot(wo, hit.normal) > 0;
+    if (m.emits()) {
+      // Radiance's light and glow emit from the front and reflect nothing.
+      if (front) {
+        float w = 1;
+        if (!specular && hit.light >= 0)
+          w = power_heuristic(prev_pdf, scene.light_pdf(std::uint32_t(hit.light), prev_position,
+                                                        ray.dir, hit.position));
+        radiance += beta * m.color * w;
+      }
+      break;
+    }
+    if (!m.is_delta() && !lights.empty()) {
+      LightSample ls;
+      if (sample_light(scene, hit.position, s, ls)) {
+        float bsdf_pdf = 0;
+        const Rgb f = eval_bsdf(m, hit.normal, wo, ls.wi, bsdf_pdf);
+        if (!f.is_black()) {
+          const bool distant = std::isinf(ls.distance);
+          Ray shadow = spawn_ray(scene, hit.position, hit.normal, ls.wi);
+          shadow.tfar = distant ? 1e30f : ls.distance * (1 - 1e-4f) - 1e-5f * scene.scale();
+          ++counters.shadow;
+          if (shadow.tfar > 0 && !scene.occluded(shadow)) {
+            const float w = power_heuristic(ls.pdf, bsdf_pdf);
+            radiance += beta * f * ls.radiance * (w / ls.pdf);
+          }
+        }
+      }
+    }
+    BsdfSample bs;
+    if (!sample_bsdf(m, hit.normal, wo, s, bs)) break;
+    beta *= bs.weight;
+    if (!finite(beta) || beta.is_black()) break;
+    if (m.kind == MaterialKind::dielectric && bs.transmitted)
+      medium = front ? std::int32_t(hit.material) : -1;
+    if (m.kind != MaterialKind::invisible) {
+      specular = bs.delta;
+      prev_pdf = bs.pdf;
+      prev_position = hit.position;
+      ++reflections;
+      if (settings.max_reflections > 0 && reflections > settings.max_reflections) break;
+      const float weight = beta.max_component();
+      if (settings.min_weight > 0 && weight < settings.min_weight) {
+        const float q = weight / settings.min_weight;
+        if (s.next() >= q) break;
+        beta = beta / q;
+      }
+    }
+    ray = spawn_ray(scene, hit.position, hit.normal, bs.wi);
+    ++counters.bounce;
+  }
+  return finite(radiance) ? radiance : Rgb{};
+}
+
+}  // namespace rod

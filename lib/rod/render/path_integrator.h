@@ -1,0 +1,44 @@
+#pragma once
+/// The unbiased reference integrator `path`: next-event estimation with multiple
+/// importance sampling (power heuristic, Veach 1997), BSDF sampling, Russian roulette
+/// with Radiance's -lr/-lw meanings.
+#include <cstdint>
+
+#include "rod/render/sampler.h"
+#include "rod/scene/scene.h"
+
+namespace rod {
+
+struct PathSettings {
+  /// Radiance's -lr: > 0 limits reflections to that many; <= 0 means no fixed limit and
+  /// Russian roulette ends paths (rpict's meaning); a hard cap of kMaxDepth remains as a
+  /// guard against endless paths between perfect mirrors.
+  int max_reflections = 7;
+  /// Radiance's -lw: a path whose weight (largest throughput component) falls below it
+  /// continues with probability weight / lw, its throughput divided by that probability.
+  float min_weight = 1e-4f;
+  static constexpr int kMaxDepth = 1000;
+};
+
+struct RayCounters {
+  std::int64_t camera = 0;
+  std::int64_t shadow = 0;
+  std::int64_t bounce = 0;
+  RayCounters& operator+=(const RayCounters& o) {
+    camera += o.camera;
+    shadow += o.shadow;
+    bounce += o.bounce;
+    return *this;
+  }
+};
+
+/// Radiance arriving along `camera_ray` (which must have a unit direction).
+Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& sampler,
+               const PathSettings& settings, RayCounters& counters);
+
+/// A ray leaving surface point `p` (front normal `n`) in direction `dir`, offset to the
+/// side `dir` points to so that it does not hit the surface it leaves.
+Ray spawn_ray(const Scene& scene, const Vec3f& p, const Vec3f& n, const Vec3f& dir,
+              float tfar = 1e30f);
+
+}  // namespace rod

@@ -1,0 +1,52 @@
+#pragma once
+/// Renders an image (or one rectangle of it) in parallel over tiles with TBB. Each
+/// pixel's samples depend only on (seed, frame, pixel, sample), so the result is the
+/// same bit for bit for any thread count and any tiling.
+#include <cstdint>
+#include <functional>
+
+#include "rod/core/expected.h"
+#include "rod/image/image.h"
+#include "rod/render/path_integrator.h"
+#include "rod/render/pixel_filter.h"
+#include "rod/scene/scene.h"
+#include "rod/view/view.h"
+
+namespace rod {
+
+struct RenderSettings {
+  int spp = 1;                ///< samples (primary rays) per pixel, 1..65536
+  std::uint64_t seed = 0;
+  std::uint32_t frame = 0;
+  int threads = 0;            ///< 0: all cores
+  PathSettings path;
+  PixelFilter filter = PixelFilter::box;
+  int tile_size = 16;         ///< pixels per side of a scheduling tile
+};
+
+struct RenderStats {
+  double seconds = 0;
+  RayCounters rays;
+  std::int64_t samples = 0;
+  int threads = 0;
+};
+
+/// Half-open pixel rectangle [x0, x1) x [y0, y1), row 0 at the top.
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
+/// Called from worker threads with the number of pixels finished so far.
+using ProgressCallback = std::function<void(std::int64_t done, std::int64_t total)>;
+
+/// Renders `rect` of an image of `size` into `image` (already size.x by size.y).
+void render_rect(const Scene& scene, const View& view, ImageSize size,
+                 const RenderSettings& settings, const PixelRect& rect, Image& image,
+                 RenderStats& stats, const ProgressCallback& progress = {});
+
+/// Renders the whole image. Errors: bad settings (spp, threads).
+[[nodiscard]] Expected<Image> render_image(const Scene& scene, const View& view, ImageSize size,
+                                           const RenderSettings& settings, RenderStats& stats,
+                                           const ProgressCallback& progress = {});
+
+}  // namespace rod

@@ -1,0 +1,51 @@
+#pragma once
+/// Materials as the renderer sees them: Radiance's material types with their argument
+/// meanings and units (Radiance reference manual, "Materials").
+#include <cstdint>
+#include <string>
+
+#include "rod/math/vec.h"
+#include "rod/scene/scene_description.h"
+
+namespace rod {
+
+enum class MaterialKind : std::uint8_t {
+  plastic,     ///< diffuse colour + uncoloured specular (Ward isotropic Gaussian)
+  metal,       ///< as plastic, specular coloured by the material colour
+  trans,       ///< plastic that also transmits (diffuse and specular)
+  mirror,      ///< perfect specular reflector
+  glass,       ///< thin pane: Fresnel reflection, straight transmission, interreflection
+  dielectric,  ///< refracting boundary of an absorbing medium
+  light,       ///< emitter of constant radiance (W/sr/m^2), black otherwise
+  glow,        ///< as light; Radiance's maximum radius only matters to its source sampling
+  invisible,   ///< passes rays straight through (an `illum` with no alternate material)
+};
+
+const char* to_string(MaterialKind kind);
+
+struct Material {
+  MaterialKind kind = MaterialKind::plastic;
+  /// plastic/metal/trans: diffuse reflectance colour; mirror: reflectance;
+  /// glass: transmissivity at normal incidence; dielectric: transmission per unit length
+  /// (per metre in scene units); light/glow: radiance in W/sr/m^2.
+  Rgb color{0.5f};
+  float specularity = 0;      ///< plastic/metal/trans: specular reflectance fraction
+  float roughness = 0;        ///< plastic/metal/trans: Ward's alpha (rms facet slope)
+  float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
+  float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
+  float ior = 1.52f;          ///< glass/dielectric: index of refraction
+  float glow_radius = 0;      ///< glow: Radiance's maximum radius (scene units)
+  /// True for materials made from an `illum` (secondary light source): the path tracer
+  /// renders its alternate material, later integrators may sample it as a light.
+  bool from_illum = false;
+  std::string name;
+  SourceLocation where;
+
+  bool emits() const { return kind == MaterialKind::light || kind == MaterialKind::glow; }
+  bool is_delta() const {
+    return kind == MaterialKind::mirror || kind == MaterialKind::glass ||
+           kind == MaterialKind::dielectric || kind == MaterialKind::invisible;
+  }
+};
+
+}  // namespace rod

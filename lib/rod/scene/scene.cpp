@@ -1,0 +1,508 @@
+#include "rod/scene/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+#include <string>
+#include <unordered_map>
+
+#include <fmt/format.h>
+
+#include "rod/accel/embree_scene.h"
+#include "rod/core/log.h"
+#include "rod/scene/polygon_triangulation.h"
+
+namespace rod {
+
+const char* to_string(MaterialKind kind) {
+  switch (kind) {
+    case MaterialKind::plastic: return "plastic";
+    case MaterialKind::metal: return "metal";
+    case MaterialKind::trans: return "trans";
+    case MaterialKind::mirror: return "mirror";
+    case MaterialKind::glass: return "glass";
+    case MaterialKind::dielectric: return "dielectric";
+    case MaterialKind::light: return "light";
+    case MaterialKind::glow: return "glow";
+    case MaterialKind::invisible: return "invisible";
+  }
+  return "?";
+}
+
+struct Scene::Impl {
+  std::vector<Vec3f> vertices;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  struct TriangleData {
+    Vec3f normal;
+    std::uint32_t material;
+    std::int32_t light;
+    std::uint32_t object;
+  };
+  std::vector<TriangleData> triangle_data;
+  std::vector<Quadric> quadrics;
+  std::unique_ptr<EmbreeScene> embree;
+};
+
+Scene::Scene() : m_impl(std::make_unique<Impl>()) {}
+Scene::~Scene() = default;
+
+namespace {
+
+bool is_pattern_like(const std::string& type) {
+  static const std::set<std::string> kinds = {
+      "brightfunc", "colorfunc", "brightdata", "colordata", "brighttext", "colortext",
+      "colorpict", "specfunc", "specdata", "specpict", "spectrum", "texfunc", "texdata"};
+  return kinds.count(type) > 0;
+}
+
+bool is_mixture(const std::string& type) {
+  return type == "mixfunc" || type == "mixdata" || type == "mixpict" || type == "mixtext";
+}
+
+std::string where_of(const RadObject& o) {
+  return fmt::format("{}: {} \"{}\"", to_string(o.where), o.type, o.name);
+}
+
+Error object_error(const RadObject& o, ErrorCode code, const std::string& what) {
+  return Error{code, where_of(o) + ": " + what};
+}
+
+}  // namespace
+
+/// Turns the resolved object list into geometry, materials and lights.
+struct SceneBuilder {
+  const SceneDescription& desc;
+  const BuildOptions& options;
+  Scene& scene;
+  std::unordered_map<std::int32_t, std::uint32_t> material_of_object;
+  std::unordered_map<std::string, std::vector<std::int32_t>> objects_by_name;
+  std::set<std::string> warned_types;
+
+  void warn_once(const std::string& type, const std::string& message) {
+    if (warned_types.insert(type).second) logger()->warn("{}", message);
+  }
+
+  /// The most recent object named `name` defined before `before`, or -1.
+  std::int32_t find_named(const std::string& name, std::int32_t before) const {
+    const auto it = objects_by_name.find(name);
+    if (it == objects_by_name.end()) return -1;
+    const auto& list = it->second;
+    auto pos = std::lower_bound(list.begin(), list.end(), before);
+    if (pos == list.begin()) return -1;
+    return *(pos - 1);
+  }
+
+  Expected<std::uint32_t> add_material(Material m) {
+    scene.m_materials.push_back(std::move(m));
+    return std::uint32_t(scene.m_materials.size() - 1);
+  }
+
+  Expected<Material> convert_material(std::int32_t index, int depth) {
+    const RadObject& o = desc.objects[std::size_t(index)];
+    const auto& r = o.reals;
+    Material m;
+    m.name = o.name;
+    m.where = o.where;
+    auto need = [&](std::size_t count) -> Expected<void> {
+      if (r.size() != count)
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("{} real arguments, expected {}", r.size(), count)));
+      return {};
+    };
+    auto rgb = [&]() { return Rgb(float(r[0]), float(r[1]), float(r[2])); };
+    const std::string& t = o.type;
+    if (t == "plastic" || t == "metal") {
+      if (auto ok = need(5); !ok) return unexpected(ok.error());
+      m.kind = t == "plastic" ? MaterialKind::plastic : MaterialKind::metal;
+      m.color = rgb();
+      m.specularity = float(r[3]);
+      m.roughness = float(r[4]);
+    } else if (t == "trans") {
+      if (auto ok = need(7); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::trans;
+      m.color = rgb();
+      m.specularity = float(r[3]);
+      m.roughness = float(r[4]);
+      m.transmissivity = float(r[5]);
+      m.transmitted_specular = float(r[6]);
+    } else if (t == "mirror") {
+      if (auto ok = need(3); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::mirror;
+      m.color = rgb();
+    } else if (t == "glass") {
+      if (r.size() != 3 && r.size() != 4)
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("{} real arguments, expected 3 or 4", r.size())));
+      m.kind = MaterialKind::glass;
+      m.color = rgb();
+      if (r.size() == 4) m.ior = float(r[3]);
+    } else if (t == "dielectric") {
+      if (auto ok = need(5); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::dielectric;
+      m.color = rgb();
+      m.ior = float(r[3]);
+      if (r[4] != 0)
+        warn_once("dielectric-hartmann",
+                  where_of(o) + ": Hartmann dispersion constant ignored (no dispersion)");
+    } else if (t == "light" || t == "spotlight") {
+      if (t == "spotlight") {
+        if (r.size() != 7 && r.size() != 3)
+          return unexpected(object_error(o, ErrorCode::invalid_input, "expected 7 real arguments"));
+        warn_once("spotlight", where_of(o) + ": spotlight cone is ignored; rendered as light");
+      } else if (auto ok = need(3); !ok) {
+        return unexpected(ok.error());
+      }
+      m.kind = MaterialKind::light;
+      m.color = rgb();
+    } else if (t == "glow") {
+      if (auto ok = need(4); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::glow;
+      m.color = rgb();
+      m.glow_radius = float(r[3]);
+    } else if (t == "illum") {
+      if (auto ok = need(3); !ok) return unexpected(ok.error());
+      // The path tracer renders an illum as its alternate material (or not at all), so
+      // that light reaching through it is not counted twice.
+      if (!o.strings.empty() && o.strings[0] != "void") {
+        const std::int32_t alt = find_named(o.strings[0], index);
+        if (alt < 0)
+          return unexpected(object_error(o, ErrorCode::invalid_input,
+                                         "unknown alternate material \"" + o.strings[0] + "\""));
+        auto resolved = resolve_material_chain(alt, depth + 1);
+        if (!resolved) return unexpected(resolved.error());
+        Material alt_m = scene.m_materials[*resolved];
+        alt_m.from_illum = true;
+        alt_m.name = o.name;
+        alt_m.where = o.where;
+        return alt_m;
+      }
+      m.kind = MaterialKind::invisible;
+      m.from_illum = true;
+    } else {
+      if (!options.lenient_materials)
+        return unexpected(object_error(o, ErrorCode::unsupported,
+                                       "material type not supported by RoD yet"));
+      warn_once(t, where_of(o) + ": material type not supported; rendered as grey plastic");
+      m.kind = MaterialKind::plastic;
+      m.color = Rgb(0.5f);
+    }
+    for (float v : {m.color.r, m.color.g, m.color.b, m.specularity, m.roughness})
+      if (!std::isfinite(v))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+    return m;
+  }
+
+  /// Follows a modifier chain from object `index` to the material it ends in:
+  /// patterns and textures are skipped (not implemented; the parser has warned).
+  Expected<std::uint32_t> resolve_material_chain(std::int32_t index, int depth) {
+    if (depth > 64)
+      return fail(ErrorCode::invalid_input,
+                  where_of(desc.objects[std::size_t(index)]) + ": modifier chain too long");
+    if (auto it = material_of_object.find(index); it != material_of_object.end())
+      return it->second;
+    const RadObject& o = desc.objects[std::size_t(index)];
+    Expected<std::uint32_t> id;
+    if (is_pattern_like(o.type)) {
+      if (o.modifier < 0)
+        return fail(ErrorCode::invalid_input, where_of(o) + ": pattern modifies nothing");
+      id = resolve_material_chain(o.modifier, depth + 1);
+    } else if (is_mixture(o.type)) {
+      warn_once(o.type, where_of(o) + ": mixtures are not implemented; the first material it "
+                                      "mixes is used");
+      const std::int32_t first =
+          o.strings.empty() ? -1 : find_named(o.strings[0], index);
+      if (first < 0) return fail(ErrorCode::unsupported, where_of(o) + ": cannot resolve mixture");
+      id = resolve_material_chain(first, depth + 1);
+    } else {
+      auto m = convert_material(index, depth);
+      if (!m) return unexpected(m.error());
+      id = add_material(std::move(*m));
+    }
+    if (id) material_of_object[index] = *id;
+    return id;
+  }
+
+  Expected<std::uint32_t> surface_material(const RadObject& o) {
+    if (o.modifier < 0)
+      return fail(ErrorCode::invalid_input, where_of(o) + ": surface has modifier void (no material)");
+    return resolve_material_chain(o.modifier, 0);
+  }
+
+  std::int32_t add_light(const Light& light) {
+    scene.m_lights.push_back(light);
+    return std::int32_t(scene.m_lights.size() - 1);
+  }
+
+  Expected<void> add_polygon(const RadObject& o, std::uint32_t object, std::uint32_t material) {
+    const auto& r = o.reals;
+    if (r.size() < 9 || r.size() % 3 != 0)
+      return fail(ErrorCode::invalid_input,
+                  where_of(o) + fmt::format(": {} numbers, expected a multiple of 3 (at least 9)", r.size()));
+    std::vector<Vec3d> verts(r.size() / 3);
+    for (std::size_t i = 0; i < verts.size(); ++i) verts[i] = {r[3 * i], r[3 * i + 1], r[3 * i + 2]};
+    const PolygonTriangles tris = triangulate_polygon(verts);
+    if (tris.triangles.empty()) {
+      ++scene.m_stats.degenerate_skipped;
+      warn_once("degenerate-polygon", where_of(o) + ": degenerate polygon (zero area) skipped");
+      return {};
+    }
+    ++scene.m_stats.polygons;
+    auto& impl = *scene.m_impl;
+    const auto base = std::uint32_t(impl.vertices.size());
+    for (const auto& v : verts) impl.vertices.push_back(Vec3f(v));
+    const Material& m = scene.m_materials[material];
+    const Vec3f normal(tris.normal);
+    for (const auto& t : tris.triangles) {
+      std::int32_t light = -1;
+      if (m.emits()) {
+        Light l;
+        l.shape = LightShape::triangle;
+        l.material = material;
+        l.p0 = Vec3f(verts[t[0]]);
+        l.p1 = Vec3f(verts[t[1]]);
+        l.p2 = Vec3f(verts[t[2]]);
+        l.normal = normal;
+        l.area = 0.5f * length(cross(l.p1 - l.p0, l.p2 - l.p0));
+        if (l.area > 0) light = add_light(l);
+      }
+      impl.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+      impl.triangle_data.push_back({normal, material, light, object});
+    }
+    return {};
+  }
+
+  Expected<void> add_quadric(const RadObject& o, std::uint32_t object, std::uint32_t material) {
+    const auto& r = o.reals;
+    const std::string& t = o.type;
+    auto count = [&](std::size_t n) -> Expected<void> {
+      if (r.size() != n)
+        return fail(ErrorCode::invalid_input,
+                    where_of(o) + fmt::format(": {} real arguments, expected {}", r.size(), n));
+      return {};
+    };
+    Quadric q;
+    if (t == "sphere" || t == "bubble") {
+      if (auto ok = count(4); !ok) return ok;
+      if (!(r[3] > 0)) return fail(ErrorCode::invalid_input, where_of(o) + ": radius must be > 0");
+      q = make_sphere({r[0], r[1], r[2]}, r[3], t == "bubble");
+    } else if (t == "cone" || t == "cup" || t == "cylinder" || t == "tube") {
+      const bool cyl = t == "cylinder" || t == "tube";
+      if (auto ok = count(cyl ? 7 : 8); !ok) return ok;
+      const Vec3d p0{r[0], r[1], r[2]}, p1{r[3], r[4], r[5]};
+      const double r0 = r[6], r1 = cyl ? r[6] : r[7];
+      if (!(length(p1 - p0) > 0))
+        return fail(ErrorCode::invalid_input, where_of(o) + ": zero length");
+      if (r0 < 0 || r1 < 0 || (r0 == 0 && r1 == 0))
+        return fail(ErrorCode::invalid_input, where_of(o) + ": illegal radii");
+      q = make_cone(p0, p1, r0, r1, t == "cup" || t == "tube");
+    } else if (t == "ring") {
+      if (auto ok = count(8); !ok) return ok;
+      const Vec3d n{r[3], r[4], r[5]};
+      if (!(length(n) > 0)) return fail(ErrorCode::invalid_input, where_of(o) + ": zero normal");
+      const double ri = std::min(r[6], r[7]), ro = std::max(r[6], r[7]);
+      if (ri < 0 || ro <= ri) return fail(ErrorCode::invalid_input, where_of(o) + ": illegal radii");
+      q = make_ring({r[0], r[1], r[2]}, n, ri, ro);
+    }
+    q.material = material;
+    q.object = object;
+    const Material& m = scene.m_materials[material];
+    if (m.emits()) {
+      if (q.kind == Quadric::Kind::sphere && !q.inward) {
+        Light l;
+        l.shape = LightShape::sphere;
+        l.material = material;
+        l.p0 = Vec3f(q.p0);
+        l.radius = float(q.r0);
+        q.light = add_light(l);
+      } else {
+        // Emitting cones, rings and bubbles are found by BSDF sampling only.
+        warn_once("emitting-" + t, where_of(o) + ": emitting " + t +
+                                       " is not sampled as a light source (found by bounces only)");
+      }
+    }
+    scene.m_impl->quadrics.push_back(q);
+    return {};
+  }
+
+  Expected<void> add_source(const RadObject& o, std::uint32_t material) {
+    const auto& r = o.reals;
+    if (r.size() != 4)
+      return fail(ErrorCode::invalid_input,
+                  where_of(o) + fmt::format(": {} real arguments, expected 4", r.size()));
+    const Vec3d dir{r[0], r[1], r[2]};
+    if (!(length(dir) > 0) || !(r[3] > 0) || r[3] > 360)
+      return fail(ErrorCode::invalid_input, where_of(o) + ": direction must be non-zero and angle in (0, 360]");
+    const Material& m = scene.m_materials[material];
+    if (!m.emits()) {
+      warn_once("source-" + std::string(to_string(m.kind)),
+                where_of(o) + ": a source with a non-emitting material is invisible; ignored");
+      return {};
+    }
+    Light l;
+    l.shape = LightShape::distant;
+    l.material = material;
+    l.direction = Vec3f(normalize(dir));
+    const double half = 0.5 * r[3] * kPiD / 180.0;
+    l.cos_half_angle = float(std::cos(half));
+    l.one_minus_cos = float(2 * std::sin(0.5 * half) * std::sin(0.5 * half));
+    const auto index = add_light(l);
+    scene.m_distant.push_back(std::uint32_t(index));
+    ++scene.m_stats.distant_sources;
+    return {};
+  }
+
+  Expected<void> run() {
+    for (std::size_t i = 0; i < desc.objects.size(); ++i)
+      objects_by_name[desc.objects[i].name].push_back(std::int32_t(i));
+    for (std::size_t i = 0; i < desc.objects.size(); ++i) {
+      const RadObject& o = desc.objects[i];
+      const std::string& t = o.type;
+      const bool polygon = t == "polygon";
+      const bool quadric = t == "sphere" || t == "bubble" || t == "cone" || t == "cup" ||
+                           t == "cylinder" || t == "tube" || t == "ring";
+      const bool source = t == "source";
+      if (t == "instance" || t == "mesh")
+        return fail(ErrorCode::unsupported,
+                    where_of(o) + ": " + t + " is not supported yet (frozen octrees and meshes)");
+      if (!polygon && !quadric && !source) continue;
+      for (double v : o.reals)
+        if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, where_of(o) + ": non-finite number");
+      auto material = surface_material(o);
+      if (!material) return unexpected(material.error());
+      if (scene.m_materials[*material].kind == MaterialKind::invisible) continue;
+      ++scene.m_stats.primitives;
+      Expected<void> ok;
+      if (polygon) ok = add_polygon(o, std::uint32_t(i), *material);
+      else if (quadric) ok = add_quadric(o, std::uint32_t(i), *material);
+      else ok = add_source(o, *material);
+      if (!ok) return ok;
+    }
+    auto& impl = *scene.m_impl;
+    scene.m_stats.triangles = std::int64_t(impl.triangles.size());
+    scene.m_stats.quadrics = std::int64_t(impl.quadrics.size());
+    compute_bounds();
+    assign_light_probabilities();
+    scene.m_stats.lights = std::int64_t(scene.m_lights.size());
+    auto embree = EmbreeScene::build(impl.vertices, impl.triangles, impl.quadrics);
+    if (!embree) return unexpected(embree.error());
+    impl.embree = std::move(*embree);
+    return {};
+  }
+
+  void compute_bounds() {
+    Vec3f lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+    for (const auto& v : scene.m_impl->vertices) {
+      lo = min(lo, v);
+      hi = max(hi, v);
+    }
+    for (const auto& q : scene.m_impl->quadrics) {
+      Vec3d l, h;
+      quadric_bounds(q, l, h);
+      lo = min(lo, Vec3f(l));
+      hi = max(hi, Vec3f(h));
+    }
+    if (lo.x > hi.x) lo = hi = Vec3f{};
+    scene.m_bounds_min = lo;
+    scene.m_bounds_max = hi;
+    float s = 1;
+    for (int k = 0; k < 3; ++k) s = std::max({s, std::fabs(lo[k]), std::fabs(hi[k])});
+    scene.m_scale = s;
+  }
+
+  /// Lights are chosen in proportion to an estimate of their power: brightness x area
+  /// x pi for surfaces; for distant sources brightness x solid angle x the area of the
+  /// scene's bounding disc (the power they deliver to a scene of that size).
+  void assign_light_probabilities() {
+    auto& lights = scene.m_lights;
+    const Vec3f extent = scene.m_bounds_max - scene.m_bounds_min;
+    const float scene_radius = std::max(0.5f * length(extent), 1e-3f);
+    double total = 0;
+    std::vector<double> power(lights.size());
+    for (std::size_t i = 0; i < lights.size(); ++i) {
+      const Light& l = lights[i];
+      const double b = std::max(1e-9f, brightness(scene.m_materials[l.material].color));
+      switch (l.shape) {
+        case LightShape::triangle: power[i] = b * l.area * kPiD; break;
+        case LightShape::sphere: power[i] = b * 4 * kPiD * kPiD * l.radius * l.radius; break;
+        case LightShape::distant:
+          power[i] = b * 2 * kPiD * l.one_minus_cos * kPiD * scene_radius * scene_radius;
+          break;
+      }
+      total += power[i];
+    }
+    double running = 0;
+    scene.m_light_cdf.resize(lights.size());
+    for (std::size_t i = 0; i < lights.size(); ++i) {
+      lights[i].select_probability = float(power[i] / total);
+      running += power[i];
+      scene.m_light_cdf[i] = float(running / total);
+    }
+    if (!lights.empty()) scene.m_light_cdf.back() = 1.0f;
+  }
+};
+
+Expected<std::unique_ptr<Scene>> Scene::build(const SceneDescription& description,
+                                              const BuildOptions& options) {
+  std::unique_ptr<Scene> scene(new Scene());
+  SceneBuilder builder{description, options, *scene, {}, {}, {}};
+  if (auto ok = builder.run(); !ok) return unexpected(ok.error());
+  return scene;
+}
+
+bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
+  RawHit raw;
+  if (!m_impl->embree->intersect(ray.org, ray.dir, ray.tnear, ray.tfar, raw)) return false;
+  hit.t = raw.t;
+  if (raw.is_quadric) {
+    const Quadric& q = m_impl->quadrics[raw.prim];
+    const Vec3d p = Vec3d(ray.org) + Vec3d(ray.dir) * double(raw.t);
+    hit.position = Vec3f(p);
+    hit.normal = Vec3f(quadric_normal(q, p));
+    hit.material = q.material;
+    hit.light = q.light;
+    hit.object = q.object;
+  } else {
+    const auto& d = m_impl->triangle_data[raw.prim];
+    // Barycentric position is more accurate than org + t dir far from the origin.
+    const auto& tri = m_impl->triangles[raw.prim];
+    const auto& v = m_impl->vertices;
+    hit.position = v[tri[0]] * (1 - raw.u - raw.v) + v[tri[1]] * raw.u + v[tri[2]] * raw.v;
+    hit.normal = d.normal;
+    hit.material = d.material;
+    hit.light = d.light;
+    hit.object = d.object;
+  }
+  return true;
+}
+
+bool Scene::occluded(const Ray& ray) const {
+  return m_impl->embree->occluded(ray.org, ray.dir, ray.tnear, ray.tfar);
+}
+
+float Scene::light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f& direction,
+                       const Vec3f& hit_position) const {
+  const Light& l = m_lights[light_index];
+  switch (l.shape) {
+    case LightShape::triangle: {
+      const float cos_l = -dot(direction, l.normal);
+      if (cos_l <= 0) return 0;
+      const float d2 = length_squared(hit_position - from);
+      return l.select_probability * d2 / (l.area * cos_l);
+    }
+    case LightShape::sphere: {
+      const float d2 = length_squared(l.p0 - from);
+      const float r2 = l.radius * l.radius;
+      if (d2 <= r2) return 0;
+      const float cos_max = std::sqrt(std::max(0.0f, 1 - r2 / d2));
+      // 1 - cos_max without cancellation for small, distant spheres.
+      return l.select_probability / (2 * kPi * (r2 / d2) / (1 + cos_max));
+    }
+    case LightShape::distant:
+      if (dot(direction, l.direction) < l.cos_half_angle) return 0;
+      return l.select_probability / (2 * kPi * l.one_minus_cos);
+  }
+  return 0;
+}
+
+}  // namespace rod

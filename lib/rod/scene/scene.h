@@ -1,0 +1,116 @@
+#pragma once
+/// The compiled scene: geometry built once into one Embree scene (triangles for
+/// polygons, exact quadrics as user geometry), materials and light sources. Read-only
+/// and safe to share between threads once built.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "rod/core/expected.h"
+#include "rod/math/vec.h"
+#include "rod/scene/material.h"
+#include "rod/scene/scene_description.h"
+
+namespace rod {
+
+/// A ray in world space; `dir` need not be unit length for intersection, but the
+/// integrators keep it unit.
+struct Ray {
+  Vec3f org;
+  Vec3f dir;
+  float tnear = 0;
+  float tfar = 1e30f;
+};
+
+/// What a ray hit.
+struct SurfaceHit {
+  float t = 0;
+  Vec3f position;
+  /// Unit geometric normal on the surface's front side (Radiance's orientation:
+  /// polygon vertices counter-clockwise seen from the front, spheres/cones/cylinders
+  /// outward, bubbles/cups/tubes inward, rings along their given normal).
+  Vec3f normal;
+  std::uint32_t material = 0;
+  std::int32_t light = -1;     ///< index into Scene::lights(), -1 when not sampled as one
+  std::uint32_t object = 0;    ///< index into the SceneDescription's objects
+};
+
+enum class LightShape : std::uint8_t { triangle, sphere, distant };
+
+/// A light source that next-event estimation samples.
+struct Light {
+  LightShape shape = LightShape::triangle;
+  std::uint32_t material = 0;
+  Vec3f p0, p1, p2;            ///< triangle vertices; sphere: p0 centre
+  Vec3f normal;                ///< triangle: unit front normal
+  float area = 0;              ///< triangle area (m^2)
+  float radius = 0;            ///< sphere radius
+  Vec3f direction;             ///< distant: unit direction towards the source
+  float cos_half_angle = 1;    ///< distant: cosine of half the cone's apex angle
+  float one_minus_cos = 0;     ///< distant: 1 - cos_half_angle, computed in double
+  float select_probability = 0;
+};
+
+struct SceneStats {
+  std::int64_t primitives = 0;  ///< surfaces that became geometry
+  std::int64_t triangles = 0;
+  std::int64_t quadrics = 0;
+  std::int64_t lights = 0;      ///< light-source entries sampled by next-event estimation
+  std::int64_t distant_sources = 0;
+  std::int64_t polygons = 0;
+  std::int64_t degenerate_skipped = 0;  ///< zero-area polygons and the like, warned once
+};
+
+struct BuildOptions {
+  /// When false, materials that RoD does not implement are an error; when true they
+  /// fall back to grey plastic with one warning per type.
+  bool lenient_materials = false;
+};
+
+class Scene {
+ public:
+  /// Builds the Embree scene once. Errors name the object's file:line.
+  static Expected<std::unique_ptr<Scene>> build(const SceneDescription& description,
+                                                const BuildOptions& options = {});
+  ~Scene();
+  Scene(const Scene&) = delete;
+  Scene& operator=(const Scene&) = delete;
+
+  /// Closest hit in (tnear, tfar); false when the ray escapes.
+  bool intersect(const Ray& ray, SurfaceHit& hit) const;
+  /// True when anything blocks the segment (tnear, tfar).
+  bool occluded(const Ray& ray) const;
+
+  std::span<const Material> materials() const { return m_materials; }
+  std::span<const Light> lights() const { return m_lights; }
+  /// Cumulative select_probability over lights(), last entry 1: for choosing a light.
+  std::span<const float> light_cdf() const { return m_light_cdf; }
+  /// Distant sources (`source` with light/glow) by index; also in lights().
+  std::span<const std::uint32_t> distant_lights() const { return m_distant; }
+  const SceneStats& stats() const { return m_stats; }
+  Vec3f bounds_min() const { return m_bounds_min; }
+  Vec3f bounds_max() const { return m_bounds_max; }
+  /// A length that scales ray offsets: the larger of 1 and the largest coordinate.
+  float scale() const { return m_scale; }
+
+  /// Pdf in solid angle with which next-event estimation would choose `direction`
+  /// from `from` towards light `light_index` hit at `hit_position` (front side).
+  float light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f& direction,
+                  const Vec3f& hit_position) const;
+
+ private:
+  Scene();
+  struct Impl;
+  std::unique_ptr<Impl> m_impl;
+  std::vector<Material> m_materials;
+  std::vector<Light> m_lights;
+  std::vector<float> m_light_cdf;
+  std::vector<std::uint32_t> m_distant;
+  SceneStats m_stats;
+  Vec3f m_bounds_min, m_bounds_max;
+  float m_scale = 1;
+  friend struct SceneBuilder;
+};
+
+}  // namespace rod

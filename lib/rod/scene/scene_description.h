@@ -1,0 +1,44 @@
+#pragma once
+/// What the scene loaders produce: Radiance's objects in the order oconv would store
+/// them, every inline command already expanded, every modifier reference resolved.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace rod {
+
+/// Where an object was written: the file and the line of its first word.
+struct SourceLocation {
+  std::string file;  ///< as the user or the including file named it
+  int line = 0;      ///< 1-based; 0 when the object came from a program's output
+  /// For objects written by an inline command: the command and where it was written.
+  std::string via;
+};
+
+/// "file:line" (or "file" when the line is unknown), the prefix of every message.
+std::string to_string(const SourceLocation& where);
+
+/// One Radiance object: `modifier type identifier`, then its three argument lists.
+struct RadObject {
+  std::string modifier_name;  ///< as written ("void" for none)
+  std::string type;           ///< "polygon", "plastic", "alias", ...
+  std::string name;           ///< identifier
+  std::vector<std::string> strings;
+  std::vector<std::string> integers;  ///< kept as written; no Radiance primitive uses them
+  std::vector<double> reals;
+  SourceLocation where;
+  /// Index into SceneDescription::objects of the modifier this object's modifier_name
+  /// names (the most recent definition before this object), or -1 for `void`.
+  std::int32_t modifier = -1;
+  /// For an object made by `alias`: index of the object it copies (its arguments are
+  /// already copied into this one); otherwise -1.
+  std::int32_t alias_of = -1;
+};
+
+struct SceneDescription {
+  std::vector<RadObject> objects;
+  /// The files read, with their SHA-256 left to later issues; for stats and caching.
+  std::vector<std::string> files_read;
+};
+
+}  // namespace rod
