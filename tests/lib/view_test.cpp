@@ -479,7 +479,8 @@ TEST(View, PeerMatchesRadianceVwrays) {
     const std::size_t n = static_cast<std::size_t>(rx) * static_cast<std::size_t>(ry);
     const std::vector<double> rays = run_vwrays(vwrays, size_args + shell_args, 6 * n);
     ASSERT_EQ(rays.size(), 6 * n) << label;
-    int mismatches = 0, outside = 0;
+    int mismatches = 0, outside = 0, compared = 0;
+    double worst = 0;
     for (int j = 0; j < ry; ++j) {
       for (int i = 0; i < rx; ++i) {
         const double* r = &rays[6 * (static_cast<std::size_t>(j) * rx + i)];
@@ -495,12 +496,19 @@ TEST(View, PeerMatchesRadianceVwrays) {
         // With -va, vwrays scales the direction to reach the aft plane.
         const Vec3d our_dir = std::isinf(ours->tmax) ? ours->dir : ours->dir * ours->tmax;
         const double err = std::max(length(ours->org - org), length(our_dir - dir));
+        ++compared;
+        worst = std::max(worst, err);
         if (err > 1e-9 && ++mismatches <= 5)
           ADD_FAILURE() << label << " pixel " << i << "," << j << ": differs by " << err;
       }
     }
     EXPECT_EQ(mismatches, 0) << label;
-    if (view.type == 'v' || view.type == 'l' || view.type == 'c') EXPECT_EQ(outside, 0) << label;
+    EXPECT_GT(compared, 0) << label;
+    std::printf("vwrays %dx%d %s: %d rays compared, %d outside, largest difference %.3g\n", rx,
+                ry, label.c_str(), compared, outside, worst);
+    if (view.type == 'v' || view.type == 'l' || view.type == 'c') {
+      EXPECT_EQ(outside, 0) << label;
+    }
   }
 }
 

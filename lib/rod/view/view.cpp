@@ -18,7 +18,7 @@
 namespace rod {
 namespace {
 
-constexpr double kPi = kPiD;
+
 /// A view file is a header; a picture's header is far smaller than this.
 constexpr std::size_t kMaxViewFileBytes = std::size_t{1} << 20;
 
@@ -162,7 +162,7 @@ Expected<View> setup_view(View v) {
   if (v.vh <= kViewTiny) return bad(kIllHoriz);
   if (v.vv <= kViewTiny) return bad(kIllVert);
 
-  const double half = kPi / 360.0;  // degrees to radians of the half angle
+  const double half = kPiD / 360.0;  // degrees to radians of the half angle
   switch (v.type) {
     case 'l':
       v.hn2 = v.vh;
@@ -177,14 +177,14 @@ Expected<View> setup_view(View v) {
     case 'c':
       if (v.vh > 360.0 + kViewTiny) return bad(kIllHoriz);
       if (v.vv >= 180.0 - kViewTiny) return bad(kIllVert);
-      v.hn2 = v.vh * (kPi / 180.0);
+      v.hn2 = v.vh * (kPiD / 180.0);
       v.vn2 = 2.0 * std::tan(v.vv * half);
       break;
     case 'a':
       if (v.vh > 360.0 + kViewTiny) return bad(kIllHoriz);
       if (v.vv > 360.0 + kViewTiny) return bad(kIllVert);
-      v.hn2 = v.vh * (kPi / 180.0);
-      v.vn2 = v.vv * (kPi / 180.0);
+      v.hn2 = v.vh * (kPiD / 180.0);
+      v.vn2 = v.vv * (kPiD / 180.0);
       break;
     case 'h':
       if (v.vh > 180.0 + kViewTiny) return bad(kIllHoriz);
@@ -341,7 +341,7 @@ std::optional<Ray3d> view_ray(const View& v, double x, double y) {
       break;
     }
     case 'c': {
-      const double a = x * v.vh * (kPi / 180.0);
+      const double a = x * v.vh * (kPiD / 180.0);
       dir = v.dir * std::cos(a) + v.hvec * std::sin(a) + v.vvec * y;
       org = v.vp + dir * v.vo;
       const double d = normalize_in_place(dir);
@@ -354,8 +354,8 @@ std::optional<Ray3d> view_ray(const View& v, double x, double y) {
       double d = x * x + y * y;
       if (d > 1.0) return std::nullopt;
       d = std::sqrt(d);
-      const double z = std::cos(kPi * d);
-      d = d <= kViewTiny ? kPi : std::sqrt(1.0 - z * z) / d;
+      const double z = std::cos(kPiD * d);
+      d = d <= kViewTiny ? kPiD : std::sqrt(1.0 - z * z) / d;
       x *= d;
       y *= d;
       dir = v.dir * z + v.hvec * x + v.vvec * y;

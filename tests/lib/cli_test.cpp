@@ -1,0 +1,130 @@
+// `rod render` on bad input: a one-line error naming file:line, exit status 2, and no
+// output file; on good input: the outputs and the stats JSON.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "test_paths.h"
+
+namespace rod {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Run {
+  int status = -1;
+  std::string err;
+};
+
+Run run_rod(const std::string& args, const fs::path& dir) {
+  const fs::path err_file = dir / "stderr.txt";
+  const std::string cmd = "cd '" + dir.string() + "' && '" + test::cli_path().string() + "' " + args +
+                          " 2> '" + err_file.string() + "' > /dev/null";
+  const int raw = std::system(cmd.c_str());
+  Run r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  std::ifstream in(err_file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.err = ss.str();
+  return r;
+}
+
+void write(const fs::path& file, const std::string& text) {
+  std::ofstream out(file, std::ios::binary);
+  out << text;
+}
+
+const char* kView = "-vp 0 -3 1 -vd 0 1 0 -vh 40 -vv 40 -x 8 -y 8 --spp 1";
+
+struct BadCase {
+  const char* name;
+  std::string scene;
+  std::string expect;  // substring of the error line
+};
+
+class CliBadInput : public testing::TestWithParam<BadCase> {};
+
+TEST_P(CliBadInput, OneLineErrorExitTwoNoOutput) {
+  const BadCase& c = GetParam();
+  const fs::path dir = test::temp_dir(c.name);
+  write(dir / "bad.rad", c.scene);
+  write(dir / "cycle_a.rad", "!xform cycle_b.rad\n");
+  write(dir / "cycle_b.rad", "!xform cycle_a.rad\n");
+  const Run r = run_rod(std::string("render bad.rad ") + kView + " -o out.exr -o out.png", dir);
+  EXPECT_EQ(r.status, 2) << r.err;
+  ASSERT_FALSE(r.err.empty());
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
+  EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "out.exr"));
+  EXPECT_FALSE(fs::exists(dir / "out.png"));
+  for (const auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos) << "temporary left: " << e.path();
+}
+
+const std::string kMat = "void plastic grey 0 0 5 .5 .5 .5 0 0\n";
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, CliBadInput,
+    testing::Values(
+        BadCase{"wrong_count", kMat + "grey polygon p 0 0 7 0 0 0 1 0 0 1\n", "bad.rad:2"},
+        BadCase{"unknown_modifier", "nothing polygon p 0 0 9 0 0 0 1 0 0 1 1 0\n", "bad.rad:1"},
+        BadCase{"unknown_type", kMat + "grey blob b 0 0 1 1\n", "bad.rad:2"},
+        BadCase{"nan", kMat + "grey sphere s 0 0 4 0 0 nan 1\n", "bad.rad:2"},
+        BadCase{"inf", kMat + "grey sphere s 0 0 4 0 0 1e999 1\n", "bad.rad:2"},
+        BadCase{"truncated", kMat + "grey polygon p 0 0 9 0 0 0 1 0", "bad.rad:2"},
+        BadCase{"garbage", std::string("\x7f" "ELF\x01\x02\x00\xff\xfe garbage", 18), "bad.rad:1"},
+        BadCase{"huge_count", kMat + "grey polygon p 0 0 99999999999 0 0 0\n", "bad.rad:2"},
+        BadCase{"missing_include", "!xform no_such_file.rad\n", "bad.rad:1"},
+        BadCase{"include_cycle", "!xform cycle_a.rad\n", "cycle"},
+        BadCase{"command_refused", "!gensky 3 21 12\n", "--allow-commands"}),
+    [](const testing::TestParamInfo<BadCase>& info) { return std::string(info.param.name); });
+
+TEST(Cli, MissingSceneFileExitTwo) {
+  const fs::path dir = test::temp_dir("missing_scene");
+  const Run r = run_rod(std::string("render nowhere.rad ") + kView + " -o out.exr", dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("nowhere.rad"), std::string::npos) << r.err;
+}
+
+TEST(Cli, BadOptionValuesExitTwo) {
+  const fs::path dir = test::temp_dir("bad_options");
+  write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
+  for (const std::string args : {"-vp 0 x 1", "--spp 0", "-x -5", "-vh 0", "-o out.tiff", "--filter lanczos"}) {
+    const Run r = run_rod("render ok.rad -x 8 -y 8 " + args + " -o out.exr", dir);
+    EXPECT_EQ(r.status, 2) << args << ": " << r.err;
+    EXPECT_FALSE(r.err.empty()) << args;
+    EXPECT_FALSE(fs::exists(dir / "out.exr")) << args;
+  }
+}
+
+TEST(Cli, RendersAndWritesStats) {
+  const fs::path dir = test::temp_dir("render_ok");
+  write(dir / "ok.rad", kMat + "void light lamp 0 0 3 5 5 5\n" + "grey sphere s 0 0 4 0 0 1 0.5\n" +
+                            "lamp polygon panel 0 0 12 -1 -1 3  -1 1 3  1 1 3  1 -1 3\n");
+  const Run r = run_rod(std::string("render ok.rad ") + kView +
+                            " -o sub/out.exr -o out.hdr -o out.png --stats stats.json -q", dir);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "sub" / "out.exr"));
+  EXPECT_TRUE(fs::exists(dir / "out.hdr"));
+  EXPECT_TRUE(fs::exists(dir / "out.png"));
+  std::ifstream in(dir / "stats.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["width"], 8);
+  EXPECT_EQ(j["rays"]["camera"], 64);
+  EXPECT_EQ(j["scene"]["quadrics"], 1);
+  EXPECT_EQ(j["scene"]["triangles"], 2);
+  EXPECT_EQ(j["scene"]["lights"], 2);
+  for (const char* key : {"seconds_total", "seconds_build", "seconds_render", "samples", "threads", "peak_rss_mb"})
+    EXPECT_TRUE(j.contains(key)) << key;
+}
+
+}  // namespace
+}  // namespace rod
