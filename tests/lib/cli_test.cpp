@@ -18,17 +18,17 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Run {
+struct CliRun {
   int status = -1;
   std::string err;
 };
 
-Run run_rod(const std::string& args, const fs::path& dir) {
+CliRun run_rod(const std::string& args, const fs::path& dir) {
   const fs::path err_file = dir / "stderr.txt";
   const std::string cmd = "cd '" + dir.string() + "' && '" + test::cli_path().string() + "' " + args +
                           " 2> '" + err_file.string() + "' > /dev/null";
   const int raw = std::system(cmd.c_str());
-  Run r;
+  CliRun r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
   std::ifstream in(err_file);
   std::stringstream ss;
@@ -58,7 +58,7 @@ TEST_P(CliBadInput, OneLineErrorExitTwoNoOutput) {
   write(dir / "bad.rad", c.scene);
   write(dir / "cycle_a.rad", "!xform cycle_b.rad\n");
   write(dir / "cycle_b.rad", "!xform cycle_a.rad\n");
-  const Run r = run_rod(std::string("render bad.rad ") + kView + " -o out.exr -o out.png", dir);
+  const CliRun r = run_rod(std::string("render bad.rad ") + kView + " -o out.exr -o out.png", dir);
   EXPECT_EQ(r.status, 2) << r.err;
   ASSERT_FALSE(r.err.empty());
   EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
@@ -89,7 +89,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(Cli, MissingSceneFileExitTwo) {
   const fs::path dir = test::temp_dir("missing_scene");
-  const Run r = run_rod(std::string("render nowhere.rad ") + kView + " -o out.exr", dir);
+  const CliRun r = run_rod(std::string("render nowhere.rad ") + kView + " -o out.exr", dir);
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("nowhere.rad"), std::string::npos) << r.err;
 }
@@ -98,7 +98,7 @@ TEST(Cli, BadOptionValuesExitTwo) {
   const fs::path dir = test::temp_dir("bad_options");
   write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
   for (const std::string args : {"-vp 0 x 1", "--spp 0", "-x -5", "-vh 0", "-o out.tiff", "--filter lanczos"}) {
-    const Run r = run_rod("render ok.rad -x 8 -y 8 " + args + " -o out.exr", dir);
+    const CliRun r = run_rod("render ok.rad -x 8 -y 8 " + args + " -o out.exr", dir);
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << args;
     EXPECT_FALSE(fs::exists(dir / "out.exr")) << args;
@@ -109,7 +109,7 @@ TEST(Cli, RendersAndWritesStats) {
   const fs::path dir = test::temp_dir("render_ok");
   write(dir / "ok.rad", kMat + "void light lamp 0 0 3 5 5 5\n" + "grey sphere s 0 0 4 0 0 1 0.5\n" +
                             "lamp polygon panel 0 0 12 -1 -1 3  -1 1 3  1 1 3  1 -1 3\n");
-  const Run r = run_rod(std::string("render ok.rad ") + kView +
+  const CliRun r = run_rod(std::string("render ok.rad ") + kView +
                             " -o sub/out.exr -o out.hdr -o out.png --stats stats.json -q", dir);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir / "sub" / "out.exr"));

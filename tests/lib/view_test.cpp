@@ -261,6 +261,11 @@ TEST(View, ViewStringIsFprintviewFormat) {
   EXPECT_EQ(view_string(view),
             "-vtv -vp 8 36 -27 -vd -0.560723 -0.233635 0.794358 -vu 0 1 0 -vh 39.9 -vv 27.5 "
             "-vo 0 -va 0 -vs 0 -vl 0");
+  // Radiance's precision: 7 digits for -vp/-vd, 5 for the angles.
+  View precise = parse({"-vp", "1.23456789", "0", "0", "-vh", "39.3077", "-vv", "12.34567"});
+  EXPECT_EQ(view_string(precise),
+            "-vtv -vp 1.234568 0 0 -vd 0 1 0 -vu 0 0 1 -vh 39.308 -vv 12.346 -vo 0 -va 0 -vs 0 "
+            "-vl 0");
   View round_trip;
   ASSERT_EQ(apply_view_line("VIEW= " + view_string(view), round_trip).value(), 10);
   EXPECT_EQ(view_string(round_trip), view_string(view));
@@ -509,6 +514,54 @@ TEST(View, PeerMatchesRadianceVwrays) {
     if (view.type == 'v' || view.type == 'l' || view.type == 'c') {
       EXPECT_EQ(outside, 0) << label;
     }
+  }
+}
+
+// rpict writes the view it rendered into its header (fprintview): ours must read the same.
+TEST(View, PeerViewStringMatchesRpictHeader) {
+  namespace fs = std::filesystem;
+  const std::string vwrays = find_vwrays();
+  const fs::path bin = vwrays.empty() ? fs::path() : fs::path(vwrays).parent_path();
+  if (bin.empty() || !fs::exists(bin / "rpict") || !fs::exists(bin / "oconv"))
+    GTEST_SKIP() << "Radiance's rpict and oconv not found (ROD_RADIANCE_BIN)";
+  const auto dir = test::temp_dir("view_rpict_header");
+  {
+    std::ofstream scene(dir / "s.rad");
+    scene << "void plastic p 0 0 5 .5 .5 .5 0 0\np sphere s 0 0 4 0 0 0 1\n";
+  }
+  const std::string octree = (dir / "s.oct").string();
+  ASSERT_EQ(std::system((shell_quote((bin / "oconv").string()) + " " +
+                         shell_quote((dir / "s.rad").string()) + " > " + shell_quote(octree))
+                            .c_str()),
+            0);
+  const std::vector<std::vector<std::string>> cases = {
+      {"-vtv", "-vp", "123.456789", "0.000123456", "1e-9", "-vd", "0", "2", "0", "-vh",
+       "39.3077", "-vv", "30"},
+      {"-vth", "-vp", "8", "36", "-27", "-vd", "-0.560723", "-0.233635", "0.794358", "-vu", "0",
+       "3", "0", "-vh", "170", "-vv", "100.123456", "-vo", "0.123456", "-va", "7.654321",
+       "-vs", "0.0123456", "-vl", "-0.25"},
+      {"-vtl", "-vp", "-1", "2", "-3", "-vd", "1", "1", "1", "-vh", "12.34567", "-vv", "1.5"},
+      {"-vta", "-vh", "360", "-vv", "360", "-vd", "0.1", "0.2", "0.3"},
+      {"-vtc", "-vh", "270", "-vv", "60"},
+      {"-vts", "-vh", "200", "-vv", "100"},
+  };
+  for (const auto& args : cases) {
+    std::string shell_args;
+    for (const auto& a : args) shell_args += shell_quote(a) + " ";
+    const std::string cmd = shell_quote((bin / "rpict").string()) + " -x 2 -y 2 " + shell_args +
+                            shell_quote(octree) + " 2>/dev/null";
+    FILE* p = popen(cmd.c_str(), "r");
+    ASSERT_NE(p, nullptr);
+    std::string header;
+    char line[4096];
+    while (std::fgets(line, sizeof line, p) && line[0] != '\n') header += line;
+    while (std::fgets(line, sizeof line, p)) {
+    }
+    pclose(p);
+    const auto at = header.find("\nVIEW=");
+    ASSERT_NE(at, std::string::npos) << shell_args << header;
+    const std::string theirs = header.substr(at + 1, header.find('\n', at + 1) - at - 1);
+    EXPECT_EQ("VIEW= " + view_string(parse(args)), theirs) << shell_args;
   }
 }
 

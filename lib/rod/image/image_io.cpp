@@ -47,6 +47,23 @@ std::string oiio_error(const OIIO::ImageOutput* out) {
 // ---------------------------------------------------------------------------------------
 // Reading
 
+/// OIIO 2.4 decodes an RGBE mantissa m as m 2^k (Walter's rgbe.c); Radiance's colr_color
+/// as (m + 0.5) 2^k, the centre of the quantisation step. Moves OIIO's values to Radiance's
+/// so that means agree with Radiance's tools (the difference averages 0.26 %). A pixel
+/// already on step centres (a reader that adds the half step itself) is left alone.
+void centre_rgbe_steps(std::vector<float>& rgb) {
+  for (std::size_t i = 0; i + 2 < rgb.size(); i += 3) {
+    const float largest = std::max(rgb[i], std::max(rgb[i + 1], rgb[i + 2]));
+    if (!(largest > 0.0f) || !std::isfinite(largest)) continue;
+    int e = 0;
+    std::frexp(largest, &e);  // largest = f 2^e with f in [0.5, 1): mantissa 128..255
+    const float step = std::ldexp(1.0f, e - 8);
+    const float q = largest / step;
+    if (q != std::floor(q)) continue;
+    for (int k = 0; k < 3; ++k) rgb[i + static_cast<std::size_t>(k)] += 0.5f * step;
+  }
+}
+
 Expected<Image> read_with_oiio(const fs::path& file) {
   const std::string name = file.string();
   auto in = OIIO::ImageInput::open(name);
@@ -75,7 +92,9 @@ Expected<Image> read_with_oiio(const fs::path& file) {
     return fail(ErrorCode::invalid_input,
                 fmt::format("{}: cannot read pixels: {}", name, oiio_error(in.get())));
   }
+  const bool rgbe = std::string_view(in->format_name()) == "hdr";
   in->close();
+  if (rgbe && channels == 3) centre_rgbe_steps(data);
 
   // Integer files are display-referred: sRGB unless their metadata says otherwise.
   const bool integer = spec.format.basetype != OIIO::TypeDesc::FLOAT &&

@@ -25,6 +25,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       if (!(d2 > 0)) return false;
       out.distance = std::sqrt(d2);
       out.wi = d / out.distance;
+      out.point = p;
       const float cos_l = -dot(out.wi, l.normal);
       if (cos_l <= 0) return false;  // lights emit from their front side only
       out.pdf = l.select_probability * d2 / (l.area * cos_l);
@@ -50,6 +51,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       const float b = dot(out.wi, to_centre);
       const float disc = std::max(0.0f, r2 - (d2 - b * b));
       out.distance = std::max(0.0f, b - std::sqrt(disc));
+      out.point = from + out.wi * out.distance;
       out.pdf = l.select_probability / (2 * kPi * one_minus_cos_max);
       return true;
     }

@@ -9,6 +9,7 @@ namespace rod {
 struct LightSample {
   Vec3f wi;             ///< unit direction from the shading point towards the light
   float distance = 0;   ///< to the sampled point; infinity for distant sources
+  Vec3f point;          ///< the sampled point on the light (not for distant sources)
   Rgb radiance;         ///< emitted radiance along -wi (W/sr/m^2)
   float pdf = 0;        ///< solid-angle pdf including the choice of the light
   std::uint32_t light = 0;

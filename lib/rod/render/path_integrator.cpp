@@ -72,9 +72,15 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         float bsdf_pdf = 0;
         const Rgb f = eval_bsdf(m, hit.normal, wo, ls.wi, bsdf_pdf);
         if (!f.is_black()) {
-          const bool distant = std::isinf(ls.distance);
           Ray shadow = spawn_ray(scene, hit.position, hit.normal, ls.wi);
-          shadow.tfar = distant ? 1e30f : ls.distance * (1 - 1e-4f) - 1e-5f * scene.scale();
+          if (!std::isinf(ls.distance)) {
+            // Aim from the offset origin at the sampled point itself and stop just short
+            // of it, so that the light's own surface does not shadow it.
+            const Vec3f to_light = ls.point - shadow.org;
+            const float len = length(to_light);
+            shadow.dir = to_light / len;
+            shadow.tfar = len * (1 - 1e-4f);
+          }
           ++counters.shadow;
           if (shadow.tfar > 0 && !scene.occluded(shadow)) {
             const float w = power_heuristic(ls.pdf, bsdf_pdf);

@@ -476,6 +476,8 @@ bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
   return true;
 }
 
+const EmbreeScene& Scene::accel() const { return *m_impl->embree; }
+
 bool Scene::occluded(const Ray& ray) const {
   return m_impl->embree->occluded(ray.org, ray.dir, ray.tnear, ray.tfar);
 }

@@ -14,6 +14,8 @@
 
 namespace rod {
 
+class EmbreeScene;
+
 /// A ray in world space; `dir` need not be unit length for intersection, but the
 /// integrators keep it unit.
 struct Ray {
@@ -96,6 +98,9 @@ class Scene {
 
   /// Pdf in solid angle with which next-event estimation would choose `direction`
   /// from `from` towards light `light_index` hit at `hit_position` (front side).
+  /// The Embree scene underneath, for benchmarks against raw traversal.
+  const EmbreeScene& accel() const;
+
   float light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f& direction,
                   const Vec3f& hit_position) const;
 

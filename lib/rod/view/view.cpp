@@ -230,8 +230,8 @@ Expected<int> parse_view_option(std::span<const std::string> args, std::size_t i
 }
 
 bool is_view_line(std::string_view line) {
-  static constexpr std::string_view kNames[] = {"VIEW=", "rpict", "rview", "rvu", "rpiece",
-                                                "pinterp"};
+  static constexpr std::string_view kNames[] = {"VIEW=",   "rpict",   "rvu",  "rpiece",
+                                                "rxpiece", "pinterp", "rview"};
   std::size_t end = 0;
   while (end < line.size() && !is_space(line[end])) ++end;
   std::string_view first = line.substr(0, end);
@@ -384,12 +384,15 @@ std::optional<Ray3d> view_ray(const View& v, double x, double y) {
 }
 
 std::string view_string(const View& v) {
+  // Radiance 6.0a's precision (image.c 2.58): 7 digits for positions and directions, 5 for
+  // the rest. The direction printed is dir * vdist, which is vd as given.
+  const Vec3d vd = v.ready ? v.dir * v.vdist : v.vd;
   char buf[512];
   std::snprintf(buf, sizeof buf,
-                "-vt%c -vp %.6g %.6g %.6g -vd %.6g %.6g %.6g -vu %.6g %.6g %.6g -vh %.6g "
-                "-vv %.6g -vo %.6g -va %.6g -vs %.6g -vl %.6g",
-                v.type, v.vp.x, v.vp.y, v.vp.z, v.vd.x, v.vd.y, v.vd.z, v.vu.x, v.vu.y, v.vu.z,
-                v.vh, v.vv, v.vo, v.va, v.vs, v.vl);
+                "-vt%c -vp %.7g %.7g %.7g -vd %.7g %.7g %.7g -vu %.5g %.5g %.5g -vh %.5g "
+                "-vv %.5g -vo %.5g -va %.5g -vs %.5g -vl %.5g",
+                v.type, v.vp.x, v.vp.y, v.vp.z, vd.x, vd.y, vd.z, v.vu.x, v.vu.y, v.vu.z, v.vh,
+                v.vv, v.vo, v.va, v.vs, v.vl);
   return buf;
 }
 

@@ -63,7 +63,8 @@ inline constexpr double kViewTiny = 1e-6;
                                               View& view);
 
 /// True for a line that Radiance reads as a view: its first word, without any leading
-/// path, begins with `VIEW=`, `rpict`, `rview`, `rvu`, `rpiece` or `pinterp` (isview).
+/// path, begins with `VIEW=`, `rpict`, `rview`, `rvu`, `rpiece`, `rxpiece` or `pinterp`
+/// (Radiance's isview).
 [[nodiscard]] bool is_view_line(std::string_view line);
 
 /// Applies the view options found in one line, as Radiance's sscanview: words that are not
@@ -95,9 +96,10 @@ struct Ray3d {
 /// the view (beyond a fisheye's circle). The view must be set up (ROD_CHECK).
 [[nodiscard]] std::optional<Ray3d> view_ray(const View& view, double x, double y);
 
-/// The view as Radiance's fprintview writes it, without the leading space:
-/// `-vtv -vp 0 0 0 -vd 0 1 0 -vu 0 0 1 -vh 45 -vv 45 -vo 0 -va 0 -vs 0 -vl 0` (%.6g).
-/// An HDR header line is `"VIEW= " + view_string(view)`, as rpict writes it.
+/// The view as Radiance 6.0a's fprintview writes it, without the leading space:
+/// `-vtv -vp 0 0 0 -vd 0 1 0 -vu 0 0 1 -vh 45 -vv 45 -vo 0 -va 0 -vs 0 -vl 0`, with
+/// Radiance's precision: %.7g for -vp and -vd, %.5g for the rest (so -vh 39.3077 prints
+/// as 39.308, as in rpict's headers). An HDR header line is `"VIEW= " + view_string(view)`.
 [[nodiscard]] std::string view_string(const View& view);
 
 /// Output resolution in pixels.
