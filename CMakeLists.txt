@@ -37,6 +37,11 @@ find_package(Threads REQUIRED)
 # Our own targets link rod_warnings; generated and third-party code does not.
 add_library(rod_warnings INTERFACE)
 target_compile_options(rod_warnings INTERFACE -Wall -Wextra $<$<BOOL:${ROD_WERROR}>:-Werror>)
+# GCC 12 at -O2/-O3 reports a false -Wrestrict inside libstdc++ for std::string
+# concatenation (GCC bug 105329); it says nothing about our code.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(rod_warnings INTERFACE -Wno-restrict)
+endif()
 
 if(ROD_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)

@@ -16,8 +16,9 @@ scene that cornell.rad describes, so the right answer for RoD and rpict).
 seconds: wall clock of the render. RoD: the whole `rod render` process (scene load and
 EXR write included). Mitsuba: the `mi.render` call in this process (scene already
 loaded). rpict: the rpict process (the octree is built once beforehand, not timed).
-cpu_seconds: user + system CPU of the same span (the machine is shared: wall time
-suffers from other load, CPU time much less).
+cpu_seconds: user + system CPU of the same span. load1: the 1-minute load average
+when the run started (the machine is shared; other work inflates wall time and, on
+this virtual machine, CPU time too).
 
 Runs go round-robin over the configurations (run 1 of everything, then run 2, ...)
 so that a change in background load touches every method alike. A configuration
@@ -63,7 +64,7 @@ RESULTS = BENCH / "results"
 
 COLUMNS = ["method", "scene", "setting", "spp", "run", "seed", "seconds", "cpu_seconds",
            "relmse_ref", "relmse_black", "bias_ref", "bias_black", "flip_ref", "flip_black",
-           "threads", "commit", "machine", "image"]
+           "threads", "commit", "machine", "load1", "image"]
 
 SPP_FULL = [4, 16, 64, 256, 1024]
 SPP_QUICK = [4, 16, 64]
@@ -429,13 +430,14 @@ def main(argv: list[str] | None = None) -> int:
             for c in configs:
                 if c.done >= c.max_runs:
                     continue
+                load1 = os.getloadavg()[0]
                 path, seconds, cpu, seed = c.run_fn(r)
                 image = im.read_image(path)
                 row = {"method": c.method, "scene": c.scene, "setting": c.setting,
                        "spp": c.spp or "", "run": r, "seed": seed,
                        "seconds": f"{seconds:.4f}", "cpu_seconds": f"{cpu:.4f}",
                        "threads": 1 if c.method == "rpict" else args.threads,
-                       "commit": commit, "machine": machine,
+                       "commit": commit, "machine": machine, "load1": f"{load1:.2f}",
                        "image": os.path.relpath(path, ROOT)}
                 m = metrics.of(image)
                 row.update({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in m.items()})
@@ -467,7 +469,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {args.chart}")
     text = summary_markdown(summary, rows)
     print(text)
-    (RESULTS / "cornell_peers_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    args.csv.with_name(args.csv.stem + "_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.append_readme:
         readme = BENCH / "README.md"
         stamp = dt.datetime.now().strftime("%Y-%m-%d %H:%M")

@@ -6,5 +6,5 @@ target_compile_definitions(rod_lib PUBLIC ROD_VERSION="${PROJECT_VERSION}")
 target_link_libraries(rod_lib
   PUBLIC tl::expected spdlog::spdlog fmt::fmt TBB::tbb
   PRIVATE rod_warnings embree OpenImageIO::OpenImageIO ${OpenCV_LIBS}
-          nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader Threads::Threads)
+          nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader_double Threads::Threads)
 target_include_directories(rod_lib SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "rod/math/vec.h"
 #include "rod/scene/radiance_parser.h"
 #include "test_paths.h"
 
@@ -112,7 +113,9 @@ TEST(Genbox, BadArgumentsAreErrors) {
         words({"m", "b", "1", "2", "1e999"}), words({"m", "b", "1", "2", "3", "-b", "x"})}) {
     auto box = run_genbox(args);
     EXPECT_FALSE(box) << args.size();
-    if (!box) EXPECT_NE(box.error().message.find("expected: genbox material name"), std::string::npos);
+    if (!box) {
+      EXPECT_NE(box.error().message.find("expected: genbox material name"), std::string::npos);
+    }
   }
   auto zero = run_genbox(words({"m", "b", "1", "0", "3"}));
   ASSERT_FALSE(zero);

@@ -2,6 +2,7 @@
 // parsing, and a peer test against Radiance's own vwrays.
 #include "rod/view/view.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -548,7 +549,10 @@ TEST(View, PeerViewStringMatchesRpictHeader) {
   for (const auto& args : cases) {
     std::string shell_args;
     for (const auto& a : args) shell_args += shell_quote(a) + " ";
-    const std::string cmd = shell_quote((bin / "rpict").string()) + " -x 2 -y 2 " + shell_args +
+    // rpict needs rayinit.cal, which pyradiance keeps in bin/../lib.
+    const std::string cmd = "RAYPATH=.:" + shell_quote((bin.parent_path() / "lib").string()) +
+                            " " + shell_quote((bin / "rpict").string()) + " -x 2 -y 2 " +
+                            shell_args +
                             shell_quote(octree) + " 2>/dev/null";
     FILE* p = popen(cmd.c_str(), "r");
     ASSERT_NE(p, nullptr);

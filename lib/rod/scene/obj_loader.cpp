@@ -330,13 +330,12 @@ void log_warnings(const std::string& name, const std::string& warn) {
   constexpr int kMaxLines = 5;
   std::istringstream lines(warn);
   std::string line;
-  int shown = 0, total = 0;
+  int total = 0;
   while (std::getline(lines, line)) {
     if (line.empty()) continue;
     if (++total <= kMaxLines) logger()->warn("{}: {}", name, line);
   }
   if (total > kMaxLines) logger()->warn("{}: {} more warnings", name, total - kMaxLines);
-  (void)shown;
 }
 
 }  // namespace

@@ -383,7 +383,10 @@ class Loader {
 
   const LoadOptions& m_opt;
   fs::path m_working_dir;
-  std::vector<std::string> m_include_stack;  // canonical paths being read
+  struct Reading {
+    std::string canonical, display;
+  };
+  std::vector<Reading> m_include_stack;  // files being read, outermost first
   std::vector<std::string> m_files_read;
   std::uint64_t m_made = 0;  // objects made so far, against max_objects
 };
@@ -409,9 +412,10 @@ Expected<void> Loader::count_objects(std::uint64_t n, const std::string& context
 
 Expected<std::string> Loader::read_file(const fs::path& path, const std::string& display) {
   std::error_code ec;
-  if (fs::is_directory(path, ec))
+  const auto status = fs::status(path, ec);
+  if (!ec && fs::exists(status) && !fs::is_regular_file(status))  // no devices, FIFOs, folders
     return fail(ErrorCode::invalid_input,
-                fmt::format("cannot open scene file \"{}\": it is a directory", display));
+                fmt::format("cannot open scene file \"{}\": not a regular file", display));
   const auto size = fs::file_size(path, ec);
   if (!ec && size > m_opt.max_file_bytes)
     return fail(ErrorCode::limit_exceeded,
@@ -444,7 +448,7 @@ Expected<void> Loader::load_file(const fs::path& file, std::vector<RadObject>& o
   auto text = read_file(path, file.string());
   if (!text) return tl::unexpected(text.error());
   Source src{file.string(), path.parent_path(), 0, false, {}, {}};
-  m_include_stack.push_back(canonical);
+  m_include_stack.push_back({canonical, file.string()});
   auto r = read_text(*text, src, out);
   m_include_stack.pop_back();
   return r;
@@ -743,10 +747,10 @@ Expected<std::vector<RadObject>> Loader::read_xform_file(const std::string& name
   const fs::path path = found->lexically_normal();
   const std::string canonical = fs::weakly_canonical(path, ec).string();
   const std::string shown = display_name(path);
-  if (std::find(m_include_stack.begin(), m_include_stack.end(), canonical) !=
-      m_include_stack.end()) {
+  if (std::any_of(m_include_stack.begin(), m_include_stack.end(),
+                  [&](const Reading& r) { return r.canonical == canonical; })) {
     std::string chain;
-    for (const auto& f : m_include_stack) chain += display_name_of(f, m_working_dir) + " -> ";
+    for (const auto& f : m_include_stack) chain += f.display + " -> ";
     return fail(ErrorCode::invalid_input,
                 fmt::format("{}: include cycle: {}{}", context, chain, shown));
   }
@@ -759,7 +763,7 @@ Expected<std::vector<RadObject>> Loader::read_xform_file(const std::string& name
   Source child{shown, path.parent_path(), src.depth + 1, false, {},
                fmt::format("read by \"!{}\" at {}", abbreviate(command), to_string(where))};
   std::vector<RadObject> objects;
-  m_include_stack.push_back(canonical);
+  m_include_stack.push_back({canonical, shown});
   auto r = read_text(*text, child, objects);
   m_include_stack.pop_back();
   if (!r) return tl::unexpected(r.error());

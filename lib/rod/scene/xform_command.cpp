@@ -171,6 +171,8 @@ Expected<void> Planner::argument_file(const std::vector<std::string>& av, std::s
     return fail(ErrorCode::invalid_input, "missing file for -f option");
   if (av[fi + 1] == "-")
     return fail(ErrorCode::unsupported, "-f - (arguments from the standard input) is not supported");
+  if (!read_argument_file)
+    return fail(ErrorCode::unsupported, fmt::format("-f {}: argument files cannot be read here", av[fi + 1]));
   auto text = read_argument_file(av[fi + 1]);
   if (!text) return tl::unexpected(text.error());
   const auto lines = argument_lines(*text);
@@ -389,7 +391,8 @@ std::int64_t leading_integer(std::string_view word) {
   if (i < word.size() && (word[i] == '-' || word[i] == '+')) negative = word[i++] == '-';
   constexpr std::int64_t kMax = std::int64_t(1) << 62;
   std::int64_t v = 0;
-  for (; i < word.size() && is_digit(word[i]); ++i) v = std::min(kMax, v * 10 + (word[i] - '0'));
+  for (; i < word.size() && is_digit(word[i]); ++i)
+    v = v > (kMax - (word[i] - '0')) / 10 ? kMax : v * 10 + (word[i] - '0');
   return negative ? -v : v;
 }
 
