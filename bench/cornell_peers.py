@@ -18,7 +18,8 @@ EXR write included). Mitsuba: the `mi.render` call in this process (scene alread
 loaded). rpict: the rpict process (the octree is built once beforehand, not timed).
 cpu_seconds: user + system CPU of the same span. load1: the 1-minute load average
 when the run started (the machine is shared; other work inflates wall time and, on
-this virtual machine, CPU time too).
+this virtual machine, CPU time too). reported_seconds: the renderer's own render
+time (RoD's stats JSON `seconds_render`; Mitsuba: same as seconds; rpict: none).
 
 Runs go round-robin over the configurations (run 1 of everything, then run 2, ...)
 so that a change in background load touches every method alike. A configuration
@@ -64,7 +65,7 @@ RESULTS = BENCH / "results"
 
 COLUMNS = ["method", "scene", "setting", "spp", "run", "seed", "seconds", "cpu_seconds",
            "relmse_ref", "relmse_black", "bias_ref", "bias_black", "flip_ref", "flip_black",
-           "threads", "commit", "machine", "load1", "image"]
+           "threads", "commit", "machine", "load1", "reported_seconds", "image"]
 
 SPP_FULL = [4, 16, 64, 256, 1024]
 SPP_QUICK = [4, 16, 64]
@@ -137,7 +138,7 @@ class Config:
     scene: str
     setting: str
     spp: int | None
-    run_fn: object  # callable(run_index) -> (image path, seconds, cpu_seconds, seed)
+    run_fn: object  # callable(run) -> (image, seconds, cpu_seconds, seed, reported_seconds)
     max_runs: int
     done: int = 0
     rows: list = field(default_factory=list)
@@ -180,7 +181,11 @@ def rod_runner(rod: Path, spp: int, threads: int, work: Path):
         if proc.returncode != 0:
             raise RuntimeError(f"rod failed ({proc.returncode}): {' '.join(cmd)}\n"
                                f"{proc.stderr[-2000:]}")
-        return out, wall, cpu, seed
+        try:
+            reported = json.loads(stats.read_text()).get("seconds_render", "")
+        except (OSError, ValueError):
+            reported = ""
+        return out, wall, cpu, seed, reported
     return run
 
 
@@ -194,7 +199,7 @@ def mitsuba_runner(scene, spp: int, threads: int, work: Path, tag: str):
         cpu = cpu_seconds_self() - c0
         out = work / f"{tag}-{spp}spp-run{i}.exr"
         im.write_exr(out, image)
-        return out, stats["seconds"], cpu, seed
+        return out, stats["seconds"], cpu, seed, stats["seconds"]
     return run
 
 
@@ -210,7 +215,7 @@ def rpict_runner(options: list[str], octree: Path, env: dict, work: Path, label_
         wall, cpu = time.perf_counter() - w0, cpu_seconds_children() - c0
         if proc.returncode != 0:
             raise RuntimeError(f"rpict failed: {' '.join(cmd)}\n{proc.stderr.decode()[-2000:]}")
-        return out, wall, cpu, ""
+        return out, wall, cpu, "", ""
     return run
 
 
@@ -431,13 +436,15 @@ def main(argv: list[str] | None = None) -> int:
                 if c.done >= c.max_runs:
                     continue
                 load1 = os.getloadavg()[0]
-                path, seconds, cpu, seed = c.run_fn(r)
+                path, seconds, cpu, seed, reported = c.run_fn(r)
                 image = im.read_image(path)
                 row = {"method": c.method, "scene": c.scene, "setting": c.setting,
                        "spp": c.spp or "", "run": r, "seed": seed,
                        "seconds": f"{seconds:.4f}", "cpu_seconds": f"{cpu:.4f}",
                        "threads": 1 if c.method == "rpict" else args.threads,
                        "commit": commit, "machine": machine, "load1": f"{load1:.2f}",
+                       "reported_seconds": (f"{reported:.4f}" if isinstance(reported, float)
+                                            else reported),
                        "image": os.path.relpath(path, ROOT)}
                 m = metrics.of(image)
                 row.update({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in m.items()})

@@ -86,6 +86,7 @@ COLUMNS = ["renderer", "scene", "setting", "spp", "run", "seed", "threads", "sec
            "mean_luminance", "exit_status", "message", "commit", "machine"]
 
 SPP_DEFAULT = [4, 16, 64, 256]
+FULL_SETTING = "path -lr -1"
 WIDTH, HEIGHT = 200, 150
 ROD_THREADS = 2
 
@@ -105,14 +106,23 @@ class Scene:
     view: str               # relative to workdir
     raypath: str            # RAYPATH for rpict ('LIB' = pyradiance's lib folder)
     rpict: list[tuple[str, list[str]]]  # (label, options); the first is the README's
+    matched_lr: list[int] = field(default_factory=list)  # RoD -lr N runs, N = rpict's -ab
     oconv_options: list[str] = field(default_factory=lambda: ["-f"])
     loads: bool = True      # False: RoD is expected to refuse it
+    exposure: float | None = None  # pictures: None = log-average to 0.18, else this factor
 
 
+# The higher setting for the office is -ab 2 with rpict's defaults (-aa .2 -ad 512 -as 128
+# -ar 64): 85 s of CPU on this machine. -ab 2 -aa .1 -ad 1024 -as 256 was tried and
+# stopped: it had done 11 % of the picture after 2.7 CPU minutes (20-odd CPU minutes, an
+# hour of wall clock at the machine's load, per run).
 OFFICE_RPICT = [
     ("-ab 1 (README)", ["-ab", "1"]),
-    ("-ab 2 -aa .1 -ad 1024 -as 256", ["-ab", "2", "-aa", ".1", "-ad", "1024", "-as", "256"]),
+    ("-ab 2", ["-ab", "2"]),
 ]
+
+# spp of the bounce-limited RoD runs (-lr N, compared with rpict -ab N).
+MATCHED_SPP = 64
 
 SCENES = [
     Scene("cornell", Path("cornell"), ["cornell.rad"], "cornell.vf", ".:LIB",
@@ -120,14 +130,14 @@ SCENES = [
            ("-ab 8 -aa .1 -ad 1024 -as 512 -ar 128 -lw 1e-4 -ps 1 (README converged)",
             ["-ab", "8", "-aa", ".1", "-ad", "1024", "-as", "512", "-ar", "128",
              "-lw", "1e-4", "-ps", "1"])],
-          oconv_options=[]),
+          matched_lr=[2], oconv_options=[], exposure=1.0),
     Scene("office_night", Path("office/obj/office"),
           ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp", "picture"],
-          "../../office.vf", ".:../../lib", OFFICE_RPICT),
+          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2]),
     Scene("office_day", Path("office/obj/office"),
           ["!gensky 7 12 17 | xform -rx -90 -ry 90", "sky", "model.b90", "desk", "misc",
            "window", "blinds", "lamp", "picture"],
-          "../../office.vf", ".:../../lib", OFFICE_RPICT),
+          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2]),
     Scene("cabin", Path("cabin/obj/cabin"),
           ["pattmats", "cabin", "bathroom", "furniture", "winpanes.rad", "mirrors.rad",
            "summerday", "landscape", "lights.off", "daywindows"],
@@ -210,10 +220,11 @@ class Config:
     done: int = 0
 
 
-def rod_cmd(rod: Path, scene: Scene, spp: int, seed: int, out: Path, stats: Path) -> list[str]:
+def rod_cmd(rod: Path, scene: Scene, spp: int, seed: int, out: Path, stats: Path,
+            lr: int = -1) -> list[str]:
     return [str(rod), "render", "--allow-commands", *scene.files, "-vf", scene.view,
             "-x", str(WIDTH), "-y", str(HEIGHT), "--method", "path", "--spp", str(spp),
-            "-lr", "-1", "--threads", str(ROD_THREADS), "--seed", str(seed),
+            "-lr", str(lr), "--threads", str(ROD_THREADS), "--seed", str(seed),
             "-o", str(out), "--stats", str(stats)]
 
 
@@ -221,13 +232,13 @@ def warnings_of(stderr: str) -> list[str]:
     return [ln for ln in stderr.splitlines() if ln.startswith("rod: warning:")]
 
 
-def rod_runner(rod: Path, scene: Scene, spp: int, work: Path, warnings: dict):
+def rod_runner(rod: Path, scene: Scene, spp: int, work: Path, warnings: dict, lr: int = -1):
     env = scene_env(scene)
 
     def run(i: int) -> dict:
-        out = work / f"{scene.name}-rod-{spp}spp-run{i}.exr"
-        stats_path = work / f"{scene.name}-rod-{spp}spp-run{i}.json"
-        cmd = rod_cmd(rod, scene, spp, i, out, stats_path)
+        out = work / f"{scene.name}-rod-lr{lr}-{spp}spp-run{i}.exr"
+        stats_path = work / f"{scene.name}-rod-lr{lr}-{spp}spp-run{i}.json"
+        cmd = rod_cmd(rod, scene, spp, i, out, stats_path, lr)
         proc, wall, cpu = timed(cmd, SHARED / scene.workdir, env)
         stderr = proc.stderr.decode(errors="replace")
         if proc.returncode != 0:
@@ -348,8 +359,8 @@ def summarize(rows: list[dict]) -> dict[str, list[dict]]:
         s["seconds_max"] = max(num(r["seconds"]) for r in rs)
         out.setdefault(scene, []).append(s)
     for ss in out.values():
-        ss.sort(key=lambda s: (s["renderer"] != "rod", num(s["spp"]) if s["spp"] else 0,
-                               s["seconds"]))
+        ss.sort(key=lambda s: (s["renderer"] != "rod", s["setting"] != FULL_SETTING,
+                               s["setting"], num(s["spp"]) if s["spp"] else 0, s["seconds"]))
     return out
 
 
@@ -400,7 +411,7 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], refused: 
                 "render s | rays | rays/s | mean L |")
         sep = "|---|---|---|---|---|---|---|---|---|---|---|"
         for k, s in enumerate(rp):
-            head += f" × rpict {'README' if k == 0 else 'HQ'} |"
+            head += f" × rpict `{s['setting'].split(' (')[0]}` wall / CPU |"
             sep += "---|"
         L.append(f"**{scene}**")
         L.append("")
@@ -413,7 +424,8 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], refused: 
                     f"{f(s['seconds_render'], '.2f')} | {rays_text(s['rays'])} | "
                     f"{f(s['rays_per_s'] / 1e6, '.2f')} M | {f(s['mean_luminance'], '.4g')} |")
             for r in rp:
-                line += f" {f(s['seconds'] / r['seconds'], '.2f')} |"
+                line += (f" {f(s['seconds'] / r['seconds'], '.3g')} / "
+                         f"{f(s['cpu_seconds'] / r['cpu_seconds'], '.3g')} |")
             L.append(line)
         L.append("")
         if scene in warnings and warnings[scene]:
@@ -433,14 +445,18 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], refused: 
         L.append("")
     if luminance:
         L.append("Mean luminance (0.265 R + 0.670 G + 0.065 B over all pixels, linear "
-                 "radiance) of RoD at the highest spp against rpict:")
+                 "radiance; median over the runs) of RoD at the highest spp, and of RoD "
+                 "limited to as many reflections as rpict's `-ab` (`-lr N` against `-ab N`: "
+                 "direct light plus N diffuse bounces, but RoD's `-lr` also counts specular "
+                 "ones), against rpict:")
         L.append("")
-        L.append("| scene | RoD spp | RoD mean L | rpict setting | rpict mean L | RoD / rpict |")
-        L.append("|---|---|---|---|---|---|")
+        L.append("| scene | RoD setting | spp | RoD mean L | rpict setting | rpict mean L | "
+                 "RoD / rpict |")
+        L.append("|---|---|---|---|---|---|---|")
         for scene, entries in luminance.items():
             for e in entries:
-                L.append(f"| {scene} | {e['rod_spp']} | {e['rod']:.4g} | `{e['setting']}` | "
-                         f"{e['rpict']:.4g} | **{e['ratio']:.3f}** |")
+                L.append(f"| {scene} | `{e['rod_setting']}` | {e['rod_spp']} | {e['rod']:.4g} | "
+                         f"`{e['setting']}` | {e['rpict']:.4g} | **{e['ratio']:.3f}** |")
         L.append("")
     for scene, png in pictures.items():
         rel = os.path.relpath(png, md_dir)
@@ -462,19 +478,28 @@ def box_mean(x: np.ndarray, k: int) -> np.ndarray:
 
 
 def draw_comparison(scene: str, rod_image: np.ndarray, rod_label: str,
-                    rpict_images: list[tuple[str, np.ndarray]], path: Path) -> None:
+                    rpict_images: list[tuple[str, np.ndarray]], path: Path,
+                    fixed_exposure: float | None) -> None:
+    import textwrap
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    exposure = log_average_exposure(rpict_images[0][1])
+    if fixed_exposure is None:
+        exposure = log_average_exposure(rpict_images[0][1])
+        how = (f"log-average of {rpict_images[0][0].split(' (')[0]} → 0.18, as the shared "
+               "previews")
+    else:
+        exposure, how = fixed_exposure, "as the shared cornell PNGs"
     panels = [(rod_label, rod_image)] + rpict_images
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.4), dpi=110)
     axes = axes.ravel()
     for ax, (label, image) in zip(axes, panels):
         ax.imshow(im.to_srgb(image, exposure), interpolation="nearest")
-        ax.set_title(f"{label}\nmean L {im.luminance(image).mean():.4g}", fontsize=9)
+        ax.set_title(f"{textwrap.fill(label, 48)}\nmean L {im.luminance(image).mean():.4g}",
+                     fontsize=9)
         ax.axis("off")
     ax = axes[len(panels)]
     k = 5
@@ -482,14 +507,15 @@ def draw_comparison(scene: str, rod_image: np.ndarray, rod_label: str,
     b = box_mean(im.luminance(rpict_images[-1][1]), k)
     ratio = np.log2(np.maximum(a, 1e-9) / np.maximum(b, 1e-9))
     shown = ax.imshow(ratio, cmap="RdBu_r", vmin=-2, vmax=2, interpolation="nearest")
-    ax.set_title(f"log2(L RoD / L {rpict_images[-1][0].split(' (')[0]}), {k}x{k} px boxes\n"
-                 "red: RoD brighter, blue: RoD darker", fontsize=9)
+    ref = rpict_images[-1][0].split(" (")[0]
+    ax.set_title(textwrap.fill(f"log2(L RoD / L {ref}) on {k}x{k} px boxes", 48)
+                 + "\nred: RoD brighter, blue: RoD darker", fontsize=9)
     ax.axis("off")
     fig.colorbar(shown, ax=ax, fraction=0.035)
     for ax in axes[len(panels) + 1:]:
         ax.axis("off")
-    fig.suptitle(f"{scene}: same exposure ×{exposure:.3g} for all (log-average of rpict "
-                 f"{rpict_images[0][0].split(' (')[0]} → 0.18), sRGB", fontsize=10)
+    fig.suptitle(f"{scene}: the same exposure ×{exposure:.3g} for all ({how}), clipped, sRGB",
+                 fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -506,9 +532,9 @@ def main(argv: list[str] | None = None) -> int:
                    + ",".join(s.name for s in SCENES))
     p.add_argument("--spp", help="comma-separated spp list (default 4,16,64,256)")
     p.add_argument("--runs", type=int, default=3, help="runs per configuration (default 3)")
-    p.add_argument("--expensive-seconds", type=float, default=90.0,
+    p.add_argument("--expensive-seconds", type=float, default=200.0,
                    help="a configuration whose first run is slower gets fewer runs")
-    p.add_argument("--config-budget", type=float, default=300.0,
+    p.add_argument("--config-budget", type=float, default=600.0,
                    help="seconds an expensive configuration may take in all (>= 1 run)")
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
     p.add_argument("--work", type=Path, default=DEFAULT_WORK,
@@ -560,6 +586,10 @@ def main(argv: list[str] | None = None) -> int:
                 configs.append(Config("rod", scene, "path -lr -1", spp,
                                       rod_runner(rod, scene, spp, args.work, warnings),
                                       args.runs))
+            for lr in scene.matched_lr:
+                configs.append(Config("rod", scene, f"path -lr {lr}", MATCHED_SPP,
+                                      rod_runner(rod, scene, MATCHED_SPP, args.work, warnings,
+                                                 lr), args.runs))
             if scene.rpict:
                 octree, wall, cpu = build_octree(scene, args.work)
                 oconv[scene.name] = wall
@@ -595,7 +625,7 @@ def main(argv: list[str] | None = None) -> int:
         write_csv(csv_path, rows)
         # The last run's image of each configuration, for the pictures.
         extra = {"date": today, "warnings": warnings, "refused": refused, "oconv": oconv,
-                 "images": [[*k[:3], k[3] or "", v] for k, v in images.items()]}
+                 "images": [[*k[:3], str(k[3] or ""), v] for k, v in images.items()]}
         extra_path.write_text(json.dumps(extra, indent=2) + "\n")
         rows = read_csv(csv_path)
         print(f"wrote {csv_path} ({len(rows)} rows)")
@@ -614,12 +644,19 @@ def main(argv: list[str] | None = None) -> int:
         rp_runs = [s for s in ss if s["renderer"] == "rpict"]
         if not rod_runs or not rp_runs:
             continue
-        top = max(rod_runs, key=lambda s: num(s["spp"]))
+        full = [s for s in rod_runs if s["setting"] == FULL_SETTING]
+        if not full:
+            continue
+        top = max(full, key=lambda s: num(s["spp"]))
         for s in rp_runs:
-            luminance.setdefault(scene.name, []).append(
-                {"rod_spp": top["spp"], "rod": top["mean_luminance"], "setting": s["setting"],
-                 "rpict": s["mean_luminance"],
-                 "ratio": top["mean_luminance"] / s["mean_luminance"]})
+            ab = re.search(r"-ab (\d+)", s["setting"])
+            matched = [r for r in rod_runs
+                       if ab and r["setting"] == f"path -lr {ab.group(1)}"]
+            for r in [top] + matched:
+                luminance.setdefault(scene.name, []).append(
+                    {"rod_setting": r["setting"], "rod_spp": r["spp"], "rod": r["mean_luminance"],
+                     "setting": s["setting"], "rpict": s["mean_luminance"],
+                     "ratio": r["mean_luminance"] / s["mean_luminance"]})
         key = (scene.name, "rod", top["setting"], top["spp"])
         if key not in images or not Path(images[key]).exists():
             continue
@@ -633,7 +670,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         png = args.results / f"{scene.name}_rod_vs_rpict.png"
         draw_comparison(scene.name, rod_image, f"RoD path -lr -1, {top['spp']} spp", rp_images,
-                        png)
+                        png, scene.exposure)
         pictures[scene.name] = png
         print(f"wrote {png}")
 

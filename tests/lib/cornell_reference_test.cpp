@@ -52,10 +52,18 @@ Moments relmse(const Image& a, const Image& b) {
   });
 }
 
+double luminance(const Image& a, std::size_t p) {
+  return double(brightness(Rgb(a.rgb[3 * p], a.rgb[3 * p + 1], a.rgb[3 * p + 2])));
+}
+
 Moments mean_luminance(const Image& a) {
-  return moments(a.pixel_count(), [&](std::size_t p) {
-    return double(brightness(Rgb(a.rgb[3 * p], a.rgb[3 * p + 1], a.rgb[3 * p + 2])));
-  });
+  return moments(a.pixel_count(), [&](std::size_t p) { return luminance(a, p); });
+}
+
+/// Mean of the per-pixel luminance difference a - b: its standard error is the noise of
+/// the difference of the means (the scene's own variation across pixels cancels).
+Moments mean_difference(const Image& a, const Image& b) {
+  return moments(a.pixel_count(), [&](std::size_t p) { return luminance(a, p) - luminance(b, p); });
 }
 
 struct Reference {
@@ -124,22 +132,24 @@ TEST(CornellReference, AgreesWithMitsubaGroundTruth) {
     RecordProperty("relmse_vs_reference", std::to_string(ar.mean));
     RecordProperty("relmse_noise_only", std::to_string(var + var_ref));
   }
-  const Moments ma = mean_luminance(*a), mb = mean_luminance(*black), mw = mean_luminance(*white);
+  const double ma = mean_luminance(*a).mean, mb = mean_luminance(*black).mean,
+               mw = mean_luminance(*white).mean;
+  const Moments d_black = mean_difference(*a, *black), d_white = mean_difference(*a, *white),
+                d_refs = mean_difference(*white, *black);
   {
     SCOPED_TRACE("mean luminance unbiased");
-    EXPECT_NEAR(ma.mean / mb.mean, 1.0, 0.01);
-    EXPECT_NEAR(ma.mean, mb.mean, 4.5 * std::hypot(ma.stderr_mean, mb.stderr_mean))
-        << "ratio " << ma.mean / mb.mean;
+    EXPECT_NEAR(ma / mb, 1.0, 0.01);
+    EXPECT_NEAR(d_black.mean, 0.0, 4.5 * d_black.stderr_mean) << "ratio " << ma / mb;
+    RecordProperty("mean_luminance_ratio", std::to_string(ma / mb));
   }
   {
     // The shared ground truth (white emitter BSDF) is brighter by what the emitter
     // reflects. RoD's `light` reflects nothing, as Radiance's: its mean must sit at the
     // black-emitter reference, measurably below the shared one.
     SCOPED_TRACE("emitter reflects nothing, as in Radiance");
-    const double noise = 4.5 * std::hypot(ma.stderr_mean, mb.stderr_mean);
-    EXPECT_GT(mw.mean - mb.mean, 2 * noise) << "the two references must differ by more than the noise";
-    EXPECT_GT(std::fabs(ma.mean - mw.mean), std::fabs(ma.mean - mb.mean));
-    RecordProperty("white_over_black_emitter", std::to_string(mw.mean / mb.mean));
+    EXPECT_GT(d_refs.mean, 4.5 * d_refs.stderr_mean) << "the references must differ beyond their noise";
+    EXPECT_LT(d_white.mean, -4.5 * d_white.stderr_mean) << "RoD must be darker than the white-emitter reference";
+    RecordProperty("white_over_black_emitter", std::to_string(mw / mb));
   }
 }
 
