@@ -289,7 +289,7 @@ def summary_markdown(summary: list[dict], rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def draw_chart(summary: list[dict], path: Path, metric: str) -> None:
+def draw_chart(summary: list[dict], path: Path, metric: str, time_key: str = "seconds") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -302,7 +302,7 @@ def draw_chart(summary: list[dict], path: Path, metric: str) -> None:
     markers = {"rod-path": "o", "mitsuba-path": "s", "mitsuba-path-white-emitter": "D",
                "rpict": "^"}
     for method, ss in methods.items():
-        pts = [(s["seconds"], s[metric], s) for s in ss if s["seconds"] > 0 and s[metric] > 0]
+        pts = [(s[time_key], s[metric], s) for s in ss if s[time_key] > 0 and s[metric] > 0]
         if not pts:
             continue
         pts.sort(key=lambda p: p[0])
@@ -317,7 +317,8 @@ def draw_chart(summary: list[dict], path: Path, metric: str) -> None:
             ax.annotate(label, (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("seconds (median wall clock)")
+    ax.set_xlabel("seconds (median wall clock)" if time_key == "seconds"
+                  else "CPU seconds (median, user + system)")
     ref = ("Mitsuba 4096 spp, emitter BSDF black" if metric.endswith("black")
            else "Mitsuba 4096 spp, cornell_box() as given")
     ax.set_ylabel(f"relMSE vs {ref}")
@@ -473,7 +474,9 @@ def main(argv: list[str] | None = None) -> int:
 
     summary = summarize(rows)
     draw_chart(summary, args.chart, args.chart_metric)
-    print(f"wrote {args.chart}")
+    cpu_chart = args.chart.with_name(args.chart.stem.replace("_seconds", "") + "_cpu_seconds.png")
+    draw_chart(summary, cpu_chart, args.chart_metric, "cpu_seconds")
+    print(f"wrote {args.chart} and {cpu_chart}")
     text = summary_markdown(summary, rows)
     print(text)
     args.csv.with_name(args.csv.stem + "_summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -189,6 +189,31 @@ def compare(a: np.ndarray, b: np.ndarray, regions: np.ndarray | None = None) -> 
     return result
 
 
+def draw_ratio(a: np.ndarray, b: np.ndarray, path: str) -> None:
+    """Luminance ratio a/b on 8 x 8-pixel blocks (per pixel it is noisy: the paths part
+    once they reach the emitter); blocks darker than 1e-3 are masked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h, w = a.shape[:2]
+    la = im.luminance(a).reshape(h // 8, 8, w // 8, 8).mean(axis=(1, 3))
+    lb = im.luminance(b).reshape(h // 8, 8, w // 8, 8).mean(axis=(1, 3))
+    ratio = np.ma.masked_where(lb < 1e-3, la / np.maximum(lb, 1e-12))
+    fig, ax = plt.subplots(figsize=(5.2, 4.4), dpi=110)
+    shown = ax.imshow(ratio, cmap="viridis", interpolation="nearest",
+                      vmin=np.percentile(ratio.compressed(), 1),
+                      vmax=np.percentile(ratio.compressed(), 99))
+    fig.colorbar(shown, ax=ax, label="luminance ratio")
+    ax.set_title("Mitsuba cornell_box(), 8x8-pixel blocks: emitter BSDF white / black",
+                 fontsize=8)
+    ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def _parse_seeds(text: str) -> list[int]:
     seeds: list[int] = []
     for part in text.split(","):
@@ -219,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--json")
+    c.add_argument("--ratio-png", help="draw the per-pixel luminance ratio A/B")
 
     v = sub.add_parser("variance", help="relMSE of low-spp renders against a reference")
     v.add_argument("--emitter", choices=["white", "black"], default="black")
@@ -252,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result, indent=2))
         if args.json:
             Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        if args.ratio_png:
+            draw_ratio(a, b, args.ratio_png)
         return 0
 
     if args.cmd == "variance":

@@ -5,12 +5,17 @@ For each composition of shared/scenes/README.md ("How to load and render each sc
 working directory, file order, RAYPATH=.:../../lib, Radiance's binaries on PATH for the
 inline commands) this runs
 
-  RoD    rod render --allow-commands FILES... -vf VIEW -x 200 -y 150 --method path
+  rod    rod render --allow-commands FILES... -vf VIEW -x 200 -y 150 --method path
          --spp N -lr -1 --threads 2 --seed RUN -o X.exr --stats X.json
-         at each --spp (default 4, 16, 64, 256);
+         at each --spp (default 4, 16, 64, 256), and at 64 spp with -lr N for each
+         rpict -ab N below (same number of bounces);
   rpict  oconv FILES... > X.oct   (timed on its own, not counted in rpict's time), then
          rpict -t 3600 -vf VIEW -x 200 -y 150 SETTING X.oct > X.hdr
-         at the README's setting and one higher-quality setting (RPICT_SETTINGS).
+         at the README's setting and one higher setting (Scene.rpict);
+  rpict-neutral  (office only) rpict as above on a copy of the scene in --work in which
+         every pattern and texture (brightfunc, colorpict, brighttext, texfunc; gensky's
+         skyfunc too) is replaced by a neutral one (factor 1, no normal perturbation):
+         the scene as RoD reads it today, so that RoD's remaining differences are its own.
 
 Scenes RoD cannot load yet (cabin: `instance`, women: `mesh`) are run once each: the
 error line and exit status are recorded, and rpict is not run for them (the README gives
@@ -19,7 +24,7 @@ its times).
 Each run is one row of bench/results/shared_scenes/runs.csv:
   renderer, scene, setting, spp, run, seed, threads, seconds, cpu_seconds,
   seconds_total, seconds_render, rays, rays_per_s, mean_luminance, exit_status,
-  message, commit, machine
+  message, commit, machine, date
   seconds        wall clock of the whole process (RoD: parse, inline commands, Embree
                  build, render, EXR write; rpict: octree already built), from Python
   cpu_seconds    user + system CPU of that process (and its children)
@@ -32,30 +37,38 @@ Each run is one row of bench/results/shared_scenes/runs.csv:
                  seconds (one thread)
   mean_luminance mean over all pixels of 0.265 R + 0.670 G + 0.065 B (linear radiance,
                  W sr^-1 m^-2, no exposure)
-  oconv rows     renderer "oconv": its wall time, for the record
+  oconv rows     renderer "oconv" / "oconv-neutral": its wall time, for the record
 Runs go round-robin over the configurations (run 0 of everything, then run 1, ...), so
 that a change in background load touches every configuration alike. A configuration
 whose first run takes longer than --expensive-seconds gets only as many runs as fit in
---config-budget seconds (at least 1).
+--config-budget seconds (at least 1). rpict-neutral runs once (--neutral-runs): it is
+there for its image, not its time.
 
 Pictures (bench/results/shared_scenes/<scene>_rod_vs_rpict.png): RoD at the highest spp
-next to rpict at each setting, all multiplied by the same exposure: the one that brings
-the log-average luminance of rpict's README-setting image to 0.18, the way the
-shared/scenes preview-rpict-*.png were made (their exposure is reproduced to 0.3 % with
-Rec. 709 weights in the log-average, see EXPOSURE_WEIGHTS), then clipped and sRGB-encoded.
-A fourth panel maps log2(L_RoD / L_rpict) of the higher-quality rpict setting, on 5 x 5
-pixel boxes to tame the path tracer's noise.
+next to rpict at each setting (and rpict-neutral), all multiplied by the same exposure:
+the one that brings the log-average luminance of rpict's README-setting image to 0.18,
+the way the shared/scenes preview-rpict-*.png were made (their exposure is reproduced to
+0.3 % with Rec. 709 weights in the log-average, see EXPOSURE_WEIGHTS), then clipped and
+sRGB-encoded (cornell: exposure 1, as its shared PNGs). The last panels map
+log2(L_RoD / L_rpict) on 5 x 5 pixel boxes, to tame the path tracer's noise.
+
+The markdown (bench/results/shared_scenes.md, to be merged into bench/README.md, so its
+links are relative to bench/) is generated; the hand-written findings in
+bench/results/shared_scenes/findings.md, if present, are appended to it.
 
 Usage (from the repository root; build the release preset first):
-  bench/.venv/bin/python bench/shared_scenes.py            # everything (about an hour)
+  bench/.venv/bin/python bench/shared_scenes.py            # everything (about 80 min)
   ... --runs 3 --spp 4,16,64,256 --scenes office_night,office_day
-  ... --chart-only      redraw the pictures and the markdown from the CSV and --work
+  ... --renderers rpict-neutral   run only these; keep the CSV's rows of the others
+  ... --chart-only                redraw the pictures and the markdown from the CSV,
+                                  results/shared_scenes/summary.json and --work
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -83,10 +96,12 @@ DEFAULT_WORK = Path("/tmp/rod_shared_scenes")
 
 COLUMNS = ["renderer", "scene", "setting", "spp", "run", "seed", "threads", "seconds",
            "cpu_seconds", "seconds_total", "seconds_render", "rays", "rays_per_s",
-           "mean_luminance", "exit_status", "message", "commit", "machine"]
+           "mean_luminance", "exit_status", "message", "commit", "machine", "date"]
+RENDERERS = ["rod", "rpict", "rpict-neutral"]
 
 SPP_DEFAULT = [4, 16, 64, 256]
 FULL_SETTING = "path -lr -1"
+MATCHED_SPP = 64          # spp of the bounce-limited RoD runs (-lr N against rpict -ab N)
 WIDTH, HEIGHT = 200, 150
 ROD_THREADS = 2
 
@@ -101,7 +116,7 @@ LOG_AVERAGE_KEY = 0.18
 @dataclass
 class Scene:
     name: str
-    workdir: Path           # relative to SHARED
+    workdir: Path           # relative to root
     files: list[str]        # oconv / rod inputs in order ('!' = inline command)
     view: str               # relative to workdir
     raypath: str            # RAYPATH for rpict ('LIB' = pyradiance's lib folder)
@@ -110,6 +125,8 @@ class Scene:
     oconv_options: list[str] = field(default_factory=lambda: ["-f"])
     loads: bool = True      # False: RoD is expected to refuse it
     exposure: float | None = None  # pictures: None = log-average to 0.18, else this factor
+    neutral_control: bool = False  # also run rpict on a pattern-free copy
+    root: Path = SHARED
 
 
 # The higher setting for the office is -ab 2 with rpict's defaults (-aa .2 -ad 512 -as 128
@@ -121,9 +138,6 @@ OFFICE_RPICT = [
     ("-ab 2", ["-ab", "2"]),
 ]
 
-# spp of the bounce-limited RoD runs (-lr N, compared with rpict -ab N).
-MATCHED_SPP = 64
-
 SCENES = [
     Scene("cornell", Path("cornell"), ["cornell.rad"], "cornell.vf", ".:LIB",
           [("-ab 2 (README)", ["-ab", "2"]),
@@ -133,11 +147,13 @@ SCENES = [
           matched_lr=[2], oconv_options=[], exposure=1.0),
     Scene("office_night", Path("office/obj/office"),
           ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp", "picture"],
-          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2]),
+          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2],
+          neutral_control=True),
     Scene("office_day", Path("office/obj/office"),
           ["!gensky 7 12 17 | xform -rx -90 -ry 90", "sky", "model.b90", "desk", "misc",
            "window", "blinds", "lamp", "picture"],
-          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2]),
+          "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2],
+          neutral_control=True),
     Scene("cabin", Path("cabin/obj/cabin"),
           ["pattmats", "cabin", "bathroom", "furniture", "winpanes.rad", "mirrors.rad",
            "summerday", "landscape", "lights.off", "daywindows"],
@@ -207,6 +223,111 @@ def timed(cmd: list[str], cwd: Path, env: dict, stdout=subprocess.PIPE):
     return proc, time.perf_counter() - w0, cpu_seconds_children() - c0
 
 
+# --- the pattern-free copy (rpict-neutral) ----------------------------------------------
+
+PATTERN_TYPES = {"brightfunc", "colorfunc", "brightdata", "colordata", "colorpict",
+                 "brighttext", "colortext"}
+TEXTURE_TYPES = {"texfunc", "texdata"}
+MIXTURE_TYPES = {"mixfunc", "mixdata", "mixpict", "mixtext"}
+NEUTRAL_CAL = "{ shared_scenes.py: neutral pattern and texture }\none = 1;\nzero = 0;\n"
+_TYPE_WORD = re.compile(r"(?<!\S)(" + "|".join(sorted(PATTERN_TYPES | TEXTURE_TYPES
+                                                      | MIXTURE_TYPES)) + r")(?!\S)")
+
+
+def _items(text: str) -> list[tuple[str, str]]:
+    """Radiance scene text as ("cmd", line) and ("word", word) items, comments dropped."""
+    items, lines, i = [], text.splitlines(), 0
+    while i < len(lines):
+        line = lines[i]
+        if line.lstrip().startswith("!"):
+            cmd = line
+            while cmd.endswith("\\") and i + 1 < len(lines):
+                i += 1
+                cmd += "\n" + lines[i]
+            items.append(("cmd", cmd))
+        else:
+            for w in re.findall(r'"[^"]*"|\S+', line):
+                if w.startswith("#"):
+                    break
+                items.append(("word", w))
+        i += 1
+    return items
+
+
+def neutralize_text(text: str, where: str) -> tuple[str, int]:
+    """Replace every pattern by `brightfunc one` and every texture by a zero texfunc,
+    keeping each one's modifier and name; everything else is re-emitted as it was."""
+    items, out, k, count = _items(text), [], 0, 0
+
+    def word() -> str:
+        nonlocal k
+        if k >= len(items) or items[k][0] != "word":
+            raise ValueError(f"{where}: primitive cut short near item {k}")
+        k += 1
+        return items[k - 1][1]
+
+    while k < len(items):
+        if items[k][0] == "cmd":
+            out.append(items[k][1])
+            k += 1
+            continue
+        mod, typ, name = word(), word(), word()
+        if typ == "alias":
+            out.append(f"{mod} alias {name} {word()}")
+            continue
+        lists = []
+        for _ in range(3):
+            n = int(word())
+            lists.append([word() for _ in range(n)])
+        if typ in MIXTURE_TYPES:
+            raise ValueError(f"{where}: {typ} {name!r}: mixtures are not neutralized")
+        if typ in PATTERN_TYPES:
+            out.append(f"{mod} brightfunc {name}\n2 one neutral.cal\n0\n0")
+            count += 1
+        elif typ in TEXTURE_TYPES:
+            out.append(f"{mod} texfunc {name}\n4 zero zero zero neutral.cal\n0\n0")
+            count += 1
+        else:
+            body = "\n".join(f"{len(a)} {' '.join(a)}".rstrip() for a in lists)
+            out.append(f"{mod} {typ} {name}\n{body}")
+    return "\n\n".join(out) + "\n", count
+
+
+def make_neutral_copy(scene: Scene, work: Path) -> tuple[Scene, int]:
+    """A copy of the scene's top folder under work/neutral/<scene>/ with every pattern
+    and texture neutral; inline commands on the command line are run and saved as files."""
+    top = scene.workdir.parts[0]
+    dest = work / "neutral" / scene.name
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(SHARED / top, dest / top)
+    wd = dest / scene.workdir
+    (wd / "neutral.cal").write_text(NEUTRAL_CAL)
+    count = 0
+    for path in sorted(p for p in wd.iterdir() if p.is_file()):
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        if _TYPE_WORD.search(text):
+            new, n = neutralize_text(text, path.name)
+            path.write_text(new)
+            count += n
+    files = []
+    for k, arg in enumerate(scene.files):
+        if not arg.startswith("!"):
+            files.append(arg)
+            continue
+        proc = subprocess.run(["/bin/sh", "-c", arg[1:]], cwd=str(wd), env=scene_env(scene),
+                              capture_output=True, check=True)
+        new, n = neutralize_text(proc.stdout.decode(), arg)
+        name = f"inline-{k}.rad"
+        (wd / name).write_text(f"# {arg}\n{new}")
+        files.append(name)
+        count += n
+    return dataclasses.replace(scene, root=dest, files=files), count
+
+
 # --- runs ----------------------------------------------------------------------------
 
 @dataclass
@@ -239,7 +360,7 @@ def rod_runner(rod: Path, scene: Scene, spp: int, work: Path, warnings: dict, lr
         out = work / f"{scene.name}-rod-lr{lr}-{spp}spp-run{i}.exr"
         stats_path = work / f"{scene.name}-rod-lr{lr}-{spp}spp-run{i}.json"
         cmd = rod_cmd(rod, scene, spp, i, out, stats_path, lr)
-        proc, wall, cpu = timed(cmd, SHARED / scene.workdir, env)
+        proc, wall, cpu = timed(cmd, scene.root / scene.workdir, env)
         stderr = proc.stderr.decode(errors="replace")
         if proc.returncode != 0:
             raise RuntimeError(f"rod failed ({proc.returncode}) in {scene.workdir}: "
@@ -259,15 +380,15 @@ def rod_runner(rod: Path, scene: Scene, spp: int, work: Path, warnings: dict, lr
 RPICT_REPORT = re.compile(r"rpict: (\d+) rays, ([0-9.]+)% after")
 
 
-def rpict_runner(scene: Scene, octree: Path, options: list[str], index: int, work: Path):
+def rpict_runner(scene: Scene, octree: Path, options: list[str], tag: str, work: Path):
     env = scene_env(scene)
 
     def run(i: int) -> dict:
-        out = work / f"{scene.name}-rpict-{index}-run{i}.hdr"
+        out = work / f"{scene.name}-{tag}-run{i}.hdr"
         cmd = ["rpict", "-t", "3600", "-vf", scene.view, "-x", str(WIDTH), "-y", str(HEIGHT),
                *options, str(octree)]
         with open(out, "wb") as f:
-            proc, wall, cpu = timed(cmd, SHARED / scene.workdir, env, stdout=f)
+            proc, wall, cpu = timed(cmd, scene.root / scene.workdir, env, stdout=f)
         stderr = proc.stderr.decode(errors="replace")
         if proc.returncode != 0:
             raise RuntimeError(f"rpict failed ({proc.returncode}): {' '.join(cmd)}\n"
@@ -284,21 +405,20 @@ def rpict_runner(scene: Scene, octree: Path, options: list[str], index: int, wor
     return run
 
 
-def build_octree(scene: Scene, work: Path) -> tuple[Path, float, float]:
-    octree = work / f"{scene.name}.oct"
+def build_octree(scene: Scene, octree: Path) -> tuple[float, float]:
     with open(octree, "wb") as f:
         proc, wall, cpu = timed(["oconv", *scene.oconv_options, *scene.files],
-                                SHARED / scene.workdir, scene_env(scene), stdout=f)
+                                scene.root / scene.workdir, scene_env(scene), stdout=f)
     if proc.returncode != 0:
         raise RuntimeError(f"oconv failed for {scene.name}: {proc.stderr.decode()[-2000:]}")
-    return octree, wall, cpu
+    return wall, cpu
 
 
 def refused_run(rod: Path, scene: Scene, work: Path) -> dict:
     """A scene RoD does not load yet: its one-line error and exit status."""
     out, stats = work / f"{scene.name}-rod.exr", work / f"{scene.name}-rod.json"
     cmd = rod_cmd(rod, scene, 4, 0, out, stats)
-    proc, wall, cpu = timed(cmd, SHARED / scene.workdir, scene_env(scene))
+    proc, wall, cpu = timed(cmd, scene.root / scene.workdir, scene_env(scene))
     lines = proc.stderr.decode(errors="replace").strip().splitlines()
     errors = [ln for ln in lines if ln.startswith("rod: error:")]
     return {"seed": 0, "threads": ROD_THREADS, "seconds": wall, "cpu_seconds": cpu,
@@ -347,7 +467,7 @@ def summarize(rows: list[dict]) -> dict[str, list[dict]]:
     """Per scene: one entry per (renderer, setting, spp) with medians and the run count."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        if r["renderer"] in ("rod", "rpict") and r["exit_status"] == "0":
+        if r["renderer"] in RENDERERS and r["exit_status"] == "0":
             groups.setdefault((r["scene"], r["renderer"], r["setting"], r["spp"]), []).append(r)
     out: dict[str, list[dict]] = {}
     for (scene, renderer, setting, spp), rs in groups.items():
@@ -358,8 +478,9 @@ def summarize(rows: list[dict]) -> dict[str, list[dict]]:
         s["seconds_min"] = min(num(r["seconds"]) for r in rs)
         s["seconds_max"] = max(num(r["seconds"]) for r in rs)
         out.setdefault(scene, []).append(s)
+    order = {name: k for k, name in enumerate(RENDERERS)}
     for ss in out.values():
-        ss.sort(key=lambda s: (s["renderer"] != "rod", s["setting"] != FULL_SETTING,
+        ss.sort(key=lambda s: (order[s["renderer"]], s["setting"] != FULL_SETTING,
                                s["setting"], num(s["spp"]) if s["spp"] else 0, s["seconds"]))
     return out
 
@@ -372,51 +493,61 @@ def rays_text(x) -> str:
     return "–" if x != x else f"{x / 1e6:.2f} M"
 
 
-def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], refused: list[dict],
-                     warnings: dict, luminance: dict, pictures: dict, oconv: dict,
-                     md_dir: Path) -> str:
-    commits = sorted({r["commit"] for r in rows})
+def short(setting: str) -> str:
+    return setting.split(" (")[0]
+
+
+def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: dict,
+                     luminance: dict, pictures: dict, md_dir: Path, findings: str) -> str:
+    commits = sorted({r["commit"] for r in rows if r["renderer"] == "rod"})
     machines = sorted({r["machine"] for r in rows})
     dates = sorted({r.get("date", "") for r in rows} - {""})
-    L = []
-    L.append("### Every shared scene: RoD `path` and rpict (`bench/shared_scenes.py`)")
-    L.append("")
-    L.append(f"Machine: {'; '.join(machines)}, shared with other work (load average 5–8 "
-             "on 2 cores during these runs), every process under `nice`, one render at a "
-             f"time. Commit {', '.join(commits)} (`-dirty`: the working tree under `lib/` "
-             f"or `client/` had uncommitted changes when `rod` was built). "
+    L = ["### Every shared scene: RoD `path` and rpict (`bench/shared_scenes.py`)", ""]
+    L.append(f"Machine: {'; '.join(machines)} (`nproc` x `/proc/cpuinfo` model name), a VM "
+             "shared with other work: load average 4–8 on its 2 cores and 12–26 % CPU steal "
+             "during these runs; every process under `nice -n 10`, one render at a time. "
+             f"RoD at commit {', '.join(commits)} (release preset). "
              f"Date: {', '.join(dates) or dt.date.today().isoformat()}. "
-             "Raw rows: [`runs.csv`](results/shared_scenes/runs.csv).")
+             "Raw rows: [`runs.csv`](results/shared_scenes/runs.csv); regenerate with "
+             "`bench/.venv/bin/python bench/shared_scenes.py` (about 80 minutes here).")
     L.append("")
+    oconv = extra.get("oconv", {})
     L.append(f"Every composition as `shared/scenes/README.md` loads it (working directory, "
              f"file order, `RAYPATH=.:../../lib`, pyradiance's binaries on `PATH`), "
-             f"`-x {WIDTH} -y {HEIGHT}` (both renderers shrink it to keep square pixels). "
+             f"`-x {WIDTH} -y {HEIGHT}` (both renderers shrink it to keep square pixels: "
+             f"office 200×135, cornell 150×150). "
              f"RoD: `rod render --allow-commands FILES -vf VIEW -x {WIDTH} -y {HEIGHT} "
-             f"--method path --spp N -lr -1 --threads {ROD_THREADS} --seed RUN`. "
-             "rpict: single-threaded, on an octree built beforehand by `oconv` (not timed "
-             "with it: " + ", ".join(f"{k} {v:.2f} s" for k, v in oconv.items()) + ").")
+             f"--method path --spp N -lr -1 --threads {ROD_THREADS} --seed RUN`, and "
+             f"`-lr N` at {MATCHED_SPP} spp for each rpict `-ab N` (the same number of "
+             "bounces). rpict: **single-threaded**, on an octree built beforehand by `oconv` "
+             "(not included; oconv took "
+             + ", ".join(f"{k} {v:.2f} s" for k, v in oconv.items()) + "). "
+             "`rpict-neutral`: rpict on a copy of the scene whose patterns and textures are "
+             "all neutral (factor 1, no normal perturbation; gensky's `skyfunc` too), i.e. "
+             "the scene as RoD reads it; run once, for its image.")
     L.append("")
     L.append("Columns: **wall s** is the median wall clock of the whole process (RoD: "
              "scene parse with its inline commands, Embree build, render, EXR write); "
-             "**CPU s** its user+system CPU; **render s** RoD's render loop alone (stats "
-             "JSON); **rays/s** RoD: all rays (camera+shadow+bounce) / render s over 2 "
-             "threads, rpict: the rays of its final `-t` report (every ray, shadow and "
-             "ambient included) / wall s on 1 thread. **× rpict** columns: RoD wall s / "
-             "rpict wall s at each rpict setting. With a busy machine, wall times move by "
-             "tens of percent from run to run (min–max given); CPU seconds move much less.")
+             "**CPU s** its user+system CPU (both threads for RoD); **render s** RoD's "
+             "render loop alone (stats JSON `seconds_render`); **rays/s** RoD: all rays "
+             "(camera+shadow+bounce) / render s over 2 threads, rpict: the rays of its "
+             "final `-t` report (every ray, shadow and ambient included) / wall s on 1 "
+             "thread. **× rpict** columns: RoD wall s / rpict wall s, and RoD CPU s / "
+             "rpict CPU s, at each rpict setting. On this busy machine a process got "
+             "only 0.3–0.5 of a core per thread, so wall times are 2–3× what an idle "
+             "machine gives and move by tens of percent between runs (min–max shown); "
+             "compare within a table, not with other machines.")
     L.append("")
+    warnings = extra.get("warnings", {})
     for scene, ss in summary.items():
         rp = [s for s in ss if s["renderer"] == "rpict"]
         head = ("| renderer | setting | spp | runs | wall s (median) | min–max | CPU s | "
                 "render s | rays | rays/s | mean L |")
         sep = "|---|---|---|---|---|---|---|---|---|---|---|"
-        for k, s in enumerate(rp):
-            head += f" × rpict `{s['setting'].split(' (')[0]}` wall / CPU |"
+        for s in rp:
+            head += f" × rpict `{short(s['setting'])}` wall / CPU |"
             sep += "---|"
-        L.append(f"**{scene}**")
-        L.append("")
-        L.append(head)
-        L.append(sep)
+        L += [f"**{scene}**", "", head, sep]
         for s in ss:
             line = (f"| {s['renderer']} | `{s['setting']}` | {s['spp'] or '–'} | {s['runs']} | "
                     f"{f(s['seconds'], '.2f')} | {f(s['seconds_min'], '.1f')}–"
@@ -424,43 +555,56 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], refused: 
                     f"{f(s['seconds_render'], '.2f')} | {rays_text(s['rays'])} | "
                     f"{f(s['rays_per_s'] / 1e6, '.2f')} M | {f(s['mean_luminance'], '.4g')} |")
             for r in rp:
-                line += (f" {f(s['seconds'] / r['seconds'], '.3g')} / "
-                         f"{f(s['cpu_seconds'] / r['cpu_seconds'], '.3g')} |")
+                if s["renderer"] == "rod":
+                    line += (f" {f(s['seconds'] / r['seconds'], '.3g')} / "
+                             f"{f(s['cpu_seconds'] / r['cpu_seconds'], '.3g')} |")
+                else:
+                    line += " |"
             L.append(line)
         L.append("")
-        if scene in warnings and warnings[scene]:
-            L.append(f"RoD's warnings for {scene} (one per pattern/texture type; the "
-                     "material underneath is used):")
+        if warnings.get(scene):
+            L.append(f"RoD's warnings for {scene} (one per pattern/texture type and file "
+                     "of first use; the material underneath is used):")
             L.append("")
-            for w in warnings[scene]:
-                L.append(f"    {w}")
+            L += [f"    {w}" for w in warnings[scene]]
             L.append("")
+    refused = extra.get("refused", [])
     if refused:
-        L.append("Scenes RoD does not load yet (`rod render` as above, any spp):")
+        L.append("Scenes RoD does not load yet (`rod render` as above, any spp), the whole "
+                 "of stderr:")
         L.append("")
-        L.append("| scene | exit status | the one line on stderr |")
+        L.append("| scene | exit status | stderr (one line) |")
         L.append("|---|---|---|")
         for r in refused:
             L.append(f"| {r['scene']} | {r['exit_status']} | `{r['message']}` |")
         L.append("")
     if luminance:
-        L.append("Mean luminance (0.265 R + 0.670 G + 0.065 B over all pixels, linear "
-                 "radiance; median over the runs) of RoD at the highest spp, and of RoD "
-                 "limited to as many reflections as rpict's `-ab` (`-lr N` against `-ab N`: "
-                 "direct light plus N diffuse bounces, but RoD's `-lr` also counts specular "
-                 "ones), against rpict:")
+        L.append("Luminance (0.265 R + 0.670 G + 0.065 B, linear radiance). *mean*: "
+                 "median over the runs of the mean over all pixels; *median pixel* and "
+                 "*10 brightest px* (the share of the image's summed luminance in its 10 "
+                 "brightest pixels: fireflies show there) from the last run's image. "
+                 "`-lr N` against `-ab N`: direct light plus N diffuse bounces in both, but "
+                 "RoD's `-lr` also counts specular events (glass) and rpict's does not.")
         L.append("")
-        L.append("| scene | RoD setting | spp | RoD mean L | rpict setting | rpict mean L | "
+        L.append("| scene | RoD setting | spp | RoD mean L | rpict | rpict mean L | "
+                 "RoD / rpict (mean) | RoD / rpict (median pixel) | 10 brightest px: "
                  "RoD / rpict |")
-        L.append("|---|---|---|---|---|---|---|")
+        L.append("|---|---|---|---|---|---|---|---|---|")
         for scene, entries in luminance.items():
             for e in entries:
                 L.append(f"| {scene} | `{e['rod_setting']}` | {e['rod_spp']} | {e['rod']:.4g} | "
-                         f"`{e['setting']}` | {e['rpict']:.4g} | **{e['ratio']:.3f}** |")
+                         f"{e['renderer']} `{short(e['setting'])}` | {e['rpict']:.4g} | "
+                         f"**{e['ratio']:.3f}** | "
+                         f"{f(e.get('median_ratio', float('nan')), '.3f')} | "
+                         f"{f(100 * e.get('top10_rod', float('nan')), '.1f')} % / "
+                         f"{f(100 * e.get('top10_rpict', float('nan')), '.1f')} % |")
         L.append("")
     for scene, png in pictures.items():
         rel = os.path.relpath(png, md_dir)
         L.append(f"![{scene}: RoD against rpict]({rel})")
+        L.append("")
+    if findings:
+        L.append(findings.strip())
         L.append("")
     return "\n".join(L)
 
@@ -472,14 +616,20 @@ def log_average_exposure(image: np.ndarray) -> float:
     return LOG_AVERAGE_KEY / float(np.exp(np.mean(np.log(np.maximum(lum, 1e-10)))))
 
 
+def top_share(lum: np.ndarray, n: int = 10) -> float:
+    """Share of the image's summed luminance held by its n brightest pixels."""
+    flat = np.sort(lum.ravel())[::-1]
+    return float(flat[:n].sum() / flat.sum()) if flat.sum() > 0 else float("nan")
+
+
 def box_mean(x: np.ndarray, k: int) -> np.ndarray:
     h, w = (x.shape[0] // k) * k, (x.shape[1] // k) * k
     return x[:h, :w].reshape(h // k, k, w // k, k).mean(axis=(1, 3))
 
 
-def draw_comparison(scene: str, rod_image: np.ndarray, rod_label: str,
-                    rpict_images: list[tuple[str, np.ndarray]], path: Path,
-                    fixed_exposure: float | None) -> None:
+def draw_comparison(title: str, panels: list[tuple[str, np.ndarray]],
+                    ratios: list[tuple[str, np.ndarray, np.ndarray]], path: Path,
+                    exposure: float, how: str) -> None:
     import textwrap
 
     import matplotlib
@@ -487,42 +637,153 @@ def draw_comparison(scene: str, rod_image: np.ndarray, rod_label: str,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if fixed_exposure is None:
-        exposure = log_average_exposure(rpict_images[0][1])
-        how = (f"log-average of {rpict_images[0][0].split(' (')[0]} → 0.18, as the shared "
-               "previews")
-    else:
-        exposure, how = fixed_exposure, "as the shared cornell PNGs"
-    panels = [(rod_label, rod_image)] + rpict_images
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.4), dpi=110)
-    axes = axes.ravel()
+    k = 5
+    cols = 3
+    rows = (len(panels) + len(ratios) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(13.5, 4.4 * rows), dpi=100)
+    axes = np.atleast_1d(axes).ravel()
     for ax, (label, image) in zip(axes, panels):
         ax.imshow(im.to_srgb(image, exposure), interpolation="nearest")
-        ax.set_title(f"{textwrap.fill(label, 48)}\nmean L {im.luminance(image).mean():.4g}",
+        ax.set_title(f"{textwrap.fill(label, 52)}\nmean L {im.luminance(image).mean():.4g}",
                      fontsize=9)
         ax.axis("off")
-    ax = axes[len(panels)]
-    k = 5
-    a = box_mean(im.luminance(rod_image), k)
-    b = box_mean(im.luminance(rpict_images[-1][1]), k)
-    ratio = np.log2(np.maximum(a, 1e-9) / np.maximum(b, 1e-9))
-    shown = ax.imshow(ratio, cmap="RdBu_r", vmin=-2, vmax=2, interpolation="nearest")
-    ref = rpict_images[-1][0].split(" (")[0]
-    ax.set_title(textwrap.fill(f"log2(L RoD / L {ref}) on {k}x{k} px boxes", 48)
-                 + "\nred: RoD brighter, blue: RoD darker", fontsize=9)
-    ax.axis("off")
-    fig.colorbar(shown, ax=ax, fraction=0.035)
-    for ax in axes[len(panels) + 1:]:
+    for ax, (label, a, b) in zip(axes[len(panels):], ratios):
+        la, lb = box_mean(im.luminance(a), k), box_mean(im.luminance(b), k)
+        ratio = np.log2(np.maximum(la, 1e-9) / np.maximum(lb, 1e-9))
+        shown = ax.imshow(ratio, cmap="RdBu_r", vmin=-2, vmax=2, interpolation="nearest")
+        ax.set_title(textwrap.fill(f"log2({label}) on {k}×{k} px boxes", 52)
+                     + "\nred: RoD brighter, blue: RoD darker", fontsize=9)
         ax.axis("off")
-    fig.suptitle(f"{scene}: the same exposure ×{exposure:.3g} for all ({how}), clipped, sRGB",
-                 fontsize=10)
+        fig.colorbar(shown, ax=ax, fraction=0.035)
+    for ax in axes[len(panels) + len(ratios):]:
+        ax.axis("off")
+    fig.suptitle(f"{title}: the same exposure ×{exposure:.3g} for every picture ({how}), "
+                 "clipped, sRGB", fontsize=11)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
 
 
+def scene_pictures(scene: Scene, summary: list[dict], images: dict, results: Path):
+    """The comparison picture of one scene; returns its path or None."""
+    def image(renderer, setting, spp=""):
+        key = (scene.name, renderer, setting, str(spp))
+        return im.read_image(images[key]) if key in images and Path(images[key]).exists() \
+            else None
+
+    full = [s for s in summary if s["renderer"] == "rod" and s["setting"] == FULL_SETTING]
+    if not full:
+        return None
+    top = max(full, key=lambda s: num(s["spp"]))
+    rod = image("rod", FULL_SETTING, top["spp"])
+    if rod is None:
+        return None
+    panels = [(f"RoD path -lr -1, {top['spp']} spp", rod)]
+    rp = [(label, image("rpict", label)) for label, _ in scene.rpict]
+    rp = [(label, x) for label, x in rp if x is not None]
+    if not rp:
+        return None
+    panels += [(f"rpict {label}", x) for label, x in rp]
+    ratios = [(f"L RoD {top['spp']} spp / L rpict {short(rp[-1][0])}", rod, rp[-1][1])]
+    last_ab = re.search(r"-ab (\d+)", rp[-1][0])
+    matched = image("rod", f"path -lr {last_ab.group(1)}", MATCHED_SPP) if last_ab else None
+    neutral = [(label, image("rpict-neutral", label)) for label, _ in scene.rpict]
+    neutral = [(label, x) for label, x in neutral if x is not None]
+    if neutral:
+        label, x = neutral[-1]
+        panels.append((f"rpict-neutral {label} (patterns and textures neutral: the scene "
+                       "as RoD reads it)", x))
+        if matched is not None:
+            ratios.append((f"L RoD -lr {last_ab.group(1)} {MATCHED_SPP} spp / L rpict-neutral "
+                           f"{short(label)}", matched, x))
+    elif matched is not None:
+        ratios.append((f"L RoD -lr {last_ab.group(1)} {MATCHED_SPP} spp / L rpict "
+                       f"{short(rp[-1][0])}", matched, rp[-1][1]))
+    if scene.exposure is None:
+        exposure = log_average_exposure(rp[0][1])
+        how = f"log-average of rpict {short(rp[0][0])} → 0.18, as the shared previews"
+    else:
+        exposure, how = scene.exposure, "as the shared cornell PNGs"
+    png = results / f"{scene.name}_rod_vs_rpict.png"
+    draw_comparison(scene.name, panels, ratios, png, exposure, how)
+    return png
+
+
+def luminance_entries(scene: Scene, summary: list[dict], images: dict) -> list[dict]:
+    rod_runs = [s for s in summary if s["renderer"] == "rod"]
+    full = [s for s in rod_runs if s["setting"] == FULL_SETTING]
+    if not full:
+        return []
+    top = max(full, key=lambda s: num(s["spp"]))
+    out = []
+    for s in summary:
+        if s["renderer"] not in ("rpict", "rpict-neutral"):
+            continue
+        ab = re.search(r"-ab (\d+)", s["setting"])
+        matched = [r for r in rod_runs if ab and r["setting"] == f"path -lr {ab.group(1)}"]
+        for r in [top] + matched:
+            e = {"rod_setting": r["setting"], "rod_spp": r["spp"], "rod": r["mean_luminance"],
+                 "renderer": s["renderer"], "setting": s["setting"],
+                 "rpict": s["mean_luminance"],
+                 "ratio": r["mean_luminance"] / s["mean_luminance"]}
+            ka = (scene.name, "rod", r["setting"], str(r["spp"]))
+            kb = (scene.name, s["renderer"], s["setting"], "")
+            if all(k in images and Path(images[k]).exists() for k in (ka, kb)):
+                la = im.luminance(im.read_image(images[ka]))
+                lb = im.luminance(im.read_image(images[kb]))
+                e.update(median_ratio=float(np.median(la) / np.median(lb)),
+                         top10_rod=top_share(la), top10_rpict=top_share(lb))
+            out.append(e)
+    return out
+
+
 # --- main ----------------------------------------------------------------------------
+
+def build_configs(args, scenes, rod, renderers, spp_list, base, rows, extra):
+    warnings, configs = extra["warnings"], []
+    for scene in scenes:
+        if not scene.loads:
+            if "rod" in renderers:
+                r = refused_run(rod, scene, args.work)
+                rows.append({**base, "renderer": "rod", "scene": scene.name,
+                             "setting": FULL_SETTING, "spp": 4, "run": 0, **r})
+                extra["refused"] = [x for x in extra["refused"] if x["scene"] != scene.name]
+                extra["refused"].append({"scene": scene.name, **r})
+                print(f"{scene.name}: rod exit {r['exit_status']}: {r['message']}", flush=True)
+            continue
+        if "rod" in renderers:
+            for spp in spp_list:
+                configs.append(Config("rod", scene, FULL_SETTING, spp,
+                                      rod_runner(rod, scene, spp, args.work, warnings),
+                                      args.runs))
+            for lr in scene.matched_lr:
+                configs.append(Config("rod", scene, f"path -lr {lr}", MATCHED_SPP,
+                                      rod_runner(rod, scene, MATCHED_SPP, args.work, warnings,
+                                                 lr), args.runs))
+        variants = []
+        if "rpict" in renderers and scene.rpict:
+            variants.append(("rpict", scene, args.runs))
+        if "rpict-neutral" in renderers and scene.rpict and scene.neutral_control:
+            copy, count = make_neutral_copy(scene, args.work)
+            print(f"{scene.name}: neutral copy in {copy.root}: {count} patterns and textures "
+                  "replaced", flush=True)
+            variants.append(("rpict-neutral", copy, args.neutral_runs))
+        for renderer, sc, runs in variants:
+            tag = renderer.replace("rpict", "oconv")
+            octree = args.work / f"{scene.name}-{tag}.oct"
+            wall, cpu = build_octree(sc, octree)
+            extra["oconv"][scene.name if renderer == "rpict" else f"{scene.name} ({tag})"] = wall
+            rows.append({**base, "renderer": tag, "scene": scene.name,
+                         "setting": " ".join(sc.oconv_options), "run": 0, "threads": 1,
+                         "seconds": wall, "cpu_seconds": cpu, "exit_status": 0,
+                         "message": octree.name})
+            for k, (label, opts) in enumerate(sc.rpict):
+                configs.append(Config(renderer, sc, label, None,
+                                      rpict_runner(sc, octree, opts, f"{renderer}-{k}",
+                                                   args.work), runs))
+    return configs
+
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="RoD path and rpict on every shared scene",
@@ -530,152 +791,107 @@ def main(argv: list[str] | None = None) -> int:
                                 epilog=__doc__)
     p.add_argument("--scenes", help="comma-separated subset of "
                    + ",".join(s.name for s in SCENES))
+    p.add_argument("--renderers", default=",".join(RENDERERS),
+                   help="comma-separated subset of " + ",".join(RENDERERS) + " to run; the "
+                   "CSV's rows of the others are kept")
     p.add_argument("--spp", help="comma-separated spp list (default 4,16,64,256)")
     p.add_argument("--runs", type=int, default=3, help="runs per configuration (default 3)")
+    p.add_argument("--neutral-runs", type=int, default=1, help="runs of rpict-neutral")
     p.add_argument("--expensive-seconds", type=float, default=200.0,
                    help="a configuration whose first run is slower gets fewer runs")
     p.add_argument("--config-budget", type=float, default=600.0,
                    help="seconds an expensive configuration may take in all (>= 1 run)")
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
     p.add_argument("--work", type=Path, default=DEFAULT_WORK,
-                   help="rendered images, octrees and stats JSON (outside git)")
+                   help="rendered images, octrees, stats JSON, neutral copies (outside git)")
     p.add_argument("--results", type=Path, default=RESULTS)
     p.add_argument("--markdown", type=Path, default=BENCH / "results" / "shared_scenes.md")
     p.add_argument("--chart-only", action="store_true",
-                   help="render nothing: redraw from the CSV and the images in --work")
+                   help="render nothing: redraw from the CSV, summary.json and --work")
     args = p.parse_args(argv)
 
     scenes = SCENES
     if args.scenes:
         wanted = args.scenes.split(",")
         scenes = [s for s in SCENES if s.name in wanted]
+    renderers = [r for r in args.renderers.split(",") if r]
+    if unknown := set(renderers) - set(RENDERERS):
+        p.error(f"--renderers: unknown {sorted(unknown)}")
     spp_list = [int(x) for x in args.spp.split(",")] if args.spp else SPP_DEFAULT
     csv_path = args.results / "runs.csv"
     extra_path = args.results / "summary.json"
     args.work.mkdir(parents=True, exist_ok=True)
-    commit, machine = git_commit(), machine_name()
     today = dt.date.today().isoformat()
 
+    old_rows = read_csv(csv_path)
+    extra = json.loads(extra_path.read_text()) if extra_path.exists() else {}
+    extra.setdefault("warnings", {})
+    extra.setdefault("refused", [])
+    extra.setdefault("oconv", {})
+    extra.setdefault("images", [])
+    for r in old_rows:  # rows written before the date column existed
+        r["date"] = r.get("date") or extra.get("date", "")
+    images = {(e[0], e[1], e[2], str(e[3])): e[4] for e in extra["images"]}
+
     if args.chart_only:
-        rows = read_csv(csv_path)
-        extra = json.loads(extra_path.read_text())
+        rows = old_rows
     else:
-        if not args.rod.exists():
+        if "rod" in renderers and not args.rod.exists():
             print(f"{args.rod} not found: build the release preset first", file=sys.stderr)
             return 1
         # A private copy, so that a rebuild of the release tree by someone else cannot
         # swap the binary between runs.
         rod = args.work / "rod"
-        shutil.copy2(args.rod, rod)
-        rows: list[dict] = []
-        warnings: dict[str, list[str]] = {}
-        refused: list[dict] = []
-        oconv: dict[str, float] = {}
-        configs: list[Config] = []
-        base = {"commit": commit, "machine": machine}
-        for scene in scenes:
-            if not scene.loads:
-                r = refused_run(rod, scene, args.work)
-                row = {**base, "renderer": "rod", "scene": scene.name,
-                       "setting": "path -lr -1", "spp": 4, "run": 0, **r}
-                rows.append(row)
-                refused.append({"scene": scene.name, **r})
-                print(f"{scene.name}: rod exit {r['exit_status']}: {r['message']}", flush=True)
-                continue
-            for spp in spp_list:
-                configs.append(Config("rod", scene, "path -lr -1", spp,
-                                      rod_runner(rod, scene, spp, args.work, warnings),
-                                      args.runs))
-            for lr in scene.matched_lr:
-                configs.append(Config("rod", scene, f"path -lr {lr}", MATCHED_SPP,
-                                      rod_runner(rod, scene, MATCHED_SPP, args.work, warnings,
-                                                 lr), args.runs))
-            if scene.rpict:
-                octree, wall, cpu = build_octree(scene, args.work)
-                oconv[scene.name] = wall
-                rows.append({**base, "renderer": "oconv", "scene": scene.name,
-                             "setting": " ".join(scene.oconv_options), "run": 0,
-                             "threads": 1, "seconds": wall, "cpu_seconds": cpu,
-                             "exit_status": 0, "message": str(octree.name)})
-                for k, (label, opts) in enumerate(scene.rpict):
-                    configs.append(Config("rpict", scene, label, None,
-                                          rpict_runner(scene, octree, opts, k, args.work),
-                                          args.runs))
-        print(f"{len(configs)} configurations, up to {args.runs} runs each; commit {commit}; "
-              f"{machine}", flush=True)
-        images: dict[tuple, str] = {}
-        for run in range(args.runs):
+        if "rod" in renderers:
+            shutil.copy2(args.rod, rod)
+        commit = git_commit() if "rod" in renderers else ""
+        base = {"commit": commit, "machine": machine_name(), "date": today}
+        new_rows: list[dict] = []
+        configs = build_configs(args, scenes, rod, renderers, spp_list, base, new_rows, extra)
+        print(f"{len(configs)} configurations, up to {args.runs} runs each; commit "
+              f"{commit or '-'}; {base['machine']}", flush=True)
+        for run in range(max([args.runs, args.neutral_runs])):
             for c in configs:
                 if c.done >= c.max_runs:
                     continue
                 r = c.run_fn(run)
-                image = r.pop("image")
-                images[(c.scene.name, c.renderer, c.setting, c.spp)] = str(image)
-                rows.append({**base, "renderer": c.renderer, "scene": c.scene.name,
-                             "setting": c.setting, "spp": c.spp or "", "run": run, **r})
+                images[(c.scene.name, c.renderer, c.setting, str(c.spp or ""))] = str(r.pop("image"))
+                new_rows.append({**base, "renderer": c.renderer, "scene": c.scene.name,
+                                 "setting": c.setting, "spp": c.spp or "", "run": run, **r})
                 c.done += 1
                 if c.done == 1 and r["seconds"] > args.expensive_seconds:
-                    c.max_runs = max(1, min(args.runs, int(args.config_budget // r["seconds"])))
+                    c.max_runs = max(1, min(c.max_runs, int(args.config_budget // r["seconds"])))
                 rps = r["rays_per_s"]
-                print(f"{c.scene.name:12s} {c.renderer:5s} {c.setting[:34]:34s} "
+                print(f"{c.scene.name:12s} {c.renderer:13s} {c.setting[:30]:30s} "
                       f"spp {str(c.spp or '-'):>4s} run {run}: {r['seconds']:7.2f} s wall, "
                       f"{r['cpu_seconds']:7.2f} s CPU, "
                       f"{(rps / 1e6 if rps else float('nan')):6.2f} M rays/s, "
                       f"mean L {r['mean_luminance']:.4g}", flush=True)
+        # Replace the rows of every (renderer, scene) that ran now; keep the others.
+        ran = {(r["renderer"], r["scene"]) for r in new_rows}
+        rows = [r for r in old_rows if (r["renderer"], r["scene"]) not in ran] + new_rows
         write_csv(csv_path, rows)
-        # The last run's image of each configuration, for the pictures.
-        extra = {"date": today, "warnings": warnings, "refused": refused, "oconv": oconv,
-                 "images": [[*k[:3], str(k[3] or ""), v] for k, v in images.items()]}
+        extra["date"] = today
+        extra["images"] = [[*k, v] for k, v in sorted(images.items())]
         extra_path.write_text(json.dumps(extra, indent=2) + "\n")
         rows = read_csv(csv_path)
         print(f"wrote {csv_path} ({len(rows)} rows)")
 
-    for r in rows:
-        r["date"] = extra.get("date", today)
     summary = summarize(rows)
-    images = {tuple(e[:4]): e[4] for e in extra["images"]}
     luminance: dict[str, list[dict]] = {}
     pictures: dict[str, Path] = {}
     for scene in SCENES:
         ss = summary.get(scene.name)
         if not ss or not scene.rpict:
             continue
-        rod_runs = [s for s in ss if s["renderer"] == "rod"]
-        rp_runs = [s for s in ss if s["renderer"] == "rpict"]
-        if not rod_runs or not rp_runs:
-            continue
-        full = [s for s in rod_runs if s["setting"] == FULL_SETTING]
-        if not full:
-            continue
-        top = max(full, key=lambda s: num(s["spp"]))
-        for s in rp_runs:
-            ab = re.search(r"-ab (\d+)", s["setting"])
-            matched = [r for r in rod_runs
-                       if ab and r["setting"] == f"path -lr {ab.group(1)}"]
-            for r in [top] + matched:
-                luminance.setdefault(scene.name, []).append(
-                    {"rod_setting": r["setting"], "rod_spp": r["spp"], "rod": r["mean_luminance"],
-                     "setting": s["setting"], "rpict": s["mean_luminance"],
-                     "ratio": r["mean_luminance"] / s["mean_luminance"]})
-        key = (scene.name, "rod", top["setting"], top["spp"])
-        if key not in images or not Path(images[key]).exists():
-            continue
-        rod_image = im.read_image(images[key])
-        rp_images = []
-        for label, _ in scene.rpict:
-            k = (scene.name, "rpict", label, "")
-            if k in images and Path(images[k]).exists():
-                rp_images.append((f"rpict {label}", im.read_image(images[k])))
-        if not rp_images:
-            continue
-        png = args.results / f"{scene.name}_rod_vs_rpict.png"
-        draw_comparison(scene.name, rod_image, f"RoD path -lr -1, {top['spp']} spp", rp_images,
-                        png, scene.exposure)
-        pictures[scene.name] = png
-        print(f"wrote {png}")
-
-    text = summary_markdown(summary, rows, extra["refused"], extra["warnings"], luminance,
-                            pictures, extra["oconv"], BENCH)
+        if entries := luminance_entries(scene, ss, images):
+            luminance[scene.name] = entries
+        if png := scene_pictures(scene, ss, images, args.results):
+            pictures[scene.name] = png
+            print(f"wrote {png}")
+    findings_path = args.results / "findings.md"
+    findings = findings_path.read_text() if findings_path.exists() else ""
+    text = summary_markdown(summary, rows, extra, luminance, pictures, BENCH, findings)
     args.markdown.write_text(text + "\n")
     print(f"wrote {args.markdown}")
     print(text)
