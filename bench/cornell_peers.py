@@ -355,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds an expensive configuration may take in all (>= 1 run)")
     p.add_argument("--threads", type=int, default=1,
                    help="threads for RoD and Mitsuba (rpict is single-threaded); default 1")
-    p.add_argument("--mitsuba-emitters", default="black",
+    p.add_argument("--mitsuba-emitters", default="black", choices=["black", "white", "both"],
                    help="black (the Radiance scene), white (cornell_box() as given), or both")
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
     p.add_argument("--reference", type=Path, default=DEFAULT_REF)
@@ -387,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
 
         if args.skip_rod:
             print("RoD: skipped (--skip-rod)")
-        elif not args.rod.exists():
+        elif not (args.rod.is_file() and os.access(args.rod, os.X_OK)):
             print(f"RoD: skipped: {args.rod} not found (build the release preset first)")
         else:
             ran_methods.add("rod-path")
@@ -429,6 +429,9 @@ def main(argv: list[str] | None = None) -> int:
                 configs.append(Config("rpict", "cornell.rad", label, None,
                                       rpict_runner(opts, octree, env, args.work, k), runs))
 
+        # Rows of the methods that do not run now are kept from the existing CSV; the CSV is
+        # rewritten after every run, so an interrupted benchmark keeps what it measured.
+        kept_rows = [r for r in read_csv(args.csv) if r["method"] not in ran_methods]
         total = sum(c.max_runs for c in configs)
         print(f"{len(configs)} configurations, up to {runs} runs each ({total} renders at most)"
               f"; threads {args.threads}; commit {commit}; {machine}", flush=True)
@@ -437,7 +440,12 @@ def main(argv: list[str] | None = None) -> int:
                 if c.done >= c.max_runs:
                     continue
                 load1 = os.getloadavg()[0]
-                path, seconds, cpu, seed, reported = c.run_fn(r)
+                try:
+                    path, seconds, cpu, seed, reported = c.run_fn(r)
+                except RuntimeError as e:
+                    print(f"{c.method} {c.setting} spp {c.spp}: {e}\n  -> dropped", flush=True)
+                    c.max_runs = c.done
+                    continue
                 image = im.read_image(path)
                 row = {"method": c.method, "scene": c.scene, "setting": c.setting,
                        "spp": c.spp or "", "run": r, "seed": seed,
@@ -451,6 +459,7 @@ def main(argv: list[str] | None = None) -> int:
                 row.update({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in m.items()})
                 c.rows.append(row)
                 new_rows.append(row)
+                write_csv(args.csv, kept_rows + new_rows)
                 c.done += 1
                 if c.done == 1 and seconds > args.expensive_seconds:
                     c.max_runs = max(1, min(runs, int(args.config_budget // seconds)))
@@ -459,13 +468,10 @@ def main(argv: list[str] | None = None) -> int:
                       f"{row['relmse_ref']} black {row['relmse_black'] or '-'}  "
                       f"FLIP ref {row['flip_ref']}", flush=True)
 
-    old_rows = read_csv(args.csv)
     if args.chart_only:
-        rows = old_rows
+        rows = read_csv(args.csv)
     else:
-        # Keep the CSV's rows of every method that did not run now (skipped, or RoD absent).
-        rows = [r for r in old_rows if r["method"] not in ran_methods] + new_rows
-    if not args.chart_only:
+        rows = kept_rows + new_rows
         write_csv(args.csv, rows)
         print(f"wrote {args.csv} ({len(rows)} rows)")
     if not rows:

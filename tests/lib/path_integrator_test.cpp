@@ -175,5 +175,32 @@ TEST(PathIntegrator, MirrorReflectsEmitter) {
   EXPECT_NEAR(c.b, 3 * 0.6, 1e-5);
 }
 
+// A small distant source (a sun of 2 degrees) straight above a diffuse floor, seen through
+// a horizontal pane of thin glass: E = T L Omega with the pane's normal-incidence
+// transmittance T = (1 - r) / (1 + r), r = ((n - 1)/(n + 1))^2, and Omega the sun's solid
+// angle. Only next-event estimation through the glass can find such a small source.
+TEST(PathIntegrator, SunThroughThinGlassReachesFloor) {
+  test::SceneWriter w;
+  const double sun_l = 1000, rho = 0.5, angle_deg = 2, n = 1.52;
+  const int sun = w.add(-1, "light", "solar", {sun_l, sun_l, sun_l});
+  w.add(sun, "source", "sun", {0, 0, 1, angle_deg});
+  const int pane = w.add(-1, "glass", "clear", {1, 1, 1, n});
+  // Small (0.2 m at 1 m height) so that the floor's own light reflected back by the pane
+  // stays far below the noise (it subtends 0.04 sr: < 0.05% of E); a large pane adds
+  // rho R_diffuse / (1 - ...) = 8% here, which the first version of this test measured.
+  w.add(pane, "polygon", "window", {-0.1, -0.1, 1, 0.1, -0.1, 1, 0.1, 0.1, 1, -0.1, 0.1, 1});
+  const int floor_m = w.add(-1, "plastic", "floor_paint", {rho, rho, rho, 0, 0});
+  w.add(floor_m, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const double r = std::pow((n - 1) / (n + 1), 2);
+  const double omega = 2 * kPiD * (1 - std::cos(0.5 * angle_deg * kPiD / 180));
+  // The cone's directions are not all at normal incidence: at most 1 degree off, which
+  // changes T by less than 1e-6 and cos by 1.5e-4 (both inside the noise bound).
+  const double e = (1 - r) / (1 + r) * sun_l * omega;
+  const Ray ray{Vec3f{0, -0.3f, 0.3f}, normalize(Vec3f{0, 0.3f, -0.3f})};
+  expect_within_noise(estimate(**scene, ray, 20000), rho * e / kPiD);
+}
+
 }  // namespace
 }  // namespace rod

@@ -132,6 +132,24 @@ void thin_glass(const Rgb& tn, float ior, float pdot, Rgb& reflect, Rgb& transmi
   }
 }
 
+Rgb straight_transmittance(const Material& m, float cos_incidence) {
+  switch (m.kind) {
+    case MaterialKind::glass: {
+      Rgb refl, trans;
+      thin_glass(m.color, m.ior, cos_incidence, refl, trans);
+      return trans;
+    }
+    case MaterialKind::trans: {
+      const NormalLobes l = normal_lobes(m, std::max(cos_incidence, 0.001f));
+      return l.pure ? l.specular_transmit : Rgb{};
+    }
+    case MaterialKind::invisible:
+      return Rgb(1.0f);
+    default:
+      return {};
+  }
+}
+
 float fresnel_dielectric(float cos_i, float eta, float& cos_t) {
   const float sin2_t = (1 - cos_i * cos_i) / (eta * eta);
   if (sin2_t >= 1) {
@@ -180,6 +198,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       if (l.pure && (lobe == 1 || lobe == 3)) {
         out.delta = true;
         out.transmitted = lobe == 3;
+        out.straight = lobe == 3;
         out.wi = lobe == 1 ? reflect(wo, n) : -wo;
         out.weight = (lobe == 1 ? l.specular_reflect : l.specular_transmit) / l.p[lobe];
         out.pdf = l.p[lobe];
@@ -231,6 +250,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
         out.weight = trans / (1 - pr);
         out.pdf = 1 - pr;
         out.transmitted = true;
+        out.straight = true;
       }
       return true;
     }
@@ -257,6 +277,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       out.weight = Rgb(1.0f);
       out.pdf = 1;
       out.transmitted = true;
+      out.straight = true;
       return true;
     case MaterialKind::light:
     case MaterialKind::glow:

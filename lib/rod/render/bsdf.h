@@ -15,6 +15,9 @@ struct BsdfSample {
   float pdf = 0;       ///< solid-angle pdf; meaningless for delta lobes
   bool delta = false;  ///< mirror, glass, refraction, pass-through: no MIS, no NEE
   bool transmitted = false;
+  /// Passed straight through, undeflected (thin glass, pure specular `trans`): the path
+  /// keeps the direction it had, so next-event estimation can see through such surfaces.
+  bool straight = false;
 };
 
 /// f |cos| for a pair of directions, and the pdf with which sample_bsdf picks wi.
@@ -33,6 +36,12 @@ float radiance_fresnel_estimate(float cos_incidence);
 /// both faces, absorption along the refracted path, all interreflections summed.
 void thin_glass(const Rgb& transmissivity, float ior, float cos_incidence, Rgb& reflect,
                 Rgb& transmit);
+
+/// Transmittance along a shadow ray through a surface of material `m` at the cosine
+/// `cos_incidence`, for surfaces that pass light straight through (thin glass, pure
+/// specular transmission of `trans`); black for everything else. The straight-through
+/// part is exact: the transmitted direction is the incident one.
+Rgb straight_transmittance(const Material& m, float cos_incidence);
 
 /// Unpolarised Fresnel reflectance of a dielectric boundary (eta = n_t / n_i); sets
 /// cos_t to the refracted cosine, returns 1 on total internal reflection.

@@ -15,6 +15,28 @@ float power_heuristic(float a, float b) {
 
 bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && std::isfinite(c.b); }
 
+/// What reaches the end of a shadow ray: 1 when nothing is in the way, the product of the
+/// straight-through transmittances when only thin glass (or pure specular `trans`) is,
+/// 0 when anything opaque is. As Radiance lets source rays through glass; exact, since
+/// such surfaces do not deflect light.
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
+  if (!scene.occluded(ray)) return Rgb(1.0f);
+  Rgb t(1.0f);
+  const auto materials = scene.materials();
+  for (int crossings = 0; crossings < 16; ++crossings) {
+    SurfaceHit hit;
+    if (!scene.intersect(ray, hit)) return t;
+    ++counters.shadow;
+    const Material& m = materials[hit.material];
+    t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
+    if (t.is_black()) return t;
+    const float travelled = hit.t;
+    ray = spawn_ray(scene, hit.position, hit.normal, ray.dir, ray.tfar - travelled);
+    if (ray.tfar <= 0) return t;
+  }
+  return {};
+}
+
 }  // namespace
 
 Ray spawn_ray(const Scene& scene, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float tfar) {
@@ -82,9 +104,12 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
             shadow.tfar = len * (1 - 1e-4f);
           }
           ++counters.shadow;
-          if (shadow.tfar > 0 && !scene.occluded(shadow)) {
-            const float w = power_heuristic(ls.pdf, bsdf_pdf);
-            radiance += beta * f * ls.radiance * (w / ls.pdf);
+          if (shadow.tfar > 0) {
+            const Rgb through = shadow_transmittance(scene, shadow, counters);
+            if (!through.is_black()) {
+              const float w = power_heuristic(ls.pdf, bsdf_pdf);
+              radiance += beta * f * through * ls.radiance * (w / ls.pdf);
+            }
           }
         }
       }
@@ -95,7 +120,10 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     if (!finite(beta) || beta.is_black()) break;
     if (m.kind == MaterialKind::dielectric && bs.transmitted)
       medium = front ? std::int32_t(hit.material) : -1;
-    if (m.kind != MaterialKind::invisible) {
+    if (!bs.straight) {
+      // A straight pass (thin glass, invisible) is not a new vertex for MIS: next-event
+      // estimation sees through it from the last real vertex, so a light found behind
+      // it is weighted against that vertex's BSDF pdf.
       specular = bs.delta;
       prev_pdf = bs.pdf;
       prev_position = hit.position;
