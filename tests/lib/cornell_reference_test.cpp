@@ -10,7 +10,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <regex>
 
 #include "rod/image/image_io.h"
 #include "rod/render/renderer.h"
@@ -72,14 +71,19 @@ struct Reference {
 };
 
 Reference find_black_emitter_reference() {
-  const std::regex name("mitsuba-black-emitter-([0-9]+)spp\\.exr");
+  // mitsuba-black-emitter-<spp>spp.exr (no std::regex: GCC 12 warns inside it under ASan)
+  const std::string prefix = "mitsuba-black-emitter-", suffix = "spp.exr";
   Reference best;
   const fs::path dir = test::source_dir() / "scenes" / "cornell-reference";
   if (!fs::exists(dir)) return best;
   for (const auto& e : fs::directory_iterator(dir)) {
-    std::smatch m;
     const std::string f = e.path().filename().string();
-    if (std::regex_match(f, m, name) && std::stoi(m[1]) > best.spp) best = {e.path(), std::stoi(m[1])};
+    if (f.size() <= prefix.size() + suffix.size() || f.rfind(prefix, 0) != 0 ||
+        f.compare(f.size() - suffix.size(), suffix.size(), suffix) != 0)
+      continue;
+    const std::string digits = f.substr(prefix.size(), f.size() - prefix.size() - suffix.size());
+    if (digits.find_first_not_of("0123456789") != std::string::npos || digits.size() > 7) continue;
+    if (std::stoi(digits) > best.spp) best = {e.path(), std::stoi(digits)};
   }
   return best;
 }
