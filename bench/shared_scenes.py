@@ -126,6 +126,9 @@ class Scene:
     loads: bool = True      # False: RoD is expected to refuse it
     exposure: float | None = None  # pictures: None = log-average to 0.18, else this factor
     neutral_control: bool = False  # also run rpict on a pattern-free copy
+    # Luminance above which a pixel of the rpict image sees a light source (then also
+    # compared without those pixels, dilated by one pixel); None: not done.
+    emitter_luminance: float | None = None
     root: Path = SHARED
 
 
@@ -144,7 +147,7 @@ SCENES = [
            ("-ab 8 -aa .1 -ad 1024 -as 512 -ar 128 -lw 1e-4 -ps 1 (README converged)",
             ["-ab", "8", "-aa", ".1", "-ad", "1024", "-as", "512", "-ar", "128",
              "-lw", "1e-4", "-ps", "1"])],
-          matched_lr=[2], oconv_options=[], exposure=1.0),
+          matched_lr=[2], oconv_options=[], exposure=1.0, emitter_luminance=3.0),
     Scene("office_night", Path("office/obj/office"),
           ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp", "picture"],
           "../../office.vf", ".:../../lib", OFFICE_RPICT, matched_lr=[1, 2],
@@ -475,6 +478,7 @@ def summarize(rows: list[dict]) -> dict[str, list[dict]]:
         for k in ("seconds", "cpu_seconds", "seconds_total", "seconds_render", "rays",
                   "rays_per_s", "mean_luminance"):
             s[k] = median([num(r[k]) for r in rs])
+        s["rays_per_cpu_s"] = median([num(r["rays"]) / num(r["cpu_seconds"]) for r in rs])
         s["seconds_min"] = min(num(r["seconds"]) for r in rs)
         s["seconds_max"] = max(num(r["seconds"]) for r in rs)
         out.setdefault(scene, []).append(s)
@@ -491,6 +495,17 @@ def f(x, spec) -> str:
 
 def rays_text(x) -> str:
     return "–" if x != x else f"{x / 1e6:.2f} M"
+
+
+def util_text(rows: list[dict]) -> str:
+    """Share of a core each thread got: min, median, max over the render rows."""
+    u = sorted(num(r["cpu_seconds"]) / (num(r["seconds"]) * num(r["threads"])) for r in rows
+               if r["renderer"] in RENDERERS and r["exit_status"] == "0"
+               and num(r["seconds"]) > 1)
+    u = [x for x in u if x == x]
+    if not u:
+        return "an unknown share"
+    return f"{u[0]:.2f}–{u[-1]:.2f} (median {statistics.median(u):.2f})"
 
 
 def short(setting: str) -> str:
@@ -532,18 +547,21 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: di
              "render loop alone (stats JSON `seconds_render`); **rays/s** RoD: all rays "
              "(camera+shadow+bounce) / render s over 2 threads, rpict: the rays of its "
              "final `-t` report (every ray, shadow and ambient included) / wall s on 1 "
-             "thread. **× rpict** columns: RoD wall s / rpict wall s, and RoD CPU s / "
-             "rpict CPU s, at each rpict setting. On this busy machine a process got "
-             "only 0.3–0.5 of a core per thread, so wall times are 2–3× what an idle "
-             "machine gives and move by tens of percent between runs (min–max shown); "
-             "compare within a table, not with other machines.")
+             "thread; **rays / CPU s** the same rays over CPU s, which the machine's load "
+             "moves less (a ray is not the same work in both: rpict's carry patterns and "
+             "the ambient cache). **× rpict** columns: RoD wall s / rpict wall s, and RoD CPU s / "
+             "rpict CPU s, at each rpict setting. On this busy machine a thread got "
+             f"{util_text(rows)} of a core (CPU s / (wall s × threads) over the runs), so "
+             "wall times are up to several times what an idle machine gives and move by "
+             "tens of percent between runs (min–max shown); CPU seconds are steadier. "
+             "Compare within a table, not with other machines.")
     L.append("")
     warnings = extra.get("warnings", {})
     for scene, ss in summary.items():
         rp = [s for s in ss if s["renderer"] == "rpict"]
         head = ("| renderer | setting | spp | runs | wall s (median) | min–max | CPU s | "
-                "render s | rays | rays/s | mean L |")
-        sep = "|---|---|---|---|---|---|---|---|---|---|---|"
+                "render s | rays | rays/s | rays / CPU s | mean L |")
+        sep = "|---|---|---|---|---|---|---|---|---|---|---|---|"
         for s in rp:
             head += f" × rpict `{short(s['setting'])}` wall / CPU |"
             sep += "---|"
@@ -553,7 +571,8 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: di
                     f"{f(s['seconds'], '.2f')} | {f(s['seconds_min'], '.1f')}–"
                     f"{f(s['seconds_max'], '.1f')} | {f(s['cpu_seconds'], '.2f')} | "
                     f"{f(s['seconds_render'], '.2f')} | {rays_text(s['rays'])} | "
-                    f"{f(s['rays_per_s'] / 1e6, '.2f')} M | {f(s['mean_luminance'], '.4g')} |")
+                    f"{f(s['rays_per_s'] / 1e6, '.2f')} M | "
+                    f"{f(s['rays_per_cpu_s'] / 1e6, '.2f')} M | {f(s['mean_luminance'], '.4g')} |")
             for r in rp:
                 if s["renderer"] == "rod":
                     line += (f" {f(s['seconds'] / r['seconds'], '.3g')} / "
@@ -588,8 +607,8 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: di
         L.append("")
         L.append("| scene | RoD setting | spp | RoD mean L | rpict | rpict mean L | "
                  "RoD / rpict (mean) | RoD / rpict (median pixel) | 10 brightest px: "
-                 "RoD / rpict |")
-        L.append("|---|---|---|---|---|---|---|---|---|")
+                 "RoD / rpict | RoD / rpict (mean without the pixels that see the light) |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|")
         for scene, entries in luminance.items():
             for e in entries:
                 L.append(f"| {scene} | `{e['rod_setting']}` | {e['rod_spp']} | {e['rod']:.4g} | "
@@ -597,7 +616,9 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: di
                          f"**{e['ratio']:.3f}** | "
                          f"{f(e.get('median_ratio', float('nan')), '.3f')} | "
                          f"{f(100 * e.get('top10_rod', float('nan')), '.1f')} % / "
-                         f"{f(100 * e.get('top10_rpict', float('nan')), '.1f')} % |")
+                         f"{f(100 * e.get('top10_rpict', float('nan')), '.1f')} % | "
+                         + (f"{e['no_emitter_ratio']:.3f} ({e['emitter_pixels']} px left out) |"
+                            if "no_emitter_ratio" in e else "– |"))
         L.append("")
     for scene, png in pictures.items():
         rel = os.path.relpath(png, md_dir)
@@ -620,6 +641,13 @@ def top_share(lum: np.ndarray, n: int = 10) -> float:
     """Share of the image's summed luminance held by its n brightest pixels."""
     flat = np.sort(lum.ravel())[::-1]
     return float(flat[:n].sum() / flat.sum()) if flat.sum() > 0 else float("nan")
+
+
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """Grow a boolean mask by one pixel (3 x 3)."""
+    p = np.pad(mask, 1)
+    h, w = mask.shape
+    return np.any([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
 
 
 def box_mean(x: np.ndarray, k: int) -> np.ndarray:
@@ -646,7 +674,9 @@ def draw_comparison(title: str, panels: list[tuple[str, np.ndarray]],
         ax.imshow(im.to_srgb(image, exposure), interpolation="nearest")
         ax.set_title(f"{textwrap.fill(label, 52)}\nmean L {im.luminance(image).mean():.4g}",
                      fontsize=9)
-        ax.axis("off")
+        ax.set_xticks([])  # keep the frame: a clipped-white window must not merge with
+        ax.set_yticks([])  # the page
+
     for ax, (label, a, b) in zip(axes[len(panels):], ratios):
         la, lb = box_mean(im.luminance(a), k), box_mean(im.luminance(b), k)
         ratio = np.log2(np.maximum(la, 1e-9) / np.maximum(lb, 1e-9))
@@ -686,20 +716,24 @@ def scene_pictures(scene: Scene, summary: list[dict], images: dict, results: Pat
         return None
     panels += [(f"rpict {label}", x) for label, x in rp]
     ratios = [(f"L RoD {top['spp']} spp / L rpict {short(rp[-1][0])}", rod, rp[-1][1])]
-    last_ab = re.search(r"-ab (\d+)", rp[-1][0])
-    matched = image("rod", f"path -lr {last_ab.group(1)}", MATCHED_SPP) if last_ab else None
-    neutral = [(label, image("rpict-neutral", label)) for label, _ in scene.rpict]
-    neutral = [(label, x) for label, x in neutral if x is not None]
+    neutral = {label: image("rpict-neutral", label) for label, _ in scene.rpict}
+    neutral = {label: x for label, x in neutral.items() if x is not None}
     if neutral:
-        label, x = neutral[-1]
+        label = list(neutral)[-1]
         panels.append((f"rpict-neutral {label} (patterns and textures neutral: the scene "
-                       "as RoD reads it)", x))
-        if matched is not None:
-            ratios.append((f"L RoD -lr {last_ab.group(1)} {MATCHED_SPP} spp / L rpict-neutral "
-                           f"{short(label)}", matched, x))
-    elif matched is not None:
-        ratios.append((f"L RoD -lr {last_ab.group(1)} {MATCHED_SPP} spp / L rpict "
-                       f"{short(rp[-1][0])}", matched, rp[-1][1]))
+                       "as RoD reads it)", neutral[label]))
+    # The bounce-matched map: the last rpict setting -ab N with a RoD -lr N image, against
+    # its pattern-free version where there is one.
+    for label, x in reversed(rp):
+        ab = re.search(r"-ab (\d+)", label)
+        matched = image("rod", f"path -lr {ab.group(1)}", MATCHED_SPP) if ab else None
+        if matched is None:
+            continue
+        ref_name, ref = ((f"rpict-neutral {short(label)}", neutral[label]) if label in neutral
+                         else (f"rpict {short(label)}", x))
+        ratios.append((f"L RoD -lr {ab.group(1)} {MATCHED_SPP} spp / L {ref_name}",
+                       matched, ref))
+        break
     if scene.exposure is None:
         exposure = log_average_exposure(rp[0][1])
         how = f"log-average of rpict {short(rp[0][0])} → 0.18, as the shared previews"
@@ -734,6 +768,10 @@ def luminance_entries(scene: Scene, summary: list[dict], images: dict) -> list[d
                 lb = im.luminance(im.read_image(images[kb]))
                 e.update(median_ratio=float(np.median(la) / np.median(lb)),
                          top10_rod=top_share(la), top10_rpict=top_share(lb))
+                if scene.emitter_luminance is not None:
+                    keep = ~dilate(lb > scene.emitter_luminance)
+                    e["no_emitter_ratio"] = float(la[keep].mean() / lb[keep].mean())
+                    e["emitter_pixels"] = int((~keep).sum())
             out.append(e)
     return out
 
@@ -844,12 +882,12 @@ def main(argv: list[str] | None = None) -> int:
         rod = args.work / "rod"
         if "rod" in renderers:
             shutil.copy2(args.rod, rod)
-        commit = git_commit() if "rod" in renderers else ""
+        commit = git_commit()
         base = {"commit": commit, "machine": machine_name(), "date": today}
         new_rows: list[dict] = []
         configs = build_configs(args, scenes, rod, renderers, spp_list, base, new_rows, extra)
         print(f"{len(configs)} configurations, up to {args.runs} runs each; commit "
-              f"{commit or '-'}; {base['machine']}", flush=True)
+              f"{commit}; {base['machine']}", flush=True)
         for run in range(max([args.runs, args.neutral_runs])):
             for c in configs:
                 if c.done >= c.max_runs:

@@ -7,6 +7,6 @@ bash deploy/setup-debian12.sh
 cmake --preset release
 cmake --build --preset release -j "$(nproc)" --target rod
 mkdir -p out
-./build/release/client/rod render scenes/demo/demo.rad -vf scenes/demo/demo.vf -x 640 -y 480 \
-  --spp 64 -lr -1 -o out/demo.exr -o out/demo.png --stats out/demo-stats.json
+./build/release/client/rod render scenes/demo/demo.rad -vf scenes/demo/demo.vf -x 480 -y 360 \
+  --spp 32 -lr -1 -o out/demo.exr -o out/demo.png --stats out/demo-stats.json
 echo "demo: $(pwd)/out/demo.exr (linear HDR), $(pwd)/out/demo.png (preview), $(pwd)/out/demo-stats.json"
