@@ -21,6 +21,7 @@ bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && s
 /// such surfaces do not deflect light.
 Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
   if (!scene.occluded(ray)) return Rgb(1.0f);
+  if (!scene.has_straight_transmitters()) return {};
   Rgb t(1.0f);
   const auto materials = scene.materials();
   for (int crossings = 0; crossings < 16; ++crossings) {

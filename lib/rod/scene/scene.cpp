@@ -383,6 +383,11 @@ struct SceneBuilder {
     scene.m_stats.quadrics = std::int64_t(impl.quadrics.size());
     compute_bounds();
     assign_light_probabilities();
+    for (const Material& m : scene.m_materials)
+      if (m.kind == MaterialKind::glass ||
+          (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
+           m.transmissivity > 0 && m.transmitted_specular > 0))
+        scene.m_straight_transmitters = true;
     scene.m_stats.lights = std::int64_t(scene.m_lights.size());
     auto embree = EmbreeScene::build(impl.vertices, impl.triangles, impl.quadrics);
     if (!embree) return unexpected(embree.error());

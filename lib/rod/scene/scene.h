@@ -95,6 +95,9 @@ class Scene {
   Vec3f bounds_max() const { return m_bounds_max; }
   /// A length that scales ray offsets: the larger of 1 and the largest coordinate.
   float scale() const { return m_scale; }
+  /// True when some surface passes light straight through (glass, pure specular trans):
+  /// only then must a blocked shadow ray look at what blocks it.
+  bool has_straight_transmitters() const { return m_straight_transmitters; }
 
   /// Pdf in solid angle with which next-event estimation would choose `direction`
   /// from `from` towards light `light_index` hit at `hit_position` (front side).
@@ -115,6 +118,7 @@ class Scene {
   SceneStats m_stats;
   Vec3f m_bounds_min, m_bounds_max;
   float m_scale = 1;
+  bool m_straight_transmitters = false;
   friend struct SceneBuilder;
 };
 
