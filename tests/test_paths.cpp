@@ -1,5 +1,6 @@
 #include "test_paths.h"
 
+#include <cstdio>
 #include <cstdlib>
 #include <string>
 
@@ -23,6 +24,45 @@ std::filesystem::path temp_dir(const char* test_name) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+std::string command_output(const std::string& shell_command) {
+  std::string out;
+  if (FILE* p = ::popen(shell_command.c_str(), "r")) {
+    char buf[4096];
+    std::size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+    ::pclose(p);
+  }
+  return out;
+}
+
+namespace {
+
+/// The folder of the pyradiance package that `python` imports; empty when it imports none.
+std::filesystem::path pyradiance_dir(const std::string& python) {
+  std::string dir = command_output(
+      python + " -c 'import pyradiance,os;print(os.path.dirname(pyradiance.__file__))'"
+               " 2>/dev/null");
+  while (!dir.empty() && (dir.back() == '\n' || dir.back() == '\r')) dir.pop_back();
+  return dir;
+}
+
+bool holds(const std::filesystem::path& dir, const char* tool) {
+  return !dir.empty() && std::filesystem::exists(dir / tool);
+}
+
+}  // namespace
+
+std::filesystem::path radiance_bin_dir(const char* tool) {
+  if (const char* env = std::getenv("ROD_RADIANCE_BIN"); env && holds(env, tool)) return env;
+  // Each lookup spawns python: done once per process, the system's only when needed.
+  static const std::filesystem::path venv =
+      pyradiance_dir((source_dir() / "bench/.venv/bin/python3").string());
+  if (!venv.empty() && holds(venv / "bin", tool)) return venv / "bin";
+  static const std::filesystem::path system = pyradiance_dir("python3");
+  if (!system.empty() && holds(system / "bin", tool)) return system / "bin";
+  return {};
 }
 
 }  // namespace rod::test

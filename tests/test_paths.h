@@ -1,6 +1,7 @@
 #pragma once
 /// Where the tests find their inputs on any checkout.
 #include <filesystem>
+#include <string>
 
 namespace rod::test {
 
@@ -12,5 +13,12 @@ std::filesystem::path shared_scenes_dir();
 std::filesystem::path cli_path();
 /// A fresh, empty temporary folder for one test (removed at exit by the OS's tmp policy).
 std::filesystem::path temp_dir(const char* test_name);
+/// All that `shell_command` writes to stdout (popen, read to the end, pclose); empty when
+/// the shell cannot be started.
+std::string command_output(const std::string& shell_command);
+/// The folder holding Radiance's executable `tool`: $ROD_RADIANCE_BIN, else pyradiance's
+/// bin folder as `import pyradiance` finds it in <source>/bench/.venv/bin/python3, else in
+/// the system python3; empty when none holds `tool`.
+std::filesystem::path radiance_bin_dir(const char* tool);
 
 }  // namespace rod::test

@@ -137,34 +137,8 @@ TEST(Genbox, TessellatingOptionsAreLeftToTheRealProgram) {
 
 // ---- peer: Radiance's own genbox, when pyradiance's binaries can be found ----
 
-std::string run_output(const std::string& command) {
-  std::string out;
-  if (FILE* p = ::popen(command.c_str(), "r")) {
-    char buf[4096];
-    std::size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-    ::pclose(p);
-  }
-  return out;
-}
-
-/// pyradiance's bin folder: $ROD_RADIANCE_BIN, else `import pyradiance` in the bench venv
-/// or the system python; empty when there is none.
-std::string radiance_bin_dir() {
-  if (const char* env = std::getenv("ROD_RADIANCE_BIN")) return env;
-  const std::string venv = (test::source_dir() / "bench/.venv/bin/python3").string();
-  for (const std::string& python : {venv, std::string("python3")}) {
-    std::string dir = run_output(python +
-                                 " -c 'import pyradiance,os;print(os.path.dirname(pyradiance.__file__))'"
-                                 " 2>/dev/null");
-    while (!dir.empty() && (dir.back() == '\n' || dir.back() == '\r')) dir.pop_back();
-    if (!dir.empty() && std::filesystem::exists(dir + "/bin/genbox")) return dir + "/bin";
-  }
-  return {};
-}
-
 TEST(GenboxPeer, SameObjectsAsRadiancesGenbox) {
-  const std::string bin = radiance_bin_dir();
+  const std::string bin = test::radiance_bin_dir("genbox").string();
   if (bin.empty()) GTEST_SKIP() << "Radiance's genbox not found (pip install pyradiance, or set ROD_RADIANCE_BIN)";
   for (const auto& args :
        {words({"m", "b", "1", "2", "3"}), words({"m", "box", ".75", "26", "1.5", "-i"}),
@@ -173,7 +147,7 @@ TEST(GenboxPeer, SameObjectsAsRadiancesGenbox) {
         words({"m", "b", "3", "1", "7", "-i", "-b", ".3"})}) {
     std::string cmd = bin + "/genbox";
     for (const auto& a : args) cmd += " " + a;
-    const std::string text = "void plastic m 0 0 5 .5 .5 .5 0 0\n" + run_output(cmd + " 2>/dev/null");
+    const std::string text = "void plastic m 0 0 5 .5 .5 .5 0 0\n" + test::command_output(cmd + " 2>/dev/null");
     auto theirs = parse_radiance_text(text, "genbox-output", {});
     ASSERT_TRUE(theirs) << theirs.error().message;
     auto ours = run_genbox(args);

@@ -179,15 +179,8 @@ TEST(ImageIo, HdrHeaderCarriesViewExposureAndSoftware) {
 }
 
 std::string find_radiance_tool(const char* tool) {
-  const char* env = std::getenv("ROD_RADIANCE_BIN");
-  if (env && fs::exists(fs::path(env) / tool)) return (fs::path(env) / tool).string();
-  std::error_code ec;
-  const fs::path venv_lib = test::source_dir() / "bench/.venv/lib";
-  if (fs::exists(venv_lib, ec))
-    for (const auto& e : fs::directory_iterator(venv_lib, ec))
-      if (fs::exists(e.path() / "site-packages/pyradiance/bin" / tool))
-        return (e.path() / "site-packages/pyradiance/bin" / tool).string();
-  return {};
+  const fs::path bin = test::radiance_bin_dir(tool);
+  return bin.empty() ? std::string() : (bin / tool).string();
 }
 
 /// The values Radiance's pvalue decodes from a picture, top row first.

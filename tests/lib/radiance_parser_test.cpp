@@ -485,31 +485,10 @@ TEST(RadianceParserScenes, CornellBoxHasItsObjects) {
   ASSERT_EQ(s->files_read.size(), 1u);
 }
 
-std::string run_output(const std::string& command) {
-  std::string out;
-  if (FILE* p = ::popen(command.c_str(), "r")) {
-    char buf[4096];
-    std::size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-    ::pclose(p);
-  }
-  return out;
-}
-
 /// pyradiance's bin folder ($ROD_RADIANCE_BIN, else from the bench venv or python3), put
 /// first on PATH for the commands the office and cabin scenes run; empty when absent.
 std::string radiance_on_path() {
-  std::string bin;
-  if (const char* env = std::getenv("ROD_RADIANCE_BIN")) bin = env;
-  const std::string venv = (test::source_dir() / "bench/.venv/bin/python3").string();
-  for (const std::string& python : {venv, std::string("python3")}) {
-    if (!bin.empty()) break;
-    std::string dir = run_output(python +
-                                 " -c 'import pyradiance,os;print(os.path.dirname(pyradiance.__file__))'"
-                                 " 2>/dev/null");
-    while (!dir.empty() && (dir.back() == '\n' || dir.back() == '\r')) dir.pop_back();
-    if (!dir.empty() && fs::exists(dir + "/bin/gensky")) bin = dir + "/bin";
-  }
+  const std::string bin = test::radiance_bin_dir("gensky").string();
   if (bin.empty()) return bin;
   const char* path = std::getenv("PATH");
   const std::string now = path ? path : "";
@@ -568,7 +547,7 @@ TEST(RadianceParserScenes, OfficeExpandsAsRadiancesXformExpandsIt) {
   // Radiance's xform with no transform writes every file with its commands expanded.
   std::string cmd = "cd '" + dir.string() + "' && '" + bin + "/xform'";
   for (const auto& f : kOfficeNight) cmd += " " + f.string();
-  auto theirs = parse_radiance_text(run_output(cmd + " 2>/dev/null"), "xform-output", {});
+  auto theirs = parse_radiance_text(test::command_output(cmd + " 2>/dev/null"), "xform-output", {});
   ASSERT_TRUE(theirs) << theirs.error().message;
   LoadOptions options;
   options.working_dir = dir;

@@ -368,29 +368,8 @@ TEST(View, ViewFileHeaderEndsAtTheFirstEmptyLine) {
 // right; directions scaled to the aft plane when -va is set; zeros outside the view).
 
 std::string find_vwrays() {
-  namespace fs = std::filesystem;
-  const auto has = [](const fs::path& dir) { return fs::exists(dir / "vwrays"); };
-  if (const char* env = std::getenv("ROD_RADIANCE_BIN"); env && has(env))
-    return (fs::path(env) / "vwrays").string();
-  std::error_code ec;
-  const fs::path venv_lib = test::source_dir() / "bench/.venv/lib";
-  if (fs::exists(venv_lib, ec)) {
-    for (const auto& entry : fs::directory_iterator(venv_lib, ec)) {
-      const fs::path bin = entry.path() / "site-packages/pyradiance/bin";
-      if (has(bin)) return (bin / "vwrays").string();
-    }
-  }
-  if (FILE* p = popen("python3 -c 'import os, pyradiance; "
-                      "print(os.path.dirname(pyradiance.__file__))' 2>/dev/null",
-                      "r")) {
-    char buf[4096] = {};
-    const bool got = std::fgets(buf, sizeof buf, p) != nullptr;
-    pclose(p);
-    std::string dir = got ? buf : "";
-    while (!dir.empty() && (dir.back() == '\n' || dir.back() == '\r')) dir.pop_back();
-    if (!dir.empty() && has(fs::path(dir) / "bin")) return (fs::path(dir) / "bin/vwrays").string();
-  }
-  return {};
+  const std::filesystem::path bin = test::radiance_bin_dir("vwrays");
+  return bin.empty() ? std::string() : (bin / "vwrays").string();
 }
 
 std::string shell_quote(const std::string& s) {

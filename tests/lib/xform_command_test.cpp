@@ -337,30 +337,6 @@ TEST(RadianceNumbers, WordsAsRadianceReadsThem) {
 
 // ---- peer: Radiance's own xform, when pyradiance's binaries can be found ----
 
-std::string run_output(const std::string& command) {
-  std::string out;
-  if (FILE* p = ::popen(command.c_str(), "r")) {
-    char buf[4096];
-    std::size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-    ::pclose(p);
-  }
-  return out;
-}
-
-std::string radiance_bin_dir() {
-  if (const char* env = std::getenv("ROD_RADIANCE_BIN")) return env;
-  const std::string venv = (test::source_dir() / "bench/.venv/bin/python3").string();
-  for (const std::string& python : {venv, std::string("python3")}) {
-    std::string dir = run_output(python +
-                                 " -c 'import pyradiance,os;print(os.path.dirname(pyradiance.__file__))'"
-                                 " 2>/dev/null");
-    while (!dir.empty() && (dir.back() == '\n' || dir.back() == '\r')) dir.pop_back();
-    if (!dir.empty() && std::filesystem::exists(dir + "/bin/xform")) return dir + "/bin";
-  }
-  return {};
-}
-
 constexpr const char* kEveryType = R"(void plastic red 0 0 5 .5 .1 .1 0 0
 void plastic newmat 0 0 5 .5 .5 .5 0 0
 void brightfunc grain 4 grain woodpat.cal -s .1 0 0
@@ -384,7 +360,7 @@ red2 polygon wall 0 0 9 0 0 0 0 1 0 0 0 1
 )";
 
 TEST(XformPeer, SameObjectsAsRadiancesXform) {
-  const std::string bin = radiance_bin_dir();
+  const std::string bin = test::radiance_bin_dir("xform").string();
   if (bin.empty()) GTEST_SKIP() << "Radiance's xform not found (pip install pyradiance, or set ROD_RADIANCE_BIN)";
   const auto dir = test::temp_dir("xform_peer");
   std::ofstream(dir / "t.rad") << kEveryType;
@@ -395,7 +371,7 @@ TEST(XformPeer, SameObjectsAsRadiancesXform) {
         "-n pre -m newmat -a 3 -rz 120 -i 2 -t 1 0 0", "-I -s .5", "-mz -my -mx -s 3",
         "-s -2 -rz 10", "-n a -n b -t 0 0 1 -a 2 -ry 90", "-i 3 -rz 7 -t .1 0 0 -i 0 -s 9"}) {
     const std::string text =
-        run_output("cd " + dir.string() + " && " + bin + "/xform " + args + " t.rad 2>/dev/null");
+        test::command_output("cd " + dir.string() + " && " + bin + "/xform " + args + " t.rad 2>/dev/null");
     auto theirs = parse_radiance_text(text, "xform-output", options);
     ASSERT_TRUE(theirs) << args << ": " << theirs.error().message;
     auto ours = parse_radiance_text(std::string("!xform ") + args + " t.rad\n", "cmd.rad", options);
