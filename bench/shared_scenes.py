@@ -24,7 +24,7 @@ its times).
 Each run is one row of bench/results/shared_scenes/runs.csv:
   renderer, scene, setting, spp, run, seed, threads, seconds, cpu_seconds,
   seconds_total, seconds_render, rays, rays_per_s, mean_luminance, exit_status,
-  message, commit, machine, date
+  message, commit, machine, date, load1
   seconds        wall clock of the whole process (RoD: parse, inline commands, Embree
                  build, render, EXR write; rpict: octree already built), from Python
   cpu_seconds    user + system CPU of that process (and its children)
@@ -37,6 +37,7 @@ Each run is one row of bench/results/shared_scenes/runs.csv:
                  seconds (one thread)
   mean_luminance mean over all pixels of 0.265 R + 0.670 G + 0.065 B (linear radiance,
                  W sr^-1 m^-2, no exposure)
+  load1          the machine's 1-minute load average just before the run
   oconv rows     renderer "oconv" / "oconv-neutral": its wall time, for the record
 Runs go round-robin over the configurations (run 0 of everything, then run 1, ...), so
 that a change in background load touches every configuration alike. A configuration
@@ -96,7 +97,7 @@ DEFAULT_WORK = Path("/tmp/rod_shared_scenes")
 
 COLUMNS = ["renderer", "scene", "setting", "spp", "run", "seed", "threads", "seconds",
            "cpu_seconds", "seconds_total", "seconds_render", "rays", "rays_per_s",
-           "mean_luminance", "exit_status", "message", "commit", "machine", "date"]
+           "mean_luminance", "exit_status", "message", "commit", "machine", "date", "load1"]
 RENDERERS = ["rod", "rpict", "rpict-neutral"]
 
 SPP_DEFAULT = [4, 16, 64, 256]
@@ -518,9 +519,13 @@ def summary_markdown(summary: dict[str, list[dict]], rows: list[dict], extra: di
     machines = sorted({r["machine"] for r in rows})
     dates = sorted({r.get("date", "") for r in rows} - {""})
     L = ["### Every shared scene: RoD `path` and rpict (`bench/shared_scenes.py`)", ""]
+    loads = [num(r.get("load1")) for r in rows if r["renderer"] in RENDERERS]
+    loads = [x for x in loads if x == x]
+    load_text = (f"1-minute load average {min(loads):.1f}–{max(loads):.1f} before the runs"
+                 if loads else extra.get("load_note", "its load not recorded"))
     L.append(f"Machine: {'; '.join(machines)} (`nproc` x `/proc/cpuinfo` model name), a VM "
-             "shared with other work: load average 4–8 on its 2 cores and 12–26 % CPU steal "
-             "during these runs; every process under `nice -n 10`, one render at a time. "
+             f"shared with other work ({load_text}); every process under `nice -n 10`, one "
+             "render at a time. "
              f"RoD at commit {', '.join(commits)} (release preset). "
              f"Date: {', '.join(dates) or dt.date.today().isoformat()}. "
              "Raw rows: [`runs.csv`](results/shared_scenes/runs.csv); regenerate with "
@@ -892,7 +897,9 @@ def main(argv: list[str] | None = None) -> int:
             for c in configs:
                 if c.done >= c.max_runs:
                     continue
+                load1 = os.getloadavg()[0]
                 r = c.run_fn(run)
+                r["load1"] = load1
                 images[(c.scene.name, c.renderer, c.setting, str(c.spp or ""))] = str(r.pop("image"))
                 new_rows.append({**base, "renderer": c.renderer, "scene": c.scene.name,
                                  "setting": c.setting, "spp": c.spp or "", "run": run, **r})
@@ -927,6 +934,9 @@ def main(argv: list[str] | None = None) -> int:
         if png := scene_pictures(scene, ss, images, args.results):
             pictures[scene.name] = png
             print(f"wrote {png}")
+        elif (old := args.results / f"{scene.name}_rod_vs_rpict.png").exists():
+            pictures[scene.name] = old  # images in --work gone: keep the earlier picture
+            print(f"kept {old} (its images are not in {args.work})")
     findings_path = args.results / "findings.md"
     findings = findings_path.read_text() if findings_path.exists() else ""
     text = summary_markdown(summary, rows, extra, luminance, pictures, BENCH, findings)
