@@ -55,6 +55,7 @@ import numpy as np
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 import image_metrics as im  # noqa: E402
+import bench_env  # noqa: E402
 
 ROOT = BENCH.parent
 SHARED_CORNELL = (ROOT / ".." / "shared" / "scenes" / "cornell").resolve()
@@ -98,31 +99,12 @@ def cpu_seconds_self() -> float:
 
 
 def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                             capture_output=True, text=True, check=True)
-        commit = out.stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--",
-                                "lib", "client", "CMakeLists.txt"],
-                               capture_output=True, text=True).stdout.strip()
-        return commit + ("-dirty" if dirty else "")
-    except (subprocess.CalledProcessError, FileNotFoundError):
-        return "none"
+    return bench_env.git_commit(ROOT)
 
 
 def machine_name() -> str:
-    model, mem_gib = "unknown CPU", 0.0
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal"):
-                mem_gib = int(line.split()[1]) / 2**20
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores, {mem_gib:.0f} GiB"
+    m = bench_env.machine()
+    return f"{m['cpu']}, {m['nproc']} cores, {m['mem_gib']:.0f} GiB"
 
 
 def radiance_paths() -> tuple[Path, Path]:

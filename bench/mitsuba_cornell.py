@@ -38,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import image_metrics as im  # noqa: E402
+from bench_env import machine  # noqa: E402
 
 VARIANT = "scalar_rgb"
 WIDTH = HEIGHT = 256
@@ -96,25 +97,6 @@ def versions() -> dict:
     mi = _mi()
     return {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": VARIANT,
             "python": platform.python_version()}
-
-
-def machine() -> dict:
-    model = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    mem_gib = 0.0
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemTotal"):
-                mem_gib = int(line.split()[1]) / 2**20
-    except OSError:
-        pass
-    return {"nproc": os.cpu_count(), "cpu": model, "mem_gib": round(mem_gib, 1)}
 
 
 # --- regions -----------------------------------------------------------------

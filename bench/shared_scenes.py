@@ -88,6 +88,7 @@ import numpy as np
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 import image_metrics as im  # noqa: E402
+import bench_env  # noqa: E402
 
 ROOT = BENCH.parent
 SHARED = (ROOT / ".." / "shared" / "scenes").resolve()
@@ -191,27 +192,12 @@ def scene_env(scene: Scene) -> dict:
 
 
 def git_commit() -> str:
-    try:
-        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                                capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--",
-                                "lib", "client", "CMakeLists.txt"],
-                               capture_output=True, text=True).stdout.strip()
-        return commit + ("-dirty" if dirty else "")
-    except (subprocess.CalledProcessError, FileNotFoundError):
-        return "none"
+    return bench_env.git_commit(ROOT)
 
 
 def machine_name() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} x {model}"
+    m = bench_env.machine()
+    return f"{m['nproc']} x {m['cpu']}"
 
 
 def cpu_seconds_children() -> float:
