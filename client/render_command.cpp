@@ -73,11 +73,9 @@ Expected<void> write_text_atomically(const std::filesystem::path& file, const st
 /// Refuses an output that could not be written after a long render: unknown extension,
 /// or a folder that cannot be made.
 Expected<void> check_output_path(const std::filesystem::path& file) {
-  std::string ext = file.extension().string();
-  for (auto& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-  if (ext != ".exr" && ext != ".hdr" && ext != ".pic" && ext != ".png" && ext != ".jpg" && ext != ".jpeg")
-    return fail(ErrorCode::invalid_input, "-o " + file.string() +
-                                              ": unsupported extension (use .exr, .hdr, .png or .jpg)");
+  if (!format_for_path(file))
+    return fail(ErrorCode::invalid_input, "-o " + file.string() + ": unsupported extension (use " +
+                                              supported_image_extensions() + ")");
   const auto dir = file.parent_path();
   std::error_code ec;
   if (!dir.empty() && !std::filesystem::exists(dir, ec)) {

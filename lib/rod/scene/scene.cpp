@@ -11,6 +11,7 @@
 
 #include "rod/accel/embree_scene.h"
 #include "rod/core/log.h"
+#include "rod/scene/object_types.h"
 #include "rod/scene/polygon_triangulation.h"
 
 namespace rod {
@@ -49,15 +50,15 @@ Scene::~Scene() = default;
 
 namespace {
 
+/// Patterns and textures modify the material below them; RoD skips them (the loader warned).
 bool is_pattern_like(const std::string& type) {
-  static const std::set<std::string> kinds = {
-      "brightfunc", "colorfunc", "brightdata", "colordata", "brighttext", "colortext",
-      "colorpict", "specfunc", "specdata", "specpict", "spectrum", "texfunc", "texdata"};
-  return kinds.count(type) > 0;
+  const auto c = classify_object_type(type);
+  return c && (*c == ObjectClass::pattern || *c == ObjectClass::texture);
 }
 
 bool is_mixture(const std::string& type) {
-  return type == "mixfunc" || type == "mixdata" || type == "mixpict" || type == "mixtext";
+  const auto c = classify_object_type(type);
+  return c && *c == ObjectClass::mixture;
 }
 
 std::string where_of(const RadObject& o) {
