@@ -18,11 +18,13 @@
 #include "rod/core/log.h"
 #include "rod/cache/record_io.h"
 #include "rod/image/image_io.h"
+#include "rod/guidance/selective_render.h"
 #include "rod/render/renderer.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
 #include "rod/view/view_path.h"
 #include "rpict_options.h"
+#include "selective_options.h"
 
 namespace rod::cli {
 namespace {
@@ -150,7 +152,12 @@ int run_render(const std::vector<std::string>& raw_args) {
   app.add_flag("--allow-commands", allow_commands,
                "run inline commands other than xform/genbox through /bin/sh, as oconv does");
   app.add_flag("-q,--quiet", quiet, "no warnings, no progress bar");
+  SelectiveOptions selective_options;
+  add_selective_options(app, selective_options);
   if (const auto status = parse_options(app, *remaining)) return *status;
+  const bool selective_render = selective(selective_options);
+  auto guidance = guidance_settings(selective_options, spp, app.count("--spp") > 0);
+  if (!guidance) return report(guidance.error());
   if (quiet) logger()->set_level(spdlog::level::err);
 
   if (method != "path" && method != "ic")
@@ -273,6 +280,10 @@ int run_render(const std::vector<std::string>& raw_args) {
     logger()->warn("-af {}: not used by --method path", rp.af);
   }
 
+  const std::string rays_label =
+      !selective_options.importance.empty()
+          ? fmt::format("{} {}-{} rpp", selective_options.importance, guidance->min_rays, guidance->max_rays)
+          : fmt::format("{} spp", spp);
   nlohmann::json frames_json = nlohmann::json::array();
   RenderStats total;
   ImageSize size{};
@@ -282,14 +293,29 @@ int run_render(const std::vector<std::string>& raw_args) {
     settings.frame = std::uint32_t(std::max(0, frame_numbers[k]));
     RenderStats stats;
     Expected<Image> image;
+    nlohmann::json guidance_frame;
     {
       const std::string label = sequence
-          ? fmt::format("rod: frame {} ({}/{}) {}x{} {} spp", frame_numbers[k], k + 1, views.size(), size.x, size.y, spp)
-          : fmt::format("rod: {}x{} {} spp", size.x, size.y, spp);
+          ? fmt::format("rod: frame {} ({}/{}) {}x{} {}", frame_numbers[k], k + 1, views.size(), size.x, size.y, rays_label)
+          : fmt::format("rod: {}x{} {}", size.x, size.y, rays_label);
       ProgressBar bar(label);
       ProgressCallback progress;
       if (!quiet) progress = [&bar](std::int64_t done, std::int64_t all) { bar.update(done, all); };
-      image = render_image(**scene, view, size, settings, stats, progress);
+      if (selective_render) {
+        auto maps = plan_guidance(**scene, *description, view, size, settings, *guidance);
+        if (!maps) return report(maps.error());
+        SelectiveStats selective_stats;
+        image = render_selective(**scene, view, size, settings, *maps, *guidance, selective_stats, progress);
+        if (!image) return report(image.error());
+        stats = selective_stats.render;
+        guidance_frame = guidance_json(*maps, *guidance, selective_stats);
+        if (!selective_options.maps_dir.empty()) {
+          const std::string suffix = sequence ? fmt::format("_{:04d}", frame_numbers[k]) : "";
+          if (auto ok = write_guidance_maps(selective_options.maps_dir, suffix, *maps); !ok) return report(ok.error());
+        }
+      } else {
+        image = render_image(**scene, view, size, settings, stats, progress);
+      }
     }
     if (!image) return report(image.error());
     write_options.view_line = view_string(view);
@@ -316,6 +342,7 @@ int run_render(const std::vector<std::string>& raw_args) {
       f["ambient_rays"] = stats.ic.ambient_rays;
       f["seconds_overture"] = stats.seconds_overture;
     }
+    if (selective_render) f["guidance"] = guidance_frame;
     frames_json.push_back(f);
     total.seconds += stats.seconds;
     total.rays += stats.rays;
@@ -351,6 +378,7 @@ int run_render(const std::vector<std::string>& raw_args) {
                   {"distant_sources", ss.distant_sources}, {"degenerate_skipped", ss.degenerate_skipped}};
     j["view"] = view_string(views.front());
     j["frames"] = frames_json;
+    if (selective_render) j["guidance"] = frames_json.back()["guidance"];
     if (ic) {
       const CacheCounters c = cache->counters();
       j["ic"] = {{"settings", ambient_settings_text(is)}, {"deterministic", deterministic},

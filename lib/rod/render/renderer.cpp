@@ -5,7 +5,6 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/blocked_range2d.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
@@ -19,15 +18,20 @@ namespace {
 struct ThreadCounters {
   RayCounters rays;
   IcCounters ic;
+  std::int64_t samples = 0;
 };
 
-/// The samples of one pixel, averaged; `shade` traces one primary ray.
+/// The samples of one pixel, averaged; `shade` traces one primary ray. Sample k of the
+/// pixel always uses Sampler(seed, frame, pixel, k), whatever the pixel's ray count.
 template <class Shade>
 Rgb render_pixel(const View& view, ImageSize size, const RenderSettings& settings,
-                 const FilterSampler& filter, int i, int j, Shade&& shade) {
-  const std::uint64_t pixel = std::uint64_t(j) * std::uint64_t(size.x) + std::uint64_t(i);
+                 const FilterSampler& filter, int i, int j, Shade&& shade, std::int64_t& samples) {
+  const std::size_t pixel = std::size_t(j) * std::size_t(size.x) + std::size_t(i);
+  const int count = settings.rays_per_pixel.empty() ? settings.spp : settings.rays_per_pixel[pixel];
+  const int first = settings.first_sample.empty() ? 0 : settings.first_sample[pixel];
   Rgb sum;
-  for (int k = 0; k < settings.spp; ++k) {
+  double sum_y = 0, sum_y2 = 0;
+  for (int k = first; k < first + count; ++k) {
     Sampler sampler(settings.seed, settings.frame, pixel, std::uint32_t(k));
     float wx = 1, wy = 1;
     const float dx = 0.5f + settings.pixel_jitter * filter.sample(sampler.next(), wx);
@@ -35,59 +39,89 @@ Rgb render_pixel(const View& view, ImageSize size, const RenderSettings& setting
     const auto primary = pixel_ray(view, size, i, j, dx, dy);
     if (!primary) continue;  // outside a fisheye's circle: black
     const Ray ray{Vec3f(primary->org), Vec3f(primary->dir), 0.0f, float(std::min(primary->tmax, 1e30))};
-    sum += shade(ray, sampler) * (wx * wy);
+    const Rgb value = shade(ray, sampler) * (wx * wy);
+    sum += value;
+    const double y = brightness(value);
+    sum_y += y;
+    sum_y2 += y * y;
   }
-  return sum / float(settings.spp);
+  samples += count;
+  if (settings.variance) {
+    // The variance of the mean of `count` samples: the sample variance over count.
+    float variance = 0;
+    if (count > 1) {
+      const double mean = sum_y / count;
+      variance = float(std::max(0.0, (sum_y2 - count * mean * mean) / (count - 1)) / count);
+    }
+    settings.variance->at(i, j) = variance;
+  }
+  return count > 0 ? sum / float(count) : Rgb{};
 }
 
 /// The pixels of `r` into `image` (when given), with `cache` for ic.
 void render_block(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
-                  const FilterSampler& filter, int x0, int x1, int y0, int y1, IrradianceCache* cache,
+                  const FilterSampler& filter, const PixelRect& r, IrradianceCache* cache,
                   AmbientAverage* average, Image* image, ThreadCounters& local) {
-  for (int j = y0; j < y1; ++j) {
-    for (int i = x0; i < x1; ++i) {
+  for (int j = r.y0; j < r.y1; ++j) {
+    for (int i = r.x0; i < r.x1; ++i) {
       Rgb value;
       if (settings.method == Method::path) {
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_path(scene, ray, s, settings.path, local.rays);
-        });
+        }, local.samples);
       } else {
         const IcContext context{scene, settings.ic, *cache, average};
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_ic(context, ray, s, local.rays, local.ic);
-        });
+        }, local.samples);
       }
       if (image) image->set(i, j, value);
     }
   }
 }
 
-/// Deterministic ic pass: fixed tiles in parallel, each writing only its own cache over
-/// the shared one, merged afterwards in tile order.
-void render_tiles_deterministic(const Scene& scene, const View& view, ImageSize size,
-                                const RenderSettings& settings, const PixelRect& rect, int tile,
-                                Image* image, tbb::enumerable_thread_specific<ThreadCounters>& counters,
-                                AmbientAverage* average, const std::function<void(std::int64_t)>& on_done) {
+/// The tiles to render `rect` in: the given ones clipped to it, or a grid of `grid` pixels.
+std::vector<PixelRect> schedule_tiles(const RenderSettings& settings, const PixelRect& rect, int grid) {
+  std::vector<PixelRect> tiles;
+  if (!settings.tiles.empty()) {
+    for (const PixelRect& t : settings.tiles) {
+      const PixelRect c{std::max(t.x0, rect.x0), std::max(t.y0, rect.y0), std::min(t.x1, rect.x1),
+                        std::min(t.y1, rect.y1)};
+      if (!c.empty()) tiles.push_back(c);
+    }
+    return tiles;
+  }
+  for (int y = rect.y0; y < rect.y1; y += grid)
+    for (int x = rect.x0; x < rect.x1; x += grid)
+      tiles.push_back({x, y, std::min(rect.x1, x + grid), std::min(rect.y1, y + grid)});
+  return tiles;
+}
+
+/// Renders `tiles` in parallel, one task per tile, timing each into `seconds` (when given). Deterministic ic: each tile writes
+/// only its own cache over the shared one, merged afterwards in tile order.
+void render_tiles(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
+                  const std::vector<PixelRect>& tiles, bool tile_local_caches, Image* image,
+                  tbb::enumerable_thread_specific<ThreadCounters>& counters, AmbientAverage* average,
+                  const std::function<void(std::int64_t)>& on_done, std::vector<double>* seconds) {
   const FilterSampler filter(settings.filter);
-  const int tiles_x = (rect.x1 - rect.x0 + tile - 1) / tile;
-  const int tiles_y = (rect.y1 - rect.y0 + tile - 1) / tile;
-  const int count = tiles_x * tiles_y;
-  IrradianceCache& global = *settings.cache;
-  std::vector<std::unique_ptr<IrradianceCache>> locals(static_cast<std::size_t>(count));
+  const int count = int(tiles.size());
+  std::vector<std::unique_ptr<IrradianceCache>> locals(tile_local_caches ? tiles.size() : 0);
   tbb::parallel_for(tbb::blocked_range<int>(0, count, 1), [&](const tbb::blocked_range<int>& r) {
     for (int t = r.begin(); t < r.end(); ++t) {
-      const int tx = t % tiles_x, ty = t / tiles_x;
-      const int x0 = rect.x0 + tx * tile, y0 = rect.y0 + ty * tile;
-      const int x1 = std::min(rect.x1, x0 + tile), y1 = std::min(rect.y1, y0 + tile);
-      auto local = std::make_unique<IrradianceCache>(scene.bounds_min(), scene.bounds_max(),
-                                                     global.settings(), &global);
-      render_block(scene, view, size, settings, filter, x0, x1, y0, y1, local.get(), average, image,
-                   counters.local());
-      locals[std::size_t(t)] = std::move(local);
-      if (on_done) on_done(std::int64_t(x1 - x0) * (y1 - y0));
+      const PixelRect& tile = tiles[std::size_t(t)];
+      IrradianceCache* cache = settings.cache;
+      if (tile_local_caches) {
+        locals[std::size_t(t)] = std::make_unique<IrradianceCache>(
+            scene.bounds_min(), scene.bounds_max(), settings.cache->settings(), settings.cache);
+        cache = locals[std::size_t(t)].get();
+      }
+      const auto start = std::chrono::steady_clock::now();
+      render_block(scene, view, size, settings, filter, tile, cache, average, image, counters.local());
+      if (seconds) (*seconds)[std::size_t(t)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (on_done) on_done(tile.area());
     }
   });
-  for (const auto& local : locals) global.insert_batch(local->records_since(0));
+  for (const auto& local : locals) settings.cache->insert_batch(local->records_since(0));
 }
 
 }  // namespace
@@ -111,7 +145,8 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   };
   tbb::task_arena arena(threads);
   arena.execute([&] {
-    if (ic && settings.deterministic) {
+    const bool deterministic = ic && settings.deterministic;
+    if (deterministic) {
       // Overture: the view at an eighth of the resolution, one sample per pixel, on one
       // thread in pixel order, straight into the shared cache: deterministic, and it makes
       // the deeper levels' records (which every tile would otherwise make again) once.
@@ -119,30 +154,31 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
       const ImageSize small{std::max(1, size.x / 8), std::max(1, size.y / 8)};
       RenderSettings overture = settings;
       overture.spp = 1;
-      render_block(scene, view, small, overture, FilterSampler(settings.filter), 0, small.x, 0, small.y,
-                   settings.cache, &average, nullptr, counters.local());
+      overture.rays_per_pixel = {};
+      overture.first_sample = {};
+      overture.variance = nullptr;
+      ThreadCounters& local = counters.local();
+      const std::int64_t image_samples = local.samples;  // the overture's are not the image's
+      render_block(scene, view, small, overture, filter, PixelRect{0, 0, small.x, small.y},
+                   settings.cache, &average, nullptr, local);
+      local.samples = image_samples;
       stats.seconds_overture +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - overture_start).count();
-      render_tiles_deterministic(scene, view, size, settings, rect, std::max(1, settings.tile_size) * 2,
-                                 &image, counters, &average, report);
-      return;
     }
-    const int grain = std::max(1, settings.tile_size);
-    tbb::parallel_for(
-        tbb::blocked_range2d<int>(rect.y0, rect.y1, grain, rect.x0, rect.x1, grain),
-        [&](const tbb::blocked_range2d<int>& r) {
-          render_block(scene, view, size, settings, filter, r.cols().begin(), r.cols().end(),
-                       r.rows().begin(), r.rows().end(), settings.cache, &average, &image,
-                       counters.local());
-          report(std::int64_t(r.rows().size()) * std::int64_t(r.cols().size()));
-        });
+    const int grid = std::max(1, settings.tile_size) * (deterministic ? 2 : 1);
+    const std::vector<PixelRect> tiles = schedule_tiles(settings, rect, grid);
+    std::vector<double> tile_seconds(settings.tiles.empty() ? 0 : tiles.size(), 0.0);
+    render_tiles(scene, view, size, settings, tiles, deterministic, &image, counters, &average, report,
+                 settings.tiles.empty() ? nullptr : &tile_seconds);
+    if (stats.tile_seconds.size() < tile_seconds.size()) stats.tile_seconds.resize(tile_seconds.size(), 0.0);
+    for (std::size_t t = 0; t < tile_seconds.size(); ++t) stats.tile_seconds[t] += tile_seconds[t];
   });
   for (const auto& c : counters) {
     stats.rays += c.rays;
     stats.ic += c.ic;
+    stats.samples += c.samples;
   }
   if (ic) stats.records_after = std::int64_t(settings.cache->size());
-  stats.samples += total * settings.spp;
   stats.threads = threads;
   stats.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -159,6 +195,15 @@ Expected<Image> render_image(const Scene& scene, const View& view, ImageSize siz
   if (size.x < 1 || size.y < 1 || size.x > 32768 || size.y > 32768)
     return fail(ErrorCode::limit_exceeded, "image size " + std::to_string(size.x) + "x" +
                                                std::to_string(size.y) + " not in [1, 32768]^2");
+  const std::size_t pixels = std::size_t(size.x) * std::size_t(size.y);
+  if (!settings.rays_per_pixel.empty() && settings.rays_per_pixel.size() != pixels)
+    return fail(ErrorCode::invalid_input, "rays-per-pixel map: " +
+                                              std::to_string(settings.rays_per_pixel.size()) +
+                                              " entries for " + std::to_string(pixels) + " pixels");
+  if (!settings.first_sample.empty() && settings.first_sample.size() != pixels)
+    return fail(ErrorCode::invalid_input, "first-sample map: wrong size");
+  if (settings.variance && (settings.variance->width != size.x || settings.variance->height != size.y))
+    return fail(ErrorCode::invalid_input, "variance map: not the image's size");
   if (settings.method == Method::ic && settings.cache == nullptr)
     return fail(ErrorCode::invalid_input, "--method ic: no irradiance cache given");
   Image image(size.x, size.y);

@@ -4,9 +4,13 @@
 /// same bit for bit for any thread count and any tiling.
 #include <cstdint>
 #include <functional>
+#include <span>
+#include <vector>
 
 #include "rod/core/expected.h"
 #include "rod/image/image.h"
+#include "rod/image/pixel_rect.h"
+#include "rod/image/scalar_map.h"
 #include "rod/cache/irradiance_cache.h"
 #include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
@@ -40,23 +44,33 @@ struct RenderSettings {
   /// rpict's -pj: the fraction of the filter's footprint that samples spread over; 1 is
   /// the filter itself, 0 puts every sample at the pixel's centre.
   float pixel_jitter = 1;
-  int tile_size = 16;         ///< pixels per side of a scheduling tile
+  int tile_size = 16;         ///< pixels per side of a scheduling tile (when no tiles given)
+  /// Selective rendering: the rays (primary samples) of each pixel, width * height of the
+  /// image, row-major; empty: `spp` everywhere. A pixel with 0 rays is left black.
+  std::span<const std::uint16_t> rays_per_pixel;
+  /// The index of each pixel's first sample (same layout; empty: 0): a second pass that
+  /// adds samples continues each pixel's random sequence where the first pass stopped.
+  std::span<const std::uint16_t> first_sample;
+  /// The tiles to schedule, in order (from rod/tiling); empty: a grid of tile_size.
+  /// Tiles outside the rectangle being rendered are clipped to it.
+  std::span<const PixelRect> tiles;
+  /// When given (image-sized): per pixel, the variance of the pixel's mean luminance
+  /// (brightness), estimated from its samples (0 with fewer than 2).
+  ScalarMap* variance = nullptr;
 };
 
 struct RenderStats {
   double seconds = 0;
   RayCounters rays;
-  std::int64_t samples = 0;
+  std::int64_t samples = 0;  ///< primary rays (sum of rays_per_pixel, or pixels x spp)
   int threads = 0;
   IcCounters ic;
   std::int64_t records_before = 0;  ///< cache size when the render began
   std::int64_t records_after = 0;
   double seconds_overture = 0;      ///< deterministic mode's first pass
-};
-
-/// Half-open pixel rectangle [x0, x1) x [y0, y1), row 0 at the top.
-struct PixelRect {
-  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  /// When RenderSettings::tiles was given: each tile's seconds (one thread), in the
+  /// tiles' order (the measured side of a tiling's balance); summed over passes.
+  std::vector<double> tile_seconds;
 };
 
 /// Called from worker threads with the number of pixels finished so far.

@@ -1,0 +1,46 @@
+#pragma once
+/// `rod render`'s selective-rendering options (--importance, --task, --max-rpp, --tiles,
+/// --maps, ...), what they make of GuidanceSettings, and the guidance maps' files.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "rod/guidance/selective_render.h"
+
+namespace rod::cli {
+
+struct SelectiveOptions {
+  std::string importance;  ///< empty: not given (uniform --spp)
+  std::vector<std::string> tasks;
+  double fovea_deg = 2, ppd = 0;
+  float task_weight = 0.5f, saliency_weight = 0.5f;
+  int max_rpp = 5, min_rpp = 1, tiles = 0, estimate_scale = 2;
+  int adaptive_first = 2, adaptive_max = 0;
+  double budget_rpp = 0;
+  std::string tiling = "kd", maps_dir;
+};
+
+void add_selective_options(CLI::App& app, SelectiveOptions& options);
+
+/// True when the render goes through selective guidance (an --importance, --tiles or --maps).
+bool selective(const SelectiveOptions& options);
+
+/// The settings; without --importance every pixel gets `spp` rays. Errors: bad words,
+/// --spp together with --importance.
+[[nodiscard]] Expected<GuidanceSettings> guidance_settings(const SelectiveOptions& options, int spp,
+                                                           bool spp_given);
+
+/// Writes the maps of one frame into `dir` as EXR and PNG (grey, brightest = most
+/// important): estimate, saliency, task, importance, rpp, tiles (+ rpp_extra and
+/// tiles_extra for adaptive). `suffix` tells frames apart ("" or "_0001").
+[[nodiscard]] Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::string& suffix,
+                                                 const GuidanceMaps& maps);
+
+/// The stats JSON's "guidance" block of one frame.
+nlohmann::json guidance_json(const GuidanceMaps& maps, const GuidanceSettings& settings,
+                             const SelectiveStats& stats);
+
+}  // namespace rod::cli

@@ -1,0 +1,32 @@
+#pragma once
+/// Beyond the paper: after a first pass, the rest of a ray budget goes where the
+/// per-pixel noise is highest, weighted by where the viewer looks. Adaptive samplers
+/// such as Cycles' spend rays by variance alone.
+#include <cstdint>
+
+#include "rod/guidance/rays_per_pixel.h"
+#include "rod/image/image.h"
+#include "rod/image/scalar_map.h"
+
+namespace rod {
+
+struct AdaptiveSettings {
+  std::int64_t budget = 0;       ///< rays for the whole image, both passes together
+  int max_rays = 64;             ///< per pixel, both passes together
+  /// The weight of a pixel the importance map calls unimportant (importance 0): rays
+  /// still follow its noise, at this fraction of an important pixel's weight.
+  float importance_floor = 0.2f;
+};
+
+/// The extra rays per pixel of the second pass. `first` is the first pass's image,
+/// `variance` its per-pixel variance of the mean luminance (RenderSettings::variance)
+/// and `first_rays` its rays. A pixel's error after n rays is about
+/// w * sigma^2 / (n * (mu + eps)^2) (sigma the per-ray standard deviation, mu the mean,
+/// w = floor + (1 - floor) * importance); the n that minimise the sum of that under
+/// sum n = budget are proportional to sqrt(w) * sigma / (mu + eps) (a Lagrange
+/// multiplier), clamped to [first_rays, max_rays] (water-filling).
+RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
+                                 const RaysPerPixel& first_rays, const ScalarMap& importance,
+                                 const AdaptiveSettings& settings);
+
+}  // namespace rod

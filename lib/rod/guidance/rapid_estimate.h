@@ -1,0 +1,40 @@
+#pragma once
+/// The rapid image estimate that selective guidance works on (Debattista et al. 2005,
+/// section 3): a cheap picture of the frame, made before the real render, plus what
+/// each pixel's primary ray hit, for the task map.
+#include <cstdint>
+#include <vector>
+
+#include "rod/core/expected.h"
+#include "rod/image/image.h"
+#include "rod/render/ic_integrator.h"
+#include "rod/scene/scene.h"
+#include "rod/view/view.h"
+
+namespace rod {
+
+struct EstimateSettings {
+  /// The estimate's pixels per side are the image's divided by this (1: full size).
+  /// Saliency is summed at pyramid level 4 (1/16 per side) anyway.
+  int scale = 2;
+  /// Direct light and specular rays only (rpict -ab 0): the estimate never touches the
+  /// irradiance cache. The user's -dt -dc -ds -av -lr of the real render are kept.
+  IcSettings ic;
+  int threads = 0;  ///< 0: all cores
+};
+
+struct RapidEstimate {
+  Image image;       ///< the estimate, (size.x / scale) x (size.y / scale) rounded up
+  ImageSize size;    ///< the size of the image it guides
+  /// Per pixel of the full image: the object (index into SceneDescription::objects)
+  /// that the ray through the pixel's centre hits first, -1 for none.
+  std::vector<std::int32_t> object;
+  double seconds = 0;
+  RayCounters rays;
+};
+
+/// Errors: a bad scale (not in [1, 64]), or settings the renderer refuses.
+[[nodiscard]] Expected<RapidEstimate> rapid_estimate(const Scene& scene, const View& view,
+                                                     ImageSize size, const EstimateSettings& settings);
+
+}  // namespace rod

@@ -1,0 +1,152 @@
+#include "rod/guidance/selective_render.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace rod {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+/// Tiles of equal predicted cost for `rays`, or none (the renderer's grid).
+Expected<std::vector<PixelRect>> tiles_for(const RaysPerPixel& rays, const GuidanceSettings& settings) {
+  if (settings.tiles <= 0) return std::vector<PixelRect>{};
+  return split_tiles(rays.as_map(), settings.tiles, settings.scheme);
+}
+
+Expected<void> check(const GuidanceSettings& s) {
+  auto bad = [](const std::string& what) { return fail(ErrorCode::invalid_input, what); };
+  if (s.min_rays < 0 || s.max_rays < 1 || s.min_rays > s.max_rays || s.max_rays > kMaxRaysPerPixel)
+    return bad("--min-rpp/--max-rpp: " + std::to_string(s.min_rays) + "/" + std::to_string(s.max_rays) +
+               ": need 0 <= min <= max, 1 <= max <= " + std::to_string(kMaxRaysPerPixel));
+  if (!(s.importance.task_weight >= 0) || !(s.importance.saliency_weight >= 0) ||
+      !std::isfinite(s.importance.task_weight) || !std::isfinite(s.importance.saliency_weight) ||
+      s.importance.task_weight + s.importance.saliency_weight <= 0)
+    return bad("--task-weight/--saliency-weight: need finite weights >= 0, not both 0");
+  if (!(s.task.fovea_deg >= 0) || !std::isfinite(s.task.fovea_deg))
+    return bad("--fovea-deg: " + std::to_string(s.task.fovea_deg) + ": need a finite angle >= 0");
+  if (!(s.task.ppd >= 0) || !std::isfinite(s.task.ppd))
+    return bad("--ppd: " + std::to_string(s.task.ppd) + ": need > 0 (or 0: from the view)");
+  if (s.tiles < 0 || s.tiles > 1 << 20) return bad("--tiles: " + std::to_string(s.tiles) + " not in [0, 2^20]");
+  if (s.importance.mode == ImportanceMode::task && s.task_patterns.empty())
+    return bad("--importance task: no --task pattern names the task objects");
+  if (s.importance.mode == ImportanceMode::adaptive) {
+    if (s.adaptive_first < 2 || s.adaptive_first > kMaxRaysPerPixel)
+      return bad("--adaptive-first: " + std::to_string(s.adaptive_first) + ": need >= 2 (a variance)");
+    if (!(s.adaptive_budget >= 0) || !std::isfinite(s.adaptive_budget) || s.adaptive_budget > kMaxRaysPerPixel)
+      return bad("--budget-rpp: need a mean rays per pixel in [0, 65535]");
+    if (s.adaptive_max < 0 || s.adaptive_max > kMaxRaysPerPixel) return bad("--adaptive-max: not in [0, 65535]");
+  }
+  return {};
+}
+
+}  // namespace
+
+Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription& description, const View& view,
+                                     ImageSize size, const RenderSettings& render,
+                                     const GuidanceSettings& settings) {
+  if (auto ok = check(settings); !ok) return unexpected(ok.error());
+  const auto start = std::chrono::steady_clock::now();
+  GuidanceMaps maps;
+  const ImportanceMode mode = settings.importance.mode;
+  const bool has_task = !settings.task_patterns.empty();
+
+  if (mode != ImportanceMode::none || has_task || settings.estimate_always) {
+    EstimateSettings estimate = settings.estimate;
+    estimate.ic = render.ic;
+    estimate.threads = render.threads;
+    auto e = rapid_estimate(scene, view, size, estimate);
+    if (!e) return unexpected(e.error());
+    maps.estimate = std::move(*e);
+  }
+
+  if (uses_saliency(mode)) {
+    const auto s0 = std::chrono::steady_clock::now();
+    const ScalarMap small = saliency_map(maps.estimate.image, settings.saliency);
+    maps.saliency = ScalarMap(size.x, size.y);
+    // The estimate is smaller than the image by an integer factor: nearest is exact on
+    // the estimate's own grid and the map is smooth (level 4) anyway.
+    for (int j = 0; j < size.y; ++j)
+      for (int i = 0; i < size.x; ++i)
+        maps.saliency.at(i, j) = small.at(std::min(small.width - 1, i * small.width / size.x),
+                                          std::min(small.height - 1, j * small.height / size.y));
+    maps.seconds_saliency = seconds_since(s0);
+  }
+  if (has_task) {
+    const std::vector<bool> is_task = task_objects(description, settings.task_patterns);
+    TaskMapSettings task = settings.task;
+    if (task.ppd <= 0) {
+      auto ppd = pixels_per_degree(view, size);
+      if (!ppd) return unexpected(ppd.error());
+      task.ppd = *ppd;
+    }
+    maps.ppd = task.ppd;
+    for (std::int32_t o : maps.estimate.object)
+      maps.task_pixels += (o >= 0 && std::size_t(o) < is_task.size() && is_task[std::size_t(o)]) ? 1 : 0;
+    if (uses_task(mode, has_task)) maps.task = task_map(maps.estimate.object, size, is_task, task);
+  }
+  ImportanceSettings importance = settings.importance;
+  if (mode == ImportanceMode::adaptive) importance.mode = has_task ? ImportanceMode::combined : ImportanceMode::saliency;
+  maps.importance = importance_map(size.x, size.y, maps.saliency, maps.task, importance);
+  maps.rays = rays_per_pixel(maps.importance, settings.min_rays, settings.max_rays);
+  if (mode == ImportanceMode::adaptive) {
+    maps.budget = settings.adaptive_budget > 0
+                      ? std::int64_t(std::llround(settings.adaptive_budget * double(size.x) * size.y))
+                      : maps.rays.total();
+    maps.rays = RaysPerPixel{size.x, size.y,
+                             std::vector<std::uint16_t>(std::size_t(size.x) * size.y,
+                                                        std::uint16_t(settings.adaptive_first))};
+  }
+  auto tiles = tiles_for(maps.rays, settings);
+  if (!tiles) return unexpected(tiles.error());
+  maps.tiles = std::move(*tiles);
+  maps.seconds = seconds_since(start);
+  return maps;
+}
+
+Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize size,
+                                 const RenderSettings& render, GuidanceMaps& maps,
+                                 const GuidanceSettings& settings, SelectiveStats& stats,
+                                 const ProgressCallback& progress) {
+  RenderSettings first = render;
+  first.rays_per_pixel = maps.rays.counts;
+  first.tiles = maps.tiles;
+  const bool adaptive = settings.importance.mode == ImportanceMode::adaptive;
+  ScalarMap variance;
+  if (adaptive) {
+    variance = ScalarMap(size.x, size.y);
+    first.variance = &variance;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  auto image = render_image(scene, view, size, first, stats.render, progress);
+  if (!image || !adaptive) return image;
+  stats.seconds_first = seconds_since(t0);
+
+  AdaptiveSettings a;
+  a.budget = maps.budget;
+  a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
+  maps.extra = adaptive_extra_rays(*image, variance, maps.rays, maps.importance, a);
+  auto tiles = tiles_for(maps.extra, settings);
+  if (!tiles) return unexpected(tiles.error());
+  maps.extra_tiles = std::move(*tiles);
+  RenderSettings second = render;
+  second.rays_per_pixel = maps.extra.counts;
+  second.first_sample = maps.rays.counts;
+  second.tiles = maps.extra_tiles;
+  const auto t1 = std::chrono::steady_clock::now();
+  auto more = render_image(scene, view, size, second, stats.render, progress);
+  if (!more) return unexpected(more.error());
+  stats.seconds_second = seconds_since(t1);
+  // The mean of all of a pixel's rays: the two passes' means weighted by their rays.
+  for (std::size_t p = 0; p < image->pixel_count(); ++p) {
+    const float n1 = maps.rays.counts[p], n2 = maps.extra.counts[p];
+    if (n1 + n2 <= 0) continue;
+    for (int c = 0; c < 3; ++c)
+      image->rgb[3 * p + c] = (image->rgb[3 * p + c] * n1 + more->rgb[3 * p + c] * n2) / (n1 + n2);
+  }
+  return image;
+}
+
+}  // namespace rod

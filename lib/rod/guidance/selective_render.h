@@ -1,0 +1,78 @@
+#pragma once
+/// Selective rendering (Debattista et al. 2005): selective guidance — the rapid
+/// estimate, the saliency and task maps, their importance map and the rays-per-pixel
+/// map — then the render, each pixel with its own rays, over tiles of equal predicted
+/// cost. `adaptive` adds a second pass that spends the rest of a budget by noise.
+#include <string>
+#include <vector>
+
+#include "rod/guidance/adaptive_sampling.h"
+#include "rod/guidance/importance.h"
+#include "rod/guidance/rapid_estimate.h"
+#include "rod/guidance/rays_per_pixel.h"
+#include "rod/guidance/saliency.h"
+#include "rod/guidance/task_map.h"
+#include "rod/render/renderer.h"
+#include "rod/scene/scene_description.h"
+#include "rod/tiling/tiler.h"
+
+namespace rod {
+
+struct GuidanceSettings {
+  ImportanceSettings importance;
+  std::vector<std::string> task_patterns;  ///< --task (globs)
+  TaskMapSettings task;                    ///< ppd 0: from the view
+  SaliencySettings saliency;
+  EstimateSettings estimate;               ///< its ic settings come from the render's
+  int min_rays = 1;                        ///< --min-rpp
+  int max_rays = 5;                        ///< --max-rpp (the paper: 5)
+  int tiles = 0;                           ///< --tiles; 0: the renderer's grid
+  /// Make the estimate even when the mode needs none (for --maps).
+  bool estimate_always = false;
+  TileScheme scheme = TileScheme::kd;      ///< --tiling
+  /// adaptive: rays of the first pass per pixel (>= 2, for a variance), the total
+  /// budget in mean rays per pixel (0: the combined map's mean) and the cap per pixel
+  /// (0: 4 x max_rays).
+  int adaptive_first = 2;
+  double adaptive_budget = 0;
+  int adaptive_max = 0;
+};
+
+struct GuidanceMaps {
+  RapidEstimate estimate;
+  ScalarMap saliency;    ///< empty when the mode does not use it
+  ScalarMap task;        ///< empty when the mode does not use it
+  ScalarMap importance;
+  RaysPerPixel rays;     ///< the render's (adaptive: the first pass's)
+  std::vector<PixelRect> tiles;
+  RaysPerPixel extra;    ///< adaptive: the second pass's rays (after render_selective)
+  std::vector<PixelRect> extra_tiles;  ///< adaptive: the second pass's tiles
+  std::int64_t budget = 0;  ///< adaptive: rays of both passes together
+  double seconds = 0;    ///< guidance: estimate, maps, tiles
+  double seconds_saliency = 0;
+  int task_pixels = 0;   ///< pixels that show a task object
+  double ppd = 0;        ///< the task map's pixels per degree
+};
+
+/// Selective guidance for one frame. Errors: bad settings (rays, weights, tiles), a
+/// view without a visual angle for the task map, no task patterns for `task`.
+[[nodiscard]] Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription& description,
+                                                   const View& view, ImageSize size,
+                                                   const RenderSettings& render,
+                                                   const GuidanceSettings& settings);
+
+struct SelectiveStats {
+  RenderStats render;          ///< both passes
+  double seconds_first = 0;    ///< adaptive: the first pass
+  double seconds_second = 0;   ///< adaptive: the second pass
+};
+
+/// Renders with the maps' rays and tiles (`render`'s spp, rays and tiles are replaced).
+/// adaptive: a first pass at maps.rays, then maps.extra by adaptive_extra_rays, each
+/// pixel's samples continuing its random sequence, the two means weighted by their rays.
+[[nodiscard]] Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize size,
+                                               const RenderSettings& render, GuidanceMaps& maps,
+                                               const GuidanceSettings& settings, SelectiveStats& stats,
+                                               const ProgressCallback& progress = {});
+
+}  // namespace rod

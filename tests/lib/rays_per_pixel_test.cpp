@@ -1,0 +1,125 @@
+// Rays per pixel: the rounding keeps the ideal total; importance combines as documented;
+// adaptive sampling meets its budget and follows noise and importance.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "rod/guidance/adaptive_sampling.h"
+#include "rod/guidance/importance.h"
+#include "rod/guidance/rays_per_pixel.h"
+
+namespace rod {
+namespace {
+
+TEST(RaysPerPixel, RoundingKeepsTheTotalAndTheBounds) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (auto [w, h] : {std::pair{37, 23}, std::pair{256, 256}, std::pair{1, 1}}) {
+    ScalarMap importance(w, h);
+    for (float& v : importance.values) v = u(rng);
+    const RaysPerPixel rays = rays_per_pixel(importance, 1, 5);
+    double ideal = 0;
+    for (float v : importance.values) ideal += 1.0 + 4.0 * v;
+    EXPECT_LE(std::abs(double(rays.total()) - ideal), 1.0) << w << "x" << h;
+    for (auto c : rays.counts) {
+      ASSERT_GE(c, 1);
+      ASSERT_LE(c, 5);
+    }
+  }
+  // Local means follow the importance: a 0.25 region gets 2 rays on average.
+  ScalarMap quarter(64, 64, 0.25f);
+  const RaysPerPixel r = rays_per_pixel(quarter, 1, 5);
+  EXPECT_EQ(r.total(), 64 * 64 * 2);
+}
+
+TEST(Importance, ModesCombineAndNormalise) {
+  ScalarMap s(4, 1), t(4, 1);
+  s.values = {0.0f, 0.5f, 1.0f, 0.2f};
+  t.values = {1.0f, 0.0f, 0.0f, 0.2f};
+  const ScalarMap none = importance_map(4, 1, s, t, {ImportanceMode::none});
+  for (float v : none.values) EXPECT_EQ(v, 1.0f);
+  EXPECT_EQ(importance_map(4, 1, s, t, {ImportanceMode::saliency}).values, s.values);
+  EXPECT_EQ(importance_map(4, 1, s, t, {ImportanceMode::task}).values, t.values);
+  // 0.75 t + 0.25 s = {0.75, 0.125, 0.25, 0.2}, max 0.75 -> divided by it.
+  const ScalarMap c = importance_map(4, 1, s, t, {ImportanceMode::combined, 0.75f, 0.25f});
+  const float expected[] = {1.0f, 0.125f / 0.75f, 0.25f / 0.75f, 0.2f / 0.75f};
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(c.values[std::size_t(i)], expected[i], 1e-6);
+  EXPECT_TRUE(parse_importance_mode("combined"));
+  EXPECT_FALSE(parse_importance_mode("salient"));
+}
+
+/// A first pass of 2 rays per pixel over a w x h image of brightness 1, whose left half
+/// has per-ray standard deviation `noisy` and right half `quiet`.
+struct FirstPass {
+  Image image;
+  ScalarMap variance;
+  RaysPerPixel rays;
+};
+FirstPass first_pass(int w, int h, float noisy, float quiet) {
+  FirstPass f{Image(w, h, Rgb(1.0f)), ScalarMap(w, h), RaysPerPixel{w, h, std::vector<std::uint16_t>(std::size_t(w) * h, 2)}};
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const float sigma = i < w / 2 ? noisy : quiet;
+      f.variance.at(i, j) = sigma * sigma / 2;  // variance of the mean of 2 rays
+    }
+  return f;
+}
+
+TEST(AdaptiveSampling, SpendsTheBudgetInProportionToNoise) {
+  const int w = 64, h = 32;
+  FirstPass f = first_pass(w, h, 0.4f, 0.1f);
+  ScalarMap importance(w, h, 1.0f);
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 5;
+  a.max_rays = 1000;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  // Totals n proportional to sigma: the noisy half's n is 4x the quiet half's (away from
+  // the boundary that the 5 x 5 blur of the variance mixes: columns 28..35).
+  double n_noisy = 0, n_quiet = 0;
+  for (int j = 0; j < h; ++j) {
+    for (int i = 0; i < 24; ++i) n_noisy += 2 + extra.counts[std::size_t(j) * w + i];
+    for (int i = 40; i < 64; ++i) n_quiet += 2 + extra.counts[std::size_t(j) * w + i];
+  }
+  EXPECT_NEAR(n_noisy / n_quiet, 4.0, 0.1);
+}
+
+TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
+  const int w = 64, h = 32;
+  FirstPass f = first_pass(w, h, 0.3f, 0.3f);  // equal noise everywhere
+  ScalarMap importance(w, h, 0.0f);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w / 2; ++i) importance.at(i, j) = 1.0f;
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 4;
+  a.max_rays = 1000;
+  a.importance_floor = 0.25f;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  // n proportional to sqrt(weight): sqrt(1) / sqrt(0.25) = 2 (the floor's pixels), where
+  // every total stays above the first pass's 2 rays (budget 4 per pixel: 16/3 and 8/3).
+  double left = 0, right = 0;
+  for (int j = 0; j < h; ++j) {
+    for (int i = 0; i < 24; ++i) left += 2 + extra.counts[std::size_t(j) * w + i];
+    for (int i = 40; i < 64; ++i) right += 2 + extra.counts[std::size_t(j) * w + i];
+  }
+  EXPECT_NEAR(left / right, 2.0, 0.05);
+  // No budget beyond the first pass: no extra rays.
+  a.budget = f.rays.total();
+  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, f.rays, importance, a).total(), 0);
+}
+
+TEST(AdaptiveSampling, CapsPixelsAtMaxRays) {
+  const int w = 16, h = 16;
+  FirstPass f = first_pass(w, h, 1.0f, 0.0f);  // only the left half is noisy
+  ScalarMap importance(w, h, 1.0f);
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 10;
+  a.max_rays = 6;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  for (auto c : extra.counts) ASSERT_LE(2 + c, 6);
+}
+
+}  // namespace
+}  // namespace rod

@@ -1,0 +1,218 @@
+// Selective rendering: a pixel's k rays are the first k samples of its uniform sequence,
+// a second pass continues it, tiles do not change pixels, and the guidance maps give the
+// rays the importance asks for.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "rod/guidance/selective_render.h"
+#include "scene_builder.h"
+
+namespace rod {
+namespace {
+
+struct Room {
+  test::SceneWriter w;
+  std::unique_ptr<Scene> scene;
+  View view;
+};
+
+Room room() {
+  Room r;
+  const int white = r.w.add(-1, "plastic", "white", {0.7, 0.7, 0.7, 0, 0});
+  const int task = r.w.add(-1, "plastic", "task_red", {0.7, 0.1, 0.1, 0.05, 0.1});
+  const int lamp = r.w.add(-1, "light", "lamp", {10, 10, 10});
+  r.w.add(white, "polygon", "floor", {0, 0, 0, 2, 0, 0, 2, 2, 0, 0, 2, 0});
+  r.w.add(white, "polygon", "back", {0, 2, 0, 2, 2, 0, 2, 2, 2, 0, 2, 2});
+  r.w.add(task, "sphere", "ball", {1, 1.2, 0.3, 0.3});
+  r.w.add(lamp, "polygon", "panel", {0.8, 0.8, 1.9, 0.8, 1.2, 1.9, 1.2, 1.2, 1.9, 1.2, 0.8, 1.9});
+  auto scene = Scene::build(r.w.description);
+  EXPECT_TRUE(scene) << scene.error().message;
+  r.scene = std::move(*scene);
+  View v;
+  v.vp = {1, -2, 1};
+  v.vd = {0, 1, 0};
+  v.vh = 50;
+  v.vv = 40;
+  auto ready = setup_view(v);
+  EXPECT_TRUE(ready);
+  r.view = *ready;
+  return r;
+}
+
+Image render(const Room& r, ImageSize size, const RenderSettings& s, RenderStats* out = nullptr) {
+  RenderStats stats;
+  auto image = render_image(*r.scene, r.view, size, s, stats);
+  EXPECT_TRUE(image) << image.error().message;
+  if (out) *out = stats;
+  return *image;
+}
+
+bool same_pixel(const Image& a, const Image& b, int i, int j) {
+  const Rgb x = a.at(i, j), y = b.at(i, j);
+  return std::memcmp(&x, &y, sizeof(Rgb)) == 0;
+}
+
+TEST(SelectiveRender, EachPixelsRaysAreTheStartOfItsUniformSequence) {
+  const Room r = room();
+  const ImageSize size{29, 17};
+  RenderSettings base;
+  base.seed = 5;
+  base.threads = 2;
+  base.spp = 2;
+  const Image two = render(r, size, base);
+  base.spp = 5;
+  const Image five = render(r, size, base);
+  std::vector<std::uint16_t> rays(std::size_t(size.x) * size.y);
+  for (std::size_t p = 0; p < rays.size(); ++p) rays[p] = (p % 3 == 0) ? 5 : 2;
+  RenderSettings sel = base;
+  sel.rays_per_pixel = rays;
+  RenderStats stats;
+  const Image mixed = render(r, size, sel, &stats);
+  for (int j = 0; j < size.y; ++j)
+    for (int i = 0; i < size.x; ++i) {
+      const std::size_t p = std::size_t(j) * size.x + i;
+      ASSERT_TRUE(same_pixel(mixed, rays[p] == 5 ? five : two, i, j)) << i << "," << j;
+    }
+  std::int64_t total = 0;
+  for (auto n : rays) total += n;
+  EXPECT_EQ(stats.samples, total);
+}
+
+TEST(SelectiveRender, ASecondPassContinuesTheSequence) {
+  const Room r = room();
+  const ImageSize size{21, 13};
+  RenderSettings s;
+  s.seed = 3;
+  s.threads = 2;
+  s.spp = 5;
+  const Image five = render(r, size, s);
+  std::vector<std::uint16_t> first(std::size_t(size.x) * size.y, 2), second(first.size(), 3);
+  RenderSettings a = s;
+  a.rays_per_pixel = first;
+  const Image pa = render(r, size, a);
+  RenderSettings b = s;
+  b.rays_per_pixel = second;
+  b.first_sample = first;
+  const Image pb = render(r, size, b);
+  for (std::size_t k = 0; k < five.rgb.size(); ++k) {
+    const float combined = (2 * pa.rgb[k] + 3 * pb.rgb[k]) / 5;
+    ASSERT_NEAR(combined, five.rgb[k], 1e-5f * std::max(1.0f, five.rgb[k]));
+  }
+}
+
+TEST(SelectiveRender, VarianceIsTheSampleVarianceOverTheCount) {
+  const Room r = room();
+  const ImageSize size{9, 7};
+  RenderSettings s;
+  s.seed = 8;
+  s.threads = 1;
+  s.spp = 4;
+  ScalarMap variance(size.x, size.y);
+  s.variance = &variance;
+  render(r, size, s);
+  // The same four samples, one image each.
+  std::vector<Image> singles;
+  for (std::uint16_t k = 0; k < 4; ++k) {
+    RenderSettings one = s;
+    one.variance = nullptr;
+    one.spp = 1;
+    std::vector<std::uint16_t> start(std::size_t(size.x) * size.y, k);
+    one.first_sample = start;
+    singles.push_back(render(r, size, one));
+  }
+  for (int j = 0; j < size.y; ++j)
+    for (int i = 0; i < size.x; ++i) {
+      double m = 0, m2 = 0;
+      for (const Image& im : singles) {
+        const double y = brightness(im.at(i, j));
+        m += y;
+        m2 += y * y;
+      }
+      m /= 4;
+      const double expected = std::max(0.0, (m2 - 4 * m * m) / 3) / 4;
+      ASSERT_NEAR(variance.at(i, j), expected, 1e-4 * std::max(1e-3, expected)) << i << "," << j;
+    }
+}
+
+TEST(SelectiveRender, TilesOfEqualCostChangeNoPixel) {
+  const Room r = room();
+  const ImageSize size{40, 30};
+  RenderSettings s;
+  s.seed = 1;
+  s.threads = 2;
+  s.spp = 3;
+  const Image grid = render(r, size, s);
+  ScalarMap cost(size.x, size.y, 3.0f);
+  for (auto scheme : {TileScheme::strips, TileScheme::kd}) {
+    auto tiles = split_tiles(cost, 7, scheme);
+    ASSERT_TRUE(tiles);
+    RenderSettings t = s;
+    t.tiles = *tiles;
+    RenderStats stats;
+    const Image tiled = render(r, size, t, &stats);
+    EXPECT_EQ(0, std::memcmp(grid.rgb.data(), tiled.rgb.data(), grid.rgb.size() * sizeof(float)));
+    EXPECT_EQ(stats.tile_seconds.size(), tiles->size());
+  }
+}
+
+TEST(SelectiveRender, TaskImportanceGivesTheTaskObjectTheMostRays) {
+  Room r = room();
+  const ImageSize size{48, 36};
+  RenderSettings s;
+  s.seed = 2;
+  s.threads = 2;
+  GuidanceSettings g;
+  g.importance.mode = ImportanceMode::task;
+  g.task_patterns = {"task_*"};
+  g.task.fovea_deg = 0;  // the object's own pixels only at full weight
+  g.min_rays = 1;
+  g.max_rays = 5;
+  g.tiles = 8;
+  auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
+  ASSERT_TRUE(maps) << maps.error().message;
+  ASSERT_GT(maps->task_pixels, 20);
+  int on_task = 0;
+  for (std::size_t p = 0; p < maps->rays.counts.size(); ++p) {
+    const std::int32_t o = maps->estimate.object[p];
+    if (o >= 0 && r.w.description.objects[std::size_t(o)].name == "ball") {
+      ASSERT_EQ(maps->rays.counts[p], 5);
+      ++on_task;
+    }
+    ASSERT_GE(maps->rays.counts[p], 1);
+  }
+  EXPECT_EQ(on_task, maps->task_pixels);
+  EXPECT_LT(maps->rays.total(), std::int64_t(5) * size.x * size.y);
+  EXPECT_EQ(int(maps->tiles.size()), 8);
+  SelectiveStats stats;
+  auto image = render_selective(*r.scene, r.view, size, s, *maps, g, stats);
+  ASSERT_TRUE(image);
+  EXPECT_EQ(stats.render.samples, maps->rays.total());
+  // Bad settings are refused before any work.
+  g.task_patterns.clear();
+  EXPECT_FALSE(plan_guidance(*r.scene, r.w.description, r.view, size, s, g));
+  g.importance.mode = ImportanceMode::combined;
+  g.min_rays = 6;
+  EXPECT_FALSE(plan_guidance(*r.scene, r.w.description, r.view, size, s, g));
+}
+
+TEST(SelectiveRender, AdaptiveMeetsItsBudget) {
+  Room r = room();
+  const ImageSize size{32, 24};
+  RenderSettings s;
+  s.seed = 4;
+  s.threads = 2;
+  GuidanceSettings g;
+  g.importance.mode = ImportanceMode::adaptive;
+  g.adaptive_budget = 4;
+  auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
+  ASSERT_TRUE(maps) << maps.error().message;
+  SelectiveStats stats;
+  auto image = render_selective(*r.scene, r.view, size, s, *maps, g, stats);
+  ASSERT_TRUE(image);
+  EXPECT_NEAR(double(stats.render.samples), 4.0 * size.x * size.y, 1.0);
+  EXPECT_EQ(stats.render.samples, maps->rays.total() + maps->extra.total());
+}
+
+}  // namespace
+}  // namespace rod
