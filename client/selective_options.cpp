@@ -77,6 +77,15 @@ Image grey(const ScalarMap& map, bool scaled) {
   return image;
 }
 
+/// Each pixel's tile, numbered from 0 in the order the tiles are scheduled.
+ScalarMap tile_index_map(int width, int height, const std::vector<PixelRect>& tiles) {
+  ScalarMap map(width, height, -1.0f);
+  for (std::size_t t = 0; t < tiles.size(); ++t)
+    for (int j = std::max(0, tiles[t].y0); j < std::min(height, tiles[t].y1); ++j)
+      for (int i = std::max(0, tiles[t].x0); i < std::min(width, tiles[t].x1); ++i) map.at(i, j) = float(t);
+  return map;
+}
+
 Expected<void> write_map(const std::filesystem::path& dir, const std::string& name, const ScalarMap& map) {
   if (map.empty()) return {};
   if (auto ok = write_image(grey(map, false), dir / (name + ".exr"), {}); !ok) return ok;
@@ -101,8 +110,13 @@ Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::
     if (auto ok = write_map(dir, name + suffix, *map); !ok) return ok;
   const ScalarMap rays = maps.rays.as_map();
   if (auto ok = write_map(dir, "rpp" + suffix, rays); !ok) return ok;
-  if (!maps.tiles.empty())
+  if (!maps.tiles.empty()) {
     if (auto ok = write_image(draw_tiles(rays, maps.tiles), dir / ("tiles" + suffix + ".png"), {}); !ok) return ok;
+    if (auto ok = write_image(grey(tile_index_map(rays.width, rays.height, maps.tiles), false),
+                              dir / ("tiles" + suffix + ".exr"), {});
+        !ok)
+      return ok;
+  }
   if (!maps.extra.counts.empty()) {
     const ScalarMap extra = maps.extra.as_map();
     if (auto ok = write_map(dir, "rpp_extra" + suffix, extra); !ok) return ok;

@@ -34,8 +34,8 @@ bool selective(const SelectiveOptions& options);
                                                            bool spp_given);
 
 /// Writes the maps of one frame into `dir` as EXR and PNG (grey, brightest = most
-/// important): estimate, saliency, task, importance, rpp, tiles (+ rpp_extra and
-/// tiles_extra for adaptive). `suffix` tells frames apart ("" or "_0001").
+/// important): estimate, saliency, task, importance, rpp, tiles (PNG: drawn over the rays
+/// per pixel; EXR: each pixel's tile index), + rpp_extra and tiles_extra for adaptive. `suffix` tells frames apart ("" or "_0001").
 [[nodiscard]] Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::string& suffix,
                                                  const GuidanceMaps& maps);
 

@@ -42,7 +42,7 @@ TEST(SelectiveCli, CombinedWritesMapsAndStats) {
                            dir);
   ASSERT_EQ(run.status, 0) << run.err;
   for (const char* f : {"estimate.exr", "estimate.png", "saliency.exr", "saliency.png", "task.exr", "task.png",
-                        "importance.exr", "importance.png", "rpp.exr", "rpp.png", "tiles.png"})
+                        "importance.exr", "importance.png", "rpp.exr", "rpp.png", "tiles.png", "tiles.exr"})
     EXPECT_TRUE(fs::exists(dir / "maps" / f)) << f;
   const auto s = read_json(dir / "s.json");
   const auto& g = s["guidance"];

@@ -97,8 +97,9 @@ std::vector<PixelRect> schedule_tiles(const RenderSettings& settings, const Pixe
   return tiles;
 }
 
-/// Renders `tiles` in parallel, one task per tile, timing each into `seconds` (when given). Deterministic ic: each tile writes
-/// only its own cache over the shared one, merged afterwards in tile order.
+/// Renders `tiles` in parallel, one task per tile, timing each into `seconds` (when
+/// given). Deterministic ic: each tile writes only its own cache over the shared one,
+/// merged afterwards in tile order.
 void render_tiles(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
                   const std::vector<PixelRect>& tiles, bool tile_local_caches, Image* image,
                   tbb::enumerable_thread_specific<ThreadCounters>& counters, AmbientAverage* average,
@@ -117,7 +118,8 @@ void render_tiles(const Scene& scene, const View& view, ImageSize size, const Re
       }
       const auto start = std::chrono::steady_clock::now();
       render_block(scene, view, size, settings, filter, tile, cache, average, image, counters.local());
-      if (seconds) (*seconds)[std::size_t(t)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (seconds)
+        (*seconds)[std::size_t(t)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       if (on_done) on_done(tile.area());
     }
   });
