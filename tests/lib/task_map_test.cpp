@@ -101,7 +101,8 @@ TEST(TaskMap, FullWeightRadiusIsObjectPlusFoveaInPixels) {
     const auto is_task = task_objects(s.w.description, patterns);
     auto ppd = pixels_per_degree(s.view, size);
     ASSERT_TRUE(ppd);
-    const ScalarMap map = task_map(estimate->object, size, is_task, TaskMapSettings{fovea, *ppd});
+    const ScalarMap map =
+        task_map(task_pixels(estimate->object, estimate->seen, is_task), size, TaskMapSettings{fovea, *ppd});
     // Along the centre row, from the centre outwards: the last pixel of full weight.
     const double cx = n / 2.0;
     const int row = n / 2;
@@ -130,9 +131,48 @@ TEST(TaskMap, NoTaskPixelsGiveAZeroMap) {
   auto estimate = rapid_estimate(*s.scene, s.view, size, EstimateSettings{});
   ASSERT_TRUE(estimate);
   const std::vector<std::string> patterns{"nothing_*"};
-  const ScalarMap map =
-      task_map(estimate->object, size, task_objects(s.w.description, patterns), TaskMapSettings{2, 3});
+  const auto mask = task_pixels(estimate->object, estimate->seen, task_objects(s.w.description, patterns));
+  const ScalarMap map = task_map(mask, size, TaskMapSettings{2, 3});
   for (float v : map.values) ASSERT_EQ(v, 0.0f);
+}
+
+TEST(TaskMap, ATaskObjectSeenInAMirrorIsATaskPixel) {
+  // The camera looks at a mirror facing it; the task sphere hangs behind the camera, so
+  // the only view of it is its reflection. Through a glass pane in front of the mirror.
+  test::SceneWriter w;
+  const int glass = w.add(-1, "glass", "pane_glass", {0.9, 0.9, 0.9});
+  const int mirror = w.add(-1, "mirror", "silver", {0.9, 0.9, 0.9});
+  const int task = w.add(-1, "plastic", "task_red", {0.8, 0.1, 0.1, 0, 0});
+  w.add(-1, "light", "lamp", {5, 5, 5});
+  w.add(glass, "polygon", "pane", {-5, 5, -5, -5, 5, 5, 5, 5, 5, 5, 5, -5});
+  w.add(mirror, "polygon", "glass_wall", {-5, 10, -5, -5, 10, 5, 5, 10, 5, 5, 10, -5});
+  const int ball = w.add(task, "sphere", "ball", {0, -10, 0, 0.5});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  View v;
+  v.vd = {0, 1, 0};
+  v.vh = v.vv = 20;
+  auto view = setup_view(v);
+  ASSERT_TRUE(view);
+  const ImageSize size{65, 65};
+  auto estimate = rapid_estimate(**scene, *view, size, EstimateSettings{});
+  ASSERT_TRUE(estimate);
+  // The centre pixel's primary ray hits the pane; what it shows is the ball.
+  const std::size_t centre = 32 * 65 + 32;
+  EXPECT_NE(estimate->object[centre], ball);
+  EXPECT_EQ(estimate->seen[centre], ball);
+  const std::vector<std::string> patterns{"task_*"};
+  const auto mask = task_pixels(estimate->object, estimate->seen, task_objects(w.description, patterns));
+  // The ball's mirror image: radius 0.5 at 30 m (10 m to the mirror, 20 m back to the
+  // ball). Pixel centres inside a disc of r pixels: off its area by at most the pixels
+  // its outline crosses, fewer than its perimeter 2 pi r plus one.
+  auto ppd = pixels_per_degree(*view, size);
+  ASSERT_TRUE(ppd);
+  const double r = std::asin(0.5 / 30.0) / kDeg * *ppd;
+  int count = 0;
+  for (auto t : mask) count += t;
+  EXPECT_NEAR(count, std::numbers::pi * r * r, 2 * std::numbers::pi * r + 1);
+  EXPECT_EQ(mask[centre], 1);
 }
 
 TEST(TaskMap, AcuityHalvesAtE2BeyondTheFovea) {

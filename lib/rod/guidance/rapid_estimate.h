@@ -23,12 +23,20 @@ struct EstimateSettings {
   int threads = 0;  ///< 0: all cores
 };
 
+/// Mirrors and panes followed for RapidEstimate::seen.
+inline constexpr int kSeenBounces = 8;
+
 struct RapidEstimate {
   Image image;       ///< the estimate, (size.x / scale) x (size.y / scale) rounded up
   ImageSize size;    ///< the size of the image it guides
   /// Per pixel of the full image: the object (index into SceneDescription::objects)
   /// that the ray through the pixel's centre hits first, -1 for none.
   std::vector<std::int32_t> object;
+  /// Per pixel: what the viewer sees there through mirrors and panes — the first object
+  /// along the ray that is not a mirror, glass or invisible surface (mirrors reflect the
+  /// ray, panes let it through; at most kSeenBounces of them), -1 for none. The same as
+  /// `object` where the first hit is none of those.
+  std::vector<std::int32_t> seen;
   double seconds = 0;
   RayCounters rays;
 };

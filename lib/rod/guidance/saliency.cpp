@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstddef>
 #include <exception>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -65,19 +66,26 @@ void expand(const cv::Mat& map, cv::Size size, double factor, cv::Mat& out) {
                  cv::BORDER_REPLICATE);
 }
 
-/// Centre-surround difference c (-) s (section 2.1): the surround, `delta` levels
-/// coarser, expanded to the centre's level, then the absolute difference.
-cv::Mat centre_surround(const cv::Mat& centre, const cv::Mat& surround, int delta) {
+/// The input's pixels within level `level` of a padded pyramid (see padded_side()).
+cv::Rect image_at_level(cv::Size image, int level) {
+  return {0, 0, ((image.width - 1) >> level) + 1, ((image.height - 1) >> level) + 1};
+}
+
+/// Centre-surround difference c (-) s (section 2.1) over the `part` of the centre's level
+/// that holds the image: the surround, `delta` levels coarser, expanded to the centre's
+/// level, then the absolute difference.
+cv::Mat centre_surround(const cv::Mat& centre, const cv::Mat& surround, int delta,
+                        cv::Rect part) {
   cv::Mat out;
-  expand(surround, centre.size(), double(1 << delta), out);
-  cv::absdiff(centre, out, out);
+  expand(surround, part.size(), double(1 << delta), out);
+  cv::absdiff(centre(part), out, out);
   return out;
 }
 
 /// The normalisation operator N(.) (section 2.1): scale to [0, M], let m be the mean of
 /// the local maxima other than the global one, multiply by (M - m)^2. A local maximum is
-/// a pixel equal to the maximum of its 3x3 neighbourhood and at least M/10. A flat map
-/// becomes 0.
+/// a pixel not below its 8 neighbours (3x3 cv::dilate; Itti's iNVT compares 4) and at
+/// least M/10. A flat map becomes 0.
 void normalise(cv::Mat& map) {
   double lo = 0, hi = 0;
   cv::minMaxLoc(map, &lo, &hi);
@@ -100,14 +108,16 @@ void normalise(cv::Mat& map) {
   map *= factor;
 }
 
-/// Across-scale addition (+): every centre-surround map of `pyramid`, each through N(.),
-/// reduced to level 4 by further pyrDowns (aligned with the pyramid, and low-passed
-/// so a narrow peak is not skipped) and summed (eqs. 5-7, inner part).
-cv::Mat across_scale_sum(const Pyramid& pyramid) {
-  cv::Mat sum = cv::Mat::zeros(pyramid[kFeatureLevel].size(), CV_32F);
+/// Across-scale addition (+): every centre-surround map of `pyramid` over the image's
+/// part of its level (N(.) must not see the padding), through N(.), reduced to level 4
+/// by further pyrDowns (aligned with the pyramid, and low-passed so a narrow peak is not
+/// skipped) and summed (eqs. 5-7, inner part).
+cv::Mat across_scale_sum(const Pyramid& pyramid, cv::Size image) {
+  cv::Mat sum = cv::Mat::zeros(image_at_level(image, kFeatureLevel).size(), CV_32F);
   for (int c : kCentres) {
     for (int delta : kDeltas) {
-      cv::Mat feature = centre_surround(pyramid[c], pyramid[c + delta], delta);
+      cv::Mat feature =
+          centre_surround(pyramid[c], pyramid[c + delta], delta, image_at_level(image, c));
       normalise(feature);
       for (int level = c; level < kFeatureLevel; ++level) cv::pyrDown(feature, feature);
       sum += feature;
@@ -117,9 +127,10 @@ cv::Mat across_scale_sum(const Pyramid& pyramid) {
 }
 
 /// Orientation pyramid O(sigma, theta) for sigma = 2..8: local Gabor energy (even and odd
-/// phase, so a bar and an edge both respond) of each intensity level. The kernels are
-/// made zero-mean so a uniform region gives no response (Itti builds O from Laplacian
-/// levels for the same reason; OpenCV's kernel has a DC term), and scaled so that the
+/// phase, so a bar and an edge both respond; SaliencyToolbox adds the two phases'
+/// magnitudes instead) of each intensity level. The kernels are made zero-mean so that a
+/// uniform region gives no response (Itti builds O from Laplacian levels for the same
+/// reason; OpenCV's kernel has a DC term), and scaled to an L1 norm of 2 so that the
 /// response stays within the input's range.
 Pyramid orientation_pyramid(const Pyramid& intensity, double theta) {
   std::array<cv::Mat, 2> kernels;
@@ -143,7 +154,23 @@ Pyramid orientation_pyramid(const Pyramid& intensity, double theta) {
 /// Pixel value as the model sees it: NaN, infinite and negative values are 0.
 float sanitised(float v) { return std::isfinite(v) && v > 0 ? v : 0.0f; }
 
-/// A level-4 map expanded to the image's w x h (bilinear, aligned as in expanded()).
+/// Side of the padded input: the least n' >= n with n' - 1 a multiple of 2^L, where 2^L
+/// is the least power of 2 >= n - 1, at most 2^8. Pixel i of level l lies on input pixel
+/// 2^l i, so every level's last pixel then lies on input pixel n' - 1 and the pyramids'
+/// mirror border (BORDER_REFLECT_101) reflects about the same line at every level, as
+/// it does at pixel 0. Unpadded, the right and bottom borders reflect about lines that
+/// move inwards level by level (by 2^l - 1 pixels for a side of 256), which makes
+/// structure there that is not in the image: a 256 x 256 field of bars lost its odd bar
+/// to the bottom-right corner. Costs up to 256 pixels a side (320 x 240: 513 x 257).
+int padded_side(int n) {
+  int levels = 0;
+  while (levels < kLevels - 1 && (1 << levels) < n - 1) ++levels;
+  const int step = 1 << levels;
+  return (n - 2 + step) / step * step + 1;
+}
+
+/// A level-4 map expanded to the image's w x h (bilinear, aligned as in expand()),
+/// written straight into the ScalarMap's buffer.
 ScalarMap upsampled(const cv::Mat& map, int width, int height) {
   ScalarMap out(width, height);
   cv::Mat header(height, width, CV_32F, out.values.data());
@@ -180,62 +207,82 @@ ScalarMap compute(const Image& image, const SaliencySettings& settings,
     const double mean = luminance_sum / static_cast<double>(pixels);
     if (mean > 0) scale = static_cast<float>(0.18 / mean);
   }
-  // Written out rather than with cv::patchNaNs/threshold/divide: one pass per plane,
-  // no intermediate full-size copies of the image.
+  // Untone-mapped values are clamped at 1e15 so that the squares in the Gabor energy
+  // stay finite in float.
   const auto display = [&](float v) {
     const float x = sanitised(v) * scale;
-    return settings.tone_map ? x / (1.0f + x) : x;
+    return settings.tone_map ? x / (1.0f + x) : std::min(x, 1e15f);
   };
 
-  cv::Mat intensity(height, width, CV_32F);
-  float max_intensity = 0;
-  for (std::size_t p = 0; p < pixels; ++p) {
-    const float i = (display(rgb[3 * p]) + display(rgb[3 * p + 1]) + display(rgb[3 * p + 2])) / 3;
-    intensity.ptr<float>()[p] = i;
-    max_intensity = std::max(max_intensity, i);
+  // The level-0 planes are written at the padded size straight from the image, each
+  // padded pixel read from its mirror image (cv::borderInterpolate): a hand-written
+  // loop, not cv::patchNaNs + cv::copyMakeBorder + arithmetic, so that no full-size copy
+  // of the image is made besides the planes themselves.
+  const int padded_width = padded_side(width), padded_height = padded_side(height);
+  std::vector<int> source_x(static_cast<std::size_t>(padded_width));
+  for (int x = 0; x < padded_width; ++x) {
+    source_x[static_cast<std::size_t>(x)] = cv::borderInterpolate(x, width, cv::BORDER_REFLECT_101);
   }
 
   // Colour (section 2.1): r, g, b divided by I where I > max(I) / 10 (hue is not seen in
-  // the dark), broadly tuned R, G, B, Y clipped at 0. Only R - G and B - Y are kept:
-  // pyrDown is linear, so the pyramid of R - G is the difference of the pyramids of R and
-  // G, and the double-opponent term (R(c) - G(c)) (-) (G(s) - R(s)) is the centre's
-  // R - G minus the surround's R - G, i.e. |RG(c) - RG(s)|. Two pyramids instead of four.
-  cv::Mat red_green(height, width, CV_32F), blue_yellow(height, width, CV_32F);
-  const float dark = max_intensity / 10;
-  for (std::size_t p = 0; p < pixels; ++p) {
-    const float i = intensity.ptr<float>()[p];
-    float r = 0, g = 0, b = 0;
-    if (i > dark) {
-      r = display(rgb[3 * p]) / i;
-      g = display(rgb[3 * p + 1]) / i;
-      b = display(rgb[3 * p + 2]) / i;
+  // the dark), broadly tuned R, G, B, Y clipped at 0. The channels are positively
+  // homogeneous, so they are formed from the undivided r, g, b here and divided by I
+  // below, once max(I) is known. Only R - G and B - Y are kept: pyrDown is linear, so the
+  // pyramid of R - G is the difference of the pyramids of R and G, and the
+  // double-opponent term (R(c) - G(c)) (-) (G(s) - R(s)) is the centre's R - G minus the
+  // surround's R - G, i.e. |RG(c) - RG(s)|. Two pyramids instead of four.
+  cv::Mat intensity(padded_height, padded_width, CV_32F);
+  cv::Mat red_green(padded_height, padded_width, CV_32F);
+  cv::Mat blue_yellow(padded_height, padded_width, CV_32F);
+  for (int y = 0; y < padded_height; ++y) {
+    const float* source_row =
+        rgb + 3 * std::size_t(cv::borderInterpolate(y, height, cv::BORDER_REFLECT_101)) *
+                  std::size_t(width);
+    float* intensity_row = intensity.ptr<float>(y);
+    float* red_green_row = red_green.ptr<float>(y);
+    float* blue_yellow_row = blue_yellow.ptr<float>(y);
+    for (int x = 0; x < padded_width; ++x) {
+      const float* px = source_row + 3 * std::size_t(source_x[static_cast<std::size_t>(x)]);
+      const float r = display(px[0]), g = display(px[1]), b = display(px[2]);
+      const float red = std::max(0.0f, r - (g + b) / 2);
+      const float green = std::max(0.0f, g - (r + b) / 2);
+      const float blue = std::max(0.0f, b - (r + g) / 2);
+      const float yellow = std::max(0.0f, (r + g) / 2 - std::abs(r - g) / 2 - b);
+      intensity_row[x] = (r + g + b) / 3;
+      red_green_row[x] = red - green;
+      blue_yellow_row[x] = blue - yellow;
     }
-    const float R = std::max(0.0f, r - (g + b) / 2);
-    const float G = std::max(0.0f, g - (r + b) / 2);
-    const float B = std::max(0.0f, b - (r + g) / 2);
-    const float Y = std::max(0.0f, (r + g) / 2 - std::abs(r - g) / 2 - b);
-    red_green.ptr<float>()[p] = R - G;
-    blue_yellow.ptr<float>()[p] = B - Y;
+  }
+  double max_intensity = 0;
+  cv::minMaxLoc(intensity(cv::Rect(0, 0, width, height)), nullptr, &max_intensity);
+  {
+    const cv::Mat dark = intensity <= max_intensity / 10;  // includes I = 0
+    cv::divide(red_green, intensity, red_green);
+    cv::divide(blue_yellow, intensity, blue_yellow);
+    red_green.setTo(0, dark);
+    blue_yellow.setTo(0, dark);
   }
 
   const Pyramid intensity_pyramid = gaussian_pyramid(std::move(intensity));
-  const cv::Size level4 = intensity_pyramid[kFeatureLevel].size();
+  const cv::Size image_size(width, height);
+  const cv::Size level4 = image_at_level(image_size, kFeatureLevel).size();
   const bool all = detail != nullptr;  // details need every conspicuity map
-  const float weights[3] = {usable_weight(settings.intensity_weight),
-                            usable_weight(settings.color_weight),
-                            usable_weight(settings.orientation_weight)};
+  const std::array<float, 3> weights = {usable_weight(settings.intensity_weight),
+                                        usable_weight(settings.color_weight),
+                                        usable_weight(settings.orientation_weight)};
 
   // Conspicuity maps (eqs. 5-7).
   std::array<cv::Mat, 3> conspicuity;
-  if (all || weights[0] > 0) conspicuity[0] = across_scale_sum(intensity_pyramid);
+  if (all || weights[0] > 0) conspicuity[0] = across_scale_sum(intensity_pyramid, image_size);
   if (all || weights[1] > 0) {
-    conspicuity[1] = across_scale_sum(gaussian_pyramid(std::move(red_green))) +
-                     across_scale_sum(gaussian_pyramid(std::move(blue_yellow)));
+    conspicuity[1] = across_scale_sum(gaussian_pyramid(std::move(red_green)), image_size) +
+                     across_scale_sum(gaussian_pyramid(std::move(blue_yellow)), image_size);
   }
   if (all || weights[2] > 0) {
     conspicuity[2] = cv::Mat::zeros(level4, CV_32F);
     for (int k = 0; k < 4; ++k) {
-      cv::Mat per_angle = across_scale_sum(orientation_pyramid(intensity_pyramid, k * CV_PI / 4));
+      cv::Mat per_angle =
+          across_scale_sum(orientation_pyramid(intensity_pyramid, k * CV_PI / 4), image_size);
       normalise(per_angle);
       conspicuity[2] += per_angle;
     }

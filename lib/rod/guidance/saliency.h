@@ -14,6 +14,7 @@ struct SaliencySettings {
   float intensity_weight = 1, color_weight = 1, orientation_weight = 1;
   /// Scale the image to a mean luminance of 0.18, then map each channel through
   /// x / (1 + x). Saliency models work on display values, renders are HDR radiance.
+  /// Off, values are taken as display values (clamped at 1e15).
   bool tone_map = true;
 };
 
@@ -26,10 +27,12 @@ struct SaliencyDetail {
 
 /// The saliency map of `image` at the image's size, normalised to [0, 1] by its maximum
 /// (0 everywhere when the image has no contrast at all). NaN, infinite and negative
-/// values count as 0. The pyramids have 9 levels (sigma = 0..8); a level of an image
-/// smaller than 2^8 pixels per side stops shrinking at 1 pixel, so small images (down to
-/// 1 x 1) work, with centre and surround then seeing the same few pixels. `image` must
-/// be consistent(); an empty image gives an empty map.
+/// values count as 0. The map is formed at pyramid level 4 and upsampled bilinearly, so
+/// its detail is 16 input pixels. The pyramids have 9 levels (sigma = 0..8); in an image
+/// smaller than 2^8 pixels a side the levels stop shrinking at 1 pixel, so small images
+/// (down to 1 x 1) work, centre and surround then seeing the same few pixels. `image`
+/// must be consistent(); an empty image gives an empty map. About 15 ms for 320 x 240
+/// on one core.
 [[nodiscard]] ScalarMap saliency_map(const Image& image, const SaliencySettings& settings = {},
                                      SaliencyDetail* detail = nullptr);
 

@@ -83,9 +83,9 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
       task.ppd = *ppd;
     }
     maps.ppd = task.ppd;
-    for (std::int32_t o : maps.estimate.object)
-      maps.task_pixels += (o >= 0 && std::size_t(o) < is_task.size() && is_task[std::size_t(o)]) ? 1 : 0;
-    if (uses_task(mode, has_task)) maps.task = task_map(maps.estimate.object, size, is_task, task);
+    const auto mask = task_pixels(maps.estimate.object, maps.estimate.seen, is_task);
+    for (std::uint8_t t : mask) maps.task_pixels += t;
+    if (uses_task(mode, has_task)) maps.task = task_map(mask, size, task);
   }
   ImportanceSettings importance = settings.importance;
   if (mode == ImportanceMode::adaptive) importance.mode = has_task ? ImportanceMode::combined : ImportanceMode::saliency;

@@ -52,9 +52,18 @@ double acuity_weight(double degrees_from_task, double fovea_deg) {
   return kAcuityHalfAngleDeg / (kAcuityHalfAngleDeg + beyond);
 }
 
-ScalarMap task_map(std::span<const std::int32_t> object, ImageSize size,
-                   const std::vector<bool>& is_task, const TaskMapSettings& settings) {
-  ROD_CHECK(object.size() == std::size_t(size.x) * std::size_t(size.y));
+std::vector<std::uint8_t> task_pixels(std::span<const std::int32_t> object,
+                                      std::span<const std::int32_t> seen, const std::vector<bool>& is_task) {
+  ROD_CHECK(seen.empty() || seen.size() == object.size());
+  auto task = [&](std::int32_t o) { return o >= 0 && std::size_t(o) < is_task.size() && is_task[std::size_t(o)]; };
+  std::vector<std::uint8_t> mask(object.size(), 0);
+  for (std::size_t p = 0; p < object.size(); ++p)
+    mask[p] = (task(object[p]) || (!seen.empty() && task(seen[p]))) ? 1 : 0;
+  return mask;
+}
+
+ScalarMap task_map(std::span<const std::uint8_t> task, ImageSize size, const TaskMapSettings& settings) {
+  ROD_CHECK(task.size() == std::size_t(size.x) * std::size_t(size.y));
   ROD_CHECK(settings.ppd > 0);
   ScalarMap map(size.x, size.y, 0.0f);
   // Pixels that are not task pixels are non-zero: distanceTransform measures, for each
@@ -64,10 +73,9 @@ ScalarMap task_map(std::span<const std::int32_t> object, ImageSize size,
   bool any = false;
   for (int j = 0; j < size.y; ++j) {
     for (int i = 0; i < size.x; ++i) {
-      const std::int32_t o = object[std::size_t(j) * std::size_t(size.x) + std::size_t(i)];
-      const bool task = o >= 0 && std::size_t(o) < is_task.size() && is_task[std::size_t(o)];
-      not_task.at<std::uint8_t>(j, i) = task ? 0 : 1;
-      any = any || task;
+      const bool t = task[std::size_t(j) * std::size_t(size.x) + std::size_t(i)] != 0;
+      not_task.at<std::uint8_t>(j, i) = t ? 0 : 1;
+      any = any || t;
     }
   }
   if (!any) return map;

@@ -36,10 +36,14 @@ struct TaskMapSettings {
 inline constexpr double kAcuityHalfAngleDeg = 2.3;
 double acuity_weight(double degrees_from_task, double fovea_deg);
 
-/// The task map of an image whose pixels saw `object` (RapidEstimate::object): 1 on
+/// Per pixel (1 or 0): whether it shows a task object — the object its primary ray hits
+/// (`object`) or the one it shows through mirrors and panes (`seen`; RapidEstimate).
+std::vector<std::uint8_t> task_pixels(std::span<const std::int32_t> object,
+                                      std::span<const std::int32_t> seen, const std::vector<bool>& is_task);
+
+/// The task map of an image of `size` whose task pixels are `task` (task_pixels): 1 on
 /// and within the fovea of task pixels, acuity_weight of the angular distance to the
-/// nearest task pixel elsewhere; all 0 when no pixel shows a task object.
-ScalarMap task_map(std::span<const std::int32_t> object, ImageSize size,
-                   const std::vector<bool>& is_task, const TaskMapSettings& settings);
+/// nearest task pixel elsewhere; all 0 when there is no task pixel.
+ScalarMap task_map(std::span<const std::uint8_t> task, ImageSize size, const TaskMapSettings& settings);
 
 }  // namespace rod
