@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <mutex>
 
 namespace rod {
 
@@ -23,21 +22,9 @@ namespace {
 constexpr int kMaxDepth = 24;
 constexpr float kLoose = 0.5f;  // a cell's box grows by this fraction of its size
 
-template <class Mutex>
-void lock_counted(Mutex& m, std::atomic<std::int64_t>& contended) {
-  if (!m.try_lock()) {
-    contended.fetch_add(1, std::memory_order_relaxed);
-    m.lock();
-  }
-}
-
-template <class Mutex>
-void lock_shared_counted(Mutex& m, std::atomic<std::int64_t>& contended) {
-  if (!m.try_lock_shared()) {
-    contended.fetch_add(1, std::memory_order_relaxed);
-    m.lock_shared();
-  }
-}
+// ShardedSharedMutex's per-slot counters.
+constexpr std::size_t kLeakTests = 0, kLeaks = 1, kContended = 2;
+static_assert(kContended < ShardedSharedMutex::kCounters);
 
 /// Index of the 22.5-degree azimuth sector of `d` in the record's tangent frame.
 int sector_of(const IrradianceRecord& r, const Vec3f& d) {
@@ -141,10 +128,10 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
       if (error >= a) continue;
       if (m_settings.guards.leak && r.corral != 0 && blocked &&
           (r.corral >> sector_of(r, d) & 1u)) {
-        m_leak_tests.fetch_add(1, std::memory_order_relaxed);
+        m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
         const float lift = 0.05f * r.radius * a;
         if (blocked(p + n * lift, r.position + r.normal * lift)) {
-          m_leaks.fetch_add(1, std::memory_order_relaxed);
+          m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
           continue;
         }
       }
@@ -172,15 +159,19 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   }
 }
 
+void IrradianceCache::note_contended() const {
+  m_mutex.counter(kContended).fetch_add(1, std::memory_order_relaxed);
+}
+
 bool IrradianceCache::lookup(const Vec3f& p, const Vec3f& n, int level,
                              const SegmentBlocked& blocked, Rgb& value) const {
   Sums sums;
   if (m_parent) {
-    lock_shared_counted(m_parent->m_mutex, m_contended);
+    if (m_parent->m_mutex.lock_shared()) note_contended();
     m_parent->gather(p, n, level, blocked, sums);
     m_parent->m_mutex.unlock_shared();
   }
-  lock_shared_counted(m_mutex, m_contended);
+  if (m_mutex.lock_shared()) note_contended();
   gather(p, n, level, blocked, sums);
   m_mutex.unlock_shared();
   if (!(sums.weight > 1e-6f)) return false;
@@ -232,7 +223,7 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
     }
   };
   if (m_parent) {
-    lock_shared_counted(m_parent->m_mutex, m_contended);
+    if (m_parent->m_mutex.lock_shared()) note_contended();
     visit(*m_parent, false);
     m_parent->m_mutex.unlock_shared();
   }
@@ -240,7 +231,7 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
 }
 
 IrradianceRecord IrradianceCache::insert(IrradianceRecord record) {
-  lock_counted(m_mutex, m_contended);
+  if (m_mutex.lock()) note_contended();
   const auto index = std::uint32_t(m_records.size());
   if (m_settings.guards.neighbour_clamp) clamp_neighbours(record, index, true);
   m_records.push_back(record);
@@ -252,7 +243,7 @@ IrradianceRecord IrradianceCache::insert(IrradianceRecord record) {
 }
 
 std::size_t IrradianceCache::insert_batch(std::span<const IrradianceRecord> records) {
-  std::unique_lock lock(m_mutex);
+  ExclusiveGuard lock(m_mutex);
   std::size_t added = 0;
   for (const IrradianceRecord& r : records) {
     const std::uint64_t key = record_key(r);
@@ -272,22 +263,22 @@ std::size_t IrradianceCache::insert_batch(std::span<const IrradianceRecord> reco
 }
 
 std::vector<IrradianceRecord> IrradianceCache::records_since(std::size_t cursor) const {
-  std::shared_lock lock(m_mutex);
+  SharedGuard lock(m_mutex);
   if (cursor >= m_records.size()) return {};
   return {m_records.begin() + std::ptrdiff_t(cursor), m_records.end()};
 }
 
 std::size_t IrradianceCache::size() const {
-  std::shared_lock lock(m_mutex);
+  SharedGuard lock(m_mutex);
   return m_records.size();
 }
 
 CacheCounters IrradianceCache::counters() const {
-  std::shared_lock lock(m_mutex);
+  SharedGuard lock(m_mutex);
   CacheCounters c;
-  c.leak_tests = m_leak_tests.load(std::memory_order_relaxed);
-  c.leaks_plugged = m_leaks.load(std::memory_order_relaxed);
-  c.contended = m_contended.load(std::memory_order_relaxed);
+  c.leak_tests = m_mutex.counter_total(kLeakTests);
+  c.leaks_plugged = m_mutex.counter_total(kLeaks);
+  c.contended = m_mutex.counter_total(kContended);
   c.inserts = m_inserts;
   c.duplicates = m_duplicates;
   return c;

@@ -7,12 +7,12 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
-#include <shared_mutex>
 #include <span>
 #include <unordered_map>
 #include <vector>
 
 #include "rod/cache/irradiance_record.h"
+#include "rod/core/sharded_shared_mutex.h"
 
 namespace rod {
 
@@ -99,16 +99,18 @@ class IrradianceCache {
   void place(std::uint32_t index);
   void clamp_neighbours(IrradianceRecord& record, std::uint32_t self, bool modify_others);
   float reach(const IrradianceRecord& r) const { return r.radius * m_settings.accuracy; }
+  void note_contended() const;
 
   CacheSettings m_settings;
   const IrradianceCache* m_parent = nullptr;
   Vec3f m_origin;        ///< lowest corner of the root cube
   float m_size = 1;      ///< side of the root cube
-  mutable std::shared_mutex m_mutex;
+  /// Readers (lookups) lock one slot each; inserts lock all. Its per-slot counters hold
+  /// the leak tests, the leaks plugged and the contended acquisitions (kLeakTests, ...).
+  mutable ShardedSharedMutex m_mutex;
   std::vector<IrradianceRecord> m_records;
   std::vector<Node> m_nodes;
   std::unordered_map<std::uint64_t, std::uint32_t> m_by_key;
-  mutable std::atomic<std::int64_t> m_leak_tests{0}, m_leaks{0}, m_contended{0};
   std::int64_t m_inserts = 0, m_duplicates = 0;  // under the exclusive lock
 };
 
