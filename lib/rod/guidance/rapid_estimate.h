@@ -18,19 +18,26 @@ struct EstimateSettings {
   /// Saliency is summed at pyramid level 4 (1/16 per side) anyway.
   int scale = 2;
   /// Direct light and specular rays only (rpict -ab 0): the estimate never touches the
-  /// irradiance cache. The user's -dt -dc -ds -av -lr of the real render are kept.
+  /// irradiance cache. The user's -dc -av -lr of the real render are kept; sources are
+  /// not split (-ds 0) and only the brightest is tested for shadow (-dt 1): the rest are
+  /// predicted from its visibility, as rpict does for sources below -dt.
   IcSettings ic;
   int threads = 0;  ///< 0: all cores
+  /// Shade the estimate (the saliency map needs it) and find what each pixel shows (the
+  /// task map needs that); each costs rays, so only what is asked for is made.
+  bool shade = true;
+  bool objects = true;
 };
 
 /// Mirrors and panes followed for RapidEstimate::seen.
 inline constexpr int kSeenBounces = 8;
 
 struct RapidEstimate {
-  Image image;       ///< the estimate, (size.x / scale) x (size.y / scale) rounded up
+  Image image;       ///< the estimate, (size.x / scale) x (size.y / scale) rounded up; black unshaded
   ImageSize size;    ///< the size of the image it guides
   /// Per pixel of the full image: the object (index into SceneDescription::objects)
-  /// that the ray through the pixel's centre hits first, -1 for none.
+  /// that the ray through the pixel hits first, -1 for none (empty when not asked for). Rays go through the centre
+  /// of each estimate pixel's block; blocks where objects meet get one per image pixel.
   std::vector<std::int32_t> object;
   /// Per pixel: what the viewer sees there through mirrors and panes — the first object
   /// along the ray that is not a mirror, glass or invisible surface (mirrors reflect the

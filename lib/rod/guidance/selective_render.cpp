@@ -57,6 +57,8 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
     EstimateSettings estimate = settings.estimate;
     estimate.ic = render.ic;
     estimate.threads = render.threads;
+    estimate.shade = uses_saliency(mode) || settings.estimate_always;
+    estimate.objects = has_task;
     auto e = rapid_estimate(scene, view, size, estimate);
     if (!e) return unexpected(e.error());
     maps.estimate = std::move(*e);
