@@ -302,8 +302,12 @@ ScalarMap compute(const Image& image, const SaliencySettings& settings,
     saliency += conspicuity[k] * (weights[k] / weight_sum);
   }
   ScalarMap out = upsampled(saliency, width, height);
-  const float peak = *std::max_element(out.values.begin(), out.values.end());
-  for (float& v : out.values) v = peak > 0 ? std::clamp(v / peak, 0.0f, 1.0f) : 0.0f;
+  // Min-max: a floor common to every pixel says nothing about where to look, and as
+  // rays per pixel it would be spent everywhere (the corridor's map had a floor of 0.2).
+  const auto [low, high] = std::minmax_element(out.values.begin(), out.values.end());
+  const float lo = *low, range = *high - *low;
+  const bool flat = !(range > 1e-6f * std::max(1.0f, *high));
+  for (float& v : out.values) v = flat ? 0.0f : std::clamp((v - lo) / range, 0.0f, 1.0f);
   return out;
 }
 

@@ -25,7 +25,7 @@ struct SaliencyDetail {
   ScalarMap intensity, color, orientation;
 };
 
-/// The saliency map of `image` at the image's size, normalised to [0, 1] by its maximum
+/// The saliency map of `image` at the image's size, normalised to [0, 1] by min-max
 /// (0 everywhere when the image has no contrast at all). NaN, infinite and negative
 /// values count as 0. The map is formed at pyramid level 4 and upsampled bilinearly, so
 /// its detail is 16 input pixels. The pyramids have 9 levels (sigma = 0..8); in an image
