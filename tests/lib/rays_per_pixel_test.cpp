@@ -110,6 +110,23 @@ TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
   EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, f.rays, importance, a).total(), 0);
 }
 
+TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {
+  // A box filter's running sums leave values a rounding error below 0 beside large ones;
+  // the square root of one was NaN, and a NaN score made the whole second pass empty
+  // (found on the colonnade at 500 x 500).
+  const int w = 64, h = 64;
+  FirstPass f = first_pass(w, h, 0.0f, 0.0f);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (float& v : f.variance.values) v = u(rng) < 0.3f ? std::pow(10.0f, 10.0f + 20.0f * u(rng)) : 0.0f;
+  ScalarMap importance(w, h, 1.0f);
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 3;
+  a.max_rays = 1000;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+}
+
 TEST(AdaptiveSampling, CapsPixelsAtMaxRays) {
   const int w = 16, h = 16;
   FirstPass f = first_pass(w, h, 1.0f, 0.0f);  // only the left half is noisy

@@ -42,7 +42,9 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
       const double weight = settings.importance_floor +
                             (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
       const double mu = std::max(0.0, double(brightness(first.at(i, j))));
-      score[p] = std::sqrt(weight) * std::sqrt(double(sigma2.at<float>(j, i))) / (mu + eps);
+      // The box filter's running sums can leave a value a rounding error below 0.
+      const double sigma = std::sqrt(std::max(0.0, double(sigma2.at<float>(j, i))));
+      score[p] = std::sqrt(weight) * sigma / (mu + eps);
     }
 
   // Water-filling: total(lambda) = sum clamp(lambda * score, first, max) grows with
