@@ -33,3 +33,49 @@ def git_commit(root: Path) -> str:
         return commit + ("-dirty" if dirty else "")
     except (subprocess.CalledProcessError, FileNotFoundError):
         return "none"
+
+
+def load1() -> float:
+    """The 1-minute load average (0 where the OS has none)."""
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return 0.0
+
+
+def content_hash(files: list[Path], settings: dict, length: int = 12) -> str:
+    """sha256 over the files' names and bytes and the settings (JSON): a result's identity."""
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    for f in files:
+        h.update(Path(f).name.encode())
+        h.update(Path(f).read_bytes())
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    return h.hexdigest()[:length]
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows of a CSV with a header as dicts of strings; [] when the file is missing."""
+    import csv
+
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
+    """Write rows (missing keys empty, extra keys dropped) atomically through a .tmp file."""
+    import csv
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in columns})
+    tmp.replace(path)

@@ -148,6 +148,8 @@ SCENES = {
                     note="first frame of walk.vpath"),
     "corridor": IcScene("corridor", ROOT / "scenes" / "corridor", ["corridor.rad"],
                         "corridor.vf", note="indirect light from sconces"),
+    "colonnade": IcScene("colonnade", ROOT / "scenes" / "colonnade", ["colonnade.rad"],
+                         "colonnade.vf", note="sun and sky, hard shadows"),
 }
 
 
@@ -409,21 +411,11 @@ def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: 
 # --- CSV, summary, charts -----------------------------------------------------------------
 
 def read_csv(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    return bench_env.read_csv(path)
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in COLUMNS})
-    tmp.replace(path)
+    bench_env.write_csv(path, rows, COLUMNS)
 
 
 def _num(x) -> float:

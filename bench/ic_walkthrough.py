@@ -233,21 +233,11 @@ class Walk:
 # --- CSV, chart, table ------------------------------------------------------------------------
 
 def read_csv(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    return bench_env.read_csv(path)
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in COLUMNS})
-    tmp.replace(path)
+    bench_env.write_csv(path, rows, COLUMNS)
 
 
 def _num(x) -> float:

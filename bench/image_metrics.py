@@ -176,3 +176,27 @@ def write_png(path: str | Path, image: np.ndarray, exposure: float = 1.0) -> Non
 
     srgb = (to_srgb(image, exposure) * 255.0 + 0.5).astype(np.uint8)
     Image.fromarray(srgb, "RGB").save(str(path))
+
+
+def relmse_region(test: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
+    """relMSE (as `relmse`) over the pixels where the (h, w) boolean mask is set; nan if none."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return float("nan")
+    return float(relmse_map(test, reference)[mask].mean())
+
+
+def flip_hdr_map(test: np.ndarray, reference: np.ndarray, ppd: float = 67.0) -> np.ndarray:
+    """Per-pixel NVIDIA FLIP (flip-evaluator, HDR mode) of linear RGB images, shape (h, w).
+
+    HDR-FLIP tone-maps both images (ACES) at the exposures flip-evaluator derives from the
+    reference's range and keeps each pixel's largest LDR-FLIP; `ppd` as in `flip_ldr`.
+    """
+    import flip_evaluator
+
+    error, _, _ = flip_evaluator.evaluate(
+        np.ascontiguousarray(np.maximum(reference, 0.0), dtype=np.float32),
+        np.ascontiguousarray(np.maximum(test, 0.0), dtype=np.float32), "HDR",
+        applyMagma=False, computeMeanError=False, parameters={"ppd": float(ppd)},
+    )
+    return np.asarray(error, dtype=np.float64).reshape(reference.shape[:2])
