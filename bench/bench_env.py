@@ -79,3 +79,14 @@ def write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
         for r in rows:
             w.writerow({k: r.get(k, "") for k in columns})
     tmp.replace(path)
+
+
+def file_sha256(path: Path, length: int = 12) -> str:
+    """The first `length` hex digits of the sha256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:length]

@@ -102,7 +102,7 @@ COLUMNS = ["kind", "scene", "mode", "run", "seed", "size", "threads", "budget_rp
            "guidance_fraction", "relmse_task", "relmse_salient", "relmse_periphery",
            "relmse_all", "flip_task", "flip_all", "region_pixels", "tiles", "tiling",
            "predicted_max_over_mean", "measured_max_over_mean", "frame", "mean_luminance",
-           "settings", "commit", "machine", "load1", "image"]
+           "settings", "rod", "commit", "machine", "load1", "image"]
 
 
 @dataclass
@@ -222,8 +222,9 @@ def full_views(lines: list[str]) -> list[str]:
 # --- the runs ---------------------------------------------------------------------------------
 
 class Bench:
-    def __init__(self, args, commit: str, machine: str):
+    def __init__(self, args, commit: str, machine: str, rod_id: str):
         self.args = args
+        self.rod_id = rod_id
         self.commit = commit
         self.machine = machine
         self.ambient = shlex.split(args.ambient)
@@ -260,7 +261,7 @@ class Bench:
              "records_created": made,
              "guidance_seconds": g.get("seconds", ""),
              "guidance_fraction": g.get("guidance_fraction", ""),
-             "settings": " ".join(self.ambient), "commit": self.commit,
+             "settings": " ".join(self.ambient), "rod": self.rod_id, "commit": self.commit,
              "machine": self.machine, "load1": f"{bench_env.load1():.2f}",
              "image": os.path.relpath(image, ROOT) if image else ""}
         t = g.get("tiles", {})
@@ -413,7 +414,7 @@ class Bench:
                 "rays_total": f.get("rays", ""), "records_created": f.get("records_created", ""),
                 "guidance_seconds": g.get("seconds", ""),
                 "guidance_fraction": g.get("guidance_fraction", ""), "frame": original,
-                "mean_luminance": mean, "settings": " ".join(self.ambient),
+                "mean_luminance": mean, "settings": " ".join(self.ambient), "rod": self.rod_id,
                 "commit": self.commit, "machine": self.machine,
                 "load1": f"{bench_env.load1():.2f}",
                 "cpu_seconds": f"{cpu:.4f}" if k == 1 else "",
@@ -632,7 +633,9 @@ def markdown(rows: list[dict], args) -> str:
     commits = sorted({r["commit"] for r in rows})
     machines = sorted({r["machine"] for r in rows})
     loads = [_num(r["load1"]) for r in rows]
-    lines.append(f"Commit(s) {', '.join(commits)}; {'; '.join(machines)}; load average "
+    rods = sorted({r.get("rod", "") for r in rows} - {""})
+    lines.append(f"rod binary (sha256 prefix): {', '.join(rods) or 'not recorded'}. "
+                 f"Commit(s) {', '.join(commits)}; {'; '.join(machines)}; load average "
                  f"(1 min) {min(loads):.1f}–{max(loads):.1f} during the runs.")
     return "\n".join(lines) + "\n"
 
@@ -891,7 +894,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.rod}: `rod render --help` lacks {', '.join(missing)}")
             return 1
         commit, machine = bench_env.git_commit(ROOT), machine_name()
-        b = Bench(args, commit, machine)
+        # The binary may be replaced while the benchmark runs: every render uses a copy
+        # taken now, named by its hash, and every row records that hash.
+        rod_id = bench_env.file_sha256(args.rod)
+        snapshot = args.work / f"rod-{rod_id}"
+        if not snapshot.exists():
+            shutil.copy2(args.rod, snapshot.with_suffix(".tmp"))
+            snapshot.with_suffix(".tmp").replace(snapshot)
+        print(f"rod: {args.rod} (sha256 {rod_id}), run as {os.path.relpath(snapshot, ROOT)}")
+        args.rod = snapshot
+        b = Bench(args, commit, machine, rod_id)
         print(f"commit {commit}; {machine}; {args.size} x {args.size}, {args.threads} "
               f"threads, {args.runs} runs; ic {args.ambient}; rod {args.rod}", flush=True)
         new: list[dict] = []
