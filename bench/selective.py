@@ -41,8 +41,15 @@ Per scene (--scenes, default corridor,colonnade), at --size x --size, --threads 
               across frames): seconds per frame from the stats' `frames`; --walk-frames
               A:B:K renders every K-th view of A..B (a shortened view path file)
 
-Seconds are the wall clock of the whole `rod render` process (start-up, load, guidance,
-render, EXR/map/cache writing); the stats' seconds_total/seconds_render are kept too.
+Times: frame_seconds = the stats' seconds_render + guidance.seconds (estimate, saliency,
+task map, importance, rays per pixel, tiles): from the view to the image; the speed-ups
+and charts use it. seconds = the wall clock of the whole `rod render` process (adds
+start-up, scene load, cache-file load and save, EXR writing: ~0.7 s here, the same for
+every mode); the acceptance is judged on both. Timed runs write no --maps (an untimed
+combined run per scene writes them, for the regions and the maps figure). The rod binary
+is copied into --work (named by its sha256) before the first render and every render uses
+that copy, so a binary replaced while the benchmark runs cannot mix two builds; the CSV's
+`rod` column holds the hash.
 Outputs: bench/results/selective.csv (a row per render: kind = fill, reference, mode, tiles
 or walk), selective.md (tables, acceptance), selective_<scene>.png (seconds against relMSE),
 selective_maps_<scene>.png (the maps of one frame and the image), selective_tiles.png,
