@@ -89,9 +89,7 @@ from ic_walkthrough import read_views, view_options  # noqa: E402
 
 ROOT = BENCH.parent
 RESULTS = BENCH / "results"
-BENCHBIN_ROD = Path("/work/benchbin/rod")
-BUILD_ROD = ROOT / "build" / "release" / "client" / "rod"
-DEFAULT_ROD = BENCHBIN_ROD if BENCHBIN_ROD.exists() else BUILD_ROD
+DEFAULT_ROD = ROOT / "build" / "release" / "client" / "rod"
 
 # Two ambient bounces with rpict-like accuracy (-aa .15 a little finer than rpict's .2),
 # rpict's -ad/-as, and -dj 0.7: jittered shadow rays to the area lights, so that the
