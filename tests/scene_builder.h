@@ -27,4 +27,16 @@ class SceneWriter {
   SceneDescription description;
 };
 
+/// The renderer tests' small room: a white floor and back wall, a glossy red sphere
+/// named "ball" whose material is named `sphere_material`, and a ceiling lamp panel.
+inline void add_small_room(SceneWriter& w, const std::string& sphere_material = "red") {
+  const int white = w.add(-1, "plastic", "white", {0.7, 0.7, 0.7, 0, 0});
+  const int red = w.add(-1, "plastic", sphere_material, {0.7, 0.1, 0.1, 0.05, 0.1});
+  const int lamp = w.add(-1, "light", "lamp", {10, 10, 10});
+  w.add(white, "polygon", "floor", {0, 0, 0, 2, 0, 0, 2, 2, 0, 0, 2, 0});
+  w.add(white, "polygon", "back", {0, 2, 0, 2, 2, 0, 2, 2, 2, 0, 2, 2});
+  w.add(red, "sphere", "ball", {1, 1.2, 0.3, 0.3});
+  w.add(lamp, "polygon", "panel", {0.8, 0.8, 1.9, 0.8, 1.2, 1.9, 1.2, 1.2, 1.9, 1.2, 0.8, 1.9});
+}
+
 }  // namespace rod::test

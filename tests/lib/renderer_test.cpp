@@ -11,13 +11,7 @@ namespace {
 
 std::unique_ptr<Scene> small_room() {
   test::SceneWriter w;
-  const int white = w.add(-1, "plastic", "white", {0.7, 0.7, 0.7, 0, 0});
-  const int red = w.add(-1, "plastic", "red", {0.7, 0.1, 0.1, 0.05, 0.1});
-  const int lamp = w.add(-1, "light", "lamp", {10, 10, 10});
-  w.add(white, "polygon", "floor", {0, 0, 0, 2, 0, 0, 2, 2, 0, 0, 2, 0});
-  w.add(white, "polygon", "back", {0, 2, 0, 2, 2, 0, 2, 2, 2, 0, 2, 2});
-  w.add(red, "sphere", "ball", {1, 1.2, 0.3, 0.3});
-  w.add(lamp, "polygon", "panel", {0.8, 0.8, 1.9, 0.8, 1.2, 1.9, 1.2, 1.2, 1.9, 1.2, 0.8, 1.9});
+  test::add_small_room(w);
   auto scene = Scene::build(w.description);
   EXPECT_TRUE(scene) << scene.error().message;
   return std::move(*scene);

@@ -19,13 +19,7 @@ struct Room {
 
 Room room() {
   Room r;
-  const int white = r.w.add(-1, "plastic", "white", {0.7, 0.7, 0.7, 0, 0});
-  const int task = r.w.add(-1, "plastic", "task_red", {0.7, 0.1, 0.1, 0.05, 0.1});
-  const int lamp = r.w.add(-1, "light", "lamp", {10, 10, 10});
-  r.w.add(white, "polygon", "floor", {0, 0, 0, 2, 0, 0, 2, 2, 0, 0, 2, 0});
-  r.w.add(white, "polygon", "back", {0, 2, 0, 2, 2, 0, 2, 2, 2, 0, 2, 2});
-  r.w.add(task, "sphere", "ball", {1, 1.2, 0.3, 0.3});
-  r.w.add(lamp, "polygon", "panel", {0.8, 0.8, 1.9, 0.8, 1.2, 1.9, 1.2, 1.2, 1.9, 1.2, 0.8, 1.9});
+  test::add_small_room(r.w, "task_red");
   auto scene = Scene::build(r.w.description);
   EXPECT_TRUE(scene) << scene.error().message;
   r.scene = std::move(*scene);
