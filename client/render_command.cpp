@@ -77,13 +77,14 @@ Expected<void> check_output_path(const std::filesystem::path& file) {
 std::string ambient_settings_text(const IcSettings& ic) {
   return fmt::format(
       "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -st {} "
-      "-lr {} -lw {} guards {}{}{}{}",
+      "-lr {} -lw {} guards {}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling,
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
-      ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-");
+      ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-",
+      ic.records == RecordModel::ward ? "ward" : "hessian");
 }
 
 /// --ic-guards: "all", "none" or a comma list of behind, neighbour, gradient, leak.
@@ -119,7 +120,7 @@ int run_render(const std::vector<std::string>& raw_args) {
   app.footer(rpict_options_help());
   std::vector<std::string> scenes, outputs;
   std::string method = "path", stats_file, exposure_text = "1", tonemap = "none", filter_name = "box";
-  std::string view_path, frames_text, guards_text = "behind,leak";
+  std::string view_path, frames_text, guards_text = "behind,leak", records_text = "hessian";
   int spp = 16, threads = 0;
   std::uint64_t seed = 0;
   std::uint32_t frame = 0;
@@ -145,6 +146,10 @@ int run_render(const std::vector<std::string>& raw_args) {
   app.add_option("--ic-guards", guards_text,
                  "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak")
       ->default_val("behind,leak");
+  app.add_option("--ic-records", records_text,
+                 "ic records: hessian (radius where the value's second-order change reaches -aa^2, "
+                 "as Radiance 5) or ward (harmonic mean distance, Ward & Heckbert gradients)")
+      ->default_val("hessian");
   app.add_option("--stats", stats_file, "write render statistics as JSON");
   app.add_option("--exposure", exposure_text, "multiplier, or +N/-N stops, for .png/.jpg")->default_val("1");
   app.add_option("--tonemap", tonemap, "none or reinhard, for .png/.jpg")->default_val("none");
@@ -166,6 +171,9 @@ int run_render(const std::vector<std::string>& raw_args) {
   const bool ic = method == "ic";
   auto guards = parse_guards(guards_text);
   if (!guards) return report(guards.error());
+  if (records_text != "hessian" && records_text != "ward")
+    return report(Error{ErrorCode::invalid_input,
+                        "--ic-records: \"" + records_text + "\" is not one of hessian, ward"});
   auto filter = parse_pixel_filter(filter_name);
   if (!filter) return report(filter.error());
   auto exposure = parse_exposure(exposure_text);
@@ -251,6 +259,7 @@ int run_render(const std::vector<std::string>& raw_args) {
   is.specular_threshold = float(rp.st);
   is.limits = settings.path;
   is.guards = *guards;
+  is.records = records_text == "ward" ? RecordModel::ward : RecordModel::hessian;
 
   // The irradiance cache lives across frames; -af loads it and saves it after each frame.
   std::unique_ptr<IrradianceCache> cache;

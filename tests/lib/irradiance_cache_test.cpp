@@ -171,6 +171,40 @@ TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
   EXPECT_EQ(misses_of_own.load(), 0);  // a record always serves its own position
 }
 
+TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
+  // Records of radii over three orders of magnitude, some outside the root cube; every
+  // lookup must equal Ward's weighted mean over all records computed directly.
+  CacheGuards none{false, false, false, false};
+  const CacheSettings cs = settings(none);
+  IrradianceCache cache({0, 0, 0}, {4, 4, 1}, cs);
+  Sampler s(7, 0, 0, 0);
+  std::vector<IrradianceRecord> all;
+  for (int i = 0; i < 3000; ++i) {
+    const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
+    const float radius = 0.01f * std::pow(300.0f, s.next());
+    all.push_back(cache.insert(record(p, kUp, 1 + 9 * s.next(), radius)));
+  }
+  int served = 0;
+  for (int i = 0; i < 4000; ++i) {
+    const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
+    double sum = 0, weight = 0;
+    for (const IrradianceRecord& r : all) {
+      const float e = length(p - r.position) / r.radius;
+      if (e >= cs.accuracy) continue;
+      const double w = 1 / std::max(double(e), 1e-4) - 1 / double(cs.accuracy);
+      sum += w * r.value.g;
+      weight += w;
+    }
+    Rgb v;
+    const bool found = cache.lookup(p, kUp, 0, {}, v);
+    ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
+    if (!found) continue;
+    ++served;
+    EXPECT_NEAR(v.g, sum / weight, 1e-3 * sum / weight) << "at " << p.x << " " << p.y;
+  }
+  EXPECT_GT(served, 1000);
+}
+
 HemisphereSettings dense() {
   HemisphereSettings h;
   h.divisions = 4096;
@@ -181,8 +215,7 @@ HemisphereSettings dense() {
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {
   Sampler s(3, 0, 0, 0);
   const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), settings(), s,
-                                   [](const Vec3f&, float& d) {
-                                     d = std::numeric_limits<float>::infinity();
+                                   [](const Vec3f&, SampleHit&) {
                                      return Rgb(1.5f);
                                    });
   ASSERT_TRUE(r.ok);
@@ -197,8 +230,7 @@ TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {
 TEST(HemisphereSampler, RotationalGradientOfHalfSky) {
   Sampler s(5, 0, 0, 0);
   const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), settings(), s,
-                                   [](const Vec3f& dir, float& d) {
-                                     d = std::numeric_limits<float>::infinity();
+                                   [](const Vec3f& dir, SampleHit&) {
                                      return Rgb(dir.x > 0 ? 1.0f : 0.0f);
                                    });
   ASSERT_TRUE(r.ok);
@@ -212,10 +244,11 @@ TEST(HemisphereSampler, RotationalGradientOfHalfSky) {
 // finite difference.
 TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   const std::vector<Vec3d> square{{0.2, -0.5, 1}, {1.2, -0.5, 1}, {1.2, 0.5, 1}, {0.2, 0.5, 1}};
-  auto trace = [](const Vec3f& dir, float& d) {
+  auto trace = [](const Vec3f& dir, SampleHit& h) {
     // Everything is the ceiling plane z = 1; bright inside the square.
-    d = 1 / std::max(dir.z, 1e-6f);
-    const Vec3f hit = dir * d;
+    h.distance = 1 / std::max(dir.z, 1e-6f);
+    h.normal = {0, 0, -1};
+    const Vec3f hit = dir * h.distance;
     return Rgb(hit.x >= 0.2f && hit.x <= 1.2f && hit.y >= -0.5f && hit.y <= 0.5f ? 1.0f : 0.0f);
   };
   Sampler s(9, 0, 0, 0);
@@ -229,13 +262,168 @@ TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   const double dex = (test::lambert_polygon_irradiance(square, {step, 0, 0}, {0, 0, 1}, 1) -
                       test::lambert_polygon_irradiance(square, {-step, 0, 0}, {0, 0, 1}, 1)) / (2 * step);
   const double relative = dex / e0;  // the record stores gradients relative to the value
+  // The patch model's gradient (the default, RecordModel::hessian) is the derivative of
+  // an estimate of the same integral, so it converges to the closed form.
+  EXPECT_NEAR(r.record.trans_gradient.x, relative, 0.02 * std::fabs(relative));
+  EXPECT_NEAR(r.record.trans_gradient.y, 0.0, 0.02 * std::fabs(relative));
   // Ward & Heckbert's estimate is exact only where the edges of the light run along the
   // strata's walls; the square's side edges cross them obliquely, and the estimate
   // converges (M -> infinity) to 1.73 against the true 1.48 here: +17%, measured with
   // 1024 to 262144 divisions. The bound says "right direction, within that error".
-  EXPECT_GT(r.record.trans_gradient.x, 0);
-  EXPECT_NEAR(r.record.trans_gradient.x, relative, 0.2 * std::fabs(relative));
-  EXPECT_NEAR(r.record.trans_gradient.y, 0.0, 0.1 * std::fabs(relative));
+  CacheSettings ward = settings(CacheGuards{true, false, false, true});
+  ward.model = RecordModel::ward;
+  Sampler s2(9, 0, 0, 0);
+  const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, ward, s2, trace);
+  EXPECT_GT(w.record.trans_gradient.x, 0);
+  EXPECT_NEAR(w.record.trans_gradient.x, relative, 0.2 * std::fabs(relative));
+  EXPECT_NEAR(w.record.trans_gradient.y, 0.0, 0.1 * std::fabs(relative));
+
+  // The Hessian against second differences of Lambert's formula: the patches' sum is
+  // an estimate of the same integral, so it converges to them (the rest of the ceiling
+  // is black and, a parallel plane, adds nothing to the geometric 1% either).
+  const double dx = 2e-2;
+  auto e_at = [&](double x, double y) {
+    return test::lambert_polygon_irradiance(square, {x, y, 0}, {0, 0, 1}, 1);
+  };
+  const double hxx = (e_at(dx, 0) - 2 * e0 + e_at(-dx, 0)) / (dx * dx) / e0;
+  const double hyy = (e_at(0, dx) - 2 * e0 + e_at(0, -dx)) / (dx * dx) / e0;
+  const double hxy = (e_at(dx, dx) - e_at(dx, -dx) - e_at(-dx, dx) + e_at(-dx, -dx)) / (4 * dx * dx) / e0;
+  const Frame f = Frame::from_normal(kUp);
+  // The record's tangent axes are f.s and f.t; turn the closed form's x/y into them.
+  const double sx = f.s.x, sy = f.s.y, tx = f.t.x, ty = f.t.y;
+  const double want_ss = sx * sx * hxx + 2 * sx * sy * hxy + sy * sy * hyy;
+  const double want_tt = tx * tx * hxx + 2 * tx * ty * hxy + ty * ty * hyy;
+  const double want_st = sx * tx * hxx + (sx * ty + sy * tx) * hxy + sy * ty * hyy;
+  const double scale = std::max(std::fabs(hxx), std::fabs(hyy));
+  EXPECT_NEAR(r.hessian[0], 0.99 * want_ss, 0.05 * scale);
+  EXPECT_NEAR(r.hessian[1], 0.99 * want_st, 0.05 * scale);
+  EXPECT_NEAR(r.hessian[2], 0.99 * want_tt, 0.05 * scale);
+}
+
+// Super-samples go where the light changes; a stratum's count must not depend on its
+// own samples, or the mean leans (dark with Radiance's rule: a stratum whose first sample
+// caught the light gets more and is pulled back). Over many seeds the record's value must
+// average to Lambert's exact irradiance of a small bright square, within 4 standard
+// errors, with and without super-sampling.
+TEST(HemisphereSampler, SuperSamplingKeepsTheValueUnbiased) {
+  const std::vector<Vec3d> square{{0.2, -0.05, 1}, {0.3, -0.05, 1}, {0.3, 0.05, 1}, {0.2, 0.05, 1}};
+  auto trace = [](const Vec3f& dir, SampleHit& h) {
+    h.distance = 1 / std::max(dir.z, 1e-6f);
+    h.normal = {0, 0, -1};
+    const Vec3f hit = dir * h.distance;
+    return Rgb(hit.x >= 0.2f && hit.x <= 0.3f && hit.y >= -0.05f && hit.y <= 0.05f ? 1.0f : 0.0f);
+  };
+  const double exact = test::lambert_polygon_irradiance(square, {0, 0, 0}, {0, 0, 1}, 1) / kPi;
+  for (const int super : {0, 64}) {
+    HemisphereSettings hs;
+    hs.divisions = 64;
+    hs.super_samples = super;
+    constexpr int kSeeds = 4000;
+    double sum = 0, sum2 = 0;
+    for (int seed = 0; seed < kSeeds; ++seed) {
+      Sampler s(std::uint64_t(seed), 0, 0, 0);
+      const double v = sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, settings(), s, trace).record.value.g;
+      sum += v;
+      sum2 += v * v;
+    }
+    const double mean = sum / kSeeds;
+    const double standard_error = std::sqrt((sum2 / kSeeds - mean * mean) / kSeeds);
+    EXPECT_NEAR(mean, exact, 4 * standard_error) << "-as " << super << ": mean " << mean
+                                                   << " against " << exact;
+  }
+}
+
+// A small bright sphere (radius rho, radiance 1) at height h over a black world. Its
+// true irradiance is E(x) = pi rho^2 h / (h^2 + x^2)^(3/2), relative Hessian -3/h^2. The
+// estimator holds each patch fixed while the point moves (as Ward & Heckbert's gradient
+// does), and for a convex emitter that misses the silhouette sliding round: the fixed
+// patches' own second derivative, summed here over the sphere's surface (a different
+// parametrisation from the sampler's directions), is about -4/h^2. The estimate must
+// match that sum, and it is conservative: a smaller radius than the true curvature's.
+TEST(HemisphereSampler, HessianOfASmallSphereOverhead) {
+  const float h = 2, rho = 0.25f;
+  const Vec3f centre{0, 0, h};
+  auto trace = [&](const Vec3f& dir, SampleHit& hit) {
+    const float b = dot(dir, centre), c = length_squared(centre) - rho * rho;
+    const float disc = b * b - c;
+    if (disc < 0) return Rgb{};
+    hit.distance = b - std::sqrt(disc);
+    hit.normal = normalize(dir * hit.distance - centre);
+    return Rgb(1.0f);
+  };
+  // The fixed patches' sum: E_fixed(x) = sum over visible surface elements dA of
+  // (n . D)(m . D) / (pi |D|^4), D = P - x, m the outward normal turned to face x.
+  auto fixed_e = [&](double x) {
+    constexpr int kN = 600;
+    double sum = 0;
+    for (int i = 0; i < kN; ++i) {
+      const double cos_t = 1 - 2 * (i + 0.5) / kN, sin_t = std::sqrt(1 - cos_t * cos_t);
+      for (int j = 0; j < kN; ++j) {
+        const double phi = 2 * kPi * (j + 0.5) / kN;
+        const Vec3d m{sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t};
+        const Vec3d p = Vec3d{0, 0, h} + m * double(rho);
+        if (dot(m, -p) <= 0) continue;  // not seen from the record's point (x = 0)
+        const Vec3d d = p - Vec3d{x, 0, 0};
+        const double d2 = dot(d, d);
+        sum += d.z * -dot(m, d) / (d2 * d2);
+      }
+    }
+    return sum * (4 * kPi * rho * rho / (kN * kN)) / kPi;
+  };
+  const double step = 0.05, f0 = fixed_e(0);
+  const double fixed_hessian = (fixed_e(step) - 2 * f0 + fixed_e(-step)) / (step * step) / f0;
+  const double want = 0.99 * fixed_hessian;  // and 1% geometric: the same sphere, times its E
+  Sampler s(11, 0, 0, 0);
+  HemisphereSettings hs = dense();
+  hs.divisions = 65536;
+  CacheSettings cs = settings(CacheGuards{true, false, false, true});
+  const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s, trace);
+  ASSERT_TRUE(r.ok);
+  EXPECT_NEAR(r.record.value.g, rho * rho / (h * h), 0.02 * rho * rho / (h * h));
+  EXPECT_NEAR(r.hessian[0], want, 0.03 * std::fabs(want));
+  EXPECT_NEAR(r.hessian[2], want, 0.03 * std::fabs(want));
+  EXPECT_NEAR(r.hessian[1], 0, 0.03 * std::fabs(want));
+  const float true_radius = std::sqrt(2.0f / 3.0f) * h;
+  EXPECT_LT(r.radius_hessian, true_radius);
+  EXPECT_NEAR(r.radius_hessian, std::sqrt(2 / std::fabs(want)), 0.02 * h);
+  EXPECT_NEAR(r.record.radius, r.radius_hessian, 1e-4f);  // within the limits: as computed
+}
+
+// Under a uniformly bright ceiling (an infinite parallel plane) and inside a uniformly
+// bright sphere the irradiance does not change with position: no curvature, no limit
+// on the radius from the Hessian, while the harmonic rule still shrinks it to the
+// ceiling's distance.
+TEST(HemisphereSampler, HessianVanishesWhereIrradianceIsConstant) {
+  auto ceiling = [](const Vec3f& dir, SampleHit& hit) {
+    hit.distance = 1 / std::max(dir.z, 1e-6f);
+    hit.normal = {0, 0, -1};
+    return Rgb(1.0f);
+  };
+  auto sphere = [](const Vec3f& dir, SampleHit& hit) {
+    hit.distance = 1;
+    hit.normal = -dir;
+    return Rgb(1.0f);
+  };
+  for (const bool is_sphere : {false, true}) {
+    Sampler s(13, 0, 0, 0);
+    CacheSettings cs = settings(CacheGuards{true, false, false, true});
+    const auto r = is_sphere ? sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, sphere)
+                             : sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, ceiling);
+    ASSERT_TRUE(r.ok);
+    // -4/h^2 per sample on average for the sphere's and the ceiling's own terms: their
+    // sum must cancel to well below that.
+    EXPECT_LT(std::fabs(r.hessian[0]), 0.1f) << (is_sphere ? "sphere" : "ceiling");
+    EXPECT_LT(std::fabs(r.hessian[1]), 0.1f);
+    EXPECT_LT(std::fabs(r.hessian[2]), 0.1f);
+    EXPECT_GT(r.radius_hessian, 4.0f);
+    cs.model = RecordModel::ward;
+    Sampler s2(13, 0, 0, 0);
+    const auto harmonic = is_sphere ? sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, sphere)
+                                    : sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, ceiling);
+    // Harmonic mean of the distances: 1 inside the sphere, 1 / mean(cos theta) = 1.5
+    // under the ceiling (cosine-weighted samples).
+    EXPECT_NEAR(harmonic.record.radius, is_sphere ? 1.0f : 1.5f, 0.01f);
+  }
 }
 
 }  // namespace

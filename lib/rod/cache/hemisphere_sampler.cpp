@@ -1,6 +1,7 @@
 #include "rod/cache/hemisphere_sampler.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -13,8 +14,37 @@ struct Stratum {
   int count = 0;
   float min_distance = std::numeric_limits<float>::infinity();
   float inv_distance_sum = 0;  ///< for the harmonic mean over all samples
+  /// Summed second derivatives of the samples' form factors (tangent plane xx, xy, yy),
+  /// weighted by their brightness (`lit`) and not (`geometric`).
+  std::array<float, 3> lit{}, geometric{};
+  float lit_gradient[2] = {0, 0};  ///< likewise the first derivatives (x, y), by brightness
   Rgb mean() const { return count > 0 ? sum / float(count) : Rgb{}; }
 };
+
+/// The second derivative, in the tangent plane, of the form factor of a small patch hit
+/// at distance r in direction w (unit; tangent part wt), whose normal mu (the hit's
+/// normal turned along w) makes cos_e = mu . w, per unit of the patch's share of the
+/// hemisphere. Derivation: a patch of area A = r^2 dOmega / cos_e contributes
+/// L A (n . D)(mu . D) / (pi |D|^4) with D = hit - x; differentiating twice in x at the
+/// record's point and keeping the tangential part gives, per L dOmega cos(theta) / pi,
+///   (24 wt wt^T - 4 I - 4 (mu_t wt^T + wt mu_t^T) / cos_e) / r^2.
+/// Checks: it integrates to zero over a sphere around the point and under a parallel
+/// plane (irradiance that does not change), and gives -3/h^2 under a small sphere at
+/// height h (tests/lib/irradiance_cache_test.cpp).
+std::array<float, 3> patch_hessian(float wx, float wy, float mx, float my, float cos_e, float r) {
+  const float k = 4 / std::max(cos_e, 0.1f);  // grazing hits: bounded, not infinite
+  const float inv_r2 = 1 / (r * r);
+  return {(24 * wx * wx - 4 - 2 * k * mx * wx) * inv_r2,
+          (24 * wx * wy - k * (mx * wy + wx * my)) * inv_r2,
+          (24 * wy * wy - 4 - 2 * k * my * wy) * inv_r2};
+}
+
+/// Largest |eigenvalue| of the symmetric 2 x 2 matrix (xx, xy, yy).
+float largest_eigenvalue(const std::array<float, 3>& h) {
+  const float mean = 0.5f * (h[0] + h[2]);
+  const float d = std::sqrt(0.25f * (h[0] - h[2]) * (h[0] - h[2]) + h[1] * h[1]);
+  return std::max(std::fabs(mean + d), std::fabs(mean - d));
+}
 
 /// Antiderivative of tan(theta) over s = sin^2(theta): asin(sqrt s) - sqrt(s (1 - s)).
 float ring_tan_integral(float s) {
@@ -41,44 +71,79 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
     const float sin2 = (float(j) + u) / float(m);
     const float sin_t = std::sqrt(sin2), cos_t = std::sqrt(std::max(0.0f, 1 - sin2));
     const float phi = 2 * kPi * (float(k) + v) / float(nphi);
-    const Vec3f dir = frame.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t});
-    float distance = std::numeric_limits<float>::infinity();
-    const Rgb l = trace(dir, distance);
+    const float wx = sin_t * std::cos(phi), wy = sin_t * std::sin(phi);
+    const Vec3f dir = frame.to_world({wx, wy, cos_t});
+    SampleHit hit;
+    const Rgb l = trace(dir, hit);
+    const float distance = hit.distance;
     ++result.rays;
     Stratum& st = at(j, k);
     st.sum += l;
     ++st.count;
     if (distance < st.min_distance) st.min_distance = distance;
-    if (distance > 0 && std::isfinite(distance)) st.inv_distance_sum += 1 / distance;
+    if (distance > 0 && std::isfinite(distance)) {
+      st.inv_distance_sum += 1 / distance;
+      Vec3f mu = length_squared(hit.normal) > 0.5f ? hit.normal : dir;  // unknown: facing
+      if (dot(mu, dir) < 0) mu = -mu;
+      const std::array<float, 3> h =
+          patch_hessian(wx, wy, dot(mu, frame.s), dot(mu, frame.t), dot(mu, dir), distance);
+      const float b = brightness(l);
+      for (std::size_t c = 0; c < 3; ++c) {
+        st.lit[c] += b * h[c];
+        st.geometric[c] += h[c];
+      }
+      // First derivative of the same patch: (4 wt - mu_t / cos_e) / r.
+      const float inv_cos = 1 / std::max(dot(mu, dir), 0.1f);
+      st.lit_gradient[0] += b * (4 * wx - dot(mu, frame.s) * inv_cos) / distance;
+      st.lit_gradient[1] += b * (4 * wy - dot(mu, frame.t) * inv_cos) / distance;
+    }
   };
   for (int j = 0; j < m; ++j)
     for (int k = 0; k < nphi; ++k) shoot(j, k);
 
-  // Super-sampling: extra samples in proportion to how much each stratum differs from
-  // its neighbours (Radiance 4's ambsupersamp), by brightness.
+  // Super-sampling: extra samples where the light changes most (Radiance 4's idea,
+  // ambsupersamp). Radiance and Ward's own estimate measure how much a stratum's first
+  // sample differs from its neighbours, which makes the allocation depend on that very
+  // sample: a stratum whose first sample caught a bright spot gets more samples and is
+  // pulled back, one whose sample missed it keeps its dark value, and the record comes
+  // out dark (-5.7% at -ad 128 -as 128 in the corridor). Here a stratum's need is
+  // judged from its neighbours alone, the differences across it, (left - right)^2 +
+  // (below - above)^2, and its share is taken of a total that leaves out the needs its
+  // own sample entered (its neighbours'), so its count is independent of its own
+  // samples and its mean stays unbiased (a total over all strata made the mean lean
+  // bright by 2%: a bright first sample raised the total and so lowered its own count).
+  // Counts follow the square root of the need (Neyman's allocation: proportional to the
+  // standard deviation).
   if (settings.super_samples > 0) {
-    std::vector<float> error(strata.size(), 0.0f);
+    std::vector<float> need(strata.size(), 0.0f);
     float total = 0;
+    auto b = [&](int j, int k) { return brightness(at(j, k).mean()); };
     for (int j = 0; j < m; ++j) {
       for (int k = 0; k < nphi; ++k) {
-        const float b = brightness(at(j, k).mean());
-        float e = 0;
-        auto add = [&](const Stratum& o) {
-          const float d = brightness(o.mean()) - b;
-          e += d * d;
-        };
-        add(at(j, k - 1));
-        add(at(j, k + 1));
-        if (j > 0) add(at(j - 1, k));
-        if (j + 1 < m) add(at(j + 1, k));
-        error[std::size_t(j * nphi + k)] = e;
-        total += e;
+        const float across = b(j, k - 1) - b(j, k + 1);
+        float e = across * across;
+        if (j > 0 && j + 1 < m) {
+          const float up = b(j - 1, k) - b(j + 1, k);
+          e += up * up;
+        }
+        need[std::size_t(j * nphi + k)] = std::sqrt(e);
+        total += need[std::size_t(j * nphi + k)];
       }
     }
+    auto need_at = [&](int j, int k) { return need[std::size_t(j * nphi + (k + nphi) % nphi)]; };
+    const float strata_count = float(strata.size());
     if (total > 0) {
       for (int j = 0; j < m; ++j) {
         for (int k = 0; k < nphi; ++k) {
-          const float want = error[std::size_t(j * nphi + k)] / total * float(settings.super_samples);
+          // The needs that used this stratum's brightness: left and right always, the
+          // rows above and below where they are inner rows (they look across rows).
+          float own = need_at(j, k - 1) + need_at(j, k + 1);
+          int left_out = 2;
+          if (j - 1 >= 1 && j - 1 <= m - 2) own += need_at(j - 1, k), ++left_out;
+          if (j + 1 >= 1 && j + 1 <= m - 2) own += need_at(j + 1, k), ++left_out;
+          const float others = (total - own) * strata_count / (strata_count - float(left_out));
+          if (!(others > 0)) continue;
+          const float want = need[std::size_t(j * nphi + k)] / others * float(settings.super_samples);
           int extra = int(want);
           if (s.next() < want - float(extra)) ++extra;
           for (int i = 0; i < extra; ++i) shoot(j, k);
@@ -90,13 +155,32 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   Rgb value;
   float inv_sum = 0;
   int samples = 0;
+  std::array<float, 3> lit{}, geometric{};
+  float patch_gradient[2] = {0, 0};
   for (const Stratum& st : strata) {
     value += st.mean();
     inv_sum += st.inv_distance_sum;
     samples += st.count;
+    if (st.count == 0) continue;
+    for (std::size_t c = 0; c < 3; ++c) {
+      lit[c] += st.lit[c] / float(st.count);
+      geometric[c] += st.geometric[c] / float(st.count);
+    }
+    patch_gradient[0] += st.lit_gradient[0] / float(st.count);
+    patch_gradient[1] += st.lit_gradient[1] / float(st.count);
   }
   value = value / float(strata.size());
   if (samples == 0) return result;
+
+  // The Hessian relative to the value, with 1% of it as if every sample were as bright
+  // as the mean (Radiance's floor, so that a black neighbourhood still has a radius).
+  const float b_value = brightness(value);
+  for (std::size_t c = 0; c < 3; ++c) {
+    const float g = geometric[c] / float(strata.size());
+    result.hessian[c] = b_value > 0 ? 0.99f * lit[c] / float(strata.size()) / b_value + 0.01f * g : g;
+  }
+  const float lambda = largest_eigenvalue({result.hessian[0], result.hessian[1], result.hessian[2]});
+  if (lambda > 0) result.radius_hessian = std::sqrt(2 / lambda);
 
   // Gradients of E = pi * value (Ward & Heckbert 1992), by brightness; stored relative.
   const float e_total = kPi * brightness(value);
@@ -143,9 +227,16 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   if (e_total > 0) {
     rec.rot_gradient = rot / e_total;
     rec.trans_gradient = trans / e_total;
+    if (cache.model == RecordModel::hessian) {
+      // The patches' first derivative, relative (value = E / pi, the same units).
+      const float k = 1 / (float(strata.size()) * brightness(value));
+      rec.trans_gradient = frame.s * (patch_gradient[0] * k) + frame.t * (patch_gradient[1] * k);
+    }
   }
   // Harmonic mean distance (Ward 1988), escaped samples counting as infinitely far.
-  float radius = inv_sum > 0 ? float(samples) / inv_sum : cache.max_radius;
+  result.radius_harmonic = inv_sum > 0 ? float(samples) / inv_sum : std::numeric_limits<float>::infinity();
+  float radius = cache.model == RecordModel::hessian ? result.radius_hessian : result.radius_harmonic;
+  if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
   if (cache.guards.gradient_limit && g * radius > 1) radius = 1 / g;
   radius = std::max(radius, cache.min_radius);

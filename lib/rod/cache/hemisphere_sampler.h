@@ -1,16 +1,30 @@
 #pragma once
 /// Hemisphere sampling for new irradiance records: stratified cosine-weighted samples
 /// (Radiance's -ad divisions, -as super-samples placed where neighbouring strata differ
-/// most), the harmonic-mean radius, and the rotational and translational gradients of
-/// Ward & Heckbert 1992 ("Irradiance gradients", eqs. for the stratified estimator).
+/// most), the rotational and translational gradients of Ward & Heckbert 1992
+/// ("Irradiance gradients", eqs. for the stratified estimator), and the record's radius
+/// by one of two rules (CacheSettings::radius):
 ///
-/// Why Ward & Heckbert and not the Hessian of Radiance 5 (Schwarzhaupt, Jensen & Jarosz
-/// 2012): the 1992 gradients are what the 2005 paper's Radiance used, they are exact
-/// derivatives of the stratified estimator the cache stores, and they need only per-
-/// stratum distances; the Hessian's elliptical records would change every interpolation
-/// formula for a gain the stability benchmarks can measure first.
+/// - harmonic (Ward 1988): the harmonic mean distance to what the samples hit. It knows
+///   only geometry: a dark wall nearby shrinks it as much as a bright one, and light from
+///   a small bright patch far away (a lit spot on a ceiling) does not shrink it at all,
+///   so records there are used far beyond where their value holds: splotches, and a dark
+///   bias where the irradiance is convex (a linear extrapolation lies below it).
+/// - hessian (the idea of Schwarzhaupt, Jensen & Jarosz 2012, "Practical Hessian-based
+///   error control for irradiance caching", which Radiance 5 adopted): the radius at which
+///   the second-order term of the irradiance's Taylor expansion reaches -aa squared of
+///   the value. The Hessian is estimated from the samples themselves: each sample is a
+///   small Lambertian patch at its hit point, oriented by the hit surface's normal and
+///   held fixed while the record's point moves (the same assumption as Ward & Heckbert's
+///   translational gradient), whose form factor has a closed-form second derivative.
+///   Radiance integrates over triangles between sample hit points instead; the patch form
+///   is simpler, needs no mesh of the hemisphere and converges to the same integral. The
+///   record stays round (the larger eigenvalue sets its radius): elliptical records would
+///   change the record format and every lookup for a gain that the walls of interiors
+///   would show first.
 #include <cstdint>
 #include <functional>
+#include <limits>
 
 #include "rod/cache/irradiance_cache.h"
 #include "rod/render/sampler.h"
@@ -22,18 +36,32 @@ struct HemisphereSettings {
   int super_samples = 128;  ///< -as, likewise
 };
 
+/// What one sample hit: the distance to the first surface (infinity if nothing) and
+/// that surface's unit normal, either side (zero if unknown: the sample then counts as a
+/// patch facing the record's point).
+struct SampleHit {
+  float distance = std::numeric_limits<float>::infinity();
+  Vec3f normal;
+};
+
 /// What the sampler needs from the renderer: the radiance arriving at the record's
-/// point from direction `dir` and the distance to what it hit (infinity if nothing).
-using HemisphereTrace = std::function<Rgb(const Vec3f& dir, float& distance)>;
+/// point from direction `dir`, and what the ray hit.
+using HemisphereTrace = std::function<Rgb(const Vec3f& dir, SampleHit& hit)>;
 
 struct HemisphereResult {
   IrradianceRecord record;
   std::int64_t rays = 0;
   bool ok = false;  ///< false when no sample could be traced
+  /// The Hessian of the value in the tangent plane (axes Frame::from_normal(n).s and .t:
+  /// xx, xy, yy), relative to the value, per scene unit squared; radius_hessian is the
+  /// radius it implies, sqrt(2 / largest |eigenvalue|) (infinity for a zero Hessian).
+  float hessian[3] = {0, 0, 0};
+  float radius_hessian = std::numeric_limits<float>::infinity();
+  float radius_harmonic = std::numeric_limits<float>::infinity();  ///< before any clamp
 };
 
 /// Samples the hemisphere above `n` at `p` and makes a record for ambient `level` whose
-/// radius is clamped to the cache's limits; `weight` is Radiance's record weight
+/// radius (by cache.radius) is clamped to the cache's limits; `weight` is Radiance's record weight
 /// (0.5^level), which scales the radius by 1/sqrt(weight) as ambcomp.c does.
 HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, float weight,
                                    const HemisphereSettings& settings,

@@ -32,10 +32,21 @@ struct CacheGuards {
   bool leak = true;
 };
 
+/// How a new record's radius and translational gradient are made (hemisphere_sampler.h).
+enum class RecordModel : std::uint8_t {
+  /// Ward 1988's harmonic mean distance and Ward & Heckbert 1992's gradients: the
+  /// records of the 2005 paper's Radiance.
+  ward,
+  /// The radius where the value's second-order change reaches -aa squared, and the
+  /// gradient of the same model (each sample a fixed small patch): Radiance 5's idea.
+  hessian,
+};
+
 struct CacheSettings {
   float accuracy = 0.2f;    ///< -aa: a record serves where its error estimate is below this
   float min_radius = 0;     ///< scene units, from -ar: scene size / ar
   float max_radius = 0;     ///< scene units: min(64 min_radius, 0.2 scene size), Radiance's
+  RecordModel model = RecordModel::hessian;
   CacheGuards guards;
 };
 

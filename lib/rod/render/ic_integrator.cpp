@@ -28,18 +28,18 @@ class Tracer {
       : m_c(c), m_s(s), m_rays(rays), m_counters(counters),
         m_materials(c.scene.materials()), m_lights(c.scene.lights()) {}
 
-  /// Radiance along `ray`; `distance` gets the distance to the first hit (infinity if
-  /// none). `weight`: the ray's weight in the image; `level`: ambient bounces so far.
+  /// Radiance along `ray`; `first` (when given) gets the distance to the first hit and
+  /// its normal (infinity if none). `weight`: the ray's weight in the image; `level`:
+  /// ambient bounces so far.
   Rgb trace(Ray ray, RayKind kind, float weight, int level, int reflections, std::int32_t medium,
-            float* distance) {
+            SampleHit* first) {
     float travelled = 0;
     for (int guard = 0; guard < 64; ++guard) {  // invisible surfaces passed straight
       SurfaceHit hit;
       if (!m_c.scene.intersect(ray, hit)) {
-        if (distance) *distance = std::numeric_limits<float>::infinity();
+        if (first) *first = SampleHit{};
         return escaped(ray, kind);
       }
-      if (distance && guard == 0) *distance = hit.t;
       travelled += hit.t;
       Rgb attenuation(1.0f);
       if (medium >= 0) {
@@ -51,6 +51,7 @@ class Tracer {
         ray = spawn_ray(m_c.scene, hit.position, hit.normal, ray.dir);
         continue;
       }
+      if (first) *first = SampleHit{travelled, hit.normal};
       return attenuation * shade(ray, hit, m, kind, weight, level, reflections, medium, travelled);
     }
     return {};
@@ -209,16 +210,16 @@ class Tracer {
     hs.super_samples = int(float(st.super_samples) * record_weight);
     const float sample_weight = weight * kAverageReflectance;
     const Vec3f origin_normal = n;
-    auto trace_sample = [&](const Vec3f& dir, float& distance) {
+    auto trace_sample = [&](const Vec3f& dir, SampleHit& first) {
       ++m_counters.ambient_rays;
       ++m_rays.bounce;
       const Ray r = spawn_ray(m_c.scene, p, origin_normal, dir);
       float w = sample_weight, scale = 1;
       if (!continue_ray(w, reflections + 1, scale)) {
-        distance = std::numeric_limits<float>::infinity();
+        first = SampleHit{};
         return Rgb{};
       }
-      return trace(r, RayKind::ambient, w, level + 1, reflections + 1, -1, &distance) * scale;
+      return trace(r, RayKind::ambient, w, level + 1, reflections + 1, -1, &first) * scale;
     };
     const HemisphereResult made = sample_hemisphere(p, n, level, record_weight, hs,
                                                     m_c.cache.settings(), m_s, trace_sample);
@@ -267,6 +268,7 @@ CacheSettings cache_settings_for(const Scene& scene, const IcSettings& settings)
   CacheSettings c;
   c.accuracy = settings.accuracy;
   c.guards = settings.guards;
+  c.model = settings.records;
   const Vec3f extent = scene.bounds_max() - scene.bounds_min();
   const float size = std::max({extent.x, extent.y, extent.z});
   set_radius_limits(c, size, settings.resolution);

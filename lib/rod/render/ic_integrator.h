@@ -26,6 +26,7 @@ struct IcSettings {
   DirectSettings direct;          ///< -dt -dc -dj -ds
   PathSettings limits;            ///< -lr -lw
   CacheGuards guards;
+  RecordModel records = RecordModel::hessian;  ///< --ic-records
 };
 
 struct IcCounters {
