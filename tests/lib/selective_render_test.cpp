@@ -208,5 +208,33 @@ TEST(SelectiveRender, AdaptiveMeetsItsBudget) {
   EXPECT_EQ(stats.render.samples, maps->rays.total() + maps->extra.total());
 }
 
+// With ic, the records both passes made are counted from the first pass's start (a
+// second pass once reset the count to its own records).
+TEST(SelectiveRender, AdaptiveCountsTheRecordsOfBothPasses) {
+  Room r = room();
+  const ImageSize size{24, 16};
+  RenderSettings s;
+  s.seed = 5;
+  s.threads = 2;
+  s.method = Method::ic;
+  s.ic.ambient_bounces = 1;
+  s.ic.divisions = 64;
+  s.ic.super_samples = 16;
+  IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
+  s.cache = &cache;
+  GuidanceSettings g;
+  g.importance.mode = ImportanceMode::adaptive;
+  g.adaptive_budget = 4;
+  auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
+  ASSERT_TRUE(maps) << maps.error().message;
+  const std::int64_t before = std::int64_t(cache.size());  // the estimate adds none (-ab 0)
+  SelectiveStats stats;
+  ASSERT_TRUE(render_selective(*r.scene, r.view, size, s, *maps, g, stats));
+  ASSERT_GT(maps->extra.total(), 0);
+  EXPECT_EQ(stats.render.records_before, before);
+  EXPECT_EQ(stats.render.records_after, std::int64_t(cache.size()));
+  EXPECT_EQ(stats.render.records_after - stats.render.records_before, stats.render.ic.records_made);
+}
+
 }  // namespace
 }  // namespace rod

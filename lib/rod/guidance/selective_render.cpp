@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "rod/core/log.h"
+
 namespace rod {
 namespace {
 
@@ -100,6 +102,10 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
     maps.rays = RaysPerPixel{size.x, size.y,
                              std::vector<std::uint16_t>(std::size_t(size.x) * size.y,
                                                         std::uint16_t(settings.adaptive_first))};
+    if (maps.budget <= maps.rays.total())
+      logger()->warn("--importance adaptive: the budget ({:.3g} rays per pixel) is not above the "
+                     "first pass (--adaptive-first {}): no second pass, no adaptive rays",
+                     double(maps.budget) / (double(size.x) * size.y), settings.adaptive_first);
   }
   auto tiles = tiles_for(maps.rays, settings);
   if (!tiles) return unexpected(tiles.error());

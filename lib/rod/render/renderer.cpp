@@ -139,7 +139,8 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   const int threads = settings.threads > 0 ? settings.threads : tbb::info::default_concurrency();
   const bool ic = settings.method == Method::ic;
   ROD_CHECK(!ic || settings.cache != nullptr);
-  if (ic) stats.records_before = std::int64_t(settings.cache->size());
+  // Several passes into one RenderStats (adaptive sampling) count from the first.
+  if (ic && stats.samples == 0) stats.records_before = std::int64_t(settings.cache->size());
   AmbientAverage average;
   auto report = [&](std::int64_t n) {
     const std::int64_t now = done.fetch_add(n) + n;

@@ -65,7 +65,7 @@ struct RenderStats {
   std::int64_t samples = 0;  ///< primary rays (sum of rays_per_pixel, or pixels x spp)
   int threads = 0;
   IcCounters ic;
-  std::int64_t records_before = 0;  ///< cache size when the render began
+  std::int64_t records_before = 0;  ///< cache size when the first render into these stats began
   std::int64_t records_after = 0;
   double seconds_overture = 0;      ///< deterministic mode's first pass
   /// When RenderSettings::tiles was given: each tile's seconds (one thread), in the
