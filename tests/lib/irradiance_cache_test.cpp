@@ -172,37 +172,50 @@ TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
-  // Records of radii over three orders of magnitude, some outside the root cube; every
+  // Records of radii over three orders of magnitude, some outside the root cube, with
+  // normals all round (and some within a few degrees of a normal bin's edge); every
   // lookup must equal Ward's weighted mean over all records computed directly.
   CacheGuards none{false, false, false, false};
   const CacheSettings cs = settings(none);
   IrradianceCache cache({0, 0, 0}, {4, 4, 1}, cs);
   Sampler s(7, 0, 0, 0);
+  auto random_normal = [&] {
+    // A third uniform on the sphere, a third near a cube face's edge (x = y), a third
+    // round a corner where four of the normal bins meet (u = v = 1/3 on the +x face).
+    const float z = 2 * s.next() - 1, phi = 2 * kPi * s.next(), r = std::sqrt(1 - z * z);
+    const float pick = s.next();
+    if (pick < 1.0f / 3) return Vec3f{r * std::cos(phi), r * std::sin(phi), z};
+    if (pick < 2.0f / 3) return normalize(Vec3f{1, 1, 0.2f * (s.next() - 0.5f)});
+    return normalize(Vec3f{1, 1.0f / 3 + 0.4f * (s.next() - 0.5f), 1.0f / 3 + 0.4f * (s.next() - 0.5f)});
+  };
   std::vector<IrradianceRecord> all;
   for (int i = 0; i < 3000; ++i) {
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
     const float radius = 0.01f * std::pow(300.0f, s.next());
-    all.push_back(cache.insert(record(p, kUp, 1 + 9 * s.next(), radius)));
+    all.push_back(cache.insert(record(p, random_normal(), 1 + 9 * s.next(), radius)));
   }
   int served = 0;
   for (int i = 0; i < 4000; ++i) {
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
+    const Vec3f n = random_normal();
     double sum = 0, weight = 0;
     for (const IrradianceRecord& r : all) {
-      const float e = length(p - r.position) / r.radius;
+      const float cos_n = dot(r.normal, n);
+      if (cos_n <= 1 - cs.accuracy * cs.accuracy) continue;
+      const float e = length(p - r.position) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
       if (e >= cs.accuracy) continue;
       const double w = 1 / std::max(double(e), 1e-4) - 1 / double(cs.accuracy);
       sum += w * r.value.g;
       weight += w;
     }
     Rgb v;
-    const bool found = cache.lookup(p, kUp, 0, {}, v);
+    const bool found = cache.lookup(p, n, 0, {}, v);
     ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
     if (!found) continue;
     ++served;
     EXPECT_NEAR(v.g, sum / weight, 1e-3 * sum / weight) << "at " << p.x << " " << p.y;
   }
-  EXPECT_GT(served, 1000);
+  EXPECT_GT(served, 300);
 }
 
 HemisphereSettings dense() {

@@ -26,6 +26,28 @@ constexpr float kLoose = 0.5f;  // a cell's box grows by this fraction of its si
 constexpr std::size_t kLeakTests = 0, kLeaks = 1, kContended = 2;
 static_assert(kContended < ShardedSharedMutex::kCounters);
 
+/// Normal bins: the cube map of the normal, 3 x 3 cells a face. A lookup accepts only
+/// records within acos(1 - a^2) of its normal (16 degrees at -aa .2), so it visits only
+/// the bins that can hold such normals: on curved geometry (a colonnade's columns) the
+/// records within reach of a point were thousands, almost all facing elsewhere.
+constexpr int kFaceCells = 3;
+
+std::uint32_t normal_bin(const Vec3f& n) {
+  const float ax = std::fabs(n.x), ay = std::fabs(n.y), az = std::fabs(n.z);
+  int face;
+  float major, u, v;
+  if (ax >= ay && ax >= az) {
+    face = n.x >= 0 ? 0 : 1, major = ax, u = n.y, v = n.z;
+  } else if (ay >= az) {
+    face = n.y >= 0 ? 2 : 3, major = ay, u = n.x, v = n.z;
+  } else {
+    face = n.z >= 0 ? 4 : 5, major = az, u = n.x, v = n.y;
+  }
+  if (!(major > 0)) return 0;  // not a unit normal: any bin is as good
+  auto cell = [](float c) { return std::clamp(int((c + 1) * 0.5f * kFaceCells), 0, kFaceCells - 1); };
+  return std::uint32_t((face * kFaceCells + cell(u / major)) * kFaceCells + cell(v / major));
+}
+
 /// Index of the 22.5-degree azimuth sector of `d` in the record's tangent frame.
 int sector_of(const IrradianceRecord& r, const Vec3f& d) {
   const Frame f = Frame::from_normal(r.normal);
@@ -57,13 +79,37 @@ IrradianceCache::IrradianceCache(const Vec3f& lo, const Vec3f& hi, const CacheSe
   m_size = std::max({extent.x, extent.y, extent.z, 1e-3f}) * 1.01f;
   const Vec3f centre = (lo + hi) * 0.5f;
   m_origin = centre - Vec3f{m_size * 0.5f, m_size * 0.5f, m_size * 0.5f};
-  m_nodes.emplace_back();
+  // Each bin's centre direction and how far its directions reach from it (the largest
+  // angle to a corner of its cell); a bin is visited when its cone meets the lookup's.
+  static_assert(kNormalBins == 6 * kFaceCells * kFaceCells);
+  const float tolerance = std::acos(std::clamp(1 - settings.accuracy * settings.accuracy, -1.0f, 1.0f));
+  for (std::uint32_t b = 0; b < kNormalBins; ++b) {
+    const int face = int(b) / (kFaceCells * kFaceCells);
+    const int cu = int(b) / kFaceCells % kFaceCells, cv = int(b) % kFaceCells;
+    auto direction = [&](float u, float v) {
+      const float sign = face % 2 == 0 ? 1.0f : -1.0f;
+      Vec3f d = face < 2 ? Vec3f{sign, u, v} : (face < 4 ? Vec3f{u, sign, v} : Vec3f{u, v, sign});
+      return normalize(d);
+    };
+    auto edge = [](int c, int corner) { return -1 + 2 * float(c + corner) / kFaceCells; };
+    const Vec3f centre = direction(-1 + (2 * float(cu) + 1) / kFaceCells, -1 + (2 * float(cv) + 1) / kFaceCells);
+    float spread = 0;
+    for (int corner = 0; corner < 4; ++corner) {
+      const Vec3f c = direction(edge(cu, corner & 1), edge(cv, corner >> 1));
+      spread = std::max(spread, std::acos(std::clamp(dot(c, centre), -1.0f, 1.0f)));
+    }
+    m_bin_centre[b] = centre;
+    const float reach = tolerance + spread + 1e-3f;  // a margin for rounding
+    m_bin_cos[b] = reach >= kPi ? -2.0f : std::cos(reach);
+    m_trees[b].emplace_back();
+  }
 }
 
 IrradianceCache::~IrradianceCache() = default;
 
 void IrradianceCache::place(std::uint32_t index) {
   const IrradianceRecord& r = m_records[index];
+  std::vector<Node>& nodes = m_trees[normal_bin(r.normal)];
   const float want = reach(r);
   std::uint32_t node = 0;
   Vec3f corner = m_origin;
@@ -87,15 +133,15 @@ void IrradianceCache::place(std::uint32_t index) {
       if (rel.x < 0 || rel.y < 0 || rel.z < 0 || rel.x > m_size || rel.y > m_size || rel.z > m_size)
         break;
     }
-    if (m_nodes[node].child[std::size_t(octant)] < 0) {
-      m_nodes[node].child[std::size_t(octant)] = std::int32_t(m_nodes.size());
-      m_nodes.emplace_back();
+    if (nodes[node].child[std::size_t(octant)] < 0) {
+      nodes[node].child[std::size_t(octant)] = std::int32_t(nodes.size());
+      nodes.emplace_back();
     }
-    node = std::uint32_t(m_nodes[node].child[std::size_t(octant)]);
+    node = std::uint32_t(nodes[node].child[std::size_t(octant)]);
     corner = next;
     size = half;
   }
-  m_nodes[node].records.push_back(index);
+  nodes[node].records.push_back(index);
 }
 
 void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
@@ -108,53 +154,57 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
     float size;
   };
   Item stack[8 * kMaxDepth + 8];
-  int top = 0;
-  stack[top++] = {0, m_origin, m_size};
-  while (top > 0) {
-    const Item it = stack[--top];
-    for (const std::uint32_t i : m_nodes[it.node].records) {
-      const IrradianceRecord& r = m_records[i];
-      if (r.level > level) continue;
-      // Cheap rejections first: outside the reach a * R_i, or facing away.
-      const Vec3f d = p - r.position;
-      const float d2 = length_squared(d);
-      const float reach = a * r.radius;
-      if (d2 >= reach * reach) continue;
-      const float cos_n = dot(r.normal, n);
-      if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
-      if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
-      // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
-      const float error = std::sqrt(d2) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
-      if (error >= a) continue;
-      if (m_settings.guards.leak && r.corral != 0 && blocked &&
-          (r.corral >> sector_of(r, d) & 1u)) {
-        m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
-        const float lift = 0.05f * r.radius * a;
-        if (blocked(p + n * lift, r.position + r.normal * lift)) {
-          m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
-          continue;
+  for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
+    if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) continue;
+    const std::vector<Node>& nodes = m_trees[bin];
+    int top = 0;
+    stack[top++] = {0, m_origin, m_size};
+    while (top > 0) {
+      const Item it = stack[--top];
+      for (const std::uint32_t i : nodes[it.node].records) {
+        const IrradianceRecord& r = m_records[i];
+        if (r.level > level) continue;
+        // Cheap rejections first: outside the reach a * R_i, or facing away.
+        const Vec3f d = p - r.position;
+        const float d2 = length_squared(d);
+        const float reach = a * r.radius;
+        if (d2 >= reach * reach) continue;
+        const float cos_n = dot(r.normal, n);
+        if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
+        if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
+        // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
+        const float error = std::sqrt(d2) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
+        if (error >= a) continue;
+        if (m_settings.guards.leak && r.corral != 0 && blocked &&
+            (r.corral >> sector_of(r, d) & 1u)) {
+          m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
+          const float lift = 0.05f * r.radius * a;
+          if (blocked(p + n * lift, r.position + r.normal * lift)) {
+            m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
+            continue;
+          }
         }
+        // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
+        // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
+        const float w = 1 / std::max(error, 1e-4f) - 1 / a;
+        float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
+        f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
+        sums.value += r.value * (f * w);
+        sums.weight += w;
       }
-      // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
-      // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
-      const float w = 1 / std::max(error, 1e-4f) - 1 / a;
-      float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
-      f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
-      sums.value += r.value * (f * w);
-      sums.weight += w;
-    }
-    const float half = it.size * 0.5f;
-    for (int o = 0; o < 8; ++o) {
-      const std::int32_t c = m_nodes[it.node].child[std::size_t(o)];
-      if (c < 0) continue;
-      const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
-                         it.corner.z + ((o & 4) ? half : 0)};
-      // The child's loose box: its cell grown by kLoose of its size on every side.
-      const float g = kLoose * half;
-      if (p.x < corner.x - g || p.x > corner.x + half + g || p.y < corner.y - g ||
-          p.y > corner.y + half + g || p.z < corner.z - g || p.z > corner.z + half + g)
-        continue;
-      stack[top++] = {std::uint32_t(c), corner, half};
+      const float half = it.size * 0.5f;
+      for (int o = 0; o < 8; ++o) {
+        const std::int32_t c = nodes[it.node].child[std::size_t(o)];
+        if (c < 0) continue;
+        const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
+                           it.corner.z + ((o & 4) ? half : 0)};
+        // The child's loose box: its cell grown by kLoose of its size on every side.
+        const float g = kLoose * half;
+        if (p.x < corner.x - g || p.x > corner.x + half + g || p.y < corner.y - g ||
+            p.y > corner.y + half + g || p.z < corner.z - g || p.z > corner.z + half + g)
+          continue;
+        stack[top++] = {std::uint32_t(c), corner, half};
+      }
     }
   }
 }
@@ -190,35 +240,37 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
       Vec3f corner;
       float size;
     };
-    std::vector<Item> stack{{0, cache.m_origin, cache.m_size}};
     const float ball = reach(rec);
-    while (!stack.empty()) {
-      const Item it = stack.back();
-      stack.pop_back();
-      for (const std::uint32_t i : cache.m_nodes[it.node].records) {
-        if (writable && i == self) continue;
-        const IrradianceRecord& other = cache.m_records[i];
-        const float d = length(other.position - rec.position);
-        if (d >= a * (rec.radius + other.radius)) continue;
-        rec.radius = std::min(rec.radius, other.radius + d);
-        if (writable && modify_others) {
-          IrradianceRecord& o = m_records[i];
-          o.radius = std::min(o.radius, rec.radius + d);
+    for (const std::vector<Node>& nodes : cache.m_trees) {
+      std::vector<Item> stack{{0, cache.m_origin, cache.m_size}};
+      while (!stack.empty()) {
+        const Item it = stack.back();
+        stack.pop_back();
+        for (const std::uint32_t i : nodes[it.node].records) {
+          if (writable && i == self) continue;
+          const IrradianceRecord& other = cache.m_records[i];
+          const float d = length(other.position - rec.position);
+          if (d >= a * (rec.radius + other.radius)) continue;
+          rec.radius = std::min(rec.radius, other.radius + d);
+          if (writable && modify_others) {
+            IrradianceRecord& o = m_records[i];
+            o.radius = std::min(o.radius, rec.radius + d);
+          }
         }
-      }
-      const float half = it.size * 0.5f;
-      for (int o = 0; o < 8; ++o) {
-        const std::int32_t c = cache.m_nodes[it.node].child[std::size_t(o)];
-        if (c < 0) continue;
-        const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
-                           it.corner.z + ((o & 4) ? half : 0)};
-        const float g = kLoose * half;
-        const Vec3f lo = corner - Vec3f{g, g, g};
-        const Vec3f hi = corner + Vec3f{half + g, half + g, half + g};
-        const Vec3f q{std::clamp(rec.position.x, lo.x, hi.x), std::clamp(rec.position.y, lo.y, hi.y),
-                      std::clamp(rec.position.z, lo.z, hi.z)};
-        if (length(q - rec.position) > ball) continue;
-        stack.push_back({std::uint32_t(c), corner, half});
+        const float half = it.size * 0.5f;
+        for (int o = 0; o < 8; ++o) {
+          const std::int32_t c = nodes[it.node].child[std::size_t(o)];
+          if (c < 0) continue;
+          const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
+                             it.corner.z + ((o & 4) ? half : 0)};
+          const float g = kLoose * half;
+          const Vec3f lo = corner - Vec3f{g, g, g};
+          const Vec3f hi = corner + Vec3f{half + g, half + g, half + g};
+          const Vec3f q{std::clamp(rec.position.x, lo.x, hi.x), std::clamp(rec.position.y, lo.y, hi.y),
+                        std::clamp(rec.position.z, lo.z, hi.z)};
+          if (length(q - rec.position) > ball) continue;
+          stack.push_back({std::uint32_t(c), corner, half});
+        }
       }
     }
   };

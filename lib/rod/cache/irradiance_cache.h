@@ -3,6 +3,7 @@
 /// Clear 1988), with the guards of the best implementations against their known
 /// failures. Many threads look up and insert at once; a cache may sit on a read-only
 /// parent (tile-local records over a shared cache) for the deterministic mode.
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -120,7 +121,12 @@ class IrradianceCache {
   /// the leak tests, the leaks plugged and the contended acquisitions (kLeakTests, ...).
   mutable ShardedSharedMutex m_mutex;
   std::vector<IrradianceRecord> m_records;
-  std::vector<Node> m_nodes;
+  /// One loose octree per normal bin (6 cube faces x 3 x 3 cells), with each bin's
+  /// centre direction and the cosine below which a lookup's normal cannot reach it.
+  static constexpr std::uint32_t kNormalBins = 54;
+  std::array<std::vector<Node>, kNormalBins> m_trees;
+  std::array<Vec3f, kNormalBins> m_bin_centre;
+  std::array<float, kNormalBins> m_bin_cos;
   std::unordered_map<std::uint64_t, std::uint32_t> m_by_key;
   std::int64_t m_inserts = 0, m_duplicates = 0;  // under the exclusive lock
 };
