@@ -3,7 +3,7 @@
 seconds, on the Cornell box, the stability scenes (scenes/stability/) and the corridor.
 
 For each scene, single-threaded, in one run of this script:
-  references  ref-path   RoD `path` at --ref-spp (default 4096; -lr -1), rendered as two
+  references  ref-path   RoD `path` at --ref-spp (default 4096; -lr -1 -pj 0), rendered as two
                          halves of --ref-spp/2 with seeds 1 and 2 and averaged, so that its
                          own noise can be estimated: relMSE(half 1, half 2) / 4 ("ref noise",
                          the relMSE the reference itself has against the converged image)
@@ -17,7 +17,11 @@ For each scene, single-threaded, in one run of this script:
   points      rod-ic     rod render --method ic --spp S --threads 1 at each --settings
                          (-aa/-ad/-as) with the scene's -ab/-ar (and extra options); only when
                          `rod render --help` lists `ic` for --method
-              rod-path   rod render --method path --spp N --threads 1 -lr -1 at each --spp
+              rod-path   rod render --method path --spp N --threads 1 -lr -1 -pj 0 at each --spp
+                         (--path-pj 0, the default since 2026-12-18: every sample through
+                         the pixel's centre, the point rod-ic and rpict trace; the pixel's
+                         area average differs by a relMSE of 0.09 on the colonnade at 48 x
+                         48, whose hard shadows and checkerboard dominated the errors)
               rpict      rpict -ps 1 -pj 0 (every pixel traced once, at its centre) at the
                          same -ab/-aa/-ad/-as/-ar and extra options as rod-ic
 Each point run is one row of bench/results/ic_peers.csv:
@@ -246,11 +250,16 @@ def scene_hash(scene: IcScene, settings: dict) -> str:
     return h.hexdigest()[:12]
 
 
+def path_options(args) -> list[str]:
+    """ref-path's and the rod-path points' options: -pj --path-pj (0: pixel centres)."""
+    return ["-lr", "-1", "-pj", f"{args.path_pj:g}"]
+
+
 def path_reference(scene: IcScene, args, commit: str) -> tuple[np.ndarray, dict]:
     """RoD path at --ref-spp (two halves, seeds 1 and 2, averaged) and its metadata."""
     half = max(1, args.ref_spp // 2)
     settings = {"method": "path", "size": args.size, "spp_each": half, "seeds": REF_SEEDS,
-                "options": ["-lr", "-1"]}
+                "options": path_options(args)}
     key = scene_hash(scene, settings)
     stem = args.work / "ic_refs" / f"{scene.name}-path-{args.size}px-{2 * half}spp-{key}"
     image_path, meta_path = stem.with_suffix(".exr"), stem.with_suffix(".json")
@@ -262,7 +271,7 @@ def path_reference(scene: IcScene, args, commit: str) -> tuple[np.ndarray, dict]
     for seed in REF_SEEDS:
         out = stem.parent / f"{stem.name}-seed{seed}.exr"
         cmd = rod_command(args.rod, scene, args.size, "path", half, seed, args.ref_threads,
-                          ["-lr", "-1"], out, out.with_suffix(".json"))
+                          path_options(args), out, out.with_suffix(".json"))
         print(f"  ref-path: {half} spp, seed {seed} ...", flush=True)
         w, c = run_timed(cmd, scene.workdir)
         wall, cpu = wall + w, cpu + c
@@ -402,8 +411,8 @@ def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: 
                                                f"rpict_{tag}"), runs))
     if "rod-path" in args.methods:
         for spp in args.spp:
-            configs.append(Config("rod-path", "path -lr -1", spp,
-                                  rod_runner(args, scene, "path", spp, ["-lr", "-1"],
+            configs.append(Config("rod-path", " ".join(["path", *path_options(args)]), spp,
+                                  rod_runner(args, scene, "path", spp, path_options(args),
                                              f"path_{spp}spp"), runs))
     return configs
 
@@ -575,6 +584,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--chart-only", action="store_true",
                    help="render nothing: redraw charts and tables from the CSV")
     p.add_argument("--ref-spp", type=int, default=4096, help="spp of ref-path (default 4096)")
+    p.add_argument("--path-pj", type=float, default=0.0,
+                   help="-pj of ref-path and the rod-path points (default 0: pixel centres, "
+                        "where rod-ic -pj 0 and rpict -pj 0 sample; 1: over the pixel)")
     p.add_argument("--ref-threads", type=int, default=1,
                    help="threads of ref-path (default 1; RoD's image is the same for any count)")
     p.add_argument("--rpict-ref-options", default=RPICT_REF_DEFAULT,

@@ -5,7 +5,8 @@ pixel set by a task map (TM), a saliency map (SM), both (combined) and two adapt
 against uniform rendering at the largest ray count (--max-rpp 5).
 
 Per scene (--scenes, default corridor,colonnade), at --size x --size, --threads T:
-  warm cache  one `rod render --method ic --spp 1 --seed 1 AMBIENT -af WARM` of the scene's
+  warm cache  one `rod render --method ic --spp W --seed 1 AMBIENT -af WARM` of the scene's
+              (W = --warm-spp: 1 by default; 5 leaves what a previous uniform frame would)
               .vf view, kept in --work under a hash of the scene's files and the settings;
               EVERY later render gets its own fresh copy of WARM (`-af COPY`), so no mode
               profits from records another mode made
@@ -285,7 +286,7 @@ class Bench:
     # The warm cache: one uniform 1-rpp render; kept under a hash.
     def warm_cache(self, scene: Scene, rows: list[dict]) -> Path:
         a = self.args
-        settings = {"size": a.size, "ambient": self.ambient, "spp": 1, "seed": FILL_SEED,
+        settings = {"size": a.size, "ambient": self.ambient, "spp": a.warm_spp, "seed": FILL_SEED,
                     "what": "selective warm cache"}
         key = bench_env.content_hash(scene.paths(), settings)
         warm = a.work / f"{scene.name}-{a.size}px-warm-{key}.amb"
@@ -295,12 +296,12 @@ class Bench:
         tmp = warm.with_suffix(".amb.tmp")
         tmp.unlink(missing_ok=True)
         out, stats = warm.with_suffix(".exr"), warm.with_suffix(".json")
-        cmd = [*self.base(scene, FILL_SEED, tmp, out, stats), "--spp", "1"]
+        cmd = [*self.base(scene, FILL_SEED, tmp, out, stats), "--spp", str(a.warm_spp)]
         print(f"  warm cache: {shlex.join(cmd)}", flush=True)
         wall, cpu = run_timed(cmd, scene.workdir)
         tmp.replace(warm)
         s = read_stats(stats)
-        rows.append(self.row("fill", scene, "fill-1rpp", 0, FILL_SEED, s, wall, cpu, out))
+        rows.append(self.row("fill", scene, f"fill-{a.warm_spp}rpp", 0, FILL_SEED, s, wall, cpu, out))
         print(f"    {wall:.1f} s, {s.get('ic', {}).get('records', '?')} records", flush=True)
         return warm
 
@@ -866,6 +867,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--walk-frames", default="all",
                    help="all, K (every K-th), A:B or A:B:K (default all)")
     p.add_argument("--skip-modes", action="store_true", help="no mode runs (tiles/walk only)")
+    p.add_argument("--warm-spp", type=int, default=1,
+                   help="rays per pixel of the warm-up render that fills the cache (default 1; "
+                        "5: the cache a previous uniform frame of the view leaves, seed 1)")
     p.add_argument("--redo-refs", action="store_true",
                    help="render the warm cache and reference again even when kept")
     p.add_argument("--chart-only", action="store_true", help="redraw from the CSV")

@@ -120,7 +120,7 @@ int run_render(const std::vector<std::string>& raw_args) {
   app.footer(rpict_options_help());
   std::vector<std::string> scenes, outputs;
   std::string method = "path", stats_file, exposure_text = "1", tonemap = "none", filter_name = "box";
-  std::string view_path, frames_text, guards_text = "behind,leak", records_text = "hessian";
+  std::string view_path, frames_text, guards_text = "behind,leak,gradient", records_text = "hessian";
   int spp = 16, threads = 0;
   std::uint64_t seed = 0;
   std::uint32_t frame = 0;
@@ -145,7 +145,7 @@ int run_render(const std::vector<std::string>& raw_args) {
                "ic: the same image for any thread count (overture pass, tile-local records)");
   app.add_option("--ic-guards", guards_text,
                  "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak")
-      ->default_val("behind,leak");
+      ->default_val("behind,leak,gradient");
   app.add_option("--ic-records", records_text,
                  "ic records: hessian (radius where the value's second-order change reaches -aa^2, "
                  "as Radiance 5) or ward (harmonic mean distance, Ward & Heckbert gradients)")

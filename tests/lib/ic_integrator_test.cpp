@@ -50,6 +50,39 @@ TEST(IcIntegrator, PlaneUnderUniformSkyReflectsRhoL) {
   EXPECT_NEAR(trace_once(**scene, s, ray, *cache).g, rho * 0.3, 1e-6);
 }
 
+// An unjittered (-dj 0), undivided (-ds 0) distant source is sampled at its centre, as
+// rpict aims: a wall's edge that hides the source's far half but not its centre leaves
+// the point lit, and one that hides the centre leaves it dark. (The single cell's middle
+// once lay 0.7 of the radius off the centre and moved every hard shadow.)
+TEST(IcIntegrator, UnjitteredDistantSourceIsAimedAtItsCentre) {
+  const double radiance = 2, rho = 0.5, half_angle = 10 * kPi / 180;
+  for (const double offset_deg : {-4.0, 4.0}) {  // the wall's edge, from the centre
+    test::SceneWriter w;
+    const int sun = w.add(-1, "light", "sun", {radiance, radiance, radiance});
+    w.add(sun, "source", "disc", {0, 0, 1, 2 * half_angle * 180 / kPi});
+    const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+    w.add(grey, "polygon", "ground", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
+    // A black wall over x > e at height 1 (a roof): from the origin it hides the source's
+    // directions with x / z > e, i.e. beyond offset_deg from the zenith towards +x.
+    const double e = std::tan(offset_deg * kPi / 180);
+    const int black = w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
+    w.add(black, "polygon", "roof", {e, -10, 1, 10, -10, 1, 10, 10, 1, e, 10, 1});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    IcSettings s;
+    s.direct.jitter = 0;
+    s.direct.sampling = 0;
+    auto cache = cache_for(**scene, s);
+    const Ray ray{{0, -0.5f, 0.5f}, normalize(Vec3f{0, 0.5f, -0.5f})};
+    const double lit = rho * radiance * 2 * kPi * (1 - std::cos(half_angle)) / kPi;
+    const float got = trace_once(**scene, s, ray, *cache).g;
+    if (offset_deg > 0)
+      EXPECT_NEAR(got, lit, 0.02 * lit) << "the centre is seen: all the source's light";
+    else
+      EXPECT_NEAR(got, 0, 1e-6) << "the centre is hidden";
+  }
+}
+
 // Direct light from an area source split by -ds: Lambert's formula; and ambient rays
 // that reach the source add nothing (it was counted as direct light), so -ab 1 gives the
 // same value when nothing else reflects.

@@ -80,6 +80,13 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
   if (ds.sampling > 0) n = std::clamp(int(std::ceil(angle / ds.sampling)), 1, 8);  // at most 64, as above
   const float omega = 2 * kPi * one_minus_cos_max / float(n * n);
   const Frame f = Frame::from_normal(axis);
+  if (n == 1 && !(ds.jitter > 0)) {
+    // One unjittered direction: the cone's axis, the source's centre, where rpict aims
+    // (the middle of the single (u, v) cell below lies on the ring of half the solid
+    // angle, 0.7 of the radius off the centre: the sun's shadows moved by 0.19 degrees).
+    add_piece(m, hit, wo, axis, distance, 2 * kPi * one_minus_cos_max, radiance, out);
+    return;
+  }
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) {
       float u = (float(i) + 0.5f) / float(n), v = (float(j) + 0.5f) / float(n);
