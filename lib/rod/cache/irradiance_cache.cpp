@@ -48,6 +48,12 @@ std::uint32_t normal_bin(const Vec3f& n) {
   return std::uint32_t((face * kFaceCells + cell(u / major)) * kFaceCells + cell(v / major));
 }
 
+/// The lowest corner of child `o` (bit 0: +x, bit 1: +y, bit 2: +z) of the cell at
+/// `corner` whose children have side `half`.
+Vec3f child_corner(const Vec3f& corner, float half, int o) {
+  return {corner.x + ((o & 1) ? half : 0), corner.y + ((o & 2) ? half : 0), corner.z + ((o & 4) ? half : 0)};
+}
+
 /// Index of the 22.5-degree azimuth sector of `d` in the record's tangent frame.
 int sector_of(const IrradianceRecord& r, const Vec3f& d) {
   const Frame f = Frame::from_normal(r.normal);
@@ -196,8 +202,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
       for (int o = 0; o < 8; ++o) {
         const std::int32_t c = nodes[it.node].child[std::size_t(o)];
         if (c < 0) continue;
-        const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
-                           it.corner.z + ((o & 4) ? half : 0)};
+        const Vec3f corner = child_corner(it.corner, half, o);
         // The child's loose box: its cell grown by kLoose of its size on every side.
         const float g = kLoose * half;
         if (p.x < corner.x - g || p.x > corner.x + half + g || p.y < corner.y - g ||
@@ -261,8 +266,7 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
         for (int o = 0; o < 8; ++o) {
           const std::int32_t c = nodes[it.node].child[std::size_t(o)];
           if (c < 0) continue;
-          const Vec3f corner{it.corner.x + ((o & 1) ? half : 0), it.corner.y + ((o & 2) ? half : 0),
-                             it.corner.z + ((o & 4) ? half : 0)};
+          const Vec3f corner = child_corner(it.corner, half, o);
           const float g = kLoose * half;
           const Vec3f lo = corner - Vec3f{g, g, g};
           const Vec3f hi = corner + Vec3f{half + g, half + g, half + g};
