@@ -21,22 +21,30 @@ struct Stratum {
   Rgb mean() const { return count > 0 ? sum / float(count) : Rgb{}; }
 };
 
-/// The second derivative, in the tangent plane, of the form factor of a small patch hit
-/// at distance r in direction w (unit; tangent part wt), whose normal mu (the hit's
-/// normal turned along w) makes cos_e = mu . w, per unit of the patch's share of the
+/// The first and second derivatives, in the tangent plane, of the form factor of a small
+/// patch hit at distance r in direction w (unit; tangent part wt), whose normal mu (the
+/// hit's normal turned along w) makes cos_e = mu . w, per unit of the patch's share of the
 /// hemisphere. Derivation: a patch of area A = r^2 dOmega / cos_e contributes
-/// L A (n . D)(mu . D) / (pi |D|^4) with D = hit - x; differentiating twice in x at the
-/// record's point and keeping the tangential part gives, per L dOmega cos(theta) / pi,
-///   (24 wt wt^T - 4 I - 4 (mu_t wt^T + wt mu_t^T) / cos_e) / r^2.
-/// Checks: it integrates to zero over a sphere around the point and under a parallel
-/// plane (irradiance that does not change), and gives -3/h^2 under a small sphere at
-/// height h (tests/lib/irradiance_cache_test.cpp).
-std::array<float, 3> patch_hessian(float wx, float wy, float mx, float my, float cos_e, float r) {
-  const float k = 4 / std::max(cos_e, 0.1f);  // grazing hits: bounded, not infinite
+/// L A (n . D)(mu . D) / (pi |D|^4) with D = hit - x; differentiating in x at the record's
+/// point and keeping the tangential part gives, per L dOmega cos(theta) / pi,
+///   gradient (4 wt - mu_t / cos_e) / r,
+///   Hessian  (24 wt wt^T - 4 I - 4 (mu_t wt^T + wt mu_t^T) / cos_e) / r^2.
+/// Checks: the Hessian integrates to zero over a sphere around the point and under a
+/// parallel plane (irradiance that does not change), and gives -3/h^2 under a small
+/// sphere at height h (tests/lib/irradiance_cache_test.cpp).
+struct PatchDerivatives {
+  float gradient[2];
+  std::array<float, 3> hessian;  ///< xx, xy, yy
+};
+
+PatchDerivatives patch_derivatives(float wx, float wy, float mx, float my, float cos_e, float r) {
+  const float c = std::max(cos_e, 0.1f);  // grazing hits: bounded, not infinite
+  const float k = 4 / c, inv_cos = 1 / c;
   const float inv_r2 = 1 / (r * r);
-  return {(24 * wx * wx - 4 - 2 * k * mx * wx) * inv_r2,
-          (24 * wx * wy - k * (mx * wy + wx * my)) * inv_r2,
-          (24 * wy * wy - 4 - 2 * k * my * wy) * inv_r2};
+  return {{(4 * wx - mx * inv_cos) / r, (4 * wy - my * inv_cos) / r},
+          {(24 * wx * wx - 4 - 2 * k * mx * wx) * inv_r2,
+           (24 * wx * wy - k * (mx * wy + wx * my)) * inv_r2,
+           (24 * wy * wy - 4 - 2 * k * my * wy) * inv_r2}};
 }
 
 /// Largest |eigenvalue| of the symmetric 2 x 2 matrix (xx, xy, yy).
@@ -85,17 +93,15 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
       st.inv_distance_sum += 1 / distance;
       Vec3f mu = length_squared(hit.normal) > 0.5f ? hit.normal : dir;  // unknown: facing
       if (dot(mu, dir) < 0) mu = -mu;
-      const std::array<float, 3> h =
-          patch_hessian(wx, wy, dot(mu, frame.s), dot(mu, frame.t), dot(mu, dir), distance);
+      const PatchDerivatives d =
+          patch_derivatives(wx, wy, dot(mu, frame.s), dot(mu, frame.t), dot(mu, dir), distance);
       const float b = brightness(l);
       for (std::size_t c = 0; c < 3; ++c) {
-        st.lit[c] += b * h[c];
-        st.geometric[c] += h[c];
+        st.lit[c] += b * d.hessian[c];
+        st.geometric[c] += d.hessian[c];
       }
-      // First derivative of the same patch: (4 wt - mu_t / cos_e) / r.
-      const float inv_cos = 1 / std::max(dot(mu, dir), 0.1f);
-      st.lit_gradient[0] += b * (4 * wx - dot(mu, frame.s) * inv_cos) / distance;
-      st.lit_gradient[1] += b * (4 * wy - dot(mu, frame.t) * inv_cos) / distance;
+      st.lit_gradient[0] += b * d.gradient[0];
+      st.lit_gradient[1] += b * d.gradient[1];
     }
   };
   for (int j = 0; j < m; ++j)
@@ -183,7 +189,7 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   if (lambda > 0) result.radius_hessian = std::sqrt(2 / lambda);
 
   // Gradients of E = pi * value (Ward & Heckbert 1992), by brightness; stored relative.
-  const float e_total = kPi * brightness(value);
+  const float e_total = kPi * b_value;
   Vec3f rot, trans;
   for (int k = 0; k < nphi; ++k) {
     const float phi_c = 2 * kPi * (float(k) + 0.5f) / float(nphi);
@@ -229,13 +235,13 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
     rec.trans_gradient = trans / e_total;
     if (cache.model == RecordModel::hessian) {
       // The patches' first derivative, relative (value = E / pi, the same units).
-      const float k = 1 / (float(strata.size()) * brightness(value));
+      const float k = 1 / (float(strata.size()) * b_value);
       rec.trans_gradient = frame.s * (patch_gradient[0] * k) + frame.t * (patch_gradient[1] * k);
     }
   }
   // Harmonic mean distance (Ward 1988), escaped samples counting as infinitely far.
-  result.radius_harmonic = inv_sum > 0 ? float(samples) / inv_sum : std::numeric_limits<float>::infinity();
-  float radius = cache.model == RecordModel::hessian ? result.radius_hessian : result.radius_harmonic;
+  const float harmonic = inv_sum > 0 ? float(samples) / inv_sum : std::numeric_limits<float>::infinity();
+  float radius = cache.model == RecordModel::hessian ? result.radius_hessian : harmonic;
   if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
   if (cache.guards.gradient_limit && g * radius > 1) radius = 1 / g;

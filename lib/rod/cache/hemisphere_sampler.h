@@ -1,22 +1,24 @@
 #pragma once
 /// Hemisphere sampling for new irradiance records: stratified cosine-weighted samples
 /// (Radiance's -ad divisions, -as super-samples placed where neighbouring strata differ
-/// most), the rotational and translational gradients of Ward & Heckbert 1992
-/// ("Irradiance gradients", eqs. for the stratified estimator), and the record's radius
-/// by one of two rules (CacheSettings::radius):
+/// most), the rotational gradient of Ward & Heckbert 1992 ("Irradiance gradients", eqs.
+/// for the stratified estimator), and the record's radius and translational gradient by
+/// one of two models (CacheSettings::model, RecordModel):
 ///
-/// - harmonic (Ward 1988): the harmonic mean distance to what the samples hit. It knows
-///   only geometry: a dark wall nearby shrinks it as much as a bright one, and light from
-///   a small bright patch far away (a lit spot on a ceiling) does not shrink it at all,
-///   so records there are used far beyond where their value holds: splotches, and a dark
-///   bias where the irradiance is convex (a linear extrapolation lies below it).
+/// - ward: Ward & Heckbert's translational gradient and Ward 1988's radius, the harmonic
+///   mean distance to what the samples hit. That radius knows only geometry: a dark wall
+///   nearby shrinks it as much as a bright one, and light from a small bright patch far
+///   away (a lit spot on a ceiling) does not shrink it at all, so records there are used
+///   far beyond where their value holds: splotches, and a dark bias where the irradiance
+///   is convex (a linear extrapolation lies below it).
 /// - hessian (the idea of Schwarzhaupt, Jensen & Jarosz 2012, "Practical Hessian-based
 ///   error control for irradiance caching", which Radiance 5 adopted): the radius at which
 ///   the second-order term of the irradiance's Taylor expansion reaches -aa squared of
 ///   the value. The Hessian is estimated from the samples themselves: each sample is a
 ///   small Lambertian patch at its hit point, oriented by the hit surface's normal and
 ///   held fixed while the record's point moves (the same assumption as Ward & Heckbert's
-///   translational gradient), whose form factor has a closed-form second derivative.
+///   translational gradient), whose form factor has closed-form first and second
+///   derivatives: the second give the Hessian, the first the translational gradient.
 ///   Radiance integrates over triangles between sample hit points instead; the patch form
 ///   is simpler, needs no mesh of the hemisphere and converges to the same integral. The
 ///   record stays round (the larger eigenvalue sets its radius): elliptical records would
@@ -57,11 +59,10 @@ struct HemisphereResult {
   /// radius it implies, sqrt(2 / largest |eigenvalue|) (infinity for a zero Hessian).
   float hessian[3] = {0, 0, 0};
   float radius_hessian = std::numeric_limits<float>::infinity();
-  float radius_harmonic = std::numeric_limits<float>::infinity();  ///< before any clamp
 };
 
 /// Samples the hemisphere above `n` at `p` and makes a record for ambient `level` whose
-/// radius (by cache.radius) is clamped to the cache's limits; `weight` is Radiance's record weight
+/// radius (by cache.model) is clamped to the cache's limits; `weight` is Radiance's record weight
 /// (0.5^level), which scales the radius by 1/sqrt(weight) as ambcomp.c does.
 HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, float weight,
                                    const HemisphereSettings& settings,

@@ -54,6 +54,36 @@ Vec3f child_corner(const Vec3f& corner, float half, int o) {
   return {corner.x + ((o & 1) ? half : 0), corner.y + ((o & 2) ? half : 0), corner.z + ((o & 4) ? half : 0)};
 }
 
+/// A cell's loose box: the cell at `corner` of side `size`, grown by kLoose of its size
+/// on every side. Every record in the cell has its whole reach inside it.
+struct LooseBox {
+  Vec3f lo, hi;
+};
+
+LooseBox loose_box(const Vec3f& corner, float size) {
+  const float g = kLoose * size;
+  return {corner - Vec3f{g, g, g}, corner + Vec3f{size + g, size + g, size + g}};
+}
+
+/// A cell on a traversal's stack: its node, lowest corner and side.
+struct Cell {
+  std::uint32_t node;
+  Vec3f corner;
+  float size;
+};
+
+/// Calls visit(child, its loose box) for each existing child of `cell`.
+template <class Nodes, class Visit>
+void for_each_child(const Nodes& nodes, const Cell& cell, Visit&& visit) {
+  const float half = cell.size * 0.5f;
+  for (int o = 0; o < 8; ++o) {
+    const std::int32_t c = nodes[cell.node].child[std::size_t(o)];
+    if (c < 0) continue;
+    const Vec3f corner = child_corner(cell.corner, half, o);
+    visit(Cell{std::uint32_t(c), corner, half}, loose_box(corner, half));
+  }
+}
+
 /// Index of the 22.5-degree azimuth sector of `d` in the record's tangent frame.
 int sector_of(const IrradianceRecord& r, const Vec3f& d) {
   const Frame f = Frame::from_normal(r.normal);
@@ -154,19 +184,14 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
                              const SegmentBlocked& blocked, Sums& sums) const {
   const float a = m_settings.accuracy;
   const float behind_tolerance = m_settings.min_radius * a;
-  struct Item {
-    std::uint32_t node;
-    Vec3f corner;
-    float size;
-  };
-  Item stack[8 * kMaxDepth + 8];
+  Cell stack[8 * kMaxDepth + 8];
   for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
     if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) continue;
     const std::vector<Node>& nodes = m_trees[bin];
     int top = 0;
     stack[top++] = {0, m_origin, m_size};
     while (top > 0) {
-      const Item it = stack[--top];
+      const Cell it = stack[--top];
       for (const std::uint32_t i : nodes[it.node].records) {
         const IrradianceRecord& r = m_records[i];
         if (r.level > level) continue;
@@ -198,18 +223,12 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
         sums.value += r.value * (f * w);
         sums.weight += w;
       }
-      const float half = it.size * 0.5f;
-      for (int o = 0; o < 8; ++o) {
-        const std::int32_t c = nodes[it.node].child[std::size_t(o)];
-        if (c < 0) continue;
-        const Vec3f corner = child_corner(it.corner, half, o);
-        // The child's loose box: its cell grown by kLoose of its size on every side.
-        const float g = kLoose * half;
-        if (p.x < corner.x - g || p.x > corner.x + half + g || p.y < corner.y - g ||
-            p.y > corner.y + half + g || p.z < corner.z - g || p.z > corner.z + half + g)
-          continue;
-        stack[top++] = {std::uint32_t(c), corner, half};
-      }
+      for_each_child(nodes, it, [&](const Cell& child, const LooseBox& box) {
+        if (p.x < box.lo.x || p.x > box.hi.x || p.y < box.lo.y || p.y > box.hi.y ||
+            p.z < box.lo.z || p.z > box.hi.z)
+          return;
+        stack[top++] = child;
+      });
     }
   }
 }
@@ -240,16 +259,11 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
   // lies in a cell whose loose box meets the ball (rec.position, reach(rec)).
   const float a = m_settings.accuracy;
   auto visit = [&](const IrradianceCache& cache, bool writable) {
-    struct Item {
-      std::uint32_t node;
-      Vec3f corner;
-      float size;
-    };
     const float ball = reach(rec);
     for (const std::vector<Node>& nodes : cache.m_trees) {
-      std::vector<Item> stack{{0, cache.m_origin, cache.m_size}};
+      std::vector<Cell> stack{{0, cache.m_origin, cache.m_size}};
       while (!stack.empty()) {
-        const Item it = stack.back();
+        const Cell it = stack.back();
         stack.pop_back();
         for (const std::uint32_t i : nodes[it.node].records) {
           if (writable && i == self) continue;
@@ -262,19 +276,12 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
             o.radius = std::min(o.radius, rec.radius + d);
           }
         }
-        const float half = it.size * 0.5f;
-        for (int o = 0; o < 8; ++o) {
-          const std::int32_t c = nodes[it.node].child[std::size_t(o)];
-          if (c < 0) continue;
-          const Vec3f corner = child_corner(it.corner, half, o);
-          const float g = kLoose * half;
-          const Vec3f lo = corner - Vec3f{g, g, g};
-          const Vec3f hi = corner + Vec3f{half + g, half + g, half + g};
-          const Vec3f q{std::clamp(rec.position.x, lo.x, hi.x), std::clamp(rec.position.y, lo.y, hi.y),
-                        std::clamp(rec.position.z, lo.z, hi.z)};
-          if (length(q - rec.position) > ball) continue;
-          stack.push_back({std::uint32_t(c), corner, half});
-        }
+        for_each_child(nodes, it, [&](const Cell& child, const LooseBox& box) {
+          const Vec3f q{std::clamp(rec.position.x, box.lo.x, box.hi.x),
+                        std::clamp(rec.position.y, box.lo.y, box.hi.y),
+                        std::clamp(rec.position.z, box.lo.z, box.hi.z)};
+          if (!(length(q - rec.position) > ball)) stack.push_back(child);
+        });
       }
     }
   };
