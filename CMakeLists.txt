@@ -33,6 +33,12 @@ find_package(nlohmann_json REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+# The farm (proto/, server/, worker/): gRPC 1.51 and Protobuf 3.21 from Debian, SQLite for
+# the scheduler's job store.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)  # SHA-256 of bundle files and blobs (libcrypto, which gRPC links too)
 
 # Our own targets link rod_warnings; generated and third-party code does not.
 add_library(rod_warnings INTERFACE)
@@ -49,6 +55,9 @@ if(ROD_SANITIZE)
 endif()
 
 add_subdirectory(lib)
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(worker)
 add_subdirectory(client)
 
 if(ROD_BUILD_TESTS)

@@ -11,6 +11,8 @@ packages=(
   libspdlog-dev libfmt-dev libexpected-dev
   libcli11-dev nlohmann-json3-dev libtinyobjloader-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc libsqlite3-dev
+  python3-grpcio python3-protobuf
   clang-14 libclang-rt-14-dev
   python3 python3-venv
 )

@@ -1,0 +1,55 @@
+#pragma once
+/// `rod render`'s options and what they make of a render: the settings, the views of
+/// every frame and the output options. `rod submit` and `rod farm` take the same options
+/// (the farm renders what `rod render` would), so they are declared here once.
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "rod/core/expected.h"
+#include "rod/image/image_io.h"
+#include "rod/render/renderer.h"
+#include "rpict_options.h"
+#include "selective_options.h"
+
+namespace rod::cli {
+
+/// Every option word of a render, as parsed.
+struct RenderOptions {
+  RpictOptions rp;
+  SelectiveOptions selective;
+  std::vector<std::string> scenes, outputs;
+  std::string method = "path", stats_file, exposure_text = "1", tonemap = "none", filter_name = "box";
+  std::string view_path, frames_text, guards_text = "behind,leak,gradient", records_text = "hessian";
+  int spp = 16, threads = 0;
+  std::uint64_t seed = 0;
+  std::uint32_t frame = 0;
+  bool allow_commands = false, quiet = false, deterministic = false;
+};
+
+/// Declares the options on `app` (-o required when `output_required`).
+void add_render_options(CLI::App& app, RenderOptions& options, bool output_required);
+
+/// A render as the options describe it.
+struct RenderJob {
+  RenderSettings settings;   ///< no cache, no rays, no tiles yet
+  GuidanceSettings guidance;
+  bool selective = false;    ///< through selective guidance (--importance, --tiles, --maps)
+  bool ic = false;
+  std::vector<View> views;   ///< one per frame
+  std::vector<int> frame_numbers;
+  bool sequence = false;     ///< from --view-path
+  WriteOptions write;        ///< exposure and tone map of 8-bit outputs
+  std::string rays_label;    ///< "16 spp" or "combined 1-5 rpp", for progress bars
+};
+
+/// Checks the options and builds the render; warns about rpict options that do nothing.
+/// `spp_given`: --spp was on the command line. Errors name the option.
+[[nodiscard]] Expected<RenderJob> make_render_job(const RenderOptions& options, bool spp_given);
+
+/// The settings that change what a cache record holds, in one canonical order: a cache
+/// file is reused only under the same ones (-af).
+std::string ambient_settings_text(const IcSettings& ic);
+
+}  // namespace rod::cli

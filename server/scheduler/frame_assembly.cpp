@@ -1,0 +1,64 @@
+#include "scheduler/frame_assembly.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+
+#include <fmt/format.h>
+
+#include "farm/sha256.h"
+#include "rod/image/image_io.h"
+#include "rod/image/tonemap.h"
+
+namespace rod::server {
+
+Expected<AssembledFrame> assemble_frame(JobStore& store, const std::string& job_id, const StoredFrame& frame,
+                                        const PreviewSettings& preview, const std::filesystem::path& temp_dir) {
+  auto tiles = store.tiles(job_id, frame.index, true);
+  if (!tiles) return unexpected(tiles.error());
+  if (tiles->size() != frame.tiles.size())
+    return fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} tiles stored", job_id, frame.index,
+                                                 tiles->size(), frame.tiles.size()));
+  Image image(frame.width, frame.height);
+  for (const StoredTile& t : *tiles) {
+    const PixelRect& r = frame.tiles[std::size_t(t.tile_index)];
+    const std::size_t row_floats = std::size_t(r.width()) * 3;
+    if (t.rgb.size() != row_floats * std::size_t(r.height()) * sizeof(float))
+      return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels", job_id,
+                                                   frame.index, t.tile_index, t.rgb.size()));
+    for (int y = r.y0; y < r.y1; ++y)
+      std::memcpy(&image.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
+                  t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
+  }
+  WriteOptions options;
+  options.view_line = preview.view_line;
+  options.exposure = preview.exposure;
+  options.tonemap = preview.reinhard ? ToneMap::reinhard : ToneMap::none;
+  options.attributes.emplace_back("Software", std::string("RoD ") + ROD_VERSION);
+  static std::atomic<int> counter{0};
+  const std::string stem = fmt::format("frame-{}-{}-{}", ::getpid(), counter++, frame.index);
+  AssembledFrame out;
+  for (const char* ext : {".exr", ".png"}) {
+    const auto file = temp_dir / (stem + ext);
+    if (auto ok = write_image(image, file, options); !ok) return unexpected(ok.error());
+    auto sha = farm::sha256_file(file);
+    if (!sha) return unexpected(sha.error());
+    auto adopted = store.adopt_blob(*sha, file);
+    std::error_code ec;
+    std::filesystem::remove(file, ec);  // left behind when the store had the blob already
+    if (!adopted) return unexpected(adopted.error());
+    (std::strcmp(ext, ".exr") == 0 ? out.exr_sha : out.png_sha) = *sha;
+  }
+  return out;
+}
+
+std::string preview_rgb8(const std::string& rgb_f32, const PreviewSettings& preview) {
+  const std::size_t pixels = rgb_f32.size() / (3 * sizeof(float));
+  Image tile(int(pixels), 1);
+  std::memcpy(tile.rgb.data(), rgb_f32.data(), pixels * 3 * sizeof(float));
+  const auto bytes = to_srgb8(tile, preview.exposure, preview.reinhard ? ToneMap::reinhard : ToneMap::none);
+  return std::string(bytes.begin(), bytes.end());
+}
+
+}  // namespace rod::server

@@ -1,0 +1,34 @@
+#pragma once
+/// The scheduler's guidance pass: each frame's rays per pixel and its tiles of equal
+/// predicted cost, made once per frame here rather than by the first worker, because the
+/// tiles must exist before the first lease can be cut, and a plan made in one place is
+/// stored with the job, so a restart or a late worker sees the same tiles (DESIGN.md: a
+/// tile's pixels are a pure function of its inputs). Uniform jobs need no scene: their
+/// cost is the pixel count. Selective jobs load the bundle's scene once per job and run
+/// librod's plan_guidance (rapid estimate, saliency/task maps, rays per pixel, tiles).
+#include <filesystem>
+#include <memory>
+
+#include "farm/bundle.h"
+#include "farm/job_settings.h"
+#include "store/job_store.h"
+
+namespace rod::server {
+
+class FramePlanner {
+ public:
+  /// `unpack_root`: where a selective job's bundle is unpacked from the store's blobs.
+  FramePlanner(JobStore& store, std::shared_ptr<const rod::v1::JobSpec> spec, farm::JobSettings settings,
+               std::filesystem::path unpack_root);
+  /// Plans frame `index`. Errors: the scene (selective), the view, the tiler.
+  [[nodiscard]] Expected<StoredFrame> plan(int index);
+
+ private:
+  JobStore& m_store;
+  std::shared_ptr<const rod::v1::JobSpec> m_spec;
+  farm::JobSettings m_settings;
+  std::filesystem::path m_unpack_root;
+  std::unique_ptr<farm::LoadedScene> m_scene;  ///< selective jobs, loaded on first use
+};
+
+}  // namespace rod::server

@@ -1,0 +1,51 @@
+// rod-worker: renders the tiles a RoD scheduler leases to it, with all its cores.
+#include <unistd.h>
+
+#include <csignal>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+
+#include "rod/core/log.h"
+#include "worker_client.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+void on_signal(int) { g_stop = true; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"RoD's worker: asks the scheduler for tiles, renders them, returns their pixels.", "rod-worker"};
+  rod::worker::WorkerConfig config;
+  config.scheduler.address = "127.0.0.1:7878";
+  std::string cache_dir;
+  bool quiet = false;
+  app.add_option("--server", config.scheduler.address, "scheduler address, host:port")
+      ->default_val(config.scheduler.address);
+  app.add_option("--token", config.scheduler.token, "bearer token the scheduler requires");
+  app.add_option("--tls-ca", config.scheduler.tls_ca, "PEM file of the CA of the scheduler's certificate (TLS)");
+  app.add_option("--id", config.worker_id, "worker id (default host:pid)");
+  app.add_option("--threads", config.threads, "render threads, 0 = all cores")->default_val(0)->check(CLI::Range(0, 4096));
+  app.add_option("--cache-dir", cache_dir, "where fetched scene files are kept (default $TMPDIR/rod-worker-UID)");
+  app.add_option("--max-tiles", config.max_tiles, "exit after this many tiles (0: never)")->default_val(0);
+  app.add_option("--give-up-seconds", config.give_up_seconds, "exit when the scheduler is unreachable this long (0: never)")
+      ->default_val(0);
+  app.add_flag("-q,--quiet", quiet, "log errors only");
+  CLI11_PARSE(app, argc, argv);
+  if (quiet) rod::logger()->set_level(spdlog::level::err);
+  if (cache_dir.empty()) {
+    const char* tmp = std::getenv("TMPDIR");
+    cache_dir = std::string(tmp && *tmp ? tmp : "/tmp") + "/rod-worker-" + std::to_string(::getuid());
+  }
+  config.cache_dir = cache_dir;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  return rod::worker::run_worker(config, g_stop);
+}

@@ -1,0 +1,95 @@
+#include "tile_renderer.h"
+
+#include <cstring>
+
+#include <fmt/format.h>
+
+#include "rod/render/ic_integrator.h"
+
+namespace rod::worker {
+
+TileRenderer::TileRenderer(std::filesystem::path cache_dir, int threads, farm::BlobFile blob_file)
+    : m_cache_dir(std::move(cache_dir)), m_threads(threads), m_blob_file(std::move(blob_file)) {}
+
+Expected<void> TileRenderer::add_job(const rod::v1::JobForWorker& message) {
+  auto settings = farm::check_job_spec(message.spec());
+  if (!settings) return unexpected(settings.error());
+  auto dir = farm::unpack_bundle(message.spec().bundle(), m_cache_dir / "bundles", m_blob_file);
+  if (!dir) return unexpected(dir.error());
+  auto scene = farm::load_bundle_scene(message.spec().bundle(), *dir);
+  if (!scene) return unexpected(scene.error());
+  Job job;
+  job.spec = std::make_shared<rod::v1::JobSpec>(message.spec());
+  job.settings = std::move(*settings);
+  job.scene = std::move(*scene);
+  if (job.settings.render.method == Method::ic) {
+    const Scene& s = *job.scene.scene;
+    job.cache = std::make_unique<IrradianceCache>(s.bounds_min(), s.bounds_max(),
+                                                  cache_settings_for(s, job.settings.render.ic));
+  }
+  job.last_used = ++m_clock;
+  m_jobs.insert_or_assign(message.job_id(), std::move(job));
+  return {};
+}
+
+Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
+  auto it = m_jobs.find(lease.job_id());
+  if (it == m_jobs.end()) return fail(ErrorCode::invalid_input, "lease for unknown job " + lease.job_id());
+  Job& job = it->second;
+  job.last_used = ++m_clock;
+  const int f = int(lease.frame_index());
+  auto view = farm::frame_view(*job.spec, f);
+  if (!view) return unexpected(view.error());
+  const ImageSize size = farm::frame_size(job.settings, *view);
+  const PixelRect rect{lease.rect().x0(), lease.rect().y0(), lease.rect().x1(), lease.rect().y1()};
+  if (int(lease.width()) != size.x || int(lease.height()) != size.y || rect.empty() || rect.x0 < 0 ||
+      rect.y0 < 0 || rect.x1 > size.x || rect.y1 > size.y)
+    return fail(ErrorCode::invalid_input, fmt::format("lease {}: tile {}..{} x {}..{} does not fit a {}x{} frame",
+                                                      lease.lease_id(), rect.x0, rect.x1, rect.y0, rect.y1, size.x,
+                                                      size.y));
+  if (job.frame.width != size.x || job.frame.height != size.y) job.frame = Image(size.x, size.y);
+
+  RenderSettings settings = job.settings.render;
+  settings.threads = m_threads;
+  settings.frame = std::uint32_t(std::max(0, job.spec->frames(f).number()));
+  settings.cache = job.cache.get();
+  if (!lease.rays_per_pixel().empty()) {
+    if (lease.rays_per_pixel().size() != std::size_t(rect.area()) * 2)
+      return fail(ErrorCode::invalid_input, fmt::format("lease {}: {} bytes of rays for {} pixels", lease.lease_id(),
+                                                        lease.rays_per_pixel().size(), rect.area()));
+    job.rays.resize(std::size_t(size.x) * std::size_t(size.y));
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(lease.rays_per_pixel().data());
+    std::size_t k = 0;
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x, k += 2)
+        job.rays[std::size_t(y) * std::size_t(size.x) + std::size_t(x)] = std::uint16_t(bytes[k] | (bytes[k + 1] << 8));
+    settings.rays_per_pixel = job.rays;
+  }
+  TileOutput out;
+  const std::size_t cursor = job.cache ? job.cache->size() : 0;
+  render_rect(*job.scene.scene, *view, size, settings, rect, job.frame, out.stats);
+  if (job.cache) out.records = job.cache->records_since(cursor);
+  const std::size_t row = std::size_t(rect.width()) * 3;
+  out.rgb.resize(row * std::size_t(rect.height()) * sizeof(float));
+  for (int y = rect.y0; y < rect.y1; ++y)
+    std::memcpy(out.rgb.data() + std::size_t(y - rect.y0) * row * sizeof(float),
+                &job.frame.rgb[(std::size_t(y) * std::size_t(size.x) + std::size_t(rect.x0)) * 3], row * sizeof(float));
+  return out;
+}
+
+std::size_t TileRenderer::merge(const std::string& job_id, std::span<const IrradianceRecord> records) {
+  auto it = m_jobs.find(job_id);
+  if (it == m_jobs.end() || !it->second.cache) return 0;
+  return it->second.cache->insert_batch(records);
+}
+
+void TileRenderer::trim(std::size_t keep) {
+  while (m_jobs.size() > keep) {
+    auto oldest = m_jobs.begin();
+    for (auto it = m_jobs.begin(); it != m_jobs.end(); ++it)
+      if (it->second.last_used < oldest->second.last_used) oldest = it;
+    m_jobs.erase(oldest);
+  }
+}
+
+}  // namespace rod::worker

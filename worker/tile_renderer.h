@@ -1,0 +1,60 @@
+#pragma once
+/// What a worker keeps per job and how it renders one leased tile with librod: the
+/// job's scene (loaded once from its bundle), its irradiance cache (kept across the
+/// job's tiles and frames, extended by records from other workers), and a frame-sized
+/// buffer that render_rect writes the tile into. A tile's pixels depend only on (job,
+/// frame, tile) for `path`: any worker gives the same ones.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "farm/bundle.h"
+#include "farm/job_settings.h"
+#include "rod/cache/irradiance_cache.h"
+#include "rod/v1/worker_service.pb.h"
+
+namespace rod::worker {
+
+struct TileOutput {
+  std::string rgb;                       ///< float32 LE RGB of the rect, rows top to bottom
+  RenderStats stats;
+  std::vector<IrradianceRecord> records; ///< records this tile made
+};
+
+class TileRenderer {
+ public:
+  /// `threads`: render threads (0: all cores). `blob_file` fetches a blob it lacks.
+  TileRenderer(std::filesystem::path cache_dir, int threads, farm::BlobFile blob_file);
+
+  bool has_job(const std::string& job_id) const { return m_jobs.count(job_id) > 0; }
+  /// Unpacks the job's bundle and loads its scene. Errors: the bundle, the scene.
+  [[nodiscard]] Expected<void> add_job(const rod::v1::JobForWorker& job);
+  /// Renders a leased tile. Errors: an unknown job, a lease that does not fit its frame.
+  [[nodiscard]] Expected<TileOutput> render(const rod::v1::TileLease& lease);
+  /// Records from elsewhere into the job's cache (duplicates skipped); how many were new.
+  std::size_t merge(const std::string& job_id, std::span<const IrradianceRecord> records);
+  /// Forgets jobs other than the `keep` most recently used.
+  void trim(std::size_t keep);
+
+ private:
+  struct Job {
+    std::shared_ptr<const rod::v1::JobSpec> spec;
+    farm::JobSettings settings;
+    farm::LoadedScene scene;
+    std::unique_ptr<IrradianceCache> cache;
+    Image frame;                       ///< render_rect's target, sized per frame
+    std::vector<std::uint16_t> rays;   ///< rays per pixel of the frame; only the lease's rect is set
+    std::uint64_t last_used = 0;
+  };
+  std::filesystem::path m_cache_dir;
+  int m_threads = 0;
+  farm::BlobFile m_blob_file;
+  std::map<std::string, Job> m_jobs;
+  std::uint64_t m_clock = 0;
+};
+
+}  // namespace rod::worker

@@ -1,0 +1,342 @@
+#include "worker_client.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "farm/sha256.h"
+#include "rod/cache/record_io.h"
+#include "rod/core/log.h"
+#include "rod/v1/blob_service.grpc.pb.h"
+#include "rod/v1/worker_service.grpc.pb.h"
+#include "tile_renderer.h"
+
+namespace rod::worker {
+namespace {
+
+namespace v1 = rod::v1;
+using Clock = std::chrono::steady_clock;
+
+std::string default_worker_id() {
+  char host[256] = {};
+  ::gethostname(host, sizeof host - 1);
+  return fmt::format("{}:{}", host, ::getpid());
+}
+
+/// Fetches a blob from the scheduler into cache_dir/blobs (checked against its hash,
+/// written beside and renamed, so a blob file that exists is whole).
+class BlobCache {
+ public:
+  BlobCache(std::shared_ptr<grpc::Channel> channel, farm::ChannelOptions options, std::filesystem::path dir)
+      : m_stub(v1::BlobService::NewStub(channel)), m_options(std::move(options)), m_dir(std::move(dir)) {}
+
+  Expected<std::filesystem::path> file(const std::string& sha) {
+    const auto path = m_dir / sha;
+    std::error_code ec;
+    if (std::filesystem::exists(path, ec)) return path;
+    std::filesystem::create_directories(m_dir, ec);
+    const auto part = m_dir / fmt::format(".{}.{}", sha, ::getpid());
+    {
+      std::unique_ptr<std::FILE, decltype(&std::fclose)> out(std::fopen(part.c_str(), "wb"), &std::fclose);
+      if (!out) return fail(ErrorCode::io, part.string() + ": cannot write");
+      grpc::ClientContext context;
+      farm::prepare_call(context, m_options, std::chrono::minutes(10));
+      v1::FetchBlobRequest request;
+      request.set_sha256(sha);
+      auto reader = m_stub->FetchBlob(&context, request);
+      v1::FetchBlobResponse chunk;
+      while (reader->Read(&chunk))
+        if (std::fwrite(chunk.data().data(), 1, chunk.data().size(), out.get()) != chunk.data().size())
+          return fail(ErrorCode::io, part.string() + ": write failed");
+      const grpc::Status status = reader->Finish();
+      if (!status.ok()) return unexpected(farm::from_status(status, "fetch blob " + sha));
+    }
+    auto got = farm::sha256_file(part);
+    if (!got || *got != sha) {
+      std::filesystem::remove(part, ec);
+      return fail(ErrorCode::io, "blob " + sha + ": the bytes fetched do not match their hash");
+    }
+    std::filesystem::rename(part, path, ec);
+    if (ec) return fail(ErrorCode::io, path.string() + ": " + ec.message());
+    return path;
+  }
+
+ private:
+  std::unique_ptr<v1::BlobService::Stub> m_stub;
+  farm::ChannelOptions m_options;
+  std::filesystem::path m_dir;
+};
+
+/// One connection: a reader thread fills the inbox; the caller's thread renders.
+class Session {
+ public:
+  using Stream = grpc::ClientReaderWriter<v1::WorkerMessage, v1::SchedulerMessage>;
+
+  Session(v1::WorkerService::Stub& stub, const farm::ChannelOptions& options) {
+    // No deadline: the stream lives as long as the worker; heartbeats keep it honest.
+    if (!options.token.empty()) m_context.AddMetadata("authorization", "Bearer " + options.token);
+    m_stream = stub.Connect(&m_context);
+  }
+
+  bool write(const v1::WorkerMessage& m) {
+    std::lock_guard lock(m_write);
+    return m_stream->Write(m);
+  }
+
+  void start_reader() {
+    m_reader = std::thread([this] {
+      v1::SchedulerMessage m;
+      while (m_stream->Read(&m)) {
+        std::lock_guard lock(m_mutex);
+        m_inbox.push_back(std::move(m));
+        m_ready.notify_all();
+      }
+      std::lock_guard lock(m_mutex);
+      m_broken = true;
+      m_ready.notify_all();
+    });
+  }
+
+  /// The next message, or nothing when the stream broke or `stop` was set.
+  std::optional<v1::SchedulerMessage> next(const std::atomic<bool>& stop, bool wait) {
+    std::unique_lock lock(m_mutex);
+    for (;;) {
+      if (!m_inbox.empty()) {
+        auto m = std::move(m_inbox.front());
+        m_inbox.pop_front();
+        return m;
+      }
+      if (m_broken || stop || !wait) return std::nullopt;
+      m_ready.wait_for(lock, std::chrono::milliseconds(100));
+    }
+  }
+
+  bool broken() {
+    std::lock_guard lock(m_mutex);
+    return m_broken;
+  }
+
+  grpc::Status close() {
+    m_context.TryCancel();
+    if (m_reader.joinable()) m_reader.join();
+    return m_stream->Finish();
+  }
+
+  ~Session() {
+    if (m_reader.joinable()) {
+      m_context.TryCancel();
+      m_reader.join();
+    }
+  }
+
+ private:
+  grpc::ClientContext m_context;
+  std::unique_ptr<Stream> m_stream;
+  std::mutex m_write;
+  std::mutex m_mutex;
+  std::condition_variable m_ready;
+  std::deque<v1::SchedulerMessage> m_inbox;
+  bool m_broken = false;
+  std::thread m_reader;
+};
+
+struct JobExchange {
+  std::vector<IrradianceRecord> buffer;  ///< own records not sent yet
+  std::uint32_t threshold = 256;
+  bool centralised = false;
+};
+
+}  // namespace
+
+int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
+  const std::string wanted_id = config.worker_id.empty() ? default_worker_id() : config.worker_id;
+  auto channel = farm::make_channel(config.scheduler);
+  if (!channel) {
+    std::fprintf(stderr, "rod-worker: error: %s\n", channel.error().message.c_str());
+    return exit_status(channel.error());
+  }
+  auto stub = v1::WorkerService::NewStub(*channel);
+  BlobCache blobs(*channel, config.scheduler, config.cache_dir / "blobs");
+  TileRenderer renderer(config.cache_dir, config.threads,
+                        [&blobs](const std::string& sha) { return blobs.file(sha); });
+  std::map<std::string, JobExchange> exchanges;
+  std::uint64_t tiles_done = 0;
+  double backoff = 0.25;
+  auto unreachable_since = Clock::now();
+
+  while (!stop) {
+    Session session(*stub, config.scheduler);
+    v1::WorkerMessage hello;
+    hello.mutable_hello()->set_worker_id(wanted_id);
+    hello.mutable_hello()->set_cores(std::uint32_t(config.threads > 0 ? config.threads
+                                                                      : int(std::thread::hardware_concurrency())));
+    hello.mutable_hello()->set_version(ROD_VERSION);
+    session.start_reader();
+    std::optional<v1::SchedulerMessage> welcome;
+    if (session.write(hello)) welcome = session.next(stop, true);
+    if (!welcome || !welcome->has_welcome()) {
+      const grpc::Status status = session.close();
+      if (status.error_code() == grpc::StatusCode::UNAUTHENTICATED ||
+          status.error_code() == grpc::StatusCode::FAILED_PRECONDITION) {
+        std::fprintf(stderr, "rod-worker: error: %s\n", farm::from_status(status, "connect").message.c_str());
+        return 2;
+      }
+      if (config.give_up_seconds > 0 &&
+          std::chrono::duration<double>(Clock::now() - unreachable_since).count() > config.give_up_seconds) {
+        std::fprintf(stderr, "rod-worker: scheduler %s unreachable for %.0f s; giving up\n",
+                     config.scheduler.address.c_str(), config.give_up_seconds);
+        return 1;
+      }
+      logger()->warn("scheduler {} not reachable ({}); retrying in {:.2f} s", config.scheduler.address,
+                     status.error_message(), backoff);
+      for (double waited = 0; waited < backoff && !stop; waited += 0.05)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      backoff = std::min(backoff * 2, config.max_backoff_seconds);
+      continue;
+    }
+    backoff = 0.25;
+    const std::string id = welcome->welcome().worker_id();
+    const double heartbeat_s = std::max(0.05, welcome->welcome().heartbeat_seconds());
+    logger()->info("worker {} connected to {}", id, config.scheduler.address);
+
+    // Heartbeats renew the lease in hand from their own thread (a tile may take longer
+    // than a lease).
+    std::mutex lease_mutex;
+    std::set<std::uint64_t> held;
+    std::atomic<bool> session_over{false};
+    std::thread heartbeat([&] {
+      auto next = Clock::now();
+      while (!session_over && !stop) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        if (Clock::now() < next) continue;
+        next = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(heartbeat_s));
+        v1::WorkerMessage m;
+        {
+          std::lock_guard lock(lease_mutex);
+          for (auto l : held) m.mutable_heartbeat()->add_lease_ids(l);
+        }
+        if (!session.write(m)) break;
+      }
+    });
+
+    std::set<std::uint64_t> cancelled;
+    std::deque<v1::SchedulerMessage> later;
+    bool asked = false;
+    bool ok = true;
+    while (!stop && ok) {
+      if (!asked) {
+        v1::WorkerMessage m;
+        m.mutable_request()->set_slots(1);
+        ok = session.write(m);
+        asked = true;
+      }
+      std::optional<v1::SchedulerMessage> message;
+      if (!later.empty()) {
+        message = std::move(later.front());
+        later.pop_front();
+      } else {
+        message = session.next(stop, true);
+      }
+      if (!message) break;
+      if (message->has_records()) {
+        auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(message->records().records().data()),
+                                          message->records().records().size()});
+        if (records) renderer.merge(message->records().job_id(), *records);
+        else logger()->warn("cache batch from the scheduler refused: {}", records.error().message);
+        continue;
+      }
+      if (message->has_cancel()) {
+        cancelled.insert(message->cancel().lease_id());
+        continue;
+      }
+      if (!message->has_lease()) continue;
+      const v1::TileLease& lease = message->lease();
+      asked = false;
+      {
+        std::lock_guard lock(lease_mutex);
+        held.insert(lease.lease_id());
+      }
+      Expected<TileOutput> output = fail(ErrorCode::internal, "not rendered");
+      if (lease.has_job() && !renderer.has_job(lease.job_id())) {
+        if (auto added = renderer.add_job(lease.job()); !added) output = unexpected(added.error());
+        renderer.trim(4);
+        JobExchange& x = exchanges[lease.job_id()];
+        x.centralised = farm::effective_cache_mode(lease.job().spec()) == v1::CACHE_MODE_CENTRALISED;
+        x.threshold = lease.job().spec().ic_buffer() == 0 ? 256 : lease.job().spec().ic_buffer();
+      }
+      // Apply records that arrived while this lease was on its way.
+      while (auto early = session.next(stop, false)) {
+        if (early->has_records()) {
+          auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(early->records().records().data()),
+                                            early->records().records().size()});
+          if (records) renderer.merge(early->records().job_id(), *records);
+        } else if (early->has_cancel()) {
+          cancelled.insert(early->cancel().lease_id());
+        } else {
+          later.push_back(std::move(*early));  // handled after this tile
+        }
+      }
+      if (renderer.has_job(lease.job_id())) output = renderer.render(lease);
+      {
+        std::lock_guard lock(lease_mutex);
+        held.erase(lease.lease_id());
+      }
+      if (cancelled.count(lease.lease_id())) continue;
+      v1::WorkerMessage reply;
+      if (!output) {
+        reply.mutable_failure()->set_lease_id(lease.lease_id());
+        reply.mutable_failure()->set_reason(output.error().message);
+        logger()->warn("lease {} failed: {}", lease.lease_id(), output.error().message);
+        ok = session.write(reply);
+        continue;
+      }
+      v1::TileResult* r = reply.mutable_result();
+      r->set_lease_id(lease.lease_id());
+      r->set_rgb(std::move(output->rgb));
+      r->set_seconds(output->stats.seconds);
+      r->set_rays(std::uint64_t(output->stats.rays.camera + output->stats.rays.shadow + output->stats.rays.bounce));
+      r->set_samples(std::uint64_t(output->stats.samples));
+      r->set_records_made(output->records.size());
+      r->set_cache_lookups(std::uint64_t(output->stats.ic.lookups));
+      // Records first: the scheduler stores them before the tile counts as done.
+      JobExchange& x = exchanges[lease.job_id()];
+      if (x.centralised) {
+        x.buffer.insert(x.buffer.end(), output->records.begin(), output->records.end());
+        if (x.buffer.size() >= x.threshold) {
+          v1::WorkerMessage batch;
+          batch.mutable_records()->set_job_id(lease.job_id());
+          const auto bytes = serialize_batch(x.buffer);
+          batch.mutable_records()->set_records(std::string(bytes.begin(), bytes.end()));
+          batch.mutable_records()->set_count(std::uint32_t(x.buffer.size()));
+          x.buffer.clear();
+          ok = session.write(batch);
+        }
+      }
+      ok = ok && session.write(reply);
+      ++tiles_done;
+      if (config.max_tiles > 0 && tiles_done >= config.max_tiles) {
+        session_over = true;
+        heartbeat.join();
+        session.close();
+        return 0;
+      }
+    }
+    session_over = true;
+    heartbeat.join();
+    const grpc::Status status = session.close();
+    if (stop) break;
+    unreachable_since = Clock::now();
+    logger()->warn("stream to {} ended ({}); reconnecting", config.scheduler.address, status.error_message());
+  }
+  return 0;
+}
+
+}  // namespace rod::worker

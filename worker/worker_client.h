@@ -1,0 +1,30 @@
+#pragma once
+/// rod-worker's connection to the scheduler: hello, then ask for a tile whenever it has
+/// a free slot (demand-driven), render it, send its pixels, renew leases by heartbeat,
+/// and in centralised mode send its new irradiance records every `ic_buffer` records and
+/// merge what the scheduler sends back. When the scheduler goes away it reconnects with
+/// exponential backoff, keeping its jobs' scenes and caches.
+#include <atomic>
+#include <filesystem>
+#include <string>
+
+#include "farm/grpc_support.h"
+
+namespace rod::worker {
+
+struct WorkerConfig {
+  farm::ChannelOptions scheduler;
+  std::string worker_id;                 ///< empty: host:pid
+  int threads = 0;                       ///< render threads; 0: all cores
+  std::filesystem::path cache_dir;       ///< blobs and unpacked bundles
+  double max_backoff_seconds = 10;
+  /// Stop (return 0) after this many tiles (0: never); for tests and benches.
+  std::uint64_t max_tiles = 0;
+  /// Stop when the scheduler has been unreachable this long (0: never).
+  double give_up_seconds = 0;
+};
+
+/// Runs until `stop` is set (or max_tiles / give_up_seconds). Returns an exit status.
+int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop);
+
+}  // namespace rod::worker
