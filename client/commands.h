@@ -12,4 +12,13 @@ int run_diff(const std::vector<std::string>& args);
 /// `rod flicker PATTERN [--frames A:B] [--json]`: temporal stability of a frame sequence.
 int run_flicker(const std::vector<std::string>& args);
 
+/// The farm (farm_commands.cpp): submit a render, follow it, list, cancel, fetch; and
+/// `rod farm`, an embedded scheduler with local workers.
+int run_submit(const std::vector<std::string>& args);
+int run_watch(const std::vector<std::string>& args);
+int run_jobs(const std::vector<std::string>& args);
+int run_cancel(const std::vector<std::string>& args);
+int run_fetch(const std::vector<std::string>& args);
+int run_farm(const std::vector<std::string>& args);
+
 }  // namespace rod::cli

@@ -45,21 +45,6 @@ Expected<void> write_text_atomically(const std::filesystem::path& file, const st
   return write_bytes_atomically(file, file.string(), {data, text.size()});
 }
 
-/// Refuses an output that could not be written after a long render: unknown extension,
-/// or a folder that cannot be made.
-Expected<void> check_output_path(const std::filesystem::path& file) {
-  if (!format_for_path(file))
-    return fail(ErrorCode::invalid_input, "-o " + file.string() + ": unsupported extension (use " +
-                                              supported_image_extensions() + ")");
-  const auto dir = file.parent_path();
-  std::error_code ec;
-  if (!dir.empty() && !std::filesystem::exists(dir, ec)) {
-    std::filesystem::create_directories(dir, ec);
-    if (ec) return fail(ErrorCode::io, "-o " + file.string() + ": cannot create folder: " + ec.message());
-  }
-  return {};
-}
-
 }  // namespace
 
 int run_render(const std::vector<std::string>& raw_args) {

@@ -57,6 +57,20 @@ Expected<CacheGuards> parse_guards(const std::string& text) {
 
 }  // namespace
 
+Expected<void> check_output_path(const std::filesystem::path& file) {
+  if (!format_for_path(file))
+    return fail(ErrorCode::invalid_input, "-o " + file.string() + ": unsupported extension (use " +
+                                              supported_image_extensions() + ")");
+  const auto dir = file.parent_path();
+  std::error_code ec;
+  if (!dir.empty() && !std::filesystem::exists(dir, ec)) {
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return fail(ErrorCode::io, "-o " + file.string() + ": cannot create folder: " + ec.message());
+  }
+  return {};
+}
+
+
 std::string ambient_settings_text(const IcSettings& ic) { return ambient_settings_text_impl(ic); }
 
 void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {

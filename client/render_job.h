@@ -2,6 +2,7 @@
 /// `rod render`'s options and what they make of a render: the settings, the views of
 /// every frame and the output options. `rod submit` and `rod farm` take the same options
 /// (the farm renders what `rod render` would), so they are declared here once.
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,10 @@ struct RenderJob {
 /// Checks the options and builds the render; warns about rpict options that do nothing.
 /// `spp_given`: --spp was on the command line. Errors name the option.
 [[nodiscard]] Expected<RenderJob> make_render_job(const RenderOptions& options, bool spp_given);
+
+/// Refuses an output that could not be written after a long render: unknown extension,
+/// or a folder that cannot be made.
+[[nodiscard]] Expected<void> check_output_path(const std::filesystem::path& file);
 
 /// The settings that change what a cache record holds, in one canonical order: a cache
 /// file is reused only under the same ones (-af).

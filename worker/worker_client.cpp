@@ -264,7 +264,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         std::lock_guard lock(lease_mutex);
         held.insert(lease.lease_id());
       }
-      Expected<TileOutput> output = fail(ErrorCode::internal, "not rendered");
+      Expected<TileOutput> output = TileOutput{};
       if (lease.has_job() && !renderer.has_job(lease.job_id())) {
         if (auto added = renderer.add_job(lease.job()); !added) output = unexpected(added.error());
         renderer.trim(4);
@@ -285,6 +285,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         }
       }
       if (renderer.has_job(lease.job_id())) output = renderer.render(lease);
+      else if (output && !lease.has_job())
+        output = fail(ErrorCode::internal, "job " + lease.job_id() + " is unknown to this worker");
       {
         std::lock_guard lock(lease_mutex);
         held.erase(lease.lease_id());

@@ -1,5 +1,6 @@
 #include "farm/job_settings.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -42,12 +43,12 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   s.y_max = int(m.y_max());
   ROD_TRY(in_range("settings.pixel_aspect", m.pixel_aspect(), 0.0, 1e3));
   s.pixel_aspect = m.pixel_aspect();
-  ROD_TRY(in_range("settings.max_reflections", m.max_reflections(), 0u, 1000u));
-  r.path.max_reflections = m.max_reflections() == 0 ? 7 : int(m.max_reflections());
+  ROD_TRY(in_range("settings.max_reflections", m.max_reflections(), -1000, 1000));
+  r.path.max_reflections = m.has_max_reflections() ? m.max_reflections() : 7;
   ROD_TRY(in_range("settings.min_weight", m.min_weight(), 0.0f, 1.0f));
   r.path.min_weight = m.min_weight();
   ROD_TRY(in_range("settings.pixel_jitter", m.pixel_jitter(), 0.0f, 1.0f));
-  r.pixel_jitter = m.pixel_jitter();
+  r.pixel_jitter = m.has_pixel_jitter() ? m.pixel_jitter() : 1.0f;
   switch (m.filter()) {
     case v1::PIXEL_FILTER_UNSPECIFIED:
     case v1::PIXEL_FILTER_BOX: r.filter = PixelFilter::box; break;
@@ -151,7 +152,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   m.set_x_max(std::uint32_t(s.x_max));
   m.set_y_max(std::uint32_t(s.y_max));
   m.set_pixel_aspect(s.pixel_aspect);
-  m.set_max_reflections(std::uint32_t(std::max(0, r.path.max_reflections)));
+  m.set_max_reflections(std::clamp(r.path.max_reflections, -1000, 1000));
   m.set_min_weight(r.path.min_weight);
   m.set_pixel_jitter(r.pixel_jitter);
   m.set_filter(r.filter == PixelFilter::gaussian   ? v1::PIXEL_FILTER_GAUSSIAN

@@ -339,8 +339,11 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
       switch (message.message_case()) {
         case v1::WorkerMessage::kRequest: m_scheduler.request_work(id, message.request().slots()); break;
         case v1::WorkerMessage::kResult:
+          // A result for a lease taken back (a duplicate that lost, an expired lease) is
+          // normal; a malformed one is the worker's fault and is logged.
           if (auto ok = m_scheduler.complete(id, message.result()); !ok)
-            logger()->warn("worker {}: {}", id, ok.error().message);
+            logger()->log(ok.error().code == ErrorCode::not_found ? spdlog::level::debug : spdlog::level::warn,
+                          "worker {}: {}", id, ok.error().message);
           break;
         case v1::WorkerMessage::kFailure: m_scheduler.fail(id, message.failure()); break;
         case v1::WorkerMessage::kHeartbeat: m_scheduler.renew(id, message.heartbeat()); break;

@@ -128,11 +128,14 @@ struct Scheduler::Impl {
   std::unordered_map<std::string, Job*> by_id;
   std::unordered_map<std::uint64_t, Lease> leases;
   std::map<std::string, Worker> workers;
+  /// Failed tiles per worker id, kept across reconnects: a worker set aside stays aside.
+  std::map<std::string, int> failures_by_worker;
   std::uint64_t next_lease = 1;
   SchedulerCounters counters;
 
   std::mutex task_mutex;
-  std::condition_variable task_ready;
+  std::condition_variable task_ready;   ///< the planner's (one waiter: notify_one is enough)
+  std::condition_variable reaper_wake;  ///< the reaper's, only for stopping
   std::deque<Task> tasks;
   bool stopping = false;
   std::thread planner_thread, reaper_thread;
@@ -535,7 +538,7 @@ struct Scheduler::Impl {
   void reaper_loop() {
     std::unique_lock lock(task_mutex);
     while (!stopping) {
-      task_ready.wait_for(lock, std::chrono::milliseconds(200));
+      reaper_wake.wait_for(lock, std::chrono::milliseconds(200));
       if (stopping) return;
       lock.unlock();
       expire();
@@ -642,6 +645,7 @@ Scheduler::~Scheduler() {
     m_impl->stopping = true;
   }
   m_impl->task_ready.notify_all();
+  m_impl->reaper_wake.notify_all();
   if (m_impl->planner_thread.joinable()) m_impl->planner_thread.join();
   if (m_impl->reaper_thread.joinable()) m_impl->reaper_thread.join();
   std::lock_guard lock(m_impl->mutex);
@@ -881,6 +885,9 @@ v1::Welcome Scheduler::connect(const v1::Hello& hello, WorkerOutbox outbox) {
   Worker& w = d.workers[id];
   w.id = id;
   w.outbox = std::move(outbox);
+  w.failures = d.failures_by_worker[hello.worker_id()];
+  w.set_aside = w.failures >= d.options.max_worker_failures;
+  if (w.set_aside) logger()->warn("worker {} is set aside ({} failed tiles): it gets no leases", id, w.failures);
   logger()->info("worker {} connected ({} cores, RoD {})", id, hello.cores(), hello.version());
   v1::Welcome welcome;
   welcome.set_worker_id(id);
@@ -934,7 +941,7 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     std::lock_guard lock(d.mutex);
     auto it = d.leases.find(result.lease_id());
     if (it == d.leases.end() || it->second.worker != worker_id)
-      return rod::fail(ErrorCode::invalid_input, fmt::format("result for lease {}: not a lease of this worker (expired or cancelled)",
+      return rod::fail(ErrorCode::not_found, fmt::format("result for lease {}: not a lease of this worker (expired or cancelled)",
                                                         result.lease_id()));
     const Lease lease = it->second;
     Job& job = *lease.job;
@@ -1027,7 +1034,9 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     Job& job = *lease.job;
     d.release_locked(lease);
     Worker& w = d.workers.at(worker_id);
-    if (++w.failures >= d.options.max_worker_failures && !w.set_aside) {
+    w.jobs_seen.erase(job.id);  // its next lease of the job carries the job again
+    w.failures = ++d.failures_by_worker[worker_id];
+    if (w.failures >= d.options.max_worker_failures && !w.set_aside) {
       w.set_aside = true;
       logger()->error("worker {} set aside after {} failed tiles (last: {})", worker_id, w.failures, failure.reason());
     }

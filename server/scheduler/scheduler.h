@@ -102,7 +102,7 @@ class Scheduler {
   void worker_gone(const std::string& worker_id);
   /// The worker can take `slots` more tiles; leases go to its outbox as work exists.
   void request_work(const std::string& worker_id, std::uint32_t slots);
-  /// Errors: invalid_input (unknown lease, wrong pixel count); an accepted duplicate of a
+  /// Errors: not_found (a lease taken back or never given), invalid_input (wrong pixel count); a duplicate of a
   /// finished tile is not an error (counted in tiles_rendered_twice).
   [[nodiscard]] Expected<void> complete(const std::string& worker_id, const rod::v1::TileResult& result);
   void fail(const std::string& worker_id, const rod::v1::TileFailure& failure);

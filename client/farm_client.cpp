@@ -1,0 +1,315 @@
+#include "farm_client.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <fstream>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "farm/job_settings.h"
+#include "farm/sha256.h"
+#include "progress_bar.h"
+#include "rod/scene/scene_loader.h"
+#include "rod/v1/blob_service.grpc.pb.h"
+#include "rod/v1/render_service.grpc.pb.h"
+
+namespace rod::cli {
+namespace {
+
+namespace v1 = rod::v1;
+namespace fs = std::filesystem;
+constexpr std::size_t kChunkBytes = 1 << 20;
+constexpr auto kCallDeadline = std::chrono::seconds(30);
+
+/// `file` relative to `base` when it lies inside it.
+std::optional<std::string> inside(const fs::path& file, const fs::path& base) {
+  std::error_code ec;
+  const fs::path absolute = fs::weakly_canonical(fs::absolute(file, ec), ec);
+  const fs::path rel = absolute.lexically_relative(fs::weakly_canonical(base, ec));
+  if (rel.empty() || *rel.begin() == "..") return std::nullopt;
+  const std::string text = rel.generic_string();
+  if (!farm::safe_bundle_path(text)) return std::nullopt;
+  return text;
+}
+
+}  // namespace
+
+void FarmOptions::add_to(CLI::App& app, bool with_server) {
+  if (with_server) {
+    app.add_option("--server", channel.address, "scheduler address, host:port")->default_val("127.0.0.1:7878");
+    app.add_option("--token", channel.token, "bearer token the scheduler requires");
+    app.add_option("--tls-ca", channel.tls_ca, "PEM file of the CA of the scheduler's certificate (TLS)");
+  }
+  app.add_option("--cache", cache, "ic: how workers share records: none, centralised or distributed")
+      ->default_val("");
+  app.add_option("--ic-buffer", ic_buffer, "ic: records a worker buffers before it shares them")->default_val(0);
+  app.add_option("--name", name, "a label for the job");
+}
+
+std::string state_name(v1::JobState state) {
+  std::string name = v1::JobState_Name(state);
+  if (name.rfind("JOB_STATE_", 0) == 0) name = name.substr(10);
+  return name;
+}
+
+Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJob& job, const FarmOptions& farm_options,
+                                    std::vector<LocalFile>& files) {
+  if (options.allow_commands)
+    return fail(ErrorCode::invalid_input, "--allow-commands: a farm never runs a scene's commands");
+  if (options.deterministic)
+    return fail(ErrorCode::unsupported, "--ic-deterministic: not offered on the farm");
+  if (job.guidance.importance.mode == ImportanceMode::adaptive)
+    return fail(ErrorCode::unsupported, "--importance adaptive: not offered on the farm yet (its second pass needs "
+                                        "every tile's variance)");
+  if (!options.selective.maps_dir.empty()) return fail(ErrorCode::unsupported, "--maps: not offered on the farm");
+  if (!options.rp.af.empty()) return fail(ErrorCode::unsupported, "-af: the farm keeps each job's cache itself");
+  // Load here: a scene that does not load is refused before anything is sent.
+  LoadOptions load;
+  std::vector<fs::path> scene_files(options.scenes.begin(), options.scenes.end());
+  auto description = load_scene_files(scene_files, load);
+  if (!description) return unexpected(description.error());
+
+  v1::JobSpec spec;
+  spec.set_name(farm_options.name.empty() ? options.scenes.front() : farm_options.name);
+  std::error_code ec;
+  const fs::path cwd = fs::current_path(ec);
+  std::map<std::string, fs::path> unique;
+  auto add = [&](const fs::path& file) -> Expected<std::string> {
+    auto rel = inside(file, cwd);
+    if (!rel)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: outside the working directory {}; a farm job carries only files below it "
+                              "(run the command from a folder that holds every scene file)",
+                              file.string(), cwd.string()));
+    unique.emplace(*rel, file);
+    return *rel;
+  };
+  for (const auto& s : options.scenes) {
+    auto rel = add(s);
+    if (!rel) return unexpected(rel.error());
+    spec.mutable_bundle()->add_scene_files(*rel);
+  }
+  for (const auto& f : description->files_read)
+    if (auto rel = add(f); !rel) return unexpected(rel.error());
+  files.clear();
+  for (const auto& [rel, local] : unique) {
+    auto sha = farm::sha256_file(local);
+    if (!sha) return unexpected(sha.error());
+    v1::BundleFile* f = spec.mutable_bundle()->add_files();
+    f->set_path(rel);
+    f->set_sha256(*sha);
+    f->set_size(fs::file_size(local, ec));
+    files.push_back({local, rel});
+  }
+
+  farm::JobSettings settings;
+  settings.render = job.settings;
+  settings.guidance = job.guidance;
+  settings.x_max = options.rp.x_max;
+  settings.y_max = options.rp.y_max;
+  settings.pixel_aspect = options.rp.pixel_aspect;
+  settings.tiles = options.selective.tiles > 0 ? options.selective.tiles : 64;
+  settings.guidance.tiles = settings.tiles;
+  settings.exposure = job.write.exposure;
+  settings.reinhard = job.write.tonemap == ToneMap::reinhard;
+  *spec.mutable_settings() = farm::settings_to_proto(settings);
+  for (std::size_t k = 0; k < job.views.size(); ++k) {
+    v1::FrameSpec* frame = spec.add_frames();
+    frame->set_number(job.frame_numbers[k]);
+    frame->set_view(view_string(job.views[k]));
+  }
+  if (farm_options.cache.empty()) spec.set_cache_mode(v1::CACHE_MODE_UNSPECIFIED);
+  else if (farm_options.cache == "none") spec.set_cache_mode(v1::CACHE_MODE_NONE);
+  else if (farm_options.cache == "centralised" || farm_options.cache == "centralized")
+    spec.set_cache_mode(v1::CACHE_MODE_CENTRALISED);
+  else if (farm_options.cache == "distributed") spec.set_cache_mode(v1::CACHE_MODE_DISTRIBUTED);
+  else
+    return fail(ErrorCode::invalid_input,
+                "--cache: \"" + farm_options.cache + "\" is not one of none, centralised, distributed");
+  spec.set_ic_buffer(farm_options.ic_buffer);
+  // The scheduler checks again; checking here names the option before an upload.
+  if (auto ok = farm::check_job_spec(spec); !ok) return unexpected(ok.error());
+  return spec;
+}
+
+Expected<FarmClient> FarmClient::connect(const farm::ChannelOptions& options) {
+  auto channel = farm::make_channel(options);
+  if (!channel) return unexpected(channel.error());
+  FarmClient client;
+  client.m_options = options;
+  client.m_channel = *channel;
+  return client;
+}
+
+Expected<int> FarmClient::upload(const std::vector<LocalFile>& files, const v1::JobSpec& spec) {
+  auto stub = v1::BlobService::NewStub(m_channel);
+  v1::HasBlobsRequest has;
+  std::map<std::string, fs::path> by_hash;
+  for (const auto& f : spec.bundle().files()) {
+    has.add_sha256(f.sha256());
+    for (const auto& l : files)
+      if (l.bundle_path == f.path()) by_hash[f.sha256()] = l.local;
+  }
+  v1::HasBlobsResponse missing;
+  {
+    grpc::ClientContext context;
+    farm::prepare_call(context, m_options, kCallDeadline);
+    const auto status = stub->HasBlobs(&context, has, &missing);
+    if (!status.ok()) return unexpected(farm::from_status(status, m_options.address));
+  }
+  if (missing.missing().empty()) return 0;
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, std::chrono::minutes(30));
+  v1::UploadBlobsResponse reply;
+  auto writer = stub->UploadBlobs(&context, &reply);
+  for (const auto& sha : missing.missing()) {
+    std::ifstream in(by_hash[sha], std::ios::binary);
+    if (!in) return fail(ErrorCode::not_found, by_hash[sha].string() + ": cannot open");
+    std::string chunk(kChunkBytes, '\0');
+    std::uint64_t offset = 0;
+    for (;;) {
+      in.read(chunk.data(), std::streamsize(chunk.size()));
+      const std::size_t n = std::size_t(in.gcount());
+      v1::UploadBlobsRequest r;
+      r.set_sha256(sha);
+      r.set_offset(offset);
+      r.set_data(chunk.substr(0, n));
+      r.set_last(!in);
+      offset += n;
+      if (!writer->Write(r)) break;
+      if (!in) break;
+    }
+  }
+  writer->WritesDone();
+  const auto status = writer->Finish();
+  if (!status.ok()) return unexpected(farm::from_status(status, m_options.address + ": upload"));
+  return int(reply.stored());
+}
+
+Expected<std::string> FarmClient::submit(const v1::JobSpec& spec) {
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, kCallDeadline);
+  v1::SubmitJobRequest request;
+  *request.mutable_spec() = spec;
+  v1::SubmitJobResponse response;
+  const auto status = stub->SubmitJob(&context, request, &response);
+  if (!status.ok()) return unexpected(farm::from_status(status, "submit"));
+  return response.job_id();
+}
+
+Expected<v1::JobStatus> FarmClient::watch(const std::string& job_id, bool quiet) {
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  // A watch lasts as long as the job: the deadline is a week, not a call's 30 s.
+  farm::prepare_call(context, m_options, std::chrono::hours(24 * 7));
+  v1::WatchJobRequest request;
+  request.set_job_id(job_id);
+  auto reader = stub->WatchJob(&context, request);
+  v1::JobEvent event;
+  v1::JobStatus last;
+  std::map<std::uint32_t, std::pair<std::unique_ptr<ProgressBar>, std::int64_t>> bars;
+  while (reader->Read(&event)) {
+    if (event.has_status()) {
+      last = event.status();
+      if (!quiet)
+        std::fprintf(stderr, "rod: job %s %s (%u/%u frames)\n", job_id.c_str(), state_name(last.state()).c_str(),
+                     last.frames_done(), last.frames());
+    } else if (event.has_tile() && !quiet) {
+      auto& [bar, done] = bars[event.tile().frame_index()];
+      if (!bar) bar = std::make_unique<ProgressBar>(fmt::format("rod: job {} frame {}", job_id, event.tile().frame_index()));
+      bar->update(++done, event.tile().frame_tiles());
+    } else if (event.has_frame()) {
+      bars.erase(event.frame().frame_index());
+      last.set_frames_done(last.frames_done() + 1);
+      if (!quiet)
+        std::fprintf(stderr, "rod: job %s frame %d done in %.2f s\n", job_id.c_str(), event.frame().frame_number(),
+                     event.frame().seconds());
+    }
+  }
+  const auto status = reader->Finish();
+  if (!status.ok()) return unexpected(farm::from_status(status, "watch " + job_id));
+  return last;
+}
+
+Expected<v1::JobStatus> FarmClient::status(const std::string& job_id) {
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, kCallDeadline);
+  v1::GetJobRequest request;
+  request.set_job_id(job_id);
+  v1::GetJobResponse response;
+  const auto status = stub->GetJob(&context, request, &response);
+  if (!status.ok()) return unexpected(farm::from_status(status, "job " + job_id));
+  return response.status();
+}
+
+Expected<std::vector<v1::JobStatus>> FarmClient::list(std::uint32_t limit) {
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, kCallDeadline);
+  v1::ListJobsRequest request;
+  request.set_limit(limit);
+  v1::ListJobsResponse response;
+  const auto status = stub->ListJobs(&context, request, &response);
+  if (!status.ok()) return unexpected(farm::from_status(status, "jobs"));
+  return std::vector<v1::JobStatus>(response.jobs().begin(), response.jobs().end());
+}
+
+Expected<v1::JobStatus> FarmClient::cancel(const std::string& job_id) {
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, kCallDeadline);
+  v1::CancelJobRequest request;
+  request.set_job_id(job_id);
+  v1::CancelJobResponse response;
+  const auto status = stub->CancelJob(&context, request, &response);
+  if (!status.ok()) return unexpected(farm::from_status(status, "cancel " + job_id));
+  return response.status();
+}
+
+Expected<std::vector<fs::path>> FarmClient::fetch(const std::string& job_id, const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return fail(ErrorCode::io, dir.string() + ": cannot create folder: " + ec.message());
+  auto stub = v1::RenderService::NewStub(m_channel);
+  grpc::ClientContext context;
+  farm::prepare_call(context, m_options, std::chrono::minutes(30));
+  v1::FetchResultRequest request;
+  request.set_job_id(job_id);
+  auto reader = stub->FetchResult(&context, request);
+  v1::FetchResultResponse chunk;
+  std::vector<fs::path> written;
+  std::unique_ptr<std::FILE, decltype(&std::fclose)> out(nullptr, &std::fclose);
+  fs::path part, target;
+  while (reader->Read(&chunk)) {
+    if (!out) {
+      if (chunk.file_name().empty() || chunk.file_name().find('/') != std::string::npos ||
+          chunk.file_name().find("..") != std::string::npos)
+        return fail(ErrorCode::invalid_input, "fetch: the scheduler sent a bad file name \"" + chunk.file_name() + "\"");
+      target = dir / chunk.file_name();
+      part = dir / fmt::format(".{}.part{}", chunk.file_name(), ::getpid());
+      out.reset(std::fopen(part.c_str(), "wb"));
+      if (!out) return fail(ErrorCode::io, part.string() + ": cannot write");
+    }
+    if (std::fwrite(chunk.data().data(), 1, chunk.data().size(), out.get()) != chunk.data().size())
+      return fail(ErrorCode::io, part.string() + ": write failed");
+    if (chunk.last()) {
+      out.reset();
+      fs::rename(part, target, ec);
+      if (ec) return fail(ErrorCode::io, target.string() + ": " + ec.message());
+      written.push_back(target);
+    }
+  }
+  const auto status = reader->Finish();
+  if (out) {
+    out.reset();
+    fs::remove(part, ec);
+  }
+  if (!status.ok()) return unexpected(farm::from_status(status, "fetch " + job_id));
+  return written;
+}
+
+}  // namespace rod::cli

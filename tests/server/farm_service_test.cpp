@@ -1,0 +1,615 @@
+// The scheduler's gRPC services in-process: every RPC with good and bad requests (bad
+// ones get the status gRPC intends and never crash the server), demand-driven leases,
+// lease expiry, duplicates of slow tiles, tile failures, cancellation, the centralised
+// cache hub, and a restart on the same store that keeps every committed tile.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstring>
+
+#include "farm_test_support.h"
+#include "rod/cache/record_io.h"
+#include <fstream>
+#include <set>
+
+#include "rod/image/image_io.h"
+#include "rod/render/renderer.h"
+#include "rod/scene/scene.h"
+#include "rod/scene/scene_loader.h"
+#include "worker_client.h"
+
+namespace rod::test {
+namespace {
+
+/// The error a submit of `spec` gets.
+grpc::Status submit_error(InProcessFarm& farm, const v1::JobSpec& spec) { return farm.submit(spec); }
+
+TEST(FarmService, SubmitRefusesBadSettingsNamingTheField) {
+  InProcessFarm farm(test_dir());
+  const std::string sha = farm.upload(kSmallScene);
+  v1::JobSpec spec = small_job(sha);
+  spec.mutable_settings()->set_spp(0);
+  auto status = submit_error(farm, spec);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("settings.spp: 0 not in [1, 65536]"), std::string::npos)
+      << status.error_message();
+
+  spec = small_job(sha);
+  spec.mutable_settings()->mutable_ic()->set_accuracy(-1);
+  status = submit_error(farm, spec);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("settings.ic.accuracy"), std::string::npos);
+
+  spec = small_job(sha);
+  spec.mutable_settings()->set_method(v1::METHOD_UNSPECIFIED);
+  EXPECT_EQ(submit_error(farm, spec).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+
+  spec = small_job(sha);
+  spec.mutable_frames(0)->set_view("-vtv -vh nonsense");
+  status = submit_error(farm, spec);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("frames[0].view"), std::string::npos) << status.error_message();
+
+  spec = small_job(sha);
+  spec.clear_frames();
+  EXPECT_EQ(submit_error(farm, spec).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST(FarmService, SubmitRefusesPathsThatEscapeTheBundle) {
+  InProcessFarm farm(test_dir());
+  const std::string sha = farm.upload(kSmallScene);
+  for (const char* bad : {"../x.rad", "/etc/passwd", "a/../../b", "a//b", "./a", "a\\b", ""}) {
+    v1::JobSpec spec = small_job(sha);
+    spec.mutable_bundle()->mutable_files(0)->set_path(bad);
+    spec.mutable_bundle()->set_scene_files(0, bad);
+    const auto status = submit_error(farm, spec);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << bad;
+    EXPECT_NE(status.error_message().find("bundle.files[0].path"), std::string::npos) << status.error_message();
+  }
+}
+
+TEST(FarmService, SubmitNeedsEveryBlobUploaded) {
+  InProcessFarm farm(test_dir());
+  const auto status = submit_error(farm, small_job(std::string(64, 'a')));
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_NE(status.error_message().find("was not uploaded"), std::string::npos);
+}
+
+TEST(FarmService, OversizedRequestsAreResourceExhausted) {
+  server::ServerConfig config;
+  config.max_message_bytes = 1 << 20;
+  config.max_blob_bytes = 1000;
+  InProcessFarm farm(test_dir(), {}, config);
+  // A message over the server's limit.
+  v1::JobSpec spec = small_job(std::string(64, 'a'));
+  spec.set_name(std::string(2 << 20, 'x'));
+  EXPECT_EQ(submit_error(farm, spec).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  // Too many frames for the job limits.
+  spec = small_job(farm.upload(kSmallScene), 32, 1, 4, 1);
+  for (int k = 0; k < 100'001; ++k) *spec.add_frames() = spec.frames(0);
+  spec.set_name("many");
+  // (That request is itself ~8 MB, over the message limit: either way, RESOURCE_EXHAUSTED.)
+  EXPECT_EQ(submit_error(farm, spec).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  // A blob over --max-blob-bytes.
+  auto stub = v1::BlobService::NewStub(farm.channel);
+  grpc::ClientContext c;
+  farm.prepare(c);
+  v1::UploadBlobsResponse reply;
+  auto w = stub->UploadBlobs(&c, &reply);
+  const std::string big(2000, 'b');
+  v1::UploadBlobsRequest r;
+  r.set_sha256(farm::sha256_hex({reinterpret_cast<const std::uint8_t*>(big.data()), big.size()}));
+  r.set_data(big);
+  r.set_last(true);
+  w->Write(r);
+  w->WritesDone();
+  EXPECT_EQ(w->Finish().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  // Too many hashes in one HasBlobs.
+  grpc::ClientContext c2;
+  farm.prepare(c2);
+  v1::HasBlobsRequest has;
+  for (int k = 0; k < 10'001; ++k) has.add_sha256(std::string(64, 'c'));
+  v1::HasBlobsResponse missing;
+  EXPECT_EQ(stub->HasBlobs(&c2, has, &missing).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+}
+
+TEST(FarmService, BlobsAreCheckedAgainstTheirHash) {
+  InProcessFarm farm(test_dir());
+  auto stub = v1::BlobService::NewStub(farm.channel);
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::UploadBlobsResponse reply;
+    auto w = stub->UploadBlobs(&c, &reply);
+    v1::UploadBlobsRequest r;
+    r.set_sha256(std::string(64, 'd'));  // not the hash of "hello"
+    r.set_data("hello");
+    r.set_last(true);
+    w->Write(r);
+    w->WritesDone();
+    const auto status = w->Finish();
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("hash to"), std::string::npos);
+  }
+  const std::string sha = farm.upload("hello");
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::HasBlobsRequest has;
+    has.add_sha256(sha);
+    has.add_sha256(std::string(64, 'e'));
+    v1::HasBlobsResponse missing;
+    ASSERT_TRUE(stub->HasBlobs(&c, has, &missing).ok());
+    ASSERT_EQ(missing.missing_size(), 1);
+    EXPECT_EQ(missing.missing(0), std::string(64, 'e'));
+  }
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::HasBlobsRequest has;
+    has.add_sha256("not-a-hash");
+    v1::HasBlobsResponse missing;
+    EXPECT_EQ(stub->HasBlobs(&c, has, &missing).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  }
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::FetchBlobRequest request;
+    request.set_sha256(sha);
+    auto reader = stub->FetchBlob(&c, request);
+    std::string bytes;
+    v1::FetchBlobResponse chunk;
+    while (reader->Read(&chunk)) bytes += chunk.data();
+    ASSERT_TRUE(reader->Finish().ok());
+    EXPECT_EQ(bytes, "hello");
+  }
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::FetchBlobRequest request;
+    request.set_sha256(std::string(64, 'f'));
+    auto reader = stub->FetchBlob(&c, request);
+    v1::FetchBlobResponse chunk;
+    while (reader->Read(&chunk)) {
+    }
+    EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::NOT_FOUND);
+  }
+}
+
+TEST(FarmService, UnknownJobsAreNotFound) {
+  InProcessFarm farm(test_dir());
+  auto stub = v1::RenderService::NewStub(farm.channel);
+  for (const char* id : {"j999", "", "x", "j0"}) {
+    grpc::ClientContext c1, c2, c3, c4;
+    farm.prepare(c1);
+    farm.prepare(c2);
+    farm.prepare(c3);
+    farm.prepare(c4);
+    v1::GetJobRequest get;
+    get.set_job_id(id);
+    v1::GetJobResponse got;
+    EXPECT_EQ(stub->GetJob(&c1, get, &got).error_code(), grpc::StatusCode::NOT_FOUND) << id;
+    v1::CancelJobRequest cancel;
+    cancel.set_job_id(id);
+    v1::CancelJobResponse cancelled;
+    EXPECT_EQ(stub->CancelJob(&c2, cancel, &cancelled).error_code(), grpc::StatusCode::NOT_FOUND) << id;
+    v1::WatchJobRequest watch;
+    watch.set_job_id(id);
+    auto events = stub->WatchJob(&c3, watch);
+    v1::JobEvent e;
+    while (events->Read(&e)) {
+    }
+    EXPECT_EQ(events->Finish().error_code(), grpc::StatusCode::NOT_FOUND) << id;
+    v1::FetchResultRequest fetch;
+    fetch.set_job_id(id);
+    auto files = stub->FetchResult(&c4, fetch);
+    v1::FetchResultResponse chunk;
+    while (files->Read(&chunk)) {
+    }
+    EXPECT_EQ(files->Finish().error_code(), grpc::StatusCode::NOT_FOUND) << id;
+  }
+}
+
+TEST(FarmService, WrongOrMissingTokenIsUnauthenticated) {
+  server::ServerConfig config;
+  config.token = "s3cret";
+  InProcessFarm farm(test_dir(), {}, config);
+  auto stub = v1::RenderService::NewStub(farm.channel);
+  for (const char* token : {"", "wrong", "s3cre", "s3cret2"}) {
+    grpc::ClientContext c;
+    c.set_deadline(std::chrono::system_clock::now() + 10s);
+    if (*token) c.AddMetadata("authorization", std::string("Bearer ") + token);
+    v1::ListJobsRequest request;
+    v1::ListJobsResponse response;
+    EXPECT_EQ(stub->ListJobs(&c, request, &response).error_code(), grpc::StatusCode::UNAUTHENTICATED) << token;
+  }
+  grpc::ClientContext c;
+  farm.prepare(c);  // the right token
+  v1::ListJobsRequest request;
+  v1::ListJobsResponse response;
+  EXPECT_TRUE(stub->ListJobs(&c, request, &response).ok());
+  // A worker with a wrong token is refused too.
+  auto worker_stub = v1::WorkerService::NewStub(farm.channel);
+  grpc::ClientContext wc;
+  wc.AddMetadata("authorization", "Bearer nope");
+  auto stream = worker_stub->Connect(&wc);
+  v1::WorkerMessage hello;
+  hello.mutable_hello()->set_version(ROD_VERSION);
+  stream->Write(hello);
+  stream->WritesDone();
+  v1::SchedulerMessage m;
+  while (stream->Read(&m)) {
+  }
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::UNAUTHENTICATED);
+}
+
+TEST(FarmService, WorkerMustSayHelloFirstWithItsVersion) {
+  InProcessFarm farm(test_dir());
+  auto stub = v1::WorkerService::NewStub(farm.channel);
+  {
+    grpc::ClientContext c;
+    auto stream = stub->Connect(&c);
+    v1::WorkerMessage m;
+    m.mutable_request()->set_slots(1);
+    stream->Write(m);
+    stream->WritesDone();
+    v1::SchedulerMessage r;
+    while (stream->Read(&r)) {
+    }
+    EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  }
+  {
+    grpc::ClientContext c;
+    auto stream = stub->Connect(&c);
+    v1::WorkerMessage m;
+    m.mutable_hello()->set_version("0.0.0-other");
+    stream->Write(m);
+    stream->WritesDone();
+    v1::SchedulerMessage r;
+    while (stream->Read(&r)) {
+    }
+    EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  }
+}
+
+TEST(FarmService, LeasesGoOnlyToWorkersThatAsk) {
+  InProcessFarm farm(test_dir());
+  FakeWorker idle(farm, "idle");
+  FakeWorker busy(farm, "busy");
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
+  ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() == 4; }));
+  EXPECT_EQ(farm.scheduler->counters().leases, 0u);  // nobody asked yet
+  busy.request(2);
+  auto a = busy.lease();
+  auto b = busy.lease();
+  ASSERT_TRUE(a && b);
+  EXPECT_TRUE(a->has_job());   // the first lease of a job carries it
+  EXPECT_FALSE(b->has_job());  // later ones do not
+  EXPECT_NE(a->tile_index(), b->tile_index());
+  EXPECT_EQ(farm.scheduler->counters().leases, 2u);
+  busy.finish(*a);
+  busy.finish(*b);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == 2; }));
+  EXPECT_EQ(farm.scheduler->counters().leases, 2u);  // still nothing for the idle worker
+}
+
+TEST(FarmService, ExpiredLeaseIsReassigned) {
+  server::SchedulerOptions options;
+  options.lease_seconds = 0.3;
+  options.duplicate_slow_tiles = false;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  FakeWorker silent(farm, "silent");
+  silent.request(1);
+  auto first = silent.lease();
+  ASSERT_TRUE(first);
+  FakeWorker other(farm, "other");
+  other.request(1);
+  auto second = other.lease(10s);  // arrives once the silent worker's lease expires
+  ASSERT_TRUE(second);
+  EXPECT_EQ(second->tile_index(), first->tile_index());
+  EXPECT_NE(second->lease_id(), first->lease_id());
+  EXPECT_TRUE(silent.next([](const v1::SchedulerMessage& m) { return m.has_cancel(); }, 5s));
+  EXPECT_GE(farm.scheduler->counters().leases_expired, 1u);
+  other.finish(*second);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  silent.finish(*first);  // too late: not a lease any more, and no harm done
+  EXPECT_EQ(farm.job(id).tiles_done(), 1u);
+}
+
+TEST(FarmService, HeartbeatsKeepALease) {
+  server::SchedulerOptions options;
+  options.lease_seconds = 0.3;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  FakeWorker w(farm, "w");
+  w.request(1);
+  auto lease = w.lease();
+  ASSERT_TRUE(lease);
+  for (int k = 0; k < 10; ++k) {  // 1 s of renewals, three lease lifetimes
+    v1::WorkerMessage hb;
+    hb.mutable_heartbeat()->add_lease_ids(lease->lease_id());
+    w.send(hb);
+    std::this_thread::sleep_for(100ms);
+  }
+  EXPECT_EQ(farm.scheduler->counters().leases_expired, 0u);
+  w.finish(*lease);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+}
+
+TEST(FarmService, BrokenStreamReturnsItsLeasesAtOnce) {
+  server::SchedulerOptions options;
+  options.lease_seconds = 3600;  // only the broken stream can free the tile
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  auto gone = std::make_unique<FakeWorker>(farm, "gone");
+  gone->request(1);
+  auto first = gone->lease();
+  ASSERT_TRUE(first);
+  gone.reset();  // the stream breaks
+  FakeWorker next(farm, "next");
+  next.request(1);
+  auto second = next.lease(10s);
+  ASSERT_TRUE(second);
+  EXPECT_EQ(second->tile_index(), first->tile_index());
+}
+
+TEST(FarmService, IdleWorkerDuplicatesTheSlowestTileAndTheFirstResultWins) {
+  const auto dir = test_dir();
+  InProcessFarm farm(dir);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  FakeWorker slow(farm, "slow");
+  slow.request(1);
+  auto original = slow.lease();
+  ASSERT_TRUE(original);
+  FakeWorker fast(farm, "fast");
+  fast.request(1);
+  auto copy = fast.lease();
+  ASSERT_TRUE(copy);
+  EXPECT_TRUE(copy->duplicate());
+  EXPECT_EQ(copy->tile_index(), original->tile_index());
+  fast.finish(*copy, 0.25f);
+  auto cancel = slow.next([](const v1::SchedulerMessage& m) { return m.has_cancel(); });
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->cancel().lease_id(), original->lease_id());
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  slow.finish(*original, 0.75f);  // the loser's pixels are not taken
+  auto files = farm.fetch(id);
+  ASSERT_TRUE(files.count("frame_0001.exr"));
+  const auto exr = dir / "out.exr";
+  std::ofstream(exr, std::ios::binary) << files["frame_0001.exr"];
+  auto image = read_image(exr);
+  ASSERT_TRUE(image);
+  EXPECT_FLOAT_EQ(image->rgb[0], 0.25f);
+}
+
+TEST(FarmService, TileThatFailsTooOftenFailsItsJobWithTheReason) {
+  server::SchedulerOptions options;
+  options.max_tile_failures = 3;
+  options.max_worker_failures = 100;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  FakeWorker w(farm, "w");
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    w.request(1);
+    auto lease = w.lease();
+    ASSERT_TRUE(lease) << attempt;
+    v1::WorkerMessage m;
+    m.mutable_failure()->set_lease_id(lease->lease_id());
+    m.mutable_failure()->set_reason("out of memory");
+    w.send(m);
+  }
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_FAILED; }));
+  const auto status = farm.job(id);
+  EXPECT_NE(status.error().find("failed 3 times"), std::string::npos) << status.error();
+  EXPECT_NE(status.error().find("out of memory"), std::string::npos) << status.error();
+}
+
+TEST(FarmService, WorkerThatFailsRepeatedlyIsSetAside) {
+  server::SchedulerOptions options;
+  options.max_tile_failures = 100;
+  options.max_worker_failures = 2;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
+  FakeWorker bad(farm, "bad");
+  for (int k = 0; k < 2; ++k) {
+    bad.request(1);
+    auto lease = bad.lease();
+    ASSERT_TRUE(lease);
+    v1::WorkerMessage m;
+    m.mutable_failure()->set_lease_id(lease->lease_id());
+    m.mutable_failure()->set_reason("broken GPU");
+    bad.send(m);
+  }
+  bad.request(1);
+  EXPECT_FALSE(bad.lease(500ms));  // set aside: no more leases
+  FakeWorker good(farm, "good");
+  good.request(1);
+  EXPECT_TRUE(good.lease());
+}
+
+TEST(FarmService, CancelWithdrawsLeasesAndFreesWorkers) {
+  InProcessFarm farm(test_dir());
+  const std::string sha = farm.upload(kSmallScene);
+  std::string first, second;
+  ASSERT_TRUE(farm.submit(small_job(sha, 32, 1, 2), &first).ok());
+  FakeWorker w(farm, "w");
+  w.request(1);
+  auto lease = w.lease();
+  ASSERT_TRUE(lease);
+  EXPECT_EQ(lease->job_id(), first);
+  auto stub = v1::RenderService::NewStub(farm.channel);
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::CancelJobRequest request;
+    request.set_job_id(first);
+    v1::CancelJobResponse response;
+    ASSERT_TRUE(stub->CancelJob(&c, request, &response).ok());
+    EXPECT_EQ(response.status().state(), v1::JOB_STATE_CANCELLED);
+  }
+  auto cancel = w.next([](const v1::SchedulerMessage& m) { return m.has_cancel(); });
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->cancel().lease_id(), lease->lease_id());
+  ASSERT_TRUE(farm.submit(small_job(sha, 32, 1, 2), &second).ok());
+  w.request(1);
+  auto next = w.lease();
+  ASSERT_TRUE(next);
+  EXPECT_EQ(next->job_id(), second);  // the worker is free for other work
+  {
+    grpc::ClientContext c;
+    farm.prepare(c);
+    v1::CancelJobRequest request;
+    request.set_job_id(first);
+    v1::CancelJobResponse response;
+    EXPECT_EQ(stub->CancelJob(&c, request, &response).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  }
+}
+
+TEST(FarmService, CentralisedCacheSendsEachWorkerTheRecordsItHasNotSeen) {
+  InProcessFarm farm(test_dir());
+  v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
+  spec.mutable_settings()->set_method(v1::METHOD_IC);
+  spec.set_cache_mode(v1::CACHE_MODE_CENTRALISED);
+  std::string id;
+  ASSERT_TRUE(farm.submit(spec, &id).ok());
+  auto batch_of = [&](float x) {
+    IrradianceRecord r;
+    r.position = Vec3f(x, 0, 0);
+    r.normal = Vec3f(0, 0, 1);
+    r.radius = 0.5f;
+    const auto bytes = serialize_batch(std::vector<IrradianceRecord>{r});
+    v1::WorkerMessage m;
+    m.mutable_records()->set_job_id(id);
+    m.mutable_records()->set_records(std::string(bytes.begin(), bytes.end()));
+    m.mutable_records()->set_count(1);
+    return m;
+  };
+  auto records_in = [](const v1::SchedulerMessage& m) {
+    auto r = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m.records().records().data()),
+                                m.records().records().size()});
+    return r ? *r : std::vector<IrradianceRecord>{};
+  };
+  FakeWorker a(farm, "a");
+  a.request(1);
+  ASSERT_TRUE(a.lease());
+  a.send(batch_of(1));
+  ASSERT_TRUE(eventually([&] { return farm.job(id).cache_records() == 1; }));
+  // A worker new to the job gets the job's records before its first lease.
+  FakeWorker b(farm, "b");
+  b.request(1);
+  auto warm = b.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
+  ASSERT_TRUE(warm && warm->has_records());
+  ASSERT_EQ(records_in(*warm).size(), 1u);
+  EXPECT_FLOAT_EQ(records_in(*warm)[0].position.x, 1.0f);
+  ASSERT_TRUE(b.lease());
+  // b's records go to a with a's next exchange, and a's own never come back to it.
+  b.send(batch_of(2));
+  ASSERT_TRUE(eventually([&] { return farm.job(id).cache_records() == 2; }));
+  EXPECT_FALSE(b.next([](const v1::SchedulerMessage& m) { return m.has_records(); }, 200ms));
+  a.send(batch_of(3));
+  auto reply = a.next([](const v1::SchedulerMessage& m) { return m.has_records(); });
+  ASSERT_TRUE(reply);
+  ASSERT_EQ(records_in(*reply).size(), 1u);
+  EXPECT_FLOAT_EQ(records_in(*reply)[0].position.x, 2.0f);
+  // A batch that does not parse is refused: the stream ends with INVALID_ARGUMENT.
+  v1::WorkerMessage junk;
+  junk.mutable_records()->set_job_id(id);
+  junk.mutable_records()->set_records("not a batch");
+  a.send(junk);
+  ASSERT_TRUE(eventually([&] { return a.closed(); }));  // the server ends the stream
+  EXPECT_EQ(a.status().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
+  const auto dir = test_dir();
+  std::string id;
+  {
+    InProcessFarm farm(dir);
+    ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
+    FakeWorker w(farm, "w");
+    w.request(2);
+    auto a = w.lease(), b = w.lease();
+    ASSERT_TRUE(a && b);
+    w.finish(*a, 0.5f);
+    w.finish(*b, 0.5f);
+    ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == 2; }));
+    w.request(1);
+    ASSERT_TRUE(w.lease());  // leased, never finished: lost with the scheduler
+    w.close();
+    farm.stop();
+  }
+  InProcessFarm farm(dir);
+  EXPECT_EQ(farm.job(id).tiles_done(), 2u);
+  EXPECT_EQ(farm.job(id).tiles(), 4u);
+  FakeWorker w(farm, "w");
+  w.request(8);
+  std::set<std::uint32_t> rendered;
+  for (int k = 0; k < 2; ++k) {
+    auto lease = w.lease();
+    ASSERT_TRUE(lease);
+    rendered.insert(lease->tile_index());
+    w.finish(*lease, 0.5f);
+  }
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  EXPECT_EQ(rendered.size(), 2u);
+  EXPECT_EQ(farm.scheduler->counters().leases, 2u);  // only the two tiles not committed
+}
+
+TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
+  const auto dir = test_dir();
+  InProcessFarm farm(dir);
+  v1::JobSpec spec = small_job(farm.upload(kSmallScene), 40, 4, 6);
+  std::string id;
+  ASSERT_TRUE(farm.submit(spec, &id).ok());
+  std::atomic<bool> stop{false};
+  worker::WorkerConfig config;
+  config.scheduler.address = farm.address();
+  config.worker_id = "real";
+  config.threads = 2;
+  config.cache_dir = dir / "worker";
+  std::thread worker([&] { worker::run_worker(config, stop); });
+  const bool done = eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }, 60s);
+  stop = true;
+  worker.join();
+  ASSERT_TRUE(done);
+  auto files = farm.fetch(id);
+  ASSERT_TRUE(files.count("frame_0001.exr") && files.count("frame_0001.png") && files.count("stats.json"));
+  const auto exr = dir / "farm.exr";
+  std::ofstream(exr, std::ios::binary) << files["frame_0001.exr"];
+  auto farm_image = read_image(exr);
+  ASSERT_TRUE(farm_image);
+
+  // The same render in this process, through librod, in one piece.
+  auto settings = farm::check_job_spec(spec);
+  ASSERT_TRUE(settings);
+  const auto scene_file = dir / "small.rad";
+  write_text(scene_file, kSmallScene);
+  LoadOptions load;
+  std::vector<std::filesystem::path> files_in = {scene_file};
+  auto description = load_scene_files(files_in, load);
+  ASSERT_TRUE(description);
+  auto scene = Scene::build(*description);
+  ASSERT_TRUE(scene);
+  auto view = farm::frame_view(spec, 0);
+  ASSERT_TRUE(view);
+  RenderSettings render = settings->render;
+  render.frame = 1;
+  RenderStats stats;
+  auto local = render_image(**scene, *view, farm::frame_size(*settings, *view), render, stats);
+  ASSERT_TRUE(local);
+  ASSERT_EQ(local->rgb.size(), farm_image->rgb.size());
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < local->rgb.size(); ++i) differ += local->rgb[i] != farm_image->rgb[i];
+  EXPECT_EQ(differ, 0u) << "values that differ from the local render";
+}
+
+}  // namespace
+}  // namespace rod::test
