@@ -30,6 +30,8 @@ foreach(src ${ROD_SERVER_TEST_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE rod_server_core rod_worker_core rod_test_support rod_warnings
                         GTest::gtest_main GTest::gmock nlohmann_json::nlohmann_json)
+  target_compile_definitions(${name} PRIVATE ROD_SERVER_PATH="$<TARGET_FILE:rod-server>"
+                            ROD_WORKER_PATH="$<TARGET_FILE:rod-worker>")
   add_dependencies(${name} rod rod-server rod-worker)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()

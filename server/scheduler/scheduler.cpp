@@ -76,6 +76,9 @@ struct Job {
   std::vector<Frame> frames;
   int frames_done = 0;
   std::uint64_t rendered_twice = 0;
+  /// Leases of this job granted since this scheduler started (a restarted one counts
+  /// only what it had to hand out again), and of those, duplicates.
+  std::uint64_t leases = 0, duplicate_leases = 0;
   std::vector<std::shared_ptr<JobEventQueue>> watchers;
   /// The job's cache: batches in arrival order, who sent each, and per worker the number
   /// of batches it has been sent or has sent (its cursor).
@@ -339,6 +342,8 @@ struct Scheduler::Impl {
     worker.leases.insert(lease.id);
     leases.emplace(lease.id, lease);
     ++counters.leases;
+    ++job.leases;
+    if (duplicate) ++job.duplicate_leases;
     out.emplace_back(worker.outbox, std::move(m));
   }
 
@@ -866,6 +871,11 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
   }
   if (frame_index && out.empty()) return rod::fail(ErrorCode::not_found, fmt::format("job {} frame {}: not finished yet", job_id, *frame_index));
   stats["frames"] = frames_json;
+  {
+    std::lock_guard lock(m_impl->mutex);
+    if (const Job* job = m_impl->job_or_null(job_id))
+      stats["scheduler"] = {{"leases_this_run", job->leases}, {"duplicate_leases_this_run", job->duplicate_leases}};
+  }
   if (auto s = status(job_id)) {
     stats["state"] = v1::JobState_Name(s->state());
     stats["tiles_rendered_twice"] = s->tiles_rendered_twice();

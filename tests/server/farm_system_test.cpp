@@ -1,0 +1,212 @@
+// The farm with real processes on loopback (rod-server, rod-worker, the rod CLI), and
+// the faults real farms suffer: a worker killed with SIGKILL in the middle of a tile, a
+// scheduler killed and restarted mid-job. The images must come out bit-identical to a
+// local `rod render` (path: each pixel's samples depend only on seed, frame, pixel and
+// sample), and a restarted scheduler must not render a committed tile again.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "farm_test_support.h"
+#include "rod/image/image_io.h"
+
+extern char** environ;
+
+namespace rod::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string slurp(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// A child process with stdout and stderr in files; SIGKILLed if still running at the end.
+class Process {
+ public:
+  Process(std::vector<std::string> args, const fs::path& log_stem) : m_out(log_stem.string() + ".out") {
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, m_out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const std::string err = log_stem.string() + ".err";
+    posix_spawn_file_actions_addopen(&actions, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    EXPECT_EQ(posix_spawn(&m_pid, argv[0], &actions, nullptr, argv.data(), environ), 0) << args[0];
+    posix_spawn_file_actions_destroy(&actions);
+  }
+  ~Process() { kill(SIGKILL); }
+  void kill(int sig) {
+    if (m_pid <= 0) return;
+    ::kill(m_pid, sig);
+    int status = 0;
+    ::waitpid(m_pid, &status, 0);
+    m_pid = 0;
+  }
+  std::string out() const { return slurp(m_out); }
+
+ private:
+  pid_t m_pid = 0;
+  fs::path m_out;
+};
+
+/// rod-server on `port` (0: a free one), store in `store`; waits for its port line.
+struct ServerProcess {
+  std::unique_ptr<Process> process;
+  int port = 0;
+  ServerProcess(const fs::path& store, const fs::path& logs, int wanted_port, bool duplicates = true) {
+    std::vector<std::string> args = {ROD_SERVER_PATH, "--listen", fmt::format("127.0.0.1:{}", wanted_port),
+                                     "--store", store.string(), "--lease-seconds", "20", "--heartbeat-seconds", "1"};
+    if (!duplicates) args.push_back("--no-duplicates");
+    process = std::make_unique<Process>(args, logs);
+    EXPECT_TRUE(eventually([&] {
+      const std::string out = process->out();
+      const auto at = out.find("listening on port ");
+      if (at == std::string::npos) return false;
+      port = std::atoi(out.c_str() + at + 18);
+      return port > 0;
+    })) << slurp(logs.string() + ".err");
+  }
+  std::string address() const { return fmt::format("127.0.0.1:{}", port); }
+};
+
+std::unique_ptr<Process> start_worker(const std::string& address, const std::string& id, const fs::path& dir) {
+  return std::make_unique<Process>(
+      std::vector<std::string>{ROD_WORKER_PATH, "--server", address, "--id", id, "--threads", "1", "--cache-dir",
+                               (dir / ("cache-" + id)).string()},
+      dir / id);
+}
+
+v1::JobStatus status_of(const std::string& address, const std::string& id) {
+  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  auto stub = v1::RenderService::NewStub(channel);
+  grpc::ClientContext c;
+  c.set_deadline(std::chrono::system_clock::now() + 2s);
+  v1::GetJobRequest request;
+  request.set_job_id(id);
+  v1::GetJobResponse response;
+  if (!stub->GetJob(&c, request, &response).ok()) return {};
+  return response.status();
+}
+
+/// The render both the farm and `rod render` make (about 2 s on one core).
+const std::string kRenderArgs =
+    "small.rad " + std::string(kSmallView) + " -x 96 -y 96 --spp 96 -lr -1 --tiles 16";
+
+/// Renders locally with `rod render` and returns the image.
+Image local_render(const fs::path& dir) {
+  const CliRun r = run_cli("render " + kRenderArgs + " -o local.exr -q", dir);
+  EXPECT_EQ(r.status, 0) << r.err;
+  auto image = read_image(dir / "local.exr");
+  EXPECT_TRUE(image) << image.error().message;
+  return image ? *image : Image{};
+}
+
+std::size_t values_that_differ(const Image& a, const Image& b) {
+  if (a.rgb.size() != b.rgb.size()) return std::max(a.rgb.size(), b.rgb.size());
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.rgb.size(); ++i) n += a.rgb[i] != b.rgb[i];
+  return n;
+}
+
+TEST(FarmSystem, WorkerKilledMidTileLosesNothingAndTheImageIsBitIdentical) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  ServerProcess server(dir / "store", dir / "server", 0);
+  auto victim = start_worker(server.address(), "victim", dir);
+  auto survivor = start_worker(server.address(), "survivor", dir);
+  const CliRun submitted = run_cli("submit " + kRenderArgs + " -q --server " + server.address(), dir);
+  ASSERT_EQ(submitted.status, 0) << submitted.err;
+  const std::string id = submitted.out.substr(0, submitted.out.find('\n'));
+  ASSERT_EQ(id.front(), 'j') << submitted.out;
+  // Once tiles are flowing both workers hold a lease: the victim dies in a tile.
+  ASSERT_TRUE(eventually([&] { return status_of(server.address(), id).tiles_done() >= 3; }, 60s));
+  ASSERT_LT(status_of(server.address(), id).tiles_done(), 16u) << "the job ended before the kill";
+  victim->kill(SIGKILL);
+  const CliRun watched = run_cli("watch " + id + " -q --server " + server.address(), dir);
+  EXPECT_EQ(watched.status, 0) << watched.out << watched.err;
+  EXPECT_NE(watched.out.find("DONE"), std::string::npos) << watched.out;
+  const CliRun fetched = run_cli("fetch " + id + " -o results --server " + server.address(), dir);
+  ASSERT_EQ(fetched.status, 0) << fetched.err;
+  auto farm_image = read_image(dir / "results" / "frame_0000.exr");
+  ASSERT_TRUE(farm_image) << fetched.out;
+  EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
+  const auto stats = nlohmann::json::parse(slurp(dir / "results" / "stats.json"));
+  EXPECT_EQ(stats["frames"][0]["tiles"], 16);
+}
+
+TEST(FarmSystem, SchedulerKilledAndRestartedResumesWithoutRenderingCommittedTiles) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  auto server = std::make_unique<ServerProcess>(dir / "store", dir / "server1", 0, false);
+  const int port = server->port;
+  auto worker = start_worker(server->address(), "w", dir);
+  const CliRun submitted = run_cli("submit " + kRenderArgs + " -q --server " + server->address(), dir);
+  ASSERT_EQ(submitted.status, 0) << submitted.err;
+  const std::string id = submitted.out.substr(0, submitted.out.find('\n'));
+  std::uint64_t seen = 0;
+  ASSERT_TRUE(eventually([&] { return (seen = status_of(server->address(), id).tiles_done()) >= 4; }, 60s));
+  ASSERT_LT(seen, 16u) << "the job ended before the kill";
+  server->process->kill(SIGKILL);
+  server = std::make_unique<ServerProcess>(dir / "store", dir / "server2", port, false);
+  ASSERT_EQ(server->port, port);
+  const std::uint64_t kept = status_of(server->address(), id).tiles_done();
+  EXPECT_GE(kept, seen);  // every tile it had reported done was committed
+  const CliRun watched = run_cli("watch " + id + " -q --server " + server->address(), dir);
+  EXPECT_EQ(watched.status, 0) << watched.out << watched.err;
+  const CliRun fetched = run_cli("fetch " + id + " -o results --server " + server->address(), dir);
+  ASSERT_EQ(fetched.status, 0) << fetched.err;
+  const auto stats = nlohmann::json::parse(slurp(dir / "results" / "stats.json"));
+  // The restarted scheduler leased only the tiles that were not committed (the worker
+  // reconnected by itself; duplicates are off, so no tile was leased twice).
+  EXPECT_EQ(stats["scheduler"]["leases_this_run"].get<std::uint64_t>(), 16 - kept);
+  auto farm_image = read_image(dir / "results" / "frame_0000.exr");
+  ASSERT_TRUE(farm_image);
+  EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
+}
+
+TEST(FarmSystem, EmbeddedFarmWritesWhatRodRenderWrites) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  const CliRun farm = run_cli("farm " + kRenderArgs + " --workers 2 -q -o farm.exr -o farm.png", dir);
+  ASSERT_EQ(farm.status, 0) << farm.err;
+  auto farm_image = read_image(dir / "farm.exr");
+  ASSERT_TRUE(farm_image);
+  EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
+  EXPECT_TRUE(fs::exists(dir / "farm.png"));
+}
+
+TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  write_text(dir / "bad.rad", "void plastic grey 0 0 5 .5 .5\n");
+  ServerProcess server(dir / "store", dir / "server", 0);
+  CliRun r = run_cli("submit bad.rad -x 8 -y 8 -q --server " + server.address(), dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("bad.rad:1"), std::string::npos) << r.err;
+  r = run_cli("submit small.rad -x 8 -y 8 --cache sideways -q --server " + server.address(), dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--cache"), std::string::npos) << r.err;
+  fs::create_directories(dir / "inner");
+  r = run_cli("submit ../small.rad -x 8 -y 8 -q --server " + server.address(), dir / "inner");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("outside the working directory"), std::string::npos) << r.err;
+  r = run_cli("watch j12345 --server " + server.address(), dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("not found"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace rod::test
