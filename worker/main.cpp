@@ -37,6 +37,12 @@ int main(int argc, char** argv) {
   app.add_option("--max-tiles", config.max_tiles, "exit after this many tiles (0: never)")->default_val(0);
   app.add_option("--give-up-seconds", config.give_up_seconds, "exit when the scheduler is unreachable this long (0: never)")
       ->default_val(0);
+  app.add_option("--peer-listen", config.peer_listen,
+                 "distributed cache mode: where this worker's CachePeerService listens, host:port (port 0: any; "
+                 "the host is what peers are told); empty: none")
+      ->default_val(config.peer_listen);
+  std::string stats;
+  app.add_option("--stats", stats, "at exit, write the worker's counters (tiles, records, bytes exchanged) as JSON");
   app.add_flag("-q,--quiet", quiet, "log errors only");
   CLI11_PARSE(app, argc, argv);
   if (quiet) rod::logger()->set_level(spdlog::level::err);
@@ -45,6 +51,7 @@ int main(int argc, char** argv) {
     cache_dir = std::string(tmp && *tmp ? tmp : "/tmp") + "/rod-worker-" + std::to_string(::getuid());
   }
   config.cache_dir = cache_dir;
+  config.stats_file = stats;
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   return rod::worker::run_worker(config, g_stop);

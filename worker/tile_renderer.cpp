@@ -27,16 +27,33 @@ Expected<void> TileRenderer::add_job(const rod::v1::JobForWorker& message) {
     job.cache = std::make_unique<IrradianceCache>(s.bounds_min(), s.bounds_max(),
                                                   cache_settings_for(s, job.settings.render.ic));
   }
+  std::lock_guard lock(m_mutex);
   job.last_used = ++m_clock;
-  m_jobs.insert_or_assign(message.job_id(), std::move(job));
+  auto early = m_early.find(message.job_id());
+  if (early != m_early.end()) {
+    if (job.cache) job.cache->insert_batch(early->second);
+    m_early.erase(early);
+  }
+  m_jobs.insert_or_assign(message.job_id(), std::make_shared<Job>(std::move(job)));
   return {};
 }
 
+bool TileRenderer::has_job(const std::string& job_id) const { return find(job_id) != nullptr; }
+
+std::shared_ptr<TileRenderer::Job> TileRenderer::find(const std::string& job_id) const {
+  std::lock_guard lock(m_mutex);
+  auto it = m_jobs.find(job_id);
+  return it == m_jobs.end() ? nullptr : it->second;
+}
+
 Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
-  auto it = m_jobs.find(lease.job_id());
-  if (it == m_jobs.end()) return fail(ErrorCode::invalid_input, "lease for unknown job " + lease.job_id());
-  Job& job = it->second;
-  job.last_used = ++m_clock;
+  const std::shared_ptr<Job> found = find(lease.job_id());
+  if (!found) return fail(ErrorCode::invalid_input, "lease for unknown job " + lease.job_id());
+  Job& job = *found;
+  {
+    std::lock_guard lock(m_mutex);
+    job.last_used = ++m_clock;
+  }
   const int f = int(lease.frame_index());
   auto view = farm::frame_view(*job.spec, f);
   if (!view) return unexpected(view.error());
@@ -66,9 +83,9 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
     settings.rays_per_pixel = job.rays;
   }
   TileOutput out;
-  const std::size_t cursor = job.cache ? job.cache->size() : 0;
+  const std::size_t cursor = job.cache ? job.cache->local_size() : 0;
   render_rect(*job.scene.scene, *view, size, settings, rect, job.frame, out.stats);
-  if (job.cache) out.records = job.cache->records_since(cursor);
+  if (job.cache) out.records = job.cache->local_records_since(cursor);
   const std::size_t row = std::size_t(rect.width()) * 3;
   out.rgb.resize(row * std::size_t(rect.height()) * sizeof(float));
   for (int y = rect.y0; y < rect.y1; ++y)
@@ -78,16 +95,30 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
 }
 
 std::size_t TileRenderer::merge(const std::string& job_id, std::span<const IrradianceRecord> records) {
-  auto it = m_jobs.find(job_id);
-  if (it == m_jobs.end() || !it->second.cache) return 0;
-  return it->second.cache->insert_batch(records);
+  std::shared_ptr<Job> job;
+  {
+    std::lock_guard lock(m_mutex);
+    auto it = m_jobs.find(job_id);
+    if (it == m_jobs.end()) {
+      // At most 4 jobs' worth of early records, 1M records each (a worker that never
+      // gets the job must not grow without bound).
+      if (m_early.size() < 4 || m_early.count(job_id)) {
+        auto& early = m_early[job_id];
+        if (early.size() + records.size() <= 1'000'000) early.insert(early.end(), records.begin(), records.end());
+      }
+      return 0;
+    }
+    job = it->second;
+  }
+  return job->cache ? job->cache->insert_batch(records) : 0;
 }
 
 void TileRenderer::trim(std::size_t keep) {
+  std::lock_guard lock(m_mutex);
   while (m_jobs.size() > keep) {
     auto oldest = m_jobs.begin();
     for (auto it = m_jobs.begin(); it != m_jobs.end(); ++it)
-      if (it->second.last_used < oldest->second.last_used) oldest = it;
+      if (it->second->last_used < oldest->second->last_used) oldest = it;
     m_jobs.erase(oldest);
   }
 }

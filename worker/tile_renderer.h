@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -22,7 +23,7 @@ namespace rod::worker {
 struct TileOutput {
   std::string rgb;                       ///< float32 LE RGB of the rect, rows top to bottom
   RenderStats stats;
-  std::vector<IrradianceRecord> records; ///< records this tile made
+  std::vector<IrradianceRecord> records; ///< records this tile made (not those merged meanwhile)
 };
 
 class TileRenderer {
@@ -30,12 +31,14 @@ class TileRenderer {
   /// `threads`: render threads (0: all cores). `blob_file` fetches a blob it lacks.
   TileRenderer(std::filesystem::path cache_dir, int threads, farm::BlobFile blob_file);
 
-  bool has_job(const std::string& job_id) const { return m_jobs.count(job_id) > 0; }
+  bool has_job(const std::string& job_id) const;
   /// Unpacks the job's bundle and loads its scene. Errors: the bundle, the scene.
   [[nodiscard]] Expected<void> add_job(const rod::v1::JobForWorker& job);
   /// Renders a leased tile. Errors: an unknown job, a lease that does not fit its frame.
   [[nodiscard]] Expected<TileOutput> render(const rod::v1::TileLease& lease);
   /// Records from elsewhere into the job's cache (duplicates skipped); how many were new.
+  /// Thread-safe, also while a tile renders (distributed mode's receiving thread); records
+  /// of a job not added yet wait for add_job().
   std::size_t merge(const std::string& job_id, std::span<const IrradianceRecord> records);
   /// Forgets jobs other than the `keep` most recently used.
   void trim(std::size_t keep);
@@ -50,10 +53,14 @@ class TileRenderer {
     std::vector<std::uint16_t> rays;   ///< rays per pixel of the frame; only the lease's rect is set
     std::uint64_t last_used = 0;
   };
+  std::shared_ptr<Job> find(const std::string& job_id) const;
+
   std::filesystem::path m_cache_dir;
   int m_threads = 0;
   farm::BlobFile m_blob_file;
-  std::map<std::string, Job> m_jobs;
+  mutable std::mutex m_mutex;  ///< guards the maps (not the jobs: one tile at a time)
+  std::map<std::string, std::shared_ptr<Job>> m_jobs;
+  std::map<std::string, std::vector<IrradianceRecord>> m_early;  ///< records before their job
   std::uint64_t m_clock = 0;
 };
 

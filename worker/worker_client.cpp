@@ -11,12 +11,14 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "farm/sha256.h"
 #include "rod/cache/record_io.h"
 #include "rod/core/log.h"
 #include "rod/v1/blob_service.grpc.pb.h"
 #include "rod/v1/worker_service.grpc.pb.h"
+#include "cache_peers.h"
 #include "tile_renderer.h"
 
 namespace rod::worker {
@@ -124,8 +126,12 @@ class Session {
     return m_broken;
   }
 
+  /// Ends the stream; when the scheduler ended it, its status says why.
   grpc::Status close() {
-    m_context.TryCancel();
+    if (!broken()) {
+      m_stream->WritesDone();
+      m_context.TryCancel();
+    }
     if (m_reader.joinable()) m_reader.join();
     return m_stream->Finish();
   }
@@ -151,8 +157,38 @@ class Session {
 struct JobExchange {
   std::vector<IrradianceRecord> buffer;  ///< own records not sent yet
   std::uint32_t threshold = 256;
-  bool centralised = false;
+  v1::CacheMode mode = v1::CACHE_MODE_NONE;
 };
+
+/// What a worker counts for its --stats file.
+struct WorkerCounters {
+  std::uint64_t tiles = 0, tiles_failed = 0, records_made = 0;
+  std::uint64_t batches_to_scheduler = 0, bytes_to_scheduler = 0;
+  std::uint64_t batches_from_scheduler = 0, bytes_from_scheduler = 0, records_from_scheduler_new = 0;
+  double seconds_rendering = 0;
+};
+
+void write_stats(const std::filesystem::path& file, const WorkerCounters& c, const CachePeers* peers) {
+  if (file.empty()) return;
+  nlohmann::json j = {{"tiles", c.tiles}, {"tiles_failed", c.tiles_failed}, {"records_made", c.records_made},
+                      {"seconds_rendering", c.seconds_rendering},
+                      {"scheduler", {{"batches_sent", c.batches_to_scheduler}, {"bytes_sent", c.bytes_to_scheduler},
+                                     {"batches_received", c.batches_from_scheduler},
+                                     {"bytes_received", c.bytes_from_scheduler},
+                                     {"records_new", c.records_from_scheduler_new}}}};
+  if (peers) {
+    const PeerCounters& p = peers->counters();
+    j["peers"] = {{"batches_sent", p.batches_sent.load()}, {"records_sent", p.records_sent.load()},
+                  {"bytes_sent", p.bytes_sent.load()}, {"batches_received", p.batches_received.load()},
+                  {"records_received", p.records_received.load()}, {"bytes_received", p.bytes_received.load()},
+                  {"records_new", p.records_new.load()}, {"send_failures", p.send_failures.load()}};
+  }
+  if (std::FILE* f = std::fopen(file.c_str(), "w")) {
+    const std::string text = j.dump(2) + "\n";
+    std::fwrite(text.data(), 1, text.size(), f);
+    std::fclose(f);
+  }
+}
 
 }  // namespace
 
@@ -168,6 +204,25 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
   TileRenderer renderer(config.cache_dir, config.threads,
                         [&blobs](const std::string& sha) { return blobs.file(sha); });
   std::map<std::string, JobExchange> exchanges;
+  WorkerCounters counted;
+  std::unique_ptr<CachePeers> peers;
+  if (!config.peer_listen.empty()) {
+    auto started = CachePeers::start(config.peer_listen, config.scheduler.token, wanted_id,
+                                     [&renderer](const std::string& job, std::vector<IrradianceRecord> records) {
+                                       return renderer.merge(job, records);
+                                     });
+    if (!started) {
+      std::fprintf(stderr, "rod-worker: error: %s\n", started.error().message.c_str());
+      return exit_status(started.error());
+    }
+    peers = std::move(*started);
+  }
+  struct StatsAtExit {
+    const std::filesystem::path& file;
+    const WorkerCounters& counted;
+    const std::unique_ptr<CachePeers>& peers;
+    ~StatsAtExit() { write_stats(file, counted, peers.get()); }
+  } stats_at_exit{config.stats_file, counted, peers};
   std::uint64_t tiles_done = 0;
   double backoff = 0.25;
   auto unreachable_since = Clock::now();
@@ -179,6 +234,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
     hello.mutable_hello()->set_cores(std::uint32_t(config.threads > 0 ? config.threads
                                                                       : int(std::thread::hardware_concurrency())));
     hello.mutable_hello()->set_version(ROD_VERSION);
+    if (peers) hello.mutable_hello()->set_peer_address(peers->address());
     session.start_reader();
     std::optional<v1::SchedulerMessage> welcome;
     if (session.write(hello)) welcome = session.next(stop, true);
@@ -219,6 +275,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         if (Clock::now() < next) continue;
         next = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(heartbeat_s));
         v1::WorkerMessage m;
+        m.mutable_heartbeat();  // a heartbeat with no lease is still a heartbeat
         {
           std::lock_guard lock(lease_mutex);
           for (auto l : held) m.mutable_heartbeat()->add_lease_ids(l);
@@ -227,6 +284,17 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
     });
 
+    auto merge_from_scheduler = [&](const v1::CacheBatch& batch) {
+      const std::string& bytes = batch.records();
+      auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()});
+      if (!records) {
+        logger()->warn("cache batch from the scheduler refused: {}", records.error().message);
+        return;
+      }
+      ++counted.batches_from_scheduler;
+      counted.bytes_from_scheduler += bytes.size();
+      counted.records_from_scheduler_new += renderer.merge(batch.job_id(), *records);
+    };
     std::set<std::uint64_t> cancelled;
     std::deque<v1::SchedulerMessage> later;
     bool asked = false;
@@ -247,10 +315,13 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
       if (!message) break;
       if (message->has_records()) {
-        auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(message->records().records().data()),
-                                          message->records().records().size()});
-        if (records) renderer.merge(message->records().job_id(), *records);
-        else logger()->warn("cache batch from the scheduler refused: {}", records.error().message);
+        merge_from_scheduler(message->records());
+        continue;
+      }
+      if (message->has_peers()) {
+        if (peers)
+          peers->set_peers(message->peers().job_id(),
+                           std::vector<std::string>(message->peers().peers().begin(), message->peers().peers().end()));
         continue;
       }
       if (message->has_cancel()) {
@@ -269,15 +340,17 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         if (auto added = renderer.add_job(lease.job()); !added) output = unexpected(added.error());
         renderer.trim(4);
         JobExchange& x = exchanges[lease.job_id()];
-        x.centralised = farm::effective_cache_mode(lease.job().spec()) == v1::CACHE_MODE_CENTRALISED;
+        x.mode = lease.job().spec().settings().method() == v1::METHOD_IC
+                     ? farm::effective_cache_mode(lease.job().spec()) : v1::CACHE_MODE_NONE;
         x.threshold = lease.job().spec().ic_buffer() == 0 ? 256 : lease.job().spec().ic_buffer();
+        if (peers && x.mode == v1::CACHE_MODE_DISTRIBUTED)
+          peers->set_peers(lease.job_id(),
+                           std::vector<std::string>(lease.job().peers().begin(), lease.job().peers().end()));
       }
       // Apply records that arrived while this lease was on its way.
       while (auto early = session.next(stop, false)) {
         if (early->has_records()) {
-          auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(early->records().records().data()),
-                                            early->records().records().size()});
-          if (records) renderer.merge(early->records().job_id(), *records);
+          merge_from_scheduler(early->records());
         } else if (early->has_cancel()) {
           cancelled.insert(early->cancel().lease_id());
         } else {
@@ -293,6 +366,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
       if (cancelled.count(lease.lease_id())) continue;
       v1::WorkerMessage reply;
+      if (!output) ++counted.tiles_failed;
       if (!output) {
         reply.mutable_failure()->set_lease_id(lease.lease_id());
         reply.mutable_failure()->set_reason(output.error().message);
@@ -310,20 +384,30 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       r->set_cache_lookups(std::uint64_t(output->stats.ic.lookups));
       // Records first: the scheduler stores them before the tile counts as done.
       JobExchange& x = exchanges[lease.job_id()];
-      if (x.centralised) {
+      counted.records_made += output->records.size();
+      counted.seconds_rendering += output->stats.seconds;
+      if (x.mode != v1::CACHE_MODE_NONE) {
         x.buffer.insert(x.buffer.end(), output->records.begin(), output->records.end());
         if (x.buffer.size() >= x.threshold) {
+          const auto bytes = serialize_batch(x.buffer);
+          std::string batch_bytes(bytes.begin(), bytes.end());
+          // Distributed: to every peer (from the sender thread), and a copy to the
+          // scheduler, which keeps the job's cache for late joiners and later frames.
+          if (x.mode == v1::CACHE_MODE_DISTRIBUTED && peers)
+            peers->broadcast(lease.job_id(), batch_bytes, std::uint32_t(x.buffer.size()));
           v1::WorkerMessage batch;
           batch.mutable_records()->set_job_id(lease.job_id());
-          const auto bytes = serialize_batch(x.buffer);
-          batch.mutable_records()->set_records(std::string(bytes.begin(), bytes.end()));
           batch.mutable_records()->set_count(std::uint32_t(x.buffer.size()));
+          batch.mutable_records()->set_records(std::move(batch_bytes));
+          ++counted.batches_to_scheduler;
+          counted.bytes_to_scheduler += batch.records().records().size();
           x.buffer.clear();
           ok = session.write(batch);
         }
       }
       ok = ok && session.write(reply);
       ++tiles_done;
+      ++counted.tiles;
       if (config.max_tiles > 0 && tiles_done >= config.max_tiles) {
         session_over = true;
         heartbeat.join();

@@ -22,6 +22,12 @@ struct WorkerConfig {
   std::uint64_t max_tiles = 0;
   /// Stop when the scheduler has been unreachable this long (0: never).
   double give_up_seconds = 0;
+  /// Where this worker's CachePeerService listens for distributed jobs (host:port, port
+  /// 0: a free one; the host is what peers are told). Empty: no peer service.
+  std::string peer_listen = "127.0.0.1:0";
+  /// When set: at exit, the worker's counters as JSON (tiles, records made, bytes and
+  /// records exchanged with the scheduler and with peers).
+  std::filesystem::path stats_file;
 };
 
 /// Runs until `stop` is set (or max_tiles / give_up_seconds). Returns an exit status.

@@ -101,6 +101,7 @@ struct Lease {
 
 struct Worker {
   std::string id;
+  std::string peer_address;  ///< its CachePeerService (distributed mode), or ""
   WorkerOutbox outbox;
   std::uint32_t wanted = 0;
   std::set<std::uint64_t> leases;
@@ -314,6 +315,10 @@ struct Scheduler::Impl {
       v1::JobForWorker* j = l->mutable_job();
       j->set_job_id(job.id);
       *j->mutable_spec() = *job.spec;
+      if (job.mode == v1::CACHE_MODE_DISTRIBUTED) {
+        for (const std::string& p : peers_locked(job, worker.id)) j->add_peers(p);
+        announce_peers_locked(job, worker.id, out);
+      }
       // A worker new to the job starts warm: every record the job has, before its lease.
       if (job.mode != v1::CACHE_MODE_NONE) send_batches_locked(worker, job, out);
     }
@@ -345,6 +350,25 @@ struct Scheduler::Impl {
     ++job.leases;
     if (duplicate) ++job.duplicate_leases;
     out.emplace_back(worker.outbox, std::move(m));
+  }
+
+  /// The peer addresses of the job's workers other than `except`.
+  std::vector<std::string> peers_locked(const Job& job, const std::string& except) const {
+    std::vector<std::string> out;
+    for (const auto& [id, w] : workers)
+      if (id != except && !w.peer_address.empty() && w.jobs_seen.count(job.id)) out.push_back(w.peer_address);
+    return out;
+  }
+
+  /// Tells the job's workers (but `except`) who their peers are now.
+  void announce_peers_locked(const Job& job, const std::string& except, Outgoing& out) {
+    for (auto& [id, w] : workers) {
+      if (id == except || !w.jobs_seen.count(job.id)) continue;
+      v1::SchedulerMessage m;
+      m.mutable_peers()->set_job_id(job.id);
+      for (const std::string& p : peers_locked(job, id)) m.mutable_peers()->add_peers(p);
+      out.emplace_back(w.outbox, std::move(m));
+    }
   }
 
   /// Every batch of the job the worker has not been sent and did not send.
@@ -718,8 +742,6 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
   Impl& d = *m_impl;
   auto settings = farm::check_job_spec(spec_in, d.options.limits);
   if (!settings) return unexpected(settings.error());
-  if (spec_in.cache_mode() == v1::CACHE_MODE_DISTRIBUTED)
-    return rod::fail(ErrorCode::unsupported, "cache_mode: CACHE_MODE_DISTRIBUTED is not offered yet (use CENTRALISED)");
   for (int k = 0; k < spec_in.bundle().files_size(); ++k) {
     const auto& f = spec_in.bundle().files(k);
     if (!d.store.has_blob(f.sha256()))
@@ -854,18 +876,22 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     if (auto tiles = m_impl->store.tiles(job_id, f.index, false)) {
       std::map<std::string, int> by_worker;
       double render_seconds = 0;
-      std::uint64_t rays = 0;
+      std::uint64_t rays = 0, records = 0, lookups = 0;
       for (const StoredTile& t : *tiles) {
         ++by_worker[t.worker];
         auto s = nlohmann::json::parse(t.stats_json, nullptr, false);
         if (s.is_object()) {
           render_seconds += s.value("seconds", 0.0);
           rays += s.value("rays", std::uint64_t(0));
+          records += s.value("records_made", std::uint64_t(0));
+          lookups += s.value("lookups", std::uint64_t(0));
         }
       }
       fj["tiles_by_worker"] = by_worker;
       fj["seconds_rendering"] = render_seconds;
       fj["rays"] = rays;
+      fj["records_made"] = records;  // by the tiles that were kept (a duplicate's are not counted)
+      fj["cache_lookups"] = lookups;
     }
     frames_json.push_back(fj);
   }
@@ -894,6 +920,7 @@ v1::Welcome Scheduler::connect(const v1::Hello& hello, WorkerOutbox outbox) {
   for (int k = 2; d.workers.count(id); ++k) id = hello.worker_id() + "#" + std::to_string(k);
   Worker& w = d.workers[id];
   w.id = id;
+  w.peer_address = hello.peer_address().substr(0, 300);
   w.outbox = std::move(outbox);
   w.failures = d.failures_by_worker[hello.worker_id()];
   w.set_aside = w.failures >= d.options.max_worker_failures;
@@ -921,8 +948,14 @@ void Scheduler::worker_gone(const std::string& worker_id) {
       d.leases.erase(it);
       ++d.counters.leases_released;
     }
-    for (auto& [seq, job] : d.jobs) job->cursor.erase(worker_id);
+    std::vector<Job*> distributed;
+    for (auto& [seq, job] : d.jobs) {
+      job->cursor.erase(worker_id);
+      if (job->mode == v1::CACHE_MODE_DISTRIBUTED && !ended(job->state) && w->second.jobs_seen.count(job->id))
+        distributed.push_back(job.get());
+    }
     d.workers.erase(w);
+    for (Job* job : distributed) d.announce_peers_locked(*job, worker_id, out);
     logger()->info("worker {} disconnected; {} lease(s) back in the queue", worker_id, held.size());
     d.dispatch_locked(out);
   }
@@ -1087,7 +1120,7 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     auto w = d.workers.find(worker_id);
     if (!job || w == d.workers.end() || !w->second.jobs_seen.count(batch.job_id()))
       return rod::fail(ErrorCode::invalid_input, "cache batch for job \"" + batch.job_id() + "\": not a job of this worker");
-    if (ended(job->state) || job->mode != v1::CACHE_MODE_CENTRALISED) return {};
+    if (ended(job->state) || job->mode == v1::CACHE_MODE_NONE) return {};
   }
   const auto* bytes = reinterpret_cast<const std::uint8_t*>(batch.records().data());
   if (auto ok = d.store.append_cache_batch(batch.job_id(), {bytes, batch.records().size()},
@@ -1103,7 +1136,10 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     job->batches.push_back(std::make_shared<const std::string>(batch.records()));
     job->batch_from.push_back(worker_id);
     job->cache_records += records->size();
-    d.send_batches_locked(w->second, *job, out);
+    // Centralised: the reply is every record the worker has not seen. Distributed: the
+    // peers have them already; the scheduler only keeps them for late joiners.
+    if (job->mode == v1::CACHE_MODE_CENTRALISED) d.send_batches_locked(w->second, *job, out);
+    else job->cursor[worker_id] = job->batches.size();
   }
   d.send(out);
   return {};

@@ -107,9 +107,10 @@ class Scheduler {
   [[nodiscard]] Expected<void> complete(const std::string& worker_id, const rod::v1::TileResult& result);
   void fail(const std::string& worker_id, const rod::v1::TileFailure& failure);
   void renew(const std::string& worker_id, const rod::v1::Heartbeat& heartbeat);
-  /// Centralised mode: stores the worker's records with the job and sends it every
-  /// record it has not seen. Errors: invalid_input (a batch that does not parse, a job
-  /// the worker has no lease for).
+  /// Stores the worker's records with the job (so that new workers and later frames
+  /// start warm); centralised mode also sends it every record it has not seen
+  /// (distributed mode: its peers sent those). Errors: invalid_input (a batch that does
+  /// not parse, a job the worker has no lease for).
   [[nodiscard]] Expected<void> share_records(const std::string& worker_id, const rod::v1::CacheBatch& batch);
 
   SchedulerCounters counters() const;

@@ -139,6 +139,24 @@ TEST(IrradianceCache, BatchInsertSkipsDuplicatesAndCursorsCount) {
   EXPECT_EQ(b.counters().duplicates, 10);
 }
 
+TEST(IrradianceCache, LocalCursorSkipsRecordsMergedFromElsewhere) {
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
+  cache.insert(record({-0.5f, 0, 0}, kUp, 1, 0.05f));
+  cache.insert_batch(std::vector<IrradianceRecord>{record({0, 0.5f, 0}, kUp, 7, 0.05f),
+                                                   record({0, -0.5f, 0}, kUp, 8, 0.05f)});
+  cache.insert(record({0.5f, 0, 0}, kUp, 2, 0.05f));
+  EXPECT_EQ(cache.size(), 4u);
+  ASSERT_EQ(cache.local_size(), 2u);
+  const auto mine = cache.local_records_since(0);
+  ASSERT_EQ(mine.size(), 2u);
+  EXPECT_FLOAT_EQ(mine[0].value.r, 1.0f);
+  EXPECT_FLOAT_EQ(mine[1].value.r, 2.0f);
+  const auto later = cache.local_records_since(1);
+  ASSERT_EQ(later.size(), 1u);
+  EXPECT_FLOAT_EQ(later[0].value.r, 2.0f);
+  EXPECT_TRUE(cache.local_records_since(2).empty());
+}
+
 TEST(IrradianceCache, ParentIsReadNotWritten) {
   IrradianceCache parent({-1, -1, -1}, {1, 1, 1}, settings());
   parent.insert(record({0, 0, 0}, kUp, 2, 1));

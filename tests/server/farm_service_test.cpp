@@ -8,6 +8,8 @@
 #include <cstring>
 
 #include "farm_test_support.h"
+#include <nlohmann/json.hpp>
+
 #include "rod/cache/record_io.h"
 #include <fstream>
 #include <set>
@@ -609,6 +611,69 @@ TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
   std::size_t differ = 0;
   for (std::size_t i = 0; i < local->rgb.size(); ++i) differ += local->rgb[i] != farm_image->rgb[i];
   EXPECT_EQ(differ, 0u) << "values that differ from the local render";
+}
+
+}  // namespace
+}  // namespace rod::test
+
+namespace rod::test {
+namespace {
+
+/// Two real workers on an ic job: each one's records reach the other, through the
+/// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.
+void run_shared_cache_job(v1::CacheMode mode) {
+  const auto dir = test_dir();
+  InProcessFarm farm(dir);
+  v1::JobSpec spec = small_job(farm.upload(kSmallScene), 48, 1, 16);
+  spec.mutable_settings()->set_method(v1::METHOD_IC);
+  spec.mutable_settings()->mutable_ic()->set_ambient_bounces(1);
+  spec.mutable_settings()->mutable_ic()->set_accuracy(0.1f);
+  spec.mutable_settings()->mutable_ic()->set_divisions(64);
+  spec.mutable_settings()->mutable_ic()->set_resolution(64);
+  spec.set_cache_mode(mode);
+  spec.set_ic_buffer(8);
+  std::string id;
+  ASSERT_TRUE(farm.submit(spec, &id).ok());
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> workers;
+  for (int k = 0; k < 2; ++k) {
+    worker::WorkerConfig config;
+    config.scheduler.address = farm.address();
+    config.worker_id = fmt::format("w{}", k);
+    config.threads = 1;
+    config.cache_dir = dir / fmt::format("cache{}", k);
+    config.stats_file = dir / fmt::format("w{}.json", k);
+    workers.emplace_back([config, &stop] { worker::run_worker(config, stop); });
+  }
+  const bool done = eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }, 120s);
+  stop = true;
+  for (auto& w : workers) w.join();
+  ASSERT_TRUE(done);
+  std::uint64_t made = 0, shared_in = 0;
+  for (int k = 0; k < 2; ++k) {
+    std::ifstream in(dir / fmt::format("w{}.json", k));
+    const auto stats = nlohmann::json::parse(in);
+    made += stats["records_made"].get<std::uint64_t>();
+    shared_in += mode == v1::CACHE_MODE_DISTRIBUTED ? stats["peers"]["records_new"].get<std::uint64_t>()
+                                                    : stats["scheduler"]["records_new"].get<std::uint64_t>();
+    if (mode == v1::CACHE_MODE_DISTRIBUTED) {
+      EXPECT_EQ(stats["peers"]["send_failures"], 0);
+    }
+  }
+  EXPECT_GT(made, 0u);
+  EXPECT_GT(shared_in, 0u) << "no record reached the other worker";
+  // The scheduler holds what the workers sent: all but the tail below one buffer each.
+  const auto kept = farm.job(id).cache_records();
+  EXPECT_LE(kept, made);
+  EXPECT_GE(kept + 2 * 8, made);
+}
+
+TEST(FarmService, CentralisedModeSharesRecordsBetweenRealWorkers) {
+  run_shared_cache_job(v1::CACHE_MODE_CENTRALISED);
+}
+
+TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
+  run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED);
 }
 
 }  // namespace

@@ -48,16 +48,24 @@ class FarmTestCase(unittest.TestCase):
         if missing:
             self.skipTest(f"{', '.join(missing)} not set (CTest's python_client test sets them)")
         self.tmp = tempfile.mkdtemp(prefix="rod-python-client-")
+        self.addCleanup(shutil.rmtree, self.tmp, ignore_errors=True)
         self.processes = []  # (Popen, name, log path)
         self.clients = []
+        # tearDown ends the processes; this also runs when a setUp fails after a start.
+        self.addCleanup(self.stop_all)
         source = os.environ["ROD_SOURCE_DIR"]
         self.demo_rad = os.path.join(source, "scenes", "demo", "demo.rad")
         self.demo_vf = os.path.join(source, "scenes", "demo", "demo.vf")
 
     def tearDown(self):
+        self.stop_all()
+
+    def stop_all(self):
+        """Closes the clients, then terminates the processes, newest first (kill after 5 s)."""
         # Clients first: rod-server's shutdown waits (up to 2 s) for connected channels.
         for client in self.clients:
             client.close()
+        self.clients = []
         for proc, _, _ in reversed(self.processes):
             if proc.poll() is None:
                 proc.terminate()
@@ -67,8 +75,6 @@ class FarmTestCase(unittest.TestCase):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5)
-        if hasattr(self, "tmp"):
-            shutil.rmtree(self.tmp, ignore_errors=True)
 
     def _spawn(self, name, args):
         log = os.path.join(self.tmp, f"{name}.log")
@@ -96,8 +102,6 @@ class FarmTestCase(unittest.TestCase):
             if proc.poll() is not None:
                 self.fail(f"rod-server exited with {proc.returncode}: {self._log(log)}")
             time.sleep(0.02)
-        proc.kill()  # tearDown does not run when this fails inside a setUp
-        proc.wait(timeout=5)
         self.fail(f"rod-server did not print its port within {START_TIMEOUT_S} s: {self._log(log)}")
 
     def connect(self, address, **kw):

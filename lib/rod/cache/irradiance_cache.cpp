@@ -298,6 +298,7 @@ IrradianceRecord IrradianceCache::insert(IrradianceRecord record) {
   const auto index = std::uint32_t(m_records.size());
   if (m_settings.guards.neighbour_clamp) clamp_neighbours(record, index, true);
   m_records.push_back(record);
+  m_local.push_back(index);
   m_by_key.emplace(record_key(record), index);
   place(index);
   ++m_inserts;
@@ -329,6 +330,18 @@ std::vector<IrradianceRecord> IrradianceCache::records_since(std::size_t cursor)
   SharedGuard lock(m_mutex);
   if (cursor >= m_records.size()) return {};
   return {m_records.begin() + std::ptrdiff_t(cursor), m_records.end()};
+}
+
+std::vector<IrradianceRecord> IrradianceCache::local_records_since(std::size_t cursor) const {
+  SharedGuard lock(m_mutex);
+  std::vector<IrradianceRecord> out;
+  for (std::size_t k = cursor; k < m_local.size(); ++k) out.push_back(m_records[m_local[k]]);
+  return out;
+}
+
+std::size_t IrradianceCache::local_size() const {
+  SharedGuard lock(m_mutex);
+  return m_local.size();
 }
 
 std::size_t IrradianceCache::size() const {

@@ -96,6 +96,11 @@ class IrradianceCache {
   /// worker sends since it last sent. Insertion order is the cursor's only meaning.
   std::vector<IrradianceRecord> records_since(std::size_t cursor) const;
   std::size_t size() const;
+  /// Records made here (insert(), not insert_batch()) from the cursor'th on, in the
+  /// order made: what a farm worker shares while batches from its peers are merged
+  /// into the same cache at the same time.
+  std::vector<IrradianceRecord> local_records_since(std::size_t cursor) const;
+  std::size_t local_size() const;
 
   const CacheSettings& settings() const { return m_settings; }
   CacheCounters counters() const;
@@ -121,6 +126,7 @@ class IrradianceCache {
   /// the leak tests, the leaks plugged and the contended acquisitions (kLeakTests, ...).
   mutable ShardedSharedMutex m_mutex;
   std::vector<IrradianceRecord> m_records;
+  std::vector<std::uint32_t> m_local;  ///< indices of the records insert() made, in order
   /// One loose octree per normal bin (6 cube faces x 3 x 3 cells), with each bin's
   /// centre direction and the cosine below which a lookup's normal cannot reach it.
   static constexpr std::uint32_t kNormalBins = 54;
