@@ -4,3 +4,8 @@ foreach(src ${ROD_BENCH_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE rod_lib rod_warnings benchmark::benchmark embree)
 endforeach()
+
+# The farm's dispatch throughput and lease latency (an in-process scheduler and fake
+# workers on loopback).
+add_executable(farm_dispatch farm_dispatch.cpp)
+target_link_libraries(farm_dispatch PRIVATE rod_server_core rod_warnings)

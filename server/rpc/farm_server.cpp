@@ -255,13 +255,16 @@ class RenderServiceImpl final : public v1::RenderService::Service {
   const ServerConfig& m_config;
 };
 
-/// One worker's stream: the reader runs in the handler's thread, a writer thread drains
-/// the outbox, so that the scheduler never blocks on a slow worker's network.
+/// One worker's stream. Messages the handler's own thread causes (the lease that answers
+/// this worker's request) are written by that thread after each message it handles;
+/// messages other threads cause (a lease freed by another worker's result, a cancel, a
+/// cache batch) wake a writer thread, so that the scheduler never blocks on this worker's
+/// network and a request costs no extra thread switch.
 class WorkerConnection {
  public:
   explicit WorkerConnection(grpc::ServerReaderWriter<v1::SchedulerMessage, v1::WorkerMessage>* stream,
                             grpc::ServerContext* context)
-      : m_stream(stream), m_context(context) {
+      : m_stream(stream), m_context(context), m_handler(std::this_thread::get_id()) {
     m_writer = std::thread([this] { write_loop(); });
   }
   ~WorkerConnection() {
@@ -278,32 +281,50 @@ class WorkerConnection {
       if (m_closed) return;
       m_queue.push_back(std::move(m));
     }
-    m_ready.notify_one();
+    if (std::this_thread::get_id() != m_handler) m_ready.notify_one();
   }
+  /// Called by the handler's thread after each message: writes what is queued.
+  void flush() { write_queued(); }
 
  private:
+  /// Writes the queue (all but the last message with a buffer hint, so that a burst goes
+  /// out in few packets); false once the stream is broken.
+  bool write_queued() {
+    std::lock_guard write(m_write);
+    std::deque<v1::SchedulerMessage> batch;
+    {
+      std::lock_guard lock(m_mutex);
+      batch.swap(m_queue);
+    }
+    for (std::size_t k = 0; k < batch.size(); ++k) {
+      grpc::WriteOptions options;
+      if (k + 1 < batch.size()) options.set_buffer_hint();
+      if (!m_stream->Write(batch[k], options)) {
+        m_context->TryCancel();  // the reader's Read fails too, and the handler ends
+        std::lock_guard lock(m_mutex);
+        m_closed = true;
+        return false;
+      }
+    }
+    return true;
+  }
+
   void write_loop() {
     for (;;) {
-      std::deque<v1::SchedulerMessage> batch;
       {
         std::unique_lock lock(m_mutex);
         m_ready.wait(lock, [&] { return m_closed || !m_queue.empty(); });
         if (m_queue.empty()) return;
-        batch.swap(m_queue);
       }
-      for (auto& m : batch)
-        if (!m_stream->Write(m)) {
-          m_context->TryCancel();  // the reader's Read fails too, and the handler ends
-          std::lock_guard lock(m_mutex);
-          m_closed = true;
-          return;
-        }
+      if (!write_queued()) return;
     }
   }
 
   grpc::ServerReaderWriter<v1::SchedulerMessage, v1::WorkerMessage>* m_stream;
   grpc::ServerContext* m_context;
-  std::mutex m_mutex;
+  std::thread::id m_handler;
+  std::mutex m_mutex;  ///< the queue
+  std::mutex m_write;  ///< one writer at a time on the stream
   std::condition_variable m_ready;
   std::deque<v1::SchedulerMessage> m_queue;
   bool m_closed = false;
@@ -333,6 +354,7 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
       v1::SchedulerMessage m;
       *m.mutable_welcome() = welcome;
       connection->push(std::move(m));
+      connection->flush();
     }
     grpc::Status result = grpc::Status::OK;
     while (stream->Read(&message)) {
@@ -359,6 +381,7 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
         default: result = {grpc::StatusCode::INVALID_ARGUMENT, "an empty or unknown worker message"}; break;
       }
       if (!result.ok()) break;
+      connection->flush();
     }
     m_scheduler.worker_gone(id);
     connection.reset();  // joins the writer

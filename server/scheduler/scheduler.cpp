@@ -404,6 +404,92 @@ struct Scheduler::Impl {
     out.clear();
   }
 
+  // ---- group commit of results ----
+  struct Commit {
+    std::string job_id;
+    StoredTile tile;
+  };
+  std::mutex commit_mutex;
+  std::condition_variable commit_ready;
+  std::deque<Commit> commits;
+  bool commit_stopping = false;
+  std::thread committer_thread;
+
+  void committer_loop() {
+    std::unique_lock lock(commit_mutex);
+    for (;;) {
+      commit_ready.wait(lock, [&] { return commit_stopping || !commits.empty(); });
+      if (commits.empty()) return;  // stopping, and everything committed
+      std::deque<Commit> batch;
+      batch.swap(commits);
+      lock.unlock();
+      commit_batch(batch);
+      lock.lock();
+    }
+  }
+
+  void commit_batch(std::deque<Commit>& batch) {
+    // One transaction per job (results of one job arrive together).
+    std::map<std::string, std::vector<std::size_t>> by_job;
+    for (std::size_t k = 0; k < batch.size(); ++k) by_job[batch[k].job_id].push_back(k);
+    Outgoing out;
+    for (auto& [job_id, indices] : by_job) {
+      std::vector<StoredTile> tiles;
+      tiles.reserve(indices.size());
+      for (std::size_t k : indices) tiles.push_back(std::move(batch[k].tile));
+      auto fresh = store.put_tiles(job_id, tiles);
+      std::lock_guard lock(mutex);
+      Job* job = job_or_null(job_id);
+      if (!job) continue;
+      for (std::size_t k = 0; k < tiles.size(); ++k)
+        apply_commit_locked(*job, tiles[k], fresh ? Expected<bool>((*fresh)[k]) : unexpected(fresh.error()), out);
+      dispatch_locked(out);
+    }
+    send(out);
+  }
+
+  /// A tile's result has been committed (`fresh`: it was the first), or not (error).
+  void apply_commit_locked(Job& job, const StoredTile& tile, const Expected<bool>& fresh, Outgoing& out) {
+    Frame& frame = job.frames[std::size_t(tile.frame_index)];
+    Tile& t = frame.tiles[std::size_t(tile.tile_index)];
+    if (!fresh) {
+      logger()->error("job {} frame {} tile {}: cannot store the result: {}", job.id, tile.frame_index,
+                      tile.tile_index, fresh.error().message);
+      if (t.state == TileState::leased && t.leases.empty()) {
+        t.state = TileState::pending;
+        frame.pending.push_front(tile.tile_index);
+      }
+      return;
+    }
+    if (!*fresh || t.state == TileState::done) {
+      ++job.rendered_twice;
+      ++counters.results_twice;
+      return;
+    }
+    t.state = TileState::done;
+    ++frame.done;
+    for (std::uint64_t other : t.leases) {  // the slower copy of a duplicated tile
+      auto it = leases.find(other);
+      if (it == leases.end()) continue;
+      cancel_lease_locked(it->second, "another worker finished the tile first", out);
+      leases.erase(it);
+    }
+    t.leases.clear();
+    if (ended(job.state)) return;
+    v1::JobEvent e;
+    v1::TileDone* done = e.mutable_tile();
+    fill_tile_done(*done, frame, tile.frame_index, tile.tile_index);
+    done->set_worker_id(tile.worker);
+    bool previews = false;
+    for (const auto& w : job.watchers) previews = previews || w->previews;
+    if (previews) {
+      const std::string rgb(tile.rgb.begin(), tile.rgb.end());
+      done->set_preview_rgb8(preview_rgb8(rgb, preview_settings(job, tile.frame_index)));
+    }
+    publish_locked(job, e);
+    if (frame.done == int(frame.tiles.size())) queue_assembly_locked(job, frame);
+  }
+
   // ---- background work ----
   void push_task(Task task) {
     {
@@ -670,6 +756,12 @@ Scheduler::Scheduler(std::unique_ptr<Impl> impl) : m_impl(std::move(impl)) {}
 
 Scheduler::~Scheduler() {
   {
+    std::lock_guard lock(m_impl->commit_mutex);  // results received are committed first
+    m_impl->commit_stopping = true;
+  }
+  m_impl->commit_ready.notify_all();
+  if (m_impl->committer_thread.joinable()) m_impl->committer_thread.join();
+  {
     std::lock_guard lock(m_impl->task_mutex);
     m_impl->stopping = true;
   }
@@ -735,6 +827,7 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
   Impl* p = impl.get();
   impl->planner_thread = std::thread([p] { p->planner_loop(); });
   impl->reaper_thread = std::thread([p] { p->reaper_loop(); });
+  impl->committer_thread = std::thread([p] { p->committer_loop(); });
   return std::unique_ptr<Scheduler>(new Scheduler(std::move(impl)));
 }
 
@@ -1017,50 +1110,14 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
                                      {"lookups", result.cache_lookups()}}
                           .dump();
   }
-  // Committed before it counts as done: a tile that is done survives kill -9.
-  auto fresh = d.store.put_tiles(job_id, {&tile, 1});
-  std::lock_guard lock(d.mutex);
-  Job* job = d.job_or_null(job_id);
-  if (!job) return {};
-  Frame& frame = job->frames[std::size_t(tile.frame_index)];
-  Tile& t = frame.tiles[std::size_t(tile.tile_index)];
-  if (!fresh) {
-    logger()->error("job {} frame {} tile {}: cannot store the result: {}", job_id, tile.frame_index,
-                    tile.tile_index, fresh.error().message);
-    if (t.state == TileState::leased && t.leases.empty()) {
-      t.state = TileState::pending;
-      frame.pending.push_front(tile.tile_index);
-    }
-    d.dispatch_locked(out);
-    d.send(out);
-    return unexpected(fresh.error());
+  // Committed before it counts as done (a tile that is done survives kill -9), by the
+  // committer thread, which puts every result that arrived meanwhile into one
+  // transaction: the handler goes back to its stream at once.
+  {
+    std::lock_guard lock(d.commit_mutex);
+    d.commits.push_back({std::move(job_id), std::move(tile)});
   }
-  if (!(*fresh)[0] || t.state == TileState::done) {
-    ++job->rendered_twice;
-    ++d.counters.results_twice;
-    return {};
-  }
-  t.state = TileState::done;
-  ++frame.done;
-  for (std::uint64_t other : t.leases) {  // the slower copy of a duplicated tile
-    auto it = d.leases.find(other);
-    if (it == d.leases.end()) continue;
-    d.cancel_lease_locked(it->second, "another worker finished the tile first", out);
-    d.leases.erase(it);
-  }
-  t.leases.clear();
-  if (!ended(job->state)) {
-    v1::JobEvent e;
-    v1::TileDone* done = e.mutable_tile();
-    Impl::fill_tile_done(*done, frame, tile.frame_index, tile.tile_index);
-    done->set_worker_id(worker_id);
-    bool previews = false;
-    for (const auto& w : job->watchers) previews = previews || w->previews;
-    if (previews) done->set_preview_rgb8(preview_rgb8(result.rgb(), d.preview_settings(*job, tile.frame_index)));
-    d.publish_locked(*job, e);
-    if (frame.done == int(frame.tiles.size())) d.queue_assembly_locked(*job, frame);
-  }
-  d.send(out);
+  d.commit_ready.notify_one();
   return {};
 }
 
