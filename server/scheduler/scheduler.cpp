@@ -1171,6 +1171,9 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
   auto records = deserialize_batch(
       {reinterpret_cast<const std::uint8_t*>(batch.records().data()), batch.records().size()});
   if (!records) return rod::fail(ErrorCode::invalid_input, "cache batch from " + worker_id + ": " + records.error().message);
+  if (records->size() > 65536)
+    return rod::fail(ErrorCode::limit_exceeded,
+                     fmt::format("cache batch from {}: {} records, the limit is 65536", worker_id, records->size()));
   {
     std::lock_guard lock(d.mutex);
     Job* job = d.job_or_null(batch.job_id());

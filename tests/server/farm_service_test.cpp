@@ -678,3 +678,50 @@ TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
 
 }  // namespace
 }  // namespace rod::test
+
+namespace rod::test {
+namespace {
+
+TEST(FarmService, TlsWithTokenServesOnlyClientsThatTrustItsCertificate) {
+  const auto dir = test_dir();
+  // A self-signed certificate for localhost, made here with the openssl tool.
+  const std::string make_cert = fmt::format(
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
+      dir.string());
+  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  server::SchedulerOptions options;
+  server::ServerConfig config;
+  config.token = "t0ken";
+  config.tls_cert = (dir / "cert.pem").string();
+  config.tls_key = (dir / "key.pem").string();
+  auto store = server::JobStore::open(dir / "store");
+  ASSERT_TRUE(store);
+  auto scheduler = server::Scheduler::open(**store, options, dir / "store" / "work");
+  ASSERT_TRUE(scheduler);
+  config.address = "127.0.0.1:0";
+  auto server = server::FarmServer::start(**scheduler, **store, config);
+  ASSERT_TRUE(server) << server.error().message;
+  const std::string address = fmt::format("localhost:{}", (*server)->port());
+  auto list = [&](const farm::ChannelOptions& o) {
+    auto channel = farm::make_channel(o);
+    EXPECT_TRUE(channel);
+    auto stub = v1::RenderService::NewStub(*channel);
+    grpc::ClientContext c;
+    farm::prepare_call(c, o, 5s);
+    v1::ListJobsRequest request;
+    v1::ListJobsResponse response;
+    return stub->ListJobs(&c, request, &response);
+  };
+  farm::ChannelOptions good{address, "t0ken", (dir / "cert.pem").string()};
+  EXPECT_TRUE(list(good).ok()) << list(good).error_message();
+  farm::ChannelOptions no_token{address, "", (dir / "cert.pem").string()};
+  EXPECT_EQ(list(no_token).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  farm::ChannelOptions plain{address, "t0ken", ""};  // no TLS: the handshake fails
+  EXPECT_EQ(list(plain).error_code(), grpc::StatusCode::UNAVAILABLE);
+  farm::ChannelOptions missing_ca{address, "t0ken", (dir / "none.pem").string()};
+  EXPECT_FALSE(farm::make_channel(missing_ca));
+}
+
+}  // namespace
+}  // namespace rod::test
