@@ -45,7 +45,7 @@ WORKER = BUILD / "worker" / "rod-worker"
 RESULTS = ROOT / "bench" / "results"
 CORRIDOR = ROOT / "scenes" / "corridor"
 COLUMNS = ["bench", "method", "workers", "run", "frame_seconds", "wall_seconds", "records_made",
-           "cache_records", "tiles", "tiles_rendered_twice", "frames", "frames_lost", "worker_kills",
+           "cache_records", "tiles", "tiles_rendered_twice", "tiles_leased", "frames", "frames_lost", "worker_kills",
            "scheduler_kills", "leases_after_restart", "bit_identical_frames", "commit", "machine", "load1"]
 
 
@@ -192,7 +192,8 @@ def fault(args) -> list[dict]:
     server.stop()
     row = {"bench": "fault", "method": "path", "workers": 2, "run": 0, "wall_seconds": wall,
            "frames": args.fault_frames, "frames_lost": args.fault_frames - len(frames),
-           "tiles_rendered_twice": stats.get("tiles_rendered_twice", 0), "worker_kills": kills,
+           "tiles_rendered_twice": stats.get("tiles_rendered_twice", 0),
+           "tiles_leased": stats.get("tiles_leased", ""), "worker_kills": kills,
            "scheduler_kills": scheduler_kills,
            "leases_after_restart": stats.get("scheduler", {}).get("leases_this_run", ""),
            "tiles": sum(int(f["tiles"]) for f in frames), "bit_identical_frames": identical,

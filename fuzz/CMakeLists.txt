@@ -22,3 +22,5 @@ foreach(src ${ROD_FUZZ_SOURCES})
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(${name} PRIVATE rod_lib rod_warnings)
 endforeach()
+# The farm's job specs: protobuf parsing and the scheduler's checks (rod_farm).
+target_link_libraries(job_spec_fuzz PRIVATE rod_farm)

@@ -295,6 +295,23 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       counted.bytes_from_scheduler += bytes.size();
       counted.records_from_scheduler_new += renderer.merge(batch.job_id(), *records);
     };
+    // A job's scene and cache, and how it shares records (before its first tile).
+    auto prepare = [&](const v1::JobForWorker& job) -> Expected<void> {
+      if (renderer.has_job(job.job_id())) return {};
+      auto added = renderer.add_job(job);
+      if (!added) {
+        logger()->warn("job {}: cannot load it: {}", job.job_id(), added.error().message);
+        return added;
+      }
+      renderer.trim(4);
+      JobExchange& x = exchanges[job.job_id()];
+      x.mode = job.spec().settings().method() == v1::METHOD_IC ? farm::effective_cache_mode(job.spec())
+                                                               : v1::CACHE_MODE_NONE;
+      x.threshold = job.spec().ic_buffer() == 0 ? 256 : job.spec().ic_buffer();
+      if (peers && x.mode == v1::CACHE_MODE_DISTRIBUTED)
+        peers->set_peers(job.job_id(), std::vector<std::string>(job.peers().begin(), job.peers().end()));
+      return {};
+    };
     std::set<std::uint64_t> cancelled;
     std::deque<v1::SchedulerMessage> later;
     bool asked = false;
@@ -328,6 +345,10 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         cancelled.insert(message->cancel().lease_id());
         continue;
       }
+      if (message->has_prepare()) {
+        prepare(message->prepare());
+        continue;
+      }
       if (!message->has_lease()) continue;
       const v1::TileLease& lease = message->lease();
       asked = false;
@@ -336,17 +357,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         held.insert(lease.lease_id());
       }
       Expected<TileOutput> output = TileOutput{};
-      if (lease.has_job() && !renderer.has_job(lease.job_id())) {
-        if (auto added = renderer.add_job(lease.job()); !added) output = unexpected(added.error());
-        renderer.trim(4);
-        JobExchange& x = exchanges[lease.job_id()];
-        x.mode = lease.job().spec().settings().method() == v1::METHOD_IC
-                     ? farm::effective_cache_mode(lease.job().spec()) : v1::CACHE_MODE_NONE;
-        x.threshold = lease.job().spec().ic_buffer() == 0 ? 256 : lease.job().spec().ic_buffer();
-        if (peers && x.mode == v1::CACHE_MODE_DISTRIBUTED)
-          peers->set_peers(lease.job_id(),
-                           std::vector<std::string>(lease.job().peers().begin(), lease.job().peers().end()));
-      }
+      if (lease.has_job() && !renderer.has_job(lease.job_id()))
+        if (auto added = prepare(lease.job()); !added) output = unexpected(added.error());
       // Apply records that arrived while this lease was on its way.
       while (auto early = session.next(stop, false)) {
         if (early->has_records()) {

@@ -79,6 +79,8 @@ struct Job {
   /// Leases of this job granted since this scheduler started (a restarted one counts
   /// only what it had to hand out again), and of those, duplicates.
   std::uint64_t leases = 0, duplicate_leases = 0;
+  /// Leases over every run: those stored before this run, and this run's not stored yet.
+  std::uint64_t leases_stored = 0, leases_unsaved = 0;
   std::vector<std::shared_ptr<JobEventQueue>> watchers;
   /// The job's cache: batches in arrival order, who sent each, and per worker the number
   /// of batches it has been sent or has sent (its cursor).
@@ -167,6 +169,7 @@ struct Scheduler::Impl {
     *s.mutable_created() = timestamp(job.created);
     if (job.finished > 0) *s.mutable_finished() = timestamp(job.finished);
     s.set_cache_records(job.cache_records);
+    s.set_tiles_leased(job.leases_stored + job.leases_unsaved);
     return s;
   }
 
@@ -311,17 +314,7 @@ struct Scheduler::Impl {
     v1::TileLease* l = m.mutable_lease();
     l->set_lease_id(lease.id);
     l->set_job_id(job.id);
-    if (worker.jobs_seen.insert(job.id).second) {
-      v1::JobForWorker* j = l->mutable_job();
-      j->set_job_id(job.id);
-      *j->mutable_spec() = *job.spec;
-      if (job.mode == v1::CACHE_MODE_DISTRIBUTED) {
-        for (const std::string& p : peers_locked(job, worker.id)) j->add_peers(p);
-        announce_peers_locked(job, worker.id, out);
-      }
-      // A worker new to the job starts warm: every record the job has, before its lease.
-      if (job.mode != v1::CACHE_MODE_NONE) send_batches_locked(worker, job, out);
-    }
+    if (worker.jobs_seen.insert(job.id).second) introduce_locked(worker, job, *l->mutable_job(), out);
     l->set_frame_index(std::uint32_t(f));
     l->set_tile_index(std::uint32_t(t));
     const PixelRect& r = frame.plan.tiles[std::size_t(t)];
@@ -348,8 +341,38 @@ struct Scheduler::Impl {
     leases.emplace(lease.id, lease);
     ++counters.leases;
     ++job.leases;
+    ++job.leases_unsaved;
     if (duplicate) ++job.duplicate_leases;
     out.emplace_back(worker.outbox, std::move(m));
+  }
+
+  /// What a worker new to a job gets: the job, its peers (distributed mode; the others
+  /// hear of it), and every record the job has, so that it starts warm.
+  void introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out) {
+    j.set_job_id(job.id);
+    *j.mutable_spec() = *job.spec;
+    if (job.mode == v1::CACHE_MODE_DISTRIBUTED) {
+      for (const std::string& p : peers_locked(job, worker.id)) j.add_peers(p);
+      announce_peers_locked(job, worker.id, out);
+    }
+    if (job.mode != v1::CACHE_MODE_NONE) send_batches_locked(worker, job, out);
+  }
+
+  /// Sends the two oldest unended jobs to `worker` to load while it waits, unless it has
+  /// them (the scene load then is not on a frame's critical path).
+  void prepare_locked(Worker& worker, Outgoing& out) {
+    if (worker.set_aside) return;
+    int sent = 0;
+    for (auto& [seq, job] : jobs) {
+      if (ended(job->state)) continue;
+      if (++sent > 2) break;
+      if (!worker.jobs_seen.insert(job->id).second) continue;
+      v1::SchedulerMessage m;
+      Outgoing records;
+      introduce_locked(worker, *job, *m.mutable_prepare(), records);
+      out.emplace_back(worker.outbox, std::move(m));
+      for (auto& r : records) out.push_back(std::move(r));
+    }
   }
 
   /// The peer addresses of the job's workers other than `except`.
@@ -434,6 +457,7 @@ struct Scheduler::Impl {
     for (std::size_t k = 0; k < batch.size(); ++k) by_job[batch[k].job_id].push_back(k);
     Outgoing out;
     for (auto& [job_id, indices] : by_job) {
+      save_leases(job_id);
       std::vector<StoredTile> tiles;
       tiles.reserve(indices.size());
       for (std::size_t k : indices) tiles.push_back(std::move(batch[k].tile));
@@ -446,6 +470,26 @@ struct Scheduler::Impl {
       dispatch_locked(out);
     }
     send(out);
+  }
+
+  /// Stores the leases counted since the last call (outside the lock: a SQLite write).
+  void save_leases(const std::string& job_id) {
+    std::uint64_t delta = 0;
+    {
+      std::lock_guard lock(mutex);
+      Job* job = job_or_null(job_id);
+      if (!job || job->leases_unsaved == 0) return;
+      delta = job->leases_unsaved;
+    }
+    if (auto ok = store.add_job_leases(job_id, std::int64_t(delta)); !ok) {
+      logger()->warn("job {}: lease count not stored: {}", job_id, ok.error().message);
+      return;
+    }
+    std::lock_guard lock(mutex);
+    if (Job* job = job_or_null(job_id)) {
+      job->leases_unsaved -= delta;
+      job->leases_stored += delta;
+    }
   }
 
   /// A tile's result has been committed (`fresh`: it was the first), or not (error).
@@ -597,6 +641,7 @@ struct Scheduler::Impl {
       plan = job.frames[std::size_t(index)].plan;
       preview = preview_settings(job, index);
     }
+    save_leases(job_id);
     auto files = assemble_frame(store, job_id, plan, preview, work_dir);
     const double finished = unix_now();
     Outgoing out;
@@ -744,6 +789,7 @@ struct Scheduler::Impl {
     job->error = stored.error;
     job->created = stored.created_s;
     job->finished = stored.finished_s;
+    job->leases_stored = std::uint64_t(std::max<std::int64_t>(0, stored.leases));
     job->frames.resize(std::size_t(job->spec->frames_size()));
     Job& ref = *job;
     by_id[job->id] = job.get();
@@ -842,6 +888,7 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
                   fmt::format("bundle.files[{}] \"{}\": blob {} was not uploaded", k, f.path(), f.sha256()));
   }
   auto spec = std::make_shared<v1::JobSpec>(spec_in);
+  Outgoing out;
   std::string bytes;
   spec->SerializeToString(&bytes);
   auto stored = d.store.create_job({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, unix_now());
@@ -850,7 +897,9 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
     std::lock_guard lock(d.mutex);
     Job& job = d.add_job_locked(*stored, spec, *settings);
     job.planner = std::make_unique<FramePlanner>(d.store, job.spec, job.settings, d.work_dir / "bundles");
+    for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
   }
+  d.send(out);
   d.push_task({Task::Kind::plan, stored->id, 0});
   logger()->info("job {} submitted: {} frame(s), {}", stored->id, spec->frames_size(), spec->name());
   return stored->id;
@@ -866,6 +915,7 @@ Expected<v1::JobStatus> Scheduler::status(const std::string& job_id) const {
   s.set_job_id(stored->id);
   s.set_state(to_proto(stored->state));
   s.set_error(stored->error);
+  s.set_tiles_leased(std::uint64_t(std::max<std::int64_t>(0, stored->leases)));
   *s.mutable_created() = timestamp(stored->created_s);
   if (stored->finished_s > 0) *s.mutable_finished() = timestamp(stored->finished_s);
   v1::JobSpec spec;
@@ -998,6 +1048,7 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
   if (auto s = status(job_id)) {
     stats["state"] = v1::JobState_Name(s->state());
     stats["tiles_rendered_twice"] = s->tiles_rendered_twice();
+    stats["tiles_leased"] = s->tiles_leased();
     stats["cache_records"] = s->cache_records();
     stats["error"] = s->error();
   }
@@ -1063,6 +1114,7 @@ void Scheduler::request_work(const std::string& worker_id, std::uint32_t slots) 
     auto w = d.workers.find(worker_id);
     if (w == d.workers.end()) return;
     w->second.wanted = std::min<std::uint32_t>(w->second.wanted + slots, 1024);
+    d.prepare_locked(w->second, out);
     d.dispatch_locked(out);
   }
   d.send(out);

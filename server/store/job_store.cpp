@@ -45,7 +45,8 @@ CREATE TABLE jobs(
   state INTEGER NOT NULL,
   error TEXT NOT NULL DEFAULT '',
   created REAL NOT NULL,
-  finished REAL NOT NULL DEFAULT 0);
+  finished REAL NOT NULL DEFAULT 0,
+  leases INTEGER NOT NULL DEFAULT 0);
 CREATE INDEX jobs_by_state ON jobs(state, seq);
 CREATE TABLE frames(
   job INTEGER NOT NULL REFERENCES jobs(seq),
@@ -244,7 +245,7 @@ struct JobStore::Impl {
   std::mutex blob_mutex;
 
   Statement begin, commit, rollback;
-  Statement job_exists, insert_job, update_job_state, select_job, select_jobs, select_unfinished;
+  Statement job_exists, insert_job, update_job_state, add_leases, select_job, select_jobs, select_unfinished;
   Statement upsert_frame, set_frame_done, select_frames;
   Statement upsert_tile, select_tiles, drop_pixels, add_failure;
   Statement insert_batch, select_batches;
@@ -301,11 +302,12 @@ struct JobStore::Impl {
         {&insert_job,
          "INSERT INTO jobs(spec, state, error, created, finished) VALUES(?1, ?2, '', ?3, 0)"},
         {&update_job_state, "UPDATE jobs SET state = ?2, error = ?3, finished = ?4 WHERE seq = ?1"},
-        {&select_job, "SELECT seq, spec, state, error, created, finished FROM jobs WHERE seq = ?1"},
+        {&add_leases, "UPDATE jobs SET leases = leases + ?2 WHERE seq = ?1"},
+        {&select_job, "SELECT seq, spec, state, error, created, finished, leases FROM jobs WHERE seq = ?1"},
         {&select_jobs,
-         "SELECT seq, spec, state, error, created, finished FROM jobs ORDER BY seq DESC LIMIT ?1"},
+         "SELECT seq, spec, state, error, created, finished, leases FROM jobs ORDER BY seq DESC LIMIT ?1"},
         {&select_unfinished,
-         "SELECT seq, spec, state, error, created, finished FROM jobs WHERE state IN (?1, ?2) "
+         "SELECT seq, spec, state, error, created, finished, leases FROM jobs WHERE state IN (?1, ?2) "
          "ORDER BY seq ASC"},
         {&upsert_frame,
          "INSERT INTO frames(job, frame_index, width, height, tiles, rays, done, exr_sha, "
@@ -373,6 +375,7 @@ struct JobStore::Impl {
     j.error = q.column_text(3);
     j.created_s = q.column_real(4);
     j.finished_s = q.column_real(5);
+    j.leases = q.column_int64(6);
     return j;
   }
 
@@ -706,6 +709,17 @@ Expected<void> JobStore::set_job_state(std::string_view job_id, StoredJobState s
   if (q.step() != SQLITE_DONE) {
     return m_impl->sql_error(fmt::format("setting the state of job {}", job_id));
   }
+  if (sqlite3_changes(m_impl->db) == 0) return job_not_found(job_id);
+  return {};
+}
+
+Expected<void> JobStore::add_job_leases(std::string_view job_id, std::int64_t count) {
+  const auto seq = parse_job_id(job_id);
+  if (!seq) return job_not_found(job_id);
+  std::lock_guard lock(m_impl->mutex);
+  Use q(m_impl->add_leases);
+  q.int64(1, *seq).int64(2, count);
+  if (q.step() != SQLITE_DONE) return m_impl->sql_error(fmt::format("counting the leases of job {}", job_id));
   if (sqlite3_changes(m_impl->db) == 0) return job_not_found(job_id);
   return {};
 }

@@ -35,6 +35,9 @@ struct StoredJob {
   std::string error;              ///< why it failed ("" otherwise)
   double created_s = 0;           ///< Unix time, seconds
   double finished_s = 0;          ///< 0 while not ended
+  /// Tile leases handed out for the job over every scheduler run (as far as counted
+  /// before a crash: the scheduler adds them with each commit of results).
+  std::int64_t leases = 0;
 };
 
 /// A frame's plan (tiles and rays) once the guidance pass has made it, and its result.
@@ -87,6 +90,8 @@ class JobStore {
                                              std::string_view error, double finished_s);
   /// Errors: not_found, io.
   [[nodiscard]] Expected<StoredJob> job(std::string_view job_id) const;
+  /// Adds `count` to the job's lease count. Errors: not_found, io.
+  [[nodiscard]] Expected<void> add_job_leases(std::string_view job_id, std::int64_t count);
   /// Newest first; at most `limit`.
   [[nodiscard]] Expected<std::vector<StoredJob>> jobs(std::size_t limit) const;
   /// Jobs in state queued or running, oldest first (what a restarted scheduler resumes).

@@ -282,12 +282,19 @@ TEST(FarmService, LeasesGoOnlyToWorkersThatAsk) {
   ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
   ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() == 4; }));
   EXPECT_EQ(farm.scheduler->counters().leases, 0u);  // nobody asked yet
+  // Both idle workers were told of the job to load its scene before any lease.
+  for (FakeWorker* w : {&idle, &busy}) {
+    auto prepared = w->next([](const v1::SchedulerMessage& m) { return m.has_prepare(); });
+    ASSERT_TRUE(prepared);
+    EXPECT_EQ(prepared->prepare().job_id(), id);
+    EXPECT_EQ(prepared->prepare().spec().frames_size(), 1);
+  }
   busy.request(2);
   auto a = busy.lease();
   auto b = busy.lease();
   ASSERT_TRUE(a && b);
-  EXPECT_TRUE(a->has_job());   // the first lease of a job carries it
-  EXPECT_FALSE(b->has_job());  // later ones do not
+  EXPECT_FALSE(a->has_job());  // the job came before, as `prepare`
+  EXPECT_FALSE(b->has_job());
   EXPECT_NE(a->tile_index(), b->tile_index());
   EXPECT_EQ(farm.scheduler->counters().leases, 2u);
   busy.finish(*a);
@@ -721,6 +728,112 @@ TEST(FarmService, TlsWithTokenServesOnlyClientsThatTrustItsCertificate) {
   EXPECT_EQ(list(plain).error_code(), grpc::StatusCode::UNAVAILABLE);
   farm::ChannelOptions missing_ca{address, "t0ken", (dir / "none.pem").string()};
   EXPECT_FALSE(farm::make_channel(missing_ca));
+}
+
+}  // namespace
+}  // namespace rod::test
+
+#include <grpcpp/generic/generic_stub.h>
+
+namespace rod::test {
+namespace {
+
+TEST(FarmService, WatchStreamsStateTilesAndFramesToTheEnd) {
+  InProcessFarm farm(test_dir());
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 3), &id).ok());
+  ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() == 3; }));
+  FakeWorker w(farm, "w");
+  w.request(1);
+  auto first = w.lease();
+  ASSERT_TRUE(first);
+  w.finish(*first, 1.0f);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == 1; }));
+  // A watcher that joins now first gets the state so far, then the live events.
+  std::vector<v1::JobEvent> events;
+  grpc::Status watch_status;
+  std::atomic<bool> subscribed{false};
+  std::thread watcher([&] {
+    auto stub = v1::RenderService::NewStub(farm.channel);
+    grpc::ClientContext c;
+    farm.prepare(c, 30s);
+    v1::WatchJobRequest request;
+    request.set_job_id(id);
+    request.set_previews(true);
+    auto reader = stub->WatchJob(&c, request);
+    v1::JobEvent e;
+    while (reader->Read(&e)) {
+      events.push_back(e);
+      subscribed = true;  // the first event is sent once the watcher is subscribed
+    }
+    watch_status = reader->Finish();
+  });
+  ASSERT_TRUE(eventually([&] { return subscribed.load(); }));
+  w.request(2);
+  for (int k = 0; k < 2; ++k) {
+    auto lease = w.lease();
+    ASSERT_TRUE(lease);
+    w.finish(*lease, 1.0f);
+  }
+  watcher.join();
+  ASSERT_TRUE(watch_status.ok()) << watch_status.error_message();
+  ASSERT_FALSE(events.empty());
+  EXPECT_TRUE(events.front().has_status());
+  std::set<std::uint32_t> tiles;
+  int frames = 0;
+  std::size_t previews = 0;
+  for (const auto& e : events) {
+    if (e.has_tile()) {
+      tiles.insert(e.tile().tile_index());
+      EXPECT_EQ(e.tile().frame_tiles(), 3u);
+      previews += e.tile().preview_rgb8().size();
+    }
+    frames += e.has_frame();
+  }
+  EXPECT_EQ(tiles.size(), 3u);
+  EXPECT_EQ(frames, 1);
+  EXPECT_GT(previews, 0u);  // the live tiles came with their pixels
+  ASSERT_TRUE(events.back().has_status());
+  EXPECT_EQ(events.back().status().state(), v1::JOB_STATE_DONE);
+  EXPECT_EQ(events.back().status().tiles_done(), 3u);
+  // GetJob and ListJobs agree.
+  auto stub = v1::RenderService::NewStub(farm.channel);
+  grpc::ClientContext c;
+  farm.prepare(c);
+  v1::ListJobsRequest list;
+  v1::ListJobsResponse jobs;
+  ASSERT_TRUE(stub->ListJobs(&c, list, &jobs).ok());
+  ASSERT_EQ(jobs.jobs_size(), 1);
+  EXPECT_EQ(jobs.jobs(0).job_id(), id);
+  EXPECT_EQ(jobs.jobs(0).state(), v1::JOB_STATE_DONE);
+}
+
+TEST(FarmService, HealthCheckingAnswersServing) {
+  InProcessFarm farm(test_dir());
+  // grpc.health.v1.Health/Check by its wire form: HealthCheckRequest{service: ""} is the
+  // two bytes 0a 00; the answer HealthCheckResponse{status: SERVING} is 08 01.
+  grpc::GenericStub stub(farm.channel);
+  grpc::CompletionQueue queue;
+  grpc::ClientContext c;
+  c.set_deadline(std::chrono::system_clock::now() + 10s);
+  grpc::Slice slice(std::string("\x0a\x00", 2));
+  grpc::ByteBuffer request(&slice, 1), response;
+  auto call = stub.PrepareUnaryCall(&c, "/grpc.health.v1.Health/Check", request, &queue);
+  call->StartCall();
+  grpc::Status status;
+  call->Finish(&response, &status, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  ASSERT_TRUE(queue.Next(&tag, &ok));
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(response.Dump(&slices).ok());
+  std::string bytes;
+  for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  EXPECT_EQ(bytes, std::string("\x08\x01", 2));
+  queue.Shutdown();
+  while (queue.Next(&tag, &ok)) {
+  }
 }
 
 }  // namespace
