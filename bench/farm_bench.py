@@ -5,8 +5,10 @@ scaling   `rod farm --workers N --worker-threads 1` for N = 1, 2 (each worker wi
           core of this 2-core machine) on a selective corridor frame (--size, combined
           importance, --task 'task_*', 1..5 rays per pixel, 64 kd tiles), for `path` and
           for `ic -ab 1` with the centralised cache (cold: the frame builds its cache).
+          Also path-walk10: the first 10 frames of the corridor's view path in one job.
           Time = the frame's seconds in stats.json (first lease to assembled frame: what
-          the workers share), and the rod process's wall clock. --runs runs each, N
+          the workers share; for the walk, the job's: first lease to last frame), and the
+          rod process's wall clock. --runs runs each, N
           interleaved; medians. Parallel efficiency = t(1) / (2 t(2)).
 fault     a --fault-frames-frame job (path, the corridor's view path, --fault-size) on a
           rod-server and 2 rod-workers as processes: every --kill-every seconds one worker
@@ -44,32 +46,38 @@ SERVER = BUILD / "server" / "rod-server"
 WORKER = BUILD / "worker" / "rod-worker"
 RESULTS = ROOT / "bench" / "results"
 CORRIDOR = ROOT / "scenes" / "corridor"
-COLUMNS = ["bench", "method", "workers", "run", "frame_seconds", "wall_seconds", "records_made",
+COLUMNS = ["bench", "method", "workers", "run", "frame_seconds", "wall_seconds", "scheduler_seconds", "records_made",
            "cache_records", "tiles", "tiles_rendered_twice", "tiles_leased", "frames", "frames_lost", "worker_kills",
            "scheduler_kills", "leases_after_restart", "bit_identical_frames", "commit", "machine", "load1"]
 
 
 def scaling(args) -> list[dict]:
     rows = []
-    methods = {"path": [], "ic": ["--method", "ic", "-ab", "1", "--cache", "centralised"]}
+    walk = ["--view-path", "corridor.vpath", "--frames", "1:10"]
+    methods = {"path": [], "ic": ["--method", "ic", "-ab", "1", "--cache", "centralised"], "path-walk10": walk}
     for run in range(args.runs):
         for method, extra in methods.items():
             for workers in (1, 2):
                 with tempfile.TemporaryDirectory() as tmp:
                     stats = Path(tmp) / "stats.json"
+                    view = [] if "walk" in method else ["-vf", "corridor.vf"]
+                    out = "out_%04d.exr" if "walk" in method else "out.exr"
                     cmd = [str(ROD), "farm", "--workers", str(workers), "--worker-threads", "1", "corridor.rad",
-                           "-vf", "corridor.vf", "-x", str(args.size), "-y", str(args.size),
+                           *view, "-x", str(args.size), "-y", str(args.size),
                            "--importance", "combined", "--task", "task_*", "--max-rpp", "5", "--tiles", "64",
-                           "-q", "-o", str(Path(tmp) / "out.exr"), "--stats", str(stats), *extra]
+                           "-q", "-o", str(Path(tmp) / out), "--stats", str(stats), *extra]
                     t0 = time.monotonic()
                     subprocess.run(cmd, cwd=CORRIDOR, check=True)
                     wall = time.monotonic() - t0
                     s = json.loads(stats.read_text())
                     f = s["frames"][0]
+                    # One frame: its seconds; a sequence: the job's (first lease to last frame).
                     row = {"bench": "scaling", "method": method, "workers": workers, "run": run,
-                           "frame_seconds": f["seconds"], "wall_seconds": wall, "records_made": f.get("records_made", 0),
+                           "frame_seconds": s["seconds"] if "walk" in method else f["seconds"], "wall_seconds": wall, "records_made": f.get("records_made", 0),
                            "cache_records": s.get("cache_records", 0), "tiles": f["tiles"],
                            "tiles_rendered_twice": s.get("tiles_rendered_twice", 0),
+                           "scheduler_seconds": sum(x.get("seconds_planning", 0) + x.get("seconds_assembly", 0)
+                                                    for x in s["frames"]),
                            "commit": bench_env.git_commit(ROOT), "machine": json.dumps(bench_env.machine()),
                            "load1": bench_env.load1()}
                     print(json.dumps(row), flush=True)
@@ -79,14 +87,16 @@ def scaling(args) -> list[dict]:
 
 def summarise_scaling(rows: list[dict]) -> str:
     out = ["| method | 1 worker: frame s | 2 workers: frame s | efficiency (frame) | 1 worker: wall s | "
-           "2 workers: wall s | efficiency (wall) | records made 1 / 2 |", "|---|---|---|---|---|---|---|---|"]
-    for method in ("path", "ic"):
+           "2 workers: wall s | efficiency (wall) | records made 1 / 2 | scheduler's planning + assembly s, 1 / 2 |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for method in ("path", "ic", "path-walk10"):
         def med(w, key):
             return statistics.median(float(r[key]) for r in rows if r["method"] == method and int(r["workers"]) == w)
         f1, f2, w1, w2 = med(1, "frame_seconds"), med(2, "frame_seconds"), med(1, "wall_seconds"), med(2, "wall_seconds")
         r1, r2 = med(1, "records_made"), med(2, "records_made")
+        s1, s2 = med(1, "scheduler_seconds"), med(2, "scheduler_seconds")
         out.append(f"| {method} | {f1:.2f} | {f2:.2f} | {100 * f1 / (2 * f2):.1f} % | {w1:.2f} | {w2:.2f} | "
-                   f"{100 * w1 / (2 * w2):.1f} % | {r1:.0f} / {r2:.0f} |")
+                   f"{100 * w1 / (2 * w2):.1f} % | {r1:.0f} / {r2:.0f} | {s1:.2f} / {s2:.2f} |")
     return "\n".join(out)
 
 

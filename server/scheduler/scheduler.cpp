@@ -62,6 +62,7 @@ struct Frame {
   int done = 0;
   bool started = false;
   double first_lease_unix = 0;
+  double seconds_planning = 0, seconds_assembly = 0;  ///< the scheduler's own work (this run)
 };
 
 struct Job {
@@ -578,7 +579,9 @@ struct Scheduler::Impl {
     }
     // The planner is only touched from this thread, and only reset under the lock by
     // end_job (after which the job is ended and the plan is dropped below).
+    const auto t_plan = std::chrono::steady_clock::now();
     auto plan = planner->plan(index);
+    const double seconds_planning = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
     if (plan) {
       if (auto ok = store.put_frame_plan(job_id, *plan); !ok) plan = unexpected(ok.error());
     }
@@ -595,6 +598,7 @@ struct Scheduler::Impl {
                        out);
       } else {
         install_plan_locked(job, std::move(*plan), {});
+        job.frames[std::size_t(index)].seconds_planning = seconds_planning;
         job.next_plan = index + 1;
         dispatch_locked(out);
       }
@@ -642,6 +646,7 @@ struct Scheduler::Impl {
       preview = preview_settings(job, index);
     }
     save_leases(job_id);
+    const double started = unix_now();
     auto files = assemble_frame(store, job_id, plan, preview, work_dir);
     const double finished = unix_now();
     Outgoing out;
@@ -666,6 +671,7 @@ struct Scheduler::Impl {
     frame.plan.exr_sha = files->exr_sha;
     frame.plan.png_sha = files->png_sha;
     frame.plan.seconds = seconds;
+    frame.seconds_assembly = finished - started;
     frame.plan.done = true;
     frame.assembled = true;
     frame.assembling = false;
@@ -1016,6 +1022,14 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     out.push_back({fmt::format("frame_{:04d}.png", number), m_impl->store.blob_path(f.png_sha), {}});
     nlohmann::json fj = {{"frame", number}, {"index", f.index}, {"width", f.width}, {"height", f.height},
                          {"tiles", f.tiles.size()}, {"seconds", f.seconds}};
+    {
+      std::lock_guard lock(m_impl->mutex);
+      if (const Job* job = m_impl->job_or_null(job_id)) {
+        const Frame& mem = job->frames[std::size_t(f.index)];
+        fj["seconds_planning"] = mem.seconds_planning;  // the scheduler's guidance pass (this run)
+        fj["seconds_assembly"] = mem.seconds_assembly;  // writing the EXR and PNG
+      }
+    }
     if (auto tiles = m_impl->store.tiles(job_id, f.index, false)) {
       std::map<std::string, int> by_worker;
       double render_seconds = 0;
@@ -1042,8 +1056,15 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
   stats["frames"] = frames_json;
   {
     std::lock_guard lock(m_impl->mutex);
-    if (const Job* job = m_impl->job_or_null(job_id))
+    if (const Job* job = m_impl->job_or_null(job_id)) {
       stats["scheduler"] = {{"leases_this_run", job->leases}, {"duplicate_leases_this_run", job->duplicate_leases}};
+      // From this run's first lease to the job's end (frames overlap: the next frame's
+      // tiles render while the last one is assembled).
+      double first = 0;
+      for (const Frame& f : job->frames)
+        if (f.first_lease_unix > 0 && (first == 0 || f.first_lease_unix < first)) first = f.first_lease_unix;
+      if (first > 0 && job->finished > first) stats["seconds"] = job->finished - first;
+    }
   }
   if (auto s = status(job_id)) {
     stats["state"] = v1::JobState_Name(s->state());
