@@ -23,12 +23,12 @@ def machine() -> dict:
 
 
 def git_commit(root: Path) -> str:
-    """Short commit of `root`, with -dirty when lib/, client/ or CMakeLists.txt differ."""
+    """Short commit of `root`, with -dirty when lib/, client/, proto/, server/, worker/ or CMakeLists.txt differ."""
     try:
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
                                 capture_output=True, text=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
-                                "lib", "client", "CMakeLists.txt"],
+                                "lib", "client", "proto", "server", "worker", "CMakeLists.txt"],
                                capture_output=True, text=True).stdout.strip()
         return commit + ("-dirty" if dirty else "")
     except (subprocess.CalledProcessError, FileNotFoundError):

@@ -21,7 +21,6 @@ namespace {
 namespace v1 = rod::v1;
 namespace fs = std::filesystem;
 constexpr std::size_t kChunkBytes = 1 << 20;
-constexpr auto kCallDeadline = std::chrono::seconds(30);
 
 /// `file` relative to `base` when it lies inside it.
 std::optional<std::string> inside(const fs::path& file, const fs::path& base) {
@@ -189,15 +188,13 @@ Expected<int> FarmClient::upload(const std::vector<LocalFile>& files, const v1::
 }
 
 Expected<std::string> FarmClient::submit(const v1::JobSpec& spec) {
-  auto stub = v1::RenderService::NewStub(m_channel);
-  grpc::ClientContext context;
-  farm::prepare_call(context, m_options, kCallDeadline);
   v1::SubmitJobRequest request;
   *request.mutable_spec() = spec;
-  v1::SubmitJobResponse response;
-  const auto status = stub->SubmitJob(&context, request, &response);
-  if (!status.ok()) return unexpected(farm::from_status(status, "submit"));
-  return response.job_id();
+  auto response = unary<v1::SubmitJobResponse>("submit", [&](auto& stub, auto* context, auto* out) {
+    return stub.SubmitJob(context, request, out);
+  });
+  if (!response) return unexpected(response.error());
+  return response->job_id();
 }
 
 Expected<v1::JobStatus> FarmClient::watch(const std::string& job_id, bool quiet) {
@@ -235,39 +232,33 @@ Expected<v1::JobStatus> FarmClient::watch(const std::string& job_id, bool quiet)
 }
 
 Expected<v1::JobStatus> FarmClient::status(const std::string& job_id) {
-  auto stub = v1::RenderService::NewStub(m_channel);
-  grpc::ClientContext context;
-  farm::prepare_call(context, m_options, kCallDeadline);
   v1::GetJobRequest request;
   request.set_job_id(job_id);
-  v1::GetJobResponse response;
-  const auto status = stub->GetJob(&context, request, &response);
-  if (!status.ok()) return unexpected(farm::from_status(status, "job " + job_id));
-  return response.status();
+  auto response = unary<v1::GetJobResponse>("job " + job_id, [&](auto& stub, auto* context, auto* out) {
+    return stub.GetJob(context, request, out);
+  });
+  if (!response) return unexpected(response.error());
+  return response->status();
 }
 
 Expected<std::vector<v1::JobStatus>> FarmClient::list(std::uint32_t limit) {
-  auto stub = v1::RenderService::NewStub(m_channel);
-  grpc::ClientContext context;
-  farm::prepare_call(context, m_options, kCallDeadline);
   v1::ListJobsRequest request;
   request.set_limit(limit);
-  v1::ListJobsResponse response;
-  const auto status = stub->ListJobs(&context, request, &response);
-  if (!status.ok()) return unexpected(farm::from_status(status, "jobs"));
-  return std::vector<v1::JobStatus>(response.jobs().begin(), response.jobs().end());
+  auto response = unary<v1::ListJobsResponse>("jobs", [&](auto& stub, auto* context, auto* out) {
+    return stub.ListJobs(context, request, out);
+  });
+  if (!response) return unexpected(response.error());
+  return std::vector<v1::JobStatus>(response->jobs().begin(), response->jobs().end());
 }
 
 Expected<v1::JobStatus> FarmClient::cancel(const std::string& job_id) {
-  auto stub = v1::RenderService::NewStub(m_channel);
-  grpc::ClientContext context;
-  farm::prepare_call(context, m_options, kCallDeadline);
   v1::CancelJobRequest request;
   request.set_job_id(job_id);
-  v1::CancelJobResponse response;
-  const auto status = stub->CancelJob(&context, request, &response);
-  if (!status.ok()) return unexpected(farm::from_status(status, "cancel " + job_id));
-  return response.status();
+  auto response = unary<v1::CancelJobResponse>("cancel " + job_id, [&](auto& stub, auto* context, auto* out) {
+    return stub.CancelJob(context, request, out);
+  });
+  if (!response) return unexpected(response.error());
+  return response->status();
 }
 
 Expected<std::vector<fs::path>> FarmClient::fetch(const std::string& job_id, const fs::path& dir) {

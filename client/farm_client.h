@@ -11,7 +11,7 @@
 
 #include "farm/grpc_support.h"
 #include "render_job.h"
-#include "rod/v1/render_service.pb.h"
+#include "rod/v1/render_service.grpc.pb.h"
 
 namespace rod::cli {
 
@@ -38,6 +38,9 @@ struct LocalFile {
 
 class FarmClient {
  public:
+  /// The deadline of every call that is not a stream.
+  static constexpr std::chrono::seconds kCallDeadline{30};
+
   [[nodiscard]] static Expected<FarmClient> connect(const farm::ChannelOptions& options);
 
   /// Uploads the files the scheduler lacks (HasBlobs, then UploadBlobs); returns how many.
@@ -53,6 +56,19 @@ class FarmClient {
   /// returns the paths.
   [[nodiscard]] Expected<std::vector<std::filesystem::path>> fetch(const std::string& job_id,
                                                                    const std::filesystem::path& dir);
+
+  /// One RenderService call with the deadline and token set: `call(stub, context,
+  /// response)` makes it. Errors: the call's status, named by `what`.
+  template <typename Response, typename Call>
+  Expected<Response> unary(const std::string& what, Call&& call) {
+    auto stub = rod::v1::RenderService::NewStub(m_channel);
+    grpc::ClientContext context;
+    farm::prepare_call(context, m_options, kCallDeadline);
+    Response response;
+    const grpc::Status status = call(*stub, &context, &response);
+    if (!status.ok()) return unexpected(farm::from_status(status, what));
+    return response;
+  }
 
  private:
   farm::ChannelOptions m_options;

@@ -409,10 +409,7 @@ TEST(FarmService, TileThatFailsTooOftenFailsItsJobWithTheReason) {
     w.request(1);
     auto lease = w.lease();
     ASSERT_TRUE(lease) << attempt;
-    v1::WorkerMessage m;
-    m.mutable_failure()->set_lease_id(lease->lease_id());
-    m.mutable_failure()->set_reason("out of memory");
-    w.send(m);
+    w.fail(*lease, "out of memory");
   }
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_FAILED; }));
   const auto status = farm.job(id);
@@ -432,10 +429,7 @@ TEST(FarmService, WorkerThatFailsRepeatedlyIsSetAside) {
     bad.request(1);
     auto lease = bad.lease();
     ASSERT_TRUE(lease);
-    v1::WorkerMessage m;
-    m.mutable_failure()->set_lease_id(lease->lease_id());
-    m.mutable_failure()->set_reason("broken GPU");
-    bad.send(m);
+    bad.fail(*lease, "broken GPU");
   }
   bad.request(1);
   EXPECT_FALSE(bad.lease(500ms));  // set aside: no more leases

@@ -275,6 +275,13 @@ class FakeWorker {
     m.mutable_result()->set_rgb(std::move(rgb));
     send(m);
   }
+  /// Reports `lease` as failed with `reason`.
+  void fail(const v1::TileLease& lease, const std::string& reason) {
+    v1::WorkerMessage m;
+    m.mutable_failure()->set_lease_id(lease.lease_id());
+    m.mutable_failure()->set_reason(reason);
+    send(m);
+  }
   bool closed() {
     std::lock_guard lock(m_mutex);
     return m_closed;
