@@ -109,6 +109,9 @@ struct CachePeers::Impl final : public v1::CachePeerService::Service {
             s.channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
             s.stub = v1::CachePeerService::NewStub(s.channel);
             s.context = std::make_unique<grpc::ClientContext>();
+            // A stalled peer must not hold the sender for ever: the stream ends after
+            // a minute (a Write then fails, and the next batch opens a new stream).
+            s.context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(1));
             if (!token.empty()) s.context->AddMetadata("authorization", "Bearer " + token);
             s.writer = s.stub->ShareRecords(s.context.get(), &s.response);
           }

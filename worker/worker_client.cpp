@@ -126,6 +126,15 @@ class Session {
     return m_broken;
   }
 
+  /// The ids of leases received and not taken out of the inbox yet.
+  std::vector<std::uint64_t> waiting_leases() {
+    std::lock_guard lock(m_mutex);
+    std::vector<std::uint64_t> ids;
+    for (const auto& m : m_inbox)
+      if (m.has_lease()) ids.push_back(m.lease().lease_id());
+    return ids;
+  }
+
   /// Ends the stream; when the scheduler ended it, its status says why.
   grpc::Status close() {
     if (!broken()) {
@@ -297,7 +306,14 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
     };
     // A job's scene and cache, and how it shares records (before its first tile).
     auto prepare = [&](const v1::JobForWorker& job) -> Expected<void> {
+      if (peers && farm::effective_cache_mode(job.spec()) == v1::CACHE_MODE_DISTRIBUTED)
+        peers->set_peers(job.job_id(), std::vector<std::string>(job.peers().begin(), job.peers().end()));
       if (renderer.has_job(job.job_id())) return {};
+      // Leases already waiting are renewed while the scene loads (it may take a while).
+      for (std::uint64_t id : session.waiting_leases()) {
+        std::lock_guard lock(lease_mutex);
+        held.insert(id);
+      }
       auto added = renderer.add_job(job);
       if (!added) {
         logger()->warn("job {}: cannot load it: {}", job.job_id(), added.error().message);
@@ -308,8 +324,6 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       x.mode = job.spec().settings().method() == v1::METHOD_IC ? farm::effective_cache_mode(job.spec())
                                                                : v1::CACHE_MODE_NONE;
       x.threshold = job.spec().ic_buffer() == 0 ? 256 : job.spec().ic_buffer();
-      if (peers && x.mode == v1::CACHE_MODE_DISTRIBUTED)
-        peers->set_peers(job.job_id(), std::vector<std::string>(job.peers().begin(), job.peers().end()));
       return {};
     };
     std::set<std::uint64_t> cancelled;
@@ -369,19 +383,29 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
           later.push_back(std::move(*early));  // handled after this tile
         }
       }
-      if (renderer.has_job(lease.job_id())) output = renderer.render(lease);
-      else if (output && !lease.has_job())
+      bool unknown = false;
+      if (cancelled.count(lease.lease_id())) {  // taken back before it began: not rendered
+        std::lock_guard lock(lease_mutex);
+        held.erase(lease.lease_id());
+        continue;
+      }
+      if (renderer.has_job(lease.job_id())) {
+        output = renderer.render(lease);
+      } else if (output && !lease.has_job()) {
         output = fail(ErrorCode::internal, "job " + lease.job_id() + " is unknown to this worker");
+        unknown = true;
+      }
       {
         std::lock_guard lock(lease_mutex);
         held.erase(lease.lease_id());
       }
       if (cancelled.count(lease.lease_id())) continue;
       v1::WorkerMessage reply;
-      if (!output) ++counted.tiles_failed;
+      if (!output && !unknown) ++counted.tiles_failed;
       if (!output) {
         reply.mutable_failure()->set_lease_id(lease.lease_id());
         reply.mutable_failure()->set_reason(output.error().message);
+        reply.mutable_failure()->set_job_unknown(unknown);
         logger()->warn("lease {} failed: {}", lease.lease_id(), output.error().message);
         ok = session.write(reply);
         continue;

@@ -49,6 +49,12 @@ Expected<std::shared_ptr<grpc::Channel>> make_channel(const ChannelOptions& opti
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
   args.SetMaxSendMessageSize(64 << 20);
+  // Keepalive pings every 20 s (answered within 10 s) on long streams: a worker cut off
+  // from its scheduler notices in half a minute and reconnects, instead of waiting on TCP.
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 20'000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10'000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  args.SetInt(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
   if (options.tls_ca.empty())
     return grpc::CreateCustomChannel(options.address, grpc::InsecureChannelCredentials(), args);
   auto ca = read_text_file(options.tls_ca);

@@ -267,13 +267,17 @@ class WorkerConnection {
       : m_stream(stream), m_context(context), m_handler(std::this_thread::get_id()) {
     m_writer = std::thread([this] { write_loop(); });
   }
-  ~WorkerConnection() {
+  ~WorkerConnection() { close(); }
+  /// Stops the writer and refuses later messages; from the handler's thread before it
+  /// returns (gRPC frees the stream then), so no thread writes to it afterwards.
+  void close() {
     {
       std::lock_guard lock(m_mutex);
       m_closed = true;
     }
     m_ready.notify_all();
-    m_writer.join();
+    if (m_writer.joinable() && std::this_thread::get_id() != m_writer.get_id()) m_writer.join();
+    std::lock_guard write(m_write);  // a write begun by another thread's flush has ended
   }
   void push(v1::SchedulerMessage&& m) {
     {
@@ -294,6 +298,7 @@ class WorkerConnection {
     std::deque<v1::SchedulerMessage> batch;
     {
       std::lock_guard lock(m_mutex);
+      if (m_closed) return false;
       batch.swap(m_queue);
     }
     for (std::size_t k = 0; k < batch.size(); ++k) {
@@ -350,12 +355,7 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
       if (auto c = weak.lock()) c->push(std::move(m));
     });
     const std::string id = welcome.worker_id();
-    {
-      v1::SchedulerMessage m;
-      *m.mutable_welcome() = welcome;
-      connection->push(std::move(m));
-      connection->flush();
-    }
+    connection->flush();  // the Welcome, which connect() queued first
     grpc::Status result = grpc::Status::OK;
     while (stream->Read(&message)) {
       switch (message.message_case()) {
@@ -370,9 +370,11 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
         case v1::WorkerMessage::kFailure: m_scheduler.fail(id, message.failure()); break;
         case v1::WorkerMessage::kHeartbeat: m_scheduler.renew(id, message.heartbeat()); break;
         case v1::WorkerMessage::kRecords:
+          // A batch that does not parse ends the stream (the worker is broken); one the
+          // scheduler could not store or over the limit is dropped, and work goes on.
           if (auto ok = m_scheduler.share_records(id, message.records()); !ok) {
             logger()->warn("worker {}: {}", id, ok.error().message);
-            result = status_of(ok.error());
+            if (ok.error().code == ErrorCode::invalid_input) result = status_of(ok.error());
           }
           break;
         case v1::WorkerMessage::kHello:
@@ -384,7 +386,7 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
       connection->flush();
     }
     m_scheduler.worker_gone(id);
-    connection.reset();  // joins the writer
+    connection->close();  // no write after this handler returns, whoever holds a reference
     return result;
   }
 
@@ -425,6 +427,10 @@ Expected<std::unique_ptr<FarmServer>> FarmServer::start(Scheduler& scheduler, Jo
   builder.AddListeningPort(config.address, *credentials, &impl->port);
   builder.SetMaxReceiveMessageSize(config.max_message_bytes);
   builder.SetMaxSendMessageSize(config.max_message_bytes);
+  // Accept the clients' keepalive pings (every 20 s, also while a stream is idle).
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 0);
   builder.RegisterService(impl->blobs.get());
   builder.RegisterService(impl->render.get());
   builder.RegisterService(impl->workers.get());

@@ -89,7 +89,9 @@ struct Job {
   std::vector<std::string> batch_from;
   std::uint64_t cache_records = 0;
   std::map<std::string, std::size_t> cursor;
-  std::unique_ptr<FramePlanner> planner;
+  /// Shared: the planner thread keeps it alive while it plans without the lock, even if
+  /// the job ends meanwhile.
+  std::shared_ptr<FramePlanner> planner;
   int next_plan = 0;                  ///< first frame not planned yet
 };
 
@@ -104,6 +106,7 @@ struct Lease {
 
 struct Worker {
   std::string id;
+  std::string hello_id;      ///< as the worker named itself (id may carry a #N suffix)
   std::string peer_address;  ///< its CachePeerService (distributed mode), or ""
   WorkerOutbox outbox;
   std::uint32_t wanted = 0;
@@ -473,23 +476,44 @@ struct Scheduler::Impl {
     send(out);
   }
 
+  /// A tile failed on worker `w`: counted against both; the job fails when the tile has
+  /// failed max_tile_failures times, the worker is set aside after max_worker_failures.
+  void count_failure_locked(Worker& w, Job& job, const Lease& lease, const std::string& reason, Outgoing& out) {
+    ++counters.tile_failures;
+    w.failures = ++failures_by_worker[w.hello_id];
+    if (w.failures >= options.max_worker_failures && !w.set_aside) {
+      w.set_aside = true;
+      logger()->error("worker {} set aside after {} failed tiles (last: {})", w.id, w.failures, reason);
+    }
+    auto attempts = store.add_tile_failure(job.id, lease.frame, lease.tile);
+    const int n = attempts ? *attempts : options.max_tile_failures;
+    logger()->warn("job {} frame {} tile {} failed on {} (attempt {}): {}", job.id, lease.frame, lease.tile, w.id,
+                   n, reason);
+    if (n >= options.max_tile_failures && !ended(job.state))
+      end_job_locked(job, StoredJobState::failed,
+                     fmt::format("frame {} tile {} failed {} times; last on {}: {}", lease.frame, lease.tile, n, w.id,
+                                 reason.substr(0, 1000)),
+                     out);
+  }
+
   /// Stores the leases counted since the last call (outside the lock: a SQLite write).
   void save_leases(const std::string& job_id) {
     std::uint64_t delta = 0;
     {
-      std::lock_guard lock(mutex);
+      std::lock_guard lock(mutex);  // taken at once: two threads never store the same leases
       Job* job = job_or_null(job_id);
       if (!job || job->leases_unsaved == 0) return;
       delta = job->leases_unsaved;
+      job->leases_unsaved = 0;
+      job->leases_stored += delta;
     }
     if (auto ok = store.add_job_leases(job_id, std::int64_t(delta)); !ok) {
       logger()->warn("job {}: lease count not stored: {}", job_id, ok.error().message);
-      return;
-    }
-    std::lock_guard lock(mutex);
-    if (Job* job = job_or_null(job_id)) {
-      job->leases_unsaved -= delta;
-      job->leases_stored += delta;
+      std::lock_guard lock(mutex);
+      if (Job* job = job_or_null(job_id)) {
+        job->leases_stored -= delta;
+        job->leases_unsaved += delta;
+      }
     }
   }
 
@@ -506,11 +530,13 @@ struct Scheduler::Impl {
       }
       return;
     }
-    if (!*fresh || t.state == TileState::done) {
+    if (t.state == TileState::done) {
       ++job.rendered_twice;
       ++counters.results_twice;
       return;
     }
+    // !*fresh with the tile not done here: the store had it (a commit reported as failed
+    // that was made durable after all); its first result stands, and the tile is done.
     t.state = TileState::done;
     ++frame.done;
     for (std::uint64_t other : t.leases) {  // the slower copy of a duplicated tile
@@ -562,7 +588,7 @@ struct Scheduler::Impl {
   /// Plans the job's next frame, then queues the one after (so that assembly and other
   /// jobs' plans interleave with a long job's).
   void plan_next(const std::string& job_id) {
-    FramePlanner* planner = nullptr;
+    std::shared_ptr<FramePlanner> planner;
     int index = 0;
     {
       std::lock_guard lock(mutex);
@@ -574,11 +600,10 @@ struct Scheduler::Impl {
         job.planner.reset();
         return;
       }
-      planner = job.planner.get();
+      planner = job.planner;
       index = job.next_plan;
     }
-    // The planner is only touched from this thread, and only reset under the lock by
-    // end_job (after which the job is ended and the plan is dropped below).
+    // Only this thread plans; the copy keeps the planner alive if end_job drops the job's.
     const auto t_plan = std::chrono::steady_clock::now();
     auto plan = planner->plan(index);
     const double seconds_planning = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
@@ -871,7 +896,15 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
       job.batches.push_back(std::make_shared<const std::string>(b.begin(), b.end()));
       job.batch_from.emplace_back();
     }
-    job.planner = std::make_unique<FramePlanner>(store, job.spec, job.settings, impl->work_dir / "bundles");
+    if (job.frames_done == int(job.frames.size())) {
+      // Killed between storing its last frame and its own state: it is done.
+      job.state = StoredJobState::done;
+      job.finished = unix_now();
+      if (auto ok = store.set_job_state(job.id, job.state, "", job.finished); !ok) return unexpected(ok.error());
+      logger()->info("job {} was done: every frame is stored", job.id);
+      continue;
+    }
+    job.planner = std::make_shared<FramePlanner>(store, job.spec, job.settings, impl->work_dir / "bundles");
     impl->push_task({Task::Kind::plan, job.id, 0});
     logger()->info("job {} resumed: {} of {} frames done, {} tiles kept, {} cache records", job.id,
                    job.frames_done, job.frames.size(), kept, job.cache_records);
@@ -902,7 +935,7 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
   {
     std::lock_guard lock(d.mutex);
     Job& job = d.add_job_locked(*stored, spec, *settings);
-    job.planner = std::make_unique<FramePlanner>(d.store, job.spec, job.settings, d.work_dir / "bundles");
+    job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir / "bundles");
     for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
   }
   d.send(out);
@@ -1081,13 +1114,15 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
 v1::Welcome Scheduler::connect(const v1::Hello& hello, WorkerOutbox outbox) {
   Impl& d = *m_impl;
   std::lock_guard lock(d.mutex);
-  std::string id = hello.worker_id().empty() ? "worker" : hello.worker_id().substr(0, 200);
-  for (int k = 2; d.workers.count(id); ++k) id = hello.worker_id() + "#" + std::to_string(k);
+  const std::string base = hello.worker_id().empty() ? "worker" : hello.worker_id().substr(0, 200);
+  std::string id = base;
+  for (int k = 2; d.workers.count(id); ++k) id = base + "#" + std::to_string(k);
   Worker& w = d.workers[id];
   w.id = id;
+  w.hello_id = hello.worker_id().substr(0, 200);
   w.peer_address = hello.peer_address().substr(0, 300);
   w.outbox = std::move(outbox);
-  w.failures = d.failures_by_worker[hello.worker_id()];
+  w.failures = d.failures_by_worker[w.hello_id];
   w.set_aside = w.failures >= d.options.max_worker_failures;
   if (w.set_aside) logger()->warn("worker {} is set aside ({} failed tiles): it gets no leases", id, w.failures);
   logger()->info("worker {} connected ({} cores, RoD {})", id, hello.cores(), hello.version());
@@ -1095,6 +1130,10 @@ v1::Welcome Scheduler::connect(const v1::Hello& hello, WorkerOutbox outbox) {
   welcome.set_worker_id(id);
   welcome.set_lease_seconds(d.options.lease_seconds);
   welcome.set_heartbeat_seconds(d.options.heartbeat_seconds);
+  // Through the outbox under the lock: no other message can overtake it.
+  v1::SchedulerMessage m;
+  *m.mutable_welcome() = welcome;
+  w.outbox(std::move(m));
   return welcome;
 }
 
@@ -1203,26 +1242,13 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     if (it == d.leases.end() || it->second.worker != worker_id) return;
     const Lease lease = it->second;
     d.leases.erase(it);
-    ++d.counters.tile_failures;
     Job& job = *lease.job;
     d.release_locked(lease);
     Worker& w = d.workers.at(worker_id);
     w.jobs_seen.erase(job.id);  // its next lease of the job carries the job again
-    w.failures = ++d.failures_by_worker[worker_id];
-    if (w.failures >= d.options.max_worker_failures && !w.set_aside) {
-      w.set_aside = true;
-      logger()->error("worker {} set aside after {} failed tiles (last: {})", worker_id, w.failures, failure.reason());
-    }
-    auto attempts = d.store.add_tile_failure(job.id, lease.frame, lease.tile);
-    const int n = attempts ? *attempts : d.options.max_tile_failures;
-    logger()->warn("job {} frame {} tile {} failed on {} (attempt {}): {}", job.id, lease.frame, lease.tile,
-                   worker_id, n, failure.reason());
-    if (n >= d.options.max_tile_failures && !ended(job.state)) {
-      d.end_job_locked(job, StoredJobState::failed,
-                       fmt::format("frame {} tile {} failed {} times; last on {}: {}", lease.frame, lease.tile, n,
-                                   worker_id, failure.reason().substr(0, 1000)),
-                       out);
-    }
+    // A worker that has forgotten the job (it keeps a few) or could not load it when told
+    // to prepare has not failed the tile: the next lease carries the job.
+    if (!failure.job_unknown()) d.count_failure_locked(w, job, lease, failure.reason(), out);
     d.dispatch_locked(out);
   }
   d.send(out);

@@ -95,8 +95,8 @@ class Scheduler {
                                                           std::optional<int> frame_index) const;
 
   // --- workers ---
-  /// A worker said hello; its messages go to `outbox` until worker_gone(). Returns the
-  /// Welcome. A worker id already connected is given a suffix.
+  /// A worker said hello; its messages go to `outbox` until worker_gone(), the Welcome
+  /// first (also returned). A worker id already connected is given a suffix.
   rod::v1::Welcome connect(const rod::v1::Hello& hello, WorkerOutbox outbox);
   /// The stream ended: its leases go back to the queue at once.
   void worker_gone(const std::string& worker_id);

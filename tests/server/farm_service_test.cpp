@@ -832,3 +832,65 @@ TEST(FarmService, HealthCheckingAnswersServing) {
 
 }  // namespace
 }  // namespace rod::test
+
+namespace rod::test {
+namespace {
+
+TEST(FarmService, AWorkerThatForgotTheJobIsNotCountedAsFailing) {
+  server::SchedulerOptions options;
+  options.max_tile_failures = 2;
+  options.max_worker_failures = 2;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  FakeWorker w(farm, "w");
+  for (int k = 0; k < 4; ++k) {  // twice the limits
+    w.request(1);
+    // The job comes (again, after a job_unknown) as `prepare` before the lease.
+    auto prepared = w.next([](const v1::SchedulerMessage& m) { return m.has_prepare(); });
+    ASSERT_TRUE(prepared) << k;
+    EXPECT_EQ(prepared->prepare().job_id(), id);
+    auto lease = w.lease();
+    ASSERT_TRUE(lease) << k;
+    v1::WorkerMessage m;
+    m.mutable_failure()->set_lease_id(lease->lease_id());
+    m.mutable_failure()->set_reason("job unknown to this worker");
+    m.mutable_failure()->set_job_unknown(true);
+    w.send(m);
+  }
+  w.request(1);
+  auto lease = w.lease();
+  ASSERT_TRUE(lease);  // not set aside
+  w.finish(*lease);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  EXPECT_EQ(farm.scheduler->counters().tile_failures, 0u);
+}
+
+TEST(FarmService, AJobWhoseFramesAreAllStoredIsDoneAfterARestart) {
+  // A scheduler killed after storing a job's last frame but before the job's state.
+  const auto dir = test_dir();
+  std::string id;
+  {
+    InProcessFarm farm(dir);
+    const v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 1);
+    std::string bytes;
+    spec.SerializeToString(&bytes);
+    auto job = farm.store->create_job({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, 1.0);
+    ASSERT_TRUE(job);
+    id = job->id;
+    server::StoredFrame frame;
+    frame.index = 0;
+    frame.width = frame.height = 32;
+    frame.tiles = {PixelRect{0, 0, 32, 32}};
+    ASSERT_TRUE(farm.store->put_frame_plan(id, frame));
+    const std::string sha(64, 'a');
+    ASSERT_TRUE(farm.store->set_frame_done(id, 0, sha, sha, 1.0));
+    farm.stop();
+  }
+  InProcessFarm farm(dir);
+  EXPECT_EQ(farm.job(id).state(), v1::JOB_STATE_DONE);
+  EXPECT_TRUE(farm.scheduler->wait_idle(5s));
+}
+
+}  // namespace
+}  // namespace rod::test
