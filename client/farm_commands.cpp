@@ -258,14 +258,17 @@ int run_farm(const std::vector<std::string>& args) {
                "rod farm"};
   ParsedJob p;
   int workers = 2, worker_threads = 0;
-  bool keep = false;
+  bool keep = false, verbose = false;
   app.add_option("--workers", workers, "local worker processes")->default_val(2)->check(CLI::Range(1, 256));
   app.add_option("--worker-threads", worker_threads, "threads per worker (0: the cores shared out)")
       ->default_val(0)->check(CLI::Range(0, 4096));
   app.add_flag("--keep-store", keep, "keep the temporary store (its path is printed)");
+  app.add_flag("-v,--verbose", verbose, "log the scheduler's events (jobs, workers, frames)");
   Expected<void> error;
   if (auto status = parse_job(args, app, p, true, error)) return *status;
   if (!error) return report(error.error());
+  // The embedded scheduler logs through the same logger: its lifecycle lines only on -v.
+  if (!verbose && !p.render.quiet) logger()->set_level(spdlog::level::warn);
   if (auto ok = check_outputs(p); !ok) return report(ok.error());
 
   const char* tmp = std::getenv("TMPDIR");
