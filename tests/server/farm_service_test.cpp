@@ -624,7 +624,11 @@ namespace {
 /// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.
 void run_shared_cache_job(v1::CacheMode mode) {
   const auto dir = test_dir();
-  InProcessFarm farm(dir);
+  // No duplicates of slow tiles: a duplicate that loses makes records the job never
+  // keeps (its batch arrives after the job ended), which would blur the count below.
+  server::SchedulerOptions options;
+  options.duplicate_slow_tiles = false;
+  InProcessFarm farm(dir, options);
   v1::JobSpec spec = small_job(farm.upload(kSmallScene), 48, 1, 16);
   spec.mutable_settings()->set_method(v1::METHOD_IC);
   spec.mutable_settings()->mutable_ic()->set_ambient_bounces(1);
