@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string_view>
+#include <unordered_set>
 
 #include <fmt/format.h>
 
@@ -249,6 +251,7 @@ Expected<JobSettings> check_job_spec(const v1::JobSpec& spec, const JobLimits& l
     return fail(ErrorCode::limit_exceeded,
                 fmt::format("bundle.files: {} files, the limit is {}", files.size(), limits.max_bundle_files));
   std::uint64_t bytes = 0;
+  std::unordered_set<std::string_view> paths;  // a set: 10,000 paths, not 50 million compares
   for (int k = 0; k < files.size(); ++k) {
     const auto& f = files[k];
     if (!safe_bundle_path(f.path()))
@@ -257,20 +260,20 @@ Expected<JobSettings> check_job_spec(const v1::JobSpec& spec, const JobLimits& l
     if (f.sha256().size() != 64 || f.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
       return fail(ErrorCode::invalid_input, fmt::format("bundle.files[{}].sha256: not 64 lower-case hex digits", k));
     bytes += f.size();
-    for (int j = 0; j < k; ++j)
-      if (files[j].path() == f.path())
-        return fail(ErrorCode::invalid_input, fmt::format("bundle.files[{}].path: \"{}\" appears twice", k, f.path()));
+    if (!paths.insert(f.path()).second)
+      return fail(ErrorCode::invalid_input, fmt::format("bundle.files[{}].path: \"{}\" appears twice", k, f.path()));
   }
   if (bytes > limits.max_bundle_bytes)
     return fail(ErrorCode::limit_exceeded,
                 fmt::format("bundle.files: {} bytes, the limit is {}", bytes, limits.max_bundle_bytes));
   if (spec.bundle().scene_files().empty())
     return fail(ErrorCode::invalid_input, "bundle.scene_files: empty (which files are the scene?)");
+  if (spec.bundle().scene_files_size() > limits.max_bundle_files)
+    return fail(ErrorCode::limit_exceeded, fmt::format("bundle.scene_files: {} files, the limit is {}",
+                                                       spec.bundle().scene_files_size(), limits.max_bundle_files));
   for (int k = 0; k < spec.bundle().scene_files_size(); ++k) {
     const std::string& s = spec.bundle().scene_files(k);
-    bool listed = false;
-    for (const auto& f : files) listed = listed || f.path() == s;
-    if (!listed)
+    if (!paths.count(s))
       return fail(ErrorCode::invalid_input,
                   fmt::format("bundle.scene_files[{}]: \"{}\" is not one of bundle.files", k, s));
   }

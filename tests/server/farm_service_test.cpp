@@ -70,6 +70,22 @@ TEST(FarmService, SubmitRefusesPathsThatEscapeTheBundle) {
   }
 }
 
+TEST(FarmService, SubmitRefusesAPathTwiceAndSceneFilesNotInTheBundle) {
+  InProcessFarm farm(test_dir());
+  const std::string sha = farm.upload(kSmallScene);
+  v1::JobSpec spec = small_job(sha);
+  *spec.mutable_bundle()->add_files() = spec.bundle().files(0);
+  auto status = submit_error(farm, spec);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("bundle.files[1].path: \"scene/small.rad\" appears twice"), std::string::npos)
+      << status.error_message();
+  spec = small_job(sha);
+  spec.mutable_bundle()->add_scene_files("scene/other.rad");
+  status = submit_error(farm, spec);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("bundle.scene_files[1]"), std::string::npos) << status.error_message();
+}
+
 TEST(FarmService, SubmitNeedsEveryBlobUploaded) {
   InProcessFarm farm(test_dir());
   const auto status = submit_error(farm, small_job(std::string(64, 'a')));
