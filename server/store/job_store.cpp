@@ -253,7 +253,7 @@ struct JobStore::Impl {
   ~Impl() {
     // Statements first: sqlite3_close refuses a connection with live statements.
     for (Statement* s : {&begin, &commit, &rollback, &job_exists, &insert_job, &update_job_state,
-                         &select_job, &select_jobs, &select_unfinished, &upsert_frame,
+                         &add_leases, &select_job, &select_jobs, &select_unfinished, &upsert_frame,
                          &set_frame_done, &select_frames, &upsert_tile, &select_tiles,
                          &drop_pixels, &add_failure, &insert_batch, &select_batches}) {
       *s = Statement{};
