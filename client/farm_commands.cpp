@@ -58,7 +58,7 @@ Expected<void> write_outputs(const ParsedJob& p, const fs::path& results, bool q
     write.view_line = view_string(p.job.views[k]);
     write.attributes.emplace_back("Software", std::string("RoD ") + ROD_VERSION);
     for (const auto& o : p.render.outputs) {
-      auto name = has_frame_number(o) ? frame_output_name(o, number) : Expected<std::string>(o);
+      auto name = output_name(o, number);
       if (!name) return unexpected(name.error());
       if (auto ok = write_image(*image, *name, write); !ok) return ok;
       if (!quiet) std::fprintf(stderr, "rod: wrote %s\n", name->c_str());
@@ -68,18 +68,6 @@ Expected<void> write_outputs(const ParsedJob& p, const fs::path& results, bool q
     std::error_code ec;
     fs::copy_file(results / "stats.json", p.render.stats_file, fs::copy_options::overwrite_existing, ec);
     if (ec) return fail(ErrorCode::io, "--stats " + p.render.stats_file + ": " + ec.message());
-  }
-  return {};
-}
-
-Expected<void> check_outputs(const ParsedJob& p) {
-  for (const auto& o : p.render.outputs) {
-    if (p.job.views.size() > 1 && !has_frame_number(o))
-      return fail(ErrorCode::invalid_input,
-                  "-o " + o + ": several frames need a frame number in the name, e.g. out/frame_%04d.exr");
-    auto name = has_frame_number(o) ? frame_output_name(o, p.job.frame_numbers.front()) : Expected<std::string>(o);
-    if (!name) return unexpected(name.error());
-    if (auto ok = check_output_path(*name); !ok) return ok;
   }
   return {};
 }
@@ -269,7 +257,7 @@ int run_farm(const std::vector<std::string>& args) {
   if (!error) return report(error.error());
   // The embedded scheduler logs through the same logger: its lifecycle lines only on -v.
   if (!verbose && !p.render.quiet) logger()->set_level(spdlog::level::warn);
-  if (auto ok = check_outputs(p); !ok) return report(ok.error());
+  if (auto ok = check_outputs(p.render.outputs, p.job); !ok) return report(ok.error());
 
   const char* tmp = std::getenv("TMPDIR");
   std::string pattern = std::string(tmp && *tmp ? tmp : "/tmp") + "/rod-farm-XXXXXX";

@@ -71,14 +71,7 @@ int run_render(const std::vector<std::string>& raw_args) {
   const bool deterministic = o.deterministic;
   WriteOptions write_options = job->write;
   auto* guidance = &job->guidance;
-  for (const auto& out : outputs) {
-    if (sequence && !has_frame_number(out) && views.size() > 1)
-      return report(Error{ErrorCode::invalid_input,
-                          "-o " + out + ": several frames need a frame number in the name, e.g. out/frame_%04d.exr"});
-    auto name = has_frame_number(out) ? frame_output_name(out, frame_numbers.front()) : Expected<std::string>(out);
-    if (!name) return report(name.error());
-    if (auto ok = check_output_path(*name); !ok) return report(ok.error());
-  }
+  if (auto ok = check_outputs(outputs, *job); !ok) return report(ok.error());
 
   const auto t_load = Clock::now();
   LoadOptions load_options;
@@ -166,7 +159,7 @@ int run_render(const std::vector<std::string>& raw_args) {
     write_options.attributes.clear();
     write_options.attributes.emplace_back("Software", std::string("RoD ") + ROD_VERSION);
     for (const auto& o : outputs) {
-      auto name = has_frame_number(o) ? frame_output_name(o, frame_numbers[k]) : Expected<std::string>(o);
+      auto name = output_name(o, frame_numbers[k]);
       if (!name) return report(name.error());
       if (auto ok = write_image(*image, *name, write_options); !ok) return report(ok.error());
       if (!quiet) std::fprintf(stderr, "rod: wrote %s\n", name->c_str());

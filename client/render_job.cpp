@@ -71,6 +71,22 @@ Expected<void> check_output_path(const std::filesystem::path& file) {
 }
 
 
+Expected<std::string> output_name(const std::string& pattern, int frame) {
+  return has_frame_number(pattern) ? frame_output_name(pattern, frame) : Expected<std::string>(pattern);
+}
+
+Expected<void> check_outputs(const std::vector<std::string>& outputs, const RenderJob& job) {
+  for (const auto& o : outputs) {
+    if (job.views.size() > 1 && !has_frame_number(o))
+      return fail(ErrorCode::invalid_input,
+                  "-o " + o + ": several frames need a frame number in the name, e.g. out/frame_%04d.exr");
+    auto name = output_name(o, job.frame_numbers.front());
+    if (!name) return unexpected(name.error());
+    if (auto ok = check_output_path(*name); !ok) return ok;
+  }
+  return {};
+}
+
 std::string ambient_settings_text(const IcSettings& ic) { return ambient_settings_text_impl(ic); }
 
 void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {

@@ -53,6 +53,13 @@ struct RenderJob {
 /// or a folder that cannot be made.
 [[nodiscard]] Expected<void> check_output_path(const std::filesystem::path& file);
 
+/// The file an -o name gives for `frame`: the printf pattern filled in, or the name as it is.
+[[nodiscard]] Expected<std::string> output_name(const std::string& pattern, int frame);
+
+/// Checks every -o of a render before it starts: several frames need a frame number in
+/// the name, and each file (of the first frame) must be writable (check_output_path).
+[[nodiscard]] Expected<void> check_outputs(const std::vector<std::string>& outputs, const RenderJob& job);
+
 /// The settings that change what a cache record holds, in one canonical order: a cache
 /// file is reused only under the same ones (-af).
 std::string ambient_settings_text(const IcSettings& ic);
