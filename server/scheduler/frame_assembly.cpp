@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include <fmt/format.h>
+#include <tbb/task_group.h>
 
 #include "farm/sha256.h"
 #include "rod/image/image_io.h"
@@ -38,18 +39,34 @@ Expected<AssembledFrame> assemble_frame(JobStore& store, const std::string& job_
   options.attributes.emplace_back("Software", std::string("RoD ") + ROD_VERSION);
   static std::atomic<int> counter{0};
   const std::string stem = fmt::format("frame-{}-{}-{}", ::getpid(), counter++, frame.index);
+  // The EXR and the PNG are encoded at once: the frame's last tile has left the workers
+  // idle, and encoding one after the other made half of a 500 x 500 frame's assembly time.
+  struct Encoded {
+    std::filesystem::path file;
+    Expected<std::string> sha = std::string();
+  };
+  Encoded exr{temp_dir / (stem + ".exr")}, png{temp_dir / (stem + ".png")};
+  const auto encode = [&](Encoded& e) {
+    if (auto ok = write_image(image, e.file, options); !ok) e.sha = unexpected(ok.error());
+    else e.sha = farm::sha256_file(e.file);
+  };
+  tbb::task_group encoders;
+  encoders.run([&] { encode(png); });
+  encode(exr);
+  encoders.wait();
   AssembledFrame out;
-  for (const char* ext : {".exr", ".png"}) {
-    const auto file = temp_dir / (stem + ext);
-    if (auto ok = write_image(image, file, options); !ok) return unexpected(ok.error());
-    auto sha = farm::sha256_file(file);
-    if (!sha) return unexpected(sha.error());
-    auto adopted = store.adopt_blob(*sha, file);
+  Expected<void> result;
+  for (Encoded* e : {&exr, &png}) {
+    if (result && !e->sha) result = unexpected(e->sha.error());
+    if (result) {
+      if (auto adopted = store.adopt_blob(*e->sha, e->file); !adopted) result = unexpected(adopted.error());
+    }
     std::error_code ec;
-    std::filesystem::remove(file, ec);  // left behind when the store had the blob already
-    if (!adopted) return unexpected(adopted.error());
-    (std::strcmp(ext, ".exr") == 0 ? out.exr_sha : out.png_sha) = *sha;
+    std::filesystem::remove(e->file, ec);  // left behind when the store had the blob already
   }
+  if (!result) return unexpected(result.error());
+  out.exr_sha = *exr.sha;
+  out.png_sha = *png.sha;
   return out;
 }
 

@@ -281,6 +281,9 @@ Expected<void> write_with_oiio(const Image& image, const std::string& temp,
     spec.attribute("oiio:ColorSpace", "sRGB");
     if (format == ImageFormat::jpeg)
       spec.attribute("CompressionQuality", std::clamp(options.jpeg_quality, 1, 100));
+    // zlib level 4, not OIIO's 6: on 500 x 500 renders it took 15-29 ms instead of
+    // 41-44 ms, for files 1-9 % larger (measured on a noisy path and a smooth ic frame).
+    if (format == ImageFormat::png) spec.attribute("png:compressionLevel", 4);
     bytes = to_srgb8(image, options.exposure, options.tonemap, options.white_point);
     pixels = bytes.data();
   }
