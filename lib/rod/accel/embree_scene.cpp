@@ -6,6 +6,7 @@
 
 #include <embree3/rtcore.h>
 
+#include "rod/core/check.h"
 #include "rod/core/log.h"
 
 namespace rod {
@@ -39,34 +40,41 @@ void quadric_bounds_fn(const RTCBoundsFunctionArguments* args) {
   b->upper_z = float(hi.z) + grow * (1 + std::fabs(float(hi.z)));
 }
 
-/// rtcIntersect1/rtcOccluded1 call these with N == 1 (we never trace packets).
+/// rtcIntersect1/rtcOccluded1 call these with N == 1, rtcIntersect16 (EmbreeScene::
+/// intersect_packet) with N == 16; `valid` marks the lanes to test.
 void quadric_intersect_fn(const RTCIntersectFunctionNArguments* args) {
-  if (!args->valid[0]) return;
   const auto* quadrics = static_cast<const Quadric*>(args->geometryUserPtr);
-  RTCRayHit* rh = reinterpret_cast<RTCRayHit*>(args->rayhit);
-  RTCRay& ray = rh->ray;
-  const Vec3d org{ray.org_x, ray.org_y, ray.org_z};
-  const Vec3d dir{ray.dir_x, ray.dir_y, ray.dir_z};
-  const double t = intersect_quadric(quadrics[args->primID], org, dir, ray.tnear, ray.tfar);
-  if (t < 0) return;
-  ray.tfar = float(t);
-  RTCHit& hit = rh->hit;
-  hit.u = hit.v = 0;
-  hit.Ng_x = hit.Ng_y = 0;
-  hit.Ng_z = 1;
-  hit.primID = args->primID;
-  hit.geomID = args->geomID;
-  hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  const Quadric& q = quadrics[args->primID];
+  const unsigned n = args->N;
+  RTCRayN* rays = RTCRayHitN_RayN(args->rayhit, n);
+  RTCHitN* hits = RTCRayHitN_HitN(args->rayhit, n);
+  for (unsigned k = 0; k < n; ++k) {
+    if (!args->valid[k]) continue;
+    const Vec3d org{RTCRayN_org_x(rays, n, k), RTCRayN_org_y(rays, n, k), RTCRayN_org_z(rays, n, k)};
+    const Vec3d dir{RTCRayN_dir_x(rays, n, k), RTCRayN_dir_y(rays, n, k), RTCRayN_dir_z(rays, n, k)};
+    const double t = intersect_quadric(q, org, dir, RTCRayN_tnear(rays, n, k), RTCRayN_tfar(rays, n, k));
+    if (t < 0) continue;
+    RTCRayN_tfar(rays, n, k) = float(t);
+    RTCHitN_u(hits, n, k) = RTCHitN_v(hits, n, k) = 0;
+    RTCHitN_Ng_x(hits, n, k) = RTCHitN_Ng_y(hits, n, k) = 0;
+    RTCHitN_Ng_z(hits, n, k) = 1;
+    RTCHitN_primID(hits, n, k) = args->primID;
+    RTCHitN_geomID(hits, n, k) = args->geomID;
+    RTCHitN_instID(hits, n, k, 0) = RTC_INVALID_GEOMETRY_ID;
+  }
 }
 
 void quadric_occluded_fn(const RTCOccludedFunctionNArguments* args) {
-  if (!args->valid[0]) return;
   const auto* quadrics = static_cast<const Quadric*>(args->geometryUserPtr);
-  RTCRay* ray = reinterpret_cast<RTCRay*>(args->ray);
-  const Vec3d org{ray->org_x, ray->org_y, ray->org_z};
-  const Vec3d dir{ray->dir_x, ray->dir_y, ray->dir_z};
-  if (intersect_quadric(quadrics[args->primID], org, dir, ray->tnear, ray->tfar) >= 0)
-    ray->tfar = -std::numeric_limits<float>::infinity();
+  const Quadric& q = quadrics[args->primID];
+  const unsigned n = args->N;
+  for (unsigned k = 0; k < n; ++k) {
+    if (!args->valid[k]) continue;
+    const Vec3d org{RTCRayN_org_x(args->ray, n, k), RTCRayN_org_y(args->ray, n, k), RTCRayN_org_z(args->ray, n, k)};
+    const Vec3d dir{RTCRayN_dir_x(args->ray, n, k), RTCRayN_dir_y(args->ray, n, k), RTCRayN_dir_z(args->ray, n, k)};
+    if (intersect_quadric(q, org, dir, RTCRayN_tnear(args->ray, n, k), RTCRayN_tfar(args->ray, n, k)) >= 0)
+      RTCRayN_tfar(args->ray, n, k) = -std::numeric_limits<float>::infinity();
+  }
 }
 
 void embree_error(void*, RTCError code, const char* message) {
@@ -158,6 +166,44 @@ bool EmbreeScene::intersect(const Vec3f& org, const Vec3f& dir, float tnear, flo
   hit.is_quadric = rh.hit.geomID == m_handles->quadric_geom;
   hit.prim = rh.hit.primID;
   return true;
+}
+
+void EmbreeScene::intersect_packet(std::span<const RawRay> rays, std::span<RawHit> hits,
+                                   std::span<bool> found) const {
+  ROD_CHECK(rays.size() <= kPacketSize && hits.size() == rays.size() && found.size() == rays.size());
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) int valid[kPacketSize];
+  alignas(64) RTCRayHit16 rh;
+  for (std::size_t k = 0; k < kPacketSize; ++k) {
+    valid[k] = k < rays.size() ? -1 : 0;
+    const RawRay& r = rays[k < rays.size() ? k : 0];
+    rh.ray.org_x[k] = r.org.x;
+    rh.ray.org_y[k] = r.org.y;
+    rh.ray.org_z[k] = r.org.z;
+    rh.ray.dir_x[k] = r.dir.x;
+    rh.ray.dir_y[k] = r.dir.y;
+    rh.ray.dir_z[k] = r.dir.z;
+    rh.ray.tnear[k] = r.tnear;
+    rh.ray.tfar[k] = r.tfar;
+    rh.ray.time[k] = 0;
+    rh.ray.mask[k] = 0xFFFFFFFFu;
+    rh.ray.id[k] = unsigned(k);
+    rh.ray.flags[k] = 0;
+    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect16(valid, m_handles->scene, &context, &rh);
+  for (std::size_t k = 0; k < rays.size(); ++k) {
+    found[k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+    if (!found[k]) continue;
+    hits[k].t = rh.ray.tfar[k];
+    hits[k].u = rh.hit.u[k];
+    hits[k].v = rh.hit.v[k];
+    hits[k].is_quadric = rh.hit.geomID[k] == m_handles->quadric_geom;
+    hits[k].prim = rh.hit.primID[k];
+  }
 }
 
 bool EmbreeScene::occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) const {

@@ -19,6 +19,11 @@ struct RawHit {
   std::uint32_t prim = 0;       ///< triangle or quadric index
 };
 
+struct RawRay {
+  Vec3f org, dir;
+  float tnear = 0, tfar = 1e30f;
+};
+
 class EmbreeScene {
  public:
   /// Builds the BVH; `quadrics` must outlive the scene (the intersection callbacks read it).
@@ -31,6 +36,11 @@ class EmbreeScene {
 
   /// Nearest hit with tnear < t < tfar.
   bool intersect(const Vec3f& org, const Vec3f& dir, float tnear, float tfar, RawHit& hit) const;
+  /// Up to kPacketSize rays at once (rtcIntersect16), for coherent rays such as a row of
+  /// primary rays, which then traverse the BVH together; found[k] is what intersect()
+  /// would return for rays[k], and hits[k] its hit.
+  static constexpr std::size_t kPacketSize = 16;
+  void intersect_packet(std::span<const RawRay> rays, std::span<RawHit> hits, std::span<bool> found) const;
   /// Any hit with tnear < t < tfar.
   bool occluded(const Vec3f& org, const Vec3f& dir, float tnear, float tfar) const;
 

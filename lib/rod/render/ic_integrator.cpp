@@ -57,6 +57,16 @@ class Tracer {
     return {};
   }
 
+  /// trace() of a camera ray whose first intersection is known: `hit`, or none.
+  Rgb trace_camera_from(const Ray& ray, const SurfaceHit* hit) {
+    if (!hit) return escaped(ray, RayKind::camera);
+    const Material& m = m_materials[hit->material];
+    if (m.kind == MaterialKind::invisible)
+      return trace(spawn_ray(m_c.scene, hit->position, hit->normal, ray.dir), RayKind::camera, 1.0f, 0, 0, -1,
+                   nullptr);
+    return shade(ray, *hit, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
+  }
+
  private:
   Rgb escaped(const Ray& ray, RayKind kind) const {
     Rgb sum;
@@ -280,6 +290,13 @@ Rgb trace_ic(const IcContext& context, const Ray& camera_ray, Sampler& sampler, 
   ++rays.camera;
   Tracer t(context, sampler, rays, counters);
   const Rgb value = t.trace(camera_ray, RayKind::camera, 1.0f, 0, 0, -1, nullptr);
+  return finite(value) ? value : Rgb{};
+}
+
+Rgb trace_ic_from(const IcContext& context, const Ray& camera_ray, const SurfaceHit* first_hit, Sampler& sampler,
+                  RayCounters& rays, IcCounters& counters) {
+  Tracer t(context, sampler, rays, counters);
+  const Rgb value = t.trace_camera_from(camera_ray, first_hit);
   return finite(value) ? value : Rgb{};
 }
 

@@ -61,6 +61,12 @@ struct IcContext {
 Rgb trace_ic(const IcContext& context, const Ray& camera_ray, Sampler& sampler,
              RayCounters& rays, IcCounters& counters);
 
+/// trace_ic for a camera ray whose first intersection the caller has found already
+/// (`first_hit`, nullptr when the ray escaped), e.g. in a packet of primary rays. That
+/// ray is the caller's to count.
+Rgb trace_ic_from(const IcContext& context, const Ray& camera_ray, const SurfaceHit* first_hit,
+                  Sampler& sampler, RayCounters& rays, IcCounters& counters);
+
 /// The cache settings that IcSettings and a scene imply (accuracy, radius limits from
 /// -ar and the scene's bounding cube, guards).
 CacheSettings cache_settings_for(const Scene& scene, const IcSettings& settings);

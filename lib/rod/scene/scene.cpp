@@ -1,6 +1,7 @@
 #include "rod/scene/scene.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <set>
@@ -10,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "rod/accel/embree_scene.h"
+#include "rod/core/check.h"
 #include "rod/core/log.h"
 #include "rod/scene/object_types.h"
 #include "rod/scene/polygon_triangulation.h"
@@ -456,12 +458,11 @@ Expected<std::unique_ptr<Scene>> Scene::build(const SceneDescription& descriptio
   return scene;
 }
 
-bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
-  RawHit raw;
-  if (!m_impl->embree->intersect(ray.org, ray.dir, ray.tnear, ray.tfar, raw)) return false;
+void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const {
+  const Impl& impl = *m_impl;
   hit.t = raw.t;
   if (raw.is_quadric) {
-    const Quadric& q = m_impl->quadrics[raw.prim];
+    const Quadric& q = impl.quadrics[raw.prim];
     const Vec3d p = Vec3d(ray.org) + Vec3d(ray.dir) * double(raw.t);
     hit.position = Vec3f(p);
     hit.normal = Vec3f(quadric_normal(q, p));
@@ -469,17 +470,34 @@ bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
     hit.light = q.light;
     hit.object = q.object;
   } else {
-    const auto& d = m_impl->triangle_data[raw.prim];
+    const auto& d = impl.triangle_data[raw.prim];
     // Barycentric position is more accurate than org + t dir far from the origin.
-    const auto& tri = m_impl->triangles[raw.prim];
-    const auto& v = m_impl->vertices;
+    const auto& tri = impl.triangles[raw.prim];
+    const auto& v = impl.vertices;
     hit.position = v[tri[0]] * (1 - raw.u - raw.v) + v[tri[1]] * raw.u + v[tri[2]] * raw.v;
     hit.normal = d.normal;
     hit.material = d.material;
     hit.light = d.light;
     hit.object = d.object;
   }
+}
+
+bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
+  RawHit raw;
+  if (!m_impl->embree->intersect(ray.org, ray.dir, ray.tnear, ray.tfar, raw)) return false;
+  to_surface_hit(ray, raw, hit);
   return true;
+}
+
+void Scene::intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hits, std::span<bool> found) const {
+  static_assert(kPacketSize == EmbreeScene::kPacketSize);
+  ROD_CHECK(rays.size() <= kPacketSize && hits.size() == rays.size() && found.size() == rays.size());
+  std::array<RawRay, kPacketSize> raw_rays;
+  std::array<RawHit, kPacketSize> raw;
+  for (std::size_t k = 0; k < rays.size(); ++k) raw_rays[k] = {rays[k].org, rays[k].dir, rays[k].tnear, rays[k].tfar};
+  m_impl->embree->intersect_packet(std::span(raw_rays).first(rays.size()), std::span(raw).first(rays.size()), found);
+  for (std::size_t k = 0; k < rays.size(); ++k)
+    if (found[k]) to_surface_hit(rays[k], raw[k], hits[k]);
 }
 
 const EmbreeScene& Scene::accel() const { return *m_impl->embree; }

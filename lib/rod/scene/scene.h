@@ -15,6 +15,7 @@
 namespace rod {
 
 class EmbreeScene;
+struct RawHit;
 
 /// A ray in world space; `dir` need not be unit length for intersection, but the
 /// integrators keep it unit.
@@ -81,6 +82,11 @@ class Scene {
 
   /// Closest hit in (tnear, tfar); false when the ray escapes.
   bool intersect(const Ray& ray, SurfaceHit& hit) const;
+  /// The closest hits of up to kPacketSize rays traced together (coherent rays such as
+  /// neighbouring primary rays are faster so); found[k] and hits[k] as intersect() gives
+  /// them for rays[k].
+  static constexpr std::size_t kPacketSize = 16;
+  void intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hits, std::span<bool> found) const;
   /// True when anything blocks the segment (tnear, tfar).
   bool occluded(const Ray& ray) const;
 
@@ -110,6 +116,7 @@ class Scene {
  private:
   Scene();
   struct Impl;
+  void to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const;
   std::unique_ptr<Impl> m_impl;
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
