@@ -26,6 +26,7 @@ struct Surface {
   NormalLobes lobes;
   Vec3f n;      ///< facing wo
   float cos_o;  ///< max(n . wo, 0.001), normal.c's floor
+  bool transmits = false;  ///< any light through the surface (transmission lobes)
 };
 
 void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& wi,
@@ -61,11 +62,15 @@ void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
     target = centre + (random - centre) * ds.jitter;
   }
   const Vec3f to = target - hit.position;
+  // Lights emit from the front only, and a surface that transmits nothing gets no light
+  // from behind it: both tested before the square root and the BSDF.
+  if (dot(to, l.normal) >= 0) return;
+  if (!m.transmits && dot(to, m.n) <= 0) return;
   const float dist = length(to);
   if (!(dist > 0)) return;
   const Vec3f wi = to / dist;
   const float cos_l = -dot(wi, l.normal);
-  if (cos_l <= 0) return;  // lights emit from the front only
+  if (cos_l <= 0) return;
   add_piece(m, hit, wo, wi, dist, area * cos_l / (dist * dist), radiance, out);
 }
 
@@ -122,6 +127,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   m.n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;  // two-sided, as Radiance
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
   m.lobes = normal_lobes(material, m.cos_o);
+  m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
   // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while
   // size / distance exceeds ds / (2 weight).
   DirectSettings split = ds;
@@ -131,8 +137,9 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
     const Material& lm = materials[l.material];
     switch (l.shape) {
       case LightShape::triangle: {
-        const float d = length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position);
-        if (!is_direct_source(lm, d)) break;
+        if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
+            !is_direct_source(lm, length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position)))
+          break;
         split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2, 0, split, s, pieces);
         break;
       }
