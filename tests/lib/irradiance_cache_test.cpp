@@ -189,12 +189,13 @@ TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
   EXPECT_EQ(misses_of_own.load(), 0);  // a record always serves its own position
 }
 
-TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
-  // Records of radii over three orders of magnitude, some outside the root cube, with
-  // normals all round (and some within a few degrees of a normal bin's edge); every
-  // lookup must equal Ward's weighted mean over all records computed directly.
-  CacheGuards none{false, false, false, false};
-  const CacheSettings cs = settings(none);
+/// Records of radii over three orders of magnitude, some outside the root cube, with
+/// normals all round (and some within a few degrees of a normal bin's edge), at ambient
+/// levels 0-3; every lookup, at a level 0-3, must equal Ward's weighted mean over all
+/// records of its level or below, computed directly from the records as stored (with
+/// neighbour clamping, later records shrink earlier ones' radii).
+void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served) {
+  const CacheSettings cs = settings(guards);
   IrradianceCache cache({0, 0, 0}, {4, 4, 1}, cs);
   Sampler s(7, 0, 0, 0);
   auto random_normal = [&] {
@@ -206,18 +207,20 @@ TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
     if (pick < 2.0f / 3) return normalize(Vec3f{1, 1, 0.2f * (s.next() - 0.5f)});
     return normalize(Vec3f{1, 1.0f / 3 + 0.4f * (s.next() - 0.5f), 1.0f / 3 + 0.4f * (s.next() - 0.5f)});
   };
-  std::vector<IrradianceRecord> all;
   for (int i = 0; i < 3000; ++i) {
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
     const float radius = 0.01f * std::pow(300.0f, s.next());
-    all.push_back(cache.insert(record(p, random_normal(), 1 + 9 * s.next(), radius)));
+    cache.insert(record(p, random_normal(), 1 + 9 * s.next(), radius, int(4 * s.next())));
   }
+  const std::vector<IrradianceRecord> all = cache.records_since(0);
   int served = 0;
   for (int i = 0; i < 4000; ++i) {
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
     const Vec3f n = random_normal();
+    const int level = int(4 * s.next());
     double sum = 0, weight = 0;
     for (const IrradianceRecord& r : all) {
+      if (r.level > level) continue;
       const float cos_n = dot(r.normal, n);
       if (cos_n <= 1 - cs.accuracy * cs.accuracy) continue;
       const float e = length(p - r.position) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
@@ -227,13 +230,22 @@ TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
       weight += w;
     }
     Rgb v;
-    const bool found = cache.lookup(p, n, 0, {}, v);
+    const bool found = cache.lookup(p, n, level, {}, v);
     ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
     if (!found) continue;
     ++served;
     EXPECT_NEAR(v.g, sum / weight, 1e-3 * sum / weight) << "at " << p.x << " " << p.y;
   }
-  EXPECT_GT(served, 300);
+  EXPECT_GT(served, min_served);  // enough lookups found records for the test to mean something
+}
+
+TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false}, 300);
+}
+
+TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsAfterNeighbourClamping) {
+  // Clamping shrinks most of these crowded records' radii: about 65 of 4,000 lookups serve.
+  expect_octree_matches_brute_force(CacheGuards{false, true, false, false}, 40);
 }
 
 HemisphereSettings dense() {

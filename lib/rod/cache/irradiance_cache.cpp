@@ -7,20 +7,38 @@
 namespace rod {
 
 /// A cell of a loose octree (Ulrich 2000; Radiance's ambient tree is one too): a record
-/// lives in the deepest cell that contains its position and whose half size is at least
-/// its reach, so every record's disk lies inside its cell grown by half the cell's size
-/// on each side. A lookup visits the cells whose grown box holds the point. (Growing by
+/// lives in the deepest cell that contains its position and whose size times kLoose is at
+/// least its reach, so every record's disk lies inside its cell grown by kLoose of the
+/// cell's size on each side. A lookup visits the cells whose grown box holds the point. (Growing by
 /// the whole size, as Radiance does, puts a point in all 8 children's boxes near a
-/// cell's centre; half keeps it to about two per axis.)
+/// cell's centre; a quarter keeps it to about 1.5 per axis: see kLoose.)
+///
+/// A cell keeps, beside each record's index, what a lookup rejects most records by (its
+/// level, position and squared reach), packed and sorted by level: on the colonnade at
+/// -ab 8 a lookup scanned ~350 records, 73 % of them of deeper levels, to use ~10, and
+/// lookups took two thirds of the render's time.
 struct IrradianceCache::Node {
+  struct Entry {
+    Vec3f position;
+    /// (a R)^2 when placed: the squared distance within which the record serves. Neighbour
+    /// clamping may shrink R later, so it is an upper bound; the exact test follows.
+    float reach2;
+    std::int32_t level;
+    std::uint32_t index;  ///< into m_records
+  };
   std::array<std::int32_t, 8> child{-1, -1, -1, -1, -1, -1, -1, -1};
-  std::vector<std::uint32_t> records;
+  std::vector<Entry> records;
 };
 
 namespace {
 
 constexpr int kMaxDepth = 24;
-constexpr float kLoose = 0.5f;  // a cell's box grows by this fraction of its size
+// A cell's box grows by this fraction of its size. Smaller puts records in larger cells
+// and makes a lookup visit fewer cells but scan more records; with the records packed and
+// sorted by level, scanning is the cheaper part. Render seconds, 64 x 64 -ab 8 -aa .2,
+// one thread, medians of 3 (0.125 / 0.25 / 0.5): colonnade 3.47 / 3.55 / 4.05, corridor
+// 2.29 / 2.41 / 2.76, Cornell 2.75 / 2.83 / 3.06. 0.25: near the best everywhere.
+constexpr float kLoose = 0.25f;
 
 // ShardedSharedMutex's per-slot counters.
 constexpr std::size_t kLeakTests = 0, kLeaks = 1, kContended = 2;
@@ -177,7 +195,13 @@ void IrradianceCache::place(std::uint32_t index) {
     corner = next;
     size = half;
   }
-  nodes[node].records.push_back(index);
+  // Entries stay sorted by level, in insertion order within a level: a lookup stops at
+  // the first entry above its level (most entries, at -ab 8 on the colonnade).
+  std::vector<Node::Entry>& entries = nodes[node].records;
+  const auto at = std::upper_bound(entries.begin(), entries.end(), r.level,
+                                   [](std::int32_t level, const Node::Entry& e) { return level < e.level; });
+  const float reach_r = reach(r);
+  entries.insert(at, {r.position, reach_r * reach_r, r.level, index});
 }
 
 void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
@@ -192,14 +216,13 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
     stack[top++] = {0, m_origin, m_size};
     while (top > 0) {
       const Cell it = stack[--top];
-      for (const std::uint32_t i : nodes[it.node].records) {
-        const IrradianceRecord& r = m_records[i];
-        if (r.level > level) continue;
+      for (const Node::Entry& e : nodes[it.node].records) {
+        if (e.level > level) break;  // sorted by level
         // Cheap rejections first: outside the reach a * R_i, or facing away.
-        const Vec3f d = p - r.position;
+        const Vec3f d = p - e.position;
         const float d2 = length_squared(d);
-        const float reach = a * r.radius;
-        if (d2 >= reach * reach) continue;
+        if (d2 >= e.reach2) continue;
+        const IrradianceRecord& r = m_records[e.index];
         const float cos_n = dot(r.normal, n);
         if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
         if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
@@ -265,15 +288,15 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
       while (!stack.empty()) {
         const Cell it = stack.back();
         stack.pop_back();
-        for (const std::uint32_t i : nodes[it.node].records) {
-          if (writable && i == self) continue;
-          const IrradianceRecord& other = cache.m_records[i];
+        for (const Node::Entry& e : nodes[it.node].records) {
+          if (writable && e.index == self) continue;
+          const IrradianceRecord& other = cache.m_records[e.index];
           const float d = length(other.position - rec.position);
           if (d >= a * (rec.radius + other.radius)) continue;
           rec.radius = std::min(rec.radius, other.radius + d);
           if (writable && modify_others) {
-            IrradianceRecord& o = m_records[i];
-            o.radius = std::min(o.radius, rec.radius + d);
+            IrradianceRecord& o = m_records[e.index];
+            o.radius = std::min(o.radius, rec.radius + d);  // its entry's reach2 stays an upper bound
           }
         }
         for_each_child(nodes, it, [&](const Cell& child, const LooseBox& box) {
