@@ -36,6 +36,16 @@ std::unique_ptr<Scene> mixed_scene(test::SceneWriter& w) {
   return scene ? std::move(*scene) : nullptr;
 }
 
+/// A wide view of the room from a corner, the mirror wall in it (not through the far
+/// corner, where two walls tie).
+Expected<View> room_view() {
+  View v;
+  v.vp = {4, -4, 2};
+  v.vd = {-1, 1.1, 0.05};
+  v.vh = v.vv = 80;
+  return setup_view(v);
+}
+
 TEST(PacketIntersect, PacketsFindWhatSingleRaysFind) {
   test::SceneWriter w;
   auto scene = mixed_scene(w);
@@ -79,11 +89,7 @@ TEST(PacketIntersect, EstimateObjectsAreThoseOfARayPerPixel) {
   test::SceneWriter w;
   auto scene = mixed_scene(w);
   ASSERT_TRUE(scene);
-  View v;
-  v.vp = {4, -4, 2};
-  v.vd = {-1, 1.1, 0.05};  // not through the corner, where two walls tie
-  v.vh = v.vv = 80;
-  auto view = setup_view(v);
+  auto view = room_view();
   ASSERT_TRUE(view);
   const ImageSize size{73, 61};  // not a multiple of a packet
   EstimateSettings settings;
@@ -122,11 +128,7 @@ TEST(PacketIntersect, EstimatePictureIsRpictAb0OfItsPixels) {
   test::SceneWriter w;
   auto scene = mixed_scene(w);
   ASSERT_TRUE(scene);
-  View v;
-  v.vp = {4, -4, 2};
-  v.vd = {-1, 1.1, 0.05};
-  v.vh = v.vv = 80;
-  auto view = setup_view(v);
+  auto view = room_view();
   ASSERT_TRUE(view);
   EstimateSettings settings;  // scale 2
   auto estimate = rapid_estimate(*scene, *view, {96, 64}, settings);
