@@ -85,24 +85,34 @@ TEST(PacketIntersect, PacketsFindWhatSingleRaysFind) {
   EXPECT_GT(quadric_hits, 100);   // and the quadrics' 16-lane callbacks were exercised
 }
 
-TEST(PacketIntersect, EstimateObjectsAreThoseOfARayPerPixel) {
+/// The room and its view, for the estimate's tests.
+class PacketEstimate : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    scene = mixed_scene(w);
+    ASSERT_TRUE(scene);
+    auto ready = room_view();
+    ASSERT_TRUE(ready);
+    view = *ready;
+  }
   test::SceneWriter w;
-  auto scene = mixed_scene(w);
-  ASSERT_TRUE(scene);
-  auto view = room_view();
-  ASSERT_TRUE(view);
+  std::unique_ptr<Scene> scene;
+  View view;
+};
+
+TEST_F(PacketEstimate, ObjectsAreThoseOfARayPerPixel) {
   const ImageSize size{73, 61};  // not a multiple of a packet
   EstimateSettings settings;
   settings.scale = 1;  // every pixel's own ray, traced in packets
   settings.shade = false;
-  auto estimate = rapid_estimate(*scene, *view, size, settings);
+  auto estimate = rapid_estimate(*scene, view, size, settings);
   ASSERT_TRUE(estimate);
   int through_mirror = 0;
   for (int j = 0; j < size.y; ++j)
     for (int i = 0; i < size.x; ++i) {
       const std::size_t p = std::size_t(j) * std::size_t(size.x) + std::size_t(i);
       // One ray at a time, the mirror followed by hand.
-      const auto primary = pixel_ray(*view, size, i, j, 0.5, 0.5);
+      const auto primary = pixel_ray(view, size, i, j, 0.5, 0.5);
       ASSERT_TRUE(primary);
       Ray r{Vec3f(primary->org), Vec3f(primary->dir), 0.0f, 1e30f};
       SurfaceHit hit;
@@ -122,16 +132,11 @@ TEST(PacketIntersect, EstimateObjectsAreThoseOfARayPerPixel) {
   EXPECT_GT(through_mirror, 100);  // the mirror wall is in view
 }
 
-TEST(PacketIntersect, EstimatePictureIsRpictAb0OfItsPixels) {
+TEST_F(PacketEstimate, PictureIsRpictAb0OfItsPixels) {
   // The estimate shades its packets' hits; the renderer traces each pixel's ray itself.
   // At an even image size the estimate's rays are the renderer's pixel centres.
-  test::SceneWriter w;
-  auto scene = mixed_scene(w);
-  ASSERT_TRUE(scene);
-  auto view = room_view();
-  ASSERT_TRUE(view);
   EstimateSettings settings;  // scale 2
-  auto estimate = rapid_estimate(*scene, *view, {96, 64}, settings);
+  auto estimate = rapid_estimate(*scene, view, {96, 64}, settings);
   ASSERT_TRUE(estimate);
   RenderSettings render;
   render.method = Method::ic;
@@ -144,7 +149,7 @@ TEST(PacketIntersect, EstimatePictureIsRpictAb0OfItsPixels) {
   IrradianceCache cache(scene->bounds_min(), scene->bounds_max(), cache_settings_for(*scene, render.ic));
   render.cache = &cache;
   RenderStats stats;
-  auto image = render_image(*scene, *view, {48, 32}, render, stats);
+  auto image = render_image(*scene, view, {48, 32}, render, stats);
   ASSERT_TRUE(image);
   ASSERT_EQ(estimate->image.rgb.size(), image->rgb.size());
   double sum = 0;
