@@ -24,19 +24,19 @@ Expected<float> parse_exposure(const std::string& s) {
 std::string ambient_settings_text_impl(const IcSettings& ic) {
   return fmt::format(
       "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -st {} "
-      "-lr {} -lw {} guards {}{}{}{} records {}",
+      "-lr {} -lw {} guards {}{}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling,
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
-      ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-",
+      ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
       ic.records == RecordModel::ward ? "ward" : "hessian");
 }
 
-/// --ic-guards: "all", "none" or a comma list of behind, neighbour, gradient, leak.
+/// --ic-guards: "all", "none" or a comma list of behind, neighbour, gradient, leak, near.
 Expected<CacheGuards> parse_guards(const std::string& text) {
-  CacheGuards g{false, false, false, false};
+  CacheGuards g{false, false, false, false, false};
   if (text == "all") return CacheGuards{};
   if (text == "none") return g;
   std::size_t start = 0;
@@ -47,9 +47,10 @@ Expected<CacheGuards> parse_guards(const std::string& text) {
     else if (word == "neighbour" || word == "neighbor") g.neighbour_clamp = true;
     else if (word == "gradient") g.gradient_limit = true;
     else if (word == "leak") g.leak = true;
+    else if (word == "near") g.near_occluder = true;
     else
       return fail(ErrorCode::invalid_input, "--ic-guards: \"" + word +
-                                                "\" is not one of all, none, behind, neighbour, gradient, leak");
+                                                "\" is not one of all, none, behind, neighbour, gradient, leak, near");
     start = end + 1;
   }
   return g;
@@ -110,8 +111,8 @@ void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
   app.add_flag("--ic-deterministic", o.deterministic,
                "ic: the same image for any thread count (overture pass, tile-local records)");
   app.add_option("--ic-guards", o.guards_text,
-                 "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak")
-      ->default_val("behind,leak,gradient");
+                 "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak,near")
+      ->default_val("behind,leak,gradient,near");
   app.add_option("--ic-records", o.records_text,
                  "ic records: hessian (radius where the value's second-order change reaches -aa^2, "
                  "as Radiance 5) or ward (harmonic mean distance, Ward & Heckbert gradients)")

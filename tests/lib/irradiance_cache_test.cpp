@@ -92,7 +92,7 @@ TEST(IrradianceCache, DeeperLevelsServeOnlyDeeperLookups) {
 
 TEST(IrradianceCache, WeightsAverageTwoRecords) {
   // Equal distances from both: equal weights, the mean of the values.
-  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings(CacheGuards{true, false, true, true}));
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings(CacheGuards{true, false, true, true, false}));
   cache.insert(record({-0.05f, 0, 0}, kUp, 1, 1));
   cache.insert(record({0.05f, 0, 0}, kUp, 3, 1));
   Rgb v;
@@ -169,7 +169,7 @@ TEST(IrradianceCache, ParentIsReadNotWritten) {
 }
 
 TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
-  IrradianceCache cache({-10, -10, -10}, {10, 10, 10}, settings(CacheGuards{true, false, true, true}));
+  IrradianceCache cache({-10, -10, -10}, {10, 10, 10}, settings(CacheGuards{true, false, true, true, false}));
   constexpr int kThreads = 4, kEach = 2000;
   std::vector<std::thread> threads;
   std::atomic<int> misses_of_own{0};
@@ -240,12 +240,12 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
-  expect_octree_matches_brute_force(CacheGuards{false, false, false, false}, 300);
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false}, 300);
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsAfterNeighbourClamping) {
   // Clamping shrinks most of these crowded records' radii: about 65 of 4,000 lookups serve.
-  expect_octree_matches_brute_force(CacheGuards{false, true, false, false}, 40);
+  expect_octree_matches_brute_force(CacheGuards{false, true, false, false, false}, 40);
 }
 
 HemisphereSettings dense() {
@@ -253,6 +253,36 @@ HemisphereSettings dense() {
   h.divisions = 4096;
   h.super_samples = 0;
   return h;
+}
+
+TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
+  // A floor point 2 cm from a wall (the plane x = 0.02) that a shadow's edge crosses
+  // right beside it, as at the colonnade's plinths, with -ar's minimum radius 2 m: the
+  // minimum would give a reach of 0.4 m at -aa .2, along the wall's foot across the edge.
+  // The record's own (Hessian) radius is centimetres; with the guard the reach is the
+  // nearest hit's distance: a near-horizontal sample meets the wall just beyond 2 cm.
+  const float wall = 0.02f;
+  auto trace = [&](const Vec3f& dir, SampleHit& h) {
+    if (dir.x <= 0) return Rgb(0.5f);  // the sky
+    h.distance = wall / dir.x;
+    h.normal = {-1, 0, 0};
+    return Rgb(dir.y > 0 ? 5.0f : 0.1f);  // a shadow's edge on the wall, straight across from the point
+  };
+  CacheSettings cs = settings(CacheGuards{true, false, true, true, true});
+  cs.min_radius = 2;
+  cs.max_radius = 50;
+  Sampler s(4, 0, 0, 0);
+  const auto near = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, trace);
+  ASSERT_TRUE(near.ok);
+  EXPECT_GE(near.record.radius * cs.accuracy, wall * (1 - 1e-5f));
+  EXPECT_LT(near.record.radius * cs.accuracy, 1.25f * wall);
+  // Without the guard, and at level 1 with it, the minimum radius holds.
+  CacheSettings off = cs;
+  off.guards.near_occluder = false;
+  Sampler s2(4, 0, 0, 0);
+  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), off, s2, trace).record.radius, 2.0f);
+  Sampler s3(4, 0, 0, 0);
+  EXPECT_GE(sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), cs, s3, trace).record.radius, 2.0f);
 }
 
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {
@@ -297,7 +327,7 @@ TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   Sampler s(9, 0, 0, 0);
   HemisphereSettings h = dense();
   h.divisions = 16384;
-  const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, settings(CacheGuards{true, false, false, true}), s, trace);
+  const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, settings(CacheGuards{true, false, false, true, false}), s, trace);
   ASSERT_TRUE(r.ok);
   const double e0 = test::lambert_polygon_irradiance(square, {0, 0, 0}, {0, 0, 1}, 1);
   EXPECT_NEAR(r.record.value.r * kPi, e0, 0.01 * e0);
@@ -313,7 +343,7 @@ TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   // strata's walls; the square's side edges cross them obliquely, and the estimate
   // converges (M -> infinity) to 1.73 against the true 1.48 here: +17%, measured with
   // 1024 to 262144 divisions. The bound says "right direction, within that error".
-  CacheSettings ward = settings(CacheGuards{true, false, false, true});
+  CacheSettings ward = settings(CacheGuards{true, false, false, true, false});
   ward.model = RecordModel::ward;
   Sampler s2(9, 0, 0, 0);
   const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, ward, s2, trace);
@@ -419,7 +449,7 @@ TEST(HemisphereSampler, HessianOfASmallSphereOverhead) {
   Sampler s(11, 0, 0, 0);
   HemisphereSettings hs = dense();
   hs.divisions = 65536;
-  CacheSettings cs = settings(CacheGuards{true, false, false, true});
+  CacheSettings cs = settings(CacheGuards{true, false, false, true, false});
   const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s, trace);
   ASSERT_TRUE(r.ok);
   EXPECT_NEAR(r.record.value.g, rho * rho / (h * h), 0.02 * rho * rho / (h * h));
@@ -449,7 +479,7 @@ TEST(HemisphereSampler, HessianVanishesWhereIrradianceIsConstant) {
   };
   for (const bool is_sphere : {false, true}) {
     Sampler s(13, 0, 0, 0);
-    CacheSettings cs = settings(CacheGuards{true, false, false, true});
+    CacheSettings cs = settings(CacheGuards{true, false, false, true, false});
     const auto r = is_sphere ? sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, sphere)
                              : sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, ceiling);
     ASSERT_TRUE(r.ok);

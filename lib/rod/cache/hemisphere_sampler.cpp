@@ -245,7 +245,18 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
   if (cache.guards.gradient_limit && g * radius > 1) radius = 1 / g;
-  radius = std::max(radius, cache.min_radius);
+  // -ar's minimum radius keeps records from crowding. But where a wall stands closer than
+  // the minimum reach, the irradiance changes on the scale of that distance (a sunlit
+  // plinth 1.7 cm away on the colonnade, a record inflated to reach 31 cm at -aa .1 and
+  // light the floor at its foot 2-4x too bright). At level 0, at most one record per
+  // primary sample, the reach may stop at the nearest hit instead.
+  float lower = cache.min_radius;
+  if (cache.guards.near_occluder && level == 0 && cache.accuracy > 0) {
+    float nearest = std::numeric_limits<float>::infinity();
+    for (const Stratum& st : strata) nearest = std::min(nearest, st.min_distance);
+    if (std::isfinite(nearest) && nearest > 0) lower = std::min(lower, nearest / cache.accuracy);
+  }
+  radius = std::max(radius, lower);
   radius /= std::sqrt(std::max(weight, 1e-6f));
   radius = std::min(radius, cache.max_radius);
   rec.radius = radius;

@@ -31,6 +31,10 @@ struct CacheGuards {
   /// A record flagged in the direction of the shading point (a hemisphere sample hit
   /// a wall inside its reach) is used only if a test ray between them is not blocked.
   bool leak = true;
+  /// A level-0 record nearer to an occluder than -aa times -ar's minimum radius may be
+  /// smaller than that minimum: down to its nearest hemisphere hit over -aa, so that its
+  /// reach stops at the occluder (RoD's own; Radiance always clamps to the minimum).
+  bool near_occluder = true;
 };
 
 /// How a new record's radius and translational gradient are made (hemisphere_sampler.h).
