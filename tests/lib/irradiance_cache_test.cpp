@@ -257,11 +257,11 @@ HemisphereSettings dense() {
 
 TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   // A floor point 2 cm from a wall (the plane x = 0.02) that a shadow's edge crosses
-  // right beside it, as at the colonnade's plinths, with -ar's minimum radius 2 m: the
-  // minimum would give a reach of 0.4 m at -aa .2, along the wall's foot across the edge.
-  // The record's own (Hessian) radius is centimetres; with the guard the reach is the
-  // nearest hit's distance: a near-horizontal sample meets the wall just beyond 2 cm.
-  const float wall = 0.02f;
+  // right beside it, as at the colonnade's plinths, with -ar's minimum radius 0.2 m: the
+  // minimum would give a reach of 4 cm at -aa .2, along the wall's foot across the edge.
+  // The record's own (Hessian) radius is smaller; with the guard the reach is the nearest
+  // hit's distance: a near-horizontal sample meets the wall just beyond 2 cm.
+  float wall = 0.02f;
   auto trace = [&](const Vec3f& dir, SampleHit& h) {
     if (dir.x <= 0) return Rgb(0.5f);  // the sky
     h.distance = wall / dir.x;
@@ -269,8 +269,8 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
     return Rgb(dir.y > 0 ? 5.0f : 0.1f);  // a shadow's edge on the wall, straight across from the point
   };
   CacheSettings cs = settings(CacheGuards{true, false, true, true, true});
-  cs.min_radius = 2;
-  cs.max_radius = 50;
+  cs.min_radius = 0.2f;
+  cs.max_radius = 5;
   Sampler s(4, 0, 0, 0);
   const auto near = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, trace);
   ASSERT_TRUE(near.ok);
@@ -280,9 +280,14 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   CacheSettings off = cs;
   off.guards.near_occluder = false;
   Sampler s2(4, 0, 0, 0);
-  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), off, s2, trace).record.radius, 2.0f);
+  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), off, s2, trace).record.radius, 0.2f);
   Sampler s3(4, 0, 0, 0);
-  EXPECT_GE(sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), cs, s3, trace).record.radius, 2.0f);
+  EXPECT_GE(sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), cs, s3, trace).record.radius, 0.2f);
+  // A wall 2 mm away: the reach would be 2 mm, but the radius stops at a quarter of the
+  // minimum (0.05 m, a reach of 1 cm).
+  wall = 0.002f;
+  Sampler s4(4, 0, 0, 0);
+  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s4, trace).record.radius, 0.05f);
 }
 
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {

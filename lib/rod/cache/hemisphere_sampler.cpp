@@ -249,12 +249,18 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   // the minimum reach, the irradiance changes on the scale of that distance (a sunlit
   // plinth 1.7 cm away on the colonnade, a record inflated to reach 31 cm at -aa .1 and
   // light the floor at its foot 2-4x too bright). At level 0, at most one record per
-  // primary sample, the reach may stop at the nearest hit instead.
+  // primary sample, the reach may stop at the nearest hit instead, down to a quarter of
+  // the minimum radius: as if -ar were 4x larger there. Colonnade, 64 x 64 -ab 8, relMSE
+  // (no guard / quarter / unbounded): -aa .2 0.0149 / 0.0098 / 0.0101, -aa .1 0.0178 /
+  // 0.0087 / 0.0085; but a warm 500 x 500 -ab 2 cache took 5.8 / 8.2 / 12.7 s and a frame
+  // from it 1.98 / 2.08 / 2.74 s, unbounded records crowding every column's foot.
+  constexpr float kNearestRefinement = 4;
   float lower = cache.min_radius;
   if (cache.guards.near_occluder && level == 0 && cache.accuracy > 0) {
     float nearest = std::numeric_limits<float>::infinity();
     for (const Stratum& st : strata) nearest = std::min(nearest, st.min_distance);
-    if (std::isfinite(nearest) && nearest > 0) lower = std::min(lower, nearest / cache.accuracy);
+    if (std::isfinite(nearest) && nearest > 0)
+      lower = std::max(cache.min_radius / kNearestRefinement, std::min(lower, nearest / cache.accuracy));
   }
   radius = std::max(radius, lower);
   radius /= std::sqrt(std::max(weight, 1e-6f));

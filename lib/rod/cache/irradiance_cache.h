@@ -33,7 +33,8 @@ struct CacheGuards {
   bool leak = true;
   /// A level-0 record nearer to an occluder than -aa times -ar's minimum radius may be
   /// smaller than that minimum: down to its nearest hemisphere hit over -aa, so that its
-  /// reach stops at the occluder (RoD's own; Radiance always clamps to the minimum).
+  /// reach stops at the occluder, but not below a quarter of the minimum (RoD's own;
+  /// Radiance always clamps to the minimum).
   bool near_occluder = true;
 };
 
