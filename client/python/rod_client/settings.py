@@ -39,6 +39,7 @@ _IC_DEFAULTS = dict(
     guard_neighbour=False,
     guard_gradient=True,
     guard_leak=True,
+    guard_near=True,
     ward_records=False,       # hessian records
 )
 _GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE)
