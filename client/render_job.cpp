@@ -24,19 +24,21 @@ Expected<float> parse_exposure(const std::string& s) {
 std::string ambient_settings_text_impl(const IcSettings& ic) {
   return fmt::format(
       "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -st {} "
-      "-lr {} -lw {} guards {}{}{}{}{} records {}",
+      "-lr {} -lw {} guards {}{}{}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling,
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
       ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
+      ic.guards.occlusion_gradient ? "c" : "",
       ic.records == RecordModel::ward ? "ward" : "hessian");
 }
 
-/// --ic-guards: "all", "none" or a comma list of behind, neighbour, gradient, leak, near.
+/// --ic-guards: "all", "none" or a comma list of behind, neighbour, gradient, leak, near,
+/// occlusion.
 Expected<CacheGuards> parse_guards(const std::string& text) {
-  CacheGuards g{false, false, false, false, false};
+  CacheGuards g{false, false, false, false, false, false};
   if (text == "all") return CacheGuards{};
   if (text == "none") return g;
   std::size_t start = 0;
@@ -48,9 +50,11 @@ Expected<CacheGuards> parse_guards(const std::string& text) {
     else if (word == "gradient") g.gradient_limit = true;
     else if (word == "leak") g.leak = true;
     else if (word == "near") g.near_occluder = true;
+    else if (word == "occlusion") g.occlusion_gradient = true;
     else
-      return fail(ErrorCode::invalid_input, "--ic-guards: \"" + word +
-                                                "\" is not one of all, none, behind, neighbour, gradient, leak, near");
+      return fail(ErrorCode::invalid_input,
+                  "--ic-guards: \"" + word +
+                      "\" is not one of all, none, behind, neighbour, gradient, leak, near, occlusion");
     start = end + 1;
   }
   return g;
@@ -111,7 +115,7 @@ void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
   app.add_flag("--ic-deterministic", o.deterministic,
                "ic: the same image for any thread count (overture pass, tile-local records)");
   app.add_option("--ic-guards", o.guards_text,
-                 "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak,near")
+                 "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak,near,occlusion")
       ->default_val("behind,leak,gradient,near");
   app.add_option("--ic-records", o.records_text,
                  "ic records: hessian (radius where the value's second-order change reaches -aa^2, "

@@ -87,7 +87,8 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   ic.direct = DirectSettings{a.direct_threshold(), a.direct_certainty(), a.direct_jitter(), a.direct_sampling()};
   ic.specular_threshold = a.specular_threshold();
   ic.limits = r.path;
-  ic.guards = CacheGuards{a.guard_behind(), a.guard_neighbour(), a.guard_gradient(), a.guard_leak(), a.guard_near()};
+  ic.guards = CacheGuards{a.guard_behind(), a.guard_neighbour(), a.guard_gradient(), a.guard_leak(), a.guard_near(),
+                          a.guard_occlusion()};
   ic.records = a.ward_records() ? RecordModel::ward : RecordModel::hessian;
 
   const v1::GuidanceSettings& g = m.guidance();
@@ -183,6 +184,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   a->set_guard_gradient(ic.guards.gradient_limit);
   a->set_guard_leak(ic.guards.leak);
   a->set_guard_near(ic.guards.near_occluder);
+  a->set_guard_occlusion(ic.guards.occlusion_gradient);
   a->set_ward_records(ic.records == RecordModel::ward);
   const GuidanceSettings& gs = s.guidance;
   v1::GuidanceSettings* g = m.mutable_guidance();

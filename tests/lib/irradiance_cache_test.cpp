@@ -92,7 +92,7 @@ TEST(IrradianceCache, DeeperLevelsServeOnlyDeeperLookups) {
 
 TEST(IrradianceCache, WeightsAverageTwoRecords) {
   // Equal distances from both: equal weights, the mean of the values.
-  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings(CacheGuards{true, false, true, true, false}));
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings(CacheGuards{true, false, true, true, false, false}));
   cache.insert(record({-0.05f, 0, 0}, kUp, 1, 1));
   cache.insert(record({0.05f, 0, 0}, kUp, 3, 1));
   Rgb v;
@@ -169,7 +169,7 @@ TEST(IrradianceCache, ParentIsReadNotWritten) {
 }
 
 TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
-  IrradianceCache cache({-10, -10, -10}, {10, 10, 10}, settings(CacheGuards{true, false, true, true, false}));
+  IrradianceCache cache({-10, -10, -10}, {10, 10, 10}, settings(CacheGuards{true, false, true, true, false, false}));
   constexpr int kThreads = 4, kEach = 2000;
   std::vector<std::thread> threads;
   std::atomic<int> misses_of_own{0};
@@ -240,12 +240,12 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
-  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false}, 300);
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 300);
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsAfterNeighbourClamping) {
   // Clamping shrinks most of these crowded records' radii: about 65 of 4,000 lookups serve.
-  expect_octree_matches_brute_force(CacheGuards{false, true, false, false, false}, 40);
+  expect_octree_matches_brute_force(CacheGuards{false, true, false, false, false, false}, 40);
 }
 
 HemisphereSettings dense() {
@@ -268,7 +268,7 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
     h.normal = {-1, 0, 0};
     return Rgb(dir.y > 0 ? 5.0f : 0.1f);  // a shadow's edge on the wall, straight across from the point
   };
-  CacheSettings cs = settings(CacheGuards{true, false, true, true, true});
+  CacheSettings cs = settings(CacheGuards{true, false, true, true, true, false});
   cs.min_radius = 0.2f;
   cs.max_radius = 5;
   Sampler s(4, 0, 0, 0);
@@ -288,6 +288,36 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   wall = 0.002f;
   Sampler s4(4, 0, 0, 0);
   EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s4, trace).record.radius, 0.05f);
+}
+
+TEST(HemisphereSampler, OcclusionGuardLimitsTheRadiusByWardAndHeckbertsGradient) {
+  // A floor point in a slot: a dark shelf 5 cm up covers x < 0.1, the bright sky beyond.
+  // Moving towards the mouth uncovers sky fast; Ward & Heckbert's gradient (the ward
+  // records' own) sees it, the hessian records' patch gradient much less.
+  auto trace = [](const Vec3f& dir, SampleHit& h) {
+    const float t = 0.05f / std::max(dir.z, 1e-6f);
+    if (dir.x * t < 0.1f) {
+      h.distance = t;
+      h.normal = {0, 0, -1};
+      return Rgb(0.05f);
+    }
+    return Rgb(1.0f);
+  };
+  CacheSettings cs = settings(CacheGuards{true, false, true, true, false, false});
+  cs.min_radius = 1e-3f;
+  CacheSettings ward = cs;
+  ward.model = RecordModel::ward;
+  CacheSettings occlusion = cs;
+  occlusion.guards.occlusion_gradient = true;
+  Sampler s1(5, 0, 0, 0), s2(5, 0, 0, 0), s3(5, 0, 0, 0);
+  const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), ward, s1, trace);
+  const auto plain = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, trace);
+  const auto guarded = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), occlusion, s3, trace);
+  ASSERT_TRUE(w.ok && plain.ok && guarded.ok);
+  const float g_ward = length(w.record.trans_gradient);
+  ASSERT_GT(g_ward, 0);
+  EXPECT_GT(plain.record.radius * g_ward, 1.5f);     // without the guard: past the slot's mouth
+  EXPECT_LE(guarded.record.radius * g_ward, 1.001f);  // with it: within 1 / |gradient|
 }
 
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {
@@ -332,7 +362,7 @@ TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   Sampler s(9, 0, 0, 0);
   HemisphereSettings h = dense();
   h.divisions = 16384;
-  const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, settings(CacheGuards{true, false, false, true, false}), s, trace);
+  const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, settings(CacheGuards{true, false, false, true, false, false}), s, trace);
   ASSERT_TRUE(r.ok);
   const double e0 = test::lambert_polygon_irradiance(square, {0, 0, 0}, {0, 0, 1}, 1);
   EXPECT_NEAR(r.record.value.r * kPi, e0, 0.01 * e0);
@@ -348,7 +378,7 @@ TEST(HemisphereSampler, TranslationalGradientMatchesLambertFiniteDifference) {
   // strata's walls; the square's side edges cross them obliquely, and the estimate
   // converges (M -> infinity) to 1.73 against the true 1.48 here: +17%, measured with
   // 1024 to 262144 divisions. The bound says "right direction, within that error".
-  CacheSettings ward = settings(CacheGuards{true, false, false, true, false});
+  CacheSettings ward = settings(CacheGuards{true, false, false, true, false, false});
   ward.model = RecordModel::ward;
   Sampler s2(9, 0, 0, 0);
   const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, h, ward, s2, trace);
@@ -454,7 +484,7 @@ TEST(HemisphereSampler, HessianOfASmallSphereOverhead) {
   Sampler s(11, 0, 0, 0);
   HemisphereSettings hs = dense();
   hs.divisions = 65536;
-  CacheSettings cs = settings(CacheGuards{true, false, false, true, false});
+  CacheSettings cs = settings(CacheGuards{true, false, false, true, false, false});
   const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s, trace);
   ASSERT_TRUE(r.ok);
   EXPECT_NEAR(r.record.value.g, rho * rho / (h * h), 0.02 * rho * rho / (h * h));
@@ -484,7 +514,7 @@ TEST(HemisphereSampler, HessianVanishesWhereIrradianceIsConstant) {
   };
   for (const bool is_sphere : {false, true}) {
     Sampler s(13, 0, 0, 0);
-    CacheSettings cs = settings(CacheGuards{true, false, false, true, false});
+    CacheSettings cs = settings(CacheGuards{true, false, false, true, false, false});
     const auto r = is_sphere ? sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, sphere)
                              : sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, ceiling);
     ASSERT_TRUE(r.ok);

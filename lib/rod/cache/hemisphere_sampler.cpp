@@ -230,9 +230,13 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   rec.normal = n;
   rec.value = value;
   rec.level = std::uint8_t(std::clamp(level, 0, 255));
+  // Ward & Heckbert's translational gradient sees what an occluder's edge uncovers as the
+  // point moves (the light in a slot under a cabinet); the patch gradient does not.
+  float occlusion_gradient = 0;
   if (e_total > 0) {
     rec.rot_gradient = rot / e_total;
     rec.trans_gradient = trans / e_total;
+    occlusion_gradient = length(rec.trans_gradient);
     if (cache.model == RecordModel::hessian) {
       // The patches' first derivative, relative (value = E / pi, the same units).
       const float k = 1 / (float(strata.size()) * b_value);
@@ -244,7 +248,12 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   float radius = cache.model == RecordModel::hessian ? result.radius_hessian : harmonic;
   if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
-  if (cache.guards.gradient_limit && g * radius > 1) radius = 1 / g;
+  // With the occlusion guard the limit takes the larger of the stored gradient and Ward &
+  // Heckbert's (as Radiance's Hessian records see occluders' edges): with the patch
+  // gradient alone, records in the corner scene's gaps were 3-4x Radiance's and lit them
+  // 2x too bright.
+  const float g_limit = cache.guards.occlusion_gradient ? std::max(g, occlusion_gradient) : g;
+  if (cache.guards.gradient_limit && g_limit * radius > 1) radius = 1 / g_limit;
   // -ar's minimum radius keeps records from crowding. But where a wall stands closer than
   // the minimum reach, the irradiance changes on the scale of that distance (a sunlit
   // plinth 1.7 cm away on the colonnade, a record inflated to reach 31 cm at -aa .1 and
