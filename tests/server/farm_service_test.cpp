@@ -3,17 +3,17 @@
 // lease expiry, duplicates of slow tiles, tile failures, cancellation, the centralised
 // cache hub, and a restart on the same store that keeps every committed tile.
 #include <gtest/gtest.h>
+#include <grpcpp/generic/generic_stub.h>
 
 #include <atomic>
 #include <cstring>
-
-#include "farm_test_support.h"
-#include <nlohmann/json.hpp>
-
-#include "rod/cache/record_io.h"
 #include <fstream>
 #include <set>
 
+#include <nlohmann/json.hpp>
+
+#include "farm_test_support.h"
+#include "rod/cache/record_io.h"
 #include "rod/image/image_io.h"
 #include "rod/render/renderer.h"
 #include "rod/scene/scene.h"
@@ -630,11 +630,6 @@ TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
   EXPECT_EQ(differ, 0u) << "values that differ from the local render";
 }
 
-}  // namespace
-}  // namespace rod::test
-
-namespace rod::test {
-namespace {
 
 /// Two real workers on an ic job: each one's records reach the other, through the
 /// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.
@@ -697,11 +692,6 @@ TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
   run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED);
 }
 
-}  // namespace
-}  // namespace rod::test
-
-namespace rod::test {
-namespace {
 
 TEST(FarmService, TlsWithTokenServesOnlyClientsThatTrustItsCertificate) {
   const auto dir = test_dir();
@@ -744,13 +734,6 @@ TEST(FarmService, TlsWithTokenServesOnlyClientsThatTrustItsCertificate) {
   EXPECT_FALSE(farm::make_channel(missing_ca));
 }
 
-}  // namespace
-}  // namespace rod::test
-
-#include <grpcpp/generic/generic_stub.h>
-
-namespace rod::test {
-namespace {
 
 TEST(FarmService, WatchStreamsStateTilesAndFramesToTheEnd) {
   InProcessFarm farm(test_dir());
@@ -850,11 +833,6 @@ TEST(FarmService, HealthCheckingAnswersServing) {
   }
 }
 
-}  // namespace
-}  // namespace rod::test
-
-namespace rod::test {
-namespace {
 
 TEST(FarmService, AWorkerThatForgotTheJobIsNotCountedAsFailing) {
   server::SchedulerOptions options;
