@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 namespace rod {
 
@@ -14,21 +15,64 @@ namespace rod {
 /// cell's centre; a quarter keeps it to about 1.5 per axis: see kLoose.)
 ///
 /// A cell keeps, beside each record's index, what a lookup rejects most records by (its
-/// level, position and squared reach), packed and sorted by level: on the colonnade at
-/// -ab 8 a lookup scanned ~350 records, 73 % of them of deeper levels, to use ~10, and
-/// lookups took two thirds of the render's time.
+/// level, position and squared reach), sorted by level: on the colonnade at -ab 8 a lookup
+/// scanned ~350 records, 73 % of them of deeper levels, to use ~10, and lookups took two
+/// thirds of the render's time. They are stored a block of kLanes at a time, each field
+/// of a block contiguous, so that a lookup tests a block's distances in one pass that the
+/// compiler vectorises: on the corner scene a lookup still scans ~84 entries to use ~3.
 struct IrradianceCache::Node {
-  struct Entry {
-    Vec3f position;
+  // GCC's and Clang's vector extension (on every target, SSE2's registers on x86-64):
+  // with plain arrays GCC 12 does not vectorise the test.
+  static constexpr int kLanes = 4;
+  using Floats = float __attribute__((vector_size(4 * kLanes)));
+  using Ints = std::int32_t __attribute__((vector_size(4 * kLanes)));
+  struct Block {
+    Floats x, y, z;
     /// (a R)^2 when placed: the squared distance within which the record serves. Neighbour
-    /// clamping may shrink R later, so it is an upper bound; the exact test follows.
-    float reach2;
-    std::int32_t level;
-    std::uint32_t index;  ///< into m_records
+    /// clamping may shrink R later, so it is an upper bound; the exact test follows. An
+    /// empty lane has -1, which no distance is below.
+    Floats reach2;
+    /// An empty lane has the largest level, so that it sorts last.
+    Ints level;
+    std::array<std::uint32_t, kLanes> index;  ///< into m_records
   };
   std::array<std::int32_t, 8> child{-1, -1, -1, -1, -1, -1, -1, -1};
-  std::vector<Entry> records;
+  std::vector<Block> blocks;
+  std::uint32_t count = 0;
+
+  /// Inserts an entry after every entry of its level or lower, before the deeper ones.
+  void insert(const Vec3f& position, float reach2, std::int32_t level, std::uint32_t index);
+  /// Calls visit(index) for every entry.
+  template <class Visit>
+  void for_each(Visit&& visit) const {
+    for (std::uint32_t k = 0; k < count; ++k) visit(blocks[k / kLanes].index[k % kLanes]);
+  }
 };
+
+void IrradianceCache::Node::insert(const Vec3f& position, float reach2_r, std::int32_t level_r,
+                                   std::uint32_t index_r) {
+  if (count % kLanes == 0) {
+    Block empty{};
+    empty.reach2 = empty.reach2 - 1;
+    empty.level = empty.level + std::numeric_limits<std::int32_t>::max();
+    blocks.push_back(empty);
+  }
+  // Shift the deeper entries up by one lane, from the end, and put the new one in the gap.
+  std::uint32_t k = count++;
+  for (; k > 0; --k) {
+    const Block& from = blocks[(k - 1) / kLanes];
+    const std::uint32_t f = (k - 1) % kLanes;
+    if (from.level[f] <= level_r) break;
+    Block& to = blocks[k / kLanes];
+    const std::uint32_t t = k % kLanes;
+    to.x[t] = from.x[f], to.y[t] = from.y[f], to.z[t] = from.z[f];
+    to.reach2[t] = from.reach2[f], to.level[t] = from.level[f], to.index[t] = from.index[f];
+  }
+  Block& b = blocks[k / kLanes];
+  const std::uint32_t l = k % kLanes;
+  b.x[l] = position.x, b.y[l] = position.y, b.z[l] = position.z;
+  b.reach2[l] = reach2_r, b.level[l] = level_r, b.index[l] = index_r;
+}
 
 namespace {
 
@@ -197,60 +241,69 @@ void IrradianceCache::place(std::uint32_t index) {
   }
   // Entries stay sorted by level, in insertion order within a level: a lookup stops at
   // the first entry above its level (most entries, at -ab 8 on the colonnade).
-  std::vector<Node::Entry>& entries = nodes[node].records;
-  const auto at = std::upper_bound(entries.begin(), entries.end(), r.level,
-                                   [](std::int32_t level, const Node::Entry& e) { return level < e.level; });
   const float reach_r = reach(r);
-  entries.insert(at, {r.position, reach_r * reach_r, r.level, index});
+  nodes[node].insert(r.position, reach_r * reach_r, r.level, index);
 }
 
 void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
                              const SegmentBlocked& blocked, Sums& sums) const {
   const float a = m_settings.accuracy;
   const float behind_tolerance = m_settings.min_radius * a;
-  Cell stack[8 * kMaxDepth + 8];
+  // Left uninitialised (assigning a slot's member starts its life): zeroing the 4 kB of
+  // a Cell array, whose corners have default values, was a tenth of a lookup's time.
+  union Slot {
+    Slot() {}
+    Cell cell;
+  };
+  Slot stack[8 * kMaxDepth + 8];
   for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
     if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) continue;
     const std::vector<Node>& nodes = m_trees[bin];
     int top = 0;
-    stack[top++] = {0, m_origin, m_size};
+    stack[top++].cell = {0, m_origin, m_size};
     while (top > 0) {
-      const Cell it = stack[--top];
-      for (const Node::Entry& e : nodes[it.node].records) {
-        if (e.level > level) break;  // sorted by level
-        // Cheap rejections first: outside the reach a * R_i, or facing away.
-        const Vec3f d = p - e.position;
-        const float d2 = length_squared(d);
-        if (d2 >= e.reach2) continue;
-        const IrradianceRecord& r = m_records[e.index];
-        const float cos_n = dot(r.normal, n);
-        if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
-        if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
-        // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
-        const float error = std::sqrt(d2) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
-        if (error >= a) continue;
-        if (m_settings.guards.leak && r.corral != 0 && blocked &&
-            (r.corral >> sector_of(r, d) & 1u)) {
-          m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
-          const float lift = 0.05f * r.radius * a;
-          if (blocked(p + n * lift, r.position + r.normal * lift)) {
-            m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
-            continue;
+      const Cell it = stack[--top].cell;
+      for (const Node::Block& b : nodes[it.node].blocks) {
+        // Cheap rejections first, a block at a time: outside the reach a * R_i, or deeper.
+        const Node::Floats dx = p.x - b.x, dy = p.y - b.y, dz = p.z - b.z;
+        const Node::Floats d2 = dx * dx + dy * dy + dz * dz;
+        const Node::Ints near = (d2 < b.reach2) & (b.level <= level);
+        bool any = false;
+        for (int l = 0; l < Node::kLanes; ++l) any |= near[l] != 0;
+        for (int l = 0; any && l < Node::kLanes; ++l) {
+          if (!near[l]) continue;
+          const IrradianceRecord& r = m_records[b.index[l]];
+          const Vec3f d = p - r.position;
+          const float cos_n = dot(r.normal, n);
+          if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
+          if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
+          // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
+          const float error = std::sqrt(d2[l]) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
+          if (error >= a) continue;
+          if (m_settings.guards.leak && r.corral != 0 && blocked &&
+              (r.corral >> sector_of(r, d) & 1u)) {
+            m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
+            const float lift = 0.05f * r.radius * a;
+            if (blocked(p + n * lift, r.position + r.normal * lift)) {
+              m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
+              continue;
+            }
           }
+          // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
+          // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
+          const float w = 1 / std::max(error, 1e-4f) - 1 / a;
+          float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
+          f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
+          sums.value += r.value * (f * w);
+          sums.weight += w;
         }
-        // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
-        // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
-        const float w = 1 / std::max(error, 1e-4f) - 1 / a;
-        float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
-        f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
-        sums.value += r.value * (f * w);
-        sums.weight += w;
+        if (b.level[Node::kLanes - 1] > level) break;  // sorted by level
       }
       for_each_child(nodes, it, [&](const Cell& child, const LooseBox& box) {
         if (p.x < box.lo.x || p.x > box.hi.x || p.y < box.lo.y || p.y > box.hi.y ||
             p.z < box.lo.z || p.z > box.hi.z)
           return;
-        stack[top++] = child;
+        stack[top++].cell = child;
       });
     }
   }
@@ -288,17 +341,17 @@ void IrradianceCache::clamp_neighbours(IrradianceRecord& rec, std::uint32_t self
       while (!stack.empty()) {
         const Cell it = stack.back();
         stack.pop_back();
-        for (const Node::Entry& e : nodes[it.node].records) {
-          if (writable && e.index == self) continue;
-          const IrradianceRecord& other = cache.m_records[e.index];
+        nodes[it.node].for_each([&](std::uint32_t index) {
+          if (writable && index == self) return;
+          const IrradianceRecord& other = cache.m_records[index];
           const float d = length(other.position - rec.position);
-          if (d >= a * (rec.radius + other.radius)) continue;
+          if (d >= a * (rec.radius + other.radius)) return;
           rec.radius = std::min(rec.radius, other.radius + d);
           if (writable && modify_others) {
-            IrradianceRecord& o = m_records[e.index];
+            IrradianceRecord& o = m_records[index];
             o.radius = std::min(o.radius, rec.radius + d);  // its entry's reach2 stays an upper bound
           }
-        }
+        });
         for_each_child(nodes, it, [&](const Cell& child, const LooseBox& box) {
           const Vec3f q{std::clamp(rec.position.x, box.lo.x, box.hi.x),
                         std::clamp(rec.position.y, box.lo.y, box.hi.y),
