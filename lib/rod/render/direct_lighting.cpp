@@ -39,20 +39,30 @@ void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const V
   if (p.brightness > 0) out.push_back(p);
 }
 
+/// True when no point of triangle abc lies above the surface (corners, hence all).
+bool below(const Surface& m, const SurfaceHit& hit, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+  return dot(a - hit.position, m.n) <= 0 && dot(b - hit.position, m.n) <= 0 &&
+         dot(c - hit.position, m.n) <= 0;
+}
+
+/// Splits triangle abc (of the given area) of light l into pieces of at most ds.sampling
+/// of their distance across, four halves of the edges at a time, and adds a piece for each.
 void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Light& l,
-                    const Rgb& radiance, const Vec3f& a, const Vec3f& b, const Vec3f& c, int depth,
-                    const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
+                    const Rgb& radiance, const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
+                    int depth, const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
+  // A part below a surface that transmits nothing would give no piece: not split further.
+  if (!m.transmits && below(m, hit, a, b, c)) return;
   const Vec3f centre = (a + b + c) / 3.0f;
-  const float area = 0.5f * length(cross(b - a, c - a));
   // A piece's size is the side of the square of its area (Radiance measures a flat
   // source by its extents; the longest edge of a thin triangle would split too finely).
   if (ds.sampling > 0 && depth < kMaxSplits &&
       area > ds.sampling * ds.sampling * length_squared(centre - hit.position)) {
     const Vec3f ab = (a + b) * 0.5f, bc = (b + c) * 0.5f, ca = (c + a) * 0.5f;
-    split_triangle(m, hit, wo, l, radiance, a, ab, ca, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ab, b, bc, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ca, bc, c, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ab, bc, ca, depth + 1, ds, s, out);
+    const float quarter = area * 0.25f;
+    split_triangle(m, hit, wo, l, radiance, a, ab, ca, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, l, radiance, ab, b, bc, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, l, radiance, ca, bc, c, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, l, radiance, ab, bc, ca, quarter, depth + 1, ds, s, out);
     return;
   }
   Vec3f target = centre;
@@ -140,7 +150,12 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
             !is_direct_source(lm, length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position)))
           break;
-        split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2, 0, split, s, pieces);
+        // Every piece of a flat triangle lies in its plane, so a point on the light's back
+        // side sees none of them lit: tested once here, not at each of up to 64 pieces
+        // (on the corridor, hemisphere samples that hit the ceiling above its lights).
+        if (dot(l.p0 - hit.position, l.normal) >= 0) break;
+        split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2,
+                       0.5f * length(cross(l.p1 - l.p0, l.p2 - l.p0)), 0, split, s, pieces);
         break;
       }
       case LightShape::sphere: {
