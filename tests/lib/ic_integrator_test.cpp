@@ -114,37 +114,46 @@ TEST(IcIntegrator, AreaLightMatchesLambertAndIsCountedOnce) {
 }
 
 // A light triangle that pierces the floor: the floor's point sees only the part above its
-// plane. The triangle's edges are halved on that plane, so the first split leaves one
-// quarter wholly below (dropped whole) and three above or touching it (split on); the
-// light is then the trapezoid above the floor, in closed form. Turned to face away, it
-// gives nothing. (Pieces are dropped whole when all their corners are below, or when the
-// point is behind the light's plane: these are the cases that must not drop too much.)
+// plane, a trapezoid, in closed form. In the first case the floor passes through the
+// midpoints of the edges, so the first split leaves one quarter wholly below (dropped
+// whole); in the second through the quarter points, so two of the first quarters straddle
+// it and must be split on, not dropped. Turned to face away, the light gives nothing.
 TEST(IcIntegrator, LightPiercingTheSurfaceLightsItFromTheAbovePartOnly) {
   const double le = 10, rho = 0.5;
-  const Vec3d a{3, -0.25, 0.5}, b{3, 0.25, 0.5}, c{3, 0, -0.5};  // facing -x, towards p
+  struct Case {
+    Vec3d a, b, c;  // facing -x, towards p
+    double cut;     // the floor crosses edges ca and cb at this fraction from a and b
+  };
+  const Case cases[] = {{{3, -0.25, 0.5}, {3, 0.25, 0.5}, {3, 0, -0.5}, 0.5},
+                        {{3, -0.125, 0.25}, {3, 0.125, 0.25}, {3, 0, -0.75}, 0.25}};
   const Vec3d p{0, 0, 0};
-  for (const bool facing : {true, false}) {
-    test::SceneWriter w;
-    const int lamp = w.add(-1, "light", "lamp", {le, le, le});
-    const Vec3d first = facing ? a : b, second = facing ? b : a;
-    w.add(lamp, "polygon", "panel", {first.x, first.y, first.z, second.x, second.y, second.z, c.x, c.y, c.z});
-    const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
-    w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
-    auto scene = Scene::build(w.description);
-    ASSERT_TRUE(scene) << scene.error().message;
-    IcSettings s;
-    s.direct.sampling = 0.02f;  // small pieces: the centre rule's error is O(ds^2)
-    s.direct.threshold = 0;     // test every piece
-    auto cache = cache_for(**scene, s);
-    const Ray ray{Vec3f(p) + Vec3f{0, 0, 1}, {0, 0, -1}};
-    const double got = trace_once(**scene, s, ray, *cache).g;
-    if (!facing) {
-      EXPECT_EQ(got, 0.0);
-      continue;
+  for (const Case& k : cases) {
+    for (const bool facing : {true, false}) {
+      test::SceneWriter w;
+      const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+      const Vec3d first = facing ? k.a : k.b, second = facing ? k.b : k.a;
+      w.add(lamp, "polygon", "panel",
+            {first.x, first.y, first.z, second.x, second.y, second.z, k.c.x, k.c.y, k.c.z});
+      const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+      w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+      auto scene = Scene::build(w.description);
+      ASSERT_TRUE(scene) << scene.error().message;
+      IcSettings s;
+      // Every triangle splits the most times (64 pieces about 0.015 of their 3 m distance
+      // across): the centre rule's error is then about 6e-4 of the value.
+      s.direct.sampling = 0.02f;
+      s.direct.threshold = 0;  // test every piece
+      auto cache = cache_for(**scene, s);
+      const Ray ray{Vec3f(p) + Vec3f{0, 0, 1}, {0, 0, -1}};
+      const double got = trace_once(**scene, s, ray, *cache).g;
+      if (!facing) {
+        EXPECT_EQ(got, 0.0);
+        continue;
+      }
+      const std::vector<Vec3d> above{k.a, k.b, k.b + (k.c - k.b) * k.cut, k.a + (k.c - k.a) * k.cut};
+      const double expected = rho / kPiD * test::lambert_polygon_irradiance(above, p, {0, 0, 1}, le);
+      EXPECT_NEAR(got, expected, 2e-3 * expected) << "cut " << k.cut;
     }
-    const std::vector<Vec3d> above{a, b, (b + c) * 0.5, (a + c) * 0.5};
-    const double expected = rho / kPiD * test::lambert_polygon_irradiance(above, p, {0, 0, 1}, le);
-    EXPECT_NEAR(got, expected, 2e-3 * expected);
   }
 }
 

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace rod {
 
@@ -19,13 +20,13 @@ namespace rod {
 /// scanned ~350 records, 73 % of them of deeper levels, to use ~10, and lookups took two
 /// thirds of the render's time. They are stored a block of kLanes at a time, each field
 /// of a block contiguous, so that a lookup tests a block's distances in one pass that the
-/// compiler vectorises: on the corner scene a lookup still scans ~84 entries to use ~3.
+/// compiler vectorises (on the corner scene at -ab 8 a lookup scanned ~84 entries to use ~3).
 struct IrradianceCache::Node {
   // GCC's and Clang's vector extension (on every target, SSE2's registers on x86-64):
   // with plain arrays GCC 12 does not vectorise the test.
   static constexpr int kLanes = 4;
-  using Floats = float __attribute__((vector_size(4 * kLanes)));
-  using Ints = std::int32_t __attribute__((vector_size(4 * kLanes)));
+  using Floats = float __attribute__((vector_size(sizeof(float) * kLanes)));
+  using Ints = std::int32_t __attribute__((vector_size(sizeof(std::int32_t) * kLanes)));
   struct Block {
     Floats x, y, z;
     /// (a R)^2 when placed: the squared distance within which the record serves. Neighbour
@@ -49,12 +50,12 @@ struct IrradianceCache::Node {
   }
 };
 
-void IrradianceCache::Node::insert(const Vec3f& position, float reach2_r, std::int32_t level_r,
-                                   std::uint32_t index_r) {
+void IrradianceCache::Node::insert(const Vec3f& position, float reach2, std::int32_t level,
+                                   std::uint32_t index) {
   if (count % kLanes == 0) {
     Block empty{};
-    empty.reach2 = empty.reach2 - 1;
-    empty.level = empty.level + std::numeric_limits<std::int32_t>::max();
+    empty.reach2 = Floats{} - 1.0f;
+    empty.level = Ints{} + std::numeric_limits<std::int32_t>::max();
     blocks.push_back(empty);
   }
   // Shift the deeper entries up by one lane, from the end, and put the new one in the gap.
@@ -62,7 +63,7 @@ void IrradianceCache::Node::insert(const Vec3f& position, float reach2_r, std::i
   for (; k > 0; --k) {
     const Block& from = blocks[(k - 1) / kLanes];
     const std::uint32_t f = (k - 1) % kLanes;
-    if (from.level[f] <= level_r) break;
+    if (from.level[f] <= level) break;
     Block& to = blocks[k / kLanes];
     const std::uint32_t t = k % kLanes;
     to.x[t] = from.x[f], to.y[t] = from.y[f], to.z[t] = from.z[f];
@@ -71,7 +72,7 @@ void IrradianceCache::Node::insert(const Vec3f& position, float reach2_r, std::i
   Block& b = blocks[k / kLanes];
   const std::uint32_t l = k % kLanes;
   b.x[l] = position.x, b.y[l] = position.y, b.z[l] = position.z;
-  b.reach2[l] = reach2_r, b.level[l] = level_r, b.index[l] = index_r;
+  b.reach2[l] = reach2, b.level[l] = level, b.index[l] = index;
 }
 
 namespace {
@@ -239,8 +240,8 @@ void IrradianceCache::place(std::uint32_t index) {
     corner = next;
     size = half;
   }
-  // Entries stay sorted by level, in insertion order within a level: a lookup stops at
-  // the first entry above its level (most entries, at -ab 8 on the colonnade).
+  // Entries stay sorted by level, in insertion order within a level: a lookup stops after
+  // the first block that ends above its level (most entries, at -ab 8 on the colonnade).
   const float reach_r = reach(r);
   nodes[node].insert(r.position, reach_r * reach_r, r.level, index);
 }
@@ -249,8 +250,9 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
                              const SegmentBlocked& blocked, Sums& sums) const {
   const float a = m_settings.accuracy;
   const float behind_tolerance = m_settings.min_radius * a;
-  // Left uninitialised (assigning a slot's member starts its life): zeroing the 4 kB of
-  // a Cell array, whose corners have default values, was a tenth of a lookup's time.
+  // Slots left uninitialised, each cell constructed in place when pushed: zeroing the
+  // 4 kB of a Cell array (its corners have default values) was a tenth of a lookup's time.
+  // Cell is trivially destructible: nothing to destroy when popped.
   union Slot {
     Slot() {}
     Cell cell;
@@ -260,7 +262,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
     if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) continue;
     const std::vector<Node>& nodes = m_trees[bin];
     int top = 0;
-    stack[top++].cell = {0, m_origin, m_size};
+    std::construct_at(&stack[top++].cell, Cell{0, m_origin, m_size});
     while (top > 0) {
       const Cell it = stack[--top].cell;
       for (const Node::Block& b : nodes[it.node].blocks) {
@@ -303,7 +305,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
         if (p.x < box.lo.x || p.x > box.hi.x || p.y < box.lo.y || p.y > box.hi.y ||
             p.z < box.lo.z || p.z > box.hi.z)
           return;
-        stack[top++].cell = child;
+        std::construct_at(&stack[top++].cell, child);
       });
     }
   }

@@ -39,14 +39,16 @@ void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const V
   if (p.brightness > 0) out.push_back(p);
 }
 
-/// True when no point of triangle abc lies above the surface (corners, hence all).
+/// True when no point of triangle abc lies above the surface: no corner does, hence no
+/// convex combination of them (a piece's jittered target is one, since -dj <= 1).
 bool below(const Surface& m, const SurfaceHit& hit, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
   return dot(a - hit.position, m.n) <= 0 && dot(b - hit.position, m.n) <= 0 &&
          dot(c - hit.position, m.n) <= 0;
 }
 
-/// Splits triangle abc (of the given area) of light l into pieces of at most ds.sampling
-/// of their distance across, four halves of the edges at a time, and adds a piece for each.
+/// Splits triangle abc (`area` m^2) of light l in four at its edges' midpoints while the
+/// side of its area exceeds ds.sampling times its distance, at most kMaxSplits times, and
+/// adds a piece for each part left; parts wholly below an opaque surface are dropped.
 void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Light& l,
                     const Rgb& radiance, const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
                     int depth, const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
@@ -150,12 +152,14 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
             !is_direct_source(lm, length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position)))
           break;
-        // Every piece of a flat triangle lies in its plane, so a point on the light's back
-        // side sees none of them lit: tested once here, not at each of up to 64 pieces
-        // (on the corridor, hemisphere samples that hit the ceiling above its lights).
-        if (dot(l.p0 - hit.position, l.normal) >= 0) break;
-        split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2,
-                       0.5f * length(cross(l.p1 - l.p0, l.p2 - l.p0)), 0, split, s, pieces);
+        // A point with no corner of the triangle in front of the light (its polygon's
+        // normal) has no piece in front either: every piece aims at a convex combination
+        // of the corners. Tested once here, not at each of up to 64 pieces (on the
+        // corridor, the hemisphere samples that hit the ceiling above its lights).
+        if (dot(l.p0 - hit.position, l.normal) >= 0 && dot(l.p1 - hit.position, l.normal) >= 0 &&
+            dot(l.p2 - hit.position, l.normal) >= 0)
+          break;
+        split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2, l.area, 0, split, s, pieces);
         break;
       }
       case LightShape::sphere: {
