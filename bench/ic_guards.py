@@ -39,7 +39,8 @@ SETTINGS = {
     "default": ["-ab", "2", "-aa", "0.2", "-ad", "512", "-as", "128", "-ar", "64"],
     "careful": ["-ab", "3", "-aa", "0.1", "-ad", "1024", "-as", "256", "-ar", "128"],
 }
-GUARDS = ["none", "behind,leak", "behind,leak,gradient", "behind,leak,gradient,near", "all"]
+GUARDS = ["none", "behind,leak", "behind,leak,gradient", "behind,leak,gradient,near",
+          "behind,leak,gradient,near,occlusion", "all"]
 
 
 def render(rod: Path, scene: str, size: int, extra: list[str], out: Path, threads: int) -> tuple[float, dict]:

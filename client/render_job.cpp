@@ -31,7 +31,7 @@ std::string ambient_settings_text_impl(const IcSettings& ic) {
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
       ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
-      ic.guards.occlusion_gradient ? "c" : "",
+      ic.guards.occlusion_gradient ? "c0" : "",  // "c" was the guard at every level
       ic.records == RecordModel::ward ? "ward" : "hessian");
 }
 
@@ -116,7 +116,7 @@ void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
                "ic: the same image for any thread count (overture pass, tile-local records)");
   app.add_option("--ic-guards", o.guards_text,
                  "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak,near,occlusion")
-      ->default_val("behind,leak,gradient,near");
+      ->default_val("behind,leak,gradient,near,occlusion");
   app.add_option("--ic-records", o.records_text,
                  "ic records: hessian (radius where the value's second-order change reaches -aa^2, "
                  "as Radiance 5) or ward (harmonic mean distance, Ward & Heckbert gradients)")

@@ -290,7 +290,7 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s4, trace).record.radius, 0.05f);
 }
 
-TEST(HemisphereSampler, OcclusionGuardLimitsTheRadiusByWardAndHeckbertsGradient) {
+TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGradient) {
   // A floor point in a slot: a dark shelf 5 cm up covers x < 0.1, the bright sky beyond.
   // Moving towards the mouth uncovers sky fast; Ward & Heckbert's gradient (the ward
   // records' own) sees it, the hessian records' patch gradient much less.
@@ -318,6 +318,13 @@ TEST(HemisphereSampler, OcclusionGuardLimitsTheRadiusByWardAndHeckbertsGradient)
   ASSERT_GT(g_ward, 0);
   EXPECT_GT(plain.record.radius * g_ward, 1.5f);     // without the guard: past the slot's mouth
   EXPECT_LE(guarded.record.radius * g_ward, 1.001f);  // with it: within 1 / |gradient|
+  // The guard acts on level-0 records only: a deeper one keeps the patch gradient's radius.
+  Sampler s4(5, 0, 0, 0), s5(5, 0, 0, 0);
+  const auto plain_deeper = sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), cs, s4, trace);
+  const auto guarded_deeper = sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), occlusion, s5, trace);
+  ASSERT_TRUE(plain_deeper.ok && guarded_deeper.ok);
+  EXPECT_GT(plain_deeper.record.radius * g_ward, 1.5f);
+  EXPECT_EQ(guarded_deeper.record.radius, plain_deeper.record.radius);
 }
 
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {

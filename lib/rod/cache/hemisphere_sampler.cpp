@@ -248,11 +248,15 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   float radius = cache.model == RecordModel::hessian ? result.radius_hessian : harmonic;
   if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
-  // With the occlusion guard the limit takes the larger of the stored gradient and Ward &
-  // Heckbert's (as Radiance's Hessian records see occluders' edges): with the patch
-  // gradient alone, records in the corner scene's gaps were 3-4x Radiance's and lit them
-  // 2x too bright.
-  const float g_limit = cache.guards.occlusion_gradient ? std::max(g, occlusion_gradient) : g;
+  // With the occlusion guard a level-0 record's limit takes the larger of the stored
+  // gradient and Ward & Heckbert's (as Radiance's Hessian records see occluders' edges):
+  // with the patch gradient alone, records in the corner scene's gaps were 3-4x
+  // Radiance's and lit them 2x too bright. At level 0 only: at every level it cost 47-97 %
+  // more time on four of the eight ic_peers scenes (records crowd at every bounce), and
+  // level 0 alone took the corner from 0.00207 to 0.00110 (all levels: 0.00078; rpict
+  // 0.00121), 64 x 64 -ab 8 -aa .2, medians of 3.
+  const bool occlusion_limit = cache.guards.occlusion_gradient && level == 0;
+  const float g_limit = occlusion_limit ? std::max(g, occlusion_gradient) : g;
   if (cache.guards.gradient_limit && g_limit * radius > 1) radius = 1 / g_limit;
   // -ar's minimum radius keeps records from crowding. But where a wall stands closer than
   // the minimum reach, the irradiance changes on the scale of that distance (a sunlit

@@ -36,10 +36,10 @@ struct CacheGuards {
   /// reach stops at the occluder, but not below a quarter of the minimum (RoD's own;
   /// Radiance always clamps to the minimum).
   bool near_occluder = true;
-  /// With gradient_limit: the limit also takes Ward & Heckbert's translational gradient,
-  /// which sees what an occluder's edge uncovers as the point moves, when it is larger
-  /// than the patch gradient of the hessian records (RoD's own; Radiance's Hessian records
-  /// see occluders' edges through their triangles).
+  /// With gradient_limit, for level-0 records: the limit also takes Ward & Heckbert's
+  /// translational gradient, which sees what an occluder's edge uncovers as the point
+  /// moves, when it is larger than the patch gradient of the hessian records (RoD's own;
+  /// Radiance's Hessian records see occluders' edges through their triangles).
   bool occlusion_gradient = true;
 };
 
