@@ -40,7 +40,7 @@ _IC_DEFAULTS = dict(
     guard_gradient=True,
     guard_leak=True,
     guard_near=True,
-    guard_occlusion=True,
+    guard_occlusion=False,
     ward_records=False,       # hessian records
 )
 _GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE)
