@@ -26,10 +26,16 @@ so that a change in background load touches every method alike. A configuration
 whose first run takes longer than --expensive-seconds gets only as many runs as fit
 in --config-budget seconds (at least 1); the summary lists the count.
 
+Variants: --rod-lw V1,V2 adds rod-path at other -lw values (method rod-path-lw<V>; -lw is
+the Russian-roulette weight: a ray below it goes on with probability weight / V), and
+--mitsuba-rr-depth D1,D2 Mitsuba at other rr_depth values (mitsuba-path-rr<D>). The
+defaults (rod's -lw 1e-4, the ground truth's rr_depth 8) keep the names rod-path and
+mitsuba-path. Rows of a method not run now are kept from the CSV, variants included.
+
 Usage (from the repository root):
   bash bench/setup_venv.sh && bench/.venv/bin/python bench/cornell_peers.py
   ... --skip-rod                   Mitsuba and rpict only
-  ... --reuse-peers                run RoD only, keep the CSV's Mitsuba/rpict rows
+  ... --reuse-peers                run RoD only, keep the CSV's other rows (Mitsuba, rpict, variants)
   ... --chart-only                 redraw the chart and summary from the CSV
   ... --quick                      spp 4, 16, 64; 2 runs; cheap rpict settings only
   ... --append-readme              append the summary to bench/README.md
@@ -148,15 +154,38 @@ class Metrics:
 
 # --- the three renderers -------------------------------------------------------
 
-def rod_runner(rod: Path, spp: int, threads: int, work: Path):
+ROD_LW_DEFAULT = "1e-4"      # rod's (and rpict's) default -lw
+MITSUBA_RR_DEFAULT = 8       # the ground truth's rr_depth
+
+
+def distinct(values: str, parse) -> list:
+    """The comma-separated values, each parsed (so that 1e-3 and 0.001 are one), first
+    occurrences only: a value given twice would run twice with the same seeds."""
+    return list(dict.fromkeys(parse(x.strip()) for x in values.split(",") if x.strip()))
+
+
+def rod_method(lw: str) -> str:
+    """rod-path at rod's default -lw, rod-path-lw<v> at another."""
+    return "rod-path" if float(lw) == float(ROD_LW_DEFAULT) else f"rod-path-lw{lw}"
+
+
+def mitsuba_method(emitter: str, rr_depth: int) -> str:
+    base = "mitsuba-path" if emitter == "black" else "mitsuba-path-white-emitter"
+    return base if rr_depth == MITSUBA_RR_DEFAULT else f"{base}-rr{rr_depth}"
+
+
+def rod_runner(rod: Path, spp: int, threads: int, work: Path, lw: str = ROD_LW_DEFAULT):
+    method = rod_method(lw)
+
     def run(i: int):
         seed = SEED_BASE + i
-        out = work / f"rod-path-{spp}spp-run{i}.exr"
-        stats = work / f"rod-path-{spp}spp-run{i}.json"
+        out = work / f"{method}-{spp}spp-run{i}.exr"
+        stats = work / f"{method}-{spp}spp-run{i}.json"
         cmd = [str(rod), "render", str(SHARED_CORNELL / "cornell.rad"),
                "-vf", str(SHARED_CORNELL / "cornell.vf"), "-x", "256", "-y", "256",
                "--method", "path", "--spp", str(spp), "--threads", str(threads),
-               "--seed", str(seed), "-lr", "-1", "-o", str(out), "--stats", str(stats)]
+               "--seed", str(seed), "-lr", "-1", "-lw", lw, "-o", str(out), "--stats",
+               str(stats)]
         c0, w0 = cpu_seconds_children(), time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
         wall, cpu = time.perf_counter() - w0, cpu_seconds_children() - c0
@@ -244,9 +273,17 @@ def summarize(rows: list[dict]) -> list[dict]:
             s[k] = _median([_num(r[k]) for r in rs])
         out.append(s)
     order = {"rod-path": 0, "mitsuba-path": 1, "mitsuba-path-white-emitter": 2, "rpict": 3}
-    out.sort(key=lambda s: (order.get(s["method"], 9), s["method"],
+    out.sort(key=lambda s: (order.get(family(s["method"]), 9), s["method"],
                             _num(s["spp"]) if s["spp"] else 0, s["seconds"]))
     return out
+
+
+def family(method: str) -> str:
+    """The renderer of a method name: its variants (-lw<v>, -rr<d>) drawn and sorted alike."""
+    for base in ("mitsuba-path-white-emitter", "mitsuba-path", "rod-path"):
+        if method.startswith(base):
+            return base
+    return method
 
 
 def summary_markdown(summary: list[dict], rows: list[dict]) -> str:
@@ -289,7 +326,8 @@ def draw_chart(summary: list[dict], path: Path, metric: str, time_key: str = "se
             continue
         pts.sort(key=lambda p: p[0])
         xs, ys = [p[0] for p in pts], [p[1] for p in pts]
-        ax.plot(xs, ys, marker=markers.get(method, "x"), label=method)
+        ax.plot(xs, ys, marker=markers.get(family(method), "x"), label=method,
+                linestyle="-" if family(method) == method else "--")
         for x, y, s in pts:
             if s["spp"]:
                 label = f"{s['spp']}"
@@ -326,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--skip-mitsuba", action="store_true")
     p.add_argument("--skip-rpict", action="store_true")
     p.add_argument("--reuse-peers", action="store_true",
-                   help="run RoD only; keep the Mitsuba and rpict rows of the existing CSV")
+                   help="run RoD only; keep the existing CSV's rows of every method not run")
     p.add_argument("--chart-only", action="store_true",
                    help="render nothing: redraw chart and summary from the CSV")
     p.add_argument("--spp", help="comma-separated spp list (default 4,16,64,256,1024)")
@@ -337,6 +375,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds an expensive configuration may take in all (>= 1 run)")
     p.add_argument("--threads", type=int, default=1,
                    help="threads for RoD and Mitsuba (rpict is single-threaded); default 1")
+    p.add_argument("--rod-lw", default=ROD_LW_DEFAULT,
+                   help="comma-separated -lw values of rod-path (default %(default)s, rod's "
+                        "own; -lr -1 throughout: Russian roulette below that weight)")
+    p.add_argument("--mitsuba-rr-depth", default=str(MITSUBA_RR_DEFAULT),
+                   help="comma-separated rr_depth values of Mitsuba's path (default "
+                        "%(default)s, the ground truth's)")
     p.add_argument("--mitsuba-emitters", default="black", choices=["black", "white", "both"],
                    help="black (the Radiance scene), white (cornell_box() as given), or both")
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
@@ -372,10 +416,14 @@ def main(argv: list[str] | None = None) -> int:
         elif not (args.rod.is_file() and os.access(args.rod, os.X_OK)):
             print(f"RoD: skipped: {args.rod} not found (build the release preset first)")
         else:
-            ran_methods.add("rod-path")
-            for spp in spp_list:
-                configs.append(Config("rod-path", "cornell.rad", "path -lr -1", spp,
-                                      rod_runner(args.rod, spp, args.threads, args.work), runs))
+            for lw in distinct(args.rod_lw, lambda x: f"{float(x):g}"):
+                method = rod_method(lw)
+                ran_methods.add(method)
+                setting = "path -lr -1" + ("" if method == "rod-path" else f" -lw {lw}")
+                for spp in spp_list:
+                    configs.append(Config(method, "cornell.rad", setting, spp,
+                                          rod_runner(args.rod, spp, args.threads, args.work, lw),
+                                          runs))
 
         if args.skip_mitsuba:
             print("Mitsuba: skipped")
@@ -385,15 +433,17 @@ def main(argv: list[str] | None = None) -> int:
             emitters = ["black", "white"] if args.mitsuba_emitters == "both" else [
                 args.mitsuba_emitters]
             for emitter in emitters:
-                method = "mitsuba-path" if emitter == "black" else "mitsuba-path-white-emitter"
-                scene_name = ("cornell_box(), emitter BSDF black" if emitter == "black"
-                              else "cornell_box()")
-                ran_methods.add(method)
-                scene = mc.load_scene(emitter)
-                for spp in spp_list:
-                    configs.append(Config(method, scene_name, "path max_depth -1 rr_depth 8 box",
-                                          spp, mitsuba_runner(scene, spp, args.threads,
-                                                              args.work, method), runs))
+                for rr_depth in distinct(args.mitsuba_rr_depth, int):
+                    method = mitsuba_method(emitter, rr_depth)
+                    scene_name = ("cornell_box(), emitter BSDF black" if emitter == "black"
+                                  else "cornell_box()")
+                    ran_methods.add(method)
+                    scene = mc.load_scene(emitter, rr_depth=rr_depth)
+                    for spp in spp_list:
+                        configs.append(Config(method, scene_name,
+                                              f"path max_depth -1 rr_depth {rr_depth} box",
+                                              spp, mitsuba_runner(scene, spp, args.threads,
+                                                                  args.work, method), runs))
 
         if args.skip_rpict:
             print("rpict: skipped")
@@ -445,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
                 c.done += 1
                 if c.done == 1 and seconds > args.expensive_seconds:
                     c.max_runs = max(1, min(runs, int(args.config_budget // seconds)))
-                print(f"{c.method:27s} {c.setting[:40]:40s} spp {str(c.spp or '-'):>5s} "
+                print(f"{c.method:32s} {c.setting[:40]:40s} spp {str(c.spp or '-'):>5s} "
                       f"run {r}: {seconds:8.2f} s (cpu {cpu:7.2f})  relMSE ref "
                       f"{row['relmse_ref']} black {row['relmse_black'] or '-'}  "
                       f"FLIP ref {row['flip_ref']}", flush=True)
