@@ -139,7 +139,7 @@ TEST(IcIntegrator, LightPiercingTheSurfaceLightsItFromTheAbovePartOnly) {
       auto scene = Scene::build(w.description);
       ASSERT_TRUE(scene) << scene.error().message;
       IcSettings s;
-      // Every triangle splits the most times (64 pieces about 0.015 of their 3 m distance
+      // Every triangle splits the most times (64 pieces 0.015-0.02 of their 3 m distance
       // across): the centre rule's error is then about 6e-4 of the value.
       s.direct.sampling = 0.02f;
       s.direct.threshold = 0;  // test every piece
