@@ -105,7 +105,7 @@ TEST(ImageIo, ExrRoundTripIsExact) {
   ASSERT_TRUE(in);
   EXPECT_EQ(in->spec().get_string_attribute("rod:view"), "-vtv -vp 0 0 0");
   EXPECT_EQ(in->spec().get_string_attribute("rod:command"), "rod render -x 37");
-  EXPECT_EQ(in->spec().get_string_attribute("compression"), "zip");
+  EXPECT_EQ(in->spec().get_string_attribute("compression"), "none");  // see write_image
   EXPECT_EQ(in->spec().format, OIIO::TypeDesc::FLOAT);
   EXPECT_EQ(folder_entries(dir), std::vector<std::string>{"a.exr"});  // no temporary left
 }

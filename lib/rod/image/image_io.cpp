@@ -274,7 +274,11 @@ Expected<void> write_with_oiio(const Image& image, const std::string& temp,
   std::vector<std::uint8_t> bytes;
   const void* pixels = image.rgb.data();
   if (linear) {
-    spec.attribute("compression", "zip");
+    // Uncompressed: the float mantissas of a rendered image are noise to zlib. On 500 x 500
+    // frames (a 5-rpp corridor render, its 128-rpp reference) and the 480 x 360 demo, ZIP
+    // saved 3.6-5 % of the file in 27-50 ms; no compression took 5-8 ms. The farm's
+    // scheduler writes one per frame on the cores its workers render on.
+    spec.attribute("compression", "none");
     spec.attribute("oiio:ColorSpace", "Linear");
     if (!options.view_line.empty()) spec.attribute("rod:view", options.view_line);
   } else {
