@@ -327,6 +327,33 @@ TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGr
   EXPECT_EQ(guarded_deeper.record.radius, plain_deeper.record.radius);
 }
 
+TEST(HemisphereSampler, OcclusionGuardIgnoresABrightnessEdgeWithoutAnOccluder) {
+  // A ceiling 1 m up, bright for x > 0 and dark for x < 0: Ward & Heckbert's gradient is
+  // large across the pattern, but nothing is uncovered as the point moves (no hit is much
+  // nearer than its neighbour), so the guard leaves the patch gradient's radius alone.
+  auto trace = [](const Vec3f& dir, SampleHit& h) {
+    h.distance = 1 / std::max(dir.z, 1e-6f);
+    h.normal = {0, 0, -1};
+    return Rgb(dir.x > 0 ? 1.0f : 0.01f);
+  };
+  CacheSettings cs = settings(CacheGuards{true, false, true, true, false, false});
+  cs.min_radius = 1e-3f;
+  cs.max_radius = 100;
+  CacheSettings ward = cs;
+  ward.model = RecordModel::ward;
+  CacheSettings occlusion = cs;
+  occlusion.guards.occlusion_gradient = true;
+  Sampler s1(6, 0, 0, 0), s2(6, 0, 0, 0), s3(6, 0, 0, 0);
+  const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), ward, s1, trace);
+  const auto plain = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, trace);
+  const auto guarded = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), occlusion, s3, trace);
+  ASSERT_TRUE(w.ok && plain.ok && guarded.ok);
+  // Limited by every stratum boundary (the ward records' gradient) the radius would shrink
+  // to 1 / |gradient|.
+  EXPECT_GT(plain.record.radius * length(w.record.trans_gradient), 1.0f);
+  EXPECT_EQ(guarded.record.radius, plain.record.radius);
+}
+
 TEST(HemisphereSampler, UniformSkyGivesItsRadiance) {
   Sampler s(3, 0, 0, 0);
   const auto r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), settings(), s,

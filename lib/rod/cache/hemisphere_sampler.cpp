@@ -190,14 +190,21 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
 
   // Gradients of E = pi * value (Ward & Heckbert 1992), by brightness; stored relative.
   const float e_total = kPi * b_value;
-  Vec3f rot, trans;
+  Vec3f rot, trans, edge_trans;
+  // A boundary between strata is an occluder's edge when one side's nearest hit is more
+  // than twice as far as the other's (or escaped): moving the point uncovers or hides what
+  // lies behind it.
+  constexpr float kEdgeRatio = 2;
+  auto is_edge = [&](const Stratum& a, const Stratum& b) {
+    return std::max(a.min_distance, b.min_distance) > kEdgeRatio * std::min(a.min_distance, b.min_distance);
+  };
   for (int k = 0; k < nphi; ++k) {
     const float phi_c = 2 * kPi * (float(k) + 0.5f) / float(nphi);
     const float phi_lo = 2 * kPi * float(k) / float(nphi);
     const Vec3f u_k = frame.to_world({std::cos(phi_c), std::sin(phi_c), 0});
     const Vec3f v_k = frame.to_world({-std::sin(phi_c), std::cos(phi_c), 0});
     const Vec3f v_lo = frame.to_world({-std::sin(phi_lo), std::cos(phi_lo), 0});
-    float rot_sum = 0, radial = 0, azimuthal = 0;
+    float rot_sum = 0, radial = 0, azimuthal = 0, radial_edge = 0, azimuthal_edge = 0;
     for (int j = 0; j < m; ++j) {
       const float lj = brightness(at(j, k).mean());
       const float sin2_c = (float(j) + 0.5f) / float(m);
@@ -210,19 +217,24 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
       if (j > 0) {
         const float sin2_lo = float(j) / float(m);
         const float r = std::min(at(j, k).min_distance, at(j - 1, k).min_distance);
-        if (std::isfinite(r) && r > 0)
-          radial += std::sqrt(sin2_lo) * (1 - sin2_lo) / r * (lj - brightness(at(j - 1, k).mean()));
+        if (std::isfinite(r) && r > 0) {
+          const float term = std::sqrt(sin2_lo) * (1 - sin2_lo) / r * (lj - brightness(at(j - 1, k).mean()));
+          radial += term;
+          if (is_edge(at(j, k), at(j - 1, k))) radial_edge += term;
+        }
       }
       const float r = std::min(at(j, k).min_distance, at(j, k - 1).min_distance);
       if (std::isfinite(r) && r > 0) {
         const float cos_lo = std::sqrt(1 - float(j) / float(m));
         const float cos_hi = std::sqrt(std::max(0.0f, 1 - float(j + 1) / float(m)));
-        azimuthal += (cos_lo - cos_hi) / (std::sqrt(sin2_c) * r) *
-                     (lj - brightness(at(j, k - 1).mean()));
+        const float term = (cos_lo - cos_hi) / (std::sqrt(sin2_c) * r) * (lj - brightness(at(j, k - 1).mean()));
+        azimuthal += term;
+        if (is_edge(at(j, k), at(j, k - 1))) azimuthal_edge += term;
       }
     }
     rot += v_k * (rot_sum * kPi / float(m * nphi));
     trans += u_k * (radial * 2 * kPi / float(nphi)) + v_lo * azimuthal;
+    edge_trans += u_k * (radial_edge * 2 * kPi / float(nphi)) + v_lo * azimuthal_edge;
   }
 
   IrradianceRecord& rec = result.record;
@@ -230,13 +242,14 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   rec.normal = n;
   rec.value = value;
   rec.level = std::uint8_t(std::clamp(level, 0, 255));
-  // Ward & Heckbert's translational gradient sees what an occluder's edge uncovers as the
-  // point moves (the light in a slot under a cabinet); the patch gradient does not.
+  // Ward & Heckbert's translational gradient over the occluders' edges alone sees what an
+  // edge uncovers as the point moves (the light in a slot under a cabinet); the patch
+  // gradient does not.
   float occlusion_gradient = 0;
   if (e_total > 0) {
     rec.rot_gradient = rot / e_total;
     rec.trans_gradient = trans / e_total;
-    occlusion_gradient = length(rec.trans_gradient);
+    occlusion_gradient = length(edge_trans) / e_total;
     if (cache.model == RecordModel::hessian) {
       // The patches' first derivative, relative (value = E / pi, the same units).
       const float k = 1 / (float(strata.size()) * b_value);
@@ -249,12 +262,14 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   if (!std::isfinite(radius)) radius = cache.max_radius;
   const float g = length(rec.trans_gradient);
   // With the occlusion guard a level-0 record's limit takes the larger of the stored
-  // gradient and Ward & Heckbert's (as Radiance's Hessian records see occluders' edges):
-  // with the patch gradient alone, records in the corner scene's gaps were 3-4x
+  // gradient and Ward & Heckbert's over the occluders' edges (as Radiance's Hessian records
+  // see them): with the patch gradient alone, records in the corner scene's gaps were 3-4x
   // Radiance's and lit them 2x too bright. At level 0 only: at every level it cost 47-97 %
-  // more time on four of the eight ic_peers scenes (records crowd at every bounce), and
-  // level 0 alone took the corner from 0.00207 to 0.00110 (all levels: 0.00078; rpict
-  // 0.00121), 64 x 64 -ab 8 -aa .2, medians of 3.
+  // more time on four of the eight ic_peers scenes (records crowd at every bounce). Over
+  // the edges alone, not every stratum boundary: the corner's 0.00207 falls to 0.00118
+  // (all boundaries: 0.00110; rpict 0.00121) for 2 % more time (64 x 64 -ab 8 -aa .2,
+  // medians of 3), and a cold 500 x 500 -ab 1 corridor frame makes 1.5x the records in
+  // 1.4x the time, where all boundaries made 2.4x in 2.1x.
   const bool occlusion_limit = cache.guards.occlusion_gradient && level == 0;
   const float g_limit = occlusion_limit ? std::max(g, occlusion_gradient) : g;
   if (cache.guards.gradient_limit && g_limit * radius > 1) radius = 1 / g_limit;
