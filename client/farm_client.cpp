@@ -11,6 +11,7 @@
 #include "farm/job_settings.h"
 #include "farm/sha256.h"
 #include "progress_bar.h"
+#include "rod/core/log.h"
 #include "rod/scene/scene_loader.h"
 #include "rod/v1/blob_service.grpc.pb.h"
 #include "rod/v1/render_service.grpc.pb.h"
@@ -54,7 +55,7 @@ std::string state_name(v1::JobState state) {
 }
 
 Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJob& job, const FarmOptions& farm_options,
-                                    std::vector<LocalFile>& files) {
+                                    std::vector<LocalFile>& files, std::optional<CacheFileHeader>& ambient_header) {
   if (options.allow_commands)
     return fail(ErrorCode::invalid_input, "--allow-commands: a farm never runs a scene's commands");
   if (options.deterministic)
@@ -62,8 +63,6 @@ Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJo
   if (job.guidance.importance.mode == ImportanceMode::adaptive)
     return fail(ErrorCode::unsupported, "--importance adaptive: not offered on the farm yet (its second pass needs "
                                         "every tile's variance)");
-  if (!options.selective.maps_dir.empty()) return fail(ErrorCode::unsupported, "--maps: not offered on the farm");
-  if (!options.rp.af.empty()) return fail(ErrorCode::unsupported, "-af: the farm keeps each job's cache itself");
   // Load here: a scene that does not load is refused before anything is sent.
   LoadOptions load;
   std::vector<fs::path> scene_files(options.scenes.begin(), options.scenes.end());
@@ -101,6 +100,31 @@ Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJo
     f->set_sha256(*sha);
     f->set_size(fs::file_size(local, ec));
     files.push_back({local, rel});
+  }
+  ambient_header.reset();
+  if (!options.rp.af.empty() && job.settings.method == Method::ic) {
+    if (farm_options.cache == "none")
+      return fail(ErrorCode::invalid_input, "-af " + options.rp.af +
+                                                ": with --cache none the workers keep their records, so the file "
+                                                "could not be extended (use centralised or distributed)");
+    auto header = ambient_file_header(*description, scene_files, job.settings.ic);
+    if (!header) return unexpected(header.error());
+    auto records = load_cache_file(options.rp.af, *header);  // checks scene and settings
+    if (records) {
+      auto sha = farm::sha256_file(options.rp.af);
+      if (!sha) return unexpected(sha.error());
+      v1::BundleFile* seed = spec.mutable_cache_seed();
+      seed->set_path(fs::path(options.rp.af).filename().string());
+      seed->set_sha256(*sha);
+      seed->set_size(fs::file_size(options.rp.af, ec));
+      files.push_back({options.rp.af, ""});
+      logger()->info("{}: {} irradiance records start the job's cache", options.rp.af, records->size());
+    } else if (records.error().code != ErrorCode::not_found) {
+      return unexpected(records.error());
+    }
+    ambient_header = std::move(*header);
+  } else if (!options.rp.af.empty()) {
+    logger()->warn("-af {}: not used by --method path", options.rp.af);
   }
 
   farm::JobSettings settings;
@@ -150,6 +174,11 @@ Expected<int> FarmClient::upload(const std::vector<LocalFile>& files, const v1::
     has.add_sha256(f.sha256());
     for (const auto& l : files)
       if (l.bundle_path == f.path()) by_hash[f.sha256()] = l.local;
+  }
+  if (spec.has_cache_seed()) {
+    has.add_sha256(spec.cache_seed().sha256());
+    for (const auto& l : files)
+      if (l.bundle_path.empty()) by_hash[spec.cache_seed().sha256()] = l.local;
   }
   v1::HasBlobsResponse missing;
   {
@@ -261,7 +290,8 @@ Expected<v1::JobStatus> FarmClient::cancel(const std::string& job_id) {
   return response->status();
 }
 
-Expected<std::vector<fs::path>> FarmClient::fetch(const std::string& job_id, const fs::path& dir) {
+Expected<std::vector<fs::path>> FarmClient::fetch(const std::string& job_id, const fs::path& dir,
+                                                  bool cache_records) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return fail(ErrorCode::io, dir.string() + ": cannot create folder: " + ec.message());
@@ -270,6 +300,7 @@ Expected<std::vector<fs::path>> FarmClient::fetch(const std::string& job_id, con
   farm::prepare_call(context, m_options, std::chrono::minutes(30));
   v1::FetchResultRequest request;
   request.set_job_id(job_id);
+  request.set_cache_records(cache_records);
   auto reader = stub->FetchResult(&context, request);
   v1::FetchResultResponse chunk;
   std::vector<fs::path> written;

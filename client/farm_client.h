@@ -4,6 +4,7 @@
 /// submitting, watching with a progress bar per frame, and fetching the results.
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,17 +25,22 @@ struct FarmOptions {
   void add_to(CLI::App& app, bool with_server);
 };
 
-/// A bundle file: where it is here, and its path inside the bundle.
+/// A file to upload: where it is here, and its path inside the bundle (empty: the -af
+/// cache file, JobSpec.cache_seed, which is not part of the bundle).
 struct LocalFile {
   std::filesystem::path local;
   std::string bundle_path;
 };
 
 /// Loads the scene here (so that bad input is refused before anything is sent), and
-/// builds the job: every file the scene read, relative to the working directory.
-/// Errors: the scene's, a file outside the working directory, an unknown --cache.
+/// builds the job: every file the scene read, relative to the working directory. With -af
+/// (--method ic) an existing cache file is checked against the scene and the settings as
+/// rod render checks it, and becomes the job's cache seed; `ambient_header` is set to the
+/// header a saved -af file gets. Errors: the scene's, a file outside the working
+/// directory, an unknown --cache, a cache file made for another scene or settings.
 [[nodiscard]] Expected<rod::v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJob& job,
-                                                       const FarmOptions& farm, std::vector<LocalFile>& files);
+                                                       const FarmOptions& farm, std::vector<LocalFile>& files,
+                                                       std::optional<CacheFileHeader>& ambient_header);
 
 class FarmClient {
  public:
@@ -53,9 +59,10 @@ class FarmClient {
   [[nodiscard]] Expected<std::vector<rod::v1::JobStatus>> list(std::uint32_t limit);
   [[nodiscard]] Expected<rod::v1::JobStatus> cancel(const std::string& job_id);
   /// Writes every result file into `dir` (each written beside and renamed when whole);
-  /// returns the paths.
+  /// returns the paths. With `cache_records` also the job's records (cache.rodb).
   [[nodiscard]] Expected<std::vector<std::filesystem::path>> fetch(const std::string& job_id,
-                                                                   const std::filesystem::path& dir);
+                                                                   const std::filesystem::path& dir,
+                                                                   bool cache_records = false);
 
   /// One RenderService call with the deadline and token set: `call(stub, context,
   /// response)` makes it. Errors: the call's status, named by `what`.

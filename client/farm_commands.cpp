@@ -9,6 +9,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <optional>
 #include <thread>
 
 #include <fmt/format.h>
@@ -45,6 +48,7 @@ struct ParsedJob {
   RenderJob job;
   v1::JobSpec spec;
   std::vector<LocalFile> files;
+  std::optional<CacheFileHeader> ambient_header;  ///< -af with --method ic
 };
 
 /// Writes each -o name of every frame from the fetched EXRs (any format rod render
@@ -64,10 +68,44 @@ Expected<void> write_outputs(const ParsedJob& p, const fs::path& results, bool q
       if (!quiet) std::fprintf(stderr, "rod: wrote %s\n", name->c_str());
     }
   }
+  if (const std::string& maps = p.render.selective.maps_dir; !maps.empty()) {
+    // map_estimate_0001.exr -> estimate.exr (one frame) or estimate_0001.exr, as rod render names them.
+    std::error_code ec;
+    fs::create_directories(maps, ec);
+    if (ec) return fail(ErrorCode::io, "--maps " + maps + ": cannot create folder: " + ec.message());
+    for (std::size_t k = 0; k < p.job.views.size(); ++k) {
+      const std::string number = fmt::format("_{:04d}", p.job.frame_numbers[k]);
+      const std::string suffix = p.job.sequence ? number : "";
+      for (const auto& entry : fs::directory_iterator(results, ec)) {
+        const std::string name = entry.path().filename().string();
+        const std::string stem = entry.path().stem().string();
+        if (name.rfind("map_", 0) != 0 || stem.size() <= 4 + number.size() ||
+            stem.compare(stem.size() - number.size(), number.size(), number) != 0)
+          continue;
+        const fs::path target = fs::path(maps) / (stem.substr(4, stem.size() - 4 - number.size()) + suffix +
+                                                  entry.path().extension().string());
+        fs::copy_file(entry.path(), target, fs::copy_options::overwrite_existing, ec);
+        if (ec) return fail(ErrorCode::io, "--maps " + target.string() + ": " + ec.message());
+      }
+      if (ec) return fail(ErrorCode::io, results.string() + ": " + ec.message());
+    }
+  }
   if (!p.render.stats_file.empty()) {
     std::error_code ec;
     fs::copy_file(results / "stats.json", p.render.stats_file, fs::copy_options::overwrite_existing, ec);
     if (ec) return fail(ErrorCode::io, "--stats " + p.render.stats_file + ": " + ec.message());
+  }
+  if (p.ambient_header) {
+    // -af: the job's records (the file's own and every worker's) replace the file, as
+    // rod render saves it: written beside it and renamed.
+    const fs::path batch_file = results / "cache.rodb";
+    std::ifstream in(batch_file, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!in.good() && !in.eof()) return fail(ErrorCode::io, batch_file.string() + ": cannot read");
+    auto records = deserialize_batch(bytes);
+    if (!records) return fail(ErrorCode::internal, "the job's cache records: " + records.error().message);
+    if (auto ok = save_cache_file(p.render.rp.af, *p.ambient_header, *records); !ok) return ok;
+    if (!quiet) std::fprintf(stderr, "rod: wrote %s (%zu irradiance records)\n", p.render.rp.af.c_str(), records->size());
   }
   return {};
 }
@@ -138,7 +176,7 @@ std::optional<int> parse_job(const std::vector<std::string>& raw_args, CLI::App&
     return std::nullopt;
   }
   p.job = std::move(*job);
-  auto spec = make_job_spec(p.render, p.job, p.farm, p.files);
+  auto spec = make_job_spec(p.render, p.job, p.farm, p.files, p.ambient_header);
   if (!spec) {
     error = unexpected(spec.error());
     return std::nullopt;
@@ -159,6 +197,12 @@ int run_submit(const std::vector<std::string>& args) {
   if (!error) return report(error.error());
   if (!p.render.outputs.empty())
     logger()->warn("-o: not used by submit (fetch the results with rod fetch JOB -o DIR)");
+  if (p.ambient_header)
+    logger()->warn("-af {}: read, not written back by submit (rod farm writes the job's records into it)",
+                   p.render.rp.af);
+  if (!p.render.selective.maps_dir.empty())
+    logger()->warn("--maps {}: the maps come with rod fetch JOB -o DIR, as map_*_NNNN.exr/.png",
+                   p.render.selective.maps_dir);
   auto client = FarmClient::connect(channel);
   if (!client) return report(client.error());
   auto uploaded = client->upload(p.files, p.spec);
@@ -306,7 +350,7 @@ int run_farm(const std::vector<std::string>& args) {
                    last->error().c_str());
       status = 1;
     } else {
-      auto fetched = client->fetch(*id, dir / "results");
+      auto fetched = client->fetch(*id, dir / "results", p.ambient_header.has_value());
       if (!fetched) return report(fetched.error());
       if (auto ok = write_outputs(p, dir / "results", p.render.quiet); !ok) return report(ok.error());
     }

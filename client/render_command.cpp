@@ -101,13 +101,9 @@ int run_render(const std::vector<std::string>& raw_args) {
                                               cache_settings_for(**scene, is));
     settings.cache = cache.get();
     if (!rp.af.empty()) {
-      std::vector<std::filesystem::path> read(description->files_read.begin(), description->files_read.end());
-      if (read.empty()) read = files;
-      auto scene_hash = hash_scene_files(read);
-      if (!scene_hash) return report(scene_hash.error());
-      cache_header.scene_hash = *scene_hash;
-      cache_header.description = ambient_settings_text(is);
-      cache_header.settings_hash = hash_settings(cache_header.description);
+      auto header = ambient_file_header(*description, files, is);
+      if (!header) return report(header.error());
+      cache_header = std::move(*header);
       auto records = load_cache_file(rp.af, cache_header);
       if (records) {
         loaded_records = cache->insert_batch(*records);

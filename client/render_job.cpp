@@ -31,7 +31,7 @@ std::string ambient_settings_text_impl(const IcSettings& ic) {
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
       ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
-      ic.guards.occlusion_gradient ? "c0" : "",  // "c" was the guard at every level
+      ic.guards.occlusion_gradient ? "e0" : "",  // "c", "c0": earlier rules of the guard
       ic.records == RecordModel::ward ? "ward" : "hessian");
 }
 
@@ -93,6 +93,20 @@ Expected<void> check_outputs(const std::vector<std::string>& outputs, const Rend
 }
 
 std::string ambient_settings_text(const IcSettings& ic) { return ambient_settings_text_impl(ic); }
+
+Expected<CacheFileHeader> ambient_file_header(const SceneDescription& description,
+                                              const std::vector<std::filesystem::path>& scene_files,
+                                              const IcSettings& ic) {
+  std::vector<std::filesystem::path> read(description.files_read.begin(), description.files_read.end());
+  if (read.empty()) read = scene_files;
+  auto scene_hash = hash_scene_files(read);
+  if (!scene_hash) return unexpected(scene_hash.error());
+  CacheFileHeader header;
+  header.scene_hash = *scene_hash;
+  header.description = ambient_settings_text(ic);
+  header.settings_hash = hash_settings(header.description);
+  return header;
+}
 
 void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
   app.footer(rpict_options_help());

@@ -8,9 +8,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include "rod/cache/record_io.h"
 #include "rod/core/expected.h"
 #include "rod/image/image_io.h"
 #include "rod/render/renderer.h"
+#include "rod/scene/scene_loader.h"
 #include "rpict_options.h"
 #include "selective_options.h"
 
@@ -63,5 +65,12 @@ struct RenderJob {
 /// The settings that change what a cache record holds, in one canonical order: a cache
 /// file is reused only under the same ones (-af).
 std::string ambient_settings_text(const IcSettings& ic);
+
+/// The header an -af file must carry for this scene and these settings: the hash of every
+/// file the scene read (`scene_files` when it read none) and of ambient_settings_text().
+/// Errors: a file that cannot be read.
+[[nodiscard]] Expected<CacheFileHeader> ambient_file_header(const SceneDescription& description,
+                                                            const std::vector<std::filesystem::path>& scene_files,
+                                                            const IcSettings& ic);
 
 }  // namespace rod::cli

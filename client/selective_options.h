@@ -1,6 +1,7 @@
 #pragma once
 /// `rod render`'s selective-rendering options (--importance, --task, --max-rpp, --tiles,
-/// --maps, ...), what they make of GuidanceSettings, and the guidance maps' files.
+/// --maps, ...) and what they make of GuidanceSettings; the maps' files are written by
+/// rod/guidance/guidance_map_files.h.
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -8,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "rod/guidance/guidance_map_files.h"
 #include "rod/guidance/selective_render.h"
 
 namespace rod::cli {
@@ -32,12 +34,6 @@ bool selective(const SelectiveOptions& options);
 /// --spp together with --importance.
 [[nodiscard]] Expected<GuidanceSettings> guidance_settings(const SelectiveOptions& options, int spp,
                                                            bool spp_given);
-
-/// Writes the maps of one frame into `dir` as EXR and PNG (grey, brightest = most
-/// important): estimate, saliency, task, importance, rpp, tiles (PNG: drawn over the rays
-/// per pixel; EXR: each pixel's tile index), + rpp_extra and tiles_extra for adaptive. `suffix` tells frames apart ("" or "_0001").
-[[nodiscard]] Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::string& suffix,
-                                                 const GuidanceMaps& maps);
 
 /// The stats JSON's "guidance" block of one frame.
 nlohmann::json guidance_json(const GuidanceMaps& maps, const GuidanceSettings& settings,

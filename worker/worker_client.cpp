@@ -293,6 +293,25 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
     });
 
+    // Sends a job's buffered records (if any): to the scheduler, and in distributed mode to
+    // every peer (from the sender thread); the scheduler keeps the job's cache for late
+    // joiners, later frames and -af.
+    auto share = [&](const std::string& job_id, JobExchange& x) -> bool {
+      if (x.buffer.empty()) return true;
+      const auto bytes = serialize_batch(x.buffer);
+      std::string batch_bytes(bytes.begin(), bytes.end());
+      if (x.mode == v1::CACHE_MODE_DISTRIBUTED && peers)
+        peers->broadcast(job_id, batch_bytes, std::uint32_t(x.buffer.size()));
+      v1::WorkerMessage batch;
+      batch.mutable_records()->set_job_id(job_id);
+      batch.mutable_records()->set_count(std::uint32_t(x.buffer.size()));
+      batch.mutable_records()->set_records(std::move(batch_bytes));
+      ++counted.batches_to_scheduler;
+      counted.bytes_to_scheduler += batch.records().records().size();
+      x.buffer.clear();
+      return session.write(batch);
+    };
+    std::set<std::string> session_jobs;  ///< jobs this scheduler told this session about
     auto merge_from_scheduler = [&](const v1::CacheBatch& batch) {
       const std::string& bytes = batch.records();
       auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()});
@@ -306,6 +325,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
     };
     // A job's scene and cache, and how it shares records (before its first tile).
     auto prepare = [&](const v1::JobForWorker& job) -> Expected<void> {
+      session_jobs.insert(job.job_id());
       if (peers && farm::effective_cache_mode(job.spec()) == v1::CACHE_MODE_DISTRIBUTED)
         peers->set_peers(job.job_id(), std::vector<std::string>(job.peers().begin(), job.peers().end()));
       if (renderer.has_job(job.job_id())) return {};
@@ -363,9 +383,17 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         prepare(message->prepare());
         continue;
       }
+      if (message->has_flush()) {  // idle: nothing may wait for a next tile
+        for (const std::string& job_id : session_jobs) {
+          auto x = exchanges.find(job_id);
+          if (x != exchanges.end() && x->second.mode != v1::CACHE_MODE_NONE) ok = ok && share(job_id, x->second);
+        }
+        continue;
+      }
       if (!message->has_lease()) continue;
       const v1::TileLease& lease = message->lease();
       asked = false;
+      session_jobs.insert(lease.job_id());
       {
         std::lock_guard lock(lease_mutex);
         held.insert(lease.lease_id());
@@ -424,22 +452,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       counted.seconds_rendering += output->stats.seconds;
       if (x.mode != v1::CACHE_MODE_NONE) {
         x.buffer.insert(x.buffer.end(), output->records.begin(), output->records.end());
-        if (x.buffer.size() >= x.threshold) {
-          const auto bytes = serialize_batch(x.buffer);
-          std::string batch_bytes(bytes.begin(), bytes.end());
-          // Distributed: to every peer (from the sender thread), and a copy to the
-          // scheduler, which keeps the job's cache for late joiners and later frames.
-          if (x.mode == v1::CACHE_MODE_DISTRIBUTED && peers)
-            peers->broadcast(lease.job_id(), batch_bytes, std::uint32_t(x.buffer.size()));
-          v1::WorkerMessage batch;
-          batch.mutable_records()->set_job_id(lease.job_id());
-          batch.mutable_records()->set_count(std::uint32_t(x.buffer.size()));
-          batch.mutable_records()->set_records(std::move(batch_bytes));
-          ++counted.batches_to_scheduler;
-          counted.bytes_to_scheduler += batch.records().records().size();
-          x.buffer.clear();
-          ok = session.write(batch);
-        }
+        if (x.buffer.size() >= x.threshold || lease.flush_records()) ok = share(lease.job_id(), x);
       }
       ok = ok && session.write(reply);
       ++tiles_done;

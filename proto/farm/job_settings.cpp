@@ -103,9 +103,8 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
       return fail(ErrorCode::invalid_input,
                   fmt::format("settings.guidance.importance: {} is not an importance mode", int(g.importance())));
   }
-  if (s.selective()) {
-    ROD_TRY(in_range("settings.guidance.min_rays", g.min_rays(), 1u, unsigned(kMaxRaysPerPixel)));
-    ROD_TRY(in_range("settings.guidance.max_rays", g.max_rays(), g.min_rays(), unsigned(kMaxRaysPerPixel)));
+  gs.estimate_always = g.write_maps();
+  if (s.selective() || gs.estimate_always) {
     ROD_TRY(in_range("settings.guidance.fovea_deg", g.fovea_deg(), 1e-6, 180.0));
     ROD_TRY(in_range("settings.guidance.pixels_per_degree", g.pixels_per_degree(), 0.0, 1e6));
     ROD_TRY(in_range("settings.guidance.task_weight", g.task_weight(), 0.0f, 1e6f));
@@ -117,14 +116,18 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
       if (g.task_patterns(k).empty() || g.task_patterns(k).size() > 256)
         return fail(ErrorCode::invalid_input,
                     fmt::format("settings.guidance.task_patterns[{}]: empty or longer than 256 bytes", k));
-    gs.min_rays = int(g.min_rays());
-    gs.max_rays = int(g.max_rays());
     gs.task.fovea_deg = g.fovea_deg();
     gs.task.ppd = g.pixels_per_degree();
     gs.importance.task_weight = g.task_weight();
     gs.importance.saliency_weight = g.saliency_weight();
     gs.estimate.scale = int(g.estimate_scale());
     gs.task_patterns.assign(g.task_patterns().begin(), g.task_patterns().end());
+  }
+  if (s.selective()) {
+    ROD_TRY(in_range("settings.guidance.min_rays", g.min_rays(), 1u, unsigned(kMaxRaysPerPixel)));
+    ROD_TRY(in_range("settings.guidance.max_rays", g.max_rays(), g.min_rays(), unsigned(kMaxRaysPerPixel)));
+    gs.min_rays = int(g.min_rays());
+    gs.max_rays = int(g.max_rays());
   } else {
     if (r.spp > kMaxRaysPerPixel)
       return fail(ErrorCode::invalid_input, fmt::format("settings.spp: {} not in [1, {}] on the farm",
@@ -202,6 +205,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   g->set_min_rays(std::uint32_t(gs.min_rays));
   g->set_max_rays(std::uint32_t(gs.max_rays));
   g->set_estimate_scale(std::uint32_t(gs.estimate.scale));
+  g->set_write_maps(gs.estimate_always);
   m.set_tiles(std::uint32_t(s.tiles));
   m.set_tiling(gs.scheme == TileScheme::strips ? v1::TILE_SCHEME_STRIPS : v1::TILE_SCHEME_KD);
   m.set_exposure(s.exposure);
@@ -306,6 +310,14 @@ Expected<JobSettings> check_job_spec(const v1::JobSpec& spec, const JobLimits& l
   }
   if (spec.ic_buffer() > 65536)
     return fail(ErrorCode::invalid_input, fmt::format("ic_buffer: {} not in [0, 65536]", spec.ic_buffer()));
+  if (spec.has_cache_seed()) {
+    const v1::BundleFile& seed = spec.cache_seed();
+    if (settings->render.method != Method::ic)
+      return fail(ErrorCode::invalid_input, "cache_seed: a cache file is for --method ic only");
+    if (seed.sha256().size() != 64 || seed.sha256().find_first_not_of("0123456789abcdef") != std::string::npos)
+      return fail(ErrorCode::invalid_input, "cache_seed.sha256: not 64 lower-case hex digits");
+    if (seed.path().size() > 1024) return fail(ErrorCode::invalid_input, "cache_seed.path: longer than 1024 bytes");
+  }
   return settings;
 }
 

@@ -229,7 +229,7 @@ class RenderServiceImpl final : public v1::RenderService::Service {
     if (auto s = farm::check_token(*context, m_config.token); !s.ok()) return s;
     std::optional<int> frame;
     if (request->has_frame_index()) frame = int(std::min<std::uint32_t>(request->frame_index(), 1u << 30));
-    auto files = m_scheduler.results(request->job_id(), frame);
+    auto files = m_scheduler.results(request->job_id(), frame, request->cache_records());
     if (!files) return status_of(files.error());
     for (const ResultFile& f : *files) {
       auto write = [&](std::uint64_t offset, std::string data, std::uint64_t size, bool last) {
@@ -242,9 +242,22 @@ class RenderServiceImpl final : public v1::RenderService::Service {
         return writer->Write(r);
       };
       grpc::Status s;
-      if (f.path.empty()) s = write(0, std::string(f.bytes.begin(), f.bytes.end()), f.bytes.size(), true)
-                                  ? grpc::Status::OK : grpc::Status(grpc::StatusCode::CANCELLED, "client gone");
-      else s = stream_file(f.path, write);
+      if (f.path.empty()) {
+        // In chunks, as files are: the cache's records may be many megabytes.
+        constexpr std::size_t kChunk = std::size_t{1} << 20;
+        std::size_t offset = 0;
+        do {
+          const std::size_t n = std::min(kChunk, f.bytes.size() - offset);
+          const auto* at = reinterpret_cast<const char*>(f.bytes.data()) + offset;
+          if (!write(offset, std::string(at, n), f.bytes.size(), offset + n == f.bytes.size())) {
+            s = grpc::Status(grpc::StatusCode::CANCELLED, "client gone");
+            break;
+          }
+          offset += n;
+        } while (offset < f.bytes.size());
+      } else {
+        s = stream_file(f.path, write);
+      }
       if (!s.ok()) return s;
     }
     return grpc::Status::OK;

@@ -1,13 +1,25 @@
 #include "scheduler/frame_planner.h"
 
+#include <unistd.h>
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "farm/sha256.h"
+#include "rod/guidance/guidance_map_files.h"
 #include "rod/guidance/selective_render.h"
 #include "rod/tiling/tiler.h"
 
 namespace rod::server {
 
 FramePlanner::FramePlanner(JobStore& store, std::shared_ptr<const rod::v1::JobSpec> spec,
-                           farm::JobSettings settings, std::filesystem::path unpack_root)
-    : m_store(store), m_spec(std::move(spec)), m_settings(std::move(settings)), m_unpack_root(std::move(unpack_root)) {}
+                           farm::JobSettings settings, const std::filesystem::path& work_dir)
+    : m_store(store),
+      m_spec(std::move(spec)),
+      m_settings(std::move(settings)),
+      m_unpack_root(work_dir / "bundles"),
+      m_maps_root(work_dir / "maps") {}
 
 Expected<StoredFrame> FramePlanner::plan(int index) {
   auto view = farm::frame_view(*m_spec, index);
@@ -17,11 +29,12 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   frame.index = index;
   frame.width = size.x;
   frame.height = size.y;
+  const bool write_maps = m_settings.guidance.estimate_always;
   if (!m_settings.selective()) {
     auto tiles = split_tiles(ScalarMap(size.x, size.y, 1.0f), m_settings.tiles, m_settings.guidance.scheme);
     if (!tiles) return unexpected(tiles.error());
     frame.tiles = std::move(*tiles);
-    return frame;
+    if (!write_maps) return frame;
   }
   if (!m_scene) {
     auto dir = farm::unpack_bundle(m_spec->bundle(), m_unpack_root, [this](const std::string& sha)
@@ -37,9 +50,43 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   // The estimate never reads the cache (direct light only), so no cache is needed here.
   auto maps = plan_guidance(*m_scene->scene, m_scene->description, *view, size, render, m_settings.guidance);
   if (!maps) return unexpected(maps.error());
-  frame.tiles = std::move(maps->tiles);
-  frame.rays = std::move(maps->rays.counts);
+  if (!m_settings.selective()) maps->tiles = frame.tiles;  // the uniform split, as rendered
+  if (write_maps) {
+    auto files = store_maps(*maps, index);
+    if (!files) return unexpected(files.error());
+    frame.maps = std::move(*files);
+  }
+  if (m_settings.selective()) {
+    frame.tiles = std::move(maps->tiles);
+    frame.rays = std::move(maps->rays.counts);
+  }
   return frame;
+}
+
+Expected<std::vector<StoredFile>> FramePlanner::store_maps(const GuidanceMaps& maps, int index) {
+  namespace fs = std::filesystem;
+  const fs::path dir = m_maps_root / fmt::format("{}-{}", ::getpid(), index);
+  std::error_code ec;
+  fs::remove_all(dir, ec);  // left by a scheduler killed while writing
+  struct Remove {
+    fs::path dir;
+    ~Remove() {
+      std::error_code ignored;
+      fs::remove_all(dir, ignored);
+    }
+  } remove{dir};
+  if (auto ok = write_guidance_maps(dir, "", maps); !ok) return unexpected(ok.error());
+  std::vector<StoredFile> files;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) files.push_back({entry.path().filename().string(), ""});
+  if (ec) return fail(ErrorCode::io, dir.string() + ": " + ec.message());
+  std::sort(files.begin(), files.end(), [](const StoredFile& a, const StoredFile& b) { return a.name < b.name; });
+  for (StoredFile& f : files) {
+    auto sha = farm::sha256_file(dir / f.name);
+    if (!sha) return unexpected(sha.error());
+    if (auto adopted = m_store.adopt_blob(*sha, dir / f.name); !adopted) return unexpected(adopted.error());
+    f.sha256 = *sha;
+  }
+  return files;
 }
 
 }  // namespace rod::server

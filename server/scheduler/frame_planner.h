@@ -5,29 +5,36 @@
 /// stored with the job, so a restart or a late worker sees the same tiles (DESIGN.md: a
 /// tile's pixels are a pure function of its inputs). Uniform jobs need no scene: their
 /// cost is the pixel count. Selective jobs load the bundle's scene once per job and run
-/// librod's plan_guidance (rapid estimate, saliency/task maps, rays per pixel, tiles).
+/// librod's plan_guidance (rapid estimate, saliency/task maps, rays per pixel, tiles); so
+/// does a job that asked for the maps (--maps), uniform or not.
 #include <filesystem>
 #include <memory>
 
 #include "farm/bundle.h"
 #include "farm/job_settings.h"
+#include "rod/guidance/selective_render.h"
 #include "store/job_store.h"
 
 namespace rod::server {
 
 class FramePlanner {
  public:
-  /// `unpack_root`: where a selective job's bundle is unpacked from the store's blobs.
+  /// `work_dir`: its bundles/ is where a selective job's bundle is unpacked from the
+  /// store's blobs; its maps/ holds guidance maps on their way into the store.
   FramePlanner(JobStore& store, std::shared_ptr<const rod::v1::JobSpec> spec, farm::JobSettings settings,
-               std::filesystem::path unpack_root);
-  /// Plans frame `index`. Errors: the scene (selective), the view, the tiler.
+               const std::filesystem::path& work_dir);
+  /// Plans frame `index`, and with --maps stores its guidance maps as blobs. Errors: the
+  /// scene (selective), the view, the tiler, the disk.
   [[nodiscard]] Expected<StoredFrame> plan(int index);
 
  private:
+  /// Writes the maps and moves them into the store's blobs: (file name, hash), by name.
+  [[nodiscard]] Expected<std::vector<StoredFile>> store_maps(const GuidanceMaps& maps, int index);
+
   JobStore& m_store;
   std::shared_ptr<const rod::v1::JobSpec> m_spec;
   farm::JobSettings m_settings;
-  std::filesystem::path m_unpack_root;
+  std::filesystem::path m_unpack_root, m_maps_root;
   std::unique_ptr<farm::LoadedScene> m_scene;  ///< selective jobs, loaded on first use
 };
 

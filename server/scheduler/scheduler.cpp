@@ -92,7 +92,7 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
       logger()->info("job {} was done: every frame is stored", job.id);
       continue;
     }
-    job.planner = std::make_shared<FramePlanner>(store, job.spec, job.settings, impl->work_dir / "bundles");
+    job.planner = std::make_shared<FramePlanner>(store, job.spec, job.settings, impl->work_dir);
     impl->push_task({Task::Kind::plan, job.id, 0});
     logger()->info("job {} resumed: {} of {} frames done, {} tiles kept, {} cache records", job.id,
                    job.frames_done, job.frames.size(), kept, job.cache_records);
@@ -114,16 +114,43 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
       return rod::fail(ErrorCode::not_found,
                   fmt::format("bundle.files[{}] \"{}\": blob {} was not uploaded", k, f.path(), f.sha256()));
   }
+  // -af: the cache file's records start the job's cache, in batches of at most
+  // kSeedBatchRecords (one message each to a worker).
+  std::vector<std::pair<std::vector<std::uint8_t>, std::uint32_t>> seed;
+  if (spec_in.has_cache_seed()) {
+    const v1::BundleFile& file = spec_in.cache_seed();
+    auto bytes = d.store.read_blob(file.sha256());
+    if (!bytes)
+      return bytes.error().code == ErrorCode::not_found
+                 ? rod::fail(ErrorCode::not_found, fmt::format("cache_seed \"{}\": blob {} was not uploaded",
+                                                               file.path(), file.sha256()))
+                 : unexpected(bytes.error());
+    auto parsed = parse_cache_file_bytes(*bytes, file.path());
+    if (!parsed) return rod::fail(ErrorCode::invalid_input, "cache_seed: " + parsed.error().message);
+    constexpr std::size_t kSeedBatchRecords = 32768;  // 2.4 MB: within gRPC's default 4 MB message
+    const std::span<const IrradianceRecord> all(parsed->records);
+    for (std::size_t at = 0; at < all.size(); at += kSeedBatchRecords) {
+      const auto part = all.subspan(at, std::min(kSeedBatchRecords, all.size() - at));
+      seed.emplace_back(serialize_batch(part), std::uint32_t(part.size()));
+    }
+  }
   auto spec = std::make_shared<v1::JobSpec>(spec_in);
   Outgoing out;
   std::string bytes;
   spec->SerializeToString(&bytes);
   auto stored = d.store.create_job({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, unix_now());
   if (!stored) return unexpected(stored.error());
+  for (const auto& [batch, count] : seed)
+    if (auto ok = d.store.append_cache_batch(stored->id, batch, count); !ok) return unexpected(ok.error());
   {
     std::lock_guard lock(d.mutex);
     Job& job = d.add_job_locked(*stored, spec, *settings);
-    job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir / "bundles");
+    for (const auto& [batch, count] : seed) {  // from no worker: every worker gets them
+      job.batches.push_back(std::make_shared<const std::string>(batch.begin(), batch.end()));
+      job.batch_from.emplace_back();
+      job.cache_records += count;
+    }
+    job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir);
     for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
   }
   d.send(out);
@@ -222,7 +249,8 @@ void Scheduler::unwatch(const std::string& job_id, const std::shared_ptr<JobEven
   if (Job* job = m_impl->job_or_null(job_id)) std::erase(job->watchers, queue);
 }
 
-Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, std::optional<int> frame_index) const {
+Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, std::optional<int> frame_index,
+                                                     bool cache_records) const {
   auto spec = this->spec(job_id);
   if (!spec) return unexpected(spec.error());
   auto frames = m_impl->store.frames(job_id);
@@ -241,6 +269,12 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     const int number = spec->frames(f.index).number();
     out.push_back({fmt::format("frame_{:04d}.exr", number), m_impl->store.blob_path(f.exr_sha), {}});
     out.push_back({fmt::format("frame_{:04d}.png", number), m_impl->store.blob_path(f.png_sha), {}});
+    for (const StoredFile& m : f.maps) {  // "estimate.exr" -> "map_estimate_0001.exr"
+      const auto dot = m.name.rfind('.');
+      out.push_back({fmt::format("map_{}_{:04d}{}", m.name.substr(0, dot), number,
+                                 dot == std::string::npos ? "" : m.name.substr(dot)),
+                     m_impl->store.blob_path(m.sha256), {}});
+    }
     nlohmann::json fj = {{"frame", number}, {"index", f.index}, {"width", f.width}, {"height", f.height},
                          {"tiles", f.tiles.size()}, {"seconds", f.seconds}};
     {
@@ -296,6 +330,18 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
   }
   const std::string text = stats.dump(2) + "\n";
   out.push_back({"stats.json", {}, std::vector<std::uint8_t>(text.begin(), text.end())});
+  if (cache_records) {
+    // The stored batches (each checked when it arrived) merged into one, in arrival order.
+    auto batches = m_impl->store.cache_batches(job_id);
+    if (!batches) return unexpected(batches.error());
+    std::vector<IrradianceRecord> records;
+    for (const auto& b : *batches) {
+      auto r = deserialize_batch(b);
+      if (!r) return rod::fail(ErrorCode::internal, fmt::format("job {}: a stored cache batch: {}", job_id, r.error().message));
+      records.insert(records.end(), r->begin(), r->end());
+    }
+    out.push_back({"cache.rodb", {}, serialize_batch(records)});
+  }
   return out;
 }
 
@@ -467,7 +513,11 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     auto w = d.workers.find(worker_id);
     if (!job || w == d.workers.end() || !w->second.jobs_seen.count(batch.job_id()))
       return rod::fail(ErrorCode::invalid_input, "cache batch for job \"" + batch.job_id() + "\": not a job of this worker");
-    if (ended(job->state) || job->mode == v1::CACHE_MODE_NONE) return {};
+    // A done job still takes records (the last flushes may come after its last tile):
+    // its cache is kept for -af and later jobs.
+    if (job->state == StoredJobState::failed || job->state == StoredJobState::cancelled ||
+        job->mode == v1::CACHE_MODE_NONE)
+      return {};
   }
   const auto* bytes = reinterpret_cast<const std::uint8_t*>(batch.records().data());
   if (auto ok = d.store.append_cache_batch(batch.job_id(), {bytes, batch.records().size()},
@@ -485,7 +535,7 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     job->cache_records += records->size();
     // Centralised: the reply is every record the worker has not seen. Distributed: the
     // peers have them already; the scheduler only keeps them for late joiners.
-    if (job->mode == v1::CACHE_MODE_CENTRALISED) d.send_batches_locked(w->second, *job, out);
+    if (job->mode == v1::CACHE_MODE_CENTRALISED && !ended(job->state)) d.send_batches_locked(w->second, *job, out);
     else job->cursor[worker_id] = job->batches.size();
   }
   d.send(out);

@@ -89,10 +89,11 @@ class Scheduler {
   /// A queue that first holds the job's state so far, then its live events.
   [[nodiscard]] Expected<std::shared_ptr<JobEventQueue>> watch(const std::string& job_id, bool previews);
   void unwatch(const std::string& job_id, const std::shared_ptr<JobEventQueue>& queue);
-  /// The result files of finished frames (all, or one), then stats.json. Errors:
-  /// not_found (job, or that frame not finished).
-  [[nodiscard]] Expected<std::vector<ResultFile>> results(const std::string& job_id,
-                                                          std::optional<int> frame_index) const;
+  /// The result files of finished frames (all, or one) with their guidance maps, then
+  /// stats.json, then with `cache_records` the job's records as one batch (cache.rodb).
+  /// Errors: not_found (job, or that frame not finished).
+  [[nodiscard]] Expected<std::vector<ResultFile>> results(const std::string& job_id, std::optional<int> frame_index,
+                                                          bool cache_records = false) const;
 
   // --- workers ---
   /// A worker said hello; its messages go to `outbox` until worker_gone(), the Welcome

@@ -138,6 +138,14 @@ void Scheduler::Impl::dispatch_locked(Outgoing& out) {
       grant_locked(worker, *job, f, t, duplicate, out);
       --worker.wanted;
     }
+    // Idle with nothing to lease: its buffered records must not wait for a next tile
+    // that may never come (the job's last tiles are elsewhere).
+    if (worker.wanted > 0 && !worker.told_to_flush && !worker.set_aside) {
+      worker.told_to_flush = true;
+      v1::SchedulerMessage m;
+      m.mutable_flush();
+      out.emplace_back(worker.outbox, std::move(m));
+    }
   }
 }
 
@@ -180,6 +188,10 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   l->mutable_rect()->set_y1(r.y1);
   l->set_width(std::uint32_t(frame.plan.width));
   l->set_height(std::uint32_t(frame.plan.height));
+  l->set_flush_records(std::none_of(frame.pending.begin(), frame.pending.end(), [&](int k) {
+    return frame.tiles[std::size_t(k)].state == TileState::pending;
+  }));
+  worker.told_to_flush = false;
   if (!frame.plan.rays.empty()) {
     std::string rays(std::size_t(r.area()) * 2, '\0');
     std::size_t k = 0;
@@ -209,7 +221,8 @@ void Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorke
     for (const std::string& p : peers_locked(job, worker.id)) j.add_peers(p);
     announce_peers_locked(job, worker.id, out);
   }
-  if (job.mode != v1::CACHE_MODE_NONE) send_batches_locked(worker, job, out);
+  // Also without sharing: a job's stored batches are then its -af records only.
+  send_batches_locked(worker, job, out);
 }
 
 void Scheduler::Impl::prepare_locked(Worker& worker, Outgoing& out) {

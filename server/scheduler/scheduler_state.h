@@ -122,6 +122,7 @@ struct Worker {
   std::set<std::string> jobs_seen;
   int failures = 0;
   bool set_aside = false;
+  bool told_to_flush = false;  ///< sent FlushRecords since its last lease
 };
 
 /// Messages to send once the lock is released.

@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 
 /// The schema this code reads and writes, kept in `PRAGMA user_version`. Version 0 is a
 /// fresh (empty) file; a newer version is refused, since its meaning is unknown here.
-constexpr int kSchemaVersion = 1;
+constexpr int kSchemaVersion = 2;
 /// How long a statement waits for another connection's lock (say, an operator's sqlite3
 /// shell) before it fails with SQLITE_BUSY, in milliseconds.
 constexpr int kBusyTimeoutMs = 5000;
@@ -32,7 +32,7 @@ constexpr std::size_t kRectBytes = 16;
 /// read_blob() reads in chunks of this many bytes (the size is not trusted in advance).
 constexpr std::size_t kReadChunkBytes = std::size_t{1} << 20;
 
-// The schema, version 1. Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
+// The schema, version 2 (version 1 lacked frames.maps; open() adds it). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
 // blobs of up to megabytes, which WITHOUT ROWID tables store badly.
 //  - tiles rows exist for tiles that failed but are not done yet (done = 0), so that
 //    failures count across restarts; only done rows are results.
@@ -59,6 +59,7 @@ CREATE TABLE frames(
   exr_sha TEXT NOT NULL DEFAULT '',
   png_sha TEXT NOT NULL DEFAULT '',
   seconds REAL NOT NULL DEFAULT 0,
+  maps TEXT NOT NULL DEFAULT '',
   PRIMARY KEY(job, frame_index));
 CREATE TABLE tiles(
   job INTEGER NOT NULL REFERENCES jobs(seq),
@@ -76,7 +77,13 @@ CREATE TABLE cache_batches(
   batch BLOB NOT NULL,
   count INTEGER NOT NULL);
 CREATE INDEX cache_batches_by_job ON cache_batches(job, seq);
-PRAGMA user_version = 1;
+PRAGMA user_version = 2;
+)sql";
+
+/// From version 1 to 2: the guidance maps' blobs of a frame (`name sha256` lines).
+constexpr const char* kUpgradeFrom1 = R"sql(
+ALTER TABLE frames ADD COLUMN maps TEXT NOT NULL DEFAULT '';
+PRAGMA user_version = 2;
 )sql";
 
 /// A prepared statement, finalized with its owner.
@@ -228,6 +235,28 @@ std::vector<std::uint16_t> decode_rays(const std::vector<std::uint8_t>& bytes) {
   return rays;
 }
 
+/// A frame's guidance maps as `name sha256` lines.
+std::string encode_maps(const std::vector<StoredFile>& maps) {
+  std::string out;
+  for (const StoredFile& m : maps) out += m.name + ' ' + m.sha256 + '\n';
+  return out;
+}
+
+Expected<std::vector<StoredFile>> decode_maps(std::string_view text) {
+  std::vector<StoredFile> out;
+  while (!text.empty()) {
+    const auto end = text.find('\n');
+    if (end == std::string_view::npos) return fail(ErrorCode::invalid_input, "a line without its end");
+    const std::string_view line = text.substr(0, end);
+    text.remove_prefix(end + 1);
+    const auto space = line.find(' ');
+    if (space == std::string_view::npos || space == 0 || !is_sha256_hex(line.substr(space + 1)))
+      return fail(ErrorCode::invalid_input, fmt::format("\"{}\" is not `name sha256`", line.substr(0, 200)));
+    out.push_back({std::string(line.substr(0, space)), std::string(line.substr(space + 1))});
+  }
+  return out;
+}
+
 /// A name in `folder` no other writer uses at the same time: process id and a counter.
 fs::path temporary_name(const fs::path& folder) {
   static std::atomic<unsigned> counter{0};
@@ -311,17 +340,17 @@ struct JobStore::Impl {
          "ORDER BY seq ASC"},
         {&upsert_frame,
          "INSERT INTO frames(job, frame_index, width, height, tiles, rays, done, exr_sha, "
-         "png_sha, seconds) "
-         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10) "
+         "png_sha, seconds, maps) "
+         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11) "
          "ON CONFLICT(job, frame_index) DO UPDATE SET width = excluded.width, "
          "height = excluded.height, tiles = excluded.tiles, rays = excluded.rays, "
          "done = excluded.done, exr_sha = excluded.exr_sha, png_sha = excluded.png_sha, "
-         "seconds = excluded.seconds"},
+         "seconds = excluded.seconds, maps = excluded.maps"},
         {&set_frame_done,
          "UPDATE frames SET done = 1, exr_sha = ?3, png_sha = ?4, seconds = ?5 "
          "WHERE job = ?1 AND frame_index = ?2"},
         {&select_frames,
-         "SELECT frame_index, width, height, tiles, rays, done, exr_sha, png_sha, seconds "
+         "SELECT frame_index, width, height, tiles, rays, done, exr_sha, png_sha, seconds, maps "
          "FROM frames WHERE job = ?1 ORDER BY frame_index"},
         // A row that is done keeps its first result: the update's WHERE makes the
         // duplicate a no-op, which sqlite3_changes() then reports as 0.
@@ -567,6 +596,19 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
       return tl::unexpected(created.error());
     }
   }
+  if (*version == 1) {
+    // Under the write lock, as above: another process may be upgrading the same store.
+    if (auto ok = impl->exec("BEGIN IMMEDIATE", "BEGIN IMMEDIATE"); !ok) return tl::unexpected(ok.error());
+    auto again = read_version();
+    Expected<void> upgraded;
+    if (!again) upgraded = tl::unexpected(again.error());
+    else if (*again == 1) upgraded = impl->exec(kUpgradeFrom1, "upgrading the schema from version 1");
+    if (upgraded) upgraded = impl->exec("COMMIT", "COMMIT");
+    if (!upgraded) {
+      if (!sqlite3_get_autocommit(impl->db)) sqlite3_exec(impl->db, "ROLLBACK", nullptr, nullptr, nullptr);
+      return tl::unexpected(upgraded.error());
+    }
+  }
   if (auto ok = impl->prepare_all(); !ok) return tl::unexpected(ok.error());
   return std::unique_ptr<JobStore>(new JobStore(std::move(impl)));
 }
@@ -770,13 +812,14 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
   }
   const std::vector<std::uint8_t> tiles = encode_rects(frame.tiles);
   const std::vector<std::uint8_t> rays = encode_rays(frame.rays);
+  const std::string maps = encode_maps(frame.maps);  // bound SQLITE_STATIC: must outlive the step
   std::lock_guard lock(m_impl->mutex);
   const auto seq = m_impl->job_seq(job_id);
   if (!seq) return tl::unexpected(seq.error());
   Use q(m_impl->upsert_frame);
   q.int64(1, *seq).int64(2, frame.index).int64(3, frame.width).int64(4, frame.height);
   q.blob(5, tiles).blob(6, rays).int64(7, frame.done ? 1 : 0).text(8, frame.exr_sha);
-  q.text(9, frame.png_sha).real(10, frame.seconds);
+  q.text(9, frame.png_sha).real(10, frame.seconds).text(11, maps);
   if (q.step() != SQLITE_DONE) {
     return m_impl->sql_error(
         fmt::format("storing the plan of job {} frame {}", job_id, frame.index));
@@ -831,6 +874,12 @@ Expected<std::vector<StoredFrame>> JobStore::frames(std::string_view job_id) con
     f.exr_sha = q.column_text(6);
     f.png_sha = q.column_text(7);
     f.seconds = q.column_real(8);
+    auto maps = decode_maps(q.column_text(9));
+    if (!maps) {
+      return fail(ErrorCode::invalid_input, fmt::format("{}: job {} frame {}: maps: {}", m_impl->db_file.string(),
+                                                        job_id, f.index, maps.error().message));
+    }
+    f.maps = std::move(*maps);
     out.push_back(std::move(f));
   }
   if (rc != SQLITE_DONE) {

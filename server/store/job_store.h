@@ -41,6 +41,11 @@ struct StoredJob {
 };
 
 /// A frame's plan (tiles and rays) once the guidance pass has made it, and its result.
+/// A file kept as a blob: its name among a frame's results and its content's hash.
+struct StoredFile {
+  std::string name, sha256;
+};
+
 struct StoredFrame {
   int index = 0;                        ///< 0-based index into the job's frames
   int width = 0, height = 0;            ///< pixels
@@ -49,6 +54,8 @@ struct StoredFrame {
   bool done = false;                    ///< assembled: exr_sha and png_sha are set
   std::string exr_sha, png_sha;         ///< result blobs
   double seconds = 0;                   ///< first lease to last tile
+  /// The guidance maps (--maps), written when the frame was planned: "estimate.exr", ...
+  std::vector<StoredFile> maps;
 };
 
 /// A finished tile (its pixels are kept until the frame is assembled).

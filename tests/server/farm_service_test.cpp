@@ -547,6 +547,70 @@ TEST(FarmService, CentralisedCacheSendsEachWorkerTheRecordsItHasNotSeen) {
   EXPECT_EQ(a.status().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
+// -af: a cache file uploaded beside the bundle starts the job's cache; a worker gets its
+// records before its first lease (in batches a message can hold), even in mode none. A
+// file not uploaded, one that does not parse, or one for a path job is refused.
+TEST(FarmService, CacheSeedStartsTheJobsCache) {
+  InProcessFarm farm(test_dir());
+  const std::string scene = farm.upload(kSmallScene);
+  std::vector<IrradianceRecord> records(70'000);
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    records[k].position = Vec3f(float(k) * 1e-4f, 0, 0);
+    records[k].normal = Vec3f(0, 0, 1);
+    records[k].radius = 0.5f;
+  }
+  CacheFileHeader header;
+  header.description = "test";
+  auto file = cache_file_bytes(header, records);
+  ASSERT_TRUE(file) << file.error().message;
+  const std::string seed_sha = farm.upload(std::string(file->begin(), file->end()));
+  v1::JobSpec spec = small_job(scene, 32, 1, 4);
+  spec.mutable_settings()->set_method(v1::METHOD_IC);
+  spec.set_cache_mode(v1::CACHE_MODE_NONE);
+  spec.mutable_cache_seed()->set_path("office.amb");
+  spec.mutable_cache_seed()->set_sha256(seed_sha);
+
+  v1::JobSpec bad = spec;
+  bad.mutable_cache_seed()->set_sha256(std::string(64, 'b'));
+  auto status = submit_error(farm, bad);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_NE(status.error_message().find("cache_seed \"office.amb\""), std::string::npos) << status.error_message();
+  bad.mutable_cache_seed()->set_sha256(scene);  // a scene file is not a cache file
+  status = submit_error(farm, bad);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("cache_seed: office.amb"), std::string::npos) << status.error_message();
+  bad = spec;
+  bad.mutable_settings()->set_method(v1::METHOD_PATH);
+  status = submit_error(farm, bad);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("cache_seed"), std::string::npos) << status.error_message();
+
+  std::string id;
+  ASSERT_TRUE(farm.submit(spec, &id).ok());
+  EXPECT_EQ(farm.job(id).cache_records(), records.size());
+  FakeWorker w(farm, "w");
+  w.request(1);
+  std::size_t received = 0;
+  float last_x = -1;
+  bool ordered = true;
+  for (;;) {
+    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
+    ASSERT_TRUE(m);
+    if (m->has_lease()) break;
+    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
+                                    m->records().records().size()});
+    ASSERT_TRUE(batch) << batch.error().message;
+    EXPECT_LE(batch->size(), 32768u);
+    for (const auto& r : *batch) {
+      ordered = ordered && r.position.x > last_x;
+      last_x = r.position.x;
+    }
+    received += batch->size();
+  }
+  EXPECT_EQ(received, records.size());
+  EXPECT_TRUE(ordered);
+}
+
 TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
   const auto dir = test_dir();
   std::string id;

@@ -10,12 +10,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "farm_test_support.h"
+#include "rod/cache/record_io.h"
 #include "rod/image/image_io.h"
 
 extern char** environ;
@@ -191,6 +193,104 @@ TEST(FarmSystem, EmbeddedFarmWritesWhatRodRenderWrites) {
   ASSERT_TRUE(farm_image);
   EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
   EXPECT_TRUE(fs::exists(dir / "farm.png"));
+}
+
+/// The names of the files in `dir`, sorted.
+std::vector<std::string> file_names(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// --maps on the farm: the scheduler plans the frame, so it writes the maps; rod farm puts
+// them where rod render does, under the same names, with the same values (selective and
+// uniform jobs).
+TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  for (const std::string mode : {"--importance saliency --max-rpp 4", "--spp 2"}) {
+    SCOPED_TRACE(mode);
+    const std::string args = "small.rad " + std::string(kSmallView) + " -x 48 -y 40 --tiles 8 -q " + mode;
+    fs::remove_all(dir / "local_maps");
+    fs::remove_all(dir / "farm_maps");
+    const CliRun local = run_cli("render " + args + " -o local.exr --maps local_maps", dir);
+    ASSERT_EQ(local.status, 0) << local.err;
+    const CliRun farm = run_cli("farm " + args + " --workers 1 -o farm.exr --maps farm_maps", dir);
+    ASSERT_EQ(farm.status, 0) << farm.err;
+    const auto names = file_names(dir / "local_maps");
+    EXPECT_EQ(file_names(dir / "farm_maps"), names);
+    EXPECT_NE(std::find(names.begin(), names.end(), "estimate.exr"), names.end());
+    EXPECT_NE(std::find(names.begin(), names.end(), "tiles.png"), names.end());
+    for (const std::string& name : names) {
+      if (fs::path(name).extension() != ".exr") continue;
+      auto a = read_image(dir / "local_maps" / name);
+      auto b = read_image(dir / "farm_maps" / name);
+      ASSERT_TRUE(a && b) << name;
+      EXPECT_EQ(values_that_differ(*a, *b), 0u) << name;
+    }
+    auto a = read_image(dir / "local.exr");
+    auto b = read_image(dir / "farm.exr");
+    ASSERT_TRUE(a && b);
+    EXPECT_EQ(values_that_differ(*a, *b), 0u);
+  }
+}
+
+/// The stats JSON of a run.
+nlohmann::json stats_of(const fs::path& file) { return nlohmann::json::parse(slurp(file), nullptr, false); }
+
+/// How many records an -af file holds (0 when it does not parse).
+std::size_t records_in(const fs::path& file) {
+  const std::string bytes = slurp(file);
+  auto contents = parse_cache_file_bytes({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()},
+                                         file.filename().string());
+  EXPECT_TRUE(contents) << contents.error().message;
+  return contents ? contents->records.size() : 0;
+}
+
+// -af on the farm: a missing file is made from the job's records; given again it starts
+// the job's cache, so the same frame makes no new records, and is saved again;
+// rod render takes the farm's file as its own; a file made for other settings is refused
+// with exit status 2 and left as it was.
+TEST(FarmSystem, EmbeddedFarmLoadsExtendsAndSavesAnAmbientFile) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  const std::string args = "small.rad " + std::string(kSmallView) +
+                           " -x 48 -y 48 --method ic -ab 1 -aa .2 -ad 64 -as 16 --spp 1 --tiles 8 -q";
+  const CliRun cold = run_cli("farm " + args + " --workers 2 -o cold.exr -af farm.amb --stats cold.json", dir);
+  ASSERT_EQ(cold.status, 0) << cold.err;
+  ASSERT_TRUE(fs::exists(dir / "farm.amb"));
+  const auto cold_stats = stats_of(dir / "cold.json");
+  const auto cold_made = cold_stats["frames"][0]["records_made"].get<std::uint64_t>();
+  const auto cold_kept = cold_stats["cache_records"].get<std::uint64_t>();
+  ASSERT_GT(cold_made, 20u);
+  // Every record the job kept went into the file (a duplicated tile's too: records_made
+  // counts only the kept tiles').
+  EXPECT_EQ(records_in(dir / "farm.amb"), cold_kept);
+  EXPECT_GE(cold_kept, cold_made);
+
+  const CliRun warm = run_cli("farm " + args + " --workers 2 -o warm.exr -af farm.amb --stats warm.json", dir);
+  ASSERT_EQ(warm.status, 0) << warm.err;
+  const auto warm_stats = stats_of(dir / "warm.json");
+  const auto warm_made = warm_stats["frames"][0]["records_made"].get<std::uint64_t>();
+  // Every lookup of the cold run succeeded against a part of this cache (at -ab 1 only
+  // the primary hits look up), so none fails now.
+  EXPECT_EQ(warm_made, 0u) << "cold " << cold_made;
+  const auto warm_kept = warm_stats["cache_records"].get<std::uint64_t>();
+  EXPECT_GE(warm_kept, cold_kept + warm_made);
+  EXPECT_EQ(records_in(dir / "farm.amb"), warm_kept);
+
+  // rod render reads the farm's file as one of its own (same scene, same settings).
+  const CliRun local = run_cli("render " + args + " -o local.exr -af farm.amb --stats local.json", dir);
+  ASSERT_EQ(local.status, 0) << local.err;
+  EXPECT_EQ(stats_of(dir / "local.json")["frames"][0]["records_created"].get<std::uint64_t>(), 0u);
+
+  const std::string before = slurp(dir / "farm.amb");
+  const CliRun other = run_cli("farm " + args + " -ab 2 --workers 1 -o other.exr -af farm.amb", dir);
+  EXPECT_EQ(other.status, 2) << other.err;
+  EXPECT_NE(other.err.find("farm.amb"), std::string::npos) << other.err;
+  EXPECT_EQ(slurp(dir / "farm.amb"), before);
+  EXPECT_FALSE(fs::exists(dir / "other.exr"));
 }
 
 TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {

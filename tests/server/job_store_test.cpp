@@ -72,7 +72,7 @@ TEST(JobStore, OpenCreatesFolderDatabaseAndBlobDir) {
   sqlite3_stmt* s = nullptr;
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
-  EXPECT_EQ(sqlite3_column_int(s, 0), 1);
+  EXPECT_EQ(sqlite3_column_int(s, 0), 2);
   sqlite3_finalize(s);
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA journal_mode", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
@@ -253,6 +253,7 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   // Negative and large coordinates check the signed little-endian encoding.
   f.tiles = {PixelRect{0, 0, 3, 1}, PixelRect{0, 1, 3, 2}, PixelRect{-5, -1, 2147483647, 65536}};
   f.rays = {1, 2, 255, 256, 65535, 0};
+  f.maps = {{"estimate.exr", fake_sha('a')}, {"tiles.png", fake_sha('b')}};
   ASSERT_TRUE(store->put_frame_plan("j1", f));
   StoredFrame uniform;
   uniform.index = 0;
@@ -274,6 +275,10 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   EXPECT_EQ(b.height, 2);
   EXPECT_EQ(b.tiles, f.tiles);
   EXPECT_EQ(b.rays, f.rays);
+  ASSERT_EQ(b.maps.size(), 2u);
+  EXPECT_EQ(b.maps[1].name, "tiles.png");
+  EXPECT_EQ(b.maps[1].sha256, fake_sha('b'));
+  EXPECT_TRUE(a.maps.empty());
   EXPECT_FALSE(b.done);
   EXPECT_EQ(b.exr_sha, "");
 
@@ -606,6 +611,45 @@ TEST(JobStore, NewerSchemaVersionIsInvalidInput) {
   EXPECT_EQ(store.error().code, ErrorCode::invalid_input);
   EXPECT_NE(store.error().message.find("rod.sqlite"), std::string::npos) << store.error().message;
   EXPECT_NE(store.error().message.find("99"), std::string::npos) << store.error().message;
+}
+
+// A store written by the version-1 schema (no frames.maps) opens: the column is added,
+// its frames keep their plans and come back without maps.
+TEST(JobStore, VersionOneStoreIsUpgraded) {
+  const fs::path dir = fresh_dir();
+  StoredFrame f;
+  f.index = 0;
+  f.width = 2;
+  f.height = 1;
+  f.tiles = {PixelRect{0, 0, 2, 1}};
+  {
+    auto store = open_store(dir);
+    ASSERT_NE(store, nullptr);
+    ASSERT_TRUE(store->create_job({}, 1));
+    ASSERT_TRUE(store->put_frame_plan("j1", f));
+  }
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((dir / "rod.sqlite").c_str(), &db), SQLITE_OK);
+    EXPECT_EQ(sqlite3_exec(db, "ALTER TABLE frames DROP COLUMN maps; PRAGMA user_version = 1", nullptr, nullptr,
+                           nullptr),
+              SQLITE_OK)
+        << sqlite3_errmsg(db);
+    sqlite3_close(db);
+  }
+  auto store = JobStore::open(dir);
+  ASSERT_TRUE(store) << store.error().message;
+  auto frames = (*store)->frames("j1");
+  ASSERT_TRUE(frames) << frames.error().message;
+  ASSERT_EQ(frames->size(), 1u);
+  EXPECT_EQ((*frames)[0].tiles, f.tiles);
+  EXPECT_TRUE((*frames)[0].maps.empty());
+  f.maps = {{"rpp.exr", fake_sha('c')}};
+  ASSERT_TRUE((*store)->put_frame_plan("j1", f));
+  frames = (*store)->frames("j1");
+  ASSERT_TRUE(frames);
+  ASSERT_EQ((*frames)[0].maps.size(), 1u);
+  EXPECT_EQ((*frames)[0].maps[0].sha256, fake_sha('c'));
 }
 
 TEST(JobStore, OtherProgramsDatabaseIsInvalidInput) {
