@@ -139,7 +139,9 @@ class WorkerProcesses {
     }
     return {};
   }
-  ~WorkerProcesses() {
+  ~WorkerProcesses() { stop(); }
+  /// SIGTERM (a worker first sends what its buffers hold), then SIGKILL after 5 s.
+  void stop() {
     for (pid_t pid : m_pids) ::kill(pid, SIGTERM);
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
     for (pid_t pid : m_pids) {
@@ -153,6 +155,7 @@ class WorkerProcesses {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
       }
     }
+    m_pids.clear();
   }
 
  private:
@@ -350,6 +353,8 @@ int run_farm(const std::vector<std::string>& args) {
                    last->error().c_str());
       status = 1;
     } else {
+      // The workers stop first: the last records of their buffers reach the job's cache.
+      processes.stop();
       auto fetched = client->fetch(*id, dir / "results", p.ambient_header.has_value());
       if (!fetched) return report(fetched.error());
       if (auto ok = write_outputs(p, dir / "results", p.render.quiet); !ok) return report(ok.error());

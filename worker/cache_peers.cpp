@@ -41,7 +41,7 @@ struct PeerStream {
 }  // namespace
 
 struct CachePeers::Impl final : public v1::CachePeerService::Service {
-  std::string token, worker_id, advertised;
+  std::string token, worker_id, advertised, tls_ca;
   MergeRecords merge;
   PeerCounters counters;
   std::unique_ptr<grpc::Server> server;
@@ -106,7 +106,13 @@ struct CachePeers::Impl final : public v1::CachePeerService::Service {
         for (int attempt = 0; attempt < 2; ++attempt) {
           PeerStream& s = streams[address];
           if (!s.writer) {
-            s.channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+            auto channel = farm::make_channel({address, token, tls_ca});  // TLS when the farm has a CA
+            if (!channel) {
+              ++counters.send_failures;
+              streams.erase(address);
+              break;
+            }
+            s.channel = *channel;
             s.stub = v1::CachePeerService::NewStub(s.channel);
             s.context = std::make_unique<grpc::ClientContext>();
             // A stalled peer must not hold the sender for ever: the stream ends after
@@ -151,14 +157,17 @@ CachePeers::~CachePeers() {
 }
 
 Expected<std::unique_ptr<CachePeers>> CachePeers::start(const std::string& listen, std::string token,
-                                                        std::string worker_id, MergeRecords merge) {
+                                                        std::string worker_id, MergeRecords merge, const Tls& tls) {
+  auto credentials = farm::server_credentials(tls.cert, tls.key);
+  if (!credentials) return fail(credentials.error().code, "--peer-" + credentials.error().message.substr(2));
   auto impl = std::make_unique<Impl>();
   impl->token = std::move(token);
   impl->worker_id = std::move(worker_id);
   impl->merge = std::move(merge);
+  impl->tls_ca = tls.ca;
   grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(listen, *credentials, &port);
   builder.SetMaxReceiveMessageSize(64 << 20);
   builder.RegisterService(impl.get());
   impl->server = builder.BuildAndStart();

@@ -26,10 +26,17 @@ using MergeRecords = std::function<std::size_t(const std::string& job_id, std::v
 
 class CachePeers {
  public:
+  /// TLS of the peer links: this worker's certificate and key (PEM files; both empty:
+  /// plain TCP), and the CA that signed the peers' certificates (empty: plain TCP).
+  struct Tls {
+    std::string cert, key, ca;
+  };
   /// Serves CachePeerService on `listen` (host:port, port 0: a free one). `token`: what
-  /// peers must send and what is sent to them (the farm's). Errors: cannot listen.
+  /// peers must send and what is sent to them (the farm's). Errors: cannot listen, a
+  /// certificate or key that cannot be read.
   [[nodiscard]] static Expected<std::unique_ptr<CachePeers>> start(const std::string& listen, std::string token,
-                                                                   std::string worker_id, MergeRecords merge);
+                                                                   std::string worker_id, MergeRecords merge,
+                                                                   const Tls& tls = {});
   ~CachePeers();
   CachePeers(const CachePeers&) = delete;
   CachePeers& operator=(const CachePeers&) = delete;

@@ -41,10 +41,27 @@ int main(int argc, char** argv) {
                  "distributed cache mode: where this worker's CachePeerService listens, host:port (port 0: any; "
                  "the host is what peers are told); empty: none")
       ->default_val(config.peer_listen);
+  app.add_option("--peer-tls-cert", config.peer_tls_cert,
+                 "PEM certificate of this worker's CachePeerService (TLS; peers are checked against --tls-ca)");
+  app.add_option("--peer-tls-key", config.peer_tls_key, "PEM private key of --peer-tls-cert");
+  app.add_option("--peer-tls-ca", config.peer_tls_ca, "PEM file of the CA of the peers' certificates (default --tls-ca)");
+  bool insecure = false;
+  app.add_flag("--insecure", insecure, "allow a non-loopback --peer-listen without --token and TLS");
   std::string stats;
   app.add_option("--stats", stats, "at exit, write the worker's counters (tiles, records, bytes exchanged) as JSON");
   app.add_flag("-q,--quiet", quiet, "log errors only");
   CLI11_PARSE(app, argc, argv);
+  if (config.peer_tls_ca.empty()) config.peer_tls_ca = config.scheduler.tls_ca;
+  // The peer service carries the job's records: off loopback, as the scheduler, only with
+  // a token and TLS (the peers' side of it: the farm's CA, to check each other).
+  if (!config.peer_listen.empty() && !rod::farm::loopback_address(config.peer_listen) && !insecure &&
+      (config.scheduler.token.empty() || config.peer_tls_cert.empty() || config.peer_tls_ca.empty())) {
+    std::fprintf(stderr,
+                 "rod-worker: error: --peer-listen %s: not a loopback address; give --token, --tls-ca and "
+                 "--peer-tls-cert/--peer-tls-key (or --insecure)\n",
+                 config.peer_listen.c_str());
+    return 2;
+  }
   if (quiet) rod::logger()->set_level(spdlog::level::err);
   if (cache_dir.empty()) {
     const char* tmp = std::getenv("TMPDIR");

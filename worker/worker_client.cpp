@@ -216,10 +216,12 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
   WorkerCounters counted;
   std::unique_ptr<CachePeers> peers;
   if (!config.peer_listen.empty()) {
-    auto started = CachePeers::start(config.peer_listen, config.scheduler.token, wanted_id,
-                                     [&renderer](const std::string& job, std::vector<IrradianceRecord> records) {
-                                       return renderer.merge(job, records);
-                                     });
+    auto started = CachePeers::start(
+        config.peer_listen, config.scheduler.token, wanted_id,
+        [&renderer](const std::string& job, std::vector<IrradianceRecord> records) {
+          return renderer.merge(job, records);
+        },
+        {config.peer_tls_cert, config.peer_tls_key, config.peer_tls_ca});
     if (!started) {
       std::fprintf(stderr, "rod-worker: error: %s\n", started.error().message.c_str());
       return exit_status(started.error());
@@ -312,6 +314,13 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       return session.write(batch);
     };
     std::set<std::string> session_jobs;  ///< jobs this scheduler told this session about
+    auto share_all = [&]() -> bool {
+      for (const std::string& job_id : session_jobs) {
+        auto x = exchanges.find(job_id);
+        if (x != exchanges.end() && x->second.mode != v1::CACHE_MODE_NONE && !share(job_id, x->second)) return false;
+      }
+      return true;
+    };
     auto merge_from_scheduler = [&](const v1::CacheBatch& batch) {
       const std::string& bytes = batch.records();
       auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()});
@@ -384,10 +393,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         continue;
       }
       if (message->has_flush()) {  // idle: nothing may wait for a next tile
-        for (const std::string& job_id : session_jobs) {
-          auto x = exchanges.find(job_id);
-          if (x != exchanges.end() && x->second.mode != v1::CACHE_MODE_NONE) ok = ok && share(job_id, x->second);
-        }
+        ok = share_all();
         continue;
       }
       if (!message->has_lease()) continue;
@@ -401,16 +407,17 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       Expected<TileOutput> output = TileOutput{};
       if (lease.has_job() && !renderer.has_job(lease.job_id()))
         if (auto added = prepare(lease.job()); !added) output = unexpected(added.error());
-      // Apply records that arrived while this lease was on its way.
-      while (auto early = session.next(stop, false)) {
-        if (early->has_records()) {
-          merge_from_scheduler(early->records());
-        } else if (early->has_cancel()) {
-          cancelled.insert(early->cancel().lease_id());
-        } else {
-          later.push_back(std::move(*early));  // handled after this tile
+      // Records, cancels and flushes that came while a lease was on its way or rendered.
+      bool flush_requested = false;
+      auto drain = [&] {
+        while (auto early = session.next(stop, false)) {
+          if (early->has_records()) merge_from_scheduler(early->records());
+          else if (early->has_cancel()) cancelled.insert(early->cancel().lease_id());
+          else if (early->has_flush()) flush_requested = true;
+          else later.push_back(std::move(*early));  // handled after this tile
         }
-      }
+      };
+      drain();
       bool unknown = false;
       if (cancelled.count(lease.lease_id())) {  // taken back before it began: not rendered
         std::lock_guard lock(lease_mutex);
@@ -419,6 +426,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
       if (renderer.has_job(lease.job_id())) {
         output = renderer.render(lease);
+        drain();  // a FlushRecords sent while this tile rendered goes before its result
       } else if (output && !lease.has_job()) {
         output = fail(ErrorCode::internal, "job " + lease.job_id() + " is unknown to this worker");
         unknown = true;
@@ -452,7 +460,10 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       counted.seconds_rendering += output->stats.seconds;
       if (x.mode != v1::CACHE_MODE_NONE) {
         x.buffer.insert(x.buffer.end(), output->records.begin(), output->records.end());
-        if (x.buffer.size() >= x.threshold || lease.flush_records()) ok = share(lease.job_id(), x);
+        if (flush_requested) ok = share_all();
+        else if (x.buffer.size() >= x.threshold || lease.flush_records()) ok = share(lease.job_id(), x);
+      } else if (flush_requested) {
+        ok = share_all();
       }
       ok = ok && session.write(reply);
       ++tiles_done;
@@ -464,6 +475,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         return 0;
       }
     }
+    // Stopped (SIGTERM, rod farm's end): what the buffers hold goes to the scheduler first.
+    if (stop && ok) share_all();
     session_over = true;
     heartbeat.join();
     const grpc::Status status = session.close();

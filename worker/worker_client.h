@@ -25,6 +25,10 @@ struct WorkerConfig {
   /// Where this worker's CachePeerService listens for distributed jobs (host:port, port
   /// 0: a free one; the host is what peers are told). Empty: no peer service.
   std::string peer_listen = "127.0.0.1:0";
+  /// TLS of the peer service: this worker's certificate and key (PEM), and the CA the
+  /// peers' certificates are checked against (rod-worker: --tls-ca unless given). Empty:
+  /// plain TCP (loopback only, unless told --insecure).
+  std::string peer_tls_cert, peer_tls_key, peer_tls_ca;
   /// When set: at exit, the worker's counters as JSON (tiles, records made, bytes and
   /// records exchanged with the scheduler and with peers).
   std::filesystem::path stats_file;

@@ -67,7 +67,7 @@ Expected<std::vector<StoredFile>> FramePlanner::store_maps(const GuidanceMaps& m
   namespace fs = std::filesystem;
   const fs::path dir = m_maps_root / fmt::format("{}-{}", ::getpid(), index);
   std::error_code ec;
-  fs::remove_all(dir, ec);  // left by a scheduler killed while writing
+  fs::remove_all(dir, ec);  // from an attempt that failed half-way (Scheduler::open clears the rest)
   struct Remove {
     fs::path dir;
     ~Remove() {

@@ -48,6 +48,7 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
   std::error_code ec;
   std::filesystem::create_directories(work_dir / "bundles", ec);
   if (ec) return rod::fail(ErrorCode::io, work_dir.string() + ": cannot create folder: " + ec.message());
+  std::filesystem::remove_all(work_dir / "maps", ec);  // maps a killed scheduler was writing
   auto impl = std::make_unique<Impl>(store, std::move(options), std::move(work_dir));
   auto unfinished = store.unfinished_jobs();
   if (!unfinished) return unexpected(unfinished.error());
@@ -116,7 +117,7 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
   }
   // -af: the cache file's records start the job's cache, in batches of at most
   // kSeedBatchRecords (one message each to a worker).
-  std::vector<std::pair<std::vector<std::uint8_t>, std::uint32_t>> seed;
+  std::vector<CacheBatchRow> seed;
   if (spec_in.has_cache_seed()) {
     const v1::BundleFile& file = spec_in.cache_seed();
     auto bytes = d.store.read_blob(file.sha256());
@@ -131,24 +132,23 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
     const std::span<const IrradianceRecord> all(parsed->records);
     for (std::size_t at = 0; at < all.size(); at += kSeedBatchRecords) {
       const auto part = all.subspan(at, std::min(kSeedBatchRecords, all.size() - at));
-      seed.emplace_back(serialize_batch(part), std::uint32_t(part.size()));
+      seed.push_back({serialize_batch(part), std::uint32_t(part.size())});
     }
   }
   auto spec = std::make_shared<v1::JobSpec>(spec_in);
   Outgoing out;
   std::string bytes;
   spec->SerializeToString(&bytes);
-  auto stored = d.store.create_job({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, unix_now());
+  auto stored =
+      d.store.create_job({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, unix_now(), seed);
   if (!stored) return unexpected(stored.error());
-  for (const auto& [batch, count] : seed)
-    if (auto ok = d.store.append_cache_batch(stored->id, batch, count); !ok) return unexpected(ok.error());
   {
     std::lock_guard lock(d.mutex);
     Job& job = d.add_job_locked(*stored, spec, *settings);
-    for (const auto& [batch, count] : seed) {  // from no worker: every worker gets them
-      job.batches.push_back(std::make_shared<const std::string>(batch.begin(), batch.end()));
+    for (const CacheBatchRow& b : seed) {  // from no worker: every worker gets them
+      job.batches.push_back(std::make_shared<const std::string>(b.batch.begin(), b.batch.end()));
       job.batch_from.emplace_back();
-      job.cache_records += count;
+      job.cache_records += b.count;
     }
     job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir);
     for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
@@ -328,20 +328,22 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     stats["cache_records"] = s->cache_records();
     stats["error"] = s->error();
   }
-  const std::string text = stats.dump(2) + "\n";
-  out.push_back({"stats.json", {}, std::vector<std::uint8_t>(text.begin(), text.end())});
+  std::vector<IrradianceRecord> records;
   if (cache_records) {
-    // The stored batches (each checked when it arrived) merged into one, in arrival order.
+    // The stored batches (each checked when it arrived) merged into one, in arrival order;
+    // stats.json then counts these, read at the same moment.
     auto batches = m_impl->store.cache_batches(job_id);
     if (!batches) return unexpected(batches.error());
-    std::vector<IrradianceRecord> records;
     for (const auto& b : *batches) {
       auto r = deserialize_batch(b);
       if (!r) return rod::fail(ErrorCode::internal, fmt::format("job {}: a stored cache batch: {}", job_id, r.error().message));
       records.insert(records.end(), r->begin(), r->end());
     }
-    out.push_back({"cache.rodb", {}, serialize_batch(records)});
+    stats["cache_records"] = records.size();
   }
+  const std::string text = stats.dump(2) + "\n";
+  out.push_back({"stats.json", {}, std::vector<std::uint8_t>(text.begin(), text.end())});
+  if (cache_records) out.push_back({"cache.rodb", {}, serialize_batch(records)});
   return out;
 }
 
@@ -480,6 +482,8 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     d.release_locked(lease);
     Worker& w = d.workers.at(worker_id);
     w.jobs_seen.erase(job.id);  // its next lease of the job carries the job again
+    // ... and all of the job's records: a worker that forgot the job forgot its cache.
+    if (failure.job_unknown()) job.cursor.erase(worker_id);
     // A worker that has forgotten the job (it keeps a few) or could not load it when told
     // to prepare has not failed the tile: the next lease carries the job.
     if (!failure.job_unknown()) d.count_failure_locked(w, job, lease, failure.reason(), out);
@@ -511,8 +515,11 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     std::lock_guard lock(d.mutex);
     Job* job = d.job_or_null(batch.job_id());
     auto w = d.workers.find(worker_id);
-    if (!job || w == d.workers.end() || !w->second.jobs_seen.count(batch.job_id()))
-      return rod::fail(ErrorCode::invalid_input, "cache batch for job \"" + batch.job_id() + "\": not a job of this worker");
+    // A worker the job forgot (a failed tile, a job it no longer kept) still made its
+    // records for it; a batch for a job this scheduler does not know (one from before a
+    // restart of a finished job) is dropped, and the stream goes on.
+    if (!job || w == d.workers.end())
+      return rod::fail(ErrorCode::not_found, "cache batch for job \"" + batch.job_id() + "\": no such job here");
     // A done job still takes records (the last flushes may come after its last tile):
     // its cache is kept for -af and later jobs.
     if (job->state == StoredJobState::failed || job->state == StoredJobState::cancelled ||

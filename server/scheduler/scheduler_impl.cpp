@@ -188,10 +188,26 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   l->mutable_rect()->set_y1(r.y1);
   l->set_width(std::uint32_t(frame.plan.width));
   l->set_height(std::uint32_t(frame.plan.height));
-  l->set_flush_records(std::none_of(frame.pending.begin(), frame.pending.end(), [&](int k) {
+  const bool last = std::none_of(frame.pending.begin(), frame.pending.end(), [&](int k) {
     return frame.tiles[std::size_t(k)].state == TileState::pending;
-  }));
+  });
+  l->set_flush_records(last);
   worker.told_to_flush = false;
+  if (last) {
+    // The frame's other tiles are out: their workers send their buffers with their results
+    // (any of those results may be the job's last).
+    for (const Tile& other : frame.tiles)
+      for (std::uint64_t id : other.leases) {
+        auto held = leases.find(id);
+        if (held == leases.end()) continue;
+        auto w = workers.find(held->second.worker);
+        if (w == workers.end() || w->first == worker.id || w->second.told_to_flush) continue;
+        w->second.told_to_flush = true;
+        v1::SchedulerMessage flush;
+        flush.mutable_flush();
+        out.emplace_back(w->second.outbox, std::move(flush));
+      }
+  }
   if (!frame.plan.rays.empty()) {
     std::string rays(std::size_t(r.area()) * 2, '\0');
     std::size_t k = 0;

@@ -725,15 +725,25 @@ Expected<std::vector<std::uint8_t>> JobStore::read_blob(std::string_view sha256)
 
 // --- jobs ---
 
-Expected<StoredJob> JobStore::create_job(std::span<const std::uint8_t> spec, double created_s) {
+Expected<StoredJob> JobStore::create_job(std::span<const std::uint8_t> spec, double created_s,
+                                         std::span<const CacheBatchRow> cache_batches) {
   std::lock_guard lock(m_impl->mutex);
-  Use q(m_impl->insert_job);
-  q.blob(1, spec).int64(2, int(StoredJobState::queued)).real(3, created_s);
-  if (q.step() != SQLITE_DONE) {
-    return m_impl->sql_error("creating a job");
+  Impl::Transaction tx(*m_impl);
+  if (auto ok = tx.begin(); !ok) return tl::unexpected(ok.error());
+  {
+    Use q(m_impl->insert_job);
+    q.blob(1, spec).int64(2, int(StoredJobState::queued)).real(3, created_s);
+    if (q.step() != SQLITE_DONE) return m_impl->sql_error("creating a job");
   }
+  const std::int64_t seq = sqlite3_last_insert_rowid(m_impl->db);
+  for (const CacheBatchRow& b : cache_batches) {
+    Use q(m_impl->insert_batch);
+    if (q.int64(1, seq).blob(2, b.batch).int64(3, b.count).step() != SQLITE_DONE)
+      return m_impl->sql_error("storing the cache seed of a new job");
+  }
+  if (auto ok = tx.commit(); !ok) return tl::unexpected(ok.error());
   StoredJob j;
-  j.seq = sqlite3_last_insert_rowid(m_impl->db);
+  j.seq = seq;
   j.id = job_id_of(j.seq);
   j.spec.assign(spec.begin(), spec.end());
   j.state = StoredJobState::queued;

@@ -41,6 +41,12 @@ struct StoredJob {
 };
 
 /// A frame's plan (tiles and rays) once the guidance pass has made it, and its result.
+/// A serialised record batch and its record count, as cache_batches stores them.
+struct CacheBatchRow {
+  std::vector<std::uint8_t> batch;
+  std::uint32_t count = 0;
+};
+
 /// A file kept as a blob: its name among a frame's results and its content's hash.
 struct StoredFile {
   std::string name, sha256;
@@ -90,8 +96,10 @@ class JobStore {
   [[nodiscard]] Expected<std::vector<std::uint8_t>> read_blob(std::string_view sha256) const;
 
   // --- jobs ---
-  /// A new job in state queued. Errors: io.
-  [[nodiscard]] Expected<StoredJob> create_job(std::span<const std::uint8_t> spec, double created_s);
+  /// A new job in state queued and, in the same transaction, the cache batches it starts
+  /// with (-af). Errors: io.
+  [[nodiscard]] Expected<StoredJob> create_job(std::span<const std::uint8_t> spec, double created_s,
+                                               std::span<const CacheBatchRow> cache_batches = {});
   /// Errors: not_found, io.
   [[nodiscard]] Expected<void> set_job_state(std::string_view job_id, StoredJobState state,
                                              std::string_view error, double finished_s);

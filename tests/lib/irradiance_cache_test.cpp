@@ -329,8 +329,9 @@ TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGr
 
 TEST(HemisphereSampler, OcclusionGuardIgnoresABrightnessEdgeWithoutAnOccluder) {
   // A ceiling 1 m up, bright for x > 0 and dark for x < 0: Ward & Heckbert's gradient is
-  // large across the pattern, but nothing is uncovered as the point moves (no hit is much
-  // nearer than its neighbour), so the guard leaves the patch gradient's radius alone.
+  // large across the pattern, but nothing is uncovered as the point moves. Only near the
+  // horizon are neighbouring hits more than twice as far apart, and there the terms weigh
+  // little, so the guard leaves the patch gradient's radius alone.
   auto trace = [](const Vec3f& dir, SampleHit& h) {
     h.distance = 1 / std::max(dir.z, 1e-6f);
     h.normal = {0, 0, -1};

@@ -18,6 +18,7 @@
 #include "rod/render/renderer.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
+#include "cache_peers.h"
 #include "worker_client.h"
 
 namespace rod::test {
@@ -538,6 +539,14 @@ TEST(FarmService, CentralisedCacheSendsEachWorkerTheRecordsItHasNotSeen) {
   ASSERT_TRUE(reply);
   ASSERT_EQ(records_in(*reply).size(), 1u);
   EXPECT_FLOAT_EQ(records_in(*reply)[0].position.x, 2.0f);
+  // A batch for a job this scheduler does not know (one from before a restart) is
+  // dropped, and the stream goes on.
+  v1::WorkerMessage stranger = batch_of(4);
+  stranger.mutable_records()->set_job_id("j999");
+  a.send(stranger);
+  std::this_thread::sleep_for(200ms);
+  EXPECT_FALSE(a.closed());
+  EXPECT_EQ(farm.job(id).cache_records(), 3u);
   // A batch that does not parse is refused: the stream ends with INVALID_ARGUMENT.
   v1::WorkerMessage junk;
   junk.mutable_records()->set_job_id(id);
@@ -697,7 +706,7 @@ TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
 
 /// Two real workers on an ic job: each one's records reach the other, through the
 /// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.
-void run_shared_cache_job(v1::CacheMode mode) {
+void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_tls = {}) {
   const auto dir = test_dir();
   // No duplicates of slow tiles: a duplicate that loses makes records the job never
   // keeps (its batch arrives after the job ended), which would blur the count below.
@@ -723,6 +732,12 @@ void run_shared_cache_job(v1::CacheMode mode) {
     config.threads = 1;
     config.cache_dir = dir / fmt::format("cache{}", k);
     config.stats_file = dir / fmt::format("w{}.json", k);
+    if (!peer_tls.peer_tls_cert.empty()) {
+      config.peer_listen = "localhost:0";  // the certificate's name
+      config.peer_tls_cert = peer_tls.peer_tls_cert;
+      config.peer_tls_key = peer_tls.peer_tls_key;
+      config.peer_tls_ca = peer_tls.peer_tls_ca;
+    }
     workers.emplace_back([config, &stop] { worker::run_worker(config, stop); });
   }
   const bool done = eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }, 120s);
@@ -742,10 +757,10 @@ void run_shared_cache_job(v1::CacheMode mode) {
   }
   EXPECT_GT(made, 0u);
   EXPECT_GT(shared_in, 0u) << "no record reached the other worker";
-  // The scheduler holds what the workers sent: all but the tail below one buffer each.
-  const auto kept = farm.job(id).cache_records();
-  EXPECT_LE(kept, made);
-  EXPECT_GE(kept + 2 * 8, made);
+  // The scheduler holds every record the workers made: the last buffers too (the lease of
+  // a frame's last tile and an idle worker's FlushRecords say send them).
+  EXPECT_TRUE(eventually([&] { return farm.job(id).cache_records() == made; }))
+      << farm.job(id).cache_records() << " of " << made;
 }
 
 TEST(FarmService, CentralisedModeSharesRecordsBetweenRealWorkers) {
@@ -754,6 +769,56 @@ TEST(FarmService, CentralisedModeSharesRecordsBetweenRealWorkers) {
 
 TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
   run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED);
+}
+
+// The peer links with TLS: each worker serves CachePeerService with a certificate for
+// localhost and checks its peers against the same (self-signed) CA.
+TEST(FarmService, DistributedModeOverTlsPeerLinks) {
+  const auto dir = temp_dir("FarmService-DistributedModeOverTlsPeerLinks-certs");  // test_dir() is the job's
+  const std::string make_cert = fmt::format(
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
+      dir.string());
+  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  worker::WorkerConfig tls;
+  tls.peer_tls_cert = (dir / "cert.pem").string();
+  tls.peer_tls_key = (dir / "key.pem").string();
+  tls.peer_tls_ca = tls.peer_tls_cert;
+  run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED, tls);
+}
+
+// A plain client cannot send to a TLS peer service: the handshake fails.
+TEST(FarmService, TlsPeerServiceRefusesAPlainClient) {
+  const auto dir = test_dir();
+  const std::string make_cert = fmt::format(
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
+      dir.string());
+  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  auto merge = [](const std::string&, std::vector<IrradianceRecord> r) { return r.size(); };
+  auto server = worker::CachePeers::start("localhost:0", "", "a", merge,
+                                          {(dir / "cert.pem").string(), (dir / "key.pem").string(), ""});
+  ASSERT_TRUE(server) << server.error().message;
+  auto plain = worker::CachePeers::start("localhost:0", "", "b", merge);  // no CA: plain TCP
+  ASSERT_TRUE(plain);
+  auto checked = worker::CachePeers::start("localhost:0", "", "c", merge, {"", "", (dir / "cert.pem").string()});
+  ASSERT_TRUE(checked);
+  IrradianceRecord r;
+  r.normal = Vec3f(0, 0, 1);
+  r.radius = 1;
+  const auto bytes = serialize_batch(std::vector<IrradianceRecord>{r});
+  for (auto* sender : {plain->get(), checked->get()}) {
+    sender->set_peers("j1", {(*server)->address()});
+    sender->broadcast("j1", std::string(bytes.begin(), bytes.end()), 1);
+  }
+  EXPECT_TRUE(eventually([&] { return (*plain)->counters().send_failures.load() > 0; }));
+  EXPECT_TRUE(eventually([&] { return (*checked)->counters().batches_sent.load() == 1; }));
+  EXPECT_TRUE(eventually([&] { return (*server)->counters().records_received.load() == 1; }));
+  EXPECT_EQ((*plain)->counters().batches_sent.load(), 0u);
+  // A half-given pair is refused, naming the worker's option.
+  auto half = worker::CachePeers::start("localhost:0", "", "d", merge, {(dir / "cert.pem").string(), "", ""});
+  ASSERT_FALSE(half);
+  EXPECT_NE(half.error().message.find("--peer-tls-cert"), std::string::npos) << half.error().message;
 }
 
 
