@@ -168,24 +168,26 @@ Expected<FarmClient> FarmClient::connect(const farm::ChannelOptions& options) {
 
 Expected<int> FarmClient::upload(const std::vector<LocalFile>& files, const v1::JobSpec& spec) {
   auto stub = v1::BlobService::NewStub(m_channel);
-  v1::HasBlobsRequest has;
   std::map<std::string, fs::path> by_hash;
-  for (const auto& f : spec.bundle().files()) {
-    has.add_sha256(f.sha256());
+  for (const auto& f : spec.bundle().files())
     for (const auto& l : files)
       if (l.bundle_path == f.path()) by_hash[f.sha256()] = l.local;
-  }
-  if (spec.has_cache_seed()) {
-    has.add_sha256(spec.cache_seed().sha256());
+  if (spec.has_cache_seed())
     for (const auto& l : files)
       if (l.bundle_path.empty()) by_hash[spec.cache_seed().sha256()] = l.local;
-  }
+  // At most 10,000 hashes a call (the scheduler's limit; a full bundle and an -af file
+  // are one more).
+  constexpr int kHashesPerCall = 10'000;
   v1::HasBlobsResponse missing;
-  {
+  for (auto it = by_hash.begin(); it != by_hash.end();) {
+    v1::HasBlobsRequest has;
+    for (; it != by_hash.end() && has.sha256_size() < kHashesPerCall; ++it) has.add_sha256(it->first);
+    v1::HasBlobsResponse part;
     grpc::ClientContext context;
     farm::prepare_call(context, m_options, kCallDeadline);
-    const auto status = stub->HasBlobs(&context, has, &missing);
+    const auto status = stub->HasBlobs(&context, has, &part);
     if (!status.ok()) return unexpected(farm::from_status(status, m_options.address));
+    for (auto& sha : *part.mutable_missing()) missing.add_missing(std::move(sha));
   }
   if (missing.missing().empty()) return 0;
   grpc::ClientContext context;

@@ -213,7 +213,7 @@ int run_submit(const std::vector<std::string>& args) {
   auto id = client->submit(p.spec);
   if (!id) return report(id.error());
   if (!p.render.quiet)
-    std::fprintf(stderr, "rod: %d of %zu scene files uploaded; job %s has %d frame(s)\n", *uploaded, p.files.size(),
+    std::fprintf(stderr, "rod: %d of %zu files uploaded; job %s has %d frame(s)\n", *uploaded, p.files.size(),
                  id->c_str(), p.spec.frames_size());
   std::printf("%s\n", id->c_str());
   return 0;

@@ -244,10 +244,9 @@ class RenderServiceImpl final : public v1::RenderService::Service {
       grpc::Status s;
       if (f.path.empty()) {
         // In chunks, as files are: the cache's records may be many megabytes.
-        constexpr std::size_t kChunk = std::size_t{1} << 20;
         std::size_t offset = 0;
         do {
-          const std::size_t n = std::min(kChunk, f.bytes.size() - offset);
+          const std::size_t n = std::min(kChunkBytes, f.bytes.size() - offset);
           const auto* at = reinterpret_cast<const char*>(f.bytes.data()) + offset;
           if (!write(offset, std::string(at, n), f.bytes.size(), offset + n == f.bytes.size())) {
             s = grpc::Status(grpc::StatusCode::CANCELLED, "client gone");

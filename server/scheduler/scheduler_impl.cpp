@@ -178,7 +178,10 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   v1::TileLease* l = m.mutable_lease();
   l->set_lease_id(lease.id);
   l->set_job_id(job.id);
-  if (worker.jobs_seen.insert(job.id).second) introduce_locked(worker, job, *l->mutable_job(), out);
+  // A job introduced by this lease: its records follow the lease (the worker has the job
+  // by then, and merges them before it renders).
+  Outgoing introduction;
+  if (worker.jobs_seen.insert(job.id).second) introduce_locked(worker, job, *l->mutable_job(), introduction);
   l->set_frame_index(std::uint32_t(f));
   l->set_tile_index(std::uint32_t(t));
   const PixelRect& r = frame.plan.tiles[std::size_t(t)];
@@ -228,6 +231,7 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   ++job.leases_unsaved;
   if (duplicate) ++job.duplicate_leases;
   out.emplace_back(worker.outbox, std::move(m));
+  for (auto& x : introduction) out.push_back(std::move(x));
 }
 
 void Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out) {

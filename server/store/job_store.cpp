@@ -250,9 +250,11 @@ Expected<std::vector<StoredFile>> decode_maps(std::string_view text) {
     const std::string_view line = text.substr(0, end);
     text.remove_prefix(end + 1);
     const auto space = line.find(' ');
-    if (space == std::string_view::npos || space == 0 || !is_sha256_hex(line.substr(space + 1)))
+    const std::string_view name = line.substr(0, space == std::string_view::npos ? 0 : space);
+    if (space == std::string_view::npos || space == 0 || !is_sha256_hex(line.substr(space + 1)) ||
+        name.find('/') != std::string_view::npos || name.find("..") != std::string_view::npos)
       return fail(ErrorCode::invalid_input, fmt::format("\"{}\" is not `name sha256`", line.substr(0, 200)));
-    out.push_back({std::string(line.substr(0, space)), std::string(line.substr(space + 1))});
+    out.push_back({std::string(name), std::string(line.substr(space + 1))});
   }
   return out;
 }

@@ -40,7 +40,6 @@ struct StoredJob {
   std::int64_t leases = 0;
 };
 
-/// A frame's plan (tiles and rays) once the guidance pass has made it, and its result.
 /// A serialised record batch and its record count, as cache_batches stores them.
 struct CacheBatchRow {
   std::vector<std::uint8_t> batch;
@@ -52,6 +51,7 @@ struct StoredFile {
   std::string name, sha256;
 };
 
+/// A frame's plan (tiles and rays) once the guidance pass has made it, and its result.
 struct StoredFrame {
   int index = 0;                        ///< 0-based index into the job's frames
   int width = 0, height = 0;            ///< pixels
