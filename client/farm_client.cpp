@@ -60,9 +60,6 @@ Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJo
     return fail(ErrorCode::invalid_input, "--allow-commands: a farm never runs a scene's commands");
   if (options.deterministic)
     return fail(ErrorCode::unsupported, "--ic-deterministic: not offered on the farm");
-  if (job.guidance.importance.mode == ImportanceMode::adaptive)
-    return fail(ErrorCode::unsupported, "--importance adaptive: not offered on the farm yet (its second pass needs "
-                                        "every tile's variance)");
   // Load here: a scene that does not load is refused before anything is sent.
   LoadOptions load;
   std::vector<fs::path> scene_files(options.scenes.begin(), options.scenes.end());

@@ -70,21 +70,44 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   settings.threads = m_threads;
   settings.frame = std::uint32_t(std::max(0, job.spec->frames(f).number()));
   settings.cache = job.cache.get();
-  if (!lease.rays_per_pixel().empty()) {
-    if (lease.rays_per_pixel().size() != std::size_t(rect.area()) * 2)
-      return fail(ErrorCode::invalid_input, fmt::format("lease {}: {} bytes of rays for {} pixels", lease.lease_id(),
-                                                        lease.rays_per_pixel().size(), rect.area()));
-    job.rays.resize(std::size_t(size.x) * std::size_t(size.y));
-    const auto* bytes = reinterpret_cast<const std::uint8_t*>(lease.rays_per_pixel().data());
+  // A lease's per-pixel map (uint16 LE over its rect) into the frame-sized `map`.
+  const auto unpack = [&](const std::string& packed, std::vector<std::uint16_t>& map,
+                          const char* what) -> Expected<void> {
+    if (packed.size() != std::size_t(rect.area()) * 2)
+      return fail(ErrorCode::invalid_input, fmt::format("lease {}: {} bytes of {} for {} pixels", lease.lease_id(),
+                                                        packed.size(), what, rect.area()));
+    map.resize(std::size_t(size.x) * std::size_t(size.y));
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(packed.data());
     std::size_t k = 0;
     for (int y = rect.y0; y < rect.y1; ++y)
       for (int x = rect.x0; x < rect.x1; ++x, k += 2)
-        job.rays[std::size_t(y) * std::size_t(size.x) + std::size_t(x)] = std::uint16_t(bytes[k] | (bytes[k + 1] << 8));
+        map[std::size_t(y) * std::size_t(size.x) + std::size_t(x)] = std::uint16_t(bytes[k] | (bytes[k + 1] << 8));
+    return {};
+  };
+  if (!lease.rays_per_pixel().empty()) {
+    if (auto ok = unpack(lease.rays_per_pixel(), job.rays, "rays"); !ok) return unexpected(ok.error());
     settings.rays_per_pixel = job.rays;
+  }
+  if (!lease.first_sample().empty()) {  // an adaptive second pass
+    if (auto ok = unpack(lease.first_sample(), job.first_sample, "first samples"); !ok) return unexpected(ok.error());
+    settings.first_sample = job.first_sample;
+  }
+  if (lease.variance()) {  // an adaptive first pass
+    if (job.variance.width != size.x || job.variance.height != size.y) job.variance = ScalarMap(size.x, size.y);
+    settings.variance = &job.variance;
   }
   TileOutput out;
   const std::size_t cursor = job.cache ? job.cache->local_size() : 0;
   render_rect(*job.scene.scene, *view, size, settings, rect, job.frame, out.stats);
+  if (lease.variance()) {
+    out.variance.resize(std::size_t(rect.area()) * sizeof(float));
+    std::size_t k = 0;
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x, k += sizeof(float)) {
+        const float v = job.variance.at(x, y);
+        std::memcpy(out.variance.data() + k, &v, sizeof(float));
+      }
+  }
   if (job.cache) out.records = job.cache->local_records_since(cursor);
   const std::size_t row = std::size_t(rect.width()) * 3;
   out.rgb.resize(row * std::size_t(rect.height()) * sizeof(float));

@@ -24,6 +24,7 @@ struct TileOutput {
   std::string rgb;                       ///< float32 LE RGB of the rect, rows top to bottom
   RenderStats stats;
   std::vector<IrradianceRecord> records; ///< records this tile made (not those merged meanwhile)
+  std::string variance;                  ///< lease.variance(): float32 LE per pixel of the rect
 };
 
 class TileRenderer {
@@ -51,6 +52,8 @@ class TileRenderer {
     std::unique_ptr<IrradianceCache> cache;
     Image frame;                       ///< render_rect's target, sized per frame
     std::vector<std::uint16_t> rays;   ///< rays per pixel of the frame; only the lease's rect is set
+    std::vector<std::uint16_t> first_sample;  ///< likewise, an adaptive second pass's first samples
+    ScalarMap variance;                ///< likewise, an adaptive first pass's variance
     std::uint64_t last_used = 0;
   };
   std::shared_ptr<Job> find(const std::string& job_id) const;

@@ -449,6 +449,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       v1::TileResult* r = reply.mutable_result();
       r->set_lease_id(lease.lease_id());
       r->set_rgb(std::move(output->rgb));
+      r->set_variance(std::move(output->variance));
       r->set_seconds(output->stats.seconds);
       r->set_rays(std::uint64_t(output->stats.rays.camera + output->stats.rays.shadow + output->stats.rays.bounce));
       r->set_samples(std::uint64_t(output->stats.samples));

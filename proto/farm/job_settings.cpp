@@ -104,6 +104,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
     case v1::IMPORTANCE_SALIENCY: gs.importance.mode = ImportanceMode::saliency; break;
     case v1::IMPORTANCE_TASK: gs.importance.mode = ImportanceMode::task; break;
     case v1::IMPORTANCE_COMBINED: gs.importance.mode = ImportanceMode::combined; break;
+    case v1::IMPORTANCE_ADAPTIVE: gs.importance.mode = ImportanceMode::adaptive; break;
     default:
       return fail(ErrorCode::invalid_input,
                   fmt::format("settings.guidance.importance: {} is not an importance mode", int(g.importance())));
@@ -133,6 +134,15 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
     ROD_TRY(in_range("settings.guidance.max_rays", g.max_rays(), g.min_rays(), unsigned(kMaxRaysPerPixel)));
     gs.min_rays = int(g.min_rays());
     gs.max_rays = int(g.max_rays());
+    if (gs.importance.mode == ImportanceMode::adaptive) {
+      ROD_TRY(in_range("settings.guidance.adaptive_first_rays", g.adaptive_first_rays(), 2u,
+                       unsigned(kMaxRaysPerPixel)));
+      ROD_TRY(in_range("settings.guidance.adaptive_budget", g.adaptive_budget(), 0.0, double(kMaxRaysPerPixel)));
+      ROD_TRY(in_range("settings.guidance.adaptive_max_rays", g.adaptive_max_rays(), 0u, unsigned(kMaxRaysPerPixel)));
+      gs.adaptive_first = int(g.adaptive_first_rays());
+      gs.adaptive_budget = g.adaptive_budget();
+      gs.adaptive_max = int(g.adaptive_max_rays());
+    }
   } else {
     if (r.spp > kMaxRaysPerPixel)
       return fail(ErrorCode::invalid_input, fmt::format("settings.spp: {} not in [1, {}] on the farm",
@@ -200,6 +210,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
     case ImportanceMode::saliency: g->set_importance(v1::IMPORTANCE_SALIENCY); break;
     case ImportanceMode::task: g->set_importance(v1::IMPORTANCE_TASK); break;
     case ImportanceMode::combined: g->set_importance(v1::IMPORTANCE_COMBINED); break;
+    case ImportanceMode::adaptive: g->set_importance(v1::IMPORTANCE_ADAPTIVE); break;
     default: g->set_importance(v1::IMPORTANCE_NONE); break;
   }
   for (const auto& p : gs.task_patterns) g->add_task_patterns(p);
@@ -211,6 +222,9 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   g->set_max_rays(std::uint32_t(gs.max_rays));
   g->set_estimate_scale(std::uint32_t(gs.estimate.scale));
   g->set_write_maps(gs.estimate_always);
+  g->set_adaptive_first_rays(std::uint32_t(gs.adaptive_first));
+  g->set_adaptive_budget(gs.adaptive_budget);
+  g->set_adaptive_max_rays(std::uint32_t(gs.adaptive_max));
   m.set_tiles(std::uint32_t(s.tiles));
   m.set_tiling(gs.scheme == TileScheme::strips ? v1::TILE_SCHEME_STRIPS : v1::TILE_SCHEME_KD);
   m.set_exposure(s.exposure);

@@ -9,6 +9,7 @@
 #include <tbb/task_group.h>
 
 #include "farm/sha256.h"
+#include "rod/guidance/selective_render.h"
 #include "rod/image/image_io.h"
 #include "rod/image/tonemap.h"
 
@@ -21,17 +22,27 @@ Expected<AssembledFrame> assemble_frame(JobStore& store, const std::string& job_
   if (tiles->size() != frame.tiles.size())
     return fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} tiles stored", job_id, frame.index,
                                                  tiles->size(), frame.tiles.size()));
-  Image image(frame.width, frame.height);
+  // --importance adaptive: the first pass's tiles into `image`, the second's into
+  // `second` (black where a pixel got no extra ray), then the two means weighted by their
+  // rays, as render_selective does.
+  const bool adaptive = frame.first_tiles > 0;
+  Image image(frame.width, frame.height), second;
+  if (adaptive) second = Image(frame.width, frame.height);
   for (const StoredTile& t : *tiles) {
     const PixelRect& r = frame.tiles[std::size_t(t.tile_index)];
+    const bool first_pass = adaptive && t.tile_index < frame.first_tiles;
     const std::size_t row_floats = std::size_t(r.width()) * 3;
-    if (t.rgb.size() != row_floats * std::size_t(r.height()) * sizeof(float))
-      return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels", job_id,
-                                                   frame.index, t.tile_index, t.rgb.size()));
+    // A first-pass tile's pixels are followed by its variance (one float per pixel).
+    const std::size_t bytes = std::size_t(r.area()) * (first_pass ? 4 : 3) * sizeof(float);
+    if (t.rgb.size() != bytes)
+      return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}", job_id,
+                                                   frame.index, t.tile_index, t.rgb.size(), bytes));
+    Image& into = adaptive && !first_pass ? second : image;
     for (int y = r.y0; y < r.y1; ++y)
-      std::memcpy(&image.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
+      std::memcpy(&into.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
                   t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
   }
+  if (adaptive && !frame.extra.empty()) merge_passes(image, second, frame.rays, frame.extra);
   WriteOptions options;
   options.view_line = preview.view_line;
   options.exposure = preview.exposure;

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "farm/sha256.h"
+#include "rod/guidance/adaptive_sampling.h"
 #include "rod/guidance/guidance_map_files.h"
 #include "rod/guidance/selective_render.h"
 #include "rod/tiling/tiler.h"
@@ -36,6 +37,29 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
     frame.tiles = std::move(*tiles);
     if (!write_maps) return frame;
   }
+  auto maps = guidance(index, *view, size);
+  if (!maps) return unexpected(maps.error());
+  if (!m_settings.selective()) maps->tiles = frame.tiles;  // the uniform split, as rendered
+  if (write_maps) {
+    auto files = store_maps(*maps, index);
+    if (!files) return unexpected(files.error());
+    frame.maps = std::move(*files);
+  }
+  if (m_settings.selective()) {
+    frame.tiles = std::move(maps->tiles);
+    frame.rays = std::move(maps->rays.counts);
+  }
+  if (m_settings.guidance.importance.mode == ImportanceMode::adaptive) {
+    frame.first_tiles = int(frame.tiles.size());
+    // The second pass needs the importance and the budget: kept for a few frames (planning
+    // runs ahead of rendering), made again for the others.
+    if (m_first_pass.size() >= kFirstPassesKept) m_first_pass.erase(m_first_pass.begin());
+    m_first_pass[index] = FirstPass{std::move(maps->importance), maps->budget};
+  }
+  return frame;
+}
+
+Expected<GuidanceMaps> FramePlanner::guidance(int index, const View& view, ImageSize size) {
   if (!m_scene) {
     auto dir = farm::unpack_bundle(m_spec->bundle(), m_unpack_root, [this](const std::string& sha)
                                    -> Expected<std::filesystem::path> { return m_store.blob_path(sha); });
@@ -48,19 +72,42 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   render.frame = std::uint32_t(std::max(0, m_spec->frames(index).number()));
   render.threads = 1;  // the scheduler's own core; the workers have the rest
   // The estimate never reads the cache (direct light only), so no cache is needed here.
-  auto maps = plan_guidance(*m_scene->scene, m_scene->description, *view, size, render, m_settings.guidance);
-  if (!maps) return unexpected(maps.error());
-  if (!m_settings.selective()) maps->tiles = frame.tiles;  // the uniform split, as rendered
-  if (write_maps) {
-    auto files = store_maps(*maps, index);
+  return plan_guidance(*m_scene->scene, m_scene->description, view, size, render, m_settings.guidance);
+}
+
+Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance) {
+  auto kept = m_first_pass.find(frame.index);
+  if (kept == m_first_pass.end()) {  // planned by an earlier run, or long ago: the same maps again
+    auto view = farm::frame_view(*m_spec, frame.index);
+    if (!view) return unexpected(view.error());
+    auto maps = guidance(frame.index, *view, ImageSize{frame.width, frame.height});
+    if (!maps) return unexpected(maps.error());
+    kept = m_first_pass.emplace(frame.index, FirstPass{std::move(maps->importance), maps->budget}).first;
+  }
+  const GuidanceSettings& g = m_settings.guidance;
+  AdaptiveSettings a;  // as render_selective sets it
+  a.budget = kept->second.budget;
+  a.max_rays = g.adaptive_max > 0 ? g.adaptive_max : 4 * g.max_rays;
+  const RaysPerPixel first_rays{frame.width, frame.height, frame.rays};
+  const RaysPerPixel extra = adaptive_extra_rays(first, variance, first_rays, kept->second.importance, a);
+  m_first_pass.erase(kept);
+  std::vector<PixelRect> tiles;
+  if (extra.total() > 0) {
+    auto split = split_tiles(extra.as_map(), m_settings.tiles, g.scheme);
+    if (!split) return unexpected(split.error());
+    tiles = std::move(*split);
+  }
+  if (g.estimate_always) {  // --maps: rpp_extra and tiles_extra, as rod render writes them
+    GuidanceMaps second;
+    second.extra = extra;
+    second.extra_tiles = tiles;
+    auto files = store_maps(second, frame.index);
     if (!files) return unexpected(files.error());
-    frame.maps = std::move(*files);
+    frame.maps.insert(frame.maps.end(), files->begin(), files->end());
   }
-  if (m_settings.selective()) {
-    frame.tiles = std::move(maps->tiles);
-    frame.rays = std::move(maps->rays.counts);
-  }
-  return frame;
+  frame.extra = extra.counts;
+  frame.tiles.insert(frame.tiles.end(), tiles.begin(), tiles.end());
+  return {};
 }
 
 Expected<std::vector<StoredFile>> FramePlanner::store_maps(const GuidanceMaps& maps, int index) {

@@ -8,6 +8,7 @@
 /// librod's plan_guidance (rapid estimate, saliency/task maps, rays per pixel, tiles); so
 /// does a job that asked for the maps (--maps), uniform or not.
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "farm/bundle.h"
@@ -26,10 +27,24 @@ class FramePlanner {
   /// Plans frame `index`, and with --maps stores its guidance maps as blobs. Errors: the
   /// scene (selective), the view, the tiler, the disk.
   [[nodiscard]] Expected<StoredFrame> plan(int index);
+  /// --importance adaptive, once the first pass is done: the second pass's rays
+  /// (frame.extra) from the first pass's image and variance, as render_selective plans it,
+  /// and its tiles, appended to frame.tiles (none when no ray is left to spend).
+  [[nodiscard]] Expected<void> plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance);
 
  private:
   /// Writes the maps and moves them into the store's blobs: (file name, hash), by name.
   [[nodiscard]] Expected<std::vector<StoredFile>> store_maps(const GuidanceMaps& maps, int index);
+  /// The guidance pass of frame `index` (loads the scene on first use).
+  [[nodiscard]] Expected<GuidanceMaps> guidance(int index, const View& view, ImageSize size);
+
+  /// What an adaptive frame's second pass needs of its first pass's plan.
+  struct FirstPass {
+    ScalarMap importance;
+    std::int64_t budget = 0;
+  };
+  static constexpr std::size_t kFirstPassesKept = 8;
+  std::map<int, FirstPass> m_first_pass;
 
   JobStore& m_store;
   std::shared_ptr<const rod::v1::JobSpec> m_spec;

@@ -435,12 +435,17 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     d.leases.erase(it);
     if (auto w = d.workers.find(worker_id); w != d.workers.end()) w->second.leases.erase(lease.id);
     std::erase(frame.tiles[std::size_t(lease.tile)].leases, lease.id);
-    if (result.rgb().size() != expected) {
+    // An adaptive frame's first pass also returns each pixel's variance.
+    const bool with_variance = frame.plan.first_tiles > 0 && lease.tile < frame.plan.first_tiles;
+    const std::size_t expected_variance = with_variance ? std::size_t(r.area()) * sizeof(float) : 0;
+    if (result.rgb().size() != expected || result.variance().size() != expected_variance) {
       d.release_locked(lease);
       d.dispatch_locked(out);
       d.send(out);
-      return rod::fail(ErrorCode::invalid_input, fmt::format("result for lease {}: {} bytes of pixels, expected {}",
-                                                        lease.id, result.rgb().size(), expected));
+      return rod::fail(ErrorCode::invalid_input,
+                       fmt::format("result for lease {}: {} bytes of pixels and {} of variance, expected {} and {}",
+                                   lease.id, result.rgb().size(), result.variance().size(), expected,
+                                   expected_variance));
     }
     ++d.counters.results;
     if (frame.tiles[std::size_t(lease.tile)].state == TileState::done) {
@@ -453,6 +458,7 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     tile.tile_index = lease.tile;
     tile.worker = worker_id;
     tile.rgb.assign(result.rgb().begin(), result.rgb().end());
+    tile.rgb.insert(tile.rgb.end(), result.variance().begin(), result.variance().end());
     tile.stats_json = nlohmann::json{{"seconds", result.seconds()}, {"rays", result.rays()},
                                      {"samples", result.samples()}, {"records_made", result.records_made()},
                                      {"lookups", result.cache_lookups()}}

@@ -1,5 +1,6 @@
 // Scheduler::Impl: dispatch, leases, planning, group commit, the cache hub, assembly.
 #include <algorithm>
+#include <cstring>
 
 #include <fmt/format.h>
 
@@ -211,17 +212,26 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
         out.emplace_back(w->second.outbox, std::move(flush));
       }
   }
-  if (!frame.plan.rays.empty()) {
-    std::string rays(std::size_t(r.area()) * 2, '\0');
+  // A per-pixel map of the frame, cut to the tile: uint16 little-endian, row by row.
+  const auto in_rect = [&](const std::vector<std::uint16_t>& map) {
+    std::string bytes(std::size_t(r.area()) * 2, '\0');
     std::size_t k = 0;
     for (int y = r.y0; y < r.y1; ++y)
       for (int x = r.x0; x < r.x1; ++x) {
-        const std::uint16_t v = frame.plan.rays[std::size_t(y) * std::size_t(frame.plan.width) + std::size_t(x)];
-        rays[k++] = char(v & 0xff);
-        rays[k++] = char(v >> 8);
+        const std::uint16_t v = map[std::size_t(y) * std::size_t(frame.plan.width) + std::size_t(x)];
+        bytes[k++] = char(v & 0xff);
+        bytes[k++] = char(v >> 8);
       }
-    l->set_rays_per_pixel(std::move(rays));
+    return bytes;
+  };
+  const bool second_pass = frame.plan.first_tiles > 0 && t >= frame.plan.first_tiles;
+  if (second_pass) {  // adaptive: the extra rays, continuing each pixel's sequence
+    l->set_rays_per_pixel(in_rect(frame.plan.extra));
+    l->set_first_sample(in_rect(frame.plan.rays));
+  } else if (!frame.plan.rays.empty()) {
+    l->set_rays_per_pixel(in_rect(frame.plan.rays));
   }
+  l->set_variance(frame.plan.first_tiles > 0 && !second_pass);
   l->set_deadline_seconds(options.lease_seconds);
   l->set_duplicate(duplicate);
   worker.leases.insert(lease.id);
@@ -441,6 +451,7 @@ void Scheduler::Impl::planner_loop() {
       tasks.pop_front();
     }
     if (task.kind == Task::Kind::plan) plan_next(task.job);
+    else if (task.kind == Task::Kind::second_pass) plan_second_pass(task.job, task.frame);
     else assemble(task.job, task.frame);
   }
 }
@@ -455,7 +466,8 @@ void Scheduler::Impl::plan_next(const std::string& job_id) {
     Job& job = *it->second;
     while (job.next_plan < int(job.frames.size()) && job.frames[std::size_t(job.next_plan)].planned) ++job.next_plan;
     if (job.next_plan >= int(job.frames.size())) {
-      job.planner.reset();
+      // An adaptive job's planner plans its frames' second passes yet.
+      if (job.settings.guidance.importance.mode != ImportanceMode::adaptive) job.planner.reset();
       return;
     }
     planner = job.planner;
@@ -513,8 +525,77 @@ void Scheduler::Impl::install_plan_locked(Job& job, StoredFrame plan, const std:
 
 void Scheduler::Impl::queue_assembly_locked(Job& job, Frame& frame) {
   if (frame.assembling || frame.assembled) return;
-  frame.assembling = true;
-  push_task({Task::Kind::assemble, job.id, frame.plan.index});
+  frame.assembling = true;  // (or planning its second pass)
+  const bool first_pass_done = frame.plan.first_tiles > 0 && frame.plan.extra.empty();
+  push_task({first_pass_done ? Task::Kind::second_pass : Task::Kind::assemble, job.id, frame.plan.index});
+}
+
+void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
+  StoredFrame plan;
+  std::shared_ptr<FramePlanner> planner;
+  {
+    std::lock_guard lock(mutex);
+    auto it = by_id.find(job_id);
+    if (it == by_id.end() || ended(it->second->state) || !it->second->planner) return;
+    plan = it->second->frames[std::size_t(index)].plan;
+    planner = it->second->planner;
+  }
+  const auto t_plan = std::chrono::steady_clock::now();
+  // The first pass's image and variance, from its tiles (RGB, then the variance).
+  Expected<void> planned;
+  auto tiles = store.tiles(job_id, index, true);
+  if (!tiles) planned = unexpected(tiles.error());
+  Image first(plan.width, plan.height);
+  ScalarMap variance(plan.width, plan.height);
+  if (tiles) {
+    for (const StoredTile& t : *tiles) {
+      if (t.tile_index >= plan.first_tiles) continue;
+      const PixelRect& r = plan.tiles[std::size_t(t.tile_index)];
+      const std::size_t pixels = std::size_t(r.area());
+      if (t.rgb.size() != pixels * 4 * sizeof(float)) {
+        planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes, expected {}", job_id,
+                                                             index, t.tile_index, t.rgb.size(), pixels * 16));
+        break;
+      }
+      const auto* rgb = reinterpret_cast<const float*>(t.rgb.data());
+      const float* var = rgb + pixels * 3;
+      std::size_t k = 0;
+      for (int y = r.y0; y < r.y1; ++y)
+        for (int x = r.x0; x < r.x1; ++x, ++k) {
+          const std::size_t p = std::size_t(y) * std::size_t(plan.width) + std::size_t(x);
+          std::memcpy(&first.rgb[3 * p], rgb + 3 * k, 3 * sizeof(float));
+          variance.values[p] = var[k];
+        }
+    }
+  }
+  if (planned) planned = planner->plan_second_pass(plan, first, variance);
+  if (planned) planned = store.put_frame_plan(job_id, plan);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
+  Outgoing out;
+  {
+    std::lock_guard lock(mutex);
+    auto it = by_id.find(job_id);
+    if (it == by_id.end() || ended(it->second->state)) return;
+    Job& job = *it->second;
+    Frame& frame = job.frames[std::size_t(index)];
+    if (!planned) {
+      logger()->error("job {} frame {}: cannot plan the second pass: {}", job_id, index, planned.error().message);
+      end_job_locked(job, StoredJobState::failed,
+                     fmt::format("frame {} ({}): second pass: {}", index, job.spec->frames(index).number(),
+                                 planned.error().message),
+                     out);
+    } else {
+      const std::size_t before = frame.tiles.size();
+      frame.plan = std::move(plan);
+      frame.tiles.resize(frame.plan.tiles.size());
+      for (std::size_t t = before; t < frame.tiles.size(); ++t) frame.pending.push_back(int(t));
+      frame.seconds_planning += seconds;
+      frame.assembling = false;
+      if (frame.done == int(frame.tiles.size())) queue_assembly_locked(job, frame);  // no ray left to spend
+      dispatch_locked(out);
+    }
+  }
+  send(out);
 }
 
 void Scheduler::Impl::assemble(const std::string& job_id, int index) {

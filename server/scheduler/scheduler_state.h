@@ -129,7 +129,7 @@ struct Worker {
 using Outgoing = std::vector<std::pair<WorkerOutbox, v1::SchedulerMessage>>;
 
 struct Task {
-  enum class Kind { plan, assemble } kind;
+  enum class Kind { plan, second_pass, assemble } kind;
   std::string job;
   int frame = 0;
 };
@@ -251,7 +251,12 @@ struct Scheduler::Impl {
 
   void install_plan_locked(Job& job, StoredFrame plan, const std::vector<StoredTile>& done_tiles);
 
+  /// A frame whose tiles are all done: assembled, or (adaptive, first pass) its second
+  /// pass planned.
   void queue_assembly_locked(Job& job, Frame& frame);
+
+  /// Plans an adaptive frame's second pass from its first pass's tiles (planner thread).
+  void plan_second_pass(const std::string& job_id, int index);
 
   void assemble(const std::string& job_id, int index);
 

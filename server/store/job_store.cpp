@@ -32,7 +32,8 @@ constexpr std::size_t kRectBytes = 16;
 /// read_blob() reads in chunks of this many bytes (the size is not trusted in advance).
 constexpr std::size_t kReadChunkBytes = std::size_t{1} << 20;
 
-// The schema, version 2 (version 1 lacked frames.maps; open() adds it). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
+// The schema, version 2 (version 1 lacked frames.maps, .extra and .first_tiles; open()
+// adds them). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
 // blobs of up to megabytes, which WITHOUT ROWID tables store badly.
 //  - tiles rows exist for tiles that failed but are not done yet (done = 0), so that
 //    failures count across restarts; only done rows are results.
@@ -60,6 +61,8 @@ CREATE TABLE frames(
   png_sha TEXT NOT NULL DEFAULT '',
   seconds REAL NOT NULL DEFAULT 0,
   maps TEXT NOT NULL DEFAULT '',
+  extra BLOB NOT NULL DEFAULT x'',
+  first_tiles INTEGER NOT NULL DEFAULT 0,
   PRIMARY KEY(job, frame_index));
 CREATE TABLE tiles(
   job INTEGER NOT NULL REFERENCES jobs(seq),
@@ -80,9 +83,12 @@ CREATE INDEX cache_batches_by_job ON cache_batches(job, seq);
 PRAGMA user_version = 2;
 )sql";
 
-/// From version 1 to 2: the guidance maps' blobs of a frame (`name sha256` lines).
+/// From version 1 to 2: a frame's guidance maps' blobs (`name sha256` lines), and an
+/// adaptive frame's second-pass rays and first-pass tile count.
 constexpr const char* kUpgradeFrom1 = R"sql(
 ALTER TABLE frames ADD COLUMN maps TEXT NOT NULL DEFAULT '';
+ALTER TABLE frames ADD COLUMN extra BLOB NOT NULL DEFAULT x'';
+ALTER TABLE frames ADD COLUMN first_tiles INTEGER NOT NULL DEFAULT 0;
 PRAGMA user_version = 2;
 )sql";
 
@@ -342,18 +348,19 @@ struct JobStore::Impl {
          "ORDER BY seq ASC"},
         {&upsert_frame,
          "INSERT INTO frames(job, frame_index, width, height, tiles, rays, done, exr_sha, "
-         "png_sha, seconds, maps) "
-         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11) "
+         "png_sha, seconds, maps, extra, first_tiles) "
+         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13) "
          "ON CONFLICT(job, frame_index) DO UPDATE SET width = excluded.width, "
          "height = excluded.height, tiles = excluded.tiles, rays = excluded.rays, "
          "done = excluded.done, exr_sha = excluded.exr_sha, png_sha = excluded.png_sha, "
-         "seconds = excluded.seconds, maps = excluded.maps"},
+         "seconds = excluded.seconds, maps = excluded.maps, extra = excluded.extra, "
+         "first_tiles = excluded.first_tiles"},
         {&set_frame_done,
          "UPDATE frames SET done = 1, exr_sha = ?3, png_sha = ?4, seconds = ?5 "
          "WHERE job = ?1 AND frame_index = ?2"},
         {&select_frames,
-         "SELECT frame_index, width, height, tiles, rays, done, exr_sha, png_sha, seconds, maps "
-         "FROM frames WHERE job = ?1 ORDER BY frame_index"},
+         "SELECT frame_index, width, height, tiles, rays, done, exr_sha, png_sha, seconds, maps, extra, "
+         "first_tiles FROM frames WHERE job = ?1 ORDER BY frame_index"},
         // A row that is done keeps its first result: the update's WHERE makes the
         // duplicate a no-op, which sqlite3_changes() then reports as 0.
         {&upsert_tile,
@@ -822,8 +829,15 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
                             shown(job_id), frame.index, frame.rays.size(), pixels, frame.width,
                             frame.height));
   }
+  if ((!frame.extra.empty() && frame.extra.size() != pixels) || frame.first_tiles < 0 ||
+      std::size_t(frame.first_tiles) > frame.tiles.size()) {
+    return fail(ErrorCode::invalid_input,
+                fmt::format("job {} frame {}: {} second-pass values and {} first-pass tiles of {}", shown(job_id),
+                            frame.index, frame.extra.size(), frame.first_tiles, frame.tiles.size()));
+  }
   const std::vector<std::uint8_t> tiles = encode_rects(frame.tiles);
   const std::vector<std::uint8_t> rays = encode_rays(frame.rays);
+  const std::vector<std::uint8_t> extra = encode_rays(frame.extra);
   const std::string maps = encode_maps(frame.maps);  // bound SQLITE_STATIC: must outlive the step
   std::lock_guard lock(m_impl->mutex);
   const auto seq = m_impl->job_seq(job_id);
@@ -832,6 +846,7 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
   q.int64(1, *seq).int64(2, frame.index).int64(3, frame.width).int64(4, frame.height);
   q.blob(5, tiles).blob(6, rays).int64(7, frame.done ? 1 : 0).text(8, frame.exr_sha);
   q.text(9, frame.png_sha).real(10, frame.seconds).text(11, maps);
+  q.blob(12, extra).int64(13, frame.first_tiles);
   if (q.step() != SQLITE_DONE) {
     return m_impl->sql_error(
         fmt::format("storing the plan of job {} frame {}", job_id, frame.index));
@@ -892,6 +907,15 @@ Expected<std::vector<StoredFrame>> JobStore::frames(std::string_view job_id) con
                                                         job_id, f.index, maps.error().message));
     }
     f.maps = std::move(*maps);
+    const std::vector<std::uint8_t> extra = q.column_blob(10);
+    f.first_tiles = static_cast<int>(q.column_int64(11));
+    if ((!extra.empty() && extra.size() != 2 * pixels) || f.first_tiles < 0 ||
+        std::size_t(f.first_tiles) > f.tiles.size()) {
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: job {} frame {}: {} second-pass bytes and {} first-pass tiles of {}",
+                              m_impl->db_file.string(), job_id, f.index, extra.size(), f.first_tiles, f.tiles.size()));
+    }
+    f.extra = decode_rays(extra);
     out.push_back(std::move(f));
   }
   if (rc != SQLITE_DONE) {

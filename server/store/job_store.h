@@ -62,6 +62,11 @@ struct StoredFrame {
   double seconds = 0;                   ///< first lease to last tile
   /// The guidance maps (--maps), written when the frame was planned: "estimate.exr", ...
   std::vector<StoredFile> maps;
+  /// --importance adaptive: tiles[0, first_tiles) are the first pass (`rays`; their
+  /// results carry each pixel's variance), the rest the second (`extra`, planned once the
+  /// first pass is done: empty until then). 0: not adaptive.
+  int first_tiles = 0;
+  std::vector<std::uint16_t> extra;
 };
 
 /// A finished tile (its pixels are kept until the frame is assembled).

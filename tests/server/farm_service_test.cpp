@@ -655,6 +655,68 @@ TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
   EXPECT_EQ(farm.scheduler->counters().leases, 2u);  // only the two tiles not committed
 }
 
+// --importance adaptive: the first pass's leases ask for the variance; once every first-
+// pass tile is in, the scheduler plans the second pass (more tiles, whose leases carry
+// each pixel's first sample); a restarted scheduler keeps both passes' plans and finishes.
+TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
+  const auto dir = test_dir();
+  std::string id;
+  std::size_t first_tiles = 4, all_tiles = 0;
+  {
+    InProcessFarm farm(dir);
+    v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
+    v1::GuidanceSettings* g = spec.mutable_settings()->mutable_guidance();
+    g->set_importance(v1::IMPORTANCE_ADAPTIVE);
+    g->set_min_rays(1);
+    g->set_max_rays(4);
+    g->set_fovea_deg(2);
+    g->set_task_weight(0.5f);
+    g->set_saliency_weight(0.5f);
+    g->set_estimate_scale(2);
+    g->set_adaptive_first_rays(2);
+    g->set_adaptive_budget(3);
+    ASSERT_TRUE(farm.submit(spec, &id).ok());
+    FakeWorker w(farm, "w");
+    for (std::size_t k = 0; k < first_tiles; ++k) {
+      w.request(1);
+      auto lease = w.lease();
+      ASSERT_TRUE(lease);
+      EXPECT_LT(lease->tile_index(), first_tiles);
+      EXPECT_TRUE(lease->variance());
+      EXPECT_TRUE(lease->first_sample().empty());
+      EXPECT_FALSE(lease->rays_per_pixel().empty());
+      w.finish(*lease, 0.5f);
+    }
+    ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() > first_tiles; })) << farm.job(id).tiles();
+    all_tiles = farm.job(id).tiles();
+    w.request(1);
+    auto second = w.lease();
+    ASSERT_TRUE(second);
+    EXPECT_GE(second->tile_index(), first_tiles);
+    EXPECT_FALSE(second->variance());
+    const std::size_t pixels = std::size_t(second->rect().x1() - second->rect().x0()) *
+                               std::size_t(second->rect().y1() - second->rect().y0());
+    ASSERT_EQ(second->first_sample().size(), pixels * 2);
+    EXPECT_EQ(std::uint8_t(second->first_sample()[0]), 2);  // after the first pass's 2 rays
+    w.finish(*second, 0.25f);
+    ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == first_tiles + 1; }));
+    w.close();
+    farm.stop();
+  }
+  InProcessFarm farm(dir);
+  EXPECT_EQ(farm.job(id).tiles(), all_tiles);
+  EXPECT_EQ(farm.job(id).tiles_done(), first_tiles + 1);
+  FakeWorker w(farm, "w");
+  for (std::size_t k = first_tiles + 1; k < all_tiles; ++k) {
+    w.request(1);
+    auto lease = w.lease();
+    ASSERT_TRUE(lease);
+    EXPECT_GE(lease->tile_index(), first_tiles + 0);
+    w.finish(*lease, 0.25f);
+  }
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+}
+
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
   const auto dir = test_dir();
   InProcessFarm farm(dir);

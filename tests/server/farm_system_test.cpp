@@ -204,12 +204,14 @@ std::vector<std::string> file_names(const fs::path& dir) {
 }
 
 // --maps on the farm: the scheduler plans the frame, so it writes the maps; rod farm puts
-// them where rod render does, under the same names, with the same values (selective and
-// uniform jobs).
+// them where rod render does, under the same names, with the same values (selective,
+// uniform and adaptive jobs; adaptive: the second pass's rpp_extra and tiles_extra, and an
+// image bit-identical to rod render's, its two passes planned, rendered and merged apart).
 TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
   const fs::path dir = test_dir();
   write_text(dir / "small.rad", kSmallScene);
-  for (const std::string mode : {"--importance saliency --max-rpp 4", "--spp 2"}) {
+  for (const std::string mode :
+       {"--importance saliency --max-rpp 4", "--spp 2", "--importance adaptive --max-rpp 4 --budget-rpp 3"}) {
     SCOPED_TRACE(mode);
     const std::string args = "small.rad " + std::string(kSmallView) + " -x 48 -y 40 --tiles 8 -q " + mode;
     fs::remove_all(dir / "local_maps");
@@ -222,6 +224,9 @@ TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
     EXPECT_EQ(file_names(dir / "farm_maps"), names);
     EXPECT_NE(std::find(names.begin(), names.end(), "estimate.exr"), names.end());
     EXPECT_NE(std::find(names.begin(), names.end(), "tiles.png"), names.end());
+    if (mode.find("adaptive") != std::string::npos) {
+      EXPECT_NE(std::find(names.begin(), names.end(), "rpp_extra.exr"), names.end());
+    }
     for (const std::string& name : names) {
       if (fs::path(name).extension() != ".exr") continue;
       auto a = read_image(dir / "local_maps" / name);

@@ -273,6 +273,11 @@ class FakeWorker {
     for (std::size_t i = 0; i < pixels * 3; ++i) std::memcpy(&rgb[i * sizeof(float)], &value, sizeof(float));
     m.mutable_result()->set_lease_id(lease.lease_id());
     m.mutable_result()->set_rgb(std::move(rgb));
+    if (lease.variance()) {  // an adaptive first pass: a variance of `value` in every pixel
+      std::string variance(pixels * sizeof(float), '\0');
+      for (std::size_t i = 0; i < pixels; ++i) std::memcpy(&variance[i * sizeof(float)], &value, sizeof(float));
+      m.mutable_result()->set_variance(std::move(variance));
+    }
     send(m);
   }
   /// Reports `lease` as failed with `reason`.

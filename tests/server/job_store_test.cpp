@@ -254,6 +254,8 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   f.tiles = {PixelRect{0, 0, 3, 1}, PixelRect{0, 1, 3, 2}, PixelRect{-5, -1, 2147483647, 65536}};
   f.rays = {1, 2, 255, 256, 65535, 0};
   f.maps = {{"estimate.exr", fake_sha('a')}, {"tiles.png", fake_sha('b')}};
+  f.first_tiles = 2;
+  f.extra = {0, 3, 65535, 1, 0, 7};
   ASSERT_TRUE(store->put_frame_plan("j1", f));
   StoredFrame uniform;
   uniform.index = 0;
@@ -279,6 +281,9 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   EXPECT_EQ(b.maps[1].name, "tiles.png");
   EXPECT_EQ(b.maps[1].sha256, fake_sha('b'));
   EXPECT_TRUE(a.maps.empty());
+  EXPECT_EQ(b.first_tiles, 2);
+  EXPECT_EQ(b.extra, f.extra);
+  EXPECT_TRUE(a.extra.empty());
   EXPECT_FALSE(b.done);
   EXPECT_EQ(b.exr_sha, "");
 
@@ -631,7 +636,8 @@ TEST(JobStore, VersionOneStoreIsUpgraded) {
   {
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open((dir / "rod.sqlite").c_str(), &db), SQLITE_OK);
-    EXPECT_EQ(sqlite3_exec(db, "ALTER TABLE frames DROP COLUMN maps; PRAGMA user_version = 1", nullptr, nullptr,
+    EXPECT_EQ(sqlite3_exec(db, "ALTER TABLE frames DROP COLUMN maps; ALTER TABLE frames DROP COLUMN extra; "
+                           "ALTER TABLE frames DROP COLUMN first_tiles; PRAGMA user_version = 1", nullptr, nullptr,
                            nullptr),
               SQLITE_OK)
         << sqlite3_errmsg(db);

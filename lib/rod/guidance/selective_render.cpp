@@ -147,14 +147,18 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   auto more = render_image(scene, view, size, second, stats.render, progress);
   if (!more) return unexpected(more.error());
   stats.seconds_second = seconds_since(t1);
-  // The mean of all of a pixel's rays: the two passes' means weighted by their rays.
-  for (std::size_t p = 0; p < image->pixel_count(); ++p) {
-    const float n1 = maps.rays.counts[p], n2 = maps.extra.counts[p];
+  merge_passes(*image, *more, maps.rays.counts, maps.extra.counts);
+  return image;
+}
+
+void merge_passes(Image& first, const Image& second, std::span<const std::uint16_t> first_rays,
+                  std::span<const std::uint16_t> second_rays) {
+  for (std::size_t p = 0; p < first.pixel_count(); ++p) {
+    const float n1 = first_rays[p], n2 = second_rays[p];
     if (n1 + n2 <= 0) continue;
     for (int c = 0; c < 3; ++c)
-      image->rgb[3 * p + c] = (image->rgb[3 * p + c] * n1 + more->rgb[3 * p + c] * n2) / (n1 + n2);
+      first.rgb[3 * p + c] = (first.rgb[3 * p + c] * n1 + second.rgb[3 * p + c] * n2) / (n1 + n2);
   }
-  return image;
 }
 
 }  // namespace rod

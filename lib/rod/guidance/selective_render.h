@@ -75,4 +75,9 @@ struct SelectiveStats {
                                                const GuidanceSettings& settings, SelectiveStats& stats,
                                                const ProgressCallback& progress = {});
 
+/// adaptive: the mean of all of a pixel's rays, the two passes' means weighted by their
+/// rays (a pixel with none stays as `first` has it). All spans are image-sized.
+void merge_passes(Image& first, const Image& second, std::span<const std::uint16_t> first_rays,
+                  std::span<const std::uint16_t> second_rays);
+
 }  // namespace rod
