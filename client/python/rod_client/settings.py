@@ -43,7 +43,7 @@ _IC_DEFAULTS = dict(
     guard_occlusion=False,
     ward_records=False,       # hessian records
 )
-_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE)
+_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=2)  # rod render --adaptive-first
 
 # Enum fields that also take a name: "path", "METHOD_PATH" or the number.
 _ENUMS = {"method": ("METHOD_", st.Method), "filter": ("PIXEL_FILTER_", st.PixelFilter),
