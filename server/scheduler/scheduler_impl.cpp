@@ -535,10 +535,10 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
   std::shared_ptr<FramePlanner> planner;
   {
     std::lock_guard lock(mutex);
-    auto it = by_id.find(job_id);
-    if (it == by_id.end() || ended(it->second->state) || !it->second->planner) return;
-    plan = it->second->frames[std::size_t(index)].plan;
-    planner = it->second->planner;
+    const Job* job = job_or_null(job_id);
+    if (!job || ended(job->state) || !job->planner) return;
+    plan = job->frames[std::size_t(index)].plan;
+    planner = job->planner;
   }
   const auto t_plan = std::chrono::steady_clock::now();
   // The first pass's image and variance, from its tiles (RGB, then the variance).
@@ -574,9 +574,9 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
   Outgoing out;
   {
     std::lock_guard lock(mutex);
-    auto it = by_id.find(job_id);
-    if (it == by_id.end() || ended(it->second->state)) return;
-    Job& job = *it->second;
+    Job* live = job_or_null(job_id);
+    if (!live || ended(live->state)) return;
+    Job& job = *live;
     Frame& frame = job.frames[std::size_t(index)];
     if (!planned) {
       logger()->error("job {} frame {}: cannot plan the second pass: {}", job_id, index, planned.error().message);

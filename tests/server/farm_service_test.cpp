@@ -24,6 +24,16 @@
 namespace rod::test {
 namespace {
 
+/// A self-signed certificate for localhost (cert.pem, key.pem in `dir`), made with the
+/// openssl tool; false without it.
+bool make_localhost_certificate(const std::filesystem::path& dir) {
+  const std::string make_cert = fmt::format(
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
+      dir.string());
+  return command_output(make_cert).find("ok") != std::string::npos;
+}
+
 /// The error a submit of `spec` gets.
 grpc::Status submit_error(InProcessFarm& farm, const v1::JobSpec& spec) { return farm.submit(spec); }
 
@@ -837,11 +847,7 @@ TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
 // localhost and checks its peers against the same (self-signed) CA.
 TEST(FarmService, DistributedModeOverTlsPeerLinks) {
   const auto dir = temp_dir("FarmService-DistributedModeOverTlsPeerLinks-certs");  // test_dir() is the job's
-  const std::string make_cert = fmt::format(
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
-      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
-      dir.string());
-  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  if (!make_localhost_certificate(dir)) GTEST_SKIP() << "no openssl tool to make a certificate";
   worker::WorkerConfig tls;
   tls.peer_tls_cert = (dir / "cert.pem").string();
   tls.peer_tls_key = (dir / "key.pem").string();
@@ -852,11 +858,7 @@ TEST(FarmService, DistributedModeOverTlsPeerLinks) {
 // A plain client cannot send to a TLS peer service: the handshake fails.
 TEST(FarmService, TlsPeerServiceRefusesAPlainClient) {
   const auto dir = test_dir();
-  const std::string make_cert = fmt::format(
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
-      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
-      dir.string());
-  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  if (!make_localhost_certificate(dir)) GTEST_SKIP() << "no openssl tool to make a certificate";
   auto merge = [](const std::string&, std::vector<IrradianceRecord> r) { return r.size(); };
   auto server = worker::CachePeers::start("localhost:0", "", "a", merge,
                                           {(dir / "cert.pem").string(), (dir / "key.pem").string(), ""});
@@ -886,12 +888,7 @@ TEST(FarmService, TlsPeerServiceRefusesAPlainClient) {
 
 TEST(FarmService, TlsWithTokenServesOnlyClientsThatTrustItsCertificate) {
   const auto dir = test_dir();
-  // A self-signed certificate for localhost, made here with the openssl tool.
-  const std::string make_cert = fmt::format(
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost "
-      "-addext subjectAltName=DNS:localhost -keyout '{0}/key.pem' -out '{0}/cert.pem' >/dev/null 2>&1 && echo ok",
-      dir.string());
-  if (command_output(make_cert).find("ok") == std::string::npos) GTEST_SKIP() << "no openssl tool to make a certificate";
+  if (!make_localhost_certificate(dir)) GTEST_SKIP() << "no openssl tool to make a certificate";
   server::SchedulerOptions options;
   server::ServerConfig config;
   config.token = "t0ken";
