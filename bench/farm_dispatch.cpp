@@ -20,6 +20,7 @@
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 
+#include "farm/grpc_support.h"
 #include "farm/job_settings.h"
 #include "farm/sha256.h"
 #include "rod/core/log.h"
@@ -87,6 +88,7 @@ std::unique_ptr<Stream> connect(v1::WorkerService::Stub& stub, grpc::ClientConte
   v1::WorkerMessage hello;
   hello.mutable_hello()->set_worker_id(id);
   hello.mutable_hello()->set_version(ROD_VERSION);
+  hello.mutable_hello()->set_protocol(rod::farm::kFarmProtocol);
   stream->Write(hello);
   v1::SchedulerMessage welcome;
   stream->Read(&welcome);

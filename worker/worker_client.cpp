@@ -245,6 +245,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
     hello.mutable_hello()->set_cores(std::uint32_t(config.threads > 0 ? config.threads
                                                                       : int(std::thread::hardware_concurrency())));
     hello.mutable_hello()->set_version(ROD_VERSION);
+    hello.mutable_hello()->set_protocol(farm::kFarmProtocol);
     if (peers) hello.mutable_hello()->set_peer_address(peers->address());
     session.start_reader();
     std::optional<v1::SchedulerMessage> welcome;

@@ -3,6 +3,7 @@
 /// rod::Error to a status (one switch, STYLE.md), make channels and server credentials
 /// with a bearer token and TLS, and check a call's token.
 #include <chrono>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -11,6 +12,11 @@
 #include "rod/core/expected.h"
 
 namespace rod::farm {
+
+/// The farm protocol's revision, in every worker's Hello; a scheduler refuses older
+/// workers (RoD's version string alone did not change with the protocol). 2: FlushRecords,
+/// TileResult.variance and TileLease.first_sample (--importance adaptive).
+inline constexpr std::uint32_t kFarmProtocol = 2;
 
 /// INVALID_ARGUMENT bad input, NOT_FOUND, UNIMPLEMENTED unsupported, RESOURCE_EXHAUSTED
 /// over a limit, UNAVAILABLE the environment (retry), INTERNAL bugs.

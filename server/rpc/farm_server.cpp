@@ -361,6 +361,10 @@ class WorkerServiceImpl final : public v1::WorkerService::Service {
     if (message.hello().version() != ROD_VERSION)
       return {grpc::StatusCode::FAILED_PRECONDITION,
               fmt::format("worker version {} differs from the scheduler's {}", message.hello().version(), ROD_VERSION)};
+    if (message.hello().protocol() < farm::kFarmProtocol)
+      return {grpc::StatusCode::FAILED_PRECONDITION,
+              fmt::format("worker speaks farm protocol {}; this scheduler needs {} (update rod-worker)",
+                          message.hello().protocol(), farm::kFarmProtocol)};
     auto connection = std::make_shared<WorkerConnection>(stream, context);
     std::weak_ptr<WorkerConnection> weak = connection;
     const v1::Welcome welcome = m_scheduler.connect(message.hello(), [weak](v1::SchedulerMessage&& m) {

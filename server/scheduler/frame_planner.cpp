@@ -51,10 +51,11 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   }
   if (m_settings.guidance.importance.mode == ImportanceMode::adaptive) {
     frame.first_tiles = int(frame.tiles.size());
-    // The second pass needs the importance and the budget: kept for a few frames (planning
-    // runs ahead of rendering), made again for the others.
-    if (m_first_pass.size() >= kFirstPassesKept) m_first_pass.erase(m_first_pass.begin());
-    m_first_pass[index] = FirstPass{std::move(maps->importance), maps->budget};
+    // The second pass needs the importance and the budget: kept for the first few frames
+    // not yet second-planned (planning runs ahead in frame order, second passes come in
+    // about the same order), made again for the others.
+    if (m_first_pass.size() < kFirstPassesKept)
+      m_first_pass[index] = FirstPass{std::move(maps->importance), maps->budget};
   }
   return frame;
 }
@@ -91,22 +92,19 @@ Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& f
   const RaysPerPixel first_rays{frame.width, frame.height, frame.rays};
   const RaysPerPixel extra = adaptive_extra_rays(first, variance, first_rays, kept->second.importance, a);
   m_first_pass.erase(kept);
-  std::vector<PixelRect> tiles;
-  if (extra.total() > 0) {
-    auto split = split_tiles(extra.as_map(), m_settings.tiles, g.scheme);
-    if (!split) return unexpected(split.error());
-    tiles = std::move(*split);
-  }
+  auto tiles = split_tiles(extra.as_map(), m_settings.tiles, g.scheme);  // as render_selective splits
+  if (!tiles) return unexpected(tiles.error());
   if (g.estimate_always) {  // --maps: rpp_extra and tiles_extra, as rod render writes them
     GuidanceMaps second;
     second.extra = extra;
-    second.extra_tiles = tiles;
+    second.extra_tiles = *tiles;
     auto files = store_maps(second, frame.index);
     if (!files) return unexpected(files.error());
     frame.maps.insert(frame.maps.end(), files->begin(), files->end());
   }
   frame.extra = extra.counts;
-  frame.tiles.insert(frame.tiles.end(), tiles.begin(), tiles.end());
+  // No ray left to spend: no second-pass tiles (their pixels would all stay as they are).
+  if (extra.total() > 0) frame.tiles.insert(frame.tiles.end(), tiles->begin(), tiles->end());
   return {};
 }
 

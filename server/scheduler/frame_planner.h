@@ -43,7 +43,7 @@ class FramePlanner {
     ScalarMap importance;
     std::int64_t budget = 0;
   };
-  static constexpr std::size_t kFirstPassesKept = 8;
+  static constexpr std::size_t kFirstPassesKept = 4;
   std::map<int, FirstPass> m_first_pass;
 
   JobStore& m_store;

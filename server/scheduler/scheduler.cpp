@@ -439,13 +439,17 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     const bool with_variance = frame.plan.first_tiles > 0 && lease.tile < frame.plan.first_tiles;
     const std::size_t expected_variance = with_variance ? std::size_t(r.area()) * sizeof(float) : 0;
     if (result.rgb().size() != expected || result.variance().size() != expected_variance) {
+      // The worker's fault: counted as a failed attempt, so that a tile no worker returns
+      // whole fails its job with the reason instead of going round for ever.
+      const std::string reason =
+          fmt::format("result for lease {}: {} bytes of pixels and {} of variance, expected {} and {}", lease.id,
+                      result.rgb().size(), result.variance().size(), expected, expected_variance);
       d.release_locked(lease);
+      if (auto w = d.workers.find(worker_id); w != d.workers.end())
+        d.count_failure_locked(w->second, job, lease, reason, out);
       d.dispatch_locked(out);
       d.send(out);
-      return rod::fail(ErrorCode::invalid_input,
-                       fmt::format("result for lease {}: {} bytes of pixels and {} of variance, expected {} and {}",
-                                   lease.id, result.rgb().size(), result.variance().size(), expected,
-                                   expected_variance));
+      return rod::fail(ErrorCode::invalid_input, reason);
     }
     ++d.counters.results;
     if (frame.tiles[std::size_t(lease.tile)].state == TileState::done) {
@@ -489,7 +493,10 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     Worker& w = d.workers.at(worker_id);
     w.jobs_seen.erase(job.id);  // its next lease of the job carries the job again
     // ... and all of the job's records: a worker that forgot the job forgot its cache.
-    if (failure.job_unknown()) job.cursor.erase(worker_id);
+    if (failure.job_unknown()) {
+      job.cursor.erase(worker_id);
+      job.forgot.insert(worker_id);
+    }
     // A worker that has forgotten the job (it keeps a few) or could not load it when told
     // to prepare has not failed the tile: the next lease carries the job.
     if (!failure.job_unknown()) d.count_failure_locked(w, job, lease, failure.reason(), out);

@@ -289,8 +289,9 @@ void Scheduler::Impl::announce_peers_locked(const Job& job, const std::string& e
 
 void Scheduler::Impl::send_batches_locked(Worker& worker, Job& job, Outgoing& out) {
   std::size_t& cursor = job.cursor[worker.id];
+  const bool own_too = job.forgot.erase(worker.id) > 0;
   for (; cursor < job.batches.size(); ++cursor) {
-    if (job.batch_from[cursor] == worker.id) continue;
+    if (job.batch_from[cursor] == worker.id && !own_too) continue;
     v1::SchedulerMessage m;
     m.mutable_records()->set_job_id(job.id);
     m.mutable_records()->set_records(*job.batches[cursor]);
@@ -425,7 +426,9 @@ void Scheduler::Impl::apply_commit_locked(Job& job, const StoredTile& tile, cons
   bool previews = false;
   for (const auto& w : job.watchers) previews = previews || w->previews;
   if (previews) {
-    const std::string rgb(tile.rgb.begin(), tile.rgb.end());
+    // The pixels only (an adaptive first-pass tile's variance follows them).
+    const std::size_t bytes = std::size_t(frame.plan.tiles[std::size_t(tile.tile_index)].area()) * 3 * sizeof(float);
+    const std::string rgb(tile.rgb.begin(), tile.rgb.begin() + std::ptrdiff_t(std::min(bytes, tile.rgb.size())));
     done->set_preview_rgb8(preview_rgb8(rgb, preview_settings(job, tile.frame_index)));
   }
   publish_locked(job, e);
@@ -650,6 +653,7 @@ void Scheduler::Impl::assemble(const std::string& job_id, int index) {
   if (job.frames_done == int(job.frames.size())) {
     job.state = StoredJobState::done;
     job.finished = finished;
+    job.planner.reset();  // an adaptive job kept it (and its scene) for the second passes
     if (auto ok = store.set_job_state(job_id, job.state, "", finished); !ok)
       logger()->error("job {}: cannot store its state: {}", job_id, ok.error().message);
     logger()->info("job {} done", job_id);

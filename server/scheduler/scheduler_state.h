@@ -97,6 +97,8 @@ struct Job {
   std::vector<std::string> batch_from;
   std::uint64_t cache_records = 0;
   std::map<std::string, std::size_t> cursor;
+  /// Workers that forgot the job (and its cache): their next records include their own.
+  std::set<std::string> forgot;
   /// Shared: the planner thread keeps it alive while it plans without the lock, even if
   /// the job ends meanwhile.
   std::shared_ptr<FramePlanner> planner;

@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 
 /// The schema this code reads and writes, kept in `PRAGMA user_version`. Version 0 is a
 /// fresh (empty) file; a newer version is refused, since its meaning is unknown here.
-constexpr int kSchemaVersion = 2;
+constexpr int kSchemaVersion = 3;
 /// How long a statement waits for another connection's lock (say, an operator's sqlite3
 /// shell) before it fails with SQLITE_BUSY, in milliseconds.
 constexpr int kBusyTimeoutMs = 5000;
@@ -32,8 +32,8 @@ constexpr std::size_t kRectBytes = 16;
 /// read_blob() reads in chunks of this many bytes (the size is not trusted in advance).
 constexpr std::size_t kReadChunkBytes = std::size_t{1} << 20;
 
-// The schema, version 2 (version 1 lacked frames.maps, .extra and .first_tiles; open()
-// adds them). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
+// The schema, version 3 (version 1 lacked frames.maps, version 2 frames.extra and
+// .first_tiles; open() upgrades them step by step). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
 // blobs of up to megabytes, which WITHOUT ROWID tables store badly.
 //  - tiles rows exist for tiles that failed but are not done yet (done = 0), so that
 //    failures count across restarts; only done rows are results.
@@ -80,17 +80,23 @@ CREATE TABLE cache_batches(
   batch BLOB NOT NULL,
   count INTEGER NOT NULL);
 CREATE INDEX cache_batches_by_job ON cache_batches(job, seq);
-PRAGMA user_version = 2;
+PRAGMA user_version = 3;
 )sql";
 
-/// From version 1 to 2: a frame's guidance maps' blobs (`name sha256` lines), and an
-/// adaptive frame's second-pass rays and first-pass tile count.
-constexpr const char* kUpgradeFrom1 = R"sql(
+/// The upgrades, each from the version before: index v - 1 takes version v to v + 1.
+/// 1 -> 2: a frame's guidance maps' blobs (`name sha256` lines). 2 -> 3: an adaptive
+/// frame's second-pass rays and first-pass tile count.
+constexpr const char* kUpgrades[] = {
+    R"sql(
 ALTER TABLE frames ADD COLUMN maps TEXT NOT NULL DEFAULT '';
+PRAGMA user_version = 2;
+)sql",
+    R"sql(
 ALTER TABLE frames ADD COLUMN extra BLOB NOT NULL DEFAULT x'';
 ALTER TABLE frames ADD COLUMN first_tiles INTEGER NOT NULL DEFAULT 0;
-PRAGMA user_version = 2;
-)sql";
+PRAGMA user_version = 3;
+)sql"};
+static_assert(std::size(kUpgrades) == kSchemaVersion - 1);
 
 /// A prepared statement, finalized with its owner.
 class Statement {
@@ -605,13 +611,14 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
       return tl::unexpected(created.error());
     }
   }
-  if (*version == 1) {
+  if (*version >= 1 && *version < kSchemaVersion) {
     // Under the write lock, as above: another process may be upgrading the same store.
     if (auto ok = impl->exec("BEGIN IMMEDIATE", "BEGIN IMMEDIATE"); !ok) return tl::unexpected(ok.error());
     auto again = read_version();
     Expected<void> upgraded;
     if (!again) upgraded = tl::unexpected(again.error());
-    else if (*again == 1) upgraded = impl->exec(kUpgradeFrom1, "upgrading the schema from version 1");
+    for (int v = again ? *again : kSchemaVersion; upgraded && v >= 1 && v < kSchemaVersion; ++v)
+      upgraded = impl->exec(kUpgrades[v - 1], fmt::format("upgrading the schema from version {}", v));
     if (upgraded) upgraded = impl->exec("COMMIT", "COMMIT");
     if (!upgraded) {
       if (!sqlite3_get_autocommit(impl->db)) sqlite3_exec(impl->db, "ROLLBACK", nullptr, nullptr, nullptr);

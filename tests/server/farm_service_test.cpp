@@ -299,6 +299,21 @@ TEST(FarmService, WorkerMustSayHelloFirstWithItsVersion) {
     }
     EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   }
+  {  // RoD's version, but an older farm protocol (no FlushRecords, no adaptive passes)
+    grpc::ClientContext c;
+    auto stream = stub->Connect(&c);
+    v1::WorkerMessage m;
+    m.mutable_hello()->set_version(ROD_VERSION);
+    m.mutable_hello()->set_protocol(farm::kFarmProtocol - 1);
+    stream->Write(m);
+    stream->WritesDone();
+    v1::SchedulerMessage r;
+    while (stream->Read(&r)) {
+    }
+    const auto status = stream->Finish();
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(status.error_message().find("farm protocol"), std::string::npos) << status.error_message();
+  }
 }
 
 TEST(FarmService, LeasesGoOnlyToWorkersThatAsk) {

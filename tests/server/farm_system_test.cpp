@@ -228,7 +228,10 @@ TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
       EXPECT_NE(std::find(names.begin(), names.end(), "rpp_extra.exr"), names.end());
     }
     for (const std::string& name : names) {
-      if (fs::path(name).extension() != ".exr") continue;
+      if (fs::path(name).extension() == ".png") {  // the same 8-bit picture, encoded the same way
+        EXPECT_EQ(slurp(dir / "local_maps" / name), slurp(dir / "farm_maps" / name)) << name;
+        continue;
+      }
       auto a = read_image(dir / "local_maps" / name);
       auto b = read_image(dir / "farm_maps" / name);
       ASSERT_TRUE(a && b) << name;

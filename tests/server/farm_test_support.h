@@ -18,6 +18,7 @@
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 
+#include "farm/grpc_support.h"
 #include "farm/job_settings.h"
 #include "farm/sha256.h"
 #include "rod/v1/blob_service.grpc.pb.h"
@@ -200,6 +201,7 @@ class FakeWorker {
     hello.mutable_hello()->set_worker_id(id);
     hello.mutable_hello()->set_cores(1);
     hello.mutable_hello()->set_version(ROD_VERSION);
+    hello.mutable_hello()->set_protocol(farm::kFarmProtocol);
     m_stream->Write(hello);
     m_reader = std::thread([this] {
       v1::SchedulerMessage m;

@@ -72,7 +72,7 @@ TEST(JobStore, OpenCreatesFolderDatabaseAndBlobDir) {
   sqlite3_stmt* s = nullptr;
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
-  EXPECT_EQ(sqlite3_column_int(s, 0), 2);
+  EXPECT_EQ(sqlite3_column_int(s, 0), 3);
   sqlite3_finalize(s);
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA journal_mode", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
@@ -618,9 +618,9 @@ TEST(JobStore, NewerSchemaVersionIsInvalidInput) {
   EXPECT_NE(store.error().message.find("99"), std::string::npos) << store.error().message;
 }
 
-// A store written by the version-1 schema (no frames.maps) opens: the column is added,
-// its frames keep their plans and come back without maps.
-TEST(JobStore, VersionOneStoreIsUpgraded) {
+// Stores written by the version-1 schema (no frames.maps) and the version-2 one (no
+// frames.extra, .first_tiles) open: the columns are added, their frames keep their plans.
+void check_upgrade(const std::string& downgrade) {
   const fs::path dir = fresh_dir();
   StoredFrame f;
   f.index = 0;
@@ -636,9 +636,7 @@ TEST(JobStore, VersionOneStoreIsUpgraded) {
   {
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open((dir / "rod.sqlite").c_str(), &db), SQLITE_OK);
-    EXPECT_EQ(sqlite3_exec(db, "ALTER TABLE frames DROP COLUMN maps; ALTER TABLE frames DROP COLUMN extra; "
-                           "ALTER TABLE frames DROP COLUMN first_tiles; PRAGMA user_version = 1", nullptr, nullptr,
-                           nullptr),
+    EXPECT_EQ(sqlite3_exec(db, downgrade.c_str(), nullptr, nullptr, nullptr),
               SQLITE_OK)
         << sqlite3_errmsg(db);
     sqlite3_close(db);
@@ -656,6 +654,17 @@ TEST(JobStore, VersionOneStoreIsUpgraded) {
   ASSERT_TRUE(frames);
   ASSERT_EQ((*frames)[0].maps.size(), 1u);
   EXPECT_EQ((*frames)[0].maps[0].sha256, fake_sha('c'));
+}
+
+TEST(JobStore, VersionOneStoreIsUpgraded) {
+  check_upgrade(
+      "ALTER TABLE frames DROP COLUMN maps; ALTER TABLE frames DROP COLUMN extra; "
+      "ALTER TABLE frames DROP COLUMN first_tiles; PRAGMA user_version = 1");
+}
+
+TEST(JobStore, VersionTwoStoreIsUpgraded) {
+  check_upgrade("ALTER TABLE frames DROP COLUMN extra; ALTER TABLE frames DROP COLUMN first_tiles; "
+                "PRAGMA user_version = 2");
 }
 
 TEST(JobStore, OtherProgramsDatabaseIsInvalidInput) {
