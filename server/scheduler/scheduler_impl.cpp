@@ -538,8 +538,10 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
   std::shared_ptr<FramePlanner> planner;
   {
     std::lock_guard lock(mutex);
-    const Job* job = job_or_null(job_id);
-    if (!job || ended(job->state) || !job->planner) return;
+    Job* job = job_or_null(job_id);
+    if (!job || ended(job->state)) return;
+    if (!job->planner)  // (kept for adaptive jobs; made again rather than leave the frame waiting)
+      job->planner = std::make_shared<FramePlanner>(store, job->spec, job->settings, work_dir);
     plan = job->frames[std::size_t(index)].plan;
     planner = job->planner;
   }
@@ -551,8 +553,10 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
   Image first(plan.width, plan.height);
   ScalarMap variance(plan.width, plan.height);
   if (tiles) {
+    int read = 0;
     for (const StoredTile& t : *tiles) {
       if (t.tile_index >= plan.first_tiles) continue;
+      ++read;
       const PixelRect& r = plan.tiles[std::size_t(t.tile_index)];
       const std::size_t pixels = std::size_t(r.area());
       if (t.rgb.size() != pixels * 4 * sizeof(float)) {
@@ -570,6 +574,9 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
           variance.values[p] = var[k];
         }
     }
+    if (planned && read != plan.first_tiles)
+      planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} first-pass tiles stored", job_id,
+                                                           index, read, plan.first_tiles));
   }
   if (planned) planned = planner->plan_second_pass(plan, first, variance);
   if (planned) planned = store.put_frame_plan(job_id, plan);

@@ -837,7 +837,8 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
                             frame.height));
   }
   if ((!frame.extra.empty() && frame.extra.size() != pixels) || frame.first_tiles < 0 ||
-      std::size_t(frame.first_tiles) > frame.tiles.size()) {
+      std::size_t(frame.first_tiles) > frame.tiles.size() ||
+      ((frame.first_tiles > 0 || !frame.extra.empty()) && frame.rays.empty())) {
     return fail(ErrorCode::invalid_input,
                 fmt::format("job {} frame {}: {} second-pass values and {} first-pass tiles of {}", shown(job_id),
                             frame.index, frame.extra.size(), frame.first_tiles, frame.tiles.size()));
@@ -917,7 +918,7 @@ Expected<std::vector<StoredFrame>> JobStore::frames(std::string_view job_id) con
     const std::vector<std::uint8_t> extra = q.column_blob(10);
     f.first_tiles = static_cast<int>(q.column_int64(11));
     if ((!extra.empty() && extra.size() != 2 * pixels) || f.first_tiles < 0 ||
-        std::size_t(f.first_tiles) > f.tiles.size()) {
+        std::size_t(f.first_tiles) > f.tiles.size() || ((f.first_tiles > 0 || !extra.empty()) && rays.empty())) {
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: job {} frame {}: {} second-pass bytes and {} first-pass tiles of {}",
                               m_impl->db_file.string(), job_id, f.index, extra.size(), f.first_tiles, f.tiles.size()));

@@ -687,6 +687,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   const auto dir = test_dir();
   std::string id;
   std::size_t first_tiles = 4, all_tiles = 0;
+  std::vector<v1::TileLease> extra_leases;  // the second pass's, for its rays per pixel
   {
     InProcessFarm farm(dir);
     v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
@@ -722,7 +723,10 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     const std::size_t pixels = std::size_t(second->rect().x1() - second->rect().x0()) *
                                std::size_t(second->rect().y1() - second->rect().y0());
     ASSERT_EQ(second->first_sample().size(), pixels * 2);
-    EXPECT_EQ(std::uint8_t(second->first_sample()[0]), 2);  // after the first pass's 2 rays
+    for (std::size_t p = 0; p < pixels; ++p)  // after the first pass's 2 rays (uint16 LE)
+      ASSERT_EQ(std::uint8_t(second->first_sample()[2 * p]) | std::uint8_t(second->first_sample()[2 * p + 1]) << 8,
+                2);
+    extra_leases.push_back(*second);
     w.finish(*second, 0.25f);
     ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == first_tiles + 1; }));
     w.close();
@@ -737,9 +741,32 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     auto lease = w.lease();
     ASSERT_TRUE(lease);
     EXPECT_GE(lease->tile_index(), first_tiles + 0);
+    extra_leases.push_back(*lease);
     w.finish(*lease, 0.25f);
   }
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  // Every pixel: the first pass's 0.5 from 2 rays and the second's 0.25 from its n, merged
+  // by their rays; 0.5 where the second pass gave none.
+  auto files = farm.fetch(id);
+  std::ofstream(dir / "adaptive.exr", std::ios::binary) << files["frame_0001.exr"];
+  auto image = read_image(dir / "adaptive.exr");
+  ASSERT_TRUE(image) << image.error().message;
+  std::vector<float> expected(std::size_t(image->width) * std::size_t(image->height), 0.5f);
+  for (const v1::TileLease& l : extra_leases) {
+    std::size_t k = 0;
+    for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
+      for (int x = l.rect().x0(); x < l.rect().x1(); ++x, k += 2) {
+        const float n2 = float(std::uint8_t(l.rays_per_pixel()[k]) | std::uint8_t(l.rays_per_pixel()[k + 1]) << 8);
+        if (n2 > 0) expected[std::size_t(y) * std::size_t(image->width) + std::size_t(x)] = (0.5f * 2 + 0.25f * n2) / (2 + n2);
+      }
+  }
+  std::size_t differ = 0, merged = 0;
+  for (std::size_t p = 0; p < expected.size(); ++p) {
+    differ += image->rgb[3 * p] != expected[p];
+    merged += expected[p] != 0.5f;
+  }
+  EXPECT_EQ(differ, 0u);
+  EXPECT_GT(merged, 0u);
 }
 
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {

@@ -328,6 +328,14 @@ TEST(JobStore, FramePlanWithWrongRayCountIsInvalidInput) {
   auto r = store->put_frame_plan("j1", f);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, ErrorCode::invalid_input);
+  // An adaptive plan needs its first pass's rays, and a second pass of the frame's size.
+  f.rays.clear();
+  f.tiles = {PixelRect{0, 0, 2, 2}};
+  f.first_tiles = 1;
+  EXPECT_FALSE(store->put_frame_plan("j1", f));
+  f.rays = {2, 2, 2, 2};
+  f.extra = {1, 1};
+  EXPECT_FALSE(store->put_frame_plan("j1", f));
   auto frames = store->frames("j1");
   ASSERT_TRUE(frames);
   EXPECT_TRUE(frames->empty());
