@@ -420,9 +420,14 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       };
       drain();
       bool unknown = false;
+      // A tile that ends without a result still answers a FlushRecords that came with it.
+      auto flush_if_asked = [&] {
+        if (flush_requested) ok = share_all() && ok;
+      };
       if (cancelled.count(lease.lease_id())) {  // taken back before it began: not rendered
         std::lock_guard lock(lease_mutex);
         held.erase(lease.lease_id());
+        flush_if_asked();
         continue;
       }
       if (renderer.has_job(lease.job_id())) {
@@ -436,7 +441,10 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         std::lock_guard lock(lease_mutex);
         held.erase(lease.lease_id());
       }
-      if (cancelled.count(lease.lease_id())) continue;
+      if (cancelled.count(lease.lease_id())) {
+        flush_if_asked();
+        continue;
+      }
       v1::WorkerMessage reply;
       if (!output && !unknown) ++counted.tiles_failed;
       if (!output) {
@@ -444,7 +452,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         reply.mutable_failure()->set_reason(output.error().message);
         reply.mutable_failure()->set_job_unknown(unknown);
         logger()->warn("lease {} failed: {}", lease.lease_id(), output.error().message);
-        ok = session.write(reply);
+        flush_if_asked();
+        ok = session.write(reply) && ok;
         continue;
       }
       v1::TileResult* r = reply.mutable_result();
