@@ -112,7 +112,7 @@ def run_one(mode: str, rate: str, n: int, args, work: Path) -> dict:
         ns, stats = f"rodw{i}", work / f"w{i}.json"
         stats.unlink(missing_ok=True)
         cmd = (f"echo $$ > {CGROUP / ns / 'cgroup.procs'}; exec {WORKER} --server {addr} --id w{i} --threads 1 "
-               f"--peer-listen 10.77.0.{10 + i}:0 --cache-dir {work / f'cache{i}'} --stats {stats} -q")
+               f"--peer-listen 10.77.0.{10 + i}:0 --insecure --cache-dir {work / f'cache{i}'} --stats {stats} -q")
         # nsenter, not `ip netns exec`: the latter mounts a fresh /sys, without the cgroups.
         workers.append(subprocess.Popen(["nsenter", f"--net=/run/netns/{ns}", "sh", "-c", cmd]))
     out = work / "results"
