@@ -7,13 +7,10 @@
 
 #include <fmt/format.h>
 
+#include "farm/sha256.h"
+
 namespace rod::farm {
 namespace {
-
-/// A SHA-256 as the farm writes it: 64 lower-case hex digits.
-bool sha256_hex_digits(const std::string& s) {
-  return s.size() == 64 && s.find_first_not_of("0123456789abcdef") == std::string::npos;
-}
 
 namespace v1 = rod::v1;
 
@@ -283,7 +280,7 @@ Expected<JobSettings> check_job_spec(const v1::JobSpec& spec, const JobLimits& l
     if (!safe_bundle_path(f.path()))
       return fail(ErrorCode::invalid_input,
                   fmt::format("bundle.files[{}].path: \"{}\" is not a relative path inside the bundle", k, f.path()));
-    if (!sha256_hex_digits(f.sha256()))
+    if (!valid_sha256(f.sha256()))
       return fail(ErrorCode::invalid_input, fmt::format("bundle.files[{}].sha256: not 64 lower-case hex digits", k));
     bytes += f.size();
     if (!paths.insert(f.path()).second)
@@ -333,7 +330,7 @@ Expected<JobSettings> check_job_spec(const v1::JobSpec& spec, const JobLimits& l
     const v1::BundleFile& seed = spec.cache_seed();
     if (settings->render.method != Method::ic)
       return fail(ErrorCode::invalid_input, "cache_seed: a cache file is for --method ic only");
-    if (!sha256_hex_digits(seed.sha256()))
+    if (!valid_sha256(seed.sha256()))
       return fail(ErrorCode::invalid_input, "cache_seed.sha256: not 64 lower-case hex digits");
     if (seed.path().size() > 1024) return fail(ErrorCode::invalid_input, "cache_seed.path: longer than 1024 bytes");
   }
