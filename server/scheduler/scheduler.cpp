@@ -81,9 +81,7 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
     if (!batches) return unexpected(batches.error());
     for (auto& b : *batches) {
       auto records = deserialize_batch(b);
-      job.cache_records += records ? records->size() : 0;
-      job.batches.push_back(std::make_shared<const std::string>(b.begin(), b.end()));
-      job.batch_from.emplace_back();
+      job.add_batch(std::string(b.begin(), b.end()), "", records ? records->size() : 0);
     }
     if (job.frames_done == int(job.frames.size())) {
       // Killed between storing its last frame and its own state: it is done.
@@ -145,11 +143,8 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
   {
     std::lock_guard lock(d.mutex);
     Job& job = d.add_job_locked(*stored, spec, *settings);
-    for (const CacheBatchRow& b : seed) {  // from no worker: every worker gets them
-      job.batches.push_back(std::make_shared<const std::string>(b.batch.begin(), b.batch.end()));
-      job.batch_from.emplace_back();
-      job.cache_records += b.count;
-    }
+    for (const CacheBatchRow& b : seed)  // from no worker: every worker gets them
+      job.add_batch(std::string(b.batch.begin(), b.batch.end()), "", b.count);
     job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir);
     for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
   }
@@ -550,9 +545,7 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     Job* job = d.job_or_null(batch.job_id());
     auto w = d.workers.find(worker_id);
     if (!job || w == d.workers.end()) return {};
-    job->batches.push_back(std::make_shared<const std::string>(batch.records()));
-    job->batch_from.push_back(worker_id);
-    job->cache_records += records->size();
+    job->add_batch(batch.records(), worker_id, records->size());
     // Centralised: the reply is every record the worker has not seen. Distributed: the
     // peers have them already; the scheduler only keeps them for late joiners.
     if (job->mode == v1::CACHE_MODE_CENTRALISED && !ended(job->state)) d.send_batches_locked(w->second, *job, out);

@@ -141,12 +141,7 @@ void Scheduler::Impl::dispatch_locked(Outgoing& out) {
     }
     // Idle with nothing to lease: its buffered records must not wait for a next tile
     // that may never come (the job's last tiles are elsewhere).
-    if (worker.wanted > 0 && !worker.told_to_flush && !worker.set_aside) {
-      worker.told_to_flush = true;
-      v1::SchedulerMessage m;
-      m.mutable_flush();
-      out.emplace_back(worker.outbox, std::move(m));
-    }
+    if (worker.wanted > 0 && !worker.set_aside) tell_to_flush_locked(worker, out);
   }
 }
 
@@ -205,11 +200,7 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
         auto held = leases.find(id);
         if (held == leases.end()) continue;
         auto w = workers.find(held->second.worker);
-        if (w == workers.end() || w->first == worker.id || w->second.told_to_flush) continue;
-        w->second.told_to_flush = true;
-        v1::SchedulerMessage flush;
-        flush.mutable_flush();
-        out.emplace_back(w->second.outbox, std::move(flush));
+        if (w != workers.end() && w->first != worker.id) tell_to_flush_locked(w->second, out);
       }
   }
   // A per-pixel map of the frame, cut to the tile: uint16 little-endian, row by row.
@@ -242,6 +233,14 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   if (duplicate) ++job.duplicate_leases;
   out.emplace_back(worker.outbox, std::move(m));
   for (auto& x : introduction) out.push_back(std::move(x));
+}
+
+void Scheduler::Impl::tell_to_flush_locked(Worker& worker, Outgoing& out) {
+  if (worker.told_to_flush) return;  // once until its next lease
+  worker.told_to_flush = true;
+  v1::SchedulerMessage m;
+  m.mutable_flush();
+  out.emplace_back(worker.outbox, std::move(m));
 }
 
 void Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out) {

@@ -96,6 +96,13 @@ struct Job {
   std::vector<std::shared_ptr<const std::string>> batches;
   std::vector<std::string> batch_from;
   std::uint64_t cache_records = 0;
+  /// Appends a serialised batch of `count` records that `from` sent ("": no worker, a
+  /// stored or -af batch, which every worker is sent).
+  void add_batch(std::string bytes, std::string from, std::uint64_t count) {
+    batches.push_back(std::make_shared<const std::string>(std::move(bytes)));
+    batch_from.push_back(std::move(from));
+    cache_records += count;
+  }
   std::map<std::string, std::size_t> cursor;
   /// Workers that forgot the job (and its cache): their next records include their own.
   std::set<std::string> forgot;
@@ -252,6 +259,10 @@ struct Scheduler::Impl {
   void plan_next(const std::string& job_id);
 
   void install_plan_locked(Job& job, StoredFrame plan, const std::vector<StoredTile>& done_tiles);
+
+  /// Sends the worker FlushRecords (its buffered records, however few), once until its
+  /// next lease.
+  void tell_to_flush_locked(Worker& worker, Outgoing& out);
 
   /// A frame whose tiles are all done: assembled, or (adaptive, first pass) its second
   /// pass planned.
