@@ -15,6 +15,37 @@
 
 namespace rod::server {
 
+std::size_t stored_tile_bytes(const StoredFrame& frame, int tile_index) {
+  const bool first_pass = frame.first_tiles > 0 && tile_index < frame.first_tiles;
+  return std::size_t(frame.tiles[std::size_t(tile_index)].area()) * (first_pass ? 4 : 3) * sizeof(float);
+}
+
+Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, const std::vector<StoredTile>& tiles,
+                           Image& image, Image* second, ScalarMap* variance) {
+  for (const StoredTile& t : tiles) {
+    const PixelRect& r = frame.tiles[std::size_t(t.tile_index)];
+    const bool second_pass = frame.first_tiles > 0 && t.tile_index >= frame.first_tiles;
+    const std::size_t bytes = stored_tile_bytes(frame, t.tile_index);
+    if (t.rgb.size() != bytes || (second_pass && !second))
+      return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}{}", job_id,
+                                                   frame.index, t.tile_index, t.rgb.size(), bytes,
+                                                   second_pass && !second ? ", and no second pass yet" : ""));
+    Image& into = second_pass ? *second : image;
+    const std::size_t row_floats = std::size_t(r.width()) * 3;
+    for (int y = r.y0; y < r.y1; ++y)
+      std::memcpy(&into.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
+                  t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
+    if (variance && frame.first_tiles > 0 && !second_pass) {
+      const auto* var = t.rgb.data() + std::size_t(r.area()) * 3 * sizeof(float);
+      for (int y = r.y0; y < r.y1; ++y)
+        std::memcpy(&variance->values[std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)],
+                    var + std::size_t(y - r.y0) * std::size_t(r.width()) * sizeof(float),
+                    std::size_t(r.width()) * sizeof(float));
+    }
+  }
+  return {};
+}
+
 Expected<AssembledFrame> assemble_frame(JobStore& store, const std::string& job_id, const StoredFrame& frame,
                                         const PreviewSettings& preview, const std::filesystem::path& temp_dir) {
   auto tiles = store.tiles(job_id, frame.index, true);
@@ -28,20 +59,8 @@ Expected<AssembledFrame> assemble_frame(JobStore& store, const std::string& job_
   const bool adaptive = frame.first_tiles > 0;
   Image image(frame.width, frame.height), second;
   if (adaptive) second = Image(frame.width, frame.height);
-  for (const StoredTile& t : *tiles) {
-    const PixelRect& r = frame.tiles[std::size_t(t.tile_index)];
-    const bool first_pass = adaptive && t.tile_index < frame.first_tiles;
-    const std::size_t row_floats = std::size_t(r.width()) * 3;
-    // A first-pass tile's pixels are followed by its variance (one float per pixel).
-    const std::size_t bytes = std::size_t(r.area()) * (first_pass ? 4 : 3) * sizeof(float);
-    if (t.rgb.size() != bytes)
-      return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}", job_id,
-                                                   frame.index, t.tile_index, t.rgb.size(), bytes));
-    Image& into = adaptive && !first_pass ? second : image;
-    for (int y = r.y0; y < r.y1; ++y)
-      std::memcpy(&into.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
-                  t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
-  }
+  if (auto ok = paste_tiles(job_id, frame, *tiles, image, adaptive ? &second : nullptr, nullptr); !ok)
+    return unexpected(ok.error());
   if (adaptive && !frame.extra.empty()) merge_passes(image, second, frame.rays, frame.extra);
   WriteOptions options;
   options.view_line = preview.view_line;

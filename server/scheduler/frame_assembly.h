@@ -1,8 +1,12 @@
 #pragma once
 /// A finished frame: its tiles' pixels put together into one image, written as EXR
 /// (linear) and PNG (preview) into the blob store.
+#include <cstddef>
 #include <string>
+#include <vector>
 
+#include "rod/image/image.h"
+#include "rod/image/scalar_map.h"
 #include "store/job_store.h"
 
 namespace rod::server {
@@ -16,6 +20,18 @@ struct PreviewSettings {
   bool reinhard = false;
   std::string view_line;  ///< written into the files (rod:view)
 };
+
+/// Bytes a stored tile holds: float RGB per pixel of its rect, followed, for an adaptive
+/// frame's first-pass tile, by one float of variance per pixel.
+std::size_t stored_tile_bytes(const StoredFrame& frame, int tile_index);
+
+/// Pastes stored tiles into frame-sized images: the RGB of a first-pass (or a one-pass
+/// frame's) tile into `image`, of an adaptive second-pass tile into `second`, and a
+/// first-pass tile's variance into `variance` when given. Errors (internal): a tile not of
+/// stored_tile_bytes(), a second-pass tile without `second`.
+[[nodiscard]] Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame,
+                                         const std::vector<StoredTile>& tiles, Image& image, Image* second,
+                                         ScalarMap* variance);
 
 /// Reads the frame's tiles from `store` (all must be done), writes both files to
 /// `temp_dir` and moves them into the store. Errors: a missing or short tile (internal),

@@ -545,38 +545,18 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
     planner = job->planner;
   }
   const auto t_plan = std::chrono::steady_clock::now();
-  // The first pass's image and variance, from its tiles (RGB, then the variance).
+  // The first pass's image and variance, from its tiles (the only ones so far).
   Expected<void> planned;
   auto tiles = store.tiles(job_id, index, true);
-  if (!tiles) planned = unexpected(tiles.error());
   Image first(plan.width, plan.height);
   ScalarMap variance(plan.width, plan.height);
-  if (tiles) {
-    int read = 0;
-    for (const StoredTile& t : *tiles) {
-      if (t.tile_index >= plan.first_tiles) continue;
-      ++read;
-      const PixelRect& r = plan.tiles[std::size_t(t.tile_index)];
-      const std::size_t pixels = std::size_t(r.area());
-      if (t.rgb.size() != pixels * 4 * sizeof(float)) {
-        planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes, expected {}", job_id,
-                                                             index, t.tile_index, t.rgb.size(), pixels * 16));
-        break;
-      }
-      const auto* rgb = reinterpret_cast<const float*>(t.rgb.data());
-      const float* var = rgb + pixels * 3;
-      std::size_t k = 0;
-      for (int y = r.y0; y < r.y1; ++y)
-        for (int x = r.x0; x < r.x1; ++x, ++k) {
-          const std::size_t p = std::size_t(y) * std::size_t(plan.width) + std::size_t(x);
-          std::memcpy(&first.rgb[3 * p], rgb + 3 * k, 3 * sizeof(float));
-          variance.values[p] = var[k];
-        }
-    }
-    if (planned && read != plan.first_tiles)
-      planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} first-pass tiles stored", job_id,
-                                                           index, read, plan.first_tiles));
-  }
+  if (!tiles)
+    planned = unexpected(tiles.error());
+  else if (tiles->size() != std::size_t(plan.first_tiles))
+    planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} first-pass tiles stored", job_id,
+                                                         index, tiles->size(), plan.first_tiles));
+  else
+    planned = paste_tiles(job_id, plan, *tiles, first, nullptr, &variance);
   if (planned) planned = planner->plan_second_pass(plan, first, variance);
   if (planned) planned = store.put_frame_plan(job_id, plan);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
