@@ -24,6 +24,7 @@ target_link_libraries(rod_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # rod_farm: what the scheduler, the workers and the client share on top of the generated
 # code: lib structs <-> messages (to_proto/from_proto, with field-named validation), and
 # the channel/credential set-up. Our code: warnings as errors.
-add_library(rod_farm STATIC farm/bundle.cpp farm/grpc_support.cpp farm/job_settings.cpp farm/sha256.cpp)
+add_library(rod_farm STATIC farm/bundle.cpp farm/grpc_support.cpp farm/job_settings.cpp farm/lease_maps.cpp
+                             farm/sha256.cpp)
 target_include_directories(rod_farm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rod_farm PUBLIC rod_proto rod_lib gRPC::grpc++ PRIVATE rod_warnings OpenSSL::Crypto)

@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "farm/lease_maps.h"
 #include "rod/render/ic_integrator.h"
 
 namespace rod::worker {
@@ -70,18 +71,11 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   settings.threads = m_threads;
   settings.frame = std::uint32_t(std::max(0, job.spec->frames(f).number()));
   settings.cache = job.cache.get();
-  // A lease's per-pixel map (uint16 LE over its rect) into the frame-sized `map`.
+  // A lease's per-pixel map into the frame-sized `map`; an error names the lease.
   const auto unpack = [&](const std::string& packed, std::vector<std::uint16_t>& map,
                           const char* what) -> Expected<void> {
-    if (packed.size() != std::size_t(rect.area()) * 2)
-      return fail(ErrorCode::invalid_input, fmt::format("lease {}: {} bytes of {} for {} pixels", lease.lease_id(),
-                                                        packed.size(), what, rect.area()));
-    map.resize(std::size_t(size.x) * std::size_t(size.y));
-    const auto* bytes = reinterpret_cast<const std::uint8_t*>(packed.data());
-    std::size_t k = 0;
-    for (int y = rect.y0; y < rect.y1; ++y)
-      for (int x = rect.x0; x < rect.x1; ++x, k += 2)
-        map[std::size_t(y) * std::size_t(size.x) + std::size_t(x)] = std::uint16_t(bytes[k] | (bytes[k + 1] << 8));
+    auto ok = farm::unpack_rect(packed, rect, size.x, size.y, map, what);
+    if (!ok) return fail(ok.error().code, fmt::format("lease {}: {}", lease.lease_id(), ok.error().message));
     return {};
   };
   if (!lease.rays_per_pixel().empty()) {

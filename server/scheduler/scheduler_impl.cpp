@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "farm/lease_maps.h"
 #include "rod/core/log.h"
 #include "scheduler/frame_assembly.h"
 #include "scheduler/scheduler_state.h"
@@ -203,18 +204,7 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
         if (w != workers.end() && w->first != worker.id) tell_to_flush_locked(w->second, out);
       }
   }
-  // A per-pixel map of the frame, cut to the tile: uint16 little-endian, row by row.
-  const auto in_rect = [&](const std::vector<std::uint16_t>& map) {
-    std::string bytes(std::size_t(r.area()) * 2, '\0');
-    std::size_t k = 0;
-    for (int y = r.y0; y < r.y1; ++y)
-      for (int x = r.x0; x < r.x1; ++x) {
-        const std::uint16_t v = map[std::size_t(y) * std::size_t(frame.plan.width) + std::size_t(x)];
-        bytes[k++] = char(v & 0xff);
-        bytes[k++] = char(v >> 8);
-      }
-    return bytes;
-  };
+  const auto in_rect = [&](const std::vector<std::uint16_t>& map) { return farm::pack_rect(map, frame.plan.width, r); };
   const bool second_pass = frame.plan.first_tiles > 0 && t >= frame.plan.first_tiles;
   if (second_pass) {  // adaptive: the extra rays, continuing each pixel's sequence
     l->set_rays_per_pixel(in_rect(frame.plan.extra));
