@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <optional>
 #include <thread>
 
@@ -73,22 +74,24 @@ Expected<void> write_outputs(const ParsedJob& p, const fs::path& results, bool q
     std::error_code ec;
     fs::create_directories(maps, ec);
     if (ec) return fail(ErrorCode::io, "--maps " + maps + ": cannot create folder: " + ec.message());
-    for (std::size_t k = 0; k < p.job.views.size(); ++k) {
-      const std::string number = fmt::format("_{:04d}", p.job.frame_numbers[k]);
-      const std::string suffix = p.job.sequence ? number : "";
-      for (const auto& entry : fs::directory_iterator(results, ec)) {
-        const std::string name = entry.path().filename().string();
-        const std::string stem = entry.path().stem().string();
-        if (name.rfind("map_", 0) != 0 || stem.size() <= 4 + number.size() ||
-            stem.compare(stem.size() - number.size(), number.size(), number) != 0)
-          continue;
-        const fs::path target = fs::path(maps) / (stem.substr(4, stem.size() - 4 - number.size()) + suffix +
-                                                  entry.path().extension().string());
-        fs::copy_file(entry.path(), target, fs::copy_options::overwrite_existing, ec);
-        if (ec) return fail(ErrorCode::io, "--maps " + target.string() + ": " + ec.message());
-      }
-      if (ec) return fail(ErrorCode::io, results.string() + ": " + ec.message());
+    // One pass over the folder: each map's "_NNNN" names its frame.
+    std::map<std::string, std::string> suffix_of;
+    for (const int number : p.job.frame_numbers) {
+      const std::string tag = fmt::format("_{:04d}", number);
+      suffix_of[tag] = p.job.sequence ? tag : "";
     }
+    for (const auto& entry : fs::directory_iterator(results, ec)) {
+      const std::string stem = entry.path().stem().string();
+      const auto tag_at = stem.rfind('_');
+      if (stem.rfind("map_", 0) != 0 || tag_at == std::string::npos || tag_at <= 4) continue;
+      const auto suffix = suffix_of.find(stem.substr(tag_at));
+      if (suffix == suffix_of.end()) continue;
+      const fs::path target =
+          fs::path(maps) / (stem.substr(4, tag_at - 4) + suffix->second + entry.path().extension().string());
+      fs::copy_file(entry.path(), target, fs::copy_options::overwrite_existing, ec);
+      if (ec) return fail(ErrorCode::io, "--maps " + target.string() + ": " + ec.message());
+    }
+    if (ec) return fail(ErrorCode::io, results.string() + ": " + ec.message());
   }
   if (!p.render.stats_file.empty()) {
     std::error_code ec;
