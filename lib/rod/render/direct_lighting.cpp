@@ -39,11 +39,11 @@ void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const V
   if (p.brightness > 0) out.push_back(p);
 }
 
-/// True when no point of triangle abc lies above the surface: no corner does, hence no
-/// convex combination of them (a piece's jittered target is one, since -dj <= 1).
-bool below(const Surface& m, const SurfaceHit& hit, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
-  return dot(a - hit.position, m.n) <= 0 && dot(b - hit.position, m.n) <= 0 &&
-         dot(c - hit.position, m.n) <= 0;
+/// True when no point of triangle abc lies above the plane through `o` with normal `n`:
+/// no corner does, hence no convex combination of them (a piece's jittered target is
+/// one, since -dj <= 1).
+bool below(const Vec3f& o, const Vec3f& n, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
+  return dot(a - o, n) <= 0 && dot(b - o, n) <= 0 && dot(c - o, n) <= 0;
 }
 
 /// Splits triangle abc (`area` m^2) of light l in four at its edges' midpoints while the
@@ -53,7 +53,7 @@ void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
                     const Rgb& radiance, const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
                     int depth, const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
   // A part below a surface that transmits nothing would give no piece: not split further.
-  if (!m.transmits && below(m, hit, a, b, c)) return;
+  if (!m.transmits && below(hit.position, m.n, a, b, c)) return;
   const Vec3f centre = (a + b + c) / 3.0f;
   // A piece's size is the side of the square of its area (Radiance measures a flat
   // source by its extents; the longest edge of a thin triangle would split too finely).
@@ -156,9 +156,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         // normal) has no piece in front either: every piece aims at a convex combination
         // of the corners. Tested once here, not at each of up to 64 pieces (on the
         // corridor, the hemisphere samples that hit the ceiling above its lights).
-        if (dot(l.p0 - hit.position, l.normal) >= 0 && dot(l.p1 - hit.position, l.normal) >= 0 &&
-            dot(l.p2 - hit.position, l.normal) >= 0)
-          break;
+        if (below(hit.position, -l.normal, l.p0, l.p1, l.p2)) break;
         split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2, l.area, 0, split, s, pieces);
         break;
       }
