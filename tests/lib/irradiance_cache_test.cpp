@@ -290,6 +290,27 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s4, trace).record.radius, 0.05f);
 }
 
+/// `cs` with the occlusion guard on.
+CacheSettings with_occlusion(CacheSettings cs) {
+  cs.guards.occlusion_gradient = true;
+  return cs;
+}
+
+/// One level-0 hemisphere at the origin (the same samples: sampler seed `seed`) made into
+/// a record three ways: with ward records, with cs's (hessian) records, and with those
+/// and the occlusion guard.
+struct ThreeRecords {
+  HemisphereResult ward, plain, guarded;
+};
+ThreeRecords three_records(const CacheSettings& cs, std::uint64_t seed, const HemisphereTrace& trace) {
+  CacheSettings ward = cs;
+  ward.model = RecordModel::ward;
+  Sampler s1(seed, 0, 0, 0), s2(seed, 0, 0, 0), s3(seed, 0, 0, 0);
+  return {sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), ward, s1, trace),
+          sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, trace),
+          sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), with_occlusion(cs), s3, trace)};
+}
+
 TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGradient) {
   // A floor point in a slot: a dark shelf 5 cm up covers x < 0.1, the bright sky beyond.
   // Moving towards the mouth uncovers sky fast; Ward & Heckbert's gradient (the ward
@@ -305,14 +326,7 @@ TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGr
   };
   CacheSettings cs = settings(CacheGuards{true, false, true, true, false, false});
   cs.min_radius = 1e-3f;
-  CacheSettings ward = cs;
-  ward.model = RecordModel::ward;
-  CacheSettings occlusion = cs;
-  occlusion.guards.occlusion_gradient = true;
-  Sampler s1(5, 0, 0, 0), s2(5, 0, 0, 0), s3(5, 0, 0, 0);
-  const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), ward, s1, trace);
-  const auto plain = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, trace);
-  const auto guarded = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), occlusion, s3, trace);
+  const auto [w, plain, guarded] = three_records(cs, 5, trace);
   ASSERT_TRUE(w.ok && plain.ok && guarded.ok);
   const float g_ward = length(w.record.trans_gradient);
   ASSERT_GT(g_ward, 0);
@@ -321,7 +335,7 @@ TEST(HemisphereSampler, OcclusionGuardLimitsALevelZeroRadiusByWardAndHeckbertsGr
   // The guard acts on level-0 records only: a deeper one keeps the patch gradient's radius.
   Sampler s4(5, 0, 0, 0), s5(5, 0, 0, 0);
   const auto plain_deeper = sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), cs, s4, trace);
-  const auto guarded_deeper = sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), occlusion, s5, trace);
+  const auto guarded_deeper = sample_hemisphere({0, 0, 0}, kUp, 1, 1, dense(), with_occlusion(cs), s5, trace);
   ASSERT_TRUE(plain_deeper.ok && guarded_deeper.ok);
   EXPECT_GT(plain_deeper.record.radius * g_ward, 1.5f);
   EXPECT_EQ(guarded_deeper.record.radius, plain_deeper.record.radius);
@@ -340,14 +354,7 @@ TEST(HemisphereSampler, OcclusionGuardIgnoresABrightnessEdgeWithoutAnOccluder) {
   CacheSettings cs = settings(CacheGuards{true, false, true, true, false, false});
   cs.min_radius = 1e-3f;
   cs.max_radius = 100;
-  CacheSettings ward = cs;
-  ward.model = RecordModel::ward;
-  CacheSettings occlusion = cs;
-  occlusion.guards.occlusion_gradient = true;
-  Sampler s1(6, 0, 0, 0), s2(6, 0, 0, 0), s3(6, 0, 0, 0);
-  const auto w = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), ward, s1, trace);
-  const auto plain = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s2, trace);
-  const auto guarded = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), occlusion, s3, trace);
+  const auto [w, plain, guarded] = three_records(cs, 6, trace);
   ASSERT_TRUE(w.ok && plain.ok && guarded.ok);
   // Limited by every stratum boundary (the ward records' gradient) the radius would shrink
   // to 1 / |gradient|.
