@@ -2,7 +2,9 @@
 #include "rod/image/image_io.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -65,6 +67,30 @@ TEST(ToneMap, SrgbMatchesIec61966) {
   EXPECT_EQ(to_8bit(0.5f / 255.0f + 1e-4f), 1);
   EXPECT_EQ(to_8bit(1.0f), 255);
   EXPECT_EQ(to_8bit(-3.0f), 0);
+}
+
+TEST(ToneMap, Srgb8GivesTheCodeOfThePowFormulaForEveryFloatTried) {
+  // Against to_8bit(srgb_encode(v)) computed with the pow: one float in 61 of [0, 1] by
+  // bit pattern (17 million), every float within 300 of each step, and the odd values.
+  const auto direct = [](float v) { return to_8bit(srgb_encode(v)); };
+  std::size_t differ = 0;
+  const std::uint32_t one = std::bit_cast<std::uint32_t>(1.0f);
+  for (std::uint32_t b = 0; b <= one; b += 61) differ += srgb8(std::bit_cast<float>(b)) != direct(std::bit_cast<float>(b));
+  for (int k = 1; k <= 255; ++k) {
+    // The smallest float of code k, by a search of its own over the values.
+    float lo = 0, hi = 1;
+    for (int i = 0; i < 200; ++i) {
+      const float mid = lo + (hi - lo) / 2;
+      (direct(mid) >= k ? hi : lo) = mid;
+    }
+    const auto step = std::bit_cast<std::uint32_t>(hi);
+    for (std::uint32_t b = step - 300; b <= step + 300; ++b)
+      differ += srgb8(std::bit_cast<float>(b)) != direct(std::bit_cast<float>(b));
+  }
+  EXPECT_EQ(differ, 0u);
+  for (float v : {-1.0f, -0.0f, 1.5f, 1e30f, std::numeric_limits<float>::infinity(),
+                  -std::numeric_limits<float>::infinity(), std::nanf(""), std::numeric_limits<float>::denorm_min()})
+    EXPECT_EQ(srgb8(v), direct(v)) << v;
 }
 
 TEST(ToneMap, ReinhardCompressesLuminance) {

@@ -285,9 +285,11 @@ Expected<void> write_with_oiio(const Image& image, const std::string& temp,
     spec.attribute("oiio:ColorSpace", "sRGB");
     if (format == ImageFormat::jpeg)
       spec.attribute("CompressionQuality", std::clamp(options.jpeg_quality, 1, 100));
-    // zlib level 4, not OIIO's 6: on 500 x 500 renders it took 15-29 ms instead of
-    // 41-44 ms, for files 1-9 % larger (measured on a noisy path and a smooth ic frame).
-    if (format == ImageFormat::png) spec.attribute("png:compressionLevel", 4);
+    // zlib level 1, not OIIO's 6: on 500 x 500 renders (AMD EPYC guest, best of 3) a
+    // noisy path frame took 21 ms against 52 (level 4: 31) and came out 4 % smaller; a
+    // smooth ic frame 11 ms against 29 (level 4: 18), 25 % larger. Rendered noise is what
+    // zlib cannot shrink, and the farm's scheduler writes one per frame.
+    if (format == ImageFormat::png) spec.attribute("png:compressionLevel", 1);
     bytes = to_srgb8(image, options.exposure, options.tonemap, options.white_point);
     pixels = bytes.data();
   }
