@@ -125,11 +125,12 @@ fs::path worker_binary() {
 /// Local worker processes, stopped (TERM, then KILL) when it goes out of scope.
 class WorkerProcesses {
  public:
-  Expected<void> start(int count, int threads, int port, const fs::path& dir) {
+  Expected<void> start(int count, int threads, int prefetch, int port, const fs::path& dir) {
     const fs::path binary = worker_binary();
     for (int k = 0; k < count; ++k) {
       std::vector<std::string> args = {binary.string(), "--server", fmt::format("127.0.0.1:{}", port),
-                                       "--threads", std::to_string(threads), "--id", fmt::format("local-{}", k + 1),
+                                       "--threads", std::to_string(threads), "--prefetch", std::to_string(prefetch),
+                                       "--id", fmt::format("local-{}", k + 1),
                                        "--cache-dir", (dir / fmt::format("worker-{}", k + 1)).string(),
                                        "--give-up-seconds", "30", "-q"};
       std::vector<char*> argv;
@@ -159,6 +160,14 @@ class WorkerProcesses {
       }
     }
     m_pids.clear();
+  }
+  /// True when a worker has already exited (it could not start or connect).
+  bool any_exited() const {
+    for (pid_t pid : m_pids) {
+      int status = 0;
+      if (::waitpid(pid, &status, WNOHANG) == pid) return true;
+    }
+    return false;
   }
 
  private:
@@ -295,11 +304,13 @@ int run_farm(const std::vector<std::string>& args) {
                "Takes rod render's options.",
                "rod farm"};
   ParsedJob p;
-  int workers = 2, worker_threads = 0;
+  int workers = 2, worker_threads = 0, worker_prefetch = 1;
   bool keep = false, verbose = false;
   app.add_option("--workers", workers, "local worker processes")->default_val(2)->check(CLI::Range(1, 256));
   app.add_option("--worker-threads", worker_threads, "threads per worker (0: the cores shared out)")
       ->default_val(0)->check(CLI::Range(0, 4096));
+  app.add_option("--worker-prefetch", worker_prefetch, "leases each worker holds ready beyond the one it renders")
+      ->default_val(1)->check(CLI::Range(0, 16));
   app.add_flag("--keep-store", keep, "keep the temporary store (its path is printed)");
   app.add_flag("-v,--verbose", verbose, "log the scheduler's events (jobs, workers, frames)");
   Expected<void> error;
@@ -338,10 +349,19 @@ int run_farm(const std::vector<std::string>& args) {
     const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
     const int threads = worker_threads > 0 ? worker_threads : std::max(1, cores / workers);
     WorkerProcesses processes;
-    if (auto ok = processes.start(workers, threads, (*server)->port(), dir); !ok) return report(ok.error());
+    if (auto ok = processes.start(workers, threads, worker_prefetch, (*server)->port(), dir); !ok) return report(ok.error());
     if (!p.render.quiet)
       std::fprintf(stderr, "rod: farm on 127.0.0.1:%d with %d worker(s) x %d thread(s)\n", (*server)->port(), workers,
                    threads);
+    // The job goes in once every worker is there: a worker that connects later starts its
+    // share of the first frame late (process start and scene load, 0.1-0.3 s here).
+    const auto connect_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while ((*scheduler)->workers_connected() < std::size_t(workers)) {
+      if (processes.any_exited() || std::chrono::steady_clock::now() > connect_deadline)
+        return report({ErrorCode::io, fmt::format("rod farm: {} of {} local worker(s) connected; see rod-worker's "
+                                                  "errors above", (*scheduler)->workers_connected(), workers)});
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
     farm::ChannelOptions channel;
     channel.address = fmt::format("127.0.0.1:{}", (*server)->port());
     auto client = FarmClient::connect(channel);

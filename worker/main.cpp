@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
   app.add_option("--tls-ca", config.scheduler.tls_ca, "PEM file of the CA of the scheduler's certificate (TLS)");
   app.add_option("--id", config.worker_id, "worker id (default host:pid)");
   app.add_option("--threads", config.threads, "render threads, 0 = all cores")->default_val(0)->check(CLI::Range(0, 4096));
+  app.add_option("--prefetch", config.prefetch,
+                 "leases held ready beyond the one being rendered (0: ask only when idle); the scheduler takes "
+                 "back one not begun for an idle worker")
+      ->default_val(1)->check(CLI::Range(0, 16));
   app.add_option("--cache-dir", cache_dir, "where fetched scene files are kept (default $TMPDIR/rod-worker-UID)");
   app.add_option("--max-tiles", config.max_tiles, "exit after this many tiles (0: never)")->default_val(0);
   app.add_option("--give-up-seconds", config.give_up_seconds, "exit when the scheduler is unreachable this long (0: never)")

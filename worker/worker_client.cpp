@@ -292,6 +292,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
           std::lock_guard lock(lease_mutex);
           for (auto l : held) m.mutable_heartbeat()->add_lease_ids(l);
         }
+        // The leases waiting in the inbox (prefetched) are held too.
+        for (auto l : session.waiting_leases()) m.mutable_heartbeat()->add_lease_ids(l);
         if (!session.write(m)) break;
       }
     });
@@ -359,13 +361,15 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
     std::set<std::uint64_t> cancelled;
     std::deque<v1::SchedulerMessage> later;
     bool asked = false;
+    bool first_ask = true;  // the slot to render in, and the ones held ready
     bool ok = true;
     while (!stop && ok) {
       if (!asked) {
         v1::WorkerMessage m;
-        m.mutable_request()->set_slots(1);
+        m.mutable_request()->set_slots(first_ask ? 1 + std::uint32_t(std::max(0, config.prefetch)) : 1);
         ok = session.write(m);
         asked = true;
+        first_ask = false;
       }
       std::optional<v1::SchedulerMessage> message;
       if (!later.empty()) {
@@ -415,7 +419,13 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
           if (early->has_records()) merge_from_scheduler(early->records());
           else if (early->has_cancel()) cancelled.insert(early->cancel().lease_id());
           else if (early->has_flush()) flush_requested = true;
-          else later.push_back(std::move(*early));  // handled after this tile
+          else {  // handled after this tile; a lease among them is renewed meanwhile
+            if (early->has_lease()) {
+              std::lock_guard lock(lease_mutex);
+              held.insert(early->lease().lease_id());
+            }
+            later.push_back(std::move(*early));
+          }
         }
       };
       drain();

@@ -1,6 +1,7 @@
 #pragma once
 /// rod-worker's connection to the scheduler: hello, then ask for a tile whenever it has
-/// a free slot (demand-driven), render it, send its pixels, renew leases by heartbeat,
+/// a free slot (demand-driven), with `prefetch` more held ready so that the next tile is
+/// there when one ends; render it, send its pixels, renew leases by heartbeat,
 /// and in centralised mode send its new irradiance records every `ic_buffer` records and
 /// merge what the scheduler sends back. When the scheduler goes away it reconnects with
 /// exponential backoff, keeping its jobs' scenes and caches.
@@ -16,6 +17,11 @@ struct WorkerConfig {
   farm::ChannelOptions scheduler;
   std::string worker_id;                 ///< empty: host:pid
   int threads = 0;                       ///< render threads; 0: all cores
+  /// Leases held beyond the one being rendered, so that the next tile has arrived when one
+  /// ends (the scheduler's answer costs about a millisecond, more when the scheduler shares
+  /// the workers' cores). A lease not yet begun is taken back for a worker with none.
+  /// 0: ask only when idle.
+  int prefetch = 1;
   std::filesystem::path cache_dir;       ///< blobs and unpacked bundles
   double max_backoff_seconds = 10;
   /// Stop (return 0) after this many tiles (0: never); for tests and benches.

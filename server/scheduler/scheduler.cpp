@@ -560,6 +560,11 @@ SchedulerCounters Scheduler::counters() const {
   return m_impl->counters;
 }
 
+std::size_t Scheduler::workers_connected() const {
+  std::lock_guard lock(m_impl->mutex);
+  return m_impl->workers.size();
+}
+
 bool Scheduler::wait_idle(std::chrono::milliseconds timeout) {
   std::unique_lock lock(m_impl->mutex);
   return m_impl->idle.wait_for(lock, timeout, [&] {

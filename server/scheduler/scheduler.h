@@ -65,6 +65,7 @@ struct ResultFile {
 struct SchedulerCounters {
   std::uint64_t leases = 0, results = 0, duplicates_leased = 0, results_twice = 0;
   std::uint64_t leases_expired = 0, leases_released = 0, tile_failures = 0;
+  std::uint64_t leases_taken_back = 0;  ///< held ready by a busy worker, given to an idle one
 };
 
 class Scheduler {
@@ -115,6 +116,8 @@ class Scheduler {
   [[nodiscard]] Expected<void> share_records(const std::string& worker_id, const rod::v1::CacheBatch& batch);
 
   SchedulerCounters counters() const;
+  /// Workers connected now (rod farm waits for its own before it submits).
+  std::size_t workers_connected() const;
   /// Blocks until every job has ended or `timeout` passes; true when all ended.
   bool wait_idle(std::chrono::milliseconds timeout);
 

@@ -88,24 +88,34 @@ void Scheduler::Impl::cancel_lease_locked(const Lease& lease, const std::string&
   out.emplace_back(w->second.outbox, std::move(m));
 }
 
-bool Scheduler::Impl::pick_locked(const Worker& worker, Job*& job_out, int& frame_out, int& tile_out, bool& duplicate) {
-  for (auto& [seq, job] : jobs) {
-    if (ended(job->state)) continue;
-    for (std::size_t f = 0; f < job->frames.size(); ++f) {
-      Frame& frame = job->frames[f];
-      if (!frame.planned || frame.assembled) continue;
-      while (!frame.pending.empty()) {
-        const int t = frame.pending.front();
-        frame.pending.pop_front();
-        if (frame.tiles[std::size_t(t)].state != TileState::pending) continue;
-        job_out = job.get();
-        frame_out = int(f);
-        tile_out = t;
-        duplicate = false;
-        return true;
+bool Scheduler::Impl::pick_locked(const Worker& worker, Job*& job_out, int& frame_out, int& tile_out, bool& duplicate,
+                                  Outgoing& out) {
+  const auto take_pending = [&] {
+    for (auto& [seq, job] : jobs) {
+      if (ended(job->state)) continue;
+      for (std::size_t f = 0; f < job->frames.size(); ++f) {
+        Frame& frame = job->frames[f];
+        if (!frame.planned || frame.assembled) continue;
+        while (!frame.pending.empty()) {
+          const int t = frame.pending.front();
+          frame.pending.pop_front();
+          if (frame.tiles[std::size_t(t)].state != TileState::pending) continue;
+          job_out = job.get();
+          frame_out = int(f);
+          tile_out = t;
+          duplicate = false;
+          return true;
+        }
       }
     }
-  }
+    return false;
+  };
+  if (take_pending()) return true;
+  // Nothing pending. A worker still rendering (it asked for its next lease ahead) waits;
+  // an idle one first takes a lease that another worker holds ready and has not begun,
+  // then a duplicate of the slowest tile.
+  if (!worker.leases.empty()) return false;
+  if (take_back_locked(worker, out) && take_pending()) return true;
   if (!options.duplicate_slow_tiles) return false;
   Clock::time_point oldest = Clock::time_point::max();
   for (auto& [seq, job] : jobs) {
@@ -130,19 +140,40 @@ bool Scheduler::Impl::pick_locked(const Worker& worker, Job*& job_out, int& fram
   return oldest != Clock::time_point::max();
 }
 
+bool Scheduler::Impl::take_back_locked(const Worker& thief, Outgoing& out) {
+  // A worker renders its leases in the order they came, so of two or more the newest has
+  // not begun (or has only just: then its result is refused, and the tile's first result
+  // stands, as with a duplicate).
+  for (auto& [id, holder] : workers) {
+    if (id == thief.id || holder.leases.size() < 2) continue;
+    auto it = leases.find(*holder.leases.rbegin());
+    if (it == leases.end() || ended(it->second.job->state)) continue;
+    const Lease lease = it->second;
+    const Frame& frame = lease.job->frames[std::size_t(lease.frame)];
+    const Tile& tile = frame.tiles[std::size_t(lease.tile)];
+    if (!frame.planned || frame.assembled || tile.state != TileState::leased || tile.leases.size() != 1) continue;
+    cancel_lease_locked(lease, "taken back for an idle worker", out);
+    release_locked(lease);
+    leases.erase(it);
+    ++counters.leases_taken_back;
+    return true;
+  }
+  return false;
+}
+
 void Scheduler::Impl::dispatch_locked(Outgoing& out) {
   for (auto& [id, worker] : workers) {
     while (worker.wanted > 0 && !worker.set_aside) {
       Job* job = nullptr;
       int f = 0, t = 0;
       bool duplicate = false;
-      if (!pick_locked(worker, job, f, t, duplicate)) break;
+      if (!pick_locked(worker, job, f, t, duplicate, out)) break;
       grant_locked(worker, *job, f, t, duplicate, out);
       --worker.wanted;
     }
     // Idle with nothing to lease: its buffered records must not wait for a next tile
     // that may never come (the job's last tiles are elsewhere).
-    if (worker.wanted > 0 && !worker.set_aside) tell_to_flush_locked(worker, out);
+    if (worker.wanted > 0 && worker.leases.empty() && !worker.set_aside) tell_to_flush_locked(worker, out);
   }
 }
 

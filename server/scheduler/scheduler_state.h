@@ -195,7 +195,11 @@ struct Scheduler::Impl {
   /// The next tile for `worker`: the oldest job's earliest pending tile; when nothing is
   /// pending anywhere, a duplicate of the longest-running tile that has only one lease
   /// (held by another worker).
-  bool pick_locked(const Worker& worker, Job*& job_out, int& frame_out, int& tile_out, bool& duplicate);
+  bool pick_locked(const Worker& worker, Job*& job_out, int& frame_out, int& tile_out, bool& duplicate,
+                   Outgoing& out);
+  /// Takes back, for `thief` (idle), a lease that another worker holds ready and has not
+  /// begun; its tile is pending again. False when there is none.
+  bool take_back_locked(const Worker& thief, Outgoing& out);
 
   void dispatch_locked(Outgoing& out);
 

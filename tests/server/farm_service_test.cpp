@@ -409,6 +409,66 @@ TEST(FarmService, BrokenStreamReturnsItsLeasesAtOnce) {
   EXPECT_EQ(second->tile_index(), first->tile_index());
 }
 
+TEST(FarmService, AnIdleWorkerTakesTheLeaseAnotherHoldsReadyNotACopy) {
+  const auto dir = test_dir();
+  InProcessFarm farm(dir);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 2), &id).ok());
+  FakeWorker busy(farm, "busy");
+  busy.request(2);  // one to render, one held ready (rod-worker --prefetch 1)
+  auto rendering = busy.lease();
+  auto ready = busy.lease();
+  ASSERT_TRUE(rendering && ready);
+  ASSERT_NE(rendering->tile_index(), ready->tile_index());
+  FakeWorker idle(farm, "idle");
+  idle.request(1);
+  auto taken = idle.lease();
+  ASSERT_TRUE(taken);
+  EXPECT_FALSE(taken->duplicate());  // the frame's last tile, not a copy of one being rendered
+  EXPECT_EQ(taken->tile_index(), ready->tile_index());
+  auto cancel = busy.next([](const v1::SchedulerMessage& m) { return m.has_cancel(); });
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->cancel().lease_id(), ready->lease_id());
+  busy.finish(*ready, 0.5f);  // too late: the lease is no longer its own, the pixels are not taken
+  busy.finish(*rendering, 0.25f);
+  idle.finish(*taken, 0.75f);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  EXPECT_EQ(farm.job(id).tiles_rendered_twice(), 0u);
+  auto files = farm.fetch(id);
+  ASSERT_TRUE(files.count("frame_0001.exr"));
+  const auto exr = dir / "out.exr";
+  std::ofstream(exr, std::ios::binary) << files["frame_0001.exr"];
+  auto image = read_image(exr);
+  ASSERT_TRUE(image);
+  std::set<float> values(image->rgb.begin(), image->rgb.end());
+  EXPECT_EQ(values, (std::set<float>{0.25f, 0.75f}));
+}
+
+TEST(FarmService, AWorkerThatAsksAheadWhileRenderingGetsNoCopyOfAnotherTile) {
+  InProcessFarm farm(test_dir());
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 2), &id).ok());
+  FakeWorker first(farm, "first");
+  first.request(1);
+  auto mine = first.lease();
+  ASSERT_TRUE(mine);
+  FakeWorker second(farm, "second");
+  second.request(1);
+  auto theirs = second.lease();
+  ASSERT_TRUE(theirs);
+  ASSERT_NE(mine->tile_index(), theirs->tile_index());
+  // Nothing is pending. Asking ahead with a lease in hand brings no duplicate of the other
+  // worker's tile: that is for idle workers.
+  first.request(1);
+  EXPECT_FALSE(first.lease(500ms));
+  // Once idle (its tile done), the same request is answered with a copy of the other's.
+  first.finish(*mine, 0.25f);
+  auto copy = first.lease();
+  ASSERT_TRUE(copy);
+  EXPECT_TRUE(copy->duplicate());
+  EXPECT_EQ(copy->tile_index(), theirs->tile_index());
+}
+
 TEST(FarmService, IdleWorkerDuplicatesTheSlowestTileAndTheFirstResultWins) {
   const auto dir = test_dir();
   InProcessFarm farm(dir);

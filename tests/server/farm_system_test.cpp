@@ -174,11 +174,11 @@ TEST(FarmSystem, SchedulerKilledAndRestartedResumesWithoutRenderingCommittedTile
   // The restarted scheduler leased only the tiles that were not committed (the worker
   // reconnected by itself; duplicates are off, so no tile was leased twice).
   EXPECT_EQ(stats["scheduler"]["leases_this_run"].get<std::uint64_t>(), 16 - kept);
-  // Over both runs: 16 tiles, plus the one tile in flight at the kill when its lease had
-  // been stored (one worker with one slot holds one lease at a time).
+  // Over both runs: 16 tiles, plus the tiles in flight at the kill whose leases had been
+  // stored: the worker holds two at most, one rendering and one ready (--prefetch 1).
   const auto leased = stats["tiles_leased"].get<std::uint64_t>();
   EXPECT_GE(leased, 16u);
-  EXPECT_LE(leased, 17u);
+  EXPECT_LE(leased, 18u);
   auto farm_image = read_image(dir / "results" / "frame_0000.exr");
   ASSERT_TRUE(farm_image);
   EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
