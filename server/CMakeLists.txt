@@ -11,7 +11,7 @@ file(GLOB ROD_SCHEDULER_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/scheduler/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/rpc/*.cpp)
 add_library(rod_server_core STATIC ${ROD_SCHEDULER_SOURCES})
 target_include_directories(rod_server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(rod_server_core PUBLIC rod_store rod_farm gRPC::grpc++ gRPC::grpc++_reflection
+target_link_libraries(rod_server_core PUBLIC rod_store rod_farm rod_image_files gRPC::grpc++ gRPC::grpc++_reflection
                       PRIVATE rod_warnings nlohmann_json::nlohmann_json)
 
 add_executable(rod-server main.cpp)

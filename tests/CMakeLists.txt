@@ -15,7 +15,7 @@ file(GLOB ROD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/*_t
 foreach(src ${ROD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE rod_lib rod_test_support rod_warnings
+  target_link_libraries(${name} PRIVATE rod_lib rod_image_files rod_test_support rod_warnings
                         GTest::gtest_main GTest::gmock OpenImageIO::OpenImageIO
                         nlohmann_json::nlohmann_json embree)
   add_dependencies(${name} rod)
