@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
   libembree-dev libtbb-dev
-  libopenimageio-dev openimageio-tools libopenexr-dev
+  libopenimageio-dev openimageio-tools libopenexr-dev libpng-dev
   libopencv-dev
   libspdlog-dev libfmt-dev libexpected-dev
   libcli11-dev nlohmann-json3-dev libtinyobjloader-dev

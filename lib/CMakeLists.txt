@@ -2,13 +2,15 @@
 # zlib: CRC-32 of cache batches and files (rod/cache/record_io.cpp).
 find_package(ZLIB REQUIRED)
 file(GLOB_RECURSE ROD_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rod/*.cpp)
-# Image files live in a library of their own: OpenImageIO as Debian builds it loads 260
-# shared libraries (ffmpeg, GDAL, DCMTK, ...), and their symbol lookups took 0.25-0.3 s of
-# every process start. rod-worker writes no image and so does not link it (a weak fmt
-# symbol that image_io.o happened to define had pulled it, and OpenImageIO, into the worker).
+# Image files live in a library of their own (rod-worker writes none), and OpenImageIO in
+# a module loaded only for the files that need it (reading anything but EXR, writing
+# JPEG): Debian's libOpenImageIO loads 260 shared libraries (ffmpeg, GDAL, DCMTK, ...),
+# whose symbol lookups took 0.25-0.3 s of every process start. EXR goes through OpenEXR,
+# PNG through libpng.
 set(ROD_IMAGE_FILE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/rod/image/image_io.cpp
                            ${CMAKE_CURRENT_SOURCE_DIR}/rod/guidance/guidance_map_files.cpp)
-list(REMOVE_ITEM ROD_LIB_SOURCES ${ROD_IMAGE_FILE_SOURCES})
+set(ROD_OIIO_MODULE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/rod/image/oiio_module.cpp)
+list(REMOVE_ITEM ROD_LIB_SOURCES ${ROD_IMAGE_FILE_SOURCES} ${ROD_OIIO_MODULE_SOURCES})
 add_library(rod_lib STATIC ${ROD_LIB_SOURCES})
 target_include_directories(rod_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(rod_lib PUBLIC ROD_VERSION="${PROJECT_VERSION}")
@@ -18,5 +20,14 @@ target_link_libraries(rod_lib
           nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader_double Threads::Threads)
 target_include_directories(rod_lib SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(PNG REQUIRED)
+add_library(rod_oiio MODULE ${ROD_OIIO_MODULE_SOURCES})
+target_include_directories(rod_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(rod_oiio PRIVATE rod_warnings OpenImageIO::OpenImageIO)
 add_library(rod_image_files STATIC ${ROD_IMAGE_FILE_SOURCES})
-target_link_libraries(rod_image_files PUBLIC rod_lib PRIVATE rod_warnings OpenImageIO::OpenImageIO)
+target_link_libraries(rod_image_files PUBLIC rod_lib
+                      PRIVATE rod_warnings OpenEXR::OpenEXR PNG::PNG ${CMAKE_DL_LIBS})
+# Where the build puts the module; $ROD_OIIO_MODULE overrides it.
+target_compile_definitions(rod_image_files PRIVATE ROD_OIIO_MODULE="$<TARGET_FILE:rod_oiio>")
+add_dependencies(rod_image_files rod_oiio)

@@ -298,6 +298,24 @@ TEST(ImageIo, PngIsToneMappedSrgb) {
   EXPECT_TRUE(write_image(image, dir / "a.JPG"));
 }
 
+TEST(ImageIo, JpegGoesThroughTheOpenImageIoModuleAndReadsBackClose) {
+  const auto dir = test::temp_dir("jpeg");
+  // One flat colour: JPEG keeps a flat block's mean (its DC term), so what is left is the
+  // rounding of the YCbCr conversion both ways, at most two 8-bit codes per channel.
+  const Rgb colour{0.05f, 0.18f, 0.5f};
+  Image image(16, 8);
+  for (int y = 0; y < 8; ++y)
+    for (int x = 0; x < 16; ++x) image.set(x, y, colour);
+  ASSERT_TRUE(write_image(image, dir / "a.jpg"));
+  auto back = read_image(dir / "a.jpg");
+  ASSERT_TRUE(back) << back.error().message;
+  ASSERT_EQ(back->width, 16);
+  ASSERT_EQ(back->height, 8);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LE(std::abs(int(srgb8(back->at(5, 3)[k])) - int(srgb8(colour[k]))), 2) << "channel " << k;
+  EXPECT_EQ(folder_entries(dir), std::vector<std::string>{"a.jpg"});
+}
+
 TEST(ImageIo, GreyFilesReadAsGreyRgb) {
   const auto dir = test::temp_dir("grey");
   const std::string file = (dir / "g.exr").string();
@@ -381,6 +399,17 @@ TEST(ImageIo, BadFilesAreErrorsNamingTheFile) {
   auto cut = read_image(dir / "cut.png");
   ASSERT_FALSE(cut);
   EXPECT_NE(cut.error().message.find("cut.png"), std::string::npos);
+
+  // A truncated EXR (read through OpenEXR, not OpenImageIO): an error naming the file.
+  ASSERT_TRUE(write_image(random_image(64, 64, 4, 1.0f), dir / "full.exr"));
+  std::ifstream full_exr(dir / "full.exr", std::ios::binary);
+  std::string exr((std::istreambuf_iterator<char>(full_exr)), std::istreambuf_iterator<char>());
+  for (std::size_t keep : {std::size_t(8), std::size_t(300), exr.size() / 2, exr.size() - 1}) {
+    { std::ofstream(dir / "cut.exr", std::ios::binary) << exr.substr(0, keep); }
+    auto cut_exr = read_image(dir / "cut.exr");
+    ASSERT_FALSE(cut_exr) << keep << " bytes";
+    EXPECT_NE(cut_exr.error().message.find("cut.exr"), std::string::npos) << cut_exr.error().message;
+  }
 
   // A header claiming more pixels than the limit is refused before any pixel is read.
   {

@@ -10,14 +10,25 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <string_view>
 
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
+#include <png.h>
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <fmt/format.h>
 
 #include "rod/core/atomic_file.h"
+#include "rod/image/oiio_module.h"
 
 namespace rod {
 namespace {
@@ -29,20 +40,33 @@ std::string lower(std::string s) {
   return s;
 }
 
-std::string oiio_error(const OIIO::ImageInput* in) {
-  std::string e = in ? in->geterror() : std::string();
-  if (e.empty()) e = OIIO::geterror();
-  std::replace(e.begin(), e.end(), '\n', ' ');
-  while (!e.empty() && e.back() == ' ') e.pop_back();
-  return e.empty() ? std::string("unknown OpenImageIO error") : e;
-}
-
-std::string oiio_error(const OIIO::ImageOutput* out) {
-  std::string e = out ? out->geterror() : std::string();
-  if (e.empty()) e = OIIO::geterror();
-  std::replace(e.begin(), e.end(), '\n', ' ');
-  while (!e.empty() && e.back() == ' ') e.pop_back();
-  return e.empty() ? std::string("unknown OpenImageIO error") : e;
+/// The OpenImageIO module (oiio_module.h), loaded at the first file that needs it: from
+/// $ROD_OIIO_MODULE, else where the build put it, else by name (LD_LIBRARY_PATH).
+Expected<const oiio_module::Ops*> oiio() {
+  static const Expected<const oiio_module::Ops*> loaded = []() -> Expected<const oiio_module::Ops*> {
+    std::vector<std::string> tried;
+    if (const char* env = std::getenv("ROD_OIIO_MODULE"); env && *env) tried.emplace_back(env);
+#ifdef ROD_OIIO_MODULE
+    tried.emplace_back(ROD_OIIO_MODULE);
+#endif
+    tried.emplace_back("librod_oiio.so");
+    std::string errors;
+    for (const std::string& path : tried) {
+      void* handle = ::dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+      if (!handle) {
+        const char* e = ::dlerror();
+        errors += fmt::format("{}{}", errors.empty() ? "" : "; ", e ? e : path);
+        continue;
+      }
+      using Entry = const oiio_module::Ops* (*)();
+      const auto entry = reinterpret_cast<Entry>(::dlsym(handle, "rod_oiio_module_ops"));
+      const oiio_module::Ops* ops = entry ? entry() : nullptr;
+      if (ops && ops->version == oiio_module::kVersion) return ops;
+      errors += fmt::format("{}{}: not RoD's OpenImageIO module of this version", errors.empty() ? "" : "; ", path);
+    }
+    return fail(ErrorCode::unsupported, "OpenImageIO module not found: " + errors);
+  }();
+  return loaded;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -67,42 +91,31 @@ void centre_rgbe_steps(std::vector<float>& rgb) {
 
 Expected<Image> read_with_oiio(const fs::path& file) {
   const std::string name = file.string();
-  auto in = OIIO::ImageInput::open(name);
-  if (!in) {
+  auto ops = oiio();
+  if (!ops) return fail(ops.error().code, fmt::format("{}: cannot read image: {}", name, ops.error().message));
+  oiio_module::RawImage raw;
+  bool too_large = false;
+  std::string error;
+  if (!(*ops)->read(name, kMaxImageDimension, kMaxImagePixels, raw, too_large, error)) {
+    if (too_large)
+      return fail(ErrorCode::limit_exceeded,
+                  fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all", name, raw.width,
+                              raw.height, kMaxImageDimension, kMaxImagePixels));
+    return fail(ErrorCode::invalid_input, fmt::format("{}: cannot read image: {}", name, error));
+  }
+  if (raw.width <= 0 || raw.height <= 0 || raw.channels <= 0) {
     return fail(ErrorCode::invalid_input,
-                fmt::format("{}: cannot read image: {}", name, oiio_error(in.get())));
+                fmt::format("{}: empty image ({}x{}, {} channels)", name, raw.width, raw.height, raw.channels));
   }
-  const OIIO::ImageSpec spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
-    return fail(ErrorCode::invalid_input,
-                fmt::format("{}: empty image ({}x{}, {} channels)", name, spec.width,
-                            spec.height, spec.nchannels));
-  }
-  const std::size_t pixels =
-      static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height);
-  if (spec.width > kMaxImageDimension || spec.height > kMaxImageDimension ||
-      pixels > kMaxImagePixels || spec.depth > 1) {
-    return fail(ErrorCode::limit_exceeded,
-                fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all",
-                            name, spec.width, spec.height, kMaxImageDimension,
-                            kMaxImagePixels));
-  }
-  const int channels = std::min(spec.nchannels, 3);
-  std::vector<float> data(pixels * static_cast<std::size_t>(channels));
-  if (!in->read_image(0, 0, 0, channels, OIIO::TypeDesc::FLOAT, data.data())) {
-    return fail(ErrorCode::invalid_input,
-                fmt::format("{}: cannot read pixels: {}", name, oiio_error(in.get())));
-  }
-  const bool rgbe = std::string_view(in->format_name()) == "hdr";
-  in->close();
-  if (rgbe && channels == 3) centre_rgbe_steps(data);
+  const std::size_t pixels = static_cast<std::size_t>(raw.width) * static_cast<std::size_t>(raw.height);
+  const int channels = raw.channels;
+  std::vector<float>& data = raw.data;
+  if (raw.format_name == "hdr" && channels == 3) centre_rgbe_steps(data);
 
   // Integer files are display-referred: sRGB unless their metadata says otherwise.
-  const bool integer = spec.format.basetype != OIIO::TypeDesc::FLOAT &&
-                       spec.format.basetype != OIIO::TypeDesc::HALF &&
-                       spec.format.basetype != OIIO::TypeDesc::DOUBLE;
-  const std::string space = lower(spec.get_string_attribute("oiio:ColorSpace"));
-  const float gamma = spec.get_float_attribute("oiio:Gamma", 0.0f);
+  const bool integer = raw.integer;
+  const std::string space = lower(raw.colorspace);
+  const float gamma = raw.gamma;
   enum class Decode { none, srgb, gamma } decode = Decode::none;
   if (integer && space.find("linear") == std::string::npos) {
     decode = (space.rfind("gamma", 0) == 0 && gamma > 0.0f) ? Decode::gamma : Decode::srgb;
@@ -119,12 +132,51 @@ Expected<Image> read_with_oiio(const fs::path& file) {
     return v;
   };
 
-  Image image(spec.width, spec.height);
+  Image image(raw.width, raw.height);
   for (std::size_t p = 0; p < pixels; ++p) {
     const float* src = &data[p * static_cast<std::size_t>(channels)];
     for (int k = 0; k < 3; ++k)
       image.rgb[3 * p + static_cast<std::size_t>(k)] = linear(src[channels >= 3 ? k : 0]);
   }
+  return image;
+}
+
+/// True when the file starts with OpenEXR's magic number.
+bool is_exr(const fs::path& file) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return false;
+  unsigned char magic[4] = {};
+  const bool got = std::fread(magic, 1, 4, f) == 4;
+  std::fclose(f);
+  return got && magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 && magic[3] == 0x01;
+}
+
+/// An EXR through OpenEXR: R, G and B when it has them, else Y (or its first channel) as
+/// grey, any pixel type read as float, the data window's pixels.
+Expected<Image> read_exr(const fs::path& file) {
+  const std::string name = file.string();
+  Imf::InputFile in(name.c_str());
+  const Imath::Box2i dw = in.header().dataWindow();
+  const long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1, h = static_cast<long long>(dw.max.y) - dw.min.y + 1;
+  const Imf::ChannelList& list = in.header().channels();
+  if (w <= 0 || h <= 0 || list.begin() == list.end())
+    return fail(ErrorCode::invalid_input, fmt::format("{}: empty image ({}x{})", name, w, h));
+  if (w > kMaxImageDimension || h > kMaxImageDimension || std::size_t(w) * std::size_t(h) > kMaxImagePixels)
+    return fail(ErrorCode::limit_exceeded, fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all",
+                                                       name, w, h, kMaxImageDimension, kMaxImagePixels));
+  std::vector<std::string> channels;
+  if (list.findChannel("R") && list.findChannel("G") && list.findChannel("B")) channels = {"R", "G", "B"};
+  else if (list.findChannel("Y")) channels = {"Y"};
+  else channels = {list.begin().name()};
+  Image image(static_cast<int>(w), static_cast<int>(h));
+  constexpr std::size_t kPixel = 3 * sizeof(float);
+  Imf::FrameBuffer frame;
+  for (std::size_t k = 0; k < channels.size(); ++k)
+    frame.insert(channels[k], Imf::Slice::Make(Imf::FLOAT, &image.rgb[k], dw, kPixel, kPixel * std::size_t(w)));
+  in.setFrameBuffer(frame);
+  in.readPixels(dw.min.y, dw.max.y);
+  if (channels.size() == 1)
+    for (std::size_t p = 0; p < image.rgb.size(); p += 3) image.rgb[p + 1] = image.rgb[p + 2] = image.rgb[p];
   return image;
 }
 
@@ -249,60 +301,11 @@ Expected<void> write_hdr(const Image& image, const std::string& temp, const std:
 }
 
 // ---------------------------------------------------------------------------------------
-// OIIO writers (EXR, PNG, JPEG), the format chosen by name, not by the temporary file's
-// extension.
+// EXR (OpenEXR), PNG (libpng), JPEG (OpenImageIO's module): the format chosen by name, not
+// by the temporary file's extension.
 
-Expected<void> write_with_oiio(const Image& image, const std::string& temp,
-                               const std::string& name, ImageFormat format,
-                               const WriteOptions& options) {
-  const char* plugin = format == ImageFormat::exr ? "openexr"
-                       : format == ImageFormat::png ? "png"
-                                                     : "jpeg";
-  auto out = OIIO::ImageOutput::create(plugin);
-  if (!out) {
-    return fail(ErrorCode::internal, fmt::format("{}: no OpenImageIO writer for {}: {}", name,
-                                                 plugin, oiio_error(out.get())));
-  }
-  const bool linear = format == ImageFormat::exr;
-  OIIO::ImageSpec spec(image.width, image.height, 3,
-                       linear ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8);
-  spec.attribute("Software", "RoD " ROD_VERSION);
-  for (const auto& [key, value] : options.attributes)
-    if (!key.empty()) spec.attribute(key, value);
-  if (options.pixel_aspect > 0 && options.pixel_aspect != 1.0)
-    spec.attribute("PixelAspectRatio", static_cast<float>(1.0 / options.pixel_aspect));
-  std::vector<std::uint8_t> bytes;
-  const void* pixels = image.rgb.data();
-  if (linear) {
-    // Uncompressed: the float mantissas of a rendered image are noise to zlib. On 500 x 500
-    // frames (a 5-rpp corridor render, its 128-rpp reference) and the 480 x 360 demo, ZIP
-    // saved 3.6-5 % of the file in 27-50 ms; no compression took 5-8 ms. The farm's
-    // scheduler writes one per frame on the cores its workers render on.
-    spec.attribute("compression", "none");
-    spec.attribute("oiio:ColorSpace", "Linear");
-    if (!options.view_line.empty()) spec.attribute("rod:view", options.view_line);
-  } else {
-    spec.attribute("oiio:ColorSpace", "sRGB");
-    if (format == ImageFormat::jpeg)
-      spec.attribute("CompressionQuality", std::clamp(options.jpeg_quality, 1, 100));
-    // zlib level 1, not OIIO's 6: on 500 x 500 renders (AMD EPYC guest, best of 3) a
-    // noisy path frame took 21 ms against 52 (level 4: 31) and came out 4 % smaller; a
-    // smooth ic frame 11 ms against 29 (level 4: 18), 25 % larger. Rendered noise is what
-    // zlib cannot shrink, and the farm's scheduler writes one per frame.
-    if (format == ImageFormat::png) spec.attribute("png:compressionLevel", 1);
-    bytes = to_srgb8(image, options.exposure, options.tonemap, options.white_point);
-    pixels = bytes.data();
-  }
-  if (!out->open(temp, spec)) {
-    return fail(ErrorCode::io, fmt::format("{}: cannot create: {}", name, oiio_error(out.get())));
-  }
-  const bool wrote = out->write_image(linear ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8,
-                                      pixels);
-  const bool closed = out->close();
-  if (!wrote || !closed) {
-    return fail(ErrorCode::io, fmt::format("{}: write failed: {}", name, oiio_error(out.get())));
-  }
-  // Flush the data to the disk before the rename makes the file visible.
+/// Flushes `temp` to the disk, so that the rename makes a complete file visible.
+Expected<void> sync_file(const std::string& temp, const std::string& name) {
   const int fd = ::open(temp.c_str(), O_RDONLY);
   if (fd < 0 || ::fsync(fd) != 0) {
     const int saved = errno;
@@ -313,6 +316,110 @@ Expected<void> write_with_oiio(const Image& image, const std::string& temp,
   return {};
 }
 
+Expected<void> write_exr(const Image& image, const std::string& temp, const std::string& name,
+                         const WriteOptions& options) {
+  const float aspect = options.pixel_aspect > 0 && options.pixel_aspect != 1.0
+                           ? static_cast<float>(1.0 / options.pixel_aspect) : 1.0f;
+  Imf::Header header(image.width, image.height, aspect);
+  // Uncompressed: the float mantissas of a rendered image are noise to zlib. On 500 x 500
+  // frames (a 5-rpp corridor render, its 128-rpp reference) and the 480 x 360 demo, ZIP
+  // saved 3.6-5 % of the file in 27-50 ms; no compression took 5-8 ms. The farm's
+  // scheduler writes one per frame on the cores its workers render on.
+  header.compression() = Imf::NO_COMPRESSION;
+  for (const auto& [key, value] : options.attributes)
+    if (!key.empty()) header.insert(key, Imf::StringAttribute(value));
+  header.insert("Software", Imf::StringAttribute("RoD " ROD_VERSION));
+  if (!options.view_line.empty()) header.insert("rod:view", Imf::StringAttribute(options.view_line));
+  for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+  Imf::FrameBuffer frame;
+  constexpr std::size_t kPixel = 3 * sizeof(float);
+  auto* base = reinterpret_cast<char*>(const_cast<float*>(image.rgb.data()));
+  for (std::size_t k = 0; k < 3; ++k)
+    frame.insert(k == 0 ? "R" : k == 1 ? "G" : "B",
+                 Imf::Slice(Imf::FLOAT, base + k * sizeof(float), kPixel, kPixel * std::size_t(image.width)));
+  {
+    Imf::OutputFile out(temp.c_str(), header);
+    out.setFrameBuffer(frame);
+    out.writePixels(image.height);
+  }
+  return sync_file(temp, name);
+}
+
+/// libpng reports errors by longjmp: the callback keeps the message, and write_png_rows
+/// creates no C++ object between its setjmp and libpng's calls.
+void png_error_message(png_structp png, png_const_charp message) {
+  auto* error = static_cast<std::string*>(png_get_error_ptr(png));
+  if (error) *error = message ? message : "libpng error";
+  png_longjmp(png, 1);
+}
+void png_ignore_warning(png_structp, png_const_charp) {}
+
+bool write_png_rows(std::FILE* f, int width, int height, const std::uint8_t* rgb, png_text* text, int texts,
+                    std::string& error) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, png_error_message, png_ignore_warning);
+  if (!png) {
+    error = "libpng: out of memory";
+    return false;
+  }
+  png_infop info = png_create_info_struct(png);
+  if (!info || setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, info ? &info : nullptr);
+    if (error.empty()) error = "libpng: out of memory";
+    return false;
+  }
+  png_init_io(png, f);
+  png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+  png_set_text(png, info, text, texts);
+  // zlib level 1, no row filter: on 500 x 500 renders (AMD EPYC guest, best of 3, through
+  // OpenImageIO, which filters none by default) a noisy path frame took 21 ms against 52
+  // at zlib's default (level 4: 31) and came out 4 % smaller; a smooth ic frame 11 ms
+  // against 29 (level 4: 18), 25 % larger. Rendered noise is what zlib cannot shrink, and
+  // the farm's scheduler writes one per frame.
+  png_set_compression_level(png, 1);
+  png_set_filter(png, 0, PNG_FILTER_NONE);
+  png_write_info(png, info);
+  for (int y = 0; y < height; ++y)
+    png_write_row(png, rgb + std::size_t(y) * std::size_t(width) * 3);
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return true;
+}
+
+Expected<void> write_8bit(const Image& image, const std::string& temp, const std::string& name, ImageFormat format,
+                          const WriteOptions& options) {
+  const std::vector<std::uint8_t> bytes = to_srgb8(image, options.exposure, options.tonemap, options.white_point);
+  std::vector<std::pair<std::string, std::string>> attributes = options.attributes;
+  if (std::none_of(attributes.begin(), attributes.end(), [](const auto& a) { return a.first == "Software"; }))
+    attributes.emplace_back("Software", "RoD " ROD_VERSION);
+  std::string error;
+  if (format == ImageFormat::jpeg) {
+    auto ops = oiio();
+    if (!ops) return fail(ops.error().code, fmt::format("{}: cannot write: {}", name, ops.error().message));
+    if (!(*ops)->write_rgb8(temp, "jpeg", image.width, image.height, bytes.data(), attributes,
+                            std::clamp(options.jpeg_quality, 1, 100), error))
+      return fail(ErrorCode::io, fmt::format("{}: {}", name, error));
+    return sync_file(temp, name);
+  }
+  std::vector<png_text> text;
+  for (auto& [key, value] : attributes) {
+    if (key.empty() || key.size() > 79) continue;  // PNG's keyword limit
+    png_text t{};
+    t.compression = PNG_TEXT_COMPRESSION_NONE;
+    t.key = key.data();
+    t.text = value.data();
+    t.text_length = value.size();
+    text.push_back(t);
+  }
+  std::FILE* f = std::fopen(temp.c_str(), "wb");
+  if (!f) return fail(ErrorCode::io, fmt::format("{}: cannot create: {}", name, std::strerror(errno)));
+  bool ok = write_png_rows(f, image.width, image.height, bytes.data(), text.data(), int(text.size()), error);
+  if (ok && (std::fflush(f) != 0 || ::fsync(::fileno(f)) != 0)) error = std::strerror(errno), ok = false;
+  ok = std::fclose(f) == 0 && ok;
+  if (!ok) return fail(ErrorCode::io, fmt::format("{}: write failed: {}", name, error.empty() ? "I/O error" : error));
+  return {};
+}
 
 }  // namespace
 
@@ -335,7 +442,7 @@ Expected<Image> read_image(const fs::path& file) {
   if (fs::is_directory(file, ec))
     return fail(ErrorCode::invalid_input, fmt::format("{}: is a folder, not an image", name));
   try {
-    return read_with_oiio(file);
+    return is_exr(file) ? read_exr(file) : read_with_oiio(file);
   } catch (const std::exception& e) {
     return fail(ErrorCode::invalid_input, fmt::format("{}: cannot read image: {}", name, e.what()));
   } catch (...) {
@@ -365,8 +472,13 @@ Expected<void> write_image(const Image& image, const fs::path& file, const Write
   }
   return write_file_atomically(file, name, [&](const fs::path& temp) -> Expected<void> {
     try {
-      return *format == ImageFormat::hdr ? write_hdr(image, temp.string(), name, options)
-                                         : write_with_oiio(image, temp.string(), name, *format, options);
+      switch (*format) {
+        case ImageFormat::hdr: return write_hdr(image, temp.string(), name, options);
+        case ImageFormat::exr: return write_exr(image, temp.string(), name, options);
+        case ImageFormat::png:
+        case ImageFormat::jpeg: break;
+      }
+      return write_8bit(image, temp.string(), name, *format, options);
     } catch (const std::exception& e) {
       return fail(ErrorCode::internal, fmt::format("{}: write failed: {}", name, e.what()));
     } catch (...) {
