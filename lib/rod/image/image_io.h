@@ -1,8 +1,9 @@
 #pragma once
-/// Image files: reading through OpenImageIO, writing EXR (OpenEXR via OIIO), Radiance HDR
-/// (RGBE, our own writer so that the header carries VIEW= as rpict's does) and 8-bit
-/// PNG/JPEG previews. Every write is atomic: a temporary file in the same folder, renamed
-/// into place only when complete.
+/// Image files: EXR read and written with OpenEXR, PNG written with libpng, Radiance HDR
+/// written by our own writer (so that the header carries VIEW= as rpict's does), and
+/// every other format read, and JPEG written, with OpenImageIO, which is loaded as a
+/// module at the first such file (oiio_module.h says why). Every write is atomic: a
+/// temporary file in the same folder, renamed into place only when complete.
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -22,7 +23,7 @@ inline constexpr int kMaxImageDimension = 32768;
 inline constexpr std::size_t kMaxImagePixels = std::size_t{1} << 26;
 
 enum class ImageFormat {
-  exr,   ///< .exr: linear float RGB, zip compression
+  exr,   ///< .exr: linear float RGB, uncompressed
   hdr,   ///< .hdr, .pic: Radiance RGBE, run-length encoded
   png,   ///< .png: tone-mapped 8-bit sRGB
   jpeg,  ///< .jpg, .jpeg: tone-mapped 8-bit sRGB
