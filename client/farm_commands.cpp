@@ -161,13 +161,15 @@ class WorkerProcesses {
     }
     m_pids.clear();
   }
-  /// True when a worker has already exited (it could not start or connect).
-  bool any_exited() const {
-    for (pid_t pid : m_pids) {
+  /// True when a worker has already exited (it could not start or connect); it is reaped
+  /// and forgotten, so that stop() sends no signal to a pid the system may reuse.
+  bool any_exited() {
+    const auto before = m_pids.size();
+    std::erase_if(m_pids, [](pid_t pid) {
       int status = 0;
-      if (::waitpid(pid, &status, WNOHANG) == pid) return true;
-    }
-    return false;
+      return ::waitpid(pid, &status, WNOHANG) == pid;
+    });
+    return m_pids.size() != before;
   }
 
  private:

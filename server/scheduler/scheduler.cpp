@@ -428,7 +428,12 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     const PixelRect& r = frame.plan.tiles[std::size_t(lease.tile)];
     const std::size_t expected = std::size_t(r.area()) * 3 * sizeof(float);
     d.leases.erase(it);
-    if (auto w = d.workers.find(worker_id); w != d.workers.end()) w->second.leases.erase(lease.id);
+    if (auto w = d.workers.find(worker_id); w != d.workers.end()) {
+      w->second.leases.erase(lease.id);
+      // The tile may have left new records in its buffer: a FlushRecords that came while it
+      // held this lease and another was for the tile it was rendering then.
+      w->second.told_to_flush = false;
+    }
     std::erase(frame.tiles[std::size_t(lease.tile)].leases, lease.id);
     // An adaptive frame's first pass also returns each pixel's variance.
     const bool with_variance = frame.plan.first_tiles > 0 && lease.tile < frame.plan.first_tiles;
@@ -486,6 +491,7 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     Job& job = *lease.job;
     d.release_locked(lease);
     Worker& w = d.workers.at(worker_id);
+    w.told_to_flush = false;  // as in complete(): earlier tiles' records may be buffered
     w.jobs_seen.erase(job.id);  // its next lease of the job carries the job again
     // ... and all of the job's records: a worker that forgot the job forgot its cache.
     if (failure.job_unknown()) {

@@ -142,8 +142,8 @@ bool Scheduler::Impl::pick_locked(const Worker& worker, Job*& job_out, int& fram
 
 bool Scheduler::Impl::take_back_locked(const Worker& thief, Outgoing& out) {
   // A worker renders its leases in the order they came, so of two or more the newest has
-  // not begun (or has only just: then its result is refused, and the tile's first result
-  // stands, as with a duplicate).
+  // not begun (or has only just, or two grants' messages crossed: then the holder's
+  // result is refused, its lease being gone, and the idle worker's stands).
   for (auto& [id, holder] : workers) {
     if (id == thief.id || holder.leases.size() < 2) continue;
     auto it = leases.find(*holder.leases.rbegin());

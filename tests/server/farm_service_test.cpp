@@ -469,6 +469,33 @@ TEST(FarmService, AWorkerThatAsksAheadWhileRenderingGetsNoCopyOfAnotherTile) {
   EXPECT_EQ(copy->tile_index(), theirs->tile_index());
 }
 
+TEST(FarmService, AWorkerToldToFlushWithALeaseStillReadyIsToldAgainWhenIdle) {
+  // Its first FlushRecords (the frame's last tile went elsewhere) came while it rendered
+  // its first lease; the records of the second must not wait in its buffer.
+  server::SchedulerOptions options;
+  options.duplicate_slow_tiles = false;
+  InProcessFarm farm(test_dir(), options);
+  std::string id;
+  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
+  FakeWorker busy(farm, "busy");
+  busy.request(2);
+  auto a = busy.lease(), b = busy.lease();
+  ASSERT_TRUE(a && b);
+  FakeWorker other(farm, "other");
+  other.request(2);
+  auto c = other.lease(), d = other.lease();
+  ASSERT_TRUE(c && d);
+  const auto is_flush = [](const v1::SchedulerMessage& m) { return m.has_flush(); };
+  ASSERT_TRUE(busy.next(is_flush));  // the frame's last lease went to `other`
+  other.finish(*c);
+  other.finish(*d);
+  busy.finish(*a);
+  busy.finish(*b);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
+  busy.request(1);  // idle now, with b's records possibly buffered
+  EXPECT_TRUE(busy.next(is_flush, 5s));
+}
+
 TEST(FarmService, IdleWorkerDuplicatesTheSlowestTileAndTheFirstResultWins) {
   const auto dir = test_dir();
   InProcessFarm farm(dir);

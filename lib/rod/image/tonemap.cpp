@@ -56,7 +56,7 @@ struct Srgb8Table {
   /// A bucket is 2^15 consecutive floats of [0, 1] by bit pattern (for non-negative floats
   /// their order is the values' order). Across one the code rises by at most one: the
   /// slope of 255 x srgb_encode times a bucket's width (2^-8 of its value) stays below
-  /// 0.44 on the power segment and 0.04 on the linear one.
+  /// 0.44 on the power segment and 0.041 on the linear one.
   static constexpr int kShift = 15;
   std::array<float, 256> steps{};  ///< steps[k]: the smallest float of code k + 1 (k < 255)
   std::vector<std::uint8_t> first;  ///< the code of each bucket's first float

@@ -40,8 +40,9 @@ enum class ToneMap {
 /// A display value in [0, 1] to 8 bits, rounded to nearest: round(255 v); clamped, NaN 0.
 [[nodiscard]] std::uint8_t to_8bit(float display);
 
-/// to_8bit(srgb_encode(linear)), the same code for every float, without the pow: a search
-/// in the 255 linear values where the code steps up.
+/// to_8bit(srgb_encode(linear)), the same code for every float, without the pow: a table
+/// of the code at the start of each run of 2^15 floats, then one comparison with the
+/// value where the code steps up.
 [[nodiscard]] std::uint8_t srgb8(float linear);
 
 /// Multiplies every value by `exposure`.
