@@ -24,6 +24,21 @@
 namespace rod::test {
 namespace {
 
+/// Submits a 32 x 32, 1-spp small_job of `tiles` tiles to `farm`: its id, "" if refused.
+std::string submit_small(InProcessFarm& farm, int tiles) {
+  std::string id;
+  return farm.submit(small_job(farm.upload(kSmallScene), 32, 1, tiles), &id).ok() ? id : std::string();
+}
+
+/// Frame 1 of job `id` as the farm returns it (FetchResult), read back from `dir`/name.
+Expected<Image> fetched_frame(InProcessFarm& farm, const std::string& id, const std::filesystem::path& dir,
+                              const std::string& name = "out.exr") {
+  auto files = farm.fetch(id);
+  if (!files.count("frame_0001.exr")) return fail(ErrorCode::not_found, "no frame_0001.exr fetched");
+  std::ofstream(dir / name, std::ios::binary) << files["frame_0001.exr"];
+  return read_image(dir / name);
+}
+
 /// A self-signed certificate for localhost (cert.pem, key.pem in `dir`), made with the
 /// openssl tool; false without it.
 bool make_localhost_certificate(const std::filesystem::path& dir) {
@@ -412,9 +427,9 @@ TEST(FarmService, BrokenStreamReturnsItsLeasesAtOnce) {
 TEST(FarmService, AnIdleWorkerTakesTheLeaseAnotherHoldsReadyNotACopy) {
   const auto dir = test_dir();
   InProcessFarm farm(dir);
-  std::string id;
-  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 2), &id).ok());
-  FakeWorker busy(farm, "busy");
+  FakeWorker busy(farm, "busy");  // connected before the job is
+  const std::string id = submit_small(farm, 2);
+  ASSERT_FALSE(id.empty());
   busy.request(2);  // one to render, one held ready (rod-worker --prefetch 1)
   auto rendering = busy.lease();
   auto ready = busy.lease();
@@ -434,28 +449,19 @@ TEST(FarmService, AnIdleWorkerTakesTheLeaseAnotherHoldsReadyNotACopy) {
   idle.finish(*taken, 0.75f);
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
   EXPECT_EQ(farm.job(id).tiles_rendered_twice(), 0u);
-  auto files = farm.fetch(id);
-  ASSERT_TRUE(files.count("frame_0001.exr"));
-  const auto exr = dir / "out.exr";
-  std::ofstream(exr, std::ios::binary) << files["frame_0001.exr"];
-  auto image = read_image(exr);
-  ASSERT_TRUE(image);
+  auto image = fetched_frame(farm, id, dir);
+  ASSERT_TRUE(image) << image.error().message;
   std::set<float> values(image->rgb.begin(), image->rgb.end());
   EXPECT_EQ(values, (std::set<float>{0.25f, 0.75f}));
 }
 
 TEST(FarmService, AWorkerThatAsksAheadWhileRenderingGetsNoCopyOfAnotherTile) {
   InProcessFarm farm(test_dir());
-  std::string id;
-  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 2), &id).ok());
-  FakeWorker first(farm, "first");
-  first.request(1);
-  auto mine = first.lease();
-  ASSERT_TRUE(mine);
-  FakeWorker second(farm, "second");
-  second.request(1);
-  auto theirs = second.lease();
-  ASSERT_TRUE(theirs);
+  const std::string id = submit_small(farm, 2);
+  ASSERT_FALSE(id.empty());
+  FakeWorker first(farm, "first"), second(farm, "second");
+  auto mine = first.take(), theirs = second.take();
+  ASSERT_TRUE(mine && theirs);
   ASSERT_NE(mine->tile_index(), theirs->tile_index());
   // Nothing is pending. Asking ahead with a lease in hand brings no duplicate of the other
   // worker's tile: that is for idle workers.
@@ -475,8 +481,8 @@ TEST(FarmService, AWorkerToldToFlushWithALeaseStillReadyIsToldAgainWhenIdle) {
   server::SchedulerOptions options;
   options.duplicate_slow_tiles = false;
   InProcessFarm farm(test_dir(), options);
-  std::string id;
-  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 4), &id).ok());
+  const std::string id = submit_small(farm, 4);
+  ASSERT_FALSE(id.empty());
   FakeWorker busy(farm, "busy");
   busy.request(2);
   auto a = busy.lease(), b = busy.lease();
@@ -499,15 +505,13 @@ TEST(FarmService, AWorkerToldToFlushWithALeaseStillReadyIsToldAgainWhenIdle) {
 TEST(FarmService, IdleWorkerDuplicatesTheSlowestTileAndTheFirstResultWins) {
   const auto dir = test_dir();
   InProcessFarm farm(dir);
-  std::string id;
-  ASSERT_TRUE(farm.submit(small_job(farm.upload(kSmallScene), 32, 1, 1), &id).ok());
+  const std::string id = submit_small(farm, 1);
+  ASSERT_FALSE(id.empty());
   FakeWorker slow(farm, "slow");
-  slow.request(1);
-  auto original = slow.lease();
+  auto original = slow.take();
   ASSERT_TRUE(original);
   FakeWorker fast(farm, "fast");
-  fast.request(1);
-  auto copy = fast.lease();
+  auto copy = fast.take();
   ASSERT_TRUE(copy);
   EXPECT_TRUE(copy->duplicate());
   EXPECT_EQ(copy->tile_index(), original->tile_index());
@@ -517,12 +521,8 @@ TEST(FarmService, IdleWorkerDuplicatesTheSlowestTileAndTheFirstResultWins) {
   EXPECT_EQ(cancel->cancel().lease_id(), original->lease_id());
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
   slow.finish(*original, 0.75f);  // the loser's pixels are not taken
-  auto files = farm.fetch(id);
-  ASSERT_TRUE(files.count("frame_0001.exr"));
-  const auto exr = dir / "out.exr";
-  std::ofstream(exr, std::ios::binary) << files["frame_0001.exr"];
-  auto image = read_image(exr);
-  ASSERT_TRUE(image);
+  auto image = fetched_frame(farm, id, dir);
+  ASSERT_TRUE(image) << image.error().message;
   EXPECT_FLOAT_EQ(image->rgb[0], 0.25f);
 }
 
@@ -834,9 +834,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
   // Every pixel: the first pass's 0.5 from 2 rays and the second's 0.25 from its n, merged
   // by their rays; 0.5 where the second pass gave none.
-  auto files = farm.fetch(id);
-  std::ofstream(dir / "adaptive.exr", std::ios::binary) << files["frame_0001.exr"];
-  auto image = read_image(dir / "adaptive.exr");
+  auto image = fetched_frame(farm, id, dir, "adaptive.exr");
   ASSERT_TRUE(image) << image.error().message;
   std::vector<float> expected(std::size_t(image->width) * std::size_t(image->height), 0.5f);
   for (const v1::TileLease& l : extra_leases) {

@@ -266,6 +266,11 @@ class FakeWorker {
     if (!m) return std::nullopt;
     return m->lease();
   }
+  /// Asks for one lease and waits for it.
+  std::optional<v1::TileLease> take() {
+    request(1);
+    return lease();
+  }
   /// Returns black pixels of the right size for `lease`.
   void finish(const v1::TileLease& lease, float value = 0.0f) {
     v1::WorkerMessage m;
