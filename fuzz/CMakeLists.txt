@@ -3,6 +3,7 @@
 #   fuzz/make_seed_corpus.sh build/fuzz/corpus/radiance_parser
 #   build/fuzz/fuzz/radiance_parser_fuzz -max_total_time=600 -dict=fuzz/radiance_parser.dict \
 #       build/fuzz/corpus/radiance_parser
+#   build/fuzz/fuzz/exr_fuzz -max_total_time=600 build/fuzz/corpus/exr   (seeds: EXR files)
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "ROD_BUILD_FUZZ needs clang (cmake --preset fuzz)")
 endif()
@@ -12,6 +13,7 @@ endif()
 set(ROD_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined
     -fno-omit-frame-pointer)
 target_compile_options(rod_lib PRIVATE -fsanitize=fuzzer-no-link ${ROD_FUZZ_SANITIZERS})
+target_compile_options(rod_image_files PRIVATE -fsanitize=fuzzer-no-link ${ROD_FUZZ_SANITIZERS})
 target_link_options(rod_lib INTERFACE -fsanitize=address,undefined)
 
 file(GLOB ROD_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
@@ -24,3 +26,5 @@ foreach(src ${ROD_FUZZ_SOURCES})
 endforeach()
 # The farm's job specs: protobuf parsing and the scheduler's checks (rod_farm).
 target_link_libraries(job_spec_fuzz PRIVATE rod_farm)
+# EXR files through image_io's OpenEXR reader.
+target_link_libraries(exr_fuzz PRIVATE rod_image_files)
