@@ -326,9 +326,9 @@ Expected<void> write_exr(const Image& image, const std::string& temp, const std:
   // saved 3.6-5 % of the file in 27-50 ms; no compression took 5-8 ms. The farm's
   // scheduler writes one per frame on the cores its workers render on.
   header.compression() = Imf::NO_COMPRESSION;
+  header.insert("Software", Imf::StringAttribute("RoD " ROD_VERSION));  // the caller's may replace it
   for (const auto& [key, value] : options.attributes)
     if (!key.empty()) header.insert(key, Imf::StringAttribute(value));
-  header.insert("Software", Imf::StringAttribute("RoD " ROD_VERSION));
   if (!options.view_line.empty()) header.insert("rod:view", Imf::StringAttribute(options.view_line));
   for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
   Imf::FrameBuffer frame;
@@ -415,10 +415,9 @@ Expected<void> write_8bit(const Image& image, const std::string& temp, const std
   std::FILE* f = std::fopen(temp.c_str(), "wb");
   if (!f) return fail(ErrorCode::io, fmt::format("{}: cannot create: {}", name, std::strerror(errno)));
   bool ok = write_png_rows(f, image.width, image.height, bytes.data(), text.data(), int(text.size()), error);
-  if (ok && (std::fflush(f) != 0 || ::fsync(::fileno(f)) != 0)) error = std::strerror(errno), ok = false;
-  ok = std::fclose(f) == 0 && ok;
-  if (!ok) return fail(ErrorCode::io, fmt::format("{}: write failed: {}", name, error.empty() ? "I/O error" : error));
-  return {};
+  if (std::fclose(f) != 0 && ok) error = std::strerror(errno), ok = false;
+  if (!ok) return fail(ErrorCode::io, fmt::format("{}: write failed: {}", name, error));
+  return sync_file(temp, name);  // as the EXR and JPEG writers, which close their files themselves
 }
 
 }  // namespace
