@@ -192,9 +192,10 @@ struct Scheduler::Impl {
   void cancel_lease_locked(const Lease& lease, const std::string& reason, Outgoing& out);
 
   // ---- dispatch ----
-  /// The next tile for `worker`: the oldest job's earliest pending tile; when nothing is
-  /// pending anywhere, a duplicate of the longest-running tile that has only one lease
-  /// (held by another worker).
+  /// The next tile for `worker`: the oldest job's earliest pending tile. When nothing is
+  /// pending anywhere: none for a worker that holds leases (it asked ahead); for an idle
+  /// one, a lease taken back from a worker that holds it ready (take_back_locked), else a
+  /// duplicate of the longest-running tile that has only one lease (held by another worker).
   bool pick_locked(const Worker& worker, Job*& job_out, int& frame_out, int& tile_out, bool& duplicate,
                    Outgoing& out);
   /// Takes back, for `thief` (idle), a lease that another worker holds ready and has not

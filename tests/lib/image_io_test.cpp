@@ -36,6 +36,11 @@ Image random_image(int w, int h, unsigned seed, float max_value) {
   return image;
 }
 
+std::string file_bytes(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
 std::vector<std::string> folder_entries(const fs::path& dir) {
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
@@ -393,8 +398,7 @@ TEST(ImageIo, BadFilesAreErrorsNamingTheFile) {
 
   // A truncated PNG: the header promises pixels that are not there.
   ASSERT_TRUE(write_image(random_image(64, 64, 3, 1.0f), dir / "full.png"));
-  std::ifstream full(dir / "full.png", std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(full)), std::istreambuf_iterator<char>());
+  const std::string bytes = file_bytes(dir / "full.png");
   { std::ofstream(dir / "cut.png", std::ios::binary) << bytes.substr(0, bytes.size() / 2); }
   auto cut = read_image(dir / "cut.png");
   ASSERT_FALSE(cut);
@@ -402,8 +406,7 @@ TEST(ImageIo, BadFilesAreErrorsNamingTheFile) {
 
   // A truncated EXR (read through OpenEXR, not OpenImageIO): an error naming the file.
   ASSERT_TRUE(write_image(random_image(64, 64, 4, 1.0f), dir / "full.exr"));
-  std::ifstream full_exr(dir / "full.exr", std::ios::binary);
-  std::string exr((std::istreambuf_iterator<char>(full_exr)), std::istreambuf_iterator<char>());
+  const std::string exr = file_bytes(dir / "full.exr");
   for (std::size_t keep : {std::size_t(8), std::size_t(300), exr.size() / 2, exr.size() - 1}) {
     { std::ofstream(dir / "cut.exr", std::ios::binary) << exr.substr(0, keep); }
     auto cut_exr = read_image(dir / "cut.exr");
