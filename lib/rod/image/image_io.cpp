@@ -25,6 +25,7 @@
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfVersion.h>
 #include <fmt/format.h>
 
 #include "rod/core/atomic_file.h"
@@ -145,10 +146,10 @@ Expected<Image> read_with_oiio(const fs::path& file) {
 bool is_exr(const fs::path& file) {
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) return false;
-  unsigned char magic[4] = {};
+  char magic[4] = {};
   const bool got = std::fread(magic, 1, 4, f) == 4;
   std::fclose(f);
-  return got && magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 && magic[3] == 0x01;
+  return got && Imf::isImfMagic(magic);
 }
 
 /// An EXR through OpenEXR: R, G and B when it has them, else Y (or its first channel) as
