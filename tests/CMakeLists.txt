@@ -9,7 +9,7 @@ target_compile_definitions(rod_test_support PRIVATE
   ROD_CLI_PATH="$<TARGET_FILE:rod>"
   ROD_SERVER_PATH="$<TARGET_FILE:rod-server>"
   ROD_WORKER_PATH="$<TARGET_FILE:rod-worker>")
-target_link_libraries(rod_test_support PRIVATE rod_warnings)
+target_link_libraries(rod_test_support PRIVATE rod_warnings GTest::gtest)
 
 file(GLOB ROD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/*_test.cpp)
 foreach(src ${ROD_TEST_SOURCES})

@@ -1,15 +1,55 @@
 #include "test_paths.h"
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <mutex>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace rod::test {
+
+namespace {
+
+/// The folders that temp_dir made in this process. After the last test they are removed
+/// if every test passed; kept, and named on stderr, if one failed (or with
+/// ROD_KEEP_TEST_DIRS set), so that what a failed test wrote can be looked at.
+class TempDirs : public ::testing::Environment {
+ public:
+  void add(const std::filesystem::path& dir) {
+    std::lock_guard lock(m_mutex);
+    m_dirs.push_back(dir);
+  }
+  void TearDown() override {
+    std::lock_guard lock(m_mutex);
+    const bool keep = std::getenv("ROD_KEEP_TEST_DIRS") != nullptr ||
+                      !::testing::UnitTest::GetInstance()->Passed();
+    for (const auto& dir : m_dirs) {
+      std::error_code ignored;  // a folder already gone, or one a child process still fills
+      if (keep)
+        std::fprintf(stderr, "test folder kept: %s\n", dir.c_str());
+      else
+        std::filesystem::remove_all(dir, ignored);
+    }
+    m_dirs.clear();
+  }
+
+ private:
+  std::mutex m_mutex;
+  std::vector<std::filesystem::path> m_dirs;
+};
+
+// GoogleTest owns the environment; registering it during static initialisation is the
+// documented way when main() is gtest_main's.
+TempDirs* const g_temp_dirs =
+    static_cast<TempDirs*>(::testing::AddGlobalTestEnvironment(new TempDirs));
+
+}  // namespace
 
 std::filesystem::path source_dir() { return ROD_SOURCE_DIR; }
 
@@ -26,6 +66,7 @@ std::filesystem::path temp_dir(const char* test_name) {
                    ("rod-test-" + std::to_string(::getpid()) + "-" + test_name);
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  g_temp_dirs->add(dir);
   return dir;
 }
 

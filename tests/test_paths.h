@@ -11,7 +11,9 @@ std::filesystem::path source_dir();
 std::filesystem::path shared_scenes_dir();
 /// The `rod` binary built with the tests.
 std::filesystem::path cli_path();
-/// A fresh, empty temporary folder for one test (removed at exit by the OS's tmp policy).
+/// A fresh, empty temporary folder for one test. Removed after the process's last test
+/// when all its tests passed; kept and named on stderr when one failed or when
+/// ROD_KEEP_TEST_DIRS is set.
 std::filesystem::path temp_dir(const char* test_name);
 /// All that `shell_command` writes to stdout (popen, read to the end, pclose); empty when
 /// the shell cannot be started.
