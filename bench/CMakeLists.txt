@@ -9,3 +9,8 @@ endforeach()
 # workers on loopback).
 add_executable(farm_dispatch farm_dispatch.cpp)
 target_link_libraries(farm_dispatch PRIVATE rod_server_core rod_warnings)
+
+# LD_PRELOAD library that makes rpict's random sequence depend on $RPICT_SEED, so that
+# ic_peers.py can measure rpict's seed-to-seed spread as it measures RoD's.
+add_library(rpict_seed MODULE rpict_seed.cpp)
+target_link_libraries(rpict_seed PRIVATE rod_warnings ${CMAKE_DL_LIBS})

@@ -48,8 +48,11 @@ estimated own noise).
 
 Runs go round-robin over a scene's configurations (run 0 of each, then run 1, ...); a
 configuration whose first run takes longer than --expensive-seconds gets only as many runs
-as fit in --config-budget seconds (at least one). Seeds: run r uses 1000 + r (rpict is
-deterministic: its runs time only). Rows of (scene, method, size) not run now are kept
+as fit in --config-budget seconds (at least one). Seeds: RoD's run r uses 1000 + r;
+rpict's run r adds r to Radiance's own seed through build/release/bench/librpict_seed.so
+(--rpict-seed-lib, LD_PRELOAD; run 0 is rpict's usual image), since rpict seeds its
+generator with 0 and would repeat one draw of its noise in every run. Without that
+library rpict's runs repeat one image and time only (a warning says so). Rows of (scene, method, size) not run now are kept
 from the existing CSV.
 
 Outputs: the CSV; bench/results/ic_<scene>.png per scene (log-log, relMSE against
@@ -94,6 +97,7 @@ import bench_env  # noqa: E402
 ROOT = BENCH.parent
 SHARED_SCENES = (ROOT / ".." / "shared" / "scenes").resolve()
 DEFAULT_ROD = ROOT / "build" / "release" / "client" / "rod"
+DEFAULT_RPICT_SEED_LIB = ROOT / "build" / "release" / "bench" / "librpict_seed.so"
 RESULTS = BENCH / "results"
 
 COLUMNS = ["method", "scene", "setting", "spp", "run", "seed", "seconds", "cpu_seconds",
@@ -388,8 +392,12 @@ def rpict_runner(args, scene: IcScene, options: list[str], octree: Path, env: di
         out = args.work / f"ic_{scene.name}_{tag}_run{r}.hdr"
         cmd = ["rpict", "-vf", scene.view, "-x", str(args.size), "-y", str(args.size),
                *options, "-ps", "1", "-pj", "0", str(octree)]
-        wall, cpu = run_timed(cmd, scene.workdir, env, stdout_path=out)
-        return out, wall, cpu, "", {}
+        run_env, seed = env, ""
+        if args.rpict_seed_lib is not None:
+            run_env = dict(env, LD_PRELOAD=str(args.rpict_seed_lib), RPICT_SEED=str(r))
+            seed = f"radiance+{r}"
+        wall, cpu = run_timed(cmd, scene.workdir, run_env, stdout_path=out)
+        return out, wall, cpu, seed, {}
     return run
 
 
@@ -402,8 +410,10 @@ def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: 
         tag = f"aa{aa}_ad{ad}"
         if has_ic and "rod-ic" in args.methods:
             # -pj 0: pixel centres, as rpict -pj 0 below, so both sample the same points.
-            configs.append(Config("rod-ic", label + " -pj 0", args.ic_spp,
-                                  rod_runner(args, scene, "ic", args.ic_spp, options + ["-pj", "0"],
+            extra = shlex.split(args.rod_ic_options)
+            configs.append(Config("rod-ic", " ".join([label, "-pj 0", *extra]), args.ic_spp,
+                                  rod_runner(args, scene, "ic", args.ic_spp,
+                                             options + ["-pj", "0", *extra],
                                              f"ic_{tag}_spp{args.ic_spp}"), runs))
         if octree is not None and "rpict" in args.methods:
             configs.append(Config("rpict", label + " -ps 1 -pj 0", None,
@@ -596,6 +606,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--expensive-seconds", type=float, default=60.0)
     p.add_argument("--config-budget", type=float, default=300.0)
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
+    p.add_argument("--rod-ic-options", default="",
+                   help="more options for the rod-ic points only, e.g. "
+                        "\"--ic-guards behind,leak,gradient,near,occlusion\"")
+    p.add_argument("--rpict-seed-lib", type=Path, default=DEFAULT_RPICT_SEED_LIB,
+                   help="LD_PRELOAD library that seeds rpict's run r with Radiance's seed + r "
+                        "(built with the benchmarks; default %(default)s)")
     p.add_argument("--work", type=Path, default=RESULTS / "work",
                    help="images and kept references (not in git)")
     p.add_argument("--csv", type=Path, default=RESULTS / "ic_peers.csv")
@@ -618,6 +634,12 @@ def main(argv: list[str] | None = None) -> int:
             scene.lr = max(scene.lr, args.ab + 2)
     args.work = args.work.resolve()
     args.rod = args.rod.resolve()
+    if "rpict" in args.methods and not args.rpict_seed_lib.is_file():
+        print(f"warning: {args.rpict_seed_lib} not found (build the release preset): rpict's "
+              "runs will repeat one image, so its error is one draw of its noise", flush=True)
+        args.rpict_seed_lib = None
+    elif args.rpict_seed_lib is not None:
+        args.rpict_seed_lib = args.rpict_seed_lib.resolve()
 
     commit, machine = bench_env.git_commit(ROOT), machine_name()
     new_rows: list[dict] = []
