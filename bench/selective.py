@@ -346,7 +346,8 @@ class Bench:
         cache = self.fresh_copy(warm, tag, scene)
         out, stats = d / f"{tag}.exr", d / f"{tag}.json"
         cmd = [*self.base(scene, seed, cache, out, stats), *mode_args(mode), "--min-rpp", "1",
-               "--max-rpp", str(MAX_RPP), "--tiles", self.tiles_n, "--tiling", self.tiling]
+               "--max-rpp", str(MAX_RPP), "--tiles", self.tiles_n, "--tiling", self.tiling,
+               *shlex.split(self.args.mode_options)]
         if maps:
             cmd += ["--maps", str(d / f"maps_{mode}")]
         wall, cpu = run_timed(cmd, scene.workdir)
@@ -392,7 +393,7 @@ class Bench:
         cmd = [*self.base(scene, SEED_BASE, cache, pattern, stats), *mode_args(mode),
                "--min-rpp", "1", "--max-rpp", str(MAX_RPP), "--tiles", self.tiles_n,
                "--tiling", self.tiling, "--view-path", str(vpath), "--frames",
-               f"1:{len(frames)}"]
+               f"1:{len(frames)}", *shlex.split(self.args.mode_options)]
         cmd.remove("-vf")
         cmd.remove(scene.view)
         t0 = time.perf_counter()
@@ -855,6 +856,9 @@ def main(argv: list[str] | None = None) -> int:
                         "then ~5/256 of uniform's)")
     p.add_argument("--mode-tiles", default="256:kd",
                    help="--tiles N:--tiling of the mode runs and the walk (default 256:kd)")
+    p.add_argument("--mode-options", default="",
+                   help="more rod render options for the mode runs and the walk (not the warm "
+                        "cache or the reference), e.g. '--selective-aa off'")
     p.add_argument("--flip-runs", type=int, default=1,
                    help="HDR-FLIP on the first N runs of each mode (default 1)")
     p.add_argument("--skip-tiles", action="store_true")

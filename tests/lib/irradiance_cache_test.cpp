@@ -194,7 +194,8 @@ TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
 /// levels 0-3; every lookup, at a level 0-3, must equal Ward's weighted mean over all
 /// records of its level or below, computed directly from the records as stored (with
 /// neighbour clamping, later records shrink earlier ones' radii).
-void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served) {
+/// `reach_scale`: the lookups' (IrradianceCache::lookup), the distance term divided by it.
+void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served, float reach_scale = 1) {
   const CacheSettings cs = settings(guards);
   IrradianceCache cache({0, 0, 0}, {4, 4, 1}, cs);
   Sampler s(7, 0, 0, 0);
@@ -223,14 +224,14 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
       if (r.level > level) continue;
       const float cos_n = dot(r.normal, n);
       if (cos_n <= 1 - cs.accuracy * cs.accuracy) continue;
-      const float e = length(p - r.position) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
+      const float e = length(p - r.position) / (r.radius * reach_scale) + std::sqrt(std::max(0.0f, 1 - cos_n));
       if (e >= cs.accuracy) continue;
       const double w = 1 / std::max(double(e), 1e-4) - 1 / double(cs.accuracy);
       sum += w * r.value.g;
       weight += w;
     }
     Rgb v;
-    const bool found = cache.lookup(p, n, level, {}, v);
+    const bool found = cache.lookup(p, n, level, {}, v, reach_scale);
     ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
     if (!found) continue;
     ++served;
@@ -241,6 +242,28 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
   expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 300);
+}
+
+TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsWithReachesScaledUp) {
+  // A selective render's less important pixels: records within 2.2 x their reach, some
+  // of them beyond their octree cell's loose box, are found as a sum over all finds them.
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 600, 2.2f);
+}
+
+TEST(IrradianceCache, AReachScaleLetsARecordServeFartherWithWardsWeightOfTheScaledError) {
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
+  cache.insert(record({0, 0, 0}, kUp, 2, 1));
+  cache.insert(record({0.5f, 0, 0}, kUp, 4, 1));
+  Rgb v;
+  // At x = 0.3 both records are beyond -aa 0.2 (errors 0.3, 0.2); scaled by 2 the errors
+  // are 0.15 and 0.1, weights 1/0.15 - 5 and 1/0.1 - 5.
+  EXPECT_FALSE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v));
+  ASSERT_TRUE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v, 2));
+  const double w0 = 1 / 0.15 - 5, w1 = 1 / 0.1 - 5;
+  EXPECT_NEAR(v.g, (2 * w0 + 4 * w1) / (w0 + w1), 1e-4);
+  // A scale below 1 is taken as 1: never less than -aa's reach.
+  ASSERT_TRUE(cache.lookup({0.05f, 0, 0}, kUp, 0, {}, v, 0.5f));
+  EXPECT_FLOAT_EQ(v.g, 2.0f);
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsAfterNeighbourClamping) {

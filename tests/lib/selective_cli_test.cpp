@@ -73,7 +73,8 @@ TEST(SelectiveCli, BadOptionsAreOneLineErrorsAndWriteNothing) {
                         Case{"--importance combined --min-rpp 6 --max-rpp 5", "--min-rpp"},
                         Case{"--importance task --task 'task_*' --fovea-deg -1", "--fovea-deg"},
                         Case{"--importance task --task 'task_*' -vtl", "--ppd"},
-                        Case{"--importance adaptive --adaptive-first 1", "--adaptive-first"}}) {
+                        Case{"--importance adaptive --adaptive-first 1", "--adaptive-first"},
+                        Case{"--importance saliency --selective-aa yes", "--selective-aa"}}) {
     auto run = test::run_cli(base + c.options, dir);
     EXPECT_EQ(run.status, 2) << c.options << ": " << run.err;
     EXPECT_NE(run.err.find(c.says), std::string::npos) << c.options << ": " << run.err;

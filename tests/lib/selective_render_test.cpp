@@ -236,5 +236,50 @@ TEST(SelectiveRender, AdaptiveCountsTheRecordsOfBothPasses) {
   EXPECT_EQ(stats.render.records_after - stats.render.records_before, stats.render.ic.records_made);
 }
 
+// RenderSettings::reach_rays: a pixel with all of reach_rays' rays looks up as without
+// it, bit for bit; pixels with fewer accept records farther and so make fewer of them,
+// the more so for ward records (the square root of the ray ratio, not its fourth root).
+TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
+  Room r = room();
+  const ImageSize size{32, 24};
+  const std::size_t pixels = std::size_t(size.x) * size.y;
+  struct Run {
+    Image image;
+    std::int64_t records;
+  };
+  auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays) {
+    RenderSettings s;
+    s.seed = 3;
+    s.threads = 1;  // one insertion order: record counts compare exactly
+    s.method = Method::ic;
+    s.ic.ambient_bounces = 1;
+    s.ic.divisions = 64;
+    s.ic.super_samples = 16;
+    s.ic.records = model;
+    IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
+    s.cache = &cache;
+    const std::vector<std::uint16_t> counts(pixels, rays);
+    s.rays_per_pixel = counts;
+    s.reach_rays = reach_rays;
+    RenderStats stats;
+    Image image = render(r, size, s, &stats);
+    return Run{std::move(image), stats.ic.records_made};
+  };
+  const Run full = run(RecordModel::hessian, 4, 0), full_reach = run(RecordModel::hessian, 4, 4);
+  EXPECT_EQ(full.records, full_reach.records);
+  EXPECT_EQ(std::memcmp(full.image.rgb.data(), full_reach.image.rgb.data(), full.image.rgb.size() * sizeof(float)), 0);
+  for (const RecordModel model : {RecordModel::hessian, RecordModel::ward}) {
+    const Run plain = run(model, 1, 0), farther = run(model, 1, 16);  // reach x2 (hessian), x4 (ward)
+    ASSERT_GT(plain.records, 20);
+    EXPECT_LT(farther.records, plain.records) << (model == RecordModel::ward ? "ward" : "hessian");
+    if (model == RecordModel::ward) {
+      const Run hessian = run(RecordModel::hessian, 1, 16);
+      const Run hessian_plain = run(RecordModel::hessian, 1, 0);
+      // The ward scale (4) saves a larger share of the records than the hessian one (2).
+      EXPECT_LT(double(farther.records) / plain.records, double(hessian.records) / hessian_plain.records);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace rod

@@ -123,8 +123,8 @@ struct LooseBox {
   Vec3f lo, hi;
 };
 
-LooseBox loose_box(const Vec3f& corner, float size) {
-  const float g = kLoose * size;
+LooseBox loose_box(const Vec3f& corner, float size, float loose = kLoose) {
+  const float g = loose * size;
   return {corner - Vec3f{g, g, g}, corner + Vec3f{size + g, size + g, size + g}};
 }
 
@@ -135,15 +135,16 @@ struct Cell {
   float size;
 };
 
-/// Calls visit(child, its loose box) for each existing child of `cell`.
+/// Calls visit(child, its loose box) for each existing child of `cell`; `loose`: how far
+/// the box grows (kLoose, or more for reaches scaled up).
 template <class Nodes, class Visit>
-void for_each_child(const Nodes& nodes, const Cell& cell, Visit&& visit) {
+void for_each_child(const Nodes& nodes, const Cell& cell, Visit&& visit, float loose = kLoose) {
   const float half = cell.size * 0.5f;
   for (int o = 0; o < 8; ++o) {
     const std::int32_t c = nodes[cell.node].child[std::size_t(o)];
     if (c < 0) continue;
     const Vec3f corner = child_corner(cell.corner, half, o);
-    visit(Cell{std::uint32_t(c), corner, half}, loose_box(corner, half));
+    visit(Cell{std::uint32_t(c), corner, half}, loose_box(corner, half, loose));
   }
 }
 
@@ -247,8 +248,11 @@ void IrradianceCache::place(std::uint32_t index) {
 }
 
 void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
-                             const SegmentBlocked& blocked, Sums& sums) const {
+                             const SegmentBlocked& blocked, float reach_scale, Sums& sums) const {
   const float a = m_settings.accuracy;
+  // A record's reach scaled by s lies within its cell grown by s kLoose: visiting those
+  // boxes finds every record that can serve.
+  const float s = std::max(1.0f, reach_scale), s2 = s * s, loose = kLoose * s;
   const float behind_tolerance = m_settings.min_radius * a;
   // Slots left uninitialised, each cell constructed in place when pushed: zeroing the
   // 4 kB of a Cell array (its corners have default values) was a tenth of a lookup's time.
@@ -269,7 +273,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
         // Cheap rejections first, a block at a time: outside the reach a * R_i, or deeper.
         const Node::Floats dx = p.x - b.x, dy = p.y - b.y, dz = p.z - b.z;
         const Node::Floats d2 = dx * dx + dy * dy + dz * dz;
-        const Node::Ints near = (d2 < b.reach2) & (b.level <= level);
+        const Node::Ints near = (d2 < b.reach2 * s2) & (b.level <= level);
         bool any = false;
         for (int l = 0; l < Node::kLanes; ++l) any |= near[l] != 0;
         for (int l = 0; any && l < Node::kLanes; ++l) {
@@ -280,7 +284,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
           if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
           if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
           // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
-          const float error = std::sqrt(d2[l]) / r.radius + std::sqrt(std::max(0.0f, 1 - cos_n));
+          const float error = std::sqrt(d2[l]) / (r.radius * s) + std::sqrt(std::max(0.0f, 1 - cos_n));
           if (error >= a) continue;
           if (m_settings.guards.leak && r.corral != 0 && blocked &&
               (r.corral >> sector_of(r, d) & 1u)) {
@@ -306,7 +310,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
             p.z < box.lo.z || p.z > box.hi.z)
           return;
         std::construct_at(&stack[top++].cell, child);
-      });
+      }, loose);
     }
   }
 }
@@ -316,15 +320,15 @@ void IrradianceCache::note_contended() const {
 }
 
 bool IrradianceCache::lookup(const Vec3f& p, const Vec3f& n, int level,
-                             const SegmentBlocked& blocked, Rgb& value) const {
+                             const SegmentBlocked& blocked, Rgb& value, float reach_scale) const {
   Sums sums;
   if (m_parent) {
     if (m_parent->m_mutex.lock_shared()) note_contended();
-    m_parent->gather(p, n, level, blocked, sums);
+    m_parent->gather(p, n, level, blocked, reach_scale, sums);
     m_parent->m_mutex.unlock_shared();
   }
   if (m_mutex.lock_shared()) note_contended();
-  gather(p, n, level, blocked, sums);
+  gather(p, n, level, blocked, reach_scale, sums);
   m_mutex.unlock_shared();
   if (!(sums.weight > 1e-6f)) return false;
   value = sums.value / sums.weight;

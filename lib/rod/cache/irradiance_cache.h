@@ -92,8 +92,11 @@ class IrradianceCache {
   /// Interpolated E/pi at `p` with unit normal `n` (the side being lit) for ambient
   /// `level`, from the records whose error estimate is below -aa; false when none serves.
   /// `blocked` is the leak guard's test ray (may be empty: then no leak test).
+  /// `reach_scale` >= 1 lets records serve that many times farther than their reach (the
+  /// distance term of the error divided by it): a selective render's less important
+  /// pixels (IcSettings::reach_rays).
   bool lookup(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
-              Rgb& value) const;
+              Rgb& value, float reach_scale = 1) const;
 
   /// Inserts a record made here, applying neighbour clamping; returns it as stored.
   IrradianceRecord insert(IrradianceRecord record);
@@ -122,7 +125,7 @@ class IrradianceCache {
     float weight = 0;
   };
   void gather(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
-              Sums& sums) const;
+              float reach_scale, Sums& sums) const;
   void place(std::uint32_t index);
   void clamp_neighbours(IrradianceRecord& record, std::uint32_t self, bool modify_others);
   float reach(const IrradianceRecord& r) const { return r.radius * m_settings.accuracy; }

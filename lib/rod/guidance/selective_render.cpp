@@ -114,12 +114,22 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
   return maps;
 }
 
+int reach_rays(const GuidanceSettings& settings) {
+  switch (settings.importance.mode) {
+    case ImportanceMode::task:
+    case ImportanceMode::saliency:
+    case ImportanceMode::combined: return settings.selective_aa ? settings.max_rays : 0;
+    default: return 0;
+  }
+}
+
 Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize size,
                                  const RenderSettings& render, GuidanceMaps& maps,
                                  const GuidanceSettings& settings, SelectiveStats& stats,
                                  const ProgressCallback& progress) {
   RenderSettings first = render;
   first.rays_per_pixel = maps.rays.counts;
+  first.reach_rays = reach_rays(settings);
   first.tiles = maps.tiles;
   const bool adaptive = settings.importance.mode == ImportanceMode::adaptive;
   ScalarMap variance;

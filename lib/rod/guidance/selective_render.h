@@ -36,7 +36,16 @@ struct GuidanceSettings {
   int adaptive_first = 2;
   double adaptive_budget = 0;
   int adaptive_max = 0;
+  /// --selective-aa on: ic pixels given fewer than max_rays rays accept cache records
+  /// farther (RenderSettings::reach_rays). Off (the default): every pixel uses -aa; on
+  /// shows the records' cells in the periphery (docs/selective_rendering.md).
+  bool selective_aa = false;
 };
+
+/// RenderSettings::reach_rays for these settings: max_rays for the task, saliency and
+/// combined modes with selective_aa, else 0. Not for adaptive, whose first pass gives
+/// every pixel the same rays and whose final counts are known only after it.
+int reach_rays(const GuidanceSettings& settings);
 
 struct GuidanceMaps {
   RapidEstimate estimate;

@@ -205,7 +205,7 @@ class Tracer {
     if (st.accuracy > 0) {
       ++m_counters.lookups;
       Rgb value;
-      if (m_c.cache.lookup(p, n, level, blocked, value)) {
+      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f)) {
         ++m_counters.hits;
         return value;
       }

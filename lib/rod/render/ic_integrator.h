@@ -55,6 +55,10 @@ struct IcContext {
   const IcSettings& settings;
   IrradianceCache& cache;  ///< written when a lookup fails (unused with -aa 0)
   AmbientAverage* average = nullptr;
+  /// Level-0 lookups (the camera ray's surface, and what mirrors show of it) accept
+  /// records this many times farther than -aa does (>= 1): a selective render's pixels
+  /// that get fewer rays (RenderSettings::reach_rays). Records are made as always.
+  float reach_scale = 1;
 };
 
 /// Radiance arriving along `camera_ray` (unit direction).

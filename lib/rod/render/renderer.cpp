@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <string>
 
 #include <tbb/blocked_range.h>
@@ -58,6 +59,15 @@ Rgb render_pixel(const View& view, ImageSize size, const RenderSettings& setting
   return count > 0 ? sum / float(count) : Rgb{};
 }
 
+/// IcContext::reach_scale of `pixel` (RenderSettings::reach_rays).
+float reach_scale(const RenderSettings& settings, std::size_t pixel) {
+  if (settings.reach_rays <= 0 || settings.rays_per_pixel.empty()) return 1;
+  const int rays = settings.rays_per_pixel[pixel] + (settings.first_sample.empty() ? 0 : settings.first_sample[pixel]);
+  if (rays <= 0 || rays >= settings.reach_rays) return 1;
+  const double ratio = double(settings.reach_rays) / rays;
+  return float(settings.ic.records == RecordModel::ward ? std::sqrt(ratio) : std::sqrt(std::sqrt(ratio)));
+}
+
 /// The pixels of `r` into `image` (when given), with `cache` for ic.
 void render_block(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
                   const FilterSampler& filter, const PixelRect& r, IrradianceCache* cache,
@@ -70,7 +80,8 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
           return trace_path(scene, ray, s, settings.path, local.rays);
         }, local.samples);
       } else {
-        const IcContext context{scene, settings.ic, *cache, average};
+        IcContext context{scene, settings.ic, *cache, average};
+        context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_ic(context, ray, s, local.rays, local.ic);
         }, local.samples);

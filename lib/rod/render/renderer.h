@@ -48,6 +48,14 @@ struct RenderSettings {
   /// Selective rendering: the rays (primary samples) of each pixel, width * height of the
   /// image, row-major; empty: `spp` everywhere. A pixel with 0 rays is left black.
   std::span<const std::uint16_t> rays_per_pixel;
+  /// ic with rays_per_pixel: the ray count at which a pixel looks up the cache with -aa
+  /// as given (the map's maximum, --max-rpp); a pixel given n < reach_rays rays accepts
+  /// level-0 records (reach_rays / n)^(1/4) times farther with hessian records, ^(1/2)
+  /// with ward ones: an interpolation error that grows like its pixel's noise,
+  /// n^(-1/2), since the error of a hessian record grows with the square of the distance
+  /// and a ward record's with the distance (Yee, Pattanaik & Greenberg 2001 scaled
+  /// Radiance's -aa per pixel by their saliency map). 0: every pixel uses -aa.
+  int reach_rays = 0;
   /// The index of each pixel's first sample (same layout; empty: 0): a second pass that
   /// adds samples continues each pixel's random sequence where the first pass stopped.
   std::span<const std::uint16_t> first_sample;
