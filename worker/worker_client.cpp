@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -324,7 +325,15 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
       return true;
     };
+    // Batches of a job's cache that leases introducing the job said follow them, not yet
+    // merged: a lease of the job waits for them before it renders (TileLease.records_follow).
+    std::map<std::string, std::uint32_t> records_due;
+    auto note_lease = [&](const v1::SchedulerMessage& m) {
+      if (m.has_lease() && m.lease().has_job() && m.lease().records_follow() > 0)
+        records_due[m.lease().job_id()] += m.lease().records_follow();
+    };
     auto merge_from_scheduler = [&](const v1::CacheBatch& batch) {
+      if (auto due = records_due.find(batch.job_id()); due != records_due.end() && due->second > 0) --due->second;
       const std::string& bytes = batch.records();
       auto records = deserialize_batch({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()});
       if (!records) {
@@ -377,6 +386,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         later.pop_front();
       } else {
         message = session.next(stop, true);
+        if (message) note_lease(*message);
       }
       if (!message) break;
       if (message->has_records()) {
@@ -412,10 +422,16 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       Expected<TileOutput> output = TileOutput{};
       if (lease.has_job() && !renderer.has_job(lease.job_id()))
         if (auto added = prepare(lease.job()); !added) output = unexpected(added.error());
-      // Records, cancels and flushes that came while a lease was on its way or rendered.
+      // Records, cancels and flushes that came while a lease was on its way or rendered;
+      // first waiting for the job's batches that a lease said follow it (records_due).
       bool flush_requested = false;
       auto drain = [&] {
-        while (auto early = session.next(stop, false)) {
+        const auto due = [&] {
+          auto it = records_due.find(lease.job_id());
+          return it != records_due.end() && it->second > 0;
+        };
+        while (auto early = session.next(stop, due())) {
+          note_lease(*early);
           if (early->has_records()) merge_from_scheduler(early->records());
           else if (early->has_cancel()) cancelled.insert(early->cancel().lease_id());
           else if (early->has_flush()) flush_requested = true;

@@ -207,9 +207,15 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   l->set_lease_id(lease.id);
   l->set_job_id(job.id);
   // A job introduced by this lease: its records follow the lease (the worker has the job
-  // by then, and merges them before it renders).
+  // by then), and the lease says how many, so that the worker waits for them all before
+  // it renders instead of merging only those that happen to have arrived.
   Outgoing introduction;
-  if (worker.jobs_seen.insert(job.id).second) introduce_locked(worker, job, *l->mutable_job(), introduction);
+  if (worker.jobs_seen.insert(job.id).second) {
+    introduce_locked(worker, job, *l->mutable_job(), introduction);
+    // Only this worker's batches are records (the others get peer lists).
+    l->set_records_follow(std::uint32_t(std::count_if(introduction.begin(), introduction.end(),
+                                                      [](const auto& o) { return o.second.has_records(); })));
+  }
   l->set_frame_index(std::uint32_t(f));
   l->set_tile_index(std::uint32_t(t));
   const PixelRect& r = frame.plan.tiles[std::size_t(t)];

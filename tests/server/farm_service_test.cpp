@@ -730,6 +730,58 @@ TEST(FarmService, CacheSeedStartsTheJobsCache) {
   }
   EXPECT_EQ(received, records.size());
   EXPECT_TRUE(ordered);
+
+}
+
+// A worker is told of at most two unfinished jobs ahead of their leases (`prepare`); a
+// third job comes with its first lease, and its cache's batches follow that lease. The
+// lease says how many follow, so that the worker merges the whole cache before it renders.
+TEST(FarmService, ALeaseThatIntroducesAJobSaysHowManyCacheBatchesFollowIt) {
+  InProcessFarm farm(test_dir());
+  const std::string scene = farm.upload(kSmallScene);
+  std::vector<IrradianceRecord> records(40'000);  // two batches of at most 32,768
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    records[k].position = Vec3f(float(k) * 1e-4f, 0, 0);
+    records[k].normal = Vec3f(0, 0, 1);
+    records[k].radius = 0.5f;
+  }
+  CacheFileHeader header;
+  header.description = "test";
+  auto file = cache_file_bytes(header, records);
+  ASSERT_TRUE(file) << file.error().message;
+  const std::string seed_sha = farm.upload(std::string(file->begin(), file->end()));
+  FakeWorker other(farm, "other"), w(farm, "w");
+  std::string first, second, third;
+  ASSERT_TRUE(farm.submit(small_job(scene, 32, 1, 1), &first).ok());
+  ASSERT_TRUE(farm.submit(small_job(scene, 32, 1, 1), &second).ok());
+  v1::JobSpec seeded = small_job(scene, 32, 1, 1);
+  seeded.mutable_settings()->set_method(v1::METHOD_IC);
+  seeded.set_cache_mode(v1::CACHE_MODE_NONE);
+  seeded.mutable_cache_seed()->set_path("office.amb");
+  seeded.mutable_cache_seed()->set_sha256(seed_sha);
+  ASSERT_TRUE(farm.submit(seeded, &third).ok());
+  other.request(2);  // the first two jobs' tiles
+  auto a = other.lease(), b = other.lease();
+  ASSERT_TRUE(a && b);
+  ASSERT_EQ(a->job_id() + b->job_id(), first + second);
+  w.request(1);
+  auto lease = w.lease();
+  ASSERT_TRUE(lease);
+  EXPECT_EQ(lease->job_id(), third);
+  ASSERT_TRUE(lease->has_job());
+  std::uint32_t batches = 0;
+  std::size_t received = 0;
+  while (auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records(); }, std::chrono::milliseconds(1000))) {
+    ASSERT_EQ(m->records().job_id(), third);
+    ++batches;
+    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
+                                    m->records().records().size()});
+    ASSERT_TRUE(batch) << batch.error().message;
+    received += batch->size();
+  }
+  EXPECT_EQ(received, records.size());
+  EXPECT_EQ(batches, 2u);
+  EXPECT_EQ(lease->records_follow(), batches);
 }
 
 TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
