@@ -671,20 +671,31 @@ TEST(FarmService, CentralisedCacheSendsEachWorkerTheRecordsItHasNotSeen) {
 // -af: a cache file uploaded beside the bundle starts the job's cache; a worker gets its
 // records before its first lease (in batches a message can hold), even in mode none. A
 // file not uploaded, one that does not parse, or one for a path job is refused.
-TEST(FarmService, CacheSeedStartsTheJobsCache) {
-  InProcessFarm farm(test_dir());
-  const std::string scene = farm.upload(kSmallScene);
-  std::vector<IrradianceRecord> records(70'000);
+/// `count` records 0.1 mm apart along x (ordered, so that their order can be checked).
+std::vector<IrradianceRecord> records_along_x(std::size_t count) {
+  std::vector<IrradianceRecord> records(count);
   for (std::size_t k = 0; k < records.size(); ++k) {
     records[k].position = Vec3f(float(k) * 1e-4f, 0, 0);
     records[k].normal = Vec3f(0, 0, 1);
     records[k].radius = 0.5f;
   }
+  return records;
+}
+
+/// `records` as a cache file (-af) uploaded as a blob; its hash.
+std::string upload_cache_file(InProcessFarm& farm, const std::vector<IrradianceRecord>& records) {
   CacheFileHeader header;
   header.description = "test";
   auto file = cache_file_bytes(header, records);
-  ASSERT_TRUE(file) << file.error().message;
-  const std::string seed_sha = farm.upload(std::string(file->begin(), file->end()));
+  EXPECT_TRUE(file) << file.error().message;
+  return file ? farm.upload(std::string(file->begin(), file->end())) : std::string();
+}
+
+TEST(FarmService, CacheSeedStartsTheJobsCache) {
+  InProcessFarm farm(test_dir());
+  const std::string scene = farm.upload(kSmallScene);
+  const std::vector<IrradianceRecord> records = records_along_x(70'000);
+  const std::string seed_sha = upload_cache_file(farm, records);
   v1::JobSpec spec = small_job(scene, 32, 1, 4);
   spec.mutable_settings()->set_method(v1::METHOD_IC);
   spec.set_cache_mode(v1::CACHE_MODE_NONE);
@@ -739,17 +750,8 @@ TEST(FarmService, CacheSeedStartsTheJobsCache) {
 TEST(FarmService, ALeaseThatIntroducesAJobSaysHowManyCacheBatchesFollowIt) {
   InProcessFarm farm(test_dir());
   const std::string scene = farm.upload(kSmallScene);
-  std::vector<IrradianceRecord> records(40'000);  // two batches of at most 32,768
-  for (std::size_t k = 0; k < records.size(); ++k) {
-    records[k].position = Vec3f(float(k) * 1e-4f, 0, 0);
-    records[k].normal = Vec3f(0, 0, 1);
-    records[k].radius = 0.5f;
-  }
-  CacheFileHeader header;
-  header.description = "test";
-  auto file = cache_file_bytes(header, records);
-  ASSERT_TRUE(file) << file.error().message;
-  const std::string seed_sha = farm.upload(std::string(file->begin(), file->end()));
+  const std::vector<IrradianceRecord> records = records_along_x(40'000);  // two batches of at most 32,768
+  const std::string seed_sha = upload_cache_file(farm, records);
   FakeWorker other(farm, "other"), w(farm, "w");
   std::string first, second, third;
   ASSERT_TRUE(farm.submit(small_job(scene, 32, 1, 1), &first).ok());
