@@ -401,6 +401,12 @@ def rpict_runner(args, scene: IcScene, options: list[str], octree: Path, env: di
     return run
 
 
+def extra_tag(extra: list[str]) -> str:
+    """A file-name part for --rod-ic-options (empty without), so that runs with other
+    options do not overwrite each other's images."""
+    return "_x" + hashlib.sha256(shlex.join(extra).encode()).hexdigest()[:8] if extra else ""
+
+
 def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: dict,
                   runs: int) -> list[Config]:
     configs = []
@@ -414,7 +420,7 @@ def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: 
             configs.append(Config("rod-ic", " ".join([label, "-pj 0", *extra]), args.ic_spp,
                                   rod_runner(args, scene, "ic", args.ic_spp,
                                              options + ["-pj", "0", *extra],
-                                             f"ic_{tag}_spp{args.ic_spp}"), runs))
+                                             f"ic_{tag}_spp{args.ic_spp}{extra_tag(extra)}"), runs))
         if octree is not None and "rpict" in args.methods:
             configs.append(Config("rpict", label + " -ps 1 -pj 0", None,
                                   rpict_runner(args, scene, options, octree, env,
@@ -608,7 +614,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
     p.add_argument("--rod-ic-options", default="",
                    help="more options for the rod-ic points only, e.g. "
-                        "\"--ic-guards behind,leak,gradient,near,occlusion\"")
+                        "\"--ic-guards behind,leak,gradient,near,occlusion\"; give such a run "
+                        "its own --csv (rows are kept per scene, method and size)")
     p.add_argument("--rpict-seed-lib", type=Path, default=DEFAULT_RPICT_SEED_LIB,
                    help="LD_PRELOAD library that seeds rpict's run r with Radiance's seed + r "
                         "(built with the benchmarks; default %(default)s)")

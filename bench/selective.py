@@ -267,7 +267,9 @@ class Bench:
              "records_created": made,
              "guidance_seconds": g.get("seconds", ""),
              "guidance_fraction": g.get("guidance_fraction", ""),
-             "settings": " ".join(self.ambient), "rod": self.rod_id, "commit": self.commit,
+             "settings": " ".join(self.ambient + ([self.args.mode_options] if kind != "fill" and
+                                                  self.args.mode_options else [])),
+             "rod": self.rod_id, "commit": self.commit,
              "machine": self.machine, "load1": f"{bench_env.load1():.2f}",
              "image": os.path.relpath(image, ROOT) if image else ""}
         t = g.get("tiles", {})
@@ -858,7 +860,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="--tiles N:--tiling of the mode runs and the walk (default 256:kd)")
     p.add_argument("--mode-options", default="",
                    help="more rod render options for the mode runs and the walk (not the warm "
-                        "cache or the reference), e.g. '--selective-aa off'")
+                        "cache or the reference), e.g. '--selective-aa on'")
     p.add_argument("--flip-runs", type=int, default=1,
                    help="HDR-FLIP on the first N runs of each mode (default 1)")
     p.add_argument("--skip-tiles", action="store_true")

@@ -155,6 +155,10 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   if (o.method != "path" && o.method != "ic")
     return fail(ErrorCode::invalid_input, "--method: \"" + o.method + "\" is not available (available: path, ic)");
   job.ic = o.method == "ic";
+  if (job.guidance.selective_aa && (!job.ic || reach_rays(job.guidance) == 0)) {
+    logger()->warn("--selective-aa on: no effect (it needs --method ic and --importance task, saliency or combined)");
+    job.guidance.selective_aa = false;  // as rendered: the stats say so too
+  }
   auto guards = parse_guards(o.guards_text);
   if (!guards) return unexpected(guards.error());
   if (o.records_text != "hessian" && o.records_text != "ward")

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -109,7 +110,10 @@ class Session {
   }
 
   /// The next message, or nothing when the stream broke or `stop` was set.
-  std::optional<v1::SchedulerMessage> next(const std::atomic<bool>& stop, bool wait) {
+  /// The next message; with `wait`, waits for one until `stop`, a broken stream or `until`.
+  std::optional<v1::SchedulerMessage> next(const std::atomic<bool>& stop, bool wait,
+                                           std::chrono::steady_clock::time_point until =
+                                               std::chrono::steady_clock::time_point::max()) {
     std::unique_lock lock(m_mutex);
     for (;;) {
       if (!m_inbox.empty()) {
@@ -117,7 +121,7 @@ class Session {
         m_inbox.pop_front();
         return m;
       }
-      if (m_broken || stop || !wait) return std::nullopt;
+      if (m_broken || stop || !wait || std::chrono::steady_clock::now() >= until) return std::nullopt;
       m_ready.wait_for(lock, std::chrono::milliseconds(100));
     }
   }
@@ -423,14 +427,18 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       if (lease.has_job() && !renderer.has_job(lease.job_id()))
         if (auto added = prepare(lease.job()); !added) output = unexpected(added.error());
       // Records, cancels and flushes that came while a lease was on its way or rendered;
-      // first waiting for the job's batches that a lease said follow it (records_due).
+      // first waiting for the job's batches that a lease said follow it (records_due), up
+      // to the lease's deadline: past it the tile is rendered with what has come.
       bool flush_requested = false;
-      auto drain = [&] {
+      const auto wait_until = std::chrono::steady_clock::now() +
+                              std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                  std::chrono::duration<double>(std::clamp(lease.deadline_seconds(), 1.0, 3600.0)));
+      auto drain = [&](bool wait_for_records) {
         const auto due = [&] {
           auto it = records_due.find(lease.job_id());
-          return it != records_due.end() && it->second > 0;
+          return wait_for_records && it != records_due.end() && it->second > 0;
         };
-        while (auto early = session.next(stop, due())) {
+        while (auto early = session.next(stop, due(), wait_until)) {
           note_lease(*early);
           if (early->has_records()) merge_from_scheduler(early->records());
           else if (early->has_cancel()) cancelled.insert(early->cancel().lease_id());
@@ -443,8 +451,13 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
             later.push_back(std::move(*early));
           }
         }
+        if (due() && !stop && !session.broken()) {
+          logger()->warn("lease {}: {} cache batch(es) of job {} had not come by the lease's deadline; "
+                         "rendering without them", lease.lease_id(), records_due[lease.job_id()], lease.job_id());
+          records_due.erase(lease.job_id());
+        }
       };
-      drain();
+      drain(true);
       bool unknown = false;
       // A tile that ends without a result still answers a FlushRecords that came with it.
       auto flush_if_asked = [&] {
@@ -458,7 +471,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       }
       if (renderer.has_job(lease.job_id())) {
         output = renderer.render(lease);
-        drain();  // a FlushRecords sent while this tile rendered goes before its result
+        drain(false);  // a FlushRecords sent while this tile rendered goes before its result
       } else if (output && !lease.has_job()) {
         output = fail(ErrorCode::internal, "job " + lease.job_id() + " is unknown to this worker");
         unknown = true;

@@ -210,12 +210,8 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   // by then), and the lease says how many, so that the worker waits for them all before
   // it renders instead of merging only those that happen to have arrived.
   Outgoing introduction;
-  if (worker.jobs_seen.insert(job.id).second) {
-    introduce_locked(worker, job, *l->mutable_job(), introduction);
-    // Only this worker's batches are records (the others get peer lists).
-    l->set_records_follow(std::uint32_t(std::count_if(introduction.begin(), introduction.end(),
-                                                      [](const auto& o) { return o.second.has_records(); })));
-  }
+  if (worker.jobs_seen.insert(job.id).second)
+    l->set_records_follow(introduce_locked(worker, job, *l->mutable_job(), introduction));
   l->set_frame_index(std::uint32_t(f));
   l->set_tile_index(std::uint32_t(t));
   const PixelRect& r = frame.plan.tiles[std::size_t(t)];
@@ -270,7 +266,7 @@ void Scheduler::Impl::tell_to_flush_locked(Worker& worker, Outgoing& out) {
   out.emplace_back(worker.outbox, std::move(m));
 }
 
-void Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out) {
+std::uint32_t Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out) {
   j.set_job_id(job.id);
   *j.mutable_spec() = *job.spec;
   if (job.mode == v1::CACHE_MODE_DISTRIBUTED) {
@@ -278,7 +274,7 @@ void Scheduler::Impl::introduce_locked(Worker& worker, Job& job, v1::JobForWorke
     announce_peers_locked(job, worker.id, out);
   }
   // Also without sharing: a job's stored batches are then its -af records only.
-  send_batches_locked(worker, job, out);
+  return send_batches_locked(worker, job, out);
 }
 
 void Scheduler::Impl::prepare_locked(Worker& worker, Outgoing& out) {
@@ -313,7 +309,8 @@ void Scheduler::Impl::announce_peers_locked(const Job& job, const std::string& e
   }
 }
 
-void Scheduler::Impl::send_batches_locked(Worker& worker, Job& job, Outgoing& out) {
+std::uint32_t Scheduler::Impl::send_batches_locked(Worker& worker, Job& job, Outgoing& out) {
+  std::uint32_t sent = 0;
   std::size_t& cursor = job.cursor[worker.id];
   const bool own_too = job.forgot.erase(worker.id) > 0;
   for (; cursor < job.batches.size(); ++cursor) {
@@ -322,7 +319,9 @@ void Scheduler::Impl::send_batches_locked(Worker& worker, Job& job, Outgoing& ou
     m.mutable_records()->set_job_id(job.id);
     m.mutable_records()->set_records(*job.batches[cursor]);
     out.emplace_back(worker.outbox, std::move(m));
+    ++sent;
   }
+  return sent;
 }
 
 void Scheduler::Impl::release_locked(const Lease& lease) {

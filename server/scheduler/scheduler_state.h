@@ -208,7 +208,8 @@ struct Scheduler::Impl {
 
   /// What a worker new to a job gets: the job, its peers (distributed mode; the others
   /// hear of it), and every record the job has, so that it starts warm.
-  void introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out);
+  /// Returns how many cache batches it queued for the worker (after the introduction).
+  std::uint32_t introduce_locked(Worker& worker, Job& job, v1::JobForWorker& j, Outgoing& out);
 
   /// Sends the two oldest unended jobs to `worker` to load while it waits, unless it has
   /// them (the scene load then is not on a frame's critical path).
@@ -220,8 +221,8 @@ struct Scheduler::Impl {
   /// Tells the job's workers (but `except`) who their peers are now.
   void announce_peers_locked(const Job& job, const std::string& except, Outgoing& out);
 
-  /// Every batch of the job the worker has not been sent and did not send.
-  void send_batches_locked(Worker& worker, Job& job, Outgoing& out);
+  /// Every batch of the job the worker has not been sent and did not send; how many.
+  std::uint32_t send_batches_locked(Worker& worker, Job& job, Outgoing& out);
 
   /// Takes a lease back: its tile returns to the front of its frame's queue unless it is
   /// done or another lease of it still runs.

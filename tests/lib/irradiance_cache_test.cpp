@@ -261,8 +261,9 @@ TEST(IrradianceCache, AReachScaleLetsARecordServeFartherWithWardsWeightOfTheScal
   ASSERT_TRUE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v, 2));
   const double w0 = 1 / 0.15 - 5, w1 = 1 / 0.1 - 5;
   EXPECT_NEAR(v.g, (2 * w0 + 4 * w1) / (w0 + w1), 1e-4);
-  // A scale below 1 is taken as 1: never less than -aa's reach.
-  ASSERT_TRUE(cache.lookup({0.05f, 0, 0}, kUp, 0, {}, v, 0.5f));
+  // A scale below 1 is taken as 1: never less than -aa's reach (at x = 0.15 the error is
+  // 0.15; halved reaches would make it 0.3).
+  ASSERT_TRUE(cache.lookup({0.15f, 0, 0}, kUp, 0, {}, v, 0.5f));
   EXPECT_FLOAT_EQ(v.g, 2.0f);
 }
 

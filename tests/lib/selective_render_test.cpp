@@ -238,7 +238,8 @@ TEST(SelectiveRender, AdaptiveCountsTheRecordsOfBothPasses) {
 
 // RenderSettings::reach_rays: a pixel with all of reach_rays' rays looks up as without
 // it, bit for bit; pixels with fewer accept records farther and so make fewer of them,
-// the more so for ward records (the square root of the ray ratio, not its fourth root).
+// the more so for ward records (the square root of the ray ratio, not its fourth root),
+// up to a scale of 2.
 TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   Room r = room();
   const ImageSize size{32, 24};
@@ -268,17 +269,17 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   const Run full = run(RecordModel::hessian, 4, 0), full_reach = run(RecordModel::hessian, 4, 4);
   EXPECT_EQ(full.records, full_reach.records);
   EXPECT_EQ(std::memcmp(full.image.rgb.data(), full_reach.image.rgb.data(), full.image.rgb.size() * sizeof(float)), 0);
-  for (const RecordModel model : {RecordModel::hessian, RecordModel::ward}) {
-    const Run plain = run(model, 1, 0), farther = run(model, 1, 16);  // reach x2 (hessian), x4 (ward)
-    ASSERT_GT(plain.records, 20);
-    EXPECT_LT(farther.records, plain.records) << (model == RecordModel::ward ? "ward" : "hessian");
-    if (model == RecordModel::ward) {
-      const Run hessian = run(RecordModel::hessian, 1, 16);
-      const Run hessian_plain = run(RecordModel::hessian, 1, 0);
-      // The ward scale (4) saves a larger share of the records than the hessian one (2).
-      EXPECT_LT(double(farther.records) / plain.records, double(hessian.records) / hessian_plain.records);
-    }
-  }
+  // 4 rays to 1: a reach 4^(1/4) = 1.41 times farther with hessian records, 2 with ward.
+  const Run hessian_plain = run(RecordModel::hessian, 1, 0), hessian = run(RecordModel::hessian, 1, 4);
+  const Run ward_plain = run(RecordModel::ward, 1, 0), ward = run(RecordModel::ward, 1, 4);
+  ASSERT_GT(hessian_plain.records, 20);
+  EXPECT_LT(hessian.records, hessian_plain.records);
+  EXPECT_LT(ward.records, ward_plain.records);
+  // The ward scale saves a larger share of the records than the hessian one.
+  EXPECT_LT(double(ward.records) / ward_plain.records, double(hessian.records) / hessian_plain.records);
+  // The scale stops at 2: 256 rays to 1 (a hessian scale of 4) makes what 16 to 1 (2) makes.
+  EXPECT_EQ(run(RecordModel::hessian, 1, 256).records, run(RecordModel::hessian, 1, 16).records);
+  EXPECT_LT(run(RecordModel::hessian, 1, 16).records, hessian.records);
 }
 
 }  // namespace

@@ -668,9 +668,6 @@ TEST(FarmService, CentralisedCacheSendsEachWorkerTheRecordsItHasNotSeen) {
   EXPECT_EQ(a.status().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
-// -af: a cache file uploaded beside the bundle starts the job's cache; a worker gets its
-// records before its first lease (in batches a message can hold), even in mode none. A
-// file not uploaded, one that does not parse, or one for a path job is refused.
 /// `count` records 0.1 mm apart along x (ordered, so that their order can be checked).
 std::vector<IrradianceRecord> records_along_x(std::size_t count) {
   std::vector<IrradianceRecord> records(count);
@@ -691,6 +688,9 @@ std::string upload_cache_file(InProcessFarm& farm, const std::vector<IrradianceR
   return file ? farm.upload(std::string(file->begin(), file->end())) : std::string();
 }
 
+// -af: a cache file uploaded beside the bundle starts the job's cache; a worker gets its
+// records before its first lease (in batches a message can hold), even in mode none. A
+// file not uploaded, one that does not parse, or one for a path job is refused.
 TEST(FarmService, CacheSeedStartsTheJobsCache) {
   InProcessFarm farm(test_dir());
   const std::string scene = farm.upload(kSmallScene);
@@ -773,7 +773,9 @@ TEST(FarmService, ALeaseThatIntroducesAJobSaysHowManyCacheBatchesFollowIt) {
   ASSERT_TRUE(lease->has_job());
   std::uint32_t batches = 0;
   std::size_t received = 0;
-  while (auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records(); }, std::chrono::milliseconds(1000))) {
+  while (received < records.size()) {
+    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records(); });
+    ASSERT_TRUE(m) << received << " of " << records.size() << " records";
     ASSERT_EQ(m->records().job_id(), third);
     ++batches;
     auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),

@@ -94,7 +94,7 @@ class IrradianceCache {
   /// `blocked` is the leak guard's test ray (may be empty: then no leak test).
   /// `reach_scale` >= 1 lets records serve that many times farther than their reach (the
   /// distance term of the error divided by it): a selective render's less important
-  /// pixels (IcSettings::reach_rays).
+  /// pixels (RenderSettings::reach_rays).
   bool lookup(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
               Rgb& value, float reach_scale = 1) const;
 

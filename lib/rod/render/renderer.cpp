@@ -59,13 +59,20 @@ Rgb render_pixel(const View& view, ImageSize size, const RenderSettings& setting
   return count > 0 ? sum / float(count) : Rgb{};
 }
 
+/// The largest IcContext::reach_scale. Past 2 a record would serve four times the area its
+/// Hessian allows, and a lookup's grown boxes (kLoose x 2 of a cell, each side) would
+/// overlap most of their neighbours' (16 rays to 1 reach it with hessian records, 4 to 1
+/// with ward ones).
+constexpr double kMaxReachScale = 2;
+
 /// IcContext::reach_scale of `pixel` (RenderSettings::reach_rays).
 float reach_scale(const RenderSettings& settings, std::size_t pixel) {
   if (settings.reach_rays <= 0 || settings.rays_per_pixel.empty()) return 1;
   const int rays = settings.rays_per_pixel[pixel] + (settings.first_sample.empty() ? 0 : settings.first_sample[pixel]);
   if (rays <= 0 || rays >= settings.reach_rays) return 1;
   const double ratio = double(settings.reach_rays) / rays;
-  return float(settings.ic.records == RecordModel::ward ? std::sqrt(ratio) : std::sqrt(std::sqrt(ratio)));
+  const double scale = settings.ic.records == RecordModel::ward ? std::sqrt(ratio) : std::sqrt(std::sqrt(ratio));
+  return float(std::min(scale, kMaxReachScale));
 }
 
 /// The pixels of `r` into `image` (when given), with `cache` for ic.

@@ -54,7 +54,7 @@ struct RenderSettings {
   /// with ward ones: an interpolation error that grows like its pixel's noise,
   /// n^(-1/2), since the error of a hessian record grows with the square of the distance
   /// and a ward record's with the distance (Yee, Pattanaik & Greenberg 2001 scaled
-  /// Radiance's -aa per pixel by their saliency map). 0: every pixel uses -aa.
+  /// Radiance's -aa per pixel by their saliency map); at most 2. 0: every pixel uses -aa.
   int reach_rays = 0;
   /// The index of each pixel's first sample (same layout; empty: 0): a second pass that
   /// adds samples continues each pixel's random sequence where the first pass stopped.
