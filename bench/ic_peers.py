@@ -614,7 +614,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rod", type=Path, default=DEFAULT_ROD)
     p.add_argument("--rod-ic-options", default="",
                    help="more options for the rod-ic points only, e.g. "
-                        "\"--ic-guards behind,leak,gradient,near,occlusion\"; give such a run "
+                        "\"--ic-guards behind,leak,gradient,near\"; give such a run "
                         "its own --csv (rows are kept per scene, method and size)")
     p.add_argument("--rpict-seed-lib", type=Path, default=DEFAULT_RPICT_SEED_LIB,
                    help="LD_PRELOAD library that seeds rpict's run r with Radiance's seed + r "

@@ -130,7 +130,7 @@ void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
                "ic: the same image for any thread count (overture pass, tile-local records)");
   app.add_option("--ic-guards", o.guards_text,
                  "ic cache guards: all, none, or a list of behind,neighbour,gradient,leak,near,occlusion")
-      ->default_val("behind,leak,gradient,near");
+      ->default_val("behind,leak,gradient,near,occlusion");
   app.add_option("--ic-records", o.records_text,
                  "ic records: hessian (radius where the value's second-order change reaches -aa^2, "
                  "as Radiance 5) or ward (harmonic mean distance, Ward & Heckbert gradients)")

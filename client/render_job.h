@@ -24,7 +24,7 @@ struct RenderOptions {
   SelectiveOptions selective;
   std::vector<std::string> scenes, outputs;
   std::string method = "path", stats_file, exposure_text = "1", tonemap = "none", filter_name = "box";
-  std::string view_path, frames_text, guards_text = "behind,leak,gradient,near", records_text = "hessian";
+  std::string view_path, frames_text, guards_text = "behind,leak,gradient,near,occlusion", records_text = "hessian";
   int spp = 16, threads = 0;
   std::uint64_t seed = 0;
   std::uint32_t frame = 0;

@@ -40,7 +40,7 @@ _IC_DEFAULTS = dict(
     guard_gradient=True,
     guard_leak=True,
     guard_near=True,
-    guard_occlusion=False,
+    guard_occlusion=True,
     ward_records=False,       # hessian records
 )
 _GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=2)  # rod render --adaptive-first

@@ -269,7 +269,7 @@ class RenderSettingsTest(unittest.TestCase):
                              ("direct_jitter", 0), ("direct_sampling", 0.25), ("specular_threshold", 0.15)):
             self.assertAlmostEqual(getattr(ic, field), value, places=6, msg=field)
         self.assertEqual((ic.guard_behind, ic.guard_neighbour, ic.guard_gradient, ic.guard_leak, ic.guard_near,
-                          ic.guard_occlusion, ic.ward_records), (True, False, True, True, True, False, False))
+                          ic.guard_occlusion, ic.ward_records), (True, False, True, True, True, True, False))
         self.assertEqual(s.guidance.importance, st.IMPORTANCE_NONE)
 
     def test_names_and_nested_fields(self):
