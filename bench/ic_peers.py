@@ -397,7 +397,16 @@ def rpict_runner(args, scene: IcScene, options: list[str], octree: Path, env: di
             run_env = dict(env, LD_PRELOAD=str(args.rpict_seed_lib), RPICT_SEED=str(r))
             seed = f"radiance+{r}"
         wall, cpu = run_timed(cmd, scene.workdir, run_env, stdout_path=out)
+        if args.rpict_seed_lib is not None:
+            digest = hashlib.sha256(im.read_image(out).tobytes()).hexdigest()  # pixels, not header
+            if r == 0:
+                first_image[0] = digest
+            elif digest == first_image[0]:
+                # An rpict linked statically, or one that seeds another way, ignores the library.
+                print(f"  warning: rpict run {r} gave run 0's image: {args.rpict_seed_lib.name} "
+                      "did not change its seed", flush=True)
         return out, wall, cpu, seed, {}
+    first_image = [""]
     return run
 
 
