@@ -109,8 +109,8 @@ class Session {
     });
   }
 
-  /// The next message, or nothing when the stream broke or `stop` was set.
-  /// The next message; with `wait`, waits for one until `stop`, a broken stream or `until`.
+  /// The next message, or nothing; with `wait`, waits for one until `stop`, a broken
+  /// stream or `until`.
   std::optional<v1::SchedulerMessage> next(const std::atomic<bool>& stop, bool wait,
                                            std::chrono::steady_clock::time_point until =
                                                std::chrono::steady_clock::time_point::max()) {
