@@ -301,6 +301,26 @@ TEST(FarmSystem, EmbeddedFarmLoadsExtendsAndSavesAnAmbientFile) {
   EXPECT_FALSE(fs::exists(dir / "other.exr"));
 }
 
+// --selective-aa on reaches the workers: with it a farm's ic saliency frame reuses records
+// farther from the pixels that get fewer rays and so makes fewer, as rod render does.
+TEST(FarmSystem, EmbeddedFarmPassesSelectiveAaToItsWorkers) {
+  const fs::path dir = test_dir();
+  write_text(dir / "small.rad", kSmallScene);
+  const std::string args = "small.rad " + std::string(kSmallView) +
+                           " -x 48 -y 48 --method ic -ab 1 -ad 64 -as 16 --importance saliency --max-rpp 16"
+                           " --tiles 8 --workers 1 --worker-threads 1 -q";
+  std::uint64_t made[2] = {0, 0};
+  for (const int on : {0, 1}) {
+    const std::string name = on ? "on" : "off";
+    const CliRun farm = run_cli("farm " + args + " --selective-aa " + name + " -o " + name + ".exr --stats " + name +
+                                    ".json", dir);
+    ASSERT_EQ(farm.status, 0) << farm.err;
+    made[on] = stats_of(dir / (name + ".json"))["frames"][0]["records_made"].get<std::uint64_t>();
+  }
+  ASSERT_GT(made[0], 20u);
+  EXPECT_LT(made[1], made[0]);
+}
+
 TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {
   const fs::path dir = test_dir();
   write_text(dir / "small.rad", kSmallScene);
