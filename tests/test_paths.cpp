@@ -10,6 +10,7 @@
 #include <mutex>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace rod::test {
@@ -27,7 +28,8 @@ class TempDirs : public ::testing::Environment {
   }
   void TearDown() override {
     std::lock_guard lock(m_mutex);
-    const bool keep = std::getenv("ROD_KEEP_TEST_DIRS") != nullptr ||
+    const char* asked = std::getenv("ROD_KEEP_TEST_DIRS");
+    const bool keep = (asked && *asked && std::string_view(asked) != "0") ||
                       !::testing::UnitTest::GetInstance()->Passed();
     for (const auto& dir : m_dirs) {
       std::error_code ignored;  // a folder already gone, or one a child process still fills

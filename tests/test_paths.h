@@ -13,7 +13,7 @@ std::filesystem::path shared_scenes_dir();
 std::filesystem::path cli_path();
 /// A fresh, empty temporary folder for one test. Removed after the process's last test
 /// when all its tests passed; kept and named on stderr when one failed or when
-/// ROD_KEEP_TEST_DIRS is set.
+/// ROD_KEEP_TEST_DIRS is set to anything but "" or "0".
 std::filesystem::path temp_dir(const char* test_name);
 /// All that `shell_command` writes to stdout (popen, read to the end, pclose); empty when
 /// the shell cannot be started.
