@@ -41,6 +41,18 @@ std::string lower(std::string s) {
   return s;
 }
 
+/// True when a w x h image is over kMaxImageDimension per side or kMaxImagePixels in all.
+bool over_limits(long long width, long long height) {
+  return width > kMaxImageDimension || height > kMaxImageDimension ||
+         std::size_t(width) * std::size_t(height) > kMaxImagePixels;
+}
+
+/// The error for an image over the limits (over_limits), naming the file.
+tl::unexpected<Error> over_limits_error(const std::string& name, long long width, long long height) {
+  return fail(ErrorCode::limit_exceeded, fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all",
+                                                     name, width, height, kMaxImageDimension, kMaxImagePixels));
+}
+
 /// The OpenImageIO module (oiio_module.h), loaded at the first file that needs it: from
 /// $ROD_OIIO_MODULE, else where the build put it, else by name (LD_LIBRARY_PATH).
 Expected<const oiio_module::Ops*> oiio() {
@@ -98,10 +110,7 @@ Expected<Image> read_with_oiio(const fs::path& file) {
   bool too_large = false;
   std::string error;
   if (!(*ops)->read(name, kMaxImageDimension, kMaxImagePixels, raw, too_large, error)) {
-    if (too_large)
-      return fail(ErrorCode::limit_exceeded,
-                  fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all", name, raw.width,
-                              raw.height, kMaxImageDimension, kMaxImagePixels));
+    if (too_large) return over_limits_error(name, raw.width, raw.height);
     return fail(ErrorCode::invalid_input, fmt::format("{}: cannot read image: {}", name, error));
   }
   if (raw.width <= 0 || raw.height <= 0 || raw.channels <= 0) {
@@ -162,9 +171,7 @@ Expected<Image> read_exr(const fs::path& file) {
   const Imf::ChannelList& list = in.header().channels();
   if (w <= 0 || h <= 0 || list.begin() == list.end())
     return fail(ErrorCode::invalid_input, fmt::format("{}: empty image ({}x{})", name, w, h));
-  if (w > kMaxImageDimension || h > kMaxImageDimension || std::size_t(w) * std::size_t(h) > kMaxImagePixels)
-    return fail(ErrorCode::limit_exceeded, fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all",
-                                                       name, w, h, kMaxImageDimension, kMaxImagePixels));
+  if (over_limits(w, h)) return over_limits_error(name, w, h);
   std::vector<std::string> channels;
   if (list.findChannel("R") && list.findChannel("G") && list.findChannel("B")) channels = {"R", "G", "B"};
   else if (list.findChannel("Y")) channels = {"Y"};
@@ -463,13 +470,7 @@ Expected<void> write_image(const Image& image, const fs::path& file, const Write
                 fmt::format("{}: cannot write a {}x{} image with {} values", name, image.width,
                             image.height, image.rgb.size()));
   }
-  if (image.width > kMaxImageDimension || image.height > kMaxImageDimension ||
-      image.pixel_count() > kMaxImagePixels) {
-    return fail(ErrorCode::limit_exceeded,
-                fmt::format("{}: {}x{} pixels, over the limit of {} per side and {} in all",
-                            name, image.width, image.height, kMaxImageDimension,
-                            kMaxImagePixels));
-  }
+  if (over_limits(image.width, image.height)) return over_limits_error(name, image.width, image.height);
   return write_file_atomically(file, name, [&](const fs::path& temp) -> Expected<void> {
     try {
       switch (*format) {
