@@ -1,6 +1,8 @@
 #include "store/job_store.h"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -282,6 +284,9 @@ fs::path temporary_name(const fs::path& folder) {
 struct JobStore::Impl {
   fs::path dir, db_file, blob_dir;
   sqlite3* db = nullptr;
+  /// `rod.lock`, held with flock() while the store is open: one scheduler per store. The
+  /// kernel drops it with the process, so a scheduler killed with kill -9 leaves no lock.
+  int lock_fd = -1;
   /// Guards `db` and every statement (one connection; SQLite's locking is not relied on).
   std::mutex mutex;
   /// Makes "exists? then rename into place" one step for this process's blob writers.
@@ -302,6 +307,27 @@ struct JobStore::Impl {
       *s = Statement{};
     }
     sqlite3_close(db);  // the last connection checkpoints the WAL and removes it
+    if (lock_fd >= 0) ::close(lock_fd);
+  }
+
+  /// Takes `rod.lock`, or says which process holds it.
+  Expected<void> lock() {
+    const fs::path file = dir / "rod.lock";
+    lock_fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd < 0) return fail(ErrorCode::io, fmt::format("{}: cannot open: {}", file.string(), std::strerror(errno)));
+    if (::flock(lock_fd, LOCK_EX | LOCK_NB) != 0) {
+      if (errno != EWOULDBLOCK) return fail(ErrorCode::io, fmt::format("{}: cannot lock: {}", file.string(), std::strerror(errno)));
+      char pid[32] = {};
+      const ssize_t n = ::pread(lock_fd, pid, sizeof pid - 1, 0);
+      const std::string holder = n > 0 ? std::string(pid, std::size_t(n)) : std::string("?");
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: the store is in use by another scheduler (process {}); give another --store",
+                              dir.string(), holder.substr(0, holder.find('\n'))));
+    }
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(lock_fd, 0) != 0 || ::pwrite(lock_fd, pid.data(), pid.size(), 0) != ssize_t(pid.size()))
+      return fail(ErrorCode::io, fmt::format("{}: cannot write: {}", file.string(), std::strerror(errno)));
+    return {};
   }
 
   /// io: what failed, with SQLite's own message.
@@ -513,6 +539,7 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
     return fail(ErrorCode::io,
                 fmt::format("{}: cannot create: {}", impl->blob_dir.string(), ec.message()));
   }
+  if (auto locked = impl->lock(); !locked) return tl::unexpected(locked.error());
 
   // NOMUTEX: the connection is used under Impl::mutex only.
   const int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX;
@@ -523,6 +550,13 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
     return fail(ErrorCode::io, fmt::format("{}: cannot open: {}", impl->db_file.string(), why));
   }
   sqlite3_extended_result_codes(impl->db, 1);
+  // Only this process opens the file (rod.lock), so SQLite may keep its locks from the
+  // first transaction on rather than take and drop them with fcntl() in every one: the
+  // farm's dispatch rate rose by about 15 % (bench/README.md). In WAL mode that also means
+  // no -shm file. Set before the first read, as SQLite requires.
+  if (auto ok = impl->exec("PRAGMA locking_mode = EXCLUSIVE", "setting locking_mode"); !ok) {
+    return tl::unexpected(ok.error());
+  }
   if (auto ok = impl->exec(fmt::format("PRAGMA busy_timeout = {}", kBusyTimeoutMs).c_str(),
                            "setting busy_timeout");
       !ok) {

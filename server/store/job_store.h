@@ -4,8 +4,10 @@
 /// that was committed), beside a content-addressed blob directory (scene files, result
 /// images). Knows nothing of protobuf or gRPC: a job's spec is opaque bytes.
 ///
-/// Layout of `dir`: `rod.sqlite` (+ -wal, -shm) and `blobs/ab/abcdef...` (first two hex
-/// digits of the SHA-256 as a folder). A blob is written to a temporary file in `blobs/`
+/// Layout of `dir`: `rod.sqlite` (+ -wal), `rod.lock` and `blobs/ab/abcdef...` (first two
+/// hex digits of the SHA-256 as a folder). One process at a time opens a store: open()
+/// holds `rod.lock` (flock) and SQLite's locks until the store is closed, and refuses a
+/// store that another process holds, naming it. A blob is written to a temporary file in `blobs/`
 /// and renamed into place, so a blob that exists is complete.
 ///
 /// Thread-safe: every method may be called from any thread (one connection behind a
@@ -81,7 +83,8 @@ struct StoredTile {
 class JobStore {
  public:
   /// Opens (creating if needed) the store in `dir`. Errors: io (cannot create or open),
-  /// invalid_input (a file that is not a RoD store, or of a newer schema version).
+  /// invalid_input (a file that is not a RoD store, or of a newer schema version; a store
+  /// that another open JobStore holds, in this process or another).
   [[nodiscard]] static Expected<std::unique_ptr<JobStore>> open(const std::filesystem::path& dir);
   ~JobStore();
   JobStore(const JobStore&) = delete;

@@ -58,6 +58,14 @@ class Process {
     m_pid = 0;
   }
   std::string out() const { return slurp(m_out); }
+  pid_t pid() const { return m_pid; }
+  /// Waits for the process to end by itself: its exit status, or -1 if a signal ended it.
+  int wait() {
+    int status = 0;
+    if (m_pid <= 0 || ::waitpid(m_pid, &status, 0) != m_pid) return -1;
+    m_pid = 0;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
 
  private:
   pid_t m_pid = 0;
@@ -182,6 +190,22 @@ TEST(FarmSystem, SchedulerKilledAndRestartedResumesWithoutRenderingCommittedTile
   auto farm_image = read_image(dir / "results" / "frame_0000.exr");
   ASSERT_TRUE(farm_image);
   EXPECT_EQ(values_that_differ(*farm_image, local_render(dir)), 0u);
+}
+
+TEST(FarmSystem, ASecondSchedulerOnAStoreInUseIsRefusedWithExitStatus2) {
+  const fs::path dir = test_dir();
+  ServerProcess first(dir / "store", dir / "first", 0);
+  ASSERT_GT(first.port, 0);
+  Process second({ROD_SERVER_PATH, "--listen", "127.0.0.1:0", "--store", (dir / "store").string()}, dir / "second");
+  EXPECT_EQ(second.wait(), 2);
+  const std::string err = slurp(dir / "second.err");
+  EXPECT_NE(err.find("in use by another scheduler (process " + std::to_string(first.process->pid()) + ")"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  // The first is unharmed: it still answers.
+  const CliRun jobs = run_cli("jobs --server " + first.address(), dir);
+  EXPECT_EQ(jobs.status, 0) << jobs.err;
 }
 
 TEST(FarmSystem, EmbeddedFarmWritesWhatRodRenderWrites) {

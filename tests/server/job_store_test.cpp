@@ -1,8 +1,10 @@
 // The scheduler's SQLite store: what is committed comes back byte for byte after a reopen,
 // tiles keep their first result, ids are strict, and a file that is not a store of ours
-// (garbage, another program's database, a newer schema) is refused with an error.
+// (garbage, another program's database, a newer schema, a store open elsewhere) is
+// refused with an error.
 #include <gtest/gtest.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdint>
@@ -686,6 +688,27 @@ TEST(JobStore, OtherProgramsDatabaseIsInvalidInput) {
   ASSERT_FALSE(store);
   EXPECT_EQ(store.error().code, ErrorCode::invalid_input);
   EXPECT_NE(store.error().message.find("rod.sqlite"), std::string::npos) << store.error().message;
+}
+
+TEST(JobStore, AStoreOpenElsewhereIsRefusedUntilItIsClosed) {
+  const fs::path dir = fresh_dir();
+  auto first = open_store(dir);
+  ASSERT_NE(first, nullptr);
+  ASSERT_TRUE(first->create_job(bytes_of("spec"), 1));
+  auto second = JobStore::open(dir);
+  ASSERT_FALSE(second);
+  EXPECT_EQ(second.error().code, ErrorCode::invalid_input);
+  EXPECT_NE(second.error().message.find(dir.string()), std::string::npos) << second.error().message;
+  EXPECT_NE(second.error().message.find("(process " + std::to_string(::getpid()) + ")"), std::string::npos)
+      << second.error().message;
+  // The refused open changed nothing: the first still reads and writes.
+  ASSERT_TRUE(first->create_job(bytes_of("spec 2"), 2));
+  first.reset();
+  auto third = open_store(dir);
+  ASSERT_NE(third, nullptr);
+  auto jobs = third->jobs(10);
+  ASSERT_TRUE(jobs) << jobs.error().message;
+  EXPECT_EQ(jobs->size(), 2u);
 }
 
 TEST(JobStore, UnwritableFolderIsIoError) {
