@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -76,6 +77,8 @@ int run_render(const std::vector<std::string>& raw_args) {
   const auto t_load = Clock::now();
   LoadOptions load_options;
   load_options.allow_commands = o.allow_commands;
+  // Where xform's files and the patterns' function files are found, as Radiance does.
+  load_options.xform_search_path = search_path_from(std::getenv("RAYPATH"));
   std::vector<std::filesystem::path> files(o.scenes.begin(), o.scenes.end());
   auto description = load_scene_files(files, load_options);
   if (!description) return report(description.error());

@@ -49,8 +49,8 @@ bool below(const Vec3f& o, const Vec3f& n, const Vec3f& a, const Vec3f& b, const
 /// Splits triangle abc (`area` m^2) of light l in four at its edges' midpoints while the
 /// side of its area exceeds ds.sampling times its distance, at most kMaxSplits times, and
 /// adds a piece for each part left; parts wholly below an opaque surface are dropped.
-void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Light& l,
-                    const Rgb& radiance, const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
+void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+                    const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
                     int depth, const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
   // A part below a surface that transmits nothing would give no piece: not split further.
   if (!m.transmits && below(hit.position, m.n, a, b, c)) return;
@@ -61,10 +61,10 @@ void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
       area > ds.sampling * ds.sampling * length_squared(centre - hit.position)) {
     const Vec3f ab = (a + b) * 0.5f, bc = (b + c) * 0.5f, ca = (c + a) * 0.5f;
     const float quarter = area * 0.25f;
-    split_triangle(m, hit, wo, l, radiance, a, ab, ca, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ab, b, bc, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ca, bc, c, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, l, radiance, ab, bc, ca, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, scene, l, a, ab, ca, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, scene, l, ab, b, bc, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, scene, l, ca, bc, c, quarter, depth + 1, ds, s, out);
+    split_triangle(m, hit, wo, scene, l, ab, bc, ca, quarter, depth + 1, ds, s, out);
     return;
   }
   Vec3f target = centre;
@@ -83,14 +83,19 @@ void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
   const Vec3f wi = to / dist;
   const float cos_l = -dot(wi, l.normal);
   if (cos_l <= 0) return;
-  add_piece(m, hit, wo, wi, dist, area * cos_l / (dist * dist), radiance, out);
+  add_piece(m, hit, wo, wi, dist, area * cos_l / (dist * dist), scene.emission(l, target, wi, dist), out);
 }
 
 /// A cone of directions (a sphere seen from outside, or a distant source) in n x n
 /// cells of equal solid angle, one direction per cell.
 void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& axis,
-                float one_minus_cos_max, float distance, const Rgb& radiance,
+                float one_minus_cos_max, float distance, const Scene& scene, const Light& l,
                 const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
+  // The radiance along each direction: where it meets a sphere's near side, or the sky.
+  const auto radiance = [&](const Vec3f& wi) {
+    return std::isinf(distance) ? scene.emission(l, hit.position, wi, distance)
+                                : scene.emission(l, hit.position + wi * distance, wi, distance);
+  };
   const float cos_max = 1 - one_minus_cos_max;
   const float angle = 2 * std::acos(std::clamp(cos_max, -1.0f, 1.0f));
   int n = 1;
@@ -101,7 +106,7 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
     // One unjittered direction: the cone's axis, the source's centre, where rpict aims
     // (the middle of the single (u, v) cell below lies on the ring of half the solid
     // angle, 0.7 of the radius off the centre: the sun's shadows moved by 0.19 degrees).
-    add_piece(m, hit, wo, axis, distance, 2 * kPi * one_minus_cos_max, radiance, out);
+    add_piece(m, hit, wo, axis, distance, 2 * kPi * one_minus_cos_max, radiance(axis), out);
     return;
   }
   for (int i = 0; i < n; ++i) {
@@ -116,7 +121,7 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
       const float sin_t = std::sqrt(std::max(0.0f, omc * (2 - omc)));
       const float phi = 2 * kPi * v;
       const Vec3f wi = normalize(f.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t}));
-      add_piece(m, hit, wo, wi, distance, omega, radiance, out);
+      add_piece(m, hit, wo, wi, distance, omega, radiance(wi), out);
     }
   }
 }
@@ -157,7 +162,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         // of the corners. Tested once here, not at each of up to 64 pieces (on the
         // corridor, the hemisphere samples that hit the ceiling above its lights).
         if (below(hit.position, -l.normal, l.p0, l.p1, l.p2)) break;
-        split_triangle(m, hit, wo, l, lm.color, l.p0, l.p1, l.p2, l.area, 0, split, s, pieces);
+        split_triangle(m, hit, wo, scene, l, l.p0, l.p1, l.p2, l.area, 0, split, s, pieces);
         break;
       }
       case LightShape::sphere: {
@@ -168,14 +173,14 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         const float d = std::sqrt(d2);
         if (!is_direct_source(lm, d)) break;
         const float sin2 = r2 / d2;
-        split_cone(m, hit, wo, to_centre / d, sin2 / (1 + std::sqrt(1 - sin2)), d - l.radius, lm.color,
+        split_cone(m, hit, wo, to_centre / d, sin2 / (1 + std::sqrt(1 - sin2)), d - l.radius, scene, l,
                    split, s, pieces);
         break;
       }
       case LightShape::distant:
         if (!is_direct_source(lm, std::numeric_limits<float>::infinity())) break;
         split_cone(m, hit, wo, l.direction, l.one_minus_cos, std::numeric_limits<float>::infinity(),
-                   lm.color, split, s, pieces);
+                   scene, l, split, s, pieces);
         break;
     }
   }

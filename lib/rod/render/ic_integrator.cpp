@@ -75,7 +75,7 @@ class Tracer {
       if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
       const Material& lm = m_materials[l.material];
       if (hides_sources(kind) && is_direct_source(lm, std::numeric_limits<float>::infinity())) continue;
-      sum += lm.color;
+      sum += m_c.scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity());
     }
     return sum;
   }
@@ -109,8 +109,10 @@ class Tracer {
     return coef * scale * trace(r, kind, w, level, reflections + 1, medium, nullptr);
   }
 
-  Rgb shade(const Ray& ray, const SurfaceHit& hit, const Material& m, RayKind kind, float weight,
+  Rgb shade(const Ray& ray, const SurfaceHit& hit, const Material& base, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, float travelled) {
+    Material scratch;
+    const Material& m = m_c.scene.shade(base, hit.position, hit.normal, ray.dir, travelled, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     switch (m.kind) {

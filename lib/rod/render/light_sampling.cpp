@@ -15,7 +15,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
   const Light& l = scene.lights()[chosen];
   const float u1 = s.next(), u2 = s.next();
   out.light = std::uint32_t(chosen);
-  out.radiance = scene.materials()[l.material].color;
+  // The radiance towards `from` (with the light's patterns where they apply).
   switch (l.shape) {
     case LightShape::triangle: {
       const float su = std::sqrt(u1);
@@ -29,6 +29,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       const float cos_l = -dot(out.wi, l.normal);
       if (cos_l <= 0) return false;  // lights emit from their front side only
       out.pdf = l.select_probability * d2 / (l.area * cos_l);
+      out.radiance = scene.emission(l, p, out.wi, out.distance);
       return true;
     }
     case LightShape::sphere: {
@@ -53,6 +54,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       out.distance = std::max(0.0f, b - std::sqrt(disc));
       out.point = from + out.wi * out.distance;
       out.pdf = l.select_probability / (2 * kPi * one_minus_cos_max);
+      out.radiance = scene.emission(l, out.point, out.wi, out.distance);
       return true;
     }
     case LightShape::distant: {
@@ -64,6 +66,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       out.wi = normalize(f.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t}));
       out.distance = std::numeric_limits<float>::infinity();
       out.pdf = l.select_probability / (2 * kPi * l.one_minus_cos);
+      out.radiance = scene.emission(l, from, out.wi, out.distance);
       return true;
     }
   }

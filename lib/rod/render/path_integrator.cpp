@@ -1,6 +1,7 @@
 #include "rod/render/path_integrator.h"
 
 #include <cmath>
+#include <limits>
 
 #include "rod/render/bsdf.h"
 #include "rod/render/light_sampling.h"
@@ -67,7 +68,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         const Light& l = lights[li];
         if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
         const float w = specular ? 1.0f : power_heuristic(prev_pdf, scene.light_pdf(li, ray.org, ray.dir, ray.org));
-        radiance += beta * materials[l.material].color * w;
+        radiance += beta * scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity()) * w;
       }
       break;
     }
@@ -75,7 +76,8 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       const Rgb& t = materials[std::size_t(medium)].color;
       beta *= Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
     }
-    const Material& m = materials[hit.material];
+    Material scratch;
+    const Material& m = scene.shade(materials[hit.material], hit.position, hit.normal, ray.dir, hit.t, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     if (m.emits()) {

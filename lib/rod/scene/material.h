@@ -38,8 +38,10 @@ struct Material {
   /// True for materials made from an `illum` (secondary light source): the path tracer
   /// renders its alternate material, later integrators may sample it as a light.
   bool from_illum = false;
-  std::string name;
-  SourceLocation where;
+  /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
+  /// (Scene::shade); -1 for none.
+  std::int32_t patterns = -1;
+  std::uint32_t object = 0;  ///< index into SceneDescription::objects: its name and file:line
 
   bool emits() const { return kind == MaterialKind::light || kind == MaterialKind::glow; }
   bool is_delta() const {

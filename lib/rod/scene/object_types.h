@@ -37,6 +37,9 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 /// True for every class except surfaces: the object can be named as a modifier.
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
+/// True for the patterns whose values RoD computes (PatternSet): brightfunc, colorfunc.
+constexpr bool is_evaluated_pattern(std::string_view type) { return type == "brightfunc" || type == "colorfunc"; }
+
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".
 std::string_view to_string(ObjectClass cls);
 

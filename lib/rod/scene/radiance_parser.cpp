@@ -379,6 +379,9 @@ class Loader {
                                                    const std::string& command);
   Expected<std::string> read_file(const fs::path& path, const std::string& display);
   Expected<void> count_objects(std::uint64_t n, const std::string& context);
+  /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
+  /// search path: SceneDescription::function_files, files_read.
+  void find_function_files(SceneDescription& scene);
   std::string display_name(const fs::path& path) const;
 
   const LoadOptions& m_opt;
@@ -813,7 +816,7 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
     warning.clear();
     if ((info->cls == ObjectClass::pattern || info->cls == ObjectClass::texture ||
          info->cls == ObjectClass::mixture) &&
-        warned_types.insert(o.type).second)
+        !is_evaluated_pattern(o.type) && warned_types.insert(o.type).second)
       logger()->warn("{}: {}s are not implemented; ignored, the material it modifies is used",
                      describe(o), to_string(info->cls));
     if (is_modifier(info->cls)) modifiers[o.name] = std::int32_t(scene.objects.size());
@@ -821,8 +824,41 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
   }
   if (geometry_warnings > kMaxGeometryWarnings)
     logger()->warn("{} more warnings about degenerate surfaces", geometry_warnings - kMaxGeometryWarnings);
+  find_function_files(scene);
   scene.files_read = take_files_read();
   return scene;
+}
+
+void Loader::find_function_files(SceneDescription& scene) {
+  // getpath(): names starting with '/' or '.' as they are, others along the search path,
+  // from the working directory (where Radiance's programs run).
+  const auto find = [&](const std::string& name) -> std::optional<fs::path> {
+    std::error_code ec;
+    const fs::path named(name);
+    if (named.is_absolute() || name[0] == '.') {
+      if (fs::is_regular_file(m_working_dir / named, ec)) return (m_working_dir / named).lexically_normal();
+      return std::nullopt;
+    }
+    const std::vector<fs::path> dot{"."};
+    for (const fs::path& entry : m_opt.xform_search_path.empty() ? dot : m_opt.xform_search_path)
+      if (fs::is_regular_file(m_working_dir / entry / named, ec)) return (m_working_dir / entry / named).lexically_normal();
+    return std::nullopt;
+  };
+  const auto add = [&](const std::string& name) {
+    if (name.empty() || name == "." || scene.function_files.count(name)) return;
+    if (auto path = find(name)) {
+      scene.function_files.emplace(name, path->string());
+      m_files_read.push_back(path->string());
+    }
+  };
+  bool any = false;
+  for (const RadObject& o : scene.objects) {
+    if (!is_evaluated_pattern(o.type)) continue;
+    const std::size_t file_at = o.type == "colorfunc" ? 3 : 1;
+    if (o.strings.size() > file_at) add(o.strings[file_at]);
+    any = true;
+  }
+  if (any) add("rayinit.cal");
 }
 
 Expected<fs::path> absolute_working_dir(const LoadOptions& options) {

@@ -79,6 +79,8 @@ struct SceneBuilder {
   const BuildOptions& options;
   Scene& scene;
   std::unordered_map<std::int32_t, std::uint32_t> material_of_object;
+  std::unordered_map<std::int32_t, std::uint32_t> pattern_of_object;
+  std::map<std::vector<std::uint32_t>, std::int32_t> chain_of_patterns;
   std::unordered_map<std::string, std::vector<std::int32_t>> objects_by_name;
   std::set<std::string> warned_types;
 
@@ -101,12 +103,41 @@ struct SceneBuilder {
     return std::uint32_t(scene.m_materials.size() - 1);
   }
 
+  /// The patterns that modify material `o` (its modifier, that one's modifier, ...) and
+  /// that RoD evaluates, as a chain of scene.m_patterns; -1 when there are none. Other
+  /// patterns and textures in the chain are passed over (the loader warned).
+  Expected<std::int32_t> pattern_chain(const RadObject& o, std::int32_t index) {
+    std::vector<std::uint32_t> chain;
+    int depth = 0;
+    for (std::int32_t at = o.modifier; at >= 0; at = desc.objects[std::size_t(at)].modifier) {
+      if (++depth > 64) return fail(ErrorCode::invalid_input, where_of(o) + ": modifier chain too long");
+      const RadObject& p = desc.objects[std::size_t(at)];
+      if (!is_evaluated_pattern(p.type)) continue;
+      auto known = pattern_of_object.find(at);
+      if (known == pattern_of_object.end()) {
+        auto added = scene.m_patterns.add(desc, at);
+        if (!added) return unexpected(added.error());
+        known = pattern_of_object.emplace(at, *added).first;
+      }
+      chain.push_back(known->second);
+    }
+    (void)index;
+    if (chain.empty()) return -1;
+    auto same = chain_of_patterns.find(chain);
+    if (same != chain_of_patterns.end()) return same->second;
+    const std::int32_t id = scene.m_patterns.add_chain(chain);
+    chain_of_patterns.emplace(std::move(chain), id);
+    return id;
+  }
+
   Expected<Material> convert_material(std::int32_t index, int depth) {
     const RadObject& o = desc.objects[std::size_t(index)];
     const auto& r = o.reals;
     Material m;
-    m.name = o.name;
-    m.where = o.where;
+    m.object = std::uint32_t(index);
+    auto chain = pattern_chain(o, index);
+    if (!chain) return unexpected(chain.error());
+    m.patterns = *chain;
     auto need = [&](std::size_t count) -> Expected<void> {
       if (r.size() != count)
         return unexpected(object_error(o, ErrorCode::invalid_input,
@@ -176,8 +207,7 @@ struct SceneBuilder {
         if (!resolved) return unexpected(resolved.error());
         Material alt_m = scene.m_materials[*resolved];
         alt_m.from_illum = true;
-        alt_m.name = o.name;
-        alt_m.where = o.where;
+        alt_m.object = std::uint32_t(index);
         return alt_m;
       }
       m.kind = MaterialKind::invisible;
@@ -453,8 +483,9 @@ struct SceneBuilder {
 Expected<std::unique_ptr<Scene>> Scene::build(const SceneDescription& description,
                                               const BuildOptions& options) {
   std::unique_ptr<Scene> scene(new Scene());
-  SceneBuilder builder{description, options, *scene, {}, {}, {}};
+  SceneBuilder builder{description, options, *scene, {}, {}, {}, {}, {}};
   if (auto ok = builder.run(); !ok) return unexpected(ok.error());
+  if (auto ok = scene->m_patterns.link(); !ok) return unexpected(ok.error());
   return scene;
 }
 
@@ -501,6 +532,15 @@ void Scene::intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hi
 }
 
 const EmbreeScene& Scene::accel() const { return *m_impl->embree; }
+
+Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const {
+  const Material& m = m_materials[l.material];
+  if (m.patterns < 0) return m.color;
+  Vec3f n = -dir;  // a distant source faces the ray
+  if (l.shape == LightShape::triangle) n = l.normal;
+  else if (l.shape == LightShape::sphere) n = normalize(p - l.p0);
+  return m.color * m_patterns.tint(m.patterns, p, n, dir, t);
+}
 
 bool Scene::occluded(const Ray& ray) const {
   return m_impl->embree->occluded(ray.org, ray.dir, ray.tnear, ray.tfar);

@@ -10,6 +10,7 @@
 #include "rod/core/expected.h"
 #include "rod/math/vec.h"
 #include "rod/scene/material.h"
+#include "rod/scene/pattern.h"
 #include "rod/scene/scene_description.h"
 
 namespace rod {
@@ -91,6 +92,21 @@ class Scene {
   bool occluded(const Ray& ray) const;
 
   std::span<const Material> materials() const { return m_materials; }
+  /// Material `m` as it is at a point: `color` times its patterns' values there, for a
+  /// ray with unit direction `dir` (towards the point) that travelled `t`; `n` is the
+  /// surface's front normal. Returns `m` itself when it has no patterns, else `scratch`
+  /// filled in.
+  const Material& shade(const Material& m, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t,
+                        Material& scratch) const {
+    if (m.patterns < 0) return m;
+    scratch = m;
+    scratch.color = m.color * m_patterns.tint(m.patterns, p, n, dir, t);
+    return scratch;
+  }
+  /// The radiance that light `l` sends along unit direction `dir` from its point `p`
+  /// (where a ray from the receiver meets it after `t`; a distant source: p = the
+  /// receiver): its colour times its patterns' values.
+  Rgb emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const;
   std::span<const Light> lights() const { return m_lights; }
   /// Cumulative select_probability over lights(), last entry 1: for choosing a light.
   std::span<const float> light_cdf() const { return m_light_cdf; }
@@ -126,6 +142,7 @@ class Scene {
   Vec3f m_bounds_min, m_bounds_max;
   float m_scale = 1;
   bool m_straight_transmitters = false;
+  PatternSet m_patterns;
   friend struct SceneBuilder;
 };
 

@@ -2,6 +2,7 @@
 /// What the scene loaders produce: Radiance's objects in the order oconv would store
 /// them, every inline command already expanded, every modifier reference resolved.
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,9 @@ struct SceneDescription {
   std::vector<RadObject> objects;
   /// The files read, with their SHA-256 left to later issues; for stats and caching.
   std::vector<std::string> files_read;
+  /// Function files (.cal) that patterns name, as written, and where the search path
+  /// found each (also in files_read); "rayinit.cal" too when the search path has it.
+  std::map<std::string, std::string> function_files;
 };
 
 }  // namespace rod

@@ -53,4 +53,19 @@ Expected<SceneDescription> load_scene_files(std::span<const std::filesystem::pat
   return all;
 }
 
+std::vector<std::filesystem::path> search_path_from(const char* raypath) {
+  if (raypath == nullptr || *raypath == '\0') return {".", "/usr/local/lib/ray"};
+  std::vector<std::filesystem::path> out;
+  std::string_view rest(raypath);
+  while (!rest.empty()) {
+    const auto colon = rest.find(':');
+    const std::string_view entry = rest.substr(0, colon);
+    if (!entry.empty()) out.emplace_back(entry);
+    if (colon == std::string_view::npos) break;
+    rest.remove_prefix(colon + 1);
+  }
+  if (out.empty()) out.emplace_back(".");
+  return out;
+}
+
 }  // namespace rod

@@ -4,6 +4,8 @@
 /// scene text, in the order given.
 #include <filesystem>
 #include <span>
+#include <string_view>
+#include <vector>
 
 #include "rod/core/expected.h"
 #include "rod/scene/radiance_parser.h"
@@ -15,5 +17,9 @@ namespace rod {
 /// modifiers of earlier ones); each OBJ file stands alone.
 [[nodiscard]] Expected<SceneDescription> load_scene_files(
     std::span<const std::filesystem::path> files, const LoadOptions& options);
+
+/// Radiance's search path from `raypath` (RAYPATH's value: colon-separated folders;
+/// nullptr or empty: Radiance's default, "." and /usr/local/lib/ray).
+std::vector<std::filesystem::path> search_path_from(const char* raypath);
 
 }  // namespace rod

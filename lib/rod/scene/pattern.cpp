@@ -1,0 +1,199 @@
+#include "rod/scene/pattern.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iterator>
+
+#include <fmt/format.h>
+
+#include "rod/scene/object_types.h"
+#include "rod/scene/xform_command.h"
+
+namespace rod {
+
+const char* const kCalPrelude = R"cal(
+{ RoD's stand-in for rayinit.cal: the names the reference manual lists for function files }
+AC = arg(0);
+A1 = arg(1); A2 = arg(2); A3 = arg(3); A4 = arg(4); A5 = arg(5);
+A6 = arg(6); A7 = arg(7); A8 = arg(8); A9 = arg(9); A10 = arg(10);
+PI : 3.14159265358979323846;
+DEGREE : PI/180;
+FTINY : 1e-7;
+bound(lo, x, hi) : if(lo - x, lo, if(x - hi, hi, x));
+Acos(x) : acos(bound(-1, x, 1));
+Asin(x) : asin(bound(-1, x, 1));
+Atan2(y, x) : if(x*x + y*y, atan2(y, x), 0);
+Exp(x) : if(-x - 100, 0, exp(x));
+Sqrt(x) : if(x, sqrt(x), 0);
+and(a, b) : if(a, b, a);
+or(a, b) : if(a, a, b);
+not(a) : if(a, -1, 1);
+xor(a, b) : if(a, not(b), b);
+abs(x) : if(x, x, -x);
+sgn(x) : if(x, 1, if(-x, -1, 0));
+sq(x) : x*x;
+inside(lo, x, hi) : and(x - lo, hi - x);
+frac(x) : x - floor(x);
+mod(n, d) : n - floor(n/d)*d;
+tri(n, d) : abs(d - mod(n - d, 2*d));
+linterp(t, a, b) : (1 - t)*a + t*b;
+noop(v) : v;
+clip(v) : bound(0, v, 1);
+noneg(v) : max(v, 0);
+D(i) = select(i, Dx, Dy, Dz);
+N(i) = select(i, Nx, Ny, Nz);
+P(i) = select(i, Px, Py, Pz);
+dot(u, v) : u(1)*v(1) + u(2)*v(2) + u(3)*v(3);
+)cal";
+
+namespace {
+
+/// The inverse of a transform that xf() builds (rotations, uniform scale, mirrors and
+/// translations): its linear part is s R, so the inverse's is R^T / s = L^T / s^2.
+Transform inverse_similarity(const Transform& t) {
+  const double s = t.scale_factor();
+  Transform inv;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) inv.m[std::size_t(r)][std::size_t(c)] = t.m[std::size_t(c)][std::size_t(r)] / (s * s);
+  for (int r = 0; r < 3; ++r) {
+    double v = 0;
+    for (int c = 0; c < 3; ++c) v -= inv.m[std::size_t(r)][std::size_t(c)] * t.m[std::size_t(c)][3];
+    inv.m[std::size_t(r)][3] = v;
+  }
+  return inv;
+}
+
+Vec3d unit(const Vec3d& v) {
+  const double len = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+  return len > 0 ? Vec3d{v.x / len, v.y / len, v.z / len} : v;
+}
+
+std::string where_of(const RadObject& o) { return fmt::format("{}: {} \"{}\"", to_string(o.where), o.type, o.name); }
+
+}  // namespace
+
+Expected<void> PatternSet::load_file(const std::string& name, const std::filesystem::path& path) {
+  if (std::find(m_loaded.begin(), m_loaded.end(), path.string()) != m_loaded.end()) return {};
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read function file", path.string()));
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in.good() && !in.eof()) return fail(ErrorCode::io, fmt::format("{}: cannot read function file", path.string()));
+  // rayinit.cal is global; every other file has a context of its own.
+  if (auto ok = m_program.load(text, name, name == "rayinit.cal" ? "" : CalProgram::context_of(name)); !ok)
+    return ok;
+  m_loaded.push_back(path.string());
+  return {};
+}
+
+Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32_t index) {
+  const RadObject& o = desc.objects[std::size_t(index)];
+  if (!m_prelude_loaded) {
+    // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
+    // search path has none.
+    m_prelude_loaded = true;
+    if (auto it = desc.function_files.find("rayinit.cal"); it != desc.function_files.end()) {
+      if (auto ok = load_file("rayinit.cal", it->second); !ok) return unexpected(ok.error());
+    } else if (auto ok = m_program.load(kCalPrelude, "(RoD's rayinit.cal)"); !ok) {
+      return unexpected(ok.error());
+    }
+  }
+  Pattern p;
+  p.object = std::uint32_t(index);
+  std::size_t functions = 0;
+  if (o.type == "brightfunc") {
+    p.kind = PatternKind::brightfunc;
+    functions = 1;
+  } else if (o.type == "colorfunc") {
+    p.kind = PatternKind::colorfunc;
+    functions = 3;
+  } else {
+    return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
+  }
+  if (o.strings.size() < functions + 1)
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: {} string arguments, expected at least {} (function{}, then a file or '.')",
+                            where_of(o), o.strings.size(), functions + 1, functions > 1 ? "s" : ""));
+  const std::string& file = o.strings[functions];
+  const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
+  if (file != ".") {
+    auto found = desc.function_files.find(file);
+    if (found == desc.function_files.end())
+      return fail(ErrorCode::not_found, fmt::format("{}: function file \"{}\" not found on the search path (RAYPATH)",
+                                                    where_of(o), file));
+    if (auto ok = load_file(file, found->second); !ok) return unexpected(ok.error());
+  }
+  const std::span<const std::string> words(o.strings.data() + functions + 1, o.strings.size() - functions - 1);
+  XfTransform xf;
+  auto used = parse_xf(words, xf);
+  if (!used) return fail(ErrorCode::invalid_input, where_of(o) + ": " + used.error().message);
+  if (*used != words.size())
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: \"{}\" is not a transform (after the function file)", where_of(o), words[*used]));
+  p.from_world = inverse_similarity(xf.xfm);
+  p.scale = 1 / xf.xfm.scale_factor();
+  p.args = o.reals;
+  // Each function argument is an expression (a variable's name at its simplest): a
+  // definition of its own, so that it is parsed and linked with the files.
+  for (std::size_t k = 0; k < functions; ++k) {
+    const std::string name = fmt::format("rod`pattern{}.{}", m_patterns.size(), k);
+    if (auto ok = m_program.load(fmt::format("{}` = {};", name, o.strings[k]), to_string(o.where), context); !ok)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: function \"{}\": {}", where_of(o), o.strings[k], ok.error().message));
+    p.functions[k] = m_program.find(name);
+  }
+  if (functions == 1) p.functions[1] = p.functions[2] = p.functions[0];
+  m_patterns.push_back(std::move(p));
+  return std::uint32_t(m_patterns.size() - 1);
+}
+
+std::int32_t PatternSet::add_chain(std::vector<std::uint32_t> patterns) {
+  m_chains.push_back(std::move(patterns));
+  return std::int32_t(m_chains.size() - 1);
+}
+
+Expected<void> PatternSet::link() { return m_program.link(); }
+
+Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const {
+  Rgb out(1.0f);
+  if (chain < 0) return out;
+  for (const std::uint32_t k : m_chains[std::size_t(chain)]) {
+    const Pattern& pat = m_patterns[k];
+    CalRay r;
+    const Vec3d pp = pat.from_world.point(Vec3d{p.x, p.y, p.z});
+    const Vec3d dd = unit(pat.from_world.vector(Vec3d{dir.x, dir.y, dir.z}));
+    const Vec3d nn = unit(pat.from_world.vector(Vec3d{n.x, n.y, n.z}));
+    r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
+    r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
+    r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;
+    r.Rdot = -(dd.x * nn.x + dd.y * nn.y + dd.z * nn.z);
+    // A distant source is met at Radiance's FHUGE.
+    r.T = (std::isfinite(t) ? double(t) : 1e10) * pat.scale;
+    r.Ts = r.T;
+    r.S = pat.scale;
+    const Vec3d o = pat.from_world.point(Vec3d{0, 0, 0});
+    r.origin[0] = o.x, r.origin[1] = o.y, r.origin[2] = o.z;
+    const Vec3d axes[3] = {unit(pat.from_world.vector(Vec3d{1, 0, 0})), unit(pat.from_world.vector(Vec3d{0, 1, 0})),
+                           unit(pat.from_world.vector(Vec3d{0, 0, 1}))};
+    for (int a = 0; a < 3; ++a) {
+      r.axes[a][0] = axes[a].x;
+      r.axes[a][1] = axes[a].y;
+      r.axes[a][2] = axes[a].z;
+    }
+    r.args = pat.args;
+    // A division by zero or a domain error skips the pattern, as Radiance's "compute
+    // error" does.
+    float v[3];
+    bool bad = false;
+    for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
+      bool failed = false;
+      v[c] = float(m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed));
+      bad = bad || failed || !std::isfinite(v[c]);
+    }
+    if (bad) continue;
+    out *= pat.kind == PatternKind::brightfunc ? Rgb(v[0]) : Rgb(v[0], v[1], v[2]);
+  }
+  return out;
+}
+
+}  // namespace rod

@@ -1,0 +1,66 @@
+#pragma once
+/// Patterns: Radiance's `brightfunc` and `colorfunc` (reference manual, "Patterns"), which
+/// multiply the colour of the material they modify, point by point, by values that
+/// function files compute from the ray (CalProgram). A material modified by a chain of
+/// patterns is multiplied by each in turn; so is the radiance of a light or glow, which
+/// is how gensky's sky (`brightfunc skyfunc` with skybright.cal) gets its brightness.
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "rod/core/expected.h"
+#include "rod/math/transform.h"
+#include "rod/math/vec.h"
+#include "rod/scene/cal_program.h"
+#include "rod/scene/scene_description.h"
+
+namespace rod {
+
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc };
+
+struct Pattern {
+  PatternKind kind = PatternKind::brightfunc;
+  std::array<std::int32_t, 3> functions{-1, -1, -1};  ///< brightfunc: [0]; colorfunc: r, g, b
+  /// World to the pattern's frame (the inverse of its transform words), and back for
+  /// directions.
+  Transform from_world;
+  double scale = 1;          ///< S: the inverse transform's scale (-s 2 gives 0.5)
+  std::vector<double> args;  ///< its real arguments: arg(1)...
+  std::uint32_t object = 0;  ///< index into SceneDescription::objects
+};
+
+class PatternSet {
+ public:
+  /// Compiles the pattern object `index` of `desc` (a brightfunc or colorfunc), loading its
+  /// function file from `files` (SceneDescription::function_files) once per file.
+  /// Returns the pattern's index. Errors: invalid_input with the object's file:line.
+  [[nodiscard]] Expected<std::uint32_t> add(const SceneDescription& desc, std::int32_t index);
+  /// A chain: the patterns that modify one material, outermost first. Returns its index.
+  std::int32_t add_chain(std::vector<std::uint32_t> patterns);
+  /// Links the function files (call once after the last add()). Errors: a name used
+  /// and not defined, with its file:line.
+  [[nodiscard]] Expected<void> link();
+
+  bool empty() const { return m_patterns.empty(); }
+  /// The factor that chain `chain` multiplies a colour by at world point `p` with unit
+  /// normal `n` (the surface's front side), for a ray with unit direction `dir` (towards
+  /// the point) that travelled `t`. A value that is not finite counts as 0.
+  Rgb tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const;
+
+ private:
+  Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
+  CalProgram m_program;
+  bool m_prelude_loaded = false;
+  std::vector<std::string> m_loaded;  ///< function files already in m_program
+  std::vector<Pattern> m_patterns;
+  std::vector<std::vector<std::uint32_t>> m_chains;
+};
+
+/// The definitions Radiance's rayinit.cal gives every function file that RoD's patterns
+/// need when no rayinit.cal is on the search path (A1..A10, PI, DEGREE, and(), abs(),
+/// mod(), ...). Written from the reference manual's list, not copied.
+extern const char* const kCalPrelude;
+
+}  // namespace rod

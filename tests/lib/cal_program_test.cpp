@@ -1,0 +1,157 @@
+// Radiance's function-file language: values against the same arithmetic written in C++,
+// the noise functions against values of Radiance's own noise3.c (Radiance 6, computed by
+// its C functions), and malformed files refused with file:line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "rod/scene/cal_program.h"
+#include "rod/scene/pattern.h"
+
+namespace rod {
+namespace {
+
+/// Loads `text` (after RoD's rayinit stand-in), links, and evaluates variable `name`.
+double value_of(const std::string& text, const std::string& name, const CalRay& ray = {}) {
+  CalProgram p;
+  EXPECT_TRUE(p.load(kCalPrelude, "prelude"));
+  auto loaded = p.load(text, "test.cal");
+  EXPECT_TRUE(loaded) << loaded.error().message;
+  auto linked = p.link();
+  EXPECT_TRUE(linked) << linked.error().message;
+  const std::int32_t id = p.find(name);
+  EXPECT_GE(id, 0) << name;
+  return id < 0 ? std::nan("") : p.eval(id, ray);
+}
+
+std::string error_of(const std::string& text) {
+  CalProgram p;
+  auto loaded = p.load(text, "bad.cal");
+  if (!loaded) return loaded.error().message;
+  auto linked = p.link();
+  return linked ? std::string() : linked.error().message;
+}
+
+TEST(CalProgram, OperatorsFollowCalcompsPrecedence) {
+  EXPECT_DOUBLE_EQ(value_of("x = 2 + 3 * 4 - 10 / 4;", "x"), 2 + 3 * 4 - 10.0 / 4);
+  EXPECT_DOUBLE_EQ(value_of("x = 2 ^ 3 ^ 2;", "x"), std::pow(2.0, 9.0));  // right-associative
+  EXPECT_DOUBLE_EQ(value_of("x = -2 ^ 2;", "x"), 4.0);                    // the sign binds tighter
+  EXPECT_DOUBLE_EQ(value_of("x = 2 ^ -2;", "x"), 0.25);
+  EXPECT_DOUBLE_EQ(value_of("x = 10 - 4 - 3;", "x"), 3.0);                // left-associative
+  EXPECT_DOUBLE_EQ(value_of("x = (1 + 2) * -(3 - 5) / 4;", "x"), 1.5);
+  EXPECT_DOUBLE_EQ(value_of("x = 1e-3 + .5 + 5. + 2.5E2;", "x"), 0.001 + 0.5 + 5 + 250);
+}
+
+TEST(CalProgram, DefinitionsFunctionsAndCommentsBehaveAsInRadiance) {
+  // Forward references, nested comments, a constant, recursion through the lazy if(), and
+  // the last statement without its ';'.
+  const std::string text =
+      "y = f(3) + k;  { a { nested } comment }\n"
+      "k : 0.5;\n"
+      "f(n) = if(n - 0.5, n * f(n - 1), 1);\n"
+      "z = y * 2";
+  EXPECT_DOUBLE_EQ(value_of(text, "y"), 6.5);
+  EXPECT_DOUBLE_EQ(value_of(text, "z"), 13.0);
+  // A later definition replaces an earlier one.
+  EXPECT_DOUBLE_EQ(value_of("a = 1; b = a * 3; a = 2;", "b"), 6.0);
+  // Functions passed by name (rayinit.cal's dot(D, N)), and select/min/max.
+  CalRay ray;
+  ray.D[0] = 0.6, ray.D[1] = 0, ray.D[2] = -0.8;
+  ray.N[0] = 0, ray.N[1] = 0, ray.N[2] = 1;
+  EXPECT_DOUBLE_EQ(value_of("x = dot(D, N);", "x", ray), -0.8);
+  EXPECT_DOUBLE_EQ(value_of("x = select(2, 10, 20, 30) + select(0, 7, 8);", "x"), 22.0);
+  EXPECT_DOUBLE_EQ(value_of("x = min(3, -1, 2) * max(1, 4, 2);", "x"), -4.0);
+  // if() evaluates only the branch it takes: the other's division by zero never happens.
+  EXPECT_DOUBLE_EQ(value_of("x = if(1, 5, 1/0) + if(-1, 1/0, 2) + if(0, 1, 3);", "x"), 10.0);
+}
+
+TEST(CalProgram, EachFileKeepsItsOwnNamesBesideTheGlobalOnes) {
+  CalProgram p;
+  ASSERT_TRUE(p.load("g = 100;", "rayinit.cal", ""));
+  ASSERT_TRUE(p.load("x = 1; v = x + g;", "a.cal", "a"));
+  ASSERT_TRUE(p.load("x = 2; v = x + g; w = v`a;", "b.cal", "b"));
+  ASSERT_TRUE(p.link());
+  const CalRay ray;
+  EXPECT_DOUBLE_EQ(p.eval(p.find("v`a"), ray), 101.0);
+  EXPECT_DOUBLE_EQ(p.eval(p.find("v`b"), ray), 102.0);
+  EXPECT_DOUBLE_EQ(p.eval(p.find("w`b"), ray), 101.0);
+}
+
+TEST(CalProgram, RayVariablesAndArgumentsReachTheFunctions) {
+  CalRay ray;
+  ray.P[0] = 1.5, ray.P[1] = -2, ray.P[2] = 0.25;
+  ray.T = 3;
+  const double args[] = {4, 5, 6};
+  ray.args = args;
+  EXPECT_DOUBLE_EQ(value_of("x = Px * Py + Pz * T;", "x", ray), 1.5 * -2 + 0.25 * 3);
+  EXPECT_DOUBLE_EQ(value_of("x = A1 + A3 * arg(0) + arg(2);", "x", ray), 4 + 6 * 3 + 5);
+}
+
+TEST(CalProgram, NumericErrorsGiveZeroAndMarkTheEvaluationBad) {
+  CalProgram p;
+  ASSERT_TRUE(p.load("d = 1 / (2 - 2); s = sqrt(-1); a = arg(3); ok = 2;", "e.cal"));
+  ASSERT_TRUE(p.link());
+  const CalRay ray;
+  for (const char* name : {"d", "s", "a"}) {
+    bool bad = false;
+    EXPECT_EQ(p.eval(p.find(name), ray, {}, &bad), 0.0) << name;
+    EXPECT_TRUE(bad) << name;
+  }
+  bool bad = true;
+  EXPECT_EQ(p.eval(p.find("ok"), ray, {}, &bad), 2.0);
+  EXPECT_FALSE(bad);
+  // Endless recursion ends (no stack overflow), marked bad.
+  CalProgram loop;
+  ASSERT_TRUE(loop.load("f(x) = f(x + 1); a = b + 1; b = a;", "loop.cal"));
+  ASSERT_TRUE(loop.link());
+  loop.eval(loop.find("a"), ray, {}, &bad);
+  EXPECT_TRUE(bad);
+}
+
+TEST(CalProgram, MalformedFilesAreRefusedWithFileAndLine) {
+  EXPECT_EQ(error_of("a = 1;\nb = (2 + 3;"), "bad.cal:2: expected ')', found ';'");
+  EXPECT_EQ(error_of("a = 1\nb = 2;"), "bad.cal:2: a: expected ';', found 'b'");
+  EXPECT_EQ(error_of("{ open\n\n"), "bad.cal:1: comment never closed");
+  EXPECT_EQ(error_of("a = 1;\n\nb = c + 1;"), "bad.cal:3: \"c\" is not defined");
+  EXPECT_EQ(error_of("f(x) = x;\na = f(1, 2);"), "bad.cal:2: f called with 2 argument(s); bad.cal:1 defines 1");
+  EXPECT_EQ(error_of("f(x) = x;\na = f + 1;"), "bad.cal:2: function \"f\" used as a variable");
+  EXPECT_EQ(error_of("a = sqrt(1, 2);"), "bad.cal:1: sqrt: 2 argument(s), expected 1");
+  EXPECT_EQ(error_of("Px = 1;"), "bad.cal:1: \"Px\" is a library function or ray variable");
+  EXPECT_EQ(error_of("a = 1e999;"), "bad.cal:1: bad number \"1e999\"");
+  // Nesting deeper than the parser allows is an error, not a stack overflow.
+  EXPECT_NE(error_of("a = " + std::string(100000, '(') + "1" + std::string(100000, ')') + ";").find("too deeply"),
+            std::string::npos);
+  EXPECT_NE(error_of("a = " + std::string(100000, '-') + "1;").find("too deeply"), std::string::npos);
+}
+
+// Values of Radiance 6's noise3.c functions (its C code run on these points) and of its
+// rand(): RoD's wood and marble are rpict's.
+TEST(CalProgram, NoiseFunctionsMatchRadiancesValues) {
+  struct Case {
+    double x, y, z, noise, dx, dy, dz, fractal;
+  };
+  const Case cases[] = {
+      {0.1, 0.2, 0.3, 0.3512292488, 0.2836923275, -0.8274128437, 0.8548567564, -0.3803307459},
+      {1.5, -2.25, 3.75, 0.0182971954, 0.0276711214, -0.1474065654, -0.2279244558, 0.1931620323},
+      {-0.3, 0.7, -1.2, 0.0784146054, 0.8829887367, -1.0359405167, -0.2067505237, -0.1224046243},
+      {12.34, 5.67, -8.9, -0.0609645879, -1.5297673480, 0.6463181597, 0.5034740548, 0.2328951417},
+      {0.5, 0.5, 0.5, -0.25, -0.6879681247, 0.2495312503, 0, -0.3412551155},
+  };
+  for (const Case& c : cases) {
+    double g[3];
+    cal_noise3_gradient(c.x, c.y, c.z, g);
+    EXPECT_NEAR(cal_noise3(c.x, c.y, c.z), c.noise, 1e-9) << c.x;
+    EXPECT_NEAR(g[0], c.dx, 1e-7) << c.x;
+    EXPECT_NEAR(g[1], c.dy, 1e-7) << c.x;
+    EXPECT_NEAR(g[2], c.dz, 1e-7) << c.x;
+    EXPECT_NEAR(cal_fnoise3(c.x, c.y, c.z), c.fractal, 1e-9) << c.x;
+  }
+  EXPECT_NEAR(cal_rand(0), 0.9544735165, 1e-9);
+  EXPECT_NEAR(cal_rand(1), 0.3500830598, 1e-9);
+  EXPECT_NEAR(cal_rand(-3), 0.7387386614, 1e-9);
+  EXPECT_NEAR(cal_rand(123.456), 0.6582308337, 1e-9);
+}
+
+}  // namespace
+}  // namespace rod

@@ -1,0 +1,216 @@
+// Patterns (brightfunc, colorfunc) on emitters and materials: what a ray sees against the
+// pattern's formula evaluated by hand, a patterned sky against its closed-form
+// irradiance, function files found on the search path, and gensky's sky function
+// (skybright.cal, Radiance's own file) against its published formula.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "rod/render/ic_integrator.h"
+#include "rod/render/path_integrator.h"
+#include "rod/scene/radiance_parser.h"
+#include "rod/scene/scene.h"
+#include "closed_forms.h"
+#include "scene_builder.h"
+#include "test_paths.h"
+
+namespace rod {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// What a camera ray sees first (the ic integrator without bounces: emitters as they are).
+Rgb seen(const Scene& scene, const Ray& ray) {
+  IcSettings s;
+  s.ambient_bounces = 0;
+  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
+  RayCounters rays;
+  IcCounters counters;
+  Sampler sampler(1, 0, 0, 0);
+  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+}
+
+Ray down_at(float x, float y) { return Ray{{x, y, 5}, {0, 0, -1}}; }
+
+/// A glow floor at z = 0 (10 x 10 around the origin) modified by `pattern`.
+std::unique_ptr<Scene> glow_floor(test::SceneWriter& w, int pattern, double radiance = 2) {
+  const int glow = w.add(pattern, "glow", "floor_glow", {radiance, radiance, radiance, 0});
+  w.add(glow, "polygon", "floor", {-5, -5, 0, 5, -5, 0, 5, 5, 0, -5, 5, 0});
+  auto scene = Scene::build(w.description);
+  EXPECT_TRUE(scene) << scene.error().message;
+  return scene ? std::move(*scene) : nullptr;
+}
+
+TEST(Pattern, BrightfuncMultipliesAnEmittersRadianceByItsValue) {
+  test::SceneWriter w;
+  const int p = w.add(-1, "brightfunc", "halves", {}, {"if(Px, 3, 0.5)", "."});
+  auto scene = glow_floor(w, p);
+  ASSERT_NE(scene, nullptr);
+  EXPECT_FLOAT_EQ(seen(*scene, down_at(1.5f, 0.5f)).g, 2 * 3.0f);
+  EXPECT_FLOAT_EQ(seen(*scene, down_at(-1.5f, 0.5f)).g, 2 * 0.5f);
+}
+
+TEST(Pattern, ColorfuncTakesItsTransformAndRealArguments) {
+  test::SceneWriter w;
+  // In the pattern's frame (-s 2, then -t 1 0 0) the point is ((x - 1) / 2, y / 2, z / 2).
+  const int p = w.add(-1, "colorfunc", "ramp", {0.25, 4},
+                      {"Px", "A1 + Py", "A2 * S", ".", "-s", "2", "-t", "1", "0", "0"});
+  auto scene = glow_floor(w, p, 1);
+  ASSERT_NE(scene, nullptr);
+  const Rgb c = seen(*scene, down_at(3, 1));
+  EXPECT_FLOAT_EQ(c.r, (3 - 1) / 2.0f);
+  EXPECT_FLOAT_EQ(c.g, 0.25f + 1 / 2.0f);
+  EXPECT_FLOAT_EQ(c.b, 4 * 0.5f);  // S: the inverse transform's scale
+}
+
+TEST(Pattern, PatternsInAChainMultiplyAndAComputeErrorSkipsOne) {
+  test::SceneWriter w;
+  const int outer = w.add(-1, "brightfunc", "outer", {}, {"1 / Pz", "."});  // Pz = 0: division by zero
+  const int inner = w.add(outer, "brightfunc", "inner", {}, {"3", "."});
+  const int innermost = w.add(inner, "colorfunc", "tint", {}, {"1", "0.5", "0.25", "."});
+  auto scene = glow_floor(w, innermost);
+  ASSERT_NE(scene, nullptr);
+  const Rgb c = seen(*scene, down_at(0.2f, 0.3f));
+  EXPECT_FLOAT_EQ(c.r, 2 * 3 * 1.0f);
+  EXPECT_FLOAT_EQ(c.g, 2 * 3 * 0.5f);
+  EXPECT_FLOAT_EQ(c.b, 2 * 3 * 0.25f);
+}
+
+// A diffuse plane of reflectance rho under a sky (a `light` on a 180-degree source) whose
+// radiance is L (1 + Dz) for a ray travelling up with direction D: the plane sends
+// rho/pi * integral of L (1 + cos t) cos t over the hemisphere = rho L (1 + 2/3). The path
+// tracer meets the pattern both where it samples the sky (next-event estimation) and where
+// its BSDF rays escape to it.
+TEST(Pattern, PatternedSkyLightsAPlaneAsItsIntegralSays) {
+  test::SceneWriter w;
+  const double sky_l = 1.5, rho = 0.6;
+  const int p = w.add(-1, "brightfunc", "sky_ramp", {}, {"1 + Dz", "."});
+  const int sky = w.add(p, "light", "sky", {sky_l, sky_l, sky_l});
+  w.add(sky, "source", "dome", {0, 0, 1, 180});
+  const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+  w.add(grey, "polygon", "ground", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
+  PathSettings settings;
+  settings.max_reflections = 1;
+  double sum = 0, sum2 = 0;
+  const int n = 40000;
+  RayCounters counters;
+  for (int k = 0; k < n; ++k) {
+    Sampler s(3, 0, 777, std::uint32_t(k));
+    const double v = trace_path(**scene, ray, s, settings, counters).g;
+    sum += v;
+    sum2 += v * v;
+  }
+  const double mean = sum / n, stderr_mean = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
+  const double expected = rho * sky_l * (1 + 2.0 / 3.0);
+  EXPECT_NEAR(mean, expected, 4.5 * stderr_mean + 1e-5 * expected) << "stderr " << stderr_mean;
+  // Without the pattern the same plane reflects rho L: the pattern made the difference.
+  EXPECT_GT(mean, rho * sky_l * 1.5);
+}
+
+TEST(Pattern, PatternOnPlasticScalesItsDiffuseColourOnly) {
+  // A white diffuse plane lit by a uniform sky of radiance 1 (a glow: ambient only):
+  // ic's hemisphere average is exact here; the pattern scales rho.
+  test::SceneWriter w;
+  const int sky = w.add(-1, "glow", "sky", {1, 1, 1, 0});
+  w.add(sky, "source", "dome", {0, 0, 1, 180});
+  const int p = w.add(-1, "brightfunc", "dim", {0.25}, {"A1", "."});
+  const int grey = w.add(p, "plastic", "grey", {0.8, 0.8, 0.8, 0, 0});
+  w.add(grey, "polygon", "ground", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  IcSettings s;
+  s.ambient_bounces = 1;
+  IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, s));
+  RayCounters rays;
+  IcCounters counters;
+  Sampler sampler(1, 0, 0, 0);
+  const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
+  EXPECT_NEAR(trace_ic(IcContext{**scene, s, cache, nullptr}, ray, sampler, rays, counters).g, 0.8 * 0.25, 1e-4);
+}
+
+/// Loads `scene_text` as the file scene.rad of `dir`, with RAYPATH = . and lib.
+Expected<SceneDescription> load_in(const fs::path& dir, const std::string& scene_text) {
+  test::write_text(dir / "scene.rad", scene_text);
+  LoadOptions options;
+  options.working_dir = dir;
+  options.xform_search_path = {".", "lib"};
+  const std::vector<fs::path> files{"scene.rad"};
+  return load_radiance(files, options);
+}
+
+const char* const kPatternedGlow =
+    "void brightfunc p\n2 v my.cal\n0\n1 3\n"
+    "p glow g\n0\n0\n4 2 2 2 0\n"
+    "g polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n";
+
+TEST(Pattern, FunctionFilesAreFoundOnTheSearchPathAndRayinitComesFirst) {
+  const fs::path dir = test::temp_dir("PatternSearchPath");
+  fs::create_directories(dir / "lib");
+  // rayinit.cal on the search path replaces RoD's stand-in: `special` is only in it.
+  test::write_text(dir / "lib" / "rayinit.cal", "special = 5;\nA1 = arg(1);\n");
+  test::write_text(dir / "lib" / "my.cal", "twice(x) : 2 * x;\nv = twice(A1) + special;\n");
+  auto desc = load_in(dir, kPatternedGlow);
+  ASSERT_TRUE(desc) << desc.error().message;
+  ASSERT_EQ(desc->function_files.count("my.cal"), 1u);
+  EXPECT_EQ(fs::path(desc->function_files.at("my.cal")), (dir / "lib" / "my.cal").lexically_normal());
+  // The files a farm bundle and an -af hash must include.
+  EXPECT_NE(std::find(desc->files_read.begin(), desc->files_read.end(), desc->function_files.at("my.cal")),
+            desc->files_read.end());
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_FLOAT_EQ(seen(**scene, down_at(0.5f, 0.5f)).g, 2 * (2 * 3 + 5));
+
+  // Without that rayinit.cal, `special` is undefined: named with its file and line.
+  fs::remove(dir / "lib" / "rayinit.cal");
+  desc = load_in(dir, kPatternedGlow);
+  ASSERT_TRUE(desc) << desc.error().message;
+  scene = Scene::build(*desc);
+  ASSERT_FALSE(scene);
+  EXPECT_EQ(scene.error().message, "my.cal:2: \"special\" is not defined");
+}
+
+TEST(Pattern, AMissingFunctionFileIsNamedWithThePatternsFileAndLine) {
+  const fs::path dir = test::temp_dir("PatternMissingFile");
+  auto desc = load_in(dir, kPatternedGlow);
+  ASSERT_TRUE(desc) << desc.error().message;
+  auto scene = Scene::build(*desc);
+  ASSERT_FALSE(scene);
+  EXPECT_EQ(scene.error().code, ErrorCode::not_found);
+  EXPECT_EQ(scene.error().message,
+            "scene.rad:1: brightfunc \"p\": function file \"my.cal\" not found on the search path (RAYPATH)");
+}
+
+// gensky 3 21 12's sky (Radiance's skybright.cal from the shared office scene, with the
+// real arguments gensky prints) against the CIE clear-sky formula that skybright.cal
+// documents, written out here: RoD's sky is Radiance's.
+TEST(Pattern, GenskysClearSkyFollowsTheCieFormula) {
+  const fs::path lib = fs::path(test::shared_scenes_dir()) / "office" / "lib";
+  if (!fs::exists(lib / "skybright.cal")) GTEST_SKIP() << "no " << (lib / "skybright.cal").string();
+  const double a[7] = {1, 11.58, 23.74, 0.6922, 0.067850, -0.617254, 0.783832};
+  test::SceneWriter w;
+  const int p = w.add(-1, "brightfunc", "skyfunc", std::vector<double>(a, a + 7), {"skybr", "skybright.cal"});
+  const int glow = w.add(p, "glow", "sky_glow", {1, 1, 1, 0});
+  w.add(glow, "source", "sky", {0, 0, 1, 180});
+  w.description.function_files["skybright.cal"] = (lib / "skybright.cal").string();
+  w.description.function_files["rayinit.cal"] = (lib / "rayinit.cal").string();
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  for (const Vec3f d : {Vec3f{0, 0, 1}, normalize(Vec3f{0, -0.6f, 0.8f}), normalize(Vec3f{0.5f, 0.5f, 0.3f})}) {
+    const double sun[3] = {a[4], a[5], a[6]};
+    const double cos_gamma = d.x * sun[0] + d.y * sun[1] + d.z * sun[2];
+    const double gamma = std::acos(std::clamp(cos_gamma, -1.0, 1.0));
+    const double sunny = a[1] * (0.91 + 10 * std::exp(-3 * gamma) + 0.45 * cos_gamma * cos_gamma) *
+                         (d.z > 0.01 ? 1 - std::exp(-0.32 / d.z) : 1.0) / a[3];
+    const double up = std::pow(d.z + 1.01, 10), down = std::pow(d.z + 1.01, -10);
+    const double expected = (up * sunny + down * a[2]) / (up + down);
+    EXPECT_NEAR(seen(**scene, Ray{{0, 0, 0}, d}).g, expected, 2e-6 * expected) << d.x << " " << d.z;
+  }
+}
+
+}  // namespace
+}  // namespace rod
