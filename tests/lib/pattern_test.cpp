@@ -1,5 +1,5 @@
-// Patterns (brightfunc, colorfunc) on emitters and materials: what a ray sees against the
-// pattern's formula evaluated by hand, a patterned sky against its closed-form
+// Patterns (brightfunc, colorfunc) and textures (texfunc) on emitters and materials: what
+// a ray sees against the pattern's formula evaluated by hand, a patterned sky against its closed-form
 // irradiance, function files found on the search path, and gensky's sky function
 // (skybright.cal, Radiance's own file) against its published formula.
 #include <gtest/gtest.h>
@@ -131,6 +131,36 @@ TEST(Pattern, PatternOnPlasticScalesItsDiffuseColourOnly) {
   Sampler sampler(1, 0, 0, 0);
   const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
   EXPECT_NEAR(trace_ic(IcContext{**scene, s, cache, nullptr}, ray, sampler, rays, counters).g, 0.8 * 0.25, 1e-4);
+}
+
+// A mirror floor whose texfunc adds (a, 0, 0) to its normal, under a sky whose radiance is
+// 1 + Dx (Dy) for a ray travelling with direction D: a ray straight down leaves along the
+// reflection about n = (a, 0, 1) / |.|, d - 2 (d . n) n = (2a, 0, 1 - a^2) / (1 + a^2). With
+// -rz 90 on the texture the perturbation turns to (0, a, 0), and the ray with it.
+TEST(Pattern, TexfuncTiltsTheNormalThatReflectsTheRay) {
+  const double a = 0.2;
+  const double dx = 2 * a / (1 + a * a);
+  for (const bool rotated : {false, true}) {
+    test::SceneWriter w;
+    const int sky_p = w.add(-1, "brightfunc", "sky_ramp", {}, {rotated ? "1 + Dy" : "1 + Dx", "."});
+    const int sky = w.add(sky_p, "glow", "sky", {1, 1, 1, 0});
+    w.add(sky, "source", "dome", {0, 0, 1, 180});
+    std::vector<std::string> tilt{"A1", "0", "0", "."};
+    if (rotated) tilt.insert(tilt.end(), {"-rz", "90"});
+    const int tex = w.add(-1, "texfunc", "tilt", {a}, tilt);
+    const int mirror = w.add(tex, "mirror", "floor_mirror", {1, 1, 1});
+    w.add(mirror, "polygon", "floor", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    IcSettings s;
+    s.ambient_bounces = 0;
+    IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, s));
+    RayCounters rays;
+    IcCounters counters;
+    Sampler sampler(1, 0, 0, 0);
+    const Rgb c = trace_ic(IcContext{**scene, s, cache, nullptr}, down_at(0.5f, 0.5f), sampler, rays, counters);
+    EXPECT_NEAR(c.g, 1 + dx, 1e-5) << (rotated ? "-rz 90" : "no transform");
+  }
 }
 
 /// Loads `scene_text` as the file scene.rad of `dir`, with RAYPATH = . and lib.

@@ -219,6 +219,24 @@ TEST(FarmSystem, EmbeddedFarmWritesWhatRodRenderWrites) {
   EXPECT_TRUE(fs::exists(dir / "farm.png"));
 }
 
+// A pattern's function file travels with the job: the farm's image is the local one, and
+// differs from the plain scene's.
+TEST(FarmSystem, EmbeddedFarmCarriesAPatternsFunctionFile) {
+  const fs::path dir = test_dir();
+  write_text(dir / "stripes.cal", "stripe = if(sin(PI * Px / A1), 1, 0.2);\n");
+  write_text(dir / "small.rad", std::string("void brightfunc stripes 2 stripe stripes.cal 0 1 0.5\n"
+                                            "stripes plastic striped 0 0 5 .5 .5 .5 0 0\n") +
+                                    kSmallScene + "striped polygon floor2 0 0 12 -3 -3 0.01  3 -3 0.01  3 3 0.01  -3 3 0.01\n");
+  const CliRun farm = run_cli("farm " + kRenderArgs + " --workers 1 -q -o farm.exr", dir);
+  ASSERT_EQ(farm.status, 0) << farm.err;
+  auto farm_image = read_image(dir / "farm.exr");
+  ASSERT_TRUE(farm_image);
+  const Image local = local_render(dir);
+  EXPECT_EQ(values_that_differ(*farm_image, local), 0u);
+  write_text(dir / "stripes.cal", "stripe = 1;\n");
+  EXPECT_GT(values_that_differ(local_render(dir), local), local.rgb.size() / 10);
+}
+
 /// The names of the files in `dir`, sorted.
 std::vector<std::string> file_names(const fs::path& dir) {
   std::vector<std::string> names;

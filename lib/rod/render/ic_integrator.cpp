@@ -109,10 +109,11 @@ class Tracer {
     return coef * scale * trace(r, kind, w, level, reflections + 1, medium, nullptr);
   }
 
-  Rgb shade(const Ray& ray, const SurfaceHit& hit, const Material& base, RayKind kind, float weight,
+  Rgb shade(const Ray& ray, const SurfaceHit& geometric, const Material& base, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, float travelled) {
+    SurfaceHit hit = geometric;  // its normal becomes the shading normal where a texture moves it
     Material scratch;
-    const Material& m = m_c.scene.shade(base, hit.position, hit.normal, ray.dir, travelled, scratch);
+    const Material& m = m_c.scene.shade(base, hit, ray.dir, travelled, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     switch (m.kind) {

@@ -77,7 +77,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       beta *= Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
     }
     Material scratch;
-    const Material& m = scene.shade(materials[hit.material], hit.position, hit.normal, ray.dir, hit.t, scratch);
+    const Material& m = scene.shade(materials[hit.material], hit, ray.dir, hit.t, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     if (m.emits()) {

@@ -37,8 +37,11 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 /// True for every class except surfaces: the object can be named as a modifier.
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
-/// True for the patterns whose values RoD computes (PatternSet): brightfunc, colorfunc.
-constexpr bool is_evaluated_pattern(std::string_view type) { return type == "brightfunc" || type == "colorfunc"; }
+/// True for the patterns and textures RoD computes (PatternSet): brightfunc, colorfunc,
+/// texfunc.
+constexpr bool is_evaluated_pattern(std::string_view type) {
+  return type == "brightfunc" || type == "colorfunc" || type == "texfunc";
+}
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".
 std::string_view to_string(ObjectClass cls);

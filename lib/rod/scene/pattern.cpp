@@ -107,6 +107,9 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   } else if (o.type == "colorfunc") {
     p.kind = PatternKind::colorfunc;
     functions = 3;
+  } else if (o.type == "texfunc") {
+    p.kind = PatternKind::texfunc;
+    functions = 3;
   } else {
     return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
   }
@@ -131,6 +134,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     return fail(ErrorCode::invalid_input,
                 fmt::format("{}: \"{}\" is not a transform (after the function file)", where_of(o), words[*used]));
   p.from_world = inverse_similarity(xf.xfm);
+  p.to_world = xf.xfm;
   p.scale = 1 / xf.xfm.scale_factor();
   p.args = o.reals;
   // Each function argument is an expression (a variable's name at its simplest): a
@@ -148,6 +152,8 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
 }
 
 std::int32_t PatternSet::add_chain(std::vector<std::uint32_t> patterns) {
+  m_textured.push_back(std::any_of(patterns.begin(), patterns.end(),
+                                   [&](std::uint32_t k) { return m_patterns[k].kind == PatternKind::texfunc; }));
   m_chains.push_back(std::move(patterns));
   return std::int32_t(m_chains.size() - 1);
 }
@@ -156,7 +162,17 @@ Expected<void> PatternSet::link() { return m_program.link(); }
 
 Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const {
   Rgb out(1.0f);
-  if (chain < 0) return out;
+  Vec3f unused;
+  apply(chain, p, n, dir, t, out, unused);
+  return out;
+}
+
+bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t, Rgb& tint,
+                       Vec3f& perturbation) const {
+  tint = Rgb(1.0f);
+  perturbation = Vec3f{0, 0, 0};
+  if (chain < 0) return false;
+  bool textured = false;
   for (const std::uint32_t k : m_chains[std::size_t(chain)]) {
     const Pattern& pat = m_patterns[k];
     CalRay r;
@@ -166,7 +182,7 @@ Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const V
     r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
     r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
     r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;
-    r.Rdot = -(dd.x * nn.x + dd.y * nn.y + dd.z * nn.z);
+    r.Rdot = std::clamp(-double(dot(dir, n)), -1.0, 1.0);  // not transformed, as Radiance's
     // A distant source is met at Radiance's FHUGE.
     r.T = (std::isfinite(t) ? double(t) : 1e10) * pat.scale;
     r.Ts = r.T;
@@ -183,17 +199,27 @@ Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const V
     r.args = pat.args;
     // A division by zero or a domain error skips the pattern, as Radiance's "compute
     // error" does.
-    float v[3];
+    double v[3] = {0, 0, 0};
     bool bad = false;
     for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
       bool failed = false;
-      v[c] = float(m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed));
+      v[c] = m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed);
       bad = bad || failed || !std::isfinite(v[c]);
     }
     if (bad) continue;
-    out *= pat.kind == PatternKind::brightfunc ? Rgb(v[0]) : Rgb(v[0], v[1], v[2]);
+    if (pat.kind == PatternKind::texfunc) {
+      // Back by the transform's rotation (its scale divided out), then added up.
+      const Vec3d w = pat.to_world.vector(Vec3d{v[0], v[1], v[2]});
+      const double inv = pat.scale;  // 1 / the transform's scale
+      perturbation += Vec3f{float(w.x * inv), float(w.y * inv), float(w.z * inv)};
+      textured = true;
+    } else if (pat.kind == PatternKind::brightfunc) {
+      tint *= Rgb(float(v[0]));
+    } else {
+      tint *= Rgb(float(v[0]), float(v[1]), float(v[2]));
+    }
   }
-  return out;
+  return textured;
 }
 
 }  // namespace rod

@@ -1,9 +1,11 @@
 #pragma once
-/// Patterns: Radiance's `brightfunc` and `colorfunc` (reference manual, "Patterns"), which
-/// multiply the colour of the material they modify, point by point, by values that
-/// function files compute from the ray (CalProgram). A material modified by a chain of
-/// patterns is multiplied by each in turn; so is the radiance of a light or glow, which
-/// is how gensky's sky (`brightfunc skyfunc` with skybright.cal) gets its brightness.
+/// Patterns and textures: Radiance's `brightfunc` and `colorfunc` (reference manual,
+/// "Patterns"), which multiply the colour of the material they modify, point by point, by
+/// values that function files compute from the ray (CalProgram), and `texfunc`
+/// ("Textures"), which perturbs its normal. A material modified by a chain of them is
+/// multiplied by each pattern and perturbed by the sum of the textures; a light or glow's
+/// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
+/// skybright.cal) gets its brightness.
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -18,14 +20,15 @@
 
 namespace rod {
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc };
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
-  std::array<std::int32_t, 3> functions{-1, -1, -1};  ///< brightfunc: [0]; colorfunc: r, g, b
+  std::array<std::int32_t, 3> functions{-1, -1, -1};  ///< brightfunc: [0]; colorfunc: r, g, b; texfunc: dx, dy, dz
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
+  Transform to_world;        ///< the transform itself (a texture's perturbation goes back by it)
   double scale = 1;          ///< S: the inverse transform's scale (-s 2 gives 0.5)
   std::vector<double> args;  ///< its real arguments: arg(1)...
   std::uint32_t object = 0;  ///< index into SceneDescription::objects
@@ -33,7 +36,7 @@ struct Pattern {
 
 class PatternSet {
  public:
-  /// Compiles the pattern object `index` of `desc` (a brightfunc or colorfunc), loading its
+  /// Compiles the pattern object `index` of `desc` (brightfunc, colorfunc, texfunc), loading its
   /// function file from `files` (SceneDescription::function_files) once per file.
   /// Returns the pattern's index. Errors: invalid_input with the object's file:line.
   [[nodiscard]] Expected<std::uint32_t> add(const SceneDescription& desc, std::int32_t index);
@@ -44,10 +47,16 @@ class PatternSet {
   [[nodiscard]] Expected<void> link();
 
   bool empty() const { return m_patterns.empty(); }
+  /// True when chain `chain` holds a texture.
+  bool has_texture(std::int32_t chain) const { return chain >= 0 && m_textured[std::size_t(chain)]; }
   /// The factor that chain `chain` multiplies a colour by at world point `p` with unit
   /// normal `n` (the surface's front side), for a ray with unit direction `dir` (towards
   /// the point) that travelled `t`. A value that is not finite counts as 0.
   Rgb tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const;
+  /// tint(), and the sum of the chain's texture perturbations (world frame) in `perturbation`;
+  /// true when the chain has a texture.
+  bool apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t, Rgb& tint,
+             Vec3f& perturbation) const;
 
  private:
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
@@ -56,6 +65,7 @@ class PatternSet {
   std::vector<std::string> m_loaded;  ///< function files already in m_program
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
+  std::vector<bool> m_textured;  ///< per chain
 };
 
 /// The definitions Radiance's rayinit.cal gives every function file that RoD's patterns

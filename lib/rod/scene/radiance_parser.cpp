@@ -854,7 +854,7 @@ void Loader::find_function_files(SceneDescription& scene) {
   bool any = false;
   for (const RadObject& o : scene.objects) {
     if (!is_evaluated_pattern(o.type)) continue;
-    const std::size_t file_at = o.type == "colorfunc" ? 3 : 1;
+    const std::size_t file_at = o.type == "brightfunc" ? 1 : 3;  // after one or three functions
     if (o.strings.size() > file_at) add(o.strings[file_at]);
     any = true;
   }

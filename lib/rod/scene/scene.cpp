@@ -533,6 +533,26 @@ void Scene::intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hi
 
 const EmbreeScene& Scene::accel() const { return *m_impl->embree; }
 
+const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                       Material& scratch) const {
+  scratch = m;
+  Rgb tint;
+  Vec3f perturbation;
+  if (m_patterns.apply(m.patterns, hit.position, hit.normal, dir, t, tint, perturbation)) {
+    // raynormal(): the normal plus the perturbation, kept on the ray's side of the surface.
+    const Vec3f moved = hit.normal + perturbation;
+    const float len = length(moved);
+    if (len > 0 && std::isfinite(len)) {
+      Vec3f n = moved / len;
+      const float before = -dot(hit.normal, dir), after = -dot(n, dir);
+      if ((before > 0) != (after > 0)) n = normalize(n + dir * (2 * after));
+      hit.normal = n;
+    }
+  }
+  scratch.color = m.color * tint;
+  return scratch;
+}
+
 Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const {
   const Material& m = m_materials[l.material];
   if (m.patterns < 0) return m.color;

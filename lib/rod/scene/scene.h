@@ -92,16 +92,14 @@ class Scene {
   bool occluded(const Ray& ray) const;
 
   std::span<const Material> materials() const { return m_materials; }
-  /// Material `m` as it is at a point: `color` times its patterns' values there, for a
-  /// ray with unit direction `dir` (towards the point) that travelled `t`; `n` is the
-  /// surface's front normal. Returns `m` itself when it has no patterns, else `scratch`
-  /// filled in.
-  const Material& shade(const Material& m, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t,
-                        Material& scratch) const {
+  /// Material `m` as it is at `hit`, for a ray with unit direction `dir` (towards the point)
+  /// that travelled `t`: `color` times its patterns' values there, and hit.normal moved by
+  /// its textures (then the shading normal, on the same side of the ray as the surface's,
+  /// as Radiance's raynormal() keeps it). Returns `m` itself when it has no patterns, else
+  /// `scratch` filled in.
+  const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.patterns < 0) return m;
-    scratch = m;
-    scratch.color = m.color * m_patterns.tint(m.patterns, p, n, dir, t);
-    return scratch;
+    return shade_patterned(m, hit, dir, t, scratch);
   }
   /// The radiance that light `l` sends along unit direction `dir` from its point `p`
   /// (where a ray from the receiver meets it after `t`; a distant source: p = the
@@ -133,6 +131,8 @@ class Scene {
   Scene();
   struct Impl;
   void to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const;
+  const Material& shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                  Material& scratch) const;
   std::unique_ptr<Impl> m_impl;
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
