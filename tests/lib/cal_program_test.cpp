@@ -107,6 +107,22 @@ TEST(CalProgram, NumericErrorsGiveZeroAndMarkTheEvaluationBad) {
   ASSERT_TRUE(loop.link());
   loop.eval(loop.find("a"), ray, {}, &bad);
   EXPECT_TRUE(bad);
+  // Functions that each call the next twice, 40 deep (2^40 calls), give up instead of
+  // running for hours; variables that do the same are computed once each.
+  std::string twice, vars;
+  for (int k = 0; k < 40; ++k) {
+    twice += "f" + std::to_string(k) + "(x) = f" + std::to_string(k + 1) + "(x) + f" + std::to_string(k + 1) + "(x);\n";
+    vars += "v" + std::to_string(k) + " = v" + std::to_string(k + 1) + " + v" + std::to_string(k + 1) + ";\n";
+  }
+  twice += "f40(x) = x;\nstart = f0(1);\n";
+  vars += "v40 = 1;\n";
+  CalProgram wide;
+  ASSERT_TRUE(wide.load(twice + vars, "wide.cal"));
+  ASSERT_TRUE(wide.link());
+  wide.eval(wide.find("start"), ray, {}, &bad);
+  EXPECT_TRUE(bad);
+  EXPECT_EQ(wide.eval(wide.find("v0"), ray, {}, &bad), std::ldexp(1.0, 40));
+  EXPECT_FALSE(bad);
 }
 
 TEST(CalProgram, MalformedFilesAreRefusedWithFileAndLine) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -20,6 +21,20 @@ constexpr int kMaxDepth = 200;
 constexpr int kMaxParams = 32;
 /// Nodes of one program: a bound on what a hostile file can make us allocate.
 constexpr std::size_t kMaxNodes = 4'000'000;
+/// Nodes one evaluation may visit before it gives up (marked bad): functions that call
+/// each other twice over, 30 deep, would otherwise take minutes per point.
+constexpr std::int64_t kMaxSteps = 2'000'000;
+
+/// Per thread, for the evaluation under way: its step count, and each variable's value
+/// once computed (Radiance computes a variable once per ray, too), valid where the
+/// variable's stamp is the evaluation's.
+struct EvalScratch {
+  std::int64_t steps = 0;
+  std::uint32_t clock = 0;
+  std::vector<std::uint32_t> stamp;
+  std::vector<double> value;
+};
+thread_local EvalScratch t_scratch;
 
 // The ray's variables (func.c), with the index CalProgram's Op::ray nodes carry. The
 // perturbed values of *func materials (NxP, RdotP) are the unperturbed ones here: patterns
@@ -494,6 +509,16 @@ struct CalProgram::Frame {
 };
 
 double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const double> args, bool* bad) const {
+  EvalScratch& t = t_scratch;
+  t.steps = 0;
+  if (++t.clock == 0) {  // wrapped: no stamp may match by chance
+    std::fill(t.stamp.begin(), t.stamp.end(), 0u);
+    t.clock = 1;
+  }
+  if (t.stamp.size() < m_defs.size()) {
+    t.stamp.resize(m_defs.size(), 0u);
+    t.value.resize(m_defs.size(), 0.0);
+  }
   bool failed = false;
   const double v = eval_def(id, ray, args, failed);
   if (bad) *bad = failed;
@@ -513,7 +538,7 @@ double CalProgram::eval_def(std::int32_t id, const CalRay& ray, std::span<const 
 }
 
 double CalProgram::eval_node(std::int32_t at, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
-  if (depth > kMaxDepth) return error_value(bad);
+  if (depth > kMaxDepth || ++t_scratch.steps > kMaxSteps) return error_value(bad);
   const Node& n = m_nodes[std::size_t(at)];
   const auto sub = [&](std::int32_t k) { return eval_node(k, ray, frame, depth + 1, bad); };
   switch (n.op) {
@@ -523,8 +548,20 @@ double CalProgram::eval_node(std::int32_t at, const CalRay& ray, const Frame* fr
       return frame && n.ref < frame->count ? frame->value[std::size_t(n.ref)] : error_value(bad);
     case Op::variable: {
       const Def& d = m_defs[std::size_t(n.ref)];
+      if (d.params != 0) return error_value(bad);
+      EvalScratch& t = t_scratch;
+      const auto k = std::size_t(n.ref);
+      if (t.stamp[k] == t.clock) return t.value[k];
       // A variable sees no parameters: its definition is global.
-      return d.params == 0 ? eval_node(d.body, ray, nullptr, depth + 1, bad) : error_value(bad);
+      bool failed = false;
+      const double v = eval_node(d.body, ray, nullptr, depth + 1, failed);
+      if (failed) {  // not kept: it may have failed only for being deep in a recursion
+        bad = true;
+        return v;
+      }
+      t.stamp[k] = t.clock;
+      t.value[k] = v;
+      return v;
     }
     case Op::function_ref: return error_value(bad);  // only meaningful as an argument (calls take it)
     case Op::add: return sub(n.a) + sub(n.b);
