@@ -131,6 +131,13 @@ class IcScene:
     lr: int = 10       # -lr of the points: above -ab, so that -ab is the limit
     extra: list[str] = field(default_factory=list)  # more options for rod-ic and rpict
     note: str = ""
+    raypath: str = "."  # RAYPATH before Radiance's lib, relative to workdir
+    rod_options: list[str] = field(default_factory=list)  # more options for every rod run
+    # A scene of shared_scenes.py with patterns RoD does not evaluate yet (colorpict,
+    # brighttext): rpict (points, reference, source mask) renders a copy in which those are
+    # neutral (shared_scenes.UNEVALUATED_TYPES: the scene as RoD reads it), so that the two
+    # differ by the cache only.
+    neutral_of: str = ""
 
 
 STABILITY = ROOT / "scenes" / "stability"
@@ -158,6 +165,11 @@ SCENES = {
                         "corridor.vf", note="indirect light from sconces"),
     "colonnade": IcScene("colonnade", ROOT / "scenes" / "colonnade", ["colonnade.rad"],
                          "colonnade.vf", note="sun and sky, hard shadows"),
+    "office": IcScene("office", SHARED_SCENES / "office" / "obj" / "office",
+                      ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp",
+                       "picture"], "../../office.vf", raypath=".:../../lib",
+                      rod_options=["--allow-commands"], neutral_of="office_night",
+                      note="shared office, night; colorpict and brighttext neutral for rpict"),
 }
 
 
@@ -168,14 +180,30 @@ def cpu_seconds_children() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def radiance_env() -> dict:
+def radiance_env(scene: IcScene) -> dict:
+    """Radiance's binaries on PATH (rpict, oconv, the generators of inline commands) and
+    RAYPATH: the scene's folders, then Radiance's lib."""
     import pyradiance
 
     root = Path(pyradiance.__file__).resolve().parent
     env = dict(os.environ)
     env["PATH"] = f"{root / 'bin'}:{env.get('PATH', '')}"
-    env["RAYPATH"] = f".:{root / 'lib'}"
+    env["RAYPATH"] = f"{scene.raypath}:{root / 'lib'}"
     return env
+
+
+def rpict_side(scene: IcScene, work: Path) -> IcScene:
+    """The scene rpict renders: itself, or (neutral_of) its neutral copy under work."""
+    if not scene.neutral_of:
+        return scene
+    import dataclasses
+    import shared_scenes
+
+    shared = next(s for s in shared_scenes.SCENES if s.name == scene.neutral_of)
+    copy, count = shared_scenes.make_neutral_copy(shared, work, shared_scenes.UNEVALUATED_TYPES)
+    print(f"  rpict renders a copy with {count} patterns RoD does not evaluate made neutral: "
+          f"{os.path.relpath(copy.root, ROOT)}", flush=True)
+    return dataclasses.replace(scene, workdir=copy.root / copy.workdir, files=copy.files)
 
 
 def machine_name() -> str:
@@ -230,7 +258,7 @@ def run_timed(cmd: list[str], cwd: Path, env: dict | None = None,
 
 def rod_command(rod: Path, scene: IcScene, size: int, method: str, spp: int, seed: int,
                 threads: int, options: list[str], out: Path, stats: Path) -> list[str]:
-    return [str(rod), "render", *scene.files, "-vf", scene.view, "-x", str(size), "-y",
+    return [str(rod), "render", *scene.rod_options, *scene.files, "-vf", scene.view, "-x", str(size), "-y",
             str(size), "--method", method, "--spp", str(spp), "--threads", str(threads),
             "--seed", str(seed), *options, "-q", "-o", str(out), "--stats", str(stats)]
 
@@ -277,7 +305,7 @@ def path_reference(scene: IcScene, args, commit: str) -> tuple[np.ndarray, dict]
         cmd = rod_command(args.rod, scene, args.size, "path", half, seed, args.ref_threads,
                           path_options(args), out, out.with_suffix(".json"))
         print(f"  ref-path: {half} spp, seed {seed} ...", flush=True)
-        w, c = run_timed(cmd, scene.workdir)
+        w, c = run_timed(cmd, scene.workdir, radiance_env(scene))
         wall, cpu = wall + w, cpu + c
         halves.append(im.read_image(out))
     image = (halves[0].astype(np.float64) + halves[1]) / 2.0
@@ -382,7 +410,7 @@ def rod_runner(args, scene: IcScene, method: str, spp: int, options: list[str], 
         stats = out.with_suffix(".json")
         cmd = rod_command(args.rod, scene, args.size, method, spp, seed, 1, options, out,
                           stats)
-        wall, cpu = run_timed(cmd, scene.workdir)
+        wall, cpu = run_timed(cmd, scene.workdir, radiance_env(scene))
         return out, wall, cpu, seed, read_stats(stats)
     return run
 
@@ -416,8 +444,8 @@ def extra_tag(extra: list[str]) -> str:
     return "_x" + hashlib.sha256(shlex.join(extra).encode()).hexdigest()[:8] if extra else ""
 
 
-def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: dict,
-                  runs: int) -> list[Config]:
+def scene_configs(args, scene: IcScene, rpict_scene: IcScene, has_ic: bool,
+                  octree: Path | None, env: dict, runs: int) -> list[Config]:
     configs = []
     for aa, ad, as_ in args.settings:
         options = ambient_options(scene, aa, ad, as_)
@@ -432,7 +460,7 @@ def scene_configs(args, scene: IcScene, has_ic: bool, octree: Path | None, env: 
                                              f"ic_{tag}_spp{args.ic_spp}{extra_tag(extra)}"), runs))
         if octree is not None and "rpict" in args.methods:
             configs.append(Config("rpict", label + " -ps 1 -pj 0", None,
-                                  rpict_runner(args, scene, options, octree, env,
+                                  rpict_runner(args, rpict_scene, options, octree, env,
                                                f"rpict_{tag}"), runs))
     if "rod-path" in args.methods:
         for spp in args.spp:
@@ -669,21 +697,22 @@ def main(argv: list[str] | None = None) -> int:
         has_ic = rod_has_ic(args.rod)
         if not has_ic:
             print(f"rod-ic: skipped: `{args.rod} render --help` lists no `ic` for --method")
-        env = radiance_env()
         args.work.mkdir(parents=True, exist_ok=True)
         ran = set()
         for name in scene_names:
             scene = SCENES[name]
             print(f"== {name} ({args.size} x {args.size}), commit {commit}, {machine}",
                   flush=True)
+            rp = rpict_side(scene, args.work)
+            env = radiance_env(rp)
             octree = args.work / f"ic_{name}.oct"
             with open(octree, "wb") as f:
-                subprocess.run(["oconv", *scene.files], stdout=f, env=env, check=True,
-                               cwd=str(scene.workdir))
+                subprocess.run(["oconv", *rp.files], stdout=f, env=env, check=True,
+                               cwd=str(rp.workdir))
             ref_path, meta_path = path_reference(scene, args, commit)
-            ref_rpict, meta_rpict = rpict_reference(scene, args, octree, env)
+            ref_rpict, meta_rpict = rpict_reference(rp, args, octree, env)
             base = {"scene": name, "size": args.size, "commit": commit, "machine": machine}
-            metrics = Metrics(ref_path, ref_rpict, source_mask(scene, args, octree, env))
+            metrics = Metrics(ref_path, ref_rpict, source_mask(rp, args, octree, env))
             m_path, m_rpict = metrics.of(ref_path), metrics.of(ref_rpict)
             ref_rows = [
                 {**base, **m_path, "method": "ref-path", "setting": "path -lr -1",
@@ -703,7 +732,7 @@ def main(argv: list[str] | None = None) -> int:
             ref_rows = [{k: fmt_row_value(v) for k, v in r.items()} for r in ref_rows]
             new_rows.extend(ref_rows)
             ran.update((name, str(args.size), m) for m in REF_METHODS)
-            configs = scene_configs(args, scene, has_ic, octree, env, args.runs)
+            configs = scene_configs(args, scene, rp, has_ic, octree, env, args.runs)
             ran.update((name, str(args.size), c.method) for c in configs)
             kept = [r for r in kept_rows if (r["scene"], r["size"], r["method"]) not in ran]
             for r in range(args.runs):

@@ -220,6 +220,10 @@ PATTERN_TYPES = {"brightfunc", "colorfunc", "brightdata", "colordata", "colorpic
 TEXTURE_TYPES = {"texfunc", "texdata"}
 MIXTURE_TYPES = {"mixfunc", "mixdata", "mixpict", "mixtext"}
 NEUTRAL_CAL = "{ shared_scenes.py: neutral pattern and texture }\none = 1;\nzero = 0;\n"
+# The patterns and textures RoD does not evaluate (it ignores them with a warning): what
+# ic_peers.py makes neutral for rpict. RoD evaluates brightfunc, colorfunc and texfunc
+# since 2026-12-24.
+UNEVALUATED_TYPES = {"brightdata", "colordata", "colorpict", "brighttext", "colortext", "texdata"}
 _TYPE_WORD = re.compile(r"(?<!\S)(" + "|".join(sorted(PATTERN_TYPES | TEXTURE_TYPES
                                                       | MIXTURE_TYPES)) + r")(?!\S)")
 
@@ -244,9 +248,11 @@ def _items(text: str) -> list[tuple[str, str]]:
     return items
 
 
-def neutralize_text(text: str, where: str) -> tuple[str, int]:
-    """Replace every pattern by `brightfunc one` and every texture by a zero texfunc,
-    keeping each one's modifier and name; everything else is re-emitted as it was."""
+def neutralize_text(text: str, where: str,
+                    types: set[str] | None = None) -> tuple[str, int]:
+    """Replace every pattern by `brightfunc one` and every texture by a zero texfunc
+    (only those of `types`, when given), keeping each one's modifier and name; everything
+    else is re-emitted as it was."""
     items, out, k, count = _items(text), [], 0, 0
 
     def word() -> str:
@@ -271,7 +277,10 @@ def neutralize_text(text: str, where: str) -> tuple[str, int]:
             lists.append([word() for _ in range(n)])
         if typ in MIXTURE_TYPES:
             raise ValueError(f"{where}: {typ} {name!r}: mixtures are not neutralized")
-        if typ in PATTERN_TYPES:
+        if types is not None and typ not in types:
+            body = "\n".join(f"{len(a)} {' '.join(a)}".rstrip() for a in lists)
+            out.append(f"{mod} {typ} {name}\n{body}")
+        elif typ in PATTERN_TYPES:
             out.append(f"{mod} brightfunc {name}\n2 one neutral.cal\n0\n0")
             count += 1
         elif typ in TEXTURE_TYPES:
@@ -283,11 +292,14 @@ def neutralize_text(text: str, where: str) -> tuple[str, int]:
     return "\n\n".join(out) + "\n", count
 
 
-def make_neutral_copy(scene: Scene, work: Path) -> tuple[Scene, int]:
+def make_neutral_copy(scene: Scene, work: Path,
+                      types: set[str] | None = None) -> tuple[Scene, int]:
     """A copy of the scene's top folder under work/neutral/<scene>/ with every pattern
-    and texture neutral; inline commands on the command line are run and saved as files."""
+    and texture neutral (only those of `types`, when given: then under
+    work/neutral/<scene>-partial/); inline commands on the command line are run and saved
+    as files."""
     top = scene.workdir.parts[0]
-    dest = work / "neutral" / scene.name
+    dest = work / "neutral" / (scene.name if types is None else f"{scene.name}-partial")
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(SHARED / top, dest / top)
@@ -300,7 +312,7 @@ def make_neutral_copy(scene: Scene, work: Path) -> tuple[Scene, int]:
         except UnicodeDecodeError:
             continue
         if _TYPE_WORD.search(text):
-            new, n = neutralize_text(text, path.name)
+            new, n = neutralize_text(text, path.name, types)
             path.write_text(new)
             count += n
     files = []
@@ -310,7 +322,7 @@ def make_neutral_copy(scene: Scene, work: Path) -> tuple[Scene, int]:
             continue
         proc = subprocess.run(["/bin/sh", "-c", arg[1:]], cwd=str(wd), env=scene_env(scene),
                               capture_output=True, check=True)
-        new, n = neutralize_text(proc.stdout.decode(), arg)
+        new, n = neutralize_text(proc.stdout.decode(), arg, types)
         name = f"inline-{k}.rad"
         (wd / name).write_text(f"# {arg}\n{new}")
         files.append(name)
