@@ -141,6 +141,28 @@ TEST(CalProgram, MalformedFilesAreRefusedWithFileAndLine) {
   EXPECT_NE(error_of("a = " + std::string(100000, '-') + "1;").find("too deeply"), std::string::npos);
 }
 
+// source.cal's helpers against the angles and corrections computed here: a ray with
+// direction D = (0.6, 0.8, 0) leaves the source along -D, 233.13 degrees round from +x.
+TEST(CalProgram, SourceFunctionsGiveTheEmissionAnglesAndCorrections) {
+  CalRay ray;
+  ray.D[0] = 0.6, ray.D[1] = 0.8, ray.D[2] = 0;
+  ray.Rdot = 0.5;
+  const double args[] = {3, 2, 0.5, 4};
+  ray.args = args;
+  const double phi = std::atan2(-0.8, -0.6) * 180 / M_PI + 360;
+  EXPECT_NEAR(value_of("x = source_theta(180);", "x", ray), 90, 1e-12);
+  EXPECT_NEAR(value_of("x = source_phi(360);", "x", ray), phi, 1e-12);
+  EXPECT_NEAR(value_of("x = source_phi(180);", "x", ray), 360 - phi, 1e-12);
+  EXPECT_NEAR(value_of("x = source_phi(90);", "x", ray), phi - 180, 1e-12);
+  EXPECT_DOUBLE_EQ(value_of("x = source_corr(2, 0);", "x", ray), 3 * 2);
+  EXPECT_DOUBLE_EQ(value_of("x = source_corr(2, 1);", "x", ray), 3 * 2 / 0.5);  // over Rdot
+  EXPECT_DOUBLE_EQ(value_of("x = source_corr(-1, 1);", "x", ray), 0);
+  // A box of 2 x 0.5 x 4 seen along D: projected area |Dx| 0.5 * 4 + |Dy| 2 * 4.
+  EXPECT_DOUBLE_EQ(value_of("x = source_corr(2, 2);", "x", ray), 6 / (0.6 * 0.5 * 4 + 0.8 * 2 * 4));
+  // A cylinder of diameter 2 and height 0.5 seen from the side.
+  EXPECT_DOUBLE_EQ(value_of("x = source_corr(2, 4);", "x", ray), 6 / (2 * 0.5));
+}
+
 // Values of Radiance 6's noise3.c functions (its C code run on these points) and of its
 // rand(): RoD's wood and marble are rpict's.
 TEST(CalProgram, NoiseFunctionsMatchRadiancesValues) {

@@ -1,5 +1,5 @@
-// Patterns (brightfunc, colorfunc) and textures (texfunc) on emitters and materials: what
-// a ray sees against the pattern's formula evaluated by hand, a patterned sky against its closed-form
+// Patterns (brightfunc, colorfunc, brightdata and its data files) and textures (texfunc)
+// on emitters and materials: what a ray sees against the pattern's formula evaluated by hand, a patterned sky against its closed-form
 // irradiance, function files found on the search path, and gensky's sky function
 // (skybright.cal, Radiance's own file) against its published formula.
 #include <gtest/gtest.h>
@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "rod/render/ic_integrator.h"
+#include "rod/scene/data_grid.h"
 #include "rod/render/path_integrator.h"
 #include "rod/scene/radiance_parser.h"
 #include "rod/scene/scene.h"
@@ -163,6 +164,77 @@ TEST(Pattern, TexfuncTiltsTheNormalThatReflectsTheRay) {
   }
 }
 
+Expected<SceneDescription> load_in(const fs::path& dir, const std::string& scene_text);
+
+double grid_value(const std::string& text, std::vector<double> at) {
+  auto grid = DataGrid::parse(text, "t.dat");
+  EXPECT_TRUE(grid) << grid.error().message;
+  return grid ? grid->value(at) : std::nan("");
+}
+
+std::string grid_error(const std::string& text) {
+  auto grid = DataGrid::parse(text, "t.dat");
+  return grid ? std::string() : grid.error().message;
+}
+
+// Data files against interpolation by hand: linear between points, linear for one
+// division past an end, then the line's value there over the distance in divisions.
+TEST(DataGrid, InterpolatesAndExtrapolatesAsRadianceDoes) {
+  const std::string line = "1\n0 10 3\n1 3 4\n";  // points at 0, 5, 10
+  EXPECT_DOUBLE_EQ(grid_value(line, {5}), 3);
+  EXPECT_DOUBLE_EQ(grid_value(line, {2.5}), 2);
+  EXPECT_DOUBLE_EQ(grid_value(line, {10}), 4);
+  EXPECT_DOUBLE_EQ(grid_value(line, {15}), 5);             // one division past: 4 + (4 - 3)
+  EXPECT_DOUBLE_EQ(grid_value(line, {20}), 5.0 / 2);       // two past: 5 / (t - 1), t = 3
+  EXPECT_DOUBLE_EQ(grid_value(line, {-5}), -1);            // one below: 1 - (3 - 1)
+  EXPECT_DOUBLE_EQ(grid_value(line, {-10}), -1.0 / 2);     // two below: -1 / |t|
+  EXPECT_DOUBLE_EQ(grid_value("1 10 0 3 1 3 4", {0}), 4);  // descending
+  EXPECT_DOUBLE_EQ(grid_value("1 0 0 3  0 1 4  10 20 50", {2.5}), 35);  // listed points
+  // Two dimensions, the last varying fastest: (0,0) 1, (0,1) 2, (1,0) 3, (1,1) 4.
+  const std::string square = "# a table\n2 # dimensions\n0 1 2\n0 1 2\n1 2 3 4\n";
+  EXPECT_DOUBLE_EQ(grid_value(square, {1, 0}), 3);
+  EXPECT_DOUBLE_EQ(grid_value(square, {0, 1}), 2);
+  EXPECT_DOUBLE_EQ(grid_value(square, {0.5, 0.25}), 1 + 0.5 * 2 + 0.25 * 1);
+}
+
+TEST(DataGrid, MalformedFilesAreRefusedWithFileAndLine) {
+  EXPECT_EQ(grid_error("0\n"), "t.dat:1: 0 dimensions, expected 1 to 6");
+  EXPECT_EQ(grid_error("1\n0 1 3\n1 2\n"), "t.dat:4: 2 values, expected 3");
+  EXPECT_EQ(grid_error("1\n0 1 2\n1 x\n"), "t.dat:3: a value: \"x\" is not a number");
+  EXPECT_EQ(grid_error("1\n0 0 3 0 2 1\n1 2 3\n"), "t.dat:2: dimension 1: its points are not monotonic");
+  EXPECT_EQ(grid_error("1\n0 1 1\n1\n"), "t.dat:2: dimension 1: 1 points, expected at least 2");
+  EXPECT_EQ(grid_error("7\n"), "t.dat:1: 7 dimensions, expected 1 to 6");
+}
+
+// A luminaire as ies2rad writes one: a light whose brightdata reads a table over the
+// emission angle theta (source_theta, from -z) through corr(). Seen from 45 degrees off
+// its axis the table gives 1 + (0.5 - 1) / 2 = 0.75; A1 multiplies.
+TEST(Pattern, BrightdataGivesALuminaireItsMeasuredDistribution) {
+  const fs::path dir = test::temp_dir("PatternBrightdata");
+  fs::create_directories(dir / "lib");
+  test::write_text(dir / "lib" / "lum.cal", "corr(v) = source_corr(v, 0);\n");
+  test::write_text(dir / "dist.dat", "1\n0 180 3\n1 0.5 0\n");
+  auto desc = load_in(dir,
+                      "void brightdata dist\n4 corr dist.dat lum.cal source_theta(180)\n0\n1 2\n"
+                      "dist light lamp\n0\n0\n3 10 10 10\n"
+                      "lamp polygon panel\n0\n0\n12 -1 -1 2  -1 1 2  1 1 2  1 -1 2\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  EXPECT_EQ(desc->pattern_files.count("dist.dat"), 1u);
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_NEAR(seen(**scene, Ray{{0, 0, 0}, {0, 0, 1}}).g, 2 * 10 * 1.0, 1e-4);
+  EXPECT_NEAR(seen(**scene, Ray{{-1.5f, 0, 0}, normalize(Vec3f{1, 0, 1})}).g, 2 * 10 * 0.75, 1e-4);
+  // A table the file does not hold: named with the pattern's file and line.
+  fs::remove(dir / "dist.dat");
+  desc = load_in(dir, "void brightdata dist\n4 corr dist.dat lum.cal source_theta(180)\n0\n0\n"
+                      "dist light lamp\n0\n0\n3 10 10 10\nlamp polygon panel\n0\n0\n12 -1 -1 2 -1 1 2 1 1 2 1 -1 2\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  scene = Scene::build(*desc);
+  ASSERT_FALSE(scene);
+  EXPECT_EQ(scene.error().message,
+            "scene.rad:1: brightdata \"dist\": data file \"dist.dat\" not found on the search path (RAYPATH)");
+}
+
 /// Loads `scene_text` as the file scene.rad of `dir`, with RAYPATH = . and lib.
 Expected<SceneDescription> load_in(const fs::path& dir, const std::string& scene_text) {
   test::write_text(dir / "scene.rad", scene_text);
@@ -186,10 +258,10 @@ TEST(Pattern, FunctionFilesAreFoundOnTheSearchPathAndRayinitComesFirst) {
   test::write_text(dir / "lib" / "my.cal", "twice(x) : 2 * x;\nv = twice(A1) + special;\n");
   auto desc = load_in(dir, kPatternedGlow);
   ASSERT_TRUE(desc) << desc.error().message;
-  ASSERT_EQ(desc->function_files.count("my.cal"), 1u);
-  EXPECT_EQ(fs::path(desc->function_files.at("my.cal")), (dir / "lib" / "my.cal").lexically_normal());
+  ASSERT_EQ(desc->pattern_files.count("my.cal"), 1u);
+  EXPECT_EQ(fs::path(desc->pattern_files.at("my.cal")), (dir / "lib" / "my.cal").lexically_normal());
   // The files a farm bundle and an -af hash must include.
-  EXPECT_NE(std::find(desc->files_read.begin(), desc->files_read.end(), desc->function_files.at("my.cal")),
+  EXPECT_NE(std::find(desc->files_read.begin(), desc->files_read.end(), desc->pattern_files.at("my.cal")),
             desc->files_read.end());
   auto scene = Scene::build(*desc);
   ASSERT_TRUE(scene) << scene.error().message;
@@ -226,8 +298,8 @@ TEST(Pattern, GenskysClearSkyFollowsTheCieFormula) {
   const int p = w.add(-1, "brightfunc", "skyfunc", std::vector<double>(a, a + 7), {"skybr", "skybright.cal"});
   const int glow = w.add(p, "glow", "sky_glow", {1, 1, 1, 0});
   w.add(glow, "source", "sky", {0, 0, 1, 180});
-  w.description.function_files["skybright.cal"] = (lib / "skybright.cal").string();
-  w.description.function_files["rayinit.cal"] = (lib / "rayinit.cal").string();
+  w.description.pattern_files["skybright.cal"] = (lib / "skybright.cal").string();
+  w.description.pattern_files["rayinit.cal"] = (lib / "rayinit.cal").string();
   auto scene = Scene::build(w.description);
   ASSERT_TRUE(scene) << scene.error().message;
   for (const Vec3f d : {Vec3f{0, 0, 1}, normalize(Vec3f{0, -0.6f, 0.8f}), normalize(Vec3f{0.5f, 0.5f, 0.3f})}) {

@@ -67,13 +67,16 @@ struct Builtin {
   std::string_view name;
   int arity;  ///< -1: one or more
 };
-constexpr std::array<Builtin, 25> kBuiltins{{
+constexpr std::array<Builtin, 28> kBuiltins{{
     {"if", 3},     {"select", -1}, {"min", -1},   {"max", -1},    {"sqrt", 1},
     {"sin", 1},    {"cos", 1},     {"tan", 1},    {"asin", 1},    {"acos", 1},
     {"atan", 1},   {"atan2", 2},   {"floor", 1},  {"ceil", 1},    {"exp", 1},
     {"log", 1},    {"log10", 1},   {"erf", 1},    {"erfc", 1},    {"rand", 1},
     {"noise3", 3}, {"noise3x", 3}, {"noise3y", 3}, {"noise3z", 3}, {"fnoise3", 3},
+    // source.cal's luminaire helpers (Radiance's func.c): they read the ray and A1..
+    {"source_corr", 2}, {"source_theta", 1}, {"source_phi", 1},
 }};
+constexpr int kSourceCorr = 25, kSourceTheta = 26, kSourcePhi = 27;
 constexpr int kArgBuiltin = int(kBuiltins.size());  // arg(n): index after the table
 
 int builtin_index(std::string_view name) {
@@ -119,6 +122,59 @@ double apply(int b, std::span<const double> v) {
       return g[b - 21];
     }
     case 24: return cal_fnoise3(at(0), at(1), at(2));
+    default: return kNaN;
+  }
+}
+
+/// source.cal's helpers for luminaires (ies2rad's output): the emission angles of the ray
+/// (towards the source, so -D leaves it) and the corrections of an intensity `v` for the
+/// shape that emits it. NaN where Radiance stops with an error.
+double source_function(int which, double a, double b, const CalRay& r) {
+  constexpr double kDeg = 180 / 3.14159265358979323846;
+  if (which == kSourceTheta) {  // its argument is not used: 0..180 from the -z axis
+    if (r.D[2] >= 1) return 0;
+    if (r.D[2] <= -1) return 180;
+    return std::acos(r.D[2]) * kDeg;
+  }
+  if (which == kSourcePhi) {  // 0..360 from +x towards +y, folded for symmetric data
+    double phi = std::atan2(-r.D[1], -r.D[0]) * kDeg;
+    if (phi < 0) phi += 360;
+    const int range = int(std::floor(a + 0.5));
+    if (range == 360) return phi;
+    if (range == 180) return phi < 180 ? phi : 360 - phi;
+    if (range == 90) {
+      if (phi >= 180) phi -= 180;
+      return phi < 90 ? phi : 180 - phi;
+    }
+    return kNaN;
+  }
+  // source_corr(v, type): A1 multiplies when given (source.cal's "optional multiplier", as
+  // its earlier .cal definition and ies2rad's one real argument have it).
+  const std::span<const double> A = r.args;
+  const double u = A.empty() ? a : A[0] * a;
+  if (u <= 0) return 0;
+  const int type = int(std::floor(b + 0.5));
+  const auto need = [&](std::size_t k) { return A.size() >= k; };
+  switch (type) {
+    case 0: return u;
+    case 1: return u / r.Rdot;  // a flat emitter: intensity over its projected area
+    case 2:                      // a box of sizes A2, A3, A4
+      if (!need(4)) return kNaN;
+      return u / (std::fabs(r.D[0]) * A[2] * A[3] + std::fabs(r.D[1]) * A[1] * A[3] + std::fabs(r.D[2]) * A[1] * A[2]);
+    case 3: {  // the same box, seen from the shadow ray's origin
+      if (!need(4)) return kNaN;
+      double o[3];
+      for (int k = 0; k < 3; ++k) o[k] = r.P[k] - r.D[k] * r.Ts;
+      const double den = std::max(std::fabs(o[0]) - A[1] / 2, 0.0) * A[2] * A[3] +
+                         std::max(std::fabs(o[1]) - A[2] / 2, 0.0) * A[1] * A[3] +
+                         std::max(std::fabs(o[2]) - A[3] / 2, 0.0) * A[1] * A[2];
+      return u * r.Ts / den;
+    }
+    case 4: {  // a cylinder along z, diameter A2, height A3
+      if (!need(3)) return kNaN;
+      const double d = std::min(r.D[2], 1 - 1e-6);
+      return u / (A[1] * A[2] * std::sqrt(1 - d * d) + 3.14159265358979323846 / 4 * A[1] * A[1] * std::fabs(d));
+    }
     default: return kNaN;
   }
 }
@@ -614,6 +670,10 @@ double CalProgram::call_builtin(const Node& n, const CalRay& ray, const Frame* f
     const double k = std::floor(arg(0) + 0.5);
     if (k < 1) return double(ray.args.size());
     return k <= double(ray.args.size()) ? ray.args[std::size_t(k) - 1] : error_value(bad);
+  }
+  if (n.ref == kSourceCorr || n.ref == kSourceTheta || n.ref == kSourcePhi) {
+    const double r = source_function(n.ref, arg(0), n.ref == kSourceCorr ? arg(1) : 0, ray);
+    return std::isfinite(r) ? r : error_value(bad);
   }
   if (n.ref == 0) return arg(0) > 0 ? arg(1) : arg(2);  // if: only the branch taken
   if (n.ref == 1) {                                     // select: only the one chosen

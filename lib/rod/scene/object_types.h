@@ -38,9 +38,9 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
 /// True for the patterns and textures RoD computes (PatternSet): brightfunc, colorfunc,
-/// texfunc.
+/// brightdata, texfunc.
 constexpr bool is_evaluated_pattern(std::string_view type) {
-  return type == "brightfunc" || type == "colorfunc" || type == "texfunc";
+  return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata";
 }
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".

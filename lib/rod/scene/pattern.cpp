@@ -92,7 +92,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
     // search path has none.
     m_prelude_loaded = true;
-    if (auto it = desc.function_files.find("rayinit.cal"); it != desc.function_files.end()) {
+    if (auto it = desc.pattern_files.find("rayinit.cal"); it != desc.pattern_files.end()) {
       if (auto ok = load_file("rayinit.cal", it->second); !ok) return unexpected(ok.error());
     } else if (auto ok = m_program.load(kCalPrelude, "(RoD's rayinit.cal)"); !ok) {
       return unexpected(ok.error());
@@ -100,33 +100,44 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   }
   Pattern p;
   p.object = std::uint32_t(index);
-  std::size_t functions = 0;
+  // Where the string arguments are: `exprs` expressions from `first`, the function file at
+  // `file_at`, the transform words after them.
+  std::size_t exprs = 0, first = 0, file_at = 0;
+  const DataGrid* grid = nullptr;
   if (o.type == "brightfunc") {
     p.kind = PatternKind::brightfunc;
-    functions = 1;
-  } else if (o.type == "colorfunc") {
-    p.kind = PatternKind::colorfunc;
-    functions = 3;
-  } else if (o.type == "texfunc") {
-    p.kind = PatternKind::texfunc;
-    functions = 3;
+    exprs = 1, file_at = 1;
+  } else if (o.type == "colorfunc" || o.type == "texfunc") {
+    p.kind = o.type == "colorfunc" ? PatternKind::colorfunc : PatternKind::texfunc;
+    exprs = 3, file_at = 3;
+  } else if (o.type == "brightdata") {  // func datafile funcfile x1 .. xN
+    p.kind = PatternKind::brightdata;
+    if (o.strings.size() < 3)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: {} string arguments, expected at least 3 (function, data file, function file)",
+                              where_of(o), o.strings.size()));
+    auto loaded = load_grid(desc, o, o.strings[1]);
+    if (!loaded) return unexpected(loaded.error());
+    p.grid = *loaded;
+    grid = &m_grids[std::size_t(p.grid)].second;
+    exprs = grid->dimensions(), first = 3, file_at = 2;
   } else {
     return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
   }
-  if (o.strings.size() < functions + 1)
+  const std::size_t words_at = std::max(file_at + 1, first + exprs);
+  if (o.strings.size() < words_at)
     return fail(ErrorCode::invalid_input,
-                fmt::format("{}: {} string arguments, expected at least {} (function{}, then a file or '.')",
-                            where_of(o), o.strings.size(), functions + 1, functions > 1 ? "s" : ""));
-  const std::string& file = o.strings[functions];
+                fmt::format("{}: {} string arguments, expected at least {}", where_of(o), o.strings.size(), words_at));
+  const std::string& file = o.strings[file_at];
   const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
   if (file != ".") {
-    auto found = desc.function_files.find(file);
-    if (found == desc.function_files.end())
+    auto found = desc.pattern_files.find(file);
+    if (found == desc.pattern_files.end())
       return fail(ErrorCode::not_found, fmt::format("{}: function file \"{}\" not found on the search path (RAYPATH)",
                                                     where_of(o), file));
     if (auto ok = load_file(file, found->second); !ok) return unexpected(ok.error());
   }
-  const std::span<const std::string> words(o.strings.data() + functions + 1, o.strings.size() - functions - 1);
+  const std::span<const std::string> words(o.strings.data() + words_at, o.strings.size() - words_at);
   XfTransform xf;
   auto used = parse_xf(words, xf);
   if (!used) return fail(ErrorCode::invalid_input, where_of(o) + ": " + used.error().message);
@@ -137,18 +148,45 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   p.to_world = xf.xfm;
   p.scale = 1 / xf.xfm.scale_factor();
   p.args = o.reals;
-  // Each function argument is an expression (a variable's name at its simplest): a
-  // definition of its own, so that it is parsed and linked with the files.
-  for (std::size_t k = 0; k < functions; ++k) {
-    const std::string name = fmt::format("rod`pattern{}.{}", m_patterns.size(), k);
-    if (auto ok = m_program.load(fmt::format("{}` = {};", name, o.strings[k]), to_string(o.where), context); !ok)
-      return fail(ErrorCode::invalid_input,
-                  fmt::format("{}: function \"{}\": {}", where_of(o), o.strings[k], ok.error().message));
-    p.functions[k] = m_program.find(name);
+  // Each expression argument (a variable's name at its simplest) becomes a definition of its
+  // own, parsed in the function file's context and linked with the files.
+  const auto define = [&](const std::string& name, const std::string& params, const std::string& body)
+      -> Expected<std::int32_t> {
+    if (auto ok = m_program.load(fmt::format("{}`{} = {};", name, params, body), to_string(o.where), context); !ok)
+      return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", where_of(o), body, ok.error().message));
+    return m_program.find(name);
+  };
+  const std::string tag = fmt::format("rod`pattern{}", m_patterns.size());
+  for (std::size_t k = 0; k < exprs; ++k) {
+    auto id = define(fmt::format("{}.{}", tag, k), "", o.strings[first + k]);
+    if (!id) return unexpected(id.error());
+    if (p.kind == PatternKind::brightdata) p.coordinates.push_back(*id);
+    else p.functions[k] = *id;
   }
-  if (functions == 1) p.functions[1] = p.functions[2] = p.functions[0];
+  if (p.kind == PatternKind::brightdata) {  // the function of the table's value
+    auto id = define(tag + ".f", "(v)", o.strings[0] + "(v)");
+    if (!id) return unexpected(id.error());
+    p.functions[0] = *id;
+  }
+  if (p.kind == PatternKind::brightfunc || p.kind == PatternKind::brightdata) p.functions[1] = p.functions[2] = p.functions[0];
   m_patterns.push_back(std::move(p));
   return std::uint32_t(m_patterns.size() - 1);
+}
+
+Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name) {
+  auto found = desc.pattern_files.find(name);
+  if (found == desc.pattern_files.end())
+    return fail(ErrorCode::not_found,
+                fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+  for (std::size_t k = 0; k < m_grids.size(); ++k)
+    if (m_grids[k].first == found->second) return std::int32_t(k);
+  std::ifstream in(found->second, std::ios::binary);
+  if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read data file", found->second));
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto grid = DataGrid::parse(text, name);
+  if (!grid) return unexpected(grid.error());
+  m_grids.emplace_back(found->second, std::move(*grid));
+  return std::int32_t(m_grids.size() - 1);
 }
 
 std::int32_t PatternSet::add_chain(std::vector<std::uint32_t> patterns) {
@@ -201,19 +239,32 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     // error" does.
     double v[3] = {0, 0, 0};
     bool bad = false;
-    for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
-      bool failed = false;
-      v[c] = m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed);
-      bad = bad || failed || !std::isfinite(v[c]);
+    if (pat.kind == PatternKind::brightdata) {
+      double at[8];  // a table has at most 6 dimensions
+      for (std::size_t d = 0; d < pat.coordinates.size(); ++d) {
+        bool failed = false;
+        at[d] = m_program.eval(pat.coordinates[d], r, {}, &failed);
+        bad = bad || failed || !std::isfinite(at[d]);
+      }
+      if (bad) continue;
+      const double table = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(at, pat.coordinates.size()));
+      v[0] = m_program.eval(pat.functions[0], r, std::span<const double>(&table, 1), &bad);
+      if (bad || !std::isfinite(v[0])) continue;
+    } else {
+      for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
+        bool failed = false;
+        v[c] = m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed);
+        bad = bad || failed || !std::isfinite(v[c]);
+      }
+      if (bad) continue;
     }
-    if (bad) continue;
     if (pat.kind == PatternKind::texfunc) {
       // Back by the transform's rotation (its scale divided out), then added up.
       const Vec3d w = pat.to_world.vector(Vec3d{v[0], v[1], v[2]});
       const double inv = pat.scale;  // 1 / the transform's scale
       perturbation += Vec3f{float(w.x * inv), float(w.y * inv), float(w.z * inv)};
       textured = true;
-    } else if (pat.kind == PatternKind::brightfunc) {
+    } else if (pat.kind == PatternKind::brightfunc || pat.kind == PatternKind::brightdata) {
       tint *= Rgb(float(v[0]));
     } else {
       tint *= Rgb(float(v[0]), float(v[1]), float(v[2]));

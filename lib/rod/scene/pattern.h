@@ -1,7 +1,8 @@
 #pragma once
-/// Patterns and textures: Radiance's `brightfunc` and `colorfunc` (reference manual,
-/// "Patterns"), which multiply the colour of the material they modify, point by point, by
-/// values that function files compute from the ray (CalProgram), and `texfunc`
+/// Patterns and textures: Radiance's `brightfunc`, `colorfunc` and `brightdata` (reference
+/// manual, "Patterns"), which multiply the colour of the material they modify, point by
+/// point, by values that function files compute from the ray (CalProgram), brightdata from
+/// a table (DataGrid: a luminaire's distribution), and `texfunc`
 /// ("Textures"), which perturbs its normal. A material modified by a chain of them is
 /// multiplied by each pattern and perturbed by the sum of the textures; a light or glow's
 /// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
@@ -16,15 +17,20 @@
 #include "rod/math/transform.h"
 #include "rod/math/vec.h"
 #include "rod/scene/cal_program.h"
+#include "rod/scene/data_grid.h"
 #include "rod/scene/scene_description.h"
 
 namespace rod {
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc };
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
-  std::array<std::int32_t, 3> functions{-1, -1, -1};  ///< brightfunc: [0]; colorfunc: r, g, b; texfunc: dx, dy, dz
+  /// brightfunc: [0]; colorfunc: r, g, b; texfunc: dx, dy, dz; brightdata: [0] its function
+  /// of the table's value
+  std::array<std::int32_t, 3> functions{-1, -1, -1};
+  std::int32_t grid = -1;                ///< brightdata: its table (PatternSet's)
+  std::vector<std::int32_t> coordinates;  ///< brightdata: where the table is read, per dimension
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
@@ -37,7 +43,7 @@ struct Pattern {
 class PatternSet {
  public:
   /// Compiles the pattern object `index` of `desc` (brightfunc, colorfunc, texfunc), loading its
-  /// function file from `files` (SceneDescription::function_files) once per file.
+  /// function file from `files` (SceneDescription::pattern_files) once per file.
   /// Returns the pattern's index. Errors: invalid_input with the object's file:line.
   [[nodiscard]] Expected<std::uint32_t> add(const SceneDescription& desc, std::int32_t index);
   /// A chain: the patterns that modify one material, outermost first. Returns its index.
@@ -60,9 +66,11 @@ class PatternSet {
 
  private:
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
+  Expected<std::int32_t> load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name);
   CalProgram m_program;
   bool m_prelude_loaded = false;
   std::vector<std::string> m_loaded;  ///< function files already in m_program
+  std::vector<std::pair<std::string, DataGrid>> m_grids;  ///< data files by path
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
   std::vector<bool> m_textured;  ///< per chain

@@ -380,8 +380,8 @@ class Loader {
   Expected<std::string> read_file(const fs::path& path, const std::string& display);
   Expected<void> count_objects(std::uint64_t n, const std::string& context);
   /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
-  /// search path: SceneDescription::function_files, files_read.
-  void find_function_files(SceneDescription& scene);
+  /// search path: SceneDescription::pattern_files, files_read.
+  void find_pattern_files(SceneDescription& scene);
   std::string display_name(const fs::path& path) const;
 
   const LoadOptions& m_opt;
@@ -824,12 +824,12 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
   }
   if (geometry_warnings > kMaxGeometryWarnings)
     logger()->warn("{} more warnings about degenerate surfaces", geometry_warnings - kMaxGeometryWarnings);
-  find_function_files(scene);
+  find_pattern_files(scene);
   scene.files_read = take_files_read();
   return scene;
 }
 
-void Loader::find_function_files(SceneDescription& scene) {
+void Loader::find_pattern_files(SceneDescription& scene) {
   // getpath(): names starting with '/' or '.' as they are, others along the search path,
   // from the working directory (where Radiance's programs run).
   const auto find = [&](const std::string& name) -> std::optional<fs::path> {
@@ -845,17 +845,24 @@ void Loader::find_function_files(SceneDescription& scene) {
     return std::nullopt;
   };
   const auto add = [&](const std::string& name) {
-    if (name.empty() || name == "." || scene.function_files.count(name)) return;
+    if (name.empty() || name == "." || scene.pattern_files.count(name)) return;
     if (auto path = find(name)) {
-      scene.function_files.emplace(name, path->string());
+      scene.pattern_files.emplace(name, path->string());
       m_files_read.push_back(path->string());
     }
   };
   bool any = false;
   for (const RadObject& o : scene.objects) {
     if (!is_evaluated_pattern(o.type)) continue;
-    const std::size_t file_at = o.type == "brightfunc" ? 1 : 3;  // after one or three functions
-    if (o.strings.size() > file_at) add(o.strings[file_at]);
+    // The function file after one function (brightfunc) or three; brightdata names its
+    // data file, then its function file.
+    if (o.type == "brightdata") {
+      for (std::size_t k : {1, 2})
+        if (o.strings.size() > k) add(o.strings[k]);
+    } else {
+      const std::size_t file_at = o.type == "brightfunc" ? 1 : 3;
+      if (o.strings.size() > file_at) add(o.strings[file_at]);
+    }
     any = true;
   }
   if (any) add("rayinit.cal");

@@ -40,9 +40,10 @@ struct SceneDescription {
   std::vector<RadObject> objects;
   /// The files read, with their SHA-256 left to later issues; for stats and caching.
   std::vector<std::string> files_read;
-  /// Function files (.cal) that patterns name, as written, and where the search path
-  /// found each (also in files_read); "rayinit.cal" too when the search path has it.
-  std::map<std::string, std::string> function_files;
+  /// The files that patterns name (function files, data files), as written, and where
+  /// the search path found each (also in files_read); "rayinit.cal" too when the search
+  /// path has it.
+  std::map<std::string, std::string> pattern_files;
 };
 
 }  // namespace rod
