@@ -1,4 +1,5 @@
-// Patterns (brightfunc, colorfunc, brightdata and its data files) and textures (texfunc)
+// Patterns (brightfunc, colorfunc, brightdata and its data files, colorpict and its
+// Radiance pictures) and textures (texfunc)
 // on emitters and materials: what a ray sees against the pattern's formula evaluated by hand, a patterned sky against its closed-form
 // irradiance, function files found on the search path, and gensky's sky function
 // (skybright.cal, Radiance's own file) against its published formula.
@@ -8,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "rod/image/radiance_picture.h"
 #include "rod/render/ic_integrator.h"
 #include "rod/scene/data_grid.h"
 #include "rod/render/path_integrator.h"
@@ -233,6 +235,72 @@ TEST(Pattern, BrightdataGivesALuminaireItsMeasuredDistribution) {
   ASSERT_FALSE(scene);
   EXPECT_EQ(scene.error().message,
             "scene.rad:1: brightdata \"dist\": data file \"dist.dat\" not found on the search path (RAYPATH)");
+}
+
+/// An RGBE pixel as Radiance decodes it.
+double rgbe(int m, int e) { return (m + 0.5) * std::ldexp(1.0, e - 136); }
+
+// Radiance pictures: an old one (no "#?" line, no FORMAT, the old run-length repeat) and a
+// new one (a run-length encoded scanline), decoded by hand.
+TEST(RadiancePicture, DecodesOldAndNewScanlines) {
+  std::string old_style = "rpict -vp 0 0 0\nEXPOSURE=1\n\n-Y 2 +X 3\n";
+  const unsigned char rows[] = {10, 20, 30, 129,  40, 50, 60, 130,  1, 1, 1, 1,   // row 0: A, B, B
+                                70, 80, 90, 128,  1, 1, 1, 2,                    // row 1: C, C, C
+                                };
+  old_style.append(reinterpret_cast<const char*>(rows), sizeof rows);
+  auto image = decode_radiance_picture(old_style, "old.pic");
+  ASSERT_TRUE(image) << image.error().message;
+  ASSERT_EQ(image->width, 3);
+  ASSERT_EQ(image->height, 2);
+  EXPECT_FLOAT_EQ(image->rgb[0], float(rgbe(10, 129)));         // (0, 0): the top row comes first
+  EXPECT_FLOAT_EQ(image->rgb[3 * 2 + 1], float(rgbe(50, 130)));  // (2, 0): the repeated B
+  EXPECT_FLOAT_EQ(image->rgb[3 * 5 + 2], float(rgbe(90, 128)));  // (2, 1): C twice more
+
+  // Width 8, one scanline: each component as a run (count > 128) or literal values.
+  std::string new_style = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n+Y 1 +X 8\n";
+  const unsigned char line[] = {2, 2, 0, 8,  136, 100,              // red: 8 x 100
+                                8, 1, 2, 3, 4, 5, 6, 7, 8,         // green: 1..8
+                                136, 50,  136, 130};                // blue: 8 x 50; exponent 130
+  new_style.append(reinterpret_cast<const char*>(line), sizeof line);
+  image = decode_radiance_picture(new_style, "new.hdr");
+  ASSERT_TRUE(image) << image.error().message;
+  EXPECT_EQ(image->width, 8);
+  EXPECT_FLOAT_EQ(image->rgb[3 * 5 + 1], float(rgbe(6, 130)));
+  EXPECT_FLOAT_EQ(image->rgb[3 * 7 + 0], float(rgbe(100, 130)));
+
+  // Cut short, or not a picture: one line naming the file, never a crash.
+  auto cut = decode_radiance_picture(old_style.substr(0, old_style.size() - 3), "old.pic");
+  ASSERT_FALSE(cut);
+  EXPECT_EQ(cut.error().message, "old.pic: not a Radiance picture: scanline 2 of 2 is cut short or corrupt");
+  auto text = decode_radiance_picture("hello\n\nworld\n", "x.pic");
+  ASSERT_FALSE(text);
+  EXPECT_EQ(text.error().message, "x.pic: not a Radiance picture: resolution line \"world\"");
+}
+
+// colorpict on a glow: the picture's 2 x 2 pixels sit at the corners of the unit square
+// (u right, v up from the bottom row), bilinear between them.
+TEST(Pattern, ColorpictMapsAPictureOntoTheUnitSquare) {
+  const fs::path dir = test::temp_dir("PatternColorpict");
+  std::string pic = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2 +X 2\n";
+  const unsigned char pixels[] = {128, 10, 10, 129,  10, 128, 10, 129,   // top: red, green
+                                  10, 10, 128, 129,  128, 128, 128, 129};  // bottom: blue, white
+  pic.append(reinterpret_cast<const char*>(pixels), sizeof pixels);
+  test::write_text(dir / "pic.hdr", pic);
+  auto desc = load_in(dir,
+                      "void colorpict p\n7 red green blue pic.hdr . Px Py\n0\n0\n"
+                      "p glow g\n0\n0\n4 1 1 1 0\n"
+                      "g polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const double hi = rgbe(128, 129), lo = rgbe(10, 129);
+  // (u, v) = (0.25, 0.75): weights top-left 0.75 * 0.75, top-right 0.25 * 0.75,
+  // bottom-left 0.75 * 0.25, bottom-right 0.25 * 0.25.
+  const double w_tl = 0.5625, w_tr = 0.1875, w_bl = 0.1875, w_br = 0.0625;
+  const Rgb c = seen(**scene, down_at(0.25f, 0.75f));
+  EXPECT_NEAR(c.r, w_tl * hi + w_tr * lo + w_bl * lo + w_br * hi, 1e-5);
+  EXPECT_NEAR(c.g, w_tl * lo + w_tr * hi + w_bl * lo + w_br * hi, 1e-5);
+  EXPECT_NEAR(c.b, w_tl * lo + w_tr * lo + w_bl * hi + w_br * hi, 1e-5);
 }
 
 /// Loads `scene_text` as the file scene.rad of `dir`, with RAYPATH = . and lib.

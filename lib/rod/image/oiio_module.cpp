@@ -2,6 +2,7 @@
 #include "rod/image/oiio_module.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <memory>
 #include <string_view>
 
@@ -18,10 +19,32 @@ std::string tidy(std::string e) {
   return e.empty() ? std::string("unknown OpenImageIO error") : e;
 }
 
+bool starts_like_radiance(const std::string& file) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return false;
+  char magic[2] = {};
+  const bool got = std::fread(magic, 1, 2, f) == 2;
+  std::fclose(f);
+  return got && magic[0] == '#' && magic[1] == '?';
+}
+
 bool read(const std::string& file, int max_side, std::uint64_t max_pixels, RawImage& out, bool& too_large,
           std::string& error) {
   too_large = false;
-  auto in = OIIO::ImageInput::open(file);
+  // Radiance pictures are often named .pic, which OpenImageIO takes for Softimage's
+  // format: a file that starts with Radiance's "#?" goes to its HDR reader whatever its
+  // name.
+  std::unique_ptr<OIIO::ImageInput> in;
+  if (starts_like_radiance(file)) {
+    in = OIIO::ImageInput::create("hdr");
+    OIIO::ImageSpec opened;
+    if (in && !in->open(file, opened)) {
+      error = tidy(in->geterror());
+      return false;
+    }
+  } else {
+    in = OIIO::ImageInput::open(file);
+  }
   if (!in) {
     error = tidy(std::string());
     return false;

@@ -554,6 +554,14 @@ std::int32_t CalProgram::find(std::string_view name) const {
   return it == m_by_name.end() || !m_defs[std::size_t(it->second)].defined ? -1 : it->second;
 }
 
+std::int32_t CalProgram::find_visible(std::string_view name, std::string_view context) const {
+  if (!context.empty() && name.find('`') == std::string_view::npos) {
+    const std::int32_t local = find(std::string(name) + "`" + std::string(context));
+    if (local >= 0) return local;
+  }
+  return find(name);
+}
+
 bool CalProgram::is_builtin(std::string_view name) { return builtin_index(name) >= 0 || ray_index(name) >= 0; }
 
 /// The values bound to a call's parameters; a parameter bound to a function holds its

@@ -54,6 +54,9 @@ class CalProgram {
   /// The definition of a variable or function named `name` as written, in no context
   /// (-1: none).
   std::int32_t find(std::string_view name) const;
+  /// The definition a file of context `context` means by `name` (its own, else a global
+  /// one), -1 when neither is defined.
+  std::int32_t find_visible(std::string_view name, std::string_view context) const;
   /// Number of parameters of definition `id` (0: a variable).
   int arity(std::int32_t id) const { return m_defs[std::size_t(id)].params; }
   /// Evaluates definition `id` (a variable, or a function with `args`) for `ray`.

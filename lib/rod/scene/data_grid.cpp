@@ -126,6 +126,24 @@ Expected<DataGrid> DataGrid::parse(std::string_view text, std::string_view file_
   return grid;
 }
 
+DataGrid DataGrid::regular(std::span<const double> extents, std::span<const int> counts, std::vector<double> values) {
+  DataGrid grid;
+  for (std::size_t k = 0; k < extents.size(); ++k) {
+    Axis a;
+    a.origin = 0;
+    a.size = extents[k];
+    a.count = counts[k];
+    grid.m_axes.push_back(a);
+  }
+  std::size_t stride = 1;
+  for (std::size_t k = grid.m_axes.size(); k-- > 0;) {
+    grid.m_axes[k].stride = stride;
+    stride *= std::size_t(grid.m_axes[k].count);
+  }
+  grid.m_values = std::move(values);
+  return grid;
+}
+
 double DataGrid::value(std::span<const double> point) const {
   if (point.size() != m_axes.size()) return 0;
   return interpolate(0, 0, point, 1.0);

@@ -19,6 +19,10 @@ class DataGrid {
   /// `file:line: what`.
   [[nodiscard]] static Expected<DataGrid> parse(std::string_view text, std::string_view file_name);
 
+  /// A table of evenly spaced points from 0 to each axis's `extent` (`counts` points),
+  /// `values` with the last axis varying fastest: a picture's channel.
+  static DataGrid regular(std::span<const double> extents, std::span<const int> counts, std::vector<double> values);
+
   std::size_t dimensions() const { return m_axes.size(); }
   /// The table's value at `point` (one coordinate per dimension): multilinear between the
   /// points; beyond the ends linear for up to one division, then falling off as 1 / the

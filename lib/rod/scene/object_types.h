@@ -38,9 +38,10 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
 /// True for the patterns and textures RoD computes (PatternSet): brightfunc, colorfunc,
-/// brightdata, texfunc.
+/// brightdata, colorpict, texfunc.
 constexpr bool is_evaluated_pattern(std::string_view type) {
-  return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata";
+  return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata" ||
+         type == "colorpict";
 }
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "rod/image/radiance_picture.h"
 #include "rod/scene/object_types.h"
 #include "rod/scene/xform_command.h"
 
@@ -41,6 +42,14 @@ linterp(t, a, b) : (1 - t)*a + t*b;
 noop(v) : v;
 clip(v) : bound(0, v, 1);
 noneg(v) : max(v, 0);
+red(r, g, b) : max(r, 0);
+green(r, g, b) : max(g, 0);
+blue(r, g, b) : max(b, 0);
+grey(r, g, b) : noneg(.265074126*r + .670114631*g + .064811243*b);
+clip_r(r, g, b) : bound(0, r, 1);
+clip_g(r, g, b) : bound(0, g, 1);
+clip_b(r, g, b) : bound(0, b, 1);
+clipgrey(r, g, b) : min(grey(r, g, b), 1);
 D(i) = select(i, Dx, Dy, Dz);
 N(i) = select(i, Nx, Ny, Nz);
 P(i) = select(i, Px, Py, Pz);
@@ -121,6 +130,16 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     p.grid = *loaded;
     grid = &m_grids[std::size_t(p.grid)].second;
     exprs = grid->dimensions(), first = 3, file_at = 2;
+  } else if (o.type == "colorpict") {  // rfunc gfunc bfunc picture funcfile u v
+    p.kind = PatternKind::colorpict;
+    if (o.strings.size() < 7)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: {} string arguments, expected at least 7 (three functions, picture, function "
+                              "file, u, v)", where_of(o), o.strings.size()));
+    auto loaded = load_picture(desc, o, o.strings[3]);
+    if (!loaded) return unexpected(loaded.error());
+    p.grid = *loaded;
+    exprs = 2, first = 5, file_at = 4;
   } else {
     return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
   }
@@ -160,7 +179,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   for (std::size_t k = 0; k < exprs; ++k) {
     auto id = define(fmt::format("{}.{}", tag, k), "", o.strings[first + k]);
     if (!id) return unexpected(id.error());
-    if (p.kind == PatternKind::brightdata) p.coordinates.push_back(*id);
+    if (p.kind == PatternKind::brightdata || p.kind == PatternKind::colorpict) p.coordinates.push_back(*id);
     else p.functions[k] = *id;
   }
   if (p.kind == PatternKind::brightdata) {  // the function of the table's value
@@ -168,9 +187,53 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     if (!id) return unexpected(id.error());
     p.functions[0] = *id;
   }
+  if (p.kind == PatternKind::colorpict) {
+    // Red takes the picture's (r, g, b); green and blue too when defined with three
+    // parameters or more, else their own channel (Radiance's rule).
+    for (std::size_t c = 0; c < 3; ++c) {
+      const std::string& f = o.strings[c];
+      const std::int32_t known = m_program.find_visible(f, context);
+      p.three_args[c] = c == 0 || known < 0 || m_program.arity(known) >= 3;
+      const char* channel = c == 1 ? "g" : "b";
+      auto id = define(fmt::format("{}.c{}", tag, c), "(r, g, b)",
+                       p.three_args[c] ? f + "(r, g, b)" : f + "(" + channel + ")");
+      if (!id) return unexpected(id.error());
+      p.functions[c] = *id;
+    }
+  }
   if (p.kind == PatternKind::brightfunc || p.kind == PatternKind::brightdata) p.functions[1] = p.functions[2] = p.functions[0];
   m_patterns.push_back(std::move(p));
   return std::uint32_t(m_patterns.size() - 1);
+}
+
+Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, const RadObject& o,
+                                               const std::string& name) {
+  auto found = desc.pattern_files.find(name);
+  if (found == desc.pattern_files.end())
+    return fail(ErrorCode::not_found,
+                fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+  for (std::size_t k = 0; k < m_grids.size(); ++k)
+    if (m_grids[k].first == found->second) return std::int32_t(k);
+  auto image = read_radiance_picture(found->second);
+  if (!image) return fail(image.error().code, where_of(o) + ": " + image.error().message);
+  if (image->width < 2 || image->height < 2)
+    return fail(ErrorCode::invalid_input, fmt::format("{}: picture \"{}\" is {} x {}, expected at least 2 x 2",
+                                                      where_of(o), name, image->width, image->height));
+  // Radiance's picture coordinates: the shorter side spans 0..1, v upwards from the
+  // bottom row, the first and last pixels' centres on the edges; three tables of (v, u).
+  const double w = image->width, h = image->height;
+  const double extents[2] = {w <= h ? h / w : 1.0, w <= h ? 1.0 : w / h};
+  const int counts[2] = {image->height, image->width};
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> values(image->pixel_count());
+    for (int y = 0; y < image->height; ++y)
+      for (int x = 0; x < image->width; ++x)
+        values[std::size_t(y) * std::size_t(image->width) + std::size_t(x)] =
+            image->rgb[3 * (std::size_t(image->height - 1 - y) * std::size_t(image->width) + std::size_t(x)) +
+                       std::size_t(c)];
+    m_grids.emplace_back(c == 0 ? found->second : std::string(), DataGrid::regular(extents, counts, std::move(values)));
+  }
+  return std::int32_t(m_grids.size() - 3);
 }
 
 Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name) {
@@ -250,6 +313,23 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
       const double table = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(at, pat.coordinates.size()));
       v[0] = m_program.eval(pat.functions[0], r, std::span<const double>(&table, 1), &bad);
       if (bad || !std::isfinite(v[0])) continue;
+    } else if (pat.kind == PatternKind::colorpict) {
+      double uv[2];
+      for (int d = 0; d < 2; ++d) {
+        bool failed = false;
+        uv[d] = m_program.eval(pat.coordinates[std::size_t(d)], r, {}, &failed);
+        bad = bad || failed || !std::isfinite(uv[d]);
+      }
+      if (bad) continue;
+      const double at[2] = {uv[1], uv[0]};  // the tables are (v, u)
+      double rgb[3];
+      for (int c = 0; c < 3; ++c) rgb[c] = m_grids[std::size_t(pat.grid + c)].second.value(at);
+      for (int c = 0; c < 3; ++c) {
+        bool failed = false;
+        v[c] = m_program.eval(pat.functions[std::size_t(c)], r, rgb, &failed);
+        bad = bad || failed || !std::isfinite(v[c]);
+      }
+      if (bad) continue;
     } else {
       for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
         bool failed = false;

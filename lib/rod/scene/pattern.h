@@ -1,8 +1,9 @@
 #pragma once
-/// Patterns and textures: Radiance's `brightfunc`, `colorfunc` and `brightdata` (reference
-/// manual, "Patterns"), which multiply the colour of the material they modify, point by
-/// point, by values that function files compute from the ray (CalProgram), brightdata from
-/// a table (DataGrid: a luminaire's distribution), and `texfunc`
+/// Patterns and textures: Radiance's `brightfunc`, `colorfunc`, `brightdata` and
+/// `colorpict` (reference manual, "Patterns"), which multiply the colour of the material
+/// they modify, point by point, by values that function files compute from the ray
+/// (CalProgram), brightdata from a table (DataGrid: a luminaire's distribution),
+/// colorpict from a picture, and `texfunc`
 /// ("Textures"), which perturbs its normal. A material modified by a chain of them is
 /// multiplied by each pattern and perturbed by the sum of the textures; a light or glow's
 /// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
@@ -11,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "rod/core/expected.h"
@@ -22,15 +24,17 @@
 
 namespace rod {
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata };
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
   /// brightfunc: [0]; colorfunc: r, g, b; texfunc: dx, dy, dz; brightdata: [0] its function
   /// of the table's value
   std::array<std::int32_t, 3> functions{-1, -1, -1};
-  std::int32_t grid = -1;                ///< brightdata: its table (PatternSet's)
-  std::vector<std::int32_t> coordinates;  ///< brightdata: where the table is read, per dimension
+  std::int32_t grid = -1;                ///< brightdata: its table; colorpict: the red one of three
+  std::vector<std::int32_t> coordinates;  ///< brightdata, colorpict: where the table is read
+  /// colorpict: whether the green and blue functions take (r, g, b) or their channel only
+  std::array<bool, 3> three_args{true, true, true};
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
@@ -67,6 +71,7 @@ class PatternSet {
  private:
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
   Expected<std::int32_t> load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name);
+  Expected<std::int32_t> load_picture(const SceneDescription& desc, const RadObject& o, const std::string& name);
   CalProgram m_program;
   bool m_prelude_loaded = false;
   std::vector<std::string> m_loaded;  ///< function files already in m_program

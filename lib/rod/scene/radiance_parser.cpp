@@ -854,10 +854,11 @@ void Loader::find_pattern_files(SceneDescription& scene) {
   bool any = false;
   for (const RadObject& o : scene.objects) {
     if (!is_evaluated_pattern(o.type)) continue;
-    // The function file after one function (brightfunc) or three; brightdata names its
-    // data file, then its function file.
-    if (o.type == "brightdata") {
-      for (std::size_t k : {1, 2})
+    // The function file after one function (brightfunc) or three; brightdata and
+    // colorpict name a data file or picture first.
+    if (o.type == "brightdata" || o.type == "colorpict") {  // a data file or picture, then the function file
+      const std::size_t data_at = o.type == "brightdata" ? 1 : 3;
+      for (std::size_t k = data_at; k <= data_at + 1; ++k)
         if (o.strings.size() > k) add(o.strings[k]);
     } else {
       const std::size_t file_at = o.type == "brightfunc" ? 1 : 3;
