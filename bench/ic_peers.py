@@ -133,8 +133,7 @@ class IcScene:
     note: str = ""
     raypath: str = "."  # RAYPATH before Radiance's lib, relative to workdir
     rod_options: list[str] = field(default_factory=list)  # more options for every rod run
-    # A scene of shared_scenes.py with patterns RoD does not evaluate yet (colorpict,
-    # brighttext): rpict (points, reference, source mask) renders a copy in which those are
+    # A scene of shared_scenes.py with patterns RoD does not evaluate yet (brighttext): rpict (points, reference, source mask) renders a copy in which those are
     # neutral (shared_scenes.UNEVALUATED_TYPES: the scene as RoD reads it), so that the two
     # differ by the cache only.
     neutral_of: str = ""
@@ -169,7 +168,7 @@ SCENES = {
                       ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp",
                        "picture"], "../../office.vf", raypath=".:../../lib",
                       rod_options=["--allow-commands"], neutral_of="office_night",
-                      note="shared office, night; colorpict and brighttext neutral for rpict"),
+                      note="shared office, night; its two brighttext pages neutral for rpict"),
 }
 
 

@@ -221,9 +221,9 @@ TEXTURE_TYPES = {"texfunc", "texdata"}
 MIXTURE_TYPES = {"mixfunc", "mixdata", "mixpict", "mixtext"}
 NEUTRAL_CAL = "{ shared_scenes.py: neutral pattern and texture }\none = 1;\nzero = 0;\n"
 # The patterns and textures RoD does not evaluate (it ignores them with a warning): what
-# ic_peers.py makes neutral for rpict. RoD evaluates brightfunc, colorfunc and texfunc
-# since 2026-12-24.
-UNEVALUATED_TYPES = {"brightdata", "colordata", "colorpict", "brighttext", "colortext", "texdata"}
+# ic_peers.py makes neutral for rpict. RoD evaluates brightfunc, colorfunc, brightdata,
+# colorpict and texfunc since 2026-12-24.
+UNEVALUATED_TYPES = {"colordata", "brighttext", "colortext", "texdata"}
 _TYPE_WORD = re.compile(r"(?<!\S)(" + "|".join(sorted(PATTERN_TYPES | TEXTURE_TYPES
                                                       | MIXTURE_TYPES)) + r")(?!\S)")
 
