@@ -12,6 +12,7 @@
 #include "farm/sha256.h"
 #include "progress_bar.h"
 #include "rod/core/log.h"
+#include "rod/scene/object_types.h"
 #include "rod/scene/scene_loader.h"
 #include "rod/v1/blob_service.grpc.pb.h"
 #include "rod/v1/render_service.grpc.pb.h"
@@ -65,6 +66,16 @@ Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJo
   std::vector<fs::path> scene_files(options.scenes.begin(), options.scenes.end());
   auto description = load_scene_files(scene_files, load);
   if (!description) return unexpected(description.error());
+  // The workers look for patterns' files beside the scene files only (the bundle), as this
+  // load did: one missing here would fail every tile there.
+  for (const RadObject& o : description->objects) {
+    if (!is_evaluated_pattern(o.type)) continue;
+    for (const std::string& name : pattern_file_names(o))
+      if (name != "." && !description->pattern_files.count(name))
+        return unexpected(object_error(o, fmt::format("file \"{}\" not found below the working directory (a farm "
+                                                      "job does not search RAYPATH)", name),
+                                       ErrorCode::not_found));
+  }
 
   v1::JobSpec spec;
   spec.set_name(farm_options.name.empty() ? options.scenes.front() : farm_options.name);

@@ -57,6 +57,7 @@ Expected<LoadedScene> load_bundle_scene(const rod::v1::Bundle& bundle, const std
   LoadOptions options;
   options.allow_commands = false;
   options.working_dir = dir;
+  options.confine_to_working_dir = true;  // the bundle's files only
   std::vector<std::filesystem::path> files(bundle.scene_files().begin(), bundle.scene_files().end());
   LoadedScene loaded;
   auto description = load_scene_files(files, options);

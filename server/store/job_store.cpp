@@ -588,8 +588,8 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
   }
 
   {
-    // journal_mode answers with the mode it got: a file system without shared memory
-    // (some network mounts) stays in "delete", without WAL's guarantees.
+    // journal_mode answers with the mode it got; anything but "wal" (a file system that
+    // refuses it) is an error rather than a store without WAL's guarantees.
     sqlite3_stmt* raw = nullptr;
     int rc = sqlite3_prepare_v2(impl->db, "PRAGMA journal_mode = WAL", -1, &raw, nullptr);
     Statement s(raw);
@@ -611,7 +611,7 @@ Expected<std::unique_ptr<JobStore>> JobStore::open(const fs::path& dir) {
   }
 
   if (*version == 0) {
-    // Another process may be creating the same store: decide under the write lock.
+    // Create the schema under the write lock (rod.lock already keeps other processes out).
     if (auto ok = impl->exec("BEGIN IMMEDIATE", "BEGIN IMMEDIATE"); !ok) {
       return tl::unexpected(ok.error());
     }

@@ -125,6 +125,49 @@ TEST(CalProgram, NumericErrorsGiveZeroAndMarkTheEvaluationBad) {
   EXPECT_FALSE(bad);
 }
 
+TEST(CalProgram, ArgumentsAreEvaluatedOnlyWhenUsed) {
+  // calcomp calls by need: and(0, 1/0) never divides, and recursion guarded by a user's
+  // own if-wrapper ends.
+  CalProgram p;
+  ASSERT_TRUE(p.load(kCalPrelude, "prelude"));
+  ASSERT_TRUE(p.load("a = and(0, 1/0);\nifelse(c, t, e) = if(c, t, e);\nf(n) = ifelse(n - 0.5, n * f(n - 1), 1);\n"
+                     "b = f(4);\nsq2(x) = x * x;\nc = sq2(sqrt(2));\n",
+                     "lazy.cal"));
+  ASSERT_TRUE(p.link());
+  const CalRay ray;
+  for (const auto& [name, want] : {std::pair{"a", 0.0}, {"b", 24.0}, {"c", 2.0}}) {
+    bool bad = true;
+    EXPECT_NEAR(p.eval(p.find(name), ray, {}, &bad), want, 1e-12) << name;
+    EXPECT_FALSE(bad) << name;
+  }
+}
+
+TEST(CalProgram, NaNsAndHugeValuesAreErrorsNotCrashes) {
+  CalProgram p;
+  ASSERT_TRUE(p.load(kCalPrelude, "prelude"));
+  ASSERT_TRUE(p.load("nan = 1e300 * 1e300 * 0;\ns = select(nan, 1, 2);\na = arg(nan);\n"
+                     "n = noise3(1e30, 0, 0) + fnoise3(1e16, 0, 0);\nd = D(nan);\n",
+                     "nan.cal"));
+  ASSERT_TRUE(p.link());
+  CalRay ray;
+  const double args[] = {1};
+  ray.args = args;
+  for (const char* name : {"s", "a", "n", "d"}) {
+    bool bad = false;
+    EXPECT_EQ(p.eval(p.find(name), ray, {}, &bad), 0.0) << name;
+    EXPECT_TRUE(bad) << name;
+  }
+}
+
+TEST(CalProgram, LongSumsEvaluateAndOverlyDeepOnesAreRefused) {
+  std::string sum = "x = 1";
+  for (int k = 1; k < 900; ++k) sum += " + 1";
+  EXPECT_DOUBLE_EQ(value_of(sum + ";", "x"), 900.0);
+  std::string longer = "x = 1";
+  for (int k = 1; k < 1500; ++k) longer += " + 1";
+  EXPECT_EQ(error_of(longer + ";"), "bad.cal:1: expression nested too deeply (over 1000 levels)");
+}
+
 TEST(CalProgram, MalformedFilesAreRefusedWithFileAndLine) {
   EXPECT_EQ(error_of("a = 1;\nb = (2 + 3;"), "bad.cal:2: expected ')', found ';'");
   EXPECT_EQ(error_of("a = 1\nb = 2;"), "bad.cal:2: a: expected ';', found 'b'");

@@ -14,6 +14,7 @@
 #include "rod/scene/data_grid.h"
 #include "rod/render/path_integrator.h"
 #include "rod/scene/radiance_parser.h"
+#include "rod/scene/scene_loader.h"
 #include "rod/scene/scene.h"
 #include "closed_forms.h"
 #include "scene_builder.h"
@@ -115,7 +116,7 @@ TEST(Pattern, PatternedSkyLightsAPlaneAsItsIntegralSays) {
   EXPECT_GT(mean, rho * sky_l * 1.5);
 }
 
-TEST(Pattern, PatternOnPlasticScalesItsDiffuseColourOnly) {
+TEST(Pattern, PatternOnPlasticScalesItsColour) {
   // A white diffuse plane lit by a uniform sky of radiance 1 (a glow: ambient only):
   // ic's hemisphere average is exact here; the pattern scales rho.
   test::SceneWriter w;
@@ -180,14 +181,15 @@ std::string grid_error(const std::string& text) {
 }
 
 // Data files against interpolation by hand: linear between points, linear for one
-// division past an end, then the line's value there over the distance in divisions.
-TEST(DataGrid, InterpolatesAndExtrapolatesAsRadianceDoes) {
+// division past an end, then falling off as Radiance's data.c has it: below the first
+// point the line's value over |t|, above the last (2 y1 - y0) / (t + 1), a jump at t = 2.
+TEST(DataGrid, InterpolatesAndExtrapolatesAsRpictDoes) {
   const std::string line = "1\n0 10 3\n1 3 4\n";  // points at 0, 5, 10
   EXPECT_DOUBLE_EQ(grid_value(line, {5}), 3);
   EXPECT_DOUBLE_EQ(grid_value(line, {2.5}), 2);
   EXPECT_DOUBLE_EQ(grid_value(line, {10}), 4);
   EXPECT_DOUBLE_EQ(grid_value(line, {15}), 5);             // one division past: 4 + (4 - 3)
-  EXPECT_DOUBLE_EQ(grid_value(line, {20}), 5.0 / 2);       // two past: 5 / (t - 1), t = 3
+  EXPECT_DOUBLE_EQ(grid_value(line, {20}), 5.0 / 4);       // two past: 5 / (t + 1), t = 3
   EXPECT_DOUBLE_EQ(grid_value(line, {-5}), -1);            // one below: 1 - (3 - 1)
   EXPECT_DOUBLE_EQ(grid_value(line, {-10}), -1.0 / 2);     // two below: -1 / |t|
   EXPECT_DOUBLE_EQ(grid_value("1 10 0 3 1 3 4", {0}), 4);  // descending
@@ -301,7 +303,20 @@ TEST(Pattern, ColorpictMapsAPictureOntoTheUnitSquare) {
   EXPECT_NEAR(c.r, w_tl * hi + w_tr * lo + w_bl * lo + w_br * hi, 1e-5);
   EXPECT_NEAR(c.g, w_tl * lo + w_tr * hi + w_bl * lo + w_br * hi, 1e-5);
   EXPECT_NEAR(c.b, w_tl * lo + w_tr * lo + w_bl * hi + w_br * hi, 1e-5);
+  // Functions of one parameter get their own channel (noop(v) : v).
+  desc = load_in(dir,
+                 "void colorpict p\n7 noop noop noop pic.hdr . Px Py\n0\n0\n"
+                 "p glow g\n0\n0\n4 1 1 1 0\n"
+                 "g polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Rgb one = seen(**scene, down_at(0.25f, 0.75f));
+  EXPECT_NEAR(one.r, c.r, 1e-5);
+  EXPECT_NEAR(one.g, c.g, 1e-5);
+  EXPECT_NEAR(one.b, c.b, 1e-5);
 }
+
 
 /// Loads `scene_text` as the file scene.rad of `dir`, with RAYPATH = . and lib.
 Expected<SceneDescription> load_in(const fs::path& dir, const std::string& scene_text) {
@@ -380,6 +395,32 @@ TEST(Pattern, GenskysClearSkyFollowsTheCieFormula) {
     const double expected = (up * sunny + down * a[2]) / (up + down);
     EXPECT_NEAR(seen(**scene, Ray{{0, 0, 0}, d}).g, expected, 2e-6 * expected) << d.x << " " << d.z;
   }
+}
+
+TEST(Pattern, PatternFilesSurviveAnObjGivenFirstAndStayInsideABundle) {
+  const fs::path dir = test::temp_dir("PatternObjFirst");
+  fs::create_directories(dir / "lib");
+  test::write_text(dir / "lib" / "my.cal", "v = A1 * 2;\n");
+  test::write_text(dir / "scene.rad", kPatternedGlow);
+  test::write_text(dir / "tri.obj", "v 0 0 9\nv 1 0 9\nv 0 1 9\nf 1 2 3\n");
+  LoadOptions options;
+  options.working_dir = dir;
+  options.xform_search_path = {".", "lib"};
+  const std::vector<fs::path> files{"tri.obj", "scene.rad"};
+  auto desc = load_scene_files(files, options);
+  ASSERT_TRUE(desc) << desc.error().message;
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_FLOAT_EQ(seen(**scene, down_at(3, 3)).g, 2 * 6.0f);
+  // A farm bundle's scene may not reach files outside it.
+  test::write_text(dir / "escape.rad", "void brightfunc p\n2 v ../outside.cal\n0\n0\n");
+  test::write_text(dir.parent_path() / "outside.cal", "v = 1;\n");
+  options.confine_to_working_dir = true;
+  const std::vector<fs::path> escape{"escape.rad"};
+  auto refused = load_scene_files(escape, options);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message, "escape.rad:1: brightfunc \"p\": file \"../outside.cal\" lies outside the job's files");
+  fs::remove(dir.parent_path() / "outside.cal");
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -59,12 +60,21 @@ class Process {
   }
   std::string out() const { return slurp(m_out); }
   pid_t pid() const { return m_pid; }
-  /// Waits for the process to end by itself: its exit status, or -1 if a signal ended it.
+  /// Waits up to 30 s for the process to end by itself: its exit status; -1 if a signal
+  /// ended it or it was still running (then it is killed).
   int wait() {
     int status = 0;
-    if (m_pid <= 0 || ::waitpid(m_pid, &status, 0) != m_pid) return -1;
-    m_pid = 0;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    for (int k = 0; k < 3000 && m_pid > 0; ++k) {
+      const pid_t done = ::waitpid(m_pid, &status, WNOHANG);
+      if (done == m_pid) {
+        m_pid = 0;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+      }
+      if (done < 0) return -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    kill(SIGKILL);
+    return -1;
   }
 
  private:

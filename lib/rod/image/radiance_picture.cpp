@@ -14,6 +14,9 @@
 namespace rod {
 namespace {
 
+/// Pixels of one picture: a pattern keeps three tables of it (2048 x 2048: 150 MB).
+constexpr std::size_t kMaxPicturePixels = std::size_t{1} << 22;
+
 /// One scanline of `width` RGBE pixels from `bytes` at `at`: the new run-length encoding
 /// (2 2 hi lo, then each component's runs) when it starts so, else flat pixels with the old
 /// encoding's repeats (1 1 1 n: the last pixel again n << shift times).
@@ -87,8 +90,9 @@ Expected<Image> decode_radiance_picture(std::string_view bytes, std::string_view
       (s1 != '-' && s1 != '+') || (s2 != '-' && s2 != '+') || !((a1 == 'Y' && a2 == 'X') || (a1 == 'X' && a2 == 'Y')))
     return bad(fmt::format("resolution line \"{}\"", line));
   if (n1 <= 0 || n2 <= 0 || n1 > kMaxImageDimension || n2 > kMaxImageDimension ||
-      std::size_t(n1) * std::size_t(n2) > kMaxImagePixels)
-    return fail(ErrorCode::limit_exceeded, fmt::format("{}: {} x {} pixels, over the limit", name, n2, n1));
+      std::size_t(n1) * std::size_t(n2) > kMaxPicturePixels)
+    return fail(ErrorCode::limit_exceeded,
+                fmt::format("{}: {} x {} pixels, over the {} a pattern's picture may have", name, n2, n1, kMaxPicturePixels));
   const int width = a1 == 'Y' ? n2 : n1, height = a1 == 'Y' ? n1 : n2;
   Image image(width, height);
   std::vector<std::uint8_t> scan(std::size_t(n2) * 4);

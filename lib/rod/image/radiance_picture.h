@@ -14,7 +14,7 @@ namespace rod {
 
 /// Decodes a picture's bytes (`name` for messages) as linear RGB, row 0 at the top, each
 /// pixel (m + 0.5) 2^(e - 136) as Radiance decodes it; EXPOSURE is not divided out.
-/// Errors: invalid_input (`name: what`), limit_exceeded over kMaxImagePixels.
+/// Errors: invalid_input (`name: what`), limit_exceeded over 2^22 pixels.
 [[nodiscard]] Expected<Image> decode_radiance_picture(std::string_view bytes, std::string_view name);
 /// decode_radiance_picture() of a file (not_found when it cannot be read).
 [[nodiscard]] Expected<Image> read_radiance_picture(const std::filesystem::path& file);

@@ -31,7 +31,10 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
     SurfaceHit hit;
     if (!scene.intersect(ray, hit)) return t;
     ++counters.shadow;
-    const Material& m = materials[hit.material];
+    // A pattern tints what passes (a coloured pane), as for camera rays.
+    SurfaceHit shaded = hit;
+    Material scratch;
+    const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
     t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
     if (t.is_black()) return t;
     const float travelled = hit.t;

@@ -56,11 +56,22 @@ double frand(std::int64_t seed) {
   return 1.0 - double(k) / 1073741824.0;
 }
 
-double frand3(std::int64_t a, std::int64_t b, std::int64_t c) { return frand(17 * a + 23 * b + 29 * c); }
+double frand3(std::int64_t a, std::int64_t b, std::int64_t c) {
+  // Wrapping arithmetic: only the low 32 bits reach frand().
+  return frand(std::int64_t(17 * std::uint64_t(a) + 23 * std::uint64_t(b) + 29 * std::uint64_t(c)));
+}
+
+/// Coordinates the lattice functions take: finite and within 2^30 (beyond, their
+/// integer cells overflow); NaN for the others, a compute error.
+constexpr double kMaxNoiseArgument = 1073741824.0;
+bool noise_domain(double x, double y, double z) {
+  return std::fabs(x) <= kMaxNoiseArgument && std::fabs(y) <= kMaxNoiseArgument && std::fabs(z) <= kMaxNoiseArgument;
+}
 
 }  // namespace
 
 double cal_noise3(double x, double y, double z) {
+  if (!noise_domain(x, y, z)) return std::nan("");
   int X = cell(x), Y = cell(y), Z = cell(z);
   x -= X;
   y -= Y;
@@ -86,6 +97,7 @@ void cal_noise3_gradient(double x, double y, double z, double gradient[3]) {
 }
 
 double cal_fnoise3(double x, double y, double z) {
+  if (!noise_domain(x, y, z)) return std::nan("");
   // Midpoint displacement on an integer lattice of step s = 1 / kNoiseStep: the cube
   // around the point is split in eight while s halves, each new corner the mean of its
   // neighbours plus a hashed offset that shrinks with s; the last cube's mean is the value.

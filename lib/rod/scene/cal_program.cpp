@@ -14,9 +14,13 @@ namespace rod {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-/// Deeper calls than this evaluate to NaN: a definition that calls itself without end
-/// (`f(x) = f(x)`, `a = a + 1`) ends instead of overflowing the stack.
-constexpr int kMaxDepth = 200;
+/// Nesting of one expression as the parser allows it (parentheses, signs, and the
+/// operands of a chain like a + b + c ...): a bound on the evaluator's recursion per body.
+constexpr int kMaxDepth = 1000;
+/// Nodes deeper than this in one evaluation (bodies calling bodies) give up, marked bad:
+/// a definition that calls itself without end (`f(x) = f(x)`, `a = a + 1`) ends instead of
+/// overflowing the stack.
+constexpr int kMaxEvalDepth = 4000;
 /// Parameters of one function, and arguments of one call.
 constexpr int kMaxParams = 32;
 /// Nodes of one program: a bound on what a hostile file can make us allocate.
@@ -30,6 +34,7 @@ constexpr std::int64_t kMaxSteps = 2'000'000;
 /// variable's stamp is the evaluation's.
 struct EvalScratch {
   std::int64_t steps = 0;
+  bool exhausted = false;  ///< the evaluation ran out of steps or depth
   std::uint32_t clock = 0;
   std::vector<std::uint32_t> stamp;
   std::vector<double> value;
@@ -139,7 +144,7 @@ double source_function(int which, double a, double b, const CalRay& r) {
   if (which == kSourcePhi) {  // 0..360 from +x towards +y, folded for symmetric data
     double phi = std::atan2(-r.D[1], -r.D[0]) * kDeg;
     if (phi < 0) phi += 360;
-    const int range = int(std::floor(a + 0.5));
+    const double range = std::floor(a + 0.5);
     if (range == 360) return phi;
     if (range == 180) return phi < 180 ? phi : 360 - phi;
     if (range == 90) {
@@ -153,7 +158,9 @@ double source_function(int which, double a, double b, const CalRay& r) {
   const std::span<const double> A = r.args;
   const double u = A.empty() ? a : A[0] * a;
   if (u <= 0) return 0;
-  const int type = int(std::floor(b + 0.5));
+  const double rounded = std::floor(b + 0.5);
+  if (!(rounded >= 0 && rounded <= 4)) return kNaN;
+  const int type = int(rounded);
   const auto need = [&](std::size_t k) { return A.size() >= k; };
   switch (type) {
     case 0: return u;
@@ -298,18 +305,21 @@ class CalParser {
     return {};
   }
 
-  Expected<std::int32_t> node(CalProgram::Node n) {
+  Expected<std::int32_t> node(CalProgram::Node n, int height = 1) {
     if (m_p.m_nodes.size() >= kMaxNodes) return error(fmt::format("over {} expression nodes", kMaxNodes));
+    if (height > kMaxDepth) return error(fmt::format("expression nested too deeply (over {} levels)", kMaxDepth));
     m_p.m_nodes.push_back(n);
+    m_heights.push_back(height);
     return std::int32_t(m_p.m_nodes.size() - 1);
   }
+  int height(std::int32_t k) const { return k < 0 ? 0 : m_heights[std::size_t(k) - m_first_node]; }
 
   Expected<std::int32_t> binary(CalProgram::Op op, std::int32_t a, std::int32_t b) {
     CalProgram::Node n;
     n.op = op;
     n.a = a;
     n.b = b;
-    return node(n);
+    return node(n, 1 + std::max(height(a), height(b)));
   }
 
   // E1 (depth counts nesting, so that "((((...))))" cannot overflow the stack).
@@ -426,6 +436,8 @@ class CalParser {
     out.a = std::int32_t(m_p.m_args.size());
     out.b = std::int32_t(args.size());
     m_p.m_args.insert(m_p.m_args.end(), args.begin(), args.end());
+    int tallest = 0;
+    for (const std::int32_t a : args) tallest = std::max(tallest, height(a));
     if (param_index >= 0) {
       out.op = CalProgram::Op::call_param;
       out.ref = param_index;
@@ -443,7 +455,7 @@ class CalParser {
       out.ref = reference(*n);
       m_p.m_uses.push_back({out.ref, int(args.size()), where()});
     }
-    return node(out);
+    return node(out, 1 + tallest);
   }
 
   Expected<std::int32_t> number() {
@@ -488,6 +500,8 @@ class CalParser {
 
   CalProgram& m_p;
   std::string_view m_text, m_file, m_context;
+  std::size_t m_first_node = m_p.m_nodes.size();  ///< nodes of this file start here
+  std::vector<int> m_heights;                    ///< of this file's nodes
   std::size_t m_at = 0;
   int m_line = 1;
   std::vector<std::string> m_params;  ///< of the function being parsed
@@ -554,6 +568,8 @@ std::int32_t CalProgram::find(std::string_view name) const {
   return it == m_by_name.end() || !m_defs[std::size_t(it->second)].defined ? -1 : it->second;
 }
 
+bool CalProgram::last_eval_exhausted() { return t_scratch.exhausted; }
+
 std::int32_t CalProgram::find_visible(std::string_view name, std::string_view context) const {
   if (!context.empty() && name.find('`') == std::string_view::npos) {
     const std::int32_t local = find(std::string(name) + "`" + std::string(context));
@@ -567,14 +583,20 @@ bool CalProgram::is_builtin(std::string_view name) { return builtin_index(name) 
 /// The values bound to a call's parameters; a parameter bound to a function holds its
 /// definition in `function` (-1: a number).
 struct CalProgram::Frame {
-  std::array<double, kMaxParams> value{};
+  /// Arguments are evaluated when the body first uses them, in the caller's frame, and
+  /// kept (calcomp's call by need: an argument the body does not use is never computed).
+  mutable std::array<double, kMaxParams> value{};
   std::array<std::int32_t, kMaxParams> function{};
+  std::array<std::int32_t, kMaxParams> node{};  ///< the argument's expression (-1: value given)
+  mutable std::uint32_t evaluated = 0;           ///< bit k: value[k] is known
+  const Frame* caller = nullptr;
   int count = 0;
 };
 
 double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const double> args, bool* bad) const {
   EvalScratch& t = t_scratch;
   t.steps = 0;
+  t.exhausted = false;
   if (++t.clock == 0) {  // wrapped: no stamp may match by chance
     std::fill(t.stamp.begin(), t.stamp.end(), 0u);
     t.clock = 1;
@@ -597,19 +619,32 @@ double CalProgram::eval_def(std::int32_t id, const CalRay& ray, std::span<const 
   for (int k = 0; k < d.params; ++k) {
     frame.value[std::size_t(k)] = args[std::size_t(k)];
     frame.function[std::size_t(k)] = -1;
+    frame.node[std::size_t(k)] = -1;
   }
+  frame.evaluated = ~0u;
   return eval_node(d.body, ray, &frame, 0, bad);
 }
 
 double CalProgram::eval_node(std::int32_t at, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
-  if (depth > kMaxDepth || ++t_scratch.steps > kMaxSteps) return error_value(bad);
+  if (depth > kMaxEvalDepth || ++t_scratch.steps > kMaxSteps) {
+    t_scratch.exhausted = true;
+    return error_value(bad);
+  }
   const Node& n = m_nodes[std::size_t(at)];
   const auto sub = [&](std::int32_t k) { return eval_node(k, ray, frame, depth + 1, bad); };
   switch (n.op) {
     case Op::number: return n.value;
     case Op::ray: return ray_value(n.ref, ray);
-    case Op::parameter:
-      return frame && n.ref < frame->count ? frame->value[std::size_t(n.ref)] : error_value(bad);
+    case Op::parameter: {
+      if (!frame || n.ref >= frame->count) return error_value(bad);
+      const auto k = std::size_t(n.ref);
+      if (!(frame->evaluated >> k & 1u)) {
+        if (frame->node[k] < 0) return error_value(bad);  // a function passed, used as a number
+        frame->value[k] = eval_node(frame->node[k], ray, frame->caller, depth + 1, bad);
+        frame->evaluated |= 1u << k;
+      }
+      return frame->value[k];
+    }
     case Op::variable: {
       const Def& d = m_defs[std::size_t(n.ref)];
       if (d.params != 0) return error_value(bad);
@@ -642,40 +677,42 @@ double CalProgram::eval_node(std::int32_t at, const CalRay& ray, const Frame* fr
     case Op::neg: return -sub(n.a);
     case Op::builtin: return call_builtin(n, ray, frame, depth, bad);
     case Op::call:
-    case Op::call_param: {
-      std::int32_t target = n.ref;
-      if (n.op == Op::call_param) {
-        if (!frame || n.ref >= frame->count) return error_value(bad);
-        target = frame->function[std::size_t(n.ref)];
-        if (target < 0) return error_value(bad);  // a number called as a function
-      }
-      Frame callee;
-      callee.count = n.b;
-      for (int k = 0; k < n.b; ++k) {
-        const std::int32_t arg = m_args[std::size_t(n.a + k)];
-        const Node& a = m_nodes[std::size_t(arg)];
-        callee.function[std::size_t(k)] = -1;
-        if (a.op == Op::function_ref) {
-          callee.function[std::size_t(k)] = a.ref;
-        } else if (a.op == Op::parameter && frame && a.ref < frame->count &&
-                   frame->function[std::size_t(a.ref)] != -1) {
-          callee.function[std::size_t(k)] = frame->function[std::size_t(a.ref)];
-        } else {
-          callee.value[std::size_t(k)] = sub(arg);
-        }
-      }
-      const Def& d = m_defs[std::size_t(target)];
-      if (d.params != n.b) return error_value(bad);
-      return eval_node(d.body, ray, &callee, depth + 1, bad);
-    }
+    case Op::call_param: return eval_call(n, ray, frame, depth, bad);
   }
   return error_value(bad);
+}
+
+double CalProgram::eval_call(const Node& n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
+  std::int32_t target = n.ref;
+  if (n.op == Op::call_param) {
+    if (!frame || n.ref >= frame->count) return error_value(bad);
+    target = frame->function[std::size_t(n.ref)];
+    if (target < 0) return error_value(bad);  // a number called as a function
+  }
+  const Def& d = m_defs[std::size_t(target)];
+  if (d.params != n.b) return error_value(bad);
+  Frame callee;
+  callee.count = n.b;
+  callee.caller = frame;
+  for (int k = 0; k < n.b; ++k) {
+    const std::int32_t arg = m_args[std::size_t(n.a + k)];
+    const Node& a = m_nodes[std::size_t(arg)];
+    callee.function[std::size_t(k)] = -1;
+    callee.node[std::size_t(k)] = arg;
+    if (a.op == Op::function_ref) {
+      callee.function[std::size_t(k)] = a.ref;
+    } else if (a.op == Op::parameter && frame && a.ref < frame->count && frame->function[std::size_t(a.ref)] != -1) {
+      callee.function[std::size_t(k)] = frame->function[std::size_t(a.ref)];  // passed on
+    }
+  }
+  return eval_node(d.body, ray, &callee, depth + 1, bad);
 }
 
 double CalProgram::call_builtin(const Node& n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
   const auto arg = [&](int k) { return eval_node(m_args[std::size_t(n.a + k)], ray, frame, depth + 1, bad); };
   if (n.ref == kArgBuiltin) {  // arg(0): how many; arg(k): the k-th real argument
     const double k = std::floor(arg(0) + 0.5);
+    if (!std::isfinite(k)) return error_value(bad);
     if (k < 1) return double(ray.args.size());
     return k <= double(ray.args.size()) ? ray.args[std::size_t(k) - 1] : error_value(bad);
   }
@@ -687,7 +724,7 @@ double CalProgram::call_builtin(const Node& n, const CalRay& ray, const Frame* f
   if (n.ref == 1) {                                     // select: only the one chosen
     const double x = arg(0);
     const double k = std::floor(x + 0.5);
-    if (x < -0.5 || k > double(n.b - 1)) return error_value(bad);
+    if (!(x >= -0.5) || !(k <= double(n.b - 1))) return error_value(bad);  // NaN too
     return k == 0 ? double(n.b - 1) : arg(int(k));
   }
   std::array<double, kMaxParams> v{};

@@ -63,6 +63,9 @@ class CalProgram {
   /// Domain errors give NaN or infinities, which callers treat as bad values.
   /// `bad` (when given) is set when a division by zero or a domain error occurred.
   double eval(std::int32_t id, const CalRay& ray, std::span<const double> args = {}, bool* bad = nullptr) const;
+  /// True when the last eval() on this thread gave up for its step or depth budget (a
+  /// definition too costly to compute, not a numeric error).
+  static bool last_eval_exhausted();
   /// Whether `name` is a library function or ray variable (not definable as a function).
   static bool is_builtin(std::string_view name);
 
@@ -101,6 +104,7 @@ class CalProgram {
   }
   double eval_node(std::int32_t n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   double call_builtin(const Node& node, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
+  double eval_call(const Node& node, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   std::int32_t def_of(const std::string& qualified);
 
   friend class CalParser;

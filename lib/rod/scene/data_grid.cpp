@@ -113,7 +113,7 @@ Expected<DataGrid> DataGrid::parse(std::string_view text, std::string_view file_
     grid.m_axes[k].stride = stride;
     stride *= std::size_t(grid.m_axes[k].count);
   }
-  grid.m_values.reserve(total);
+  grid.m_values.reserve(std::min(total, text.size() / 2));  // each value takes two characters at least
   for (std::size_t v = 0; v < total; ++v) {
     auto x = words.real("a value");
     if (!x) {
@@ -172,9 +172,11 @@ double DataGrid::interpolate(std::size_t axis, std::size_t offset, std::span<con
   if (t < -1) {  // farther than a division below the first point: the line's value there, / |t|
     c0 = -2 / t;
     c1 = 1 / t;
-  } else if (t > 2) {  // likewise above the last point, continuous at t = 2
-    c0 = -1 / (t - 1);
-    c1 = 2 / (t - 1);
+  } else if (t > 2) {
+    // Above the last point Radiance's data.c divides by t + 1, not t - 1: a jump to a
+    // third at t = 2. Kept, so that RoD's luminaires match rpict's where data end.
+    c0 = -1 / (t + 1);
+    c1 = 2 / (t + 1);
   }
   c0 *= weight;
   c1 *= weight;

@@ -26,7 +26,8 @@ class DataGrid {
   std::size_t dimensions() const { return m_axes.size(); }
   /// The table's value at `point` (one coordinate per dimension): multilinear between the
   /// points; beyond the ends linear for up to one division, then falling off as 1 / the
-  /// distance in divisions (Radiance's rule, symmetric at both ends as its comment says).
+  /// distance in divisions, as Radiance's data.c computes it (below the first point by
+  /// 1 / |t|, above the last by 1 / (t + 1): not continuous there, but rpict's).
   double value(std::span<const double> point) const;
 
  private:

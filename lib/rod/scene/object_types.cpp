@@ -242,4 +242,13 @@ GeometryVerdict check_geometry(RadObject& obj, std::string& warning) {
   return GeometryVerdict::keep;
 }
 
+std::vector<std::string> pattern_file_names(const RadObject& o) {
+  std::size_t from = o.type == "brightfunc" ? 1 : 3, to = from;
+  if (o.type == "brightdata") from = 1, to = 2;
+  if (o.type == "colorpict") from = 3, to = 4;
+  std::vector<std::string> names;
+  for (std::size_t k = from; k <= to && k < o.strings.size(); ++k) names.push_back(o.strings[k]);
+  return names;
+}
+
 }  // namespace rod

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "rod/core/expected.h"
 #include "rod/scene/scene_description.h"
@@ -43,6 +44,10 @@ constexpr bool is_evaluated_pattern(std::string_view type) {
   return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata" ||
          type == "colorpict";
 }
+
+/// The files an evaluated pattern names (function file; brightdata's data file and
+/// colorpict's picture too), as written; fewer when its strings are cut short.
+std::vector<std::string> pattern_file_names(const RadObject& o);
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".
 std::string_view to_string(ObjectClass cls);

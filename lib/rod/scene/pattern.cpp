@@ -1,12 +1,14 @@
 #include "rod/scene/pattern.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <iterator>
 
 #include <fmt/format.h>
 
+#include "rod/core/log.h"
 #include "rod/image/radiance_picture.h"
 #include "rod/scene/object_types.h"
 #include "rod/scene/xform_command.h"
@@ -109,6 +111,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   }
   Pattern p;
   p.object = std::uint32_t(index);
+  p.label = where_of(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
   // `file_at`, the transform words after them.
   std::size_t exprs = 0, first = 0, file_at = 0;
@@ -171,7 +174,8 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   // own, parsed in the function file's context and linked with the files.
   const auto define = [&](const std::string& name, const std::string& params, const std::string& body)
       -> Expected<std::int32_t> {
-    if (auto ok = m_program.load(fmt::format("{}`{} = {};", name, params, body), to_string(o.where), context); !ok)
+    // In parentheses: the string is one expression, not statements that could redefine names.
+    if (auto ok = m_program.load(fmt::format("{}`{} = ({});", name, params, body), to_string(o.where), context); !ok)
       return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", where_of(o), body, ok.error().message));
     return m_program.find(name);
   };
@@ -183,20 +187,21 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     else p.functions[k] = *id;
   }
   if (p.kind == PatternKind::brightdata) {  // the function of the table's value
-    auto id = define(tag + ".f", "(v)", o.strings[0] + "(v)");
+    // Parameter names with a context mark: no function file can name them.
+    auto id = define(tag + ".f", "(rod`v)", o.strings[0] + "(rod`v)");
     if (!id) return unexpected(id.error());
     p.functions[0] = *id;
   }
   if (p.kind == PatternKind::colorpict) {
-    // Red takes the picture's (r, g, b); green and blue too when defined with three
-    // parameters or more, else their own channel (Radiance's rule).
+    // Each function takes the picture's (r, g, b) when defined with three parameters or
+    // more, else its own channel (Radiance's rule).
     for (std::size_t c = 0; c < 3; ++c) {
       const std::string& f = o.strings[c];
       const std::int32_t known = m_program.find_visible(f, context);
-      p.three_args[c] = c == 0 || known < 0 || m_program.arity(known) >= 3;
-      const char* channel = c == 1 ? "g" : "b";
-      auto id = define(fmt::format("{}.c{}", tag, c), "(r, g, b)",
-                       p.three_args[c] ? f + "(r, g, b)" : f + "(" + channel + ")");
+      p.three_args[c] = known < 0 || m_program.arity(known) >= 3;
+      const char* channel = c == 0 ? "rod`r" : c == 1 ? "rod`g" : "rod`b";
+      auto id = define(fmt::format("{}.c{}", tag, c), "(rod`r, rod`g, rod`b)",
+                       p.three_args[c] ? f + "(rod`r, rod`g, rod`b)" : f + "(" + channel + ")");
       if (!id) return unexpected(id.error());
       p.functions[c] = *id;
     }
@@ -212,8 +217,9 @@ Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, co
   if (found == desc.pattern_files.end())
     return fail(ErrorCode::not_found,
                 fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+  const std::string key = "picture:" + found->second;  // a file may parse as a table too
   for (std::size_t k = 0; k < m_grids.size(); ++k)
-    if (m_grids[k].first == found->second) return std::int32_t(k);
+    if (m_grids[k].first == key) return std::int32_t(k);
   auto image = read_radiance_picture(found->second);
   if (!image) return fail(image.error().code, where_of(o) + ": " + image.error().message);
   if (image->width < 2 || image->height < 2)
@@ -231,7 +237,7 @@ Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, co
         values[std::size_t(y) * std::size_t(image->width) + std::size_t(x)] =
             image->rgb[3 * (std::size_t(image->height - 1 - y) * std::size_t(image->width) + std::size_t(x)) +
                        std::size_t(c)];
-    m_grids.emplace_back(c == 0 ? found->second : std::string(), DataGrid::regular(extents, counts, std::move(values)));
+    m_grids.emplace_back(c == 0 ? key : std::string(), DataGrid::regular(extents, counts, std::move(values)));
   }
   return std::int32_t(m_grids.size() - 3);
 }
@@ -241,14 +247,15 @@ Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const
   if (found == desc.pattern_files.end())
     return fail(ErrorCode::not_found,
                 fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+  const std::string key = "data:" + found->second;
   for (std::size_t k = 0; k < m_grids.size(); ++k)
-    if (m_grids[k].first == found->second) return std::int32_t(k);
+    if (m_grids[k].first == key) return std::int32_t(k);
   std::ifstream in(found->second, std::ios::binary);
   if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read data file", found->second));
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   auto grid = DataGrid::parse(text, name);
   if (!grid) return unexpected(grid.error());
-  m_grids.emplace_back(found->second, std::move(*grid));
+  m_grids.emplace_back(key, std::move(*grid));
   return std::int32_t(m_grids.size() - 1);
 }
 
@@ -259,7 +266,10 @@ std::int32_t PatternSet::add_chain(std::vector<std::uint32_t> patterns) {
   return std::int32_t(m_chains.size() - 1);
 }
 
-Expected<void> PatternSet::link() { return m_program.link(); }
+Expected<void> PatternSet::link() {
+  m_disabled = std::make_unique<std::atomic<bool>[]>(m_patterns.size());
+  return m_program.link();
+}
 
 Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const {
   Rgb out(1.0f);
@@ -298,10 +308,18 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
       r.axes[a][2] = axes[a].z;
     }
     r.args = pat.args;
+    if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     // A division by zero or a domain error skips the pattern, as Radiance's "compute
-    // error" does.
+    // error" does; a pattern too costly to evaluate is skipped from then on.
     double v[3] = {0, 0, 0};
     bool bad = false;
+    const auto gave_up = [&] {
+      if (!CalProgram::last_eval_exhausted()) return false;
+      if (!m_disabled[k].exchange(true))
+        logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
+                       pat.label);
+      return true;
+    };
     if (pat.kind == PatternKind::brightdata) {
       double at[8];  // a table has at most 6 dimensions
       for (std::size_t d = 0; d < pat.coordinates.size(); ++d) {
@@ -309,10 +327,16 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
         at[d] = m_program.eval(pat.coordinates[d], r, {}, &failed);
         bad = bad || failed || !std::isfinite(at[d]);
       }
-      if (bad) continue;
+      if (bad) {
+        gave_up();
+        continue;
+      }
       const double table = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(at, pat.coordinates.size()));
       v[0] = m_program.eval(pat.functions[0], r, std::span<const double>(&table, 1), &bad);
-      if (bad || !std::isfinite(v[0])) continue;
+      if (bad || !std::isfinite(v[0])) {
+        gave_up();
+        continue;
+      }
     } else if (pat.kind == PatternKind::colorpict) {
       double uv[2];
       for (int d = 0; d < 2; ++d) {
@@ -320,7 +344,10 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
         uv[d] = m_program.eval(pat.coordinates[std::size_t(d)], r, {}, &failed);
         bad = bad || failed || !std::isfinite(uv[d]);
       }
-      if (bad) continue;
+      if (bad) {
+        gave_up();
+        continue;
+      }
       const double at[2] = {uv[1], uv[0]};  // the tables are (v, u)
       double rgb[3];
       for (int c = 0; c < 3; ++c) rgb[c] = m_grids[std::size_t(pat.grid + c)].second.value(at);
@@ -329,15 +356,23 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
         v[c] = m_program.eval(pat.functions[std::size_t(c)], r, rgb, &failed);
         bad = bad || failed || !std::isfinite(v[c]);
       }
-      if (bad) continue;
+      if (bad) {
+        gave_up();
+        continue;
+      }
     } else {
       for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
         bool failed = false;
         v[c] = m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed);
         bad = bad || failed || !std::isfinite(v[c]);
       }
-      if (bad) continue;
+      if (bad) {
+        gave_up();
+        continue;
+      }
     }
+    // Values past float's range count as a compute error too.
+    if (!std::isfinite(float(v[0])) || !std::isfinite(float(v[1])) || !std::isfinite(float(v[2]))) continue;
     if (pat.kind == PatternKind::texfunc) {
       // Back by the transform's rotation (its scale divided out), then added up.
       const Vec3d w = pat.to_world.vector(Vec3d{v[0], v[1], v[2]});

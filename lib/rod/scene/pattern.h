@@ -9,8 +9,10 @@
 /// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
 /// skybright.cal) gets its brightness.
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -42,6 +44,7 @@ struct Pattern {
   double scale = 1;          ///< S: the inverse transform's scale (-s 2 gives 0.5)
   std::vector<double> args;  ///< its real arguments: arg(1)...
   std::uint32_t object = 0;  ///< index into SceneDescription::objects
+  std::string label;         ///< `file:line: type "name"`, for messages
 };
 
 class PatternSet {
@@ -79,6 +82,8 @@ class PatternSet {
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
   std::vector<bool> m_textured;  ///< per chain
+  /// Per pattern: skipped after an evaluation ran out of its step or depth budget.
+  std::unique_ptr<std::atomic<bool>[]> m_disabled;
 };
 
 /// The definitions Radiance's rayinit.cal gives every function file that RoD's patterns

@@ -381,7 +381,7 @@ class Loader {
   Expected<void> count_objects(std::uint64_t n, const std::string& context);
   /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
   /// search path: SceneDescription::pattern_files, files_read.
-  void find_pattern_files(SceneDescription& scene);
+  Expected<void> find_pattern_files(SceneDescription& scene);
   std::string display_name(const fs::path& path) const;
 
   const LoadOptions& m_opt;
@@ -824,12 +824,12 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
   }
   if (geometry_warnings > kMaxGeometryWarnings)
     logger()->warn("{} more warnings about degenerate surfaces", geometry_warnings - kMaxGeometryWarnings);
-  find_pattern_files(scene);
+  if (auto ok = find_pattern_files(scene); !ok) return unexpected(ok.error());
   scene.files_read = take_files_read();
   return scene;
 }
 
-void Loader::find_pattern_files(SceneDescription& scene) {
+Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
   // getpath(): names starting with '/' or '.' as they are, others along the search path,
   // from the working directory (where Radiance's programs run).
   const auto find = [&](const std::string& name) -> std::optional<fs::path> {
@@ -844,29 +844,35 @@ void Loader::find_pattern_files(SceneDescription& scene) {
       if (fs::is_regular_file(m_working_dir / entry / named, ec)) return (m_working_dir / entry / named).lexically_normal();
     return std::nullopt;
   };
-  const auto add = [&](const std::string& name) {
-    if (name.empty() || name == "." || scene.pattern_files.count(name)) return;
-    if (auto path = find(name)) {
-      scene.pattern_files.emplace(name, path->string());
-      m_files_read.push_back(path->string());
+  const auto add = [&](const RadObject& o, const std::string& name) -> Expected<void> {
+    if (name.empty() || name == "." || scene.pattern_files.count(name)) return {};
+    auto path = find(name);
+    if (!path) return {};  // an error where a pattern that is used needs it (Scene::build)
+    if (m_opt.confine_to_working_dir) {
+      const fs::path rel = path->lexically_relative(m_working_dir.lexically_normal());
+      if (rel.empty() || rel.is_absolute() || *rel.begin() == "..")
+        return object_error(o, fmt::format("file \"{}\" lies outside the job's files", name),
+                            ErrorCode::invalid_input);
     }
+    std::error_code ec;
+    const auto bytes = fs::file_size(*path, ec);
+    if (!ec && bytes > m_opt.max_file_bytes)
+      return object_error(o, fmt::format("file \"{}\" has {} bytes, over the limit of {}", name, bytes,
+                                         m_opt.max_file_bytes),
+                          ErrorCode::limit_exceeded);
+    scene.pattern_files.emplace(name, path->string());
+    m_files_read.push_back(path->string());
+    return {};
   };
-  bool any = false;
+  const RadObject* first = nullptr;
   for (const RadObject& o : scene.objects) {
     if (!is_evaluated_pattern(o.type)) continue;
-    // The function file after one function (brightfunc) or three; brightdata and
-    // colorpict name a data file or picture first.
-    if (o.type == "brightdata" || o.type == "colorpict") {  // a data file or picture, then the function file
-      const std::size_t data_at = o.type == "brightdata" ? 1 : 3;
-      for (std::size_t k = data_at; k <= data_at + 1; ++k)
-        if (o.strings.size() > k) add(o.strings[k]);
-    } else {
-      const std::size_t file_at = o.type == "brightfunc" ? 1 : 3;
-      if (o.strings.size() > file_at) add(o.strings[file_at]);
-    }
-    any = true;
+    if (!first) first = &o;
+    for (const std::string& name : pattern_file_names(o))
+      if (auto ok = add(o, name); !ok) return ok;
   }
-  if (any) add("rayinit.cal");
+  if (first) return add(*first, "rayinit.cal");
+  return {};
 }
 
 Expected<fs::path> absolute_working_dir(const LoadOptions& options) {

@@ -26,7 +26,11 @@ struct LoadOptions {
   /// Empty: "." only.
   std::vector<std::filesystem::path> xform_search_path;
 
-  std::uint64_t max_file_bytes = 256ull << 20;  ///< one scene file or one command's output
+  /// Files that patterns name must lie below working_dir (a farm job's bundle): an
+  /// absolute name or one that climbs out is an error.
+  bool confine_to_working_dir = false;
+
+  std::uint64_t max_file_bytes = 256ull << 20;  ///< one scene file, pattern file or command's output
   std::uint64_t max_objects = 50'000'000;       ///< objects in the loaded scene
   std::uint64_t max_arguments = 1'000'000;      ///< words in one argument list
   int max_include_depth = 32;                   ///< nesting of !xform files and commands

@@ -24,6 +24,7 @@ void append(SceneDescription& all, SceneDescription&& part) {
     all.objects.push_back(std::move(o));
   }
   all.files_read.insert(all.files_read.end(), part.files_read.begin(), part.files_read.end());
+  all.pattern_files.insert(part.pattern_files.begin(), part.pattern_files.end());
 }
 
 }  // namespace
