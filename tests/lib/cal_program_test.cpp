@@ -13,16 +13,24 @@ namespace rod {
 namespace {
 
 /// Loads `text` (after RoD's rayinit stand-in), links, and evaluates variable `name`.
+CalProgram linked(const std::string& text);
+
 double value_of(const std::string& text, const std::string& name, const CalRay& ray = {}) {
+  const CalProgram p = linked(text);
+  const std::int32_t id = p.find(name);
+  EXPECT_GE(id, 0) << name;
+  return id < 0 ? std::nan("") : p.eval(id, ray);
+}
+
+/// A program of RoD's rayinit stand-in and `text`, linked.
+CalProgram linked(const std::string& text) {
   CalProgram p;
   EXPECT_TRUE(p.load(kCalPrelude, "prelude"));
   auto loaded = p.load(text, "test.cal");
   EXPECT_TRUE(loaded) << loaded.error().message;
-  auto linked = p.link();
-  EXPECT_TRUE(linked) << linked.error().message;
-  const std::int32_t id = p.find(name);
-  EXPECT_GE(id, 0) << name;
-  return id < 0 ? std::nan("") : p.eval(id, ray);
+  auto ok = p.link();
+  EXPECT_TRUE(ok) << ok.error().message;
+  return p;
 }
 
 std::string error_of(const std::string& text) {
@@ -128,12 +136,8 @@ TEST(CalProgram, NumericErrorsGiveZeroAndMarkTheEvaluationBad) {
 TEST(CalProgram, ArgumentsAreEvaluatedOnlyWhenUsed) {
   // calcomp calls by need: and(0, 1/0) never divides, and recursion guarded by a user's
   // own if-wrapper ends.
-  CalProgram p;
-  ASSERT_TRUE(p.load(kCalPrelude, "prelude"));
-  ASSERT_TRUE(p.load("a = and(0, 1/0);\nifelse(c, t, e) = if(c, t, e);\nf(n) = ifelse(n - 0.5, n * f(n - 1), 1);\n"
-                     "b = f(4);\nsq2(x) = x * x;\nc = sq2(sqrt(2));\n",
-                     "lazy.cal"));
-  ASSERT_TRUE(p.link());
+  const CalProgram p = linked("a = and(0, 1/0);\nifelse(c, t, e) = if(c, t, e);\nf(n) = ifelse(n - 0.5, n * f(n - 1), 1);\n"
+                              "b = f(4);\nsq2(x) = x * x;\nc = sq2(sqrt(2));\n");
   const CalRay ray;
   for (const auto& [name, want] : {std::pair{"a", 0.0}, {"b", 24.0}, {"c", 2.0}}) {
     bool bad = true;
@@ -143,12 +147,8 @@ TEST(CalProgram, ArgumentsAreEvaluatedOnlyWhenUsed) {
 }
 
 TEST(CalProgram, NaNsAndHugeValuesAreErrorsNotCrashes) {
-  CalProgram p;
-  ASSERT_TRUE(p.load(kCalPrelude, "prelude"));
-  ASSERT_TRUE(p.load("nan = 1e300 * 1e300 * 0;\ns = select(nan, 1, 2);\na = arg(nan);\n"
-                     "n = noise3(1e30, 0, 0) + fnoise3(1e16, 0, 0);\nd = D(nan);\n",
-                     "nan.cal"));
-  ASSERT_TRUE(p.link());
+  const CalProgram p = linked("nan = 1e300 * 1e300 * 0;\ns = select(nan, 1, 2);\na = arg(nan);\n"
+                              "n = noise3(1e30, 0, 0) + fnoise3(1e16, 0, 0);\nd = D(nan);\n");
   CalRay ray;
   const double args[] = {1};
   ray.args = args;

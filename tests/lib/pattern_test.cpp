@@ -25,16 +25,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// What a camera ray sees first (the ic integrator without bounces: emitters as they are).
-Rgb seen(const Scene& scene, const Ray& ray) {
+/// The radiance along `ray` by the ic integrator with `bounces` ambient bounces.
+Rgb trace_with(const Scene& scene, const Ray& ray, int bounces) {
   IcSettings s;
-  s.ambient_bounces = 0;
+  s.ambient_bounces = bounces;
   IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
   RayCounters rays;
   IcCounters counters;
   Sampler sampler(1, 0, 0, 0);
   return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
 }
+
+/// What a camera ray sees first (no bounces: emitters as they are, mirrors followed).
+Rgb seen(const Scene& scene, const Ray& ray) { return trace_with(scene, ray, 0); }
 
 Ray down_at(float x, float y) { return Ray{{x, y, 5}, {0, 0, -1}}; }
 
@@ -127,14 +130,8 @@ TEST(Pattern, PatternOnPlasticScalesItsColour) {
   w.add(grey, "polygon", "ground", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
   auto scene = Scene::build(w.description);
   ASSERT_TRUE(scene) << scene.error().message;
-  IcSettings s;
-  s.ambient_bounces = 1;
-  IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
   const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
-  EXPECT_NEAR(trace_ic(IcContext{**scene, s, cache, nullptr}, ray, sampler, rays, counters).g, 0.8 * 0.25, 1e-4);
+  EXPECT_NEAR(trace_with(**scene, ray, 1).g, 0.8 * 0.25, 1e-4);
 }
 
 // A mirror floor whose texfunc adds (a, 0, 0) to its normal, under a sky whose radiance is
@@ -156,14 +153,7 @@ TEST(Pattern, TexfuncTiltsTheNormalThatReflectsTheRay) {
     w.add(mirror, "polygon", "floor", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
     auto scene = Scene::build(w.description);
     ASSERT_TRUE(scene) << scene.error().message;
-    IcSettings s;
-    s.ambient_bounces = 0;
-    IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, s));
-    RayCounters rays;
-    IcCounters counters;
-    Sampler sampler(1, 0, 0, 0);
-    const Rgb c = trace_ic(IcContext{**scene, s, cache, nullptr}, down_at(0.5f, 0.5f), sampler, rays, counters);
-    EXPECT_NEAR(c.g, 1 + dx, 1e-5) << (rotated ? "-rz 90" : "no transform");
+    EXPECT_NEAR(seen(**scene, down_at(0.5f, 0.5f)).g, 1 + dx, 1e-5) << (rotated ? "-rz 90" : "no transform");
   }
 }
 

@@ -308,68 +308,38 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
       r.axes[a][2] = axes[a].z;
     }
     r.args = pat.args;
-    if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     // A division by zero or a domain error skips the pattern, as Radiance's "compute
     // error" does; a pattern too costly to evaluate is skipped from then on.
+    if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     double v[3] = {0, 0, 0};
-    bool bad = false;
-    const auto gave_up = [&] {
-      if (!CalProgram::last_eval_exhausted()) return false;
-      if (!m_disabled[k].exchange(true))
+    // Evaluates definitions ids[0..n) with `args` into out; false when one fails (and the
+    // pattern given up on when it ran out of budget).
+    const auto evaluate = [&](const std::int32_t* ids, std::size_t n, std::span<const double> args, double* out) {
+      bool bad = false;
+      for (std::size_t c = 0; c < n; ++c) {
+        bool failed = false;
+        out[c] = m_program.eval(ids[c], r, args, &failed);
+        bad = bad || failed || !std::isfinite(out[c]);
+      }
+      if (bad && CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
         logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
                        pat.label);
-      return true;
+      return !bad;
     };
     if (pat.kind == PatternKind::brightdata) {
       double at[8];  // a table has at most 6 dimensions
-      for (std::size_t d = 0; d < pat.coordinates.size(); ++d) {
-        bool failed = false;
-        at[d] = m_program.eval(pat.coordinates[d], r, {}, &failed);
-        bad = bad || failed || !std::isfinite(at[d]);
-      }
-      if (bad) {
-        gave_up();
-        continue;
-      }
+      if (!evaluate(pat.coordinates.data(), pat.coordinates.size(), {}, at)) continue;
       const double table = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(at, pat.coordinates.size()));
-      v[0] = m_program.eval(pat.functions[0], r, std::span<const double>(&table, 1), &bad);
-      if (bad || !std::isfinite(v[0])) {
-        gave_up();
-        continue;
-      }
+      if (!evaluate(pat.functions.data(), 1, std::span<const double>(&table, 1), v)) continue;
     } else if (pat.kind == PatternKind::colorpict) {
       double uv[2];
-      for (int d = 0; d < 2; ++d) {
-        bool failed = false;
-        uv[d] = m_program.eval(pat.coordinates[std::size_t(d)], r, {}, &failed);
-        bad = bad || failed || !std::isfinite(uv[d]);
-      }
-      if (bad) {
-        gave_up();
-        continue;
-      }
+      if (!evaluate(pat.coordinates.data(), 2, {}, uv)) continue;
       const double at[2] = {uv[1], uv[0]};  // the tables are (v, u)
       double rgb[3];
       for (int c = 0; c < 3; ++c) rgb[c] = m_grids[std::size_t(pat.grid + c)].second.value(at);
-      for (int c = 0; c < 3; ++c) {
-        bool failed = false;
-        v[c] = m_program.eval(pat.functions[std::size_t(c)], r, rgb, &failed);
-        bad = bad || failed || !std::isfinite(v[c]);
-      }
-      if (bad) {
-        gave_up();
-        continue;
-      }
-    } else {
-      for (int c = 0; c < (pat.kind == PatternKind::brightfunc ? 1 : 3); ++c) {
-        bool failed = false;
-        v[c] = m_program.eval(pat.functions[std::size_t(c)], r, {}, &failed);
-        bad = bad || failed || !std::isfinite(v[c]);
-      }
-      if (bad) {
-        gave_up();
-        continue;
-      }
+      if (!evaluate(pat.functions.data(), 3, rgb, v)) continue;
+    } else if (!evaluate(pat.functions.data(), pat.kind == PatternKind::brightfunc ? 1 : 3, {}, v)) {
+      continue;
     }
     // Values past float's range count as a compute error too.
     if (!std::isfinite(float(v[0])) || !std::isfinite(float(v[1])) || !std::isfinite(float(v[2]))) continue;
