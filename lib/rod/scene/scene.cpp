@@ -106,7 +106,7 @@ struct SceneBuilder {
   /// The patterns that modify material `o` (its modifier, that one's modifier, ...) and
   /// that RoD evaluates, as a chain of scene.m_patterns; -1 when there are none. Other
   /// patterns and textures in the chain are passed over (the loader warned).
-  Expected<std::int32_t> pattern_chain(const RadObject& o, std::int32_t index) {
+  Expected<std::int32_t> pattern_chain(const RadObject& o) {
     std::vector<std::uint32_t> chain;
     int depth = 0;
     for (std::int32_t at = o.modifier; at >= 0; at = desc.objects[std::size_t(at)].modifier) {
@@ -121,7 +121,6 @@ struct SceneBuilder {
       }
       chain.push_back(known->second);
     }
-    (void)index;
     if (chain.empty()) return -1;
     auto same = chain_of_patterns.find(chain);
     if (same != chain_of_patterns.end()) return same->second;
@@ -135,7 +134,7 @@ struct SceneBuilder {
     const auto& r = o.reals;
     Material m;
     m.object = std::uint32_t(index);
-    auto chain = pattern_chain(o, index);
+    auto chain = pattern_chain(o);
     if (!chain) return unexpected(chain.error());
     m.patterns = *chain;
     auto need = [&](std::size_t count) -> Expected<void> {
