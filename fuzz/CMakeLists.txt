@@ -4,7 +4,8 @@
 #   build/fuzz/fuzz/radiance_parser_fuzz -max_total_time=600 -dict=fuzz/radiance_parser.dict \
 #       build/fuzz/corpus/radiance_parser
 #   build/fuzz/fuzz/exr_fuzz -max_total_time=600 build/fuzz/corpus/exr   (seeds: EXR files)
-#   build/fuzz/fuzz/cal_program_fuzz -max_total_time=600 DIR   (seeds: the shared scenes' .cal files)
+#   build/fuzz/fuzz/cal_program_fuzz -max_total_time=600 -dict=fuzz/cal_program.dict DIR
+#       (seeds: the shared scenes' .cal files)
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "ROD_BUILD_FUZZ needs clang (cmake --preset fuzz)")
 endif()
