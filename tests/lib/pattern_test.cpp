@@ -119,6 +119,29 @@ TEST(Pattern, PatternedSkyLightsAPlaneAsItsIntegralSays) {
   EXPECT_GT(mean, rho * sky_l * 1.5);
 }
 
+// A patterned triangle light and a patterned sphere light over a diffuse plane, direct
+// light only (ic -ab 0, with its source subdivision): each pattern doubles what the plane
+// receives from that light, against the same scene without it.
+TEST(Pattern, PatternedLightsLightASurfaceByTheirPattern) {
+  const auto render = [](bool patterned, bool sphere) {
+    test::SceneWriter w;
+    const int p = w.add(-1, "brightfunc", "twice", {}, {"2", "."});
+    const int lamp = w.add(patterned ? p : -1, "light", "lamp", {5, 5, 5});
+    if (sphere) w.add(lamp, "sphere", "bulb", {0, 0, 2, 0.3});
+    else w.add(lamp, "polygon", "panel", {-0.5, -0.5, 2, -0.5, 0.5, 2, 0.5, 0.5, 2, 0.5, -0.5, 2});
+    const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+    w.add(grey, "polygon", "floor", {-5, -5, 0, 5, -5, 0, 5, 5, 0, -5, 5, 0});
+    auto scene = Scene::build(w.description);
+    EXPECT_TRUE(scene) << scene.error().message;
+    return scene ? seen(**scene, Ray{{0.3f, 0.2f, 1.0f}, {0, 0, -1}}).g : 0.0f;
+  };
+  for (const bool sphere : {false, true}) {
+    const float plain = render(false, sphere);
+    ASSERT_GT(plain, 0.0f) << (sphere ? "sphere" : "triangle");
+    EXPECT_NEAR(render(true, sphere), 2 * plain, 1e-5 * plain) << (sphere ? "sphere" : "triangle");
+  }
+}
+
 TEST(Pattern, PatternOnPlasticScalesItsColour) {
   // A white diffuse plane lit by a uniform sky of radiance 1 (a glow: ambient only):
   // ic's hemisphere average is exact here; the pattern scales rho.
