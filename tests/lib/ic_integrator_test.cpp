@@ -27,6 +27,35 @@ std::unique_ptr<IrradianceCache> cache_for(const Scene& scene, const IcSettings&
   return std::make_unique<IrradianceCache>(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
 }
 
+// Radiance's rule for sources met through mirror-like surfaces (source.c, badcomponent): a
+// ray that descends from an ambient sample sees no direct source, however many pure
+// specular bounces lie between; a camera ray does. A diffuse patch whose only view of a
+// bulb is its reflection in a roughness-0 metal wall (the straight view is blocked by a
+// black square) gets nothing from it, while the camera sees the bulb in that wall.
+TEST(IcIntegrator, AnAmbientRayDoesNotSeeASourceInAMirrorLikeWall) {
+  test::SceneWriter w;
+  const int lamp = w.add(-1, "light", "lamp", {100, 100, 100});
+  w.add(lamp, "sphere", "bulb", {0, 0, 1, 0.1});
+  const int black = w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
+  w.add(black, "polygon", "blocker", {-0.3, -0.3, 0.5, 0.3, -0.3, 0.5, 0.3, 0.3, 0.5, -0.3, 0.3, 0.5});
+  const int shiny = w.add(-1, "metal", "shiny", {1, 1, 1, 1, 0});
+  w.add(shiny, "polygon", "wall", {1, -3, -1, 1, 3, -1, 1, 3, 3, 1, -3, 3});
+  const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+  w.add(grey, "polygon", "patch", {-0.05, -0.05, 0, 0.05, -0.05, 0, 0.05, 0.05, 0, -0.05, 0.05, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  IcSettings s;
+  s.ambient_bounces = 1;
+  s.divisions = 1024;
+  auto cache = cache_for(**scene, s);
+  // Down onto the patch: its light could only come from the bulb's image in the wall.
+  EXPECT_NEAR(trace_once(**scene, s, Ray{{0, 0, 0.2f}, {0, 0, -1}}, *cache).g, 0, 1e-6);
+  // The camera sees the bulb in the wall: the bulb's image is at (2, 0, 1).
+  const Vec3f eye{0, 0, 0.3f};
+  const Ray at_image{eye, normalize(Vec3f{2, 0, 1} - eye)};
+  EXPECT_GT(trace_once(**scene, s, at_image, *cache).g, 50.0f);
+}
+
 // A diffuse plane under a uniform sky of radiance L (a `glow` source of radius 0, which
 // Radiance does not treat as a light source, so only the ambient sees it): rho L.
 TEST(IcIntegrator, PlaneUnderUniformSkyReflectsRhoL) {

@@ -81,6 +81,12 @@ class Tracer {
   }
 
   static bool hides_sources(RayKind k) { return k == RayKind::ambient || k == RayKind::specular; }
+  /// The kind of a pure specular child (roughness-0 plastic or metal, glass's reflection, a
+  /// dielectric): one that descends from an ambient or rough-specular ray still sees no
+  /// direct source, however many such bounces lie between, as in Radiance (source.c's
+  /// badcomponent: ray kinds accumulate). `mirror` keeps showing them: Radiance recovers
+  /// that light through its virtual sources (-dr), which RoD does not make.
+  static RayKind pure_child(RayKind parent) { return hides_sources(parent) ? RayKind::specular : RayKind::reflected; }
 
   /// Whether a new ray of weight `w` is traced (rpict's -lr/-lw); `w` may grow by
   /// Russian roulette, `scale` gets the factor to apply.
@@ -131,7 +137,7 @@ class Tracer {
         const Vec3f n = front ? hit.normal : -hit.normal;
         thin_glass(m.color, m.ior, std::fabs(dot(wo, n)), refl, trans);
         // The straight pass keeps the ray's kind: glass does not deflect sources.
-        return child(hit, reflect(wo, n), refl, RayKind::reflected, weight, level, reflections, medium) +
+        return child(hit, reflect(wo, n), refl, pure_child(kind), weight, level, reflections, medium) +
                child(hit, -wo, trans, kind, weight, level, reflections, medium);
       }
       case MaterialKind::dielectric: {
@@ -140,22 +146,22 @@ class Tracer {
         float cos_t = 0;
         const float cos_o = std::fabs(dot(wo, n));
         const float f = fresnel_dielectric(cos_o, eta, cos_t);
-        Rgb sum = child(hit, reflect(wo, n), Rgb(f), RayKind::reflected, weight, level, reflections, medium);
+        Rgb sum = child(hit, reflect(wo, n), Rgb(f), pure_child(kind), weight, level, reflections, medium);
         if (f < 1) {
           const Vec3f t = normalize(-wo / eta + n * (cos_o / eta - cos_t));
-          sum += child(hit, t, Rgb(1 - f), RayKind::reflected, weight, level, reflections,
+          sum += child(hit, t, Rgb(1 - f), pure_child(kind), weight, level, reflections,
                        front ? std::int32_t(hit.material) : -1);
         }
         return sum;
       }
       default:
-        return shade_normal(hit, m, wo, weight, level, reflections, medium);
+        return shade_normal(hit, m, wo, kind, weight, level, reflections, medium);
     }
   }
 
   static Vec3f reflect(const Vec3f& wo, const Vec3f& n) { return n * (2 * dot(wo, n)) - wo; }
 
-  Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, float weight,
+  Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
                    int level, int reflections, std::int32_t medium) {
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
     const float cos_o = std::max(dot(n, wo), 0.001f);
@@ -169,7 +175,7 @@ class Tracer {
     auto specular = [&](const Rgb& lobe, bool transmit, const Vec3f& pure_dir, Rgb& ambient_side) {
       if (lobe.max_component() <= 1e-6f) return;
       if (l.pure) {
-        sum += child(hit, pure_dir, lobe, RayKind::reflected, weight, level, reflections, medium);
+        sum += child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium);
       } else if (brightness(lobe) > st) {
         Vec3f wi;
         Rgb w;
