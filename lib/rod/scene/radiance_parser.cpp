@@ -382,6 +382,9 @@ class Loader {
   /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
   /// search path: SceneDescription::pattern_files, files_read.
   Expected<void> find_pattern_files(SceneDescription& scene);
+  /// Radiance's getpath(): a regular file named `name` in `dir` when the name starts with
+  /// '/' or '.', else the first along the search path (entries relative to `dir`).
+  std::optional<fs::path> find_on_search_path(const fs::path& dir, const std::string& name) const;
   std::string display_name(const fs::path& path) const;
 
   const LoadOptions& m_opt;
@@ -730,24 +733,12 @@ Expected<std::vector<RadObject>> Loader::read_xform_file(const std::string& name
                                                          const std::string& command) {
   const std::string context =
       fmt::format("{}: inline command \"{}\"", to_string(where), abbreviate(command));
-  // getpath(): names starting with '/' or '.' as they are, others along the search path.
-  std::error_code ec;
-  std::optional<fs::path> found;
-  const fs::path named(name);
   if (name.empty()) return fail(ErrorCode::invalid_input, context + ": xform: empty file name");
-  if (named.is_absolute() || name[0] == '.') {
-    if (fs::exists(src.dir / named, ec)) found = src.dir / named;
-  } else {
-    const std::vector<fs::path> dot{"."};
-    for (const fs::path& entry : m_opt.xform_search_path.empty() ? dot : m_opt.xform_search_path)
-      if (fs::exists(src.dir / entry / named, ec)) {
-        found = src.dir / entry / named;
-        break;
-      }
-  }
+  const std::optional<fs::path> found = find_on_search_path(src.dir, name);
   if (!found)
     return fail(ErrorCode::not_found, fmt::format("{}: xform cannot find file \"{}\"", context, name));
-  const fs::path path = found->lexically_normal();
+  const fs::path& path = *found;
+  std::error_code ec;
   const std::string canonical = fs::weakly_canonical(path, ec).string();
   const std::string shown = display_name(path);
   if (std::any_of(m_include_stack.begin(), m_include_stack.end(),
@@ -829,24 +820,25 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
   return scene;
 }
 
-Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
-  // getpath(): names starting with '/' or '.' as they are, others along the search path,
-  // from the working directory (where Radiance's programs run).
-  const auto find = [&](const std::string& name) -> std::optional<fs::path> {
-    std::error_code ec;
-    const fs::path named(name);
-    if (named.is_absolute() || name[0] == '.') {
-      if (fs::is_regular_file(m_working_dir / named, ec)) return (m_working_dir / named).lexically_normal();
-      return std::nullopt;
-    }
-    const std::vector<fs::path> dot{"."};
-    for (const fs::path& entry : m_opt.xform_search_path.empty() ? dot : m_opt.xform_search_path)
-      if (fs::is_regular_file(m_working_dir / entry / named, ec)) return (m_working_dir / entry / named).lexically_normal();
+std::optional<fs::path> Loader::find_on_search_path(const fs::path& dir, const std::string& name) const {
+  // getpath(): names starting with '/' or '.' as they are, others along the search path.
+  std::error_code ec;
+  const fs::path named(name);
+  if (named.is_absolute() || (!name.empty() && name[0] == '.')) {
+    if (fs::is_regular_file(dir / named, ec)) return (dir / named).lexically_normal();
     return std::nullopt;
-  };
+  }
+  const std::vector<fs::path> dot{"."};
+  for (const fs::path& entry : m_opt.xform_search_path.empty() ? dot : m_opt.xform_search_path)
+    if (fs::is_regular_file(dir / entry / named, ec)) return (dir / entry / named).lexically_normal();
+  return std::nullopt;
+}
+
+Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
   const auto add = [&](const RadObject& o, const std::string& name) -> Expected<void> {
     if (name.empty() || name == "." || scene.pattern_files.count(name)) return {};
-    auto path = find(name);
+    // From the working directory, where Radiance's programs run.
+    auto path = find_on_search_path(m_working_dir, name);
     if (!path) return {};  // an error where a pattern that is used needs it (Scene::build)
     if (m_opt.confine_to_working_dir) {
       const fs::path rel = path->lexically_relative(m_working_dir.lexically_normal());
