@@ -593,11 +593,14 @@ struct CalProgram::Frame {
   int count = 0;
 };
 
-double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const double> args, bool* bad) const {
+double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const double> args, bool* bad,
+                        bool same_ray) const {
   EvalScratch& t = t_scratch;
   t.steps = 0;
   t.exhausted = false;
-  if (++t.clock == 0) {  // wrapped: no stamp may match by chance
+  if (same_ray && t.clock != 0) {
+    // The variables of the previous evaluation stand.
+  } else if (++t.clock == 0) {  // wrapped: no stamp may match by chance
     std::fill(t.stamp.begin(), t.stamp.end(), 0u);
     t.clock = 1;
   }

@@ -62,7 +62,11 @@ class CalProgram {
   /// Evaluates definition `id` (a variable, or a function with `args`) for `ray`.
   /// Domain errors give NaN or infinities, which callers treat as bad values.
   /// `bad` (when given) is set when a division by zero or a domain error occurred.
-  double eval(std::int32_t id, const CalRay& ray, std::span<const double> args = {}, bool* bad = nullptr) const;
+  /// `same_ray`: the previous eval() on this thread was of this program for the same `ray`,
+  /// so the variables it computed are kept (Radiance computes a variable once per ray):
+  /// a colorfunc's three channels share theirs.
+  double eval(std::int32_t id, const CalRay& ray, std::span<const double> args = {}, bool* bad = nullptr,
+              bool same_ray = false) const;
   /// True when the last eval() on this thread gave up for its step or depth budget (a
   /// definition too costly to compute, not a numeric error).
   static bool last_eval_exhausted();

@@ -314,11 +314,14 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     double v[3] = {0, 0, 0};
     // Evaluates definitions ids[0..n) with `args` into out; false when one fails (and the
     // pattern given up on when it ran out of budget).
+    // The pattern's evaluations share one ray: its variables are computed once for all.
+    bool same_ray = false;
     const auto evaluate = [&](const std::int32_t* ids, std::size_t n, std::span<const double> args, double* out) {
       bool bad = false;
       for (std::size_t c = 0; c < n; ++c) {
         bool failed = false;
-        out[c] = m_program.eval(ids[c], r, args, &failed);
+        out[c] = m_program.eval(ids[c], r, args, &failed, same_ray);
+        same_ray = true;
         bad = bad || failed || !std::isfinite(out[c]);
       }
       if (bad && CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
