@@ -242,12 +242,19 @@ GeometryVerdict check_geometry(RadObject& obj, std::string& warning) {
   return GeometryVerdict::keep;
 }
 
+PatternFileSlots pattern_file_slots(std::string_view type) {
+  constexpr std::size_t none = std::string::npos;
+  if (type == "brightfunc") return {none, 1};
+  if (type == "brightdata") return {1, 2};   // func datafile funcfile x1 .. xN
+  if (type == "colorpict") return {3, 4};    // rfunc gfunc bfunc picture funcfile u v
+  return {none, 3};                          // colorfunc, texfunc
+}
+
 std::vector<std::string> pattern_file_names(const RadObject& o) {
-  std::size_t from = o.type == "brightfunc" ? 1 : 3, to = from;
-  if (o.type == "brightdata") from = 1, to = 2;
-  if (o.type == "colorpict") from = 3, to = 4;
+  const PatternFileSlots slots = pattern_file_slots(o.type);
   std::vector<std::string> names;
-  for (std::size_t k = from; k <= to && k < o.strings.size(); ++k) names.push_back(o.strings[k]);
+  for (const std::size_t k : {slots.data, slots.function})
+    if (k < o.strings.size()) names.push_back(o.strings[k]);
   return names;
 }
 

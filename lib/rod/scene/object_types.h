@@ -45,8 +45,17 @@ constexpr bool is_evaluated_pattern(std::string_view type) {
          type == "colorpict";
 }
 
-/// The files an evaluated pattern names (function file; brightdata's data file and
-/// colorpict's picture too), as written; fewer when its strings are cut short.
+/// Where an evaluated pattern's string arguments name files: its function file after its
+/// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
+/// just before it (`data`, npos for the others).
+struct PatternFileSlots {
+  std::size_t data;
+  std::size_t function;
+};
+PatternFileSlots pattern_file_slots(std::string_view type);
+
+/// The files an evaluated pattern names (pattern_file_slots), as written; fewer when its
+/// strings are cut short.
 std::vector<std::string> pattern_file_names(const RadObject& o);
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".

@@ -114,35 +114,35 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   p.label = where_of(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
   // `file_at`, the transform words after them.
-  std::size_t exprs = 0, first = 0, file_at = 0;
-  const DataGrid* grid = nullptr;
+  const PatternFileSlots slots = pattern_file_slots(o.type);
+  const std::size_t file_at = slots.function;
+  std::size_t exprs = 0, first = 0;  // expression arguments: how many, from where
   if (o.type == "brightfunc") {
     p.kind = PatternKind::brightfunc;
-    exprs = 1, file_at = 1;
+    exprs = 1;
   } else if (o.type == "colorfunc" || o.type == "texfunc") {
     p.kind = o.type == "colorfunc" ? PatternKind::colorfunc : PatternKind::texfunc;
-    exprs = 3, file_at = 3;
+    exprs = 3;
   } else if (o.type == "brightdata") {  // func datafile funcfile x1 .. xN
     p.kind = PatternKind::brightdata;
-    if (o.strings.size() < 3)
+    if (o.strings.size() <= file_at)
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 3 (function, data file, function file)",
                               where_of(o), o.strings.size()));
-    auto loaded = load_grid(desc, o, o.strings[1]);
+    auto loaded = load_grid(desc, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
-    grid = &m_grids[std::size_t(p.grid)].second;
-    exprs = grid->dimensions(), first = 3, file_at = 2;
+    exprs = m_grids[std::size_t(p.grid)].second.dimensions(), first = file_at + 1;
   } else if (o.type == "colorpict") {  // rfunc gfunc bfunc picture funcfile u v
     p.kind = PatternKind::colorpict;
-    if (o.strings.size() < 7)
+    if (o.strings.size() < file_at + 3)
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 7 (three functions, picture, function "
                               "file, u, v)", where_of(o), o.strings.size()));
-    auto loaded = load_picture(desc, o, o.strings[3]);
+    auto loaded = load_picture(desc, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
-    exprs = 2, first = 5, file_at = 4;
+    exprs = 2, first = file_at + 1;
   } else {
     return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
   }
