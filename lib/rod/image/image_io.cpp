@@ -153,12 +153,8 @@ Expected<Image> read_with_oiio(const fs::path& file) {
 
 /// True when the file starts with OpenEXR's magic number.
 bool is_exr(const fs::path& file) {
-  std::FILE* f = std::fopen(file.c_str(), "rb");
-  if (!f) return false;
   char magic[4] = {};
-  const bool got = std::fread(magic, 1, 4, f) == 4;
-  std::fclose(f);
-  return got && Imf::isImfMagic(magic);
+  return oiio_module::read_first_bytes(file.string(), magic, 4) && Imf::isImfMagic(magic);
 }
 
 /// An EXR through OpenEXR: R, G and B when it has them, else Y (or its first channel) as

@@ -2,7 +2,6 @@
 #include "rod/image/oiio_module.h"
 
 #include <algorithm>
-#include <cstdio>
 #include <memory>
 #include <string_view>
 
@@ -20,12 +19,8 @@ std::string tidy(std::string e) {
 }
 
 bool starts_like_radiance(const std::string& file) {
-  std::FILE* f = std::fopen(file.c_str(), "rb");
-  if (!f) return false;
   char magic[2] = {};
-  const bool got = std::fread(magic, 1, 2, f) == 2;
-  std::fclose(f);
-  return got && magic[0] == '#' && magic[1] == '?';
+  return rod::oiio_module::read_first_bytes(file, magic, 2) && magic[0] == '#' && magic[1] == '?';
 }
 
 bool read(const std::string& file, int max_side, std::uint64_t max_pixels, RawImage& out, bool& too_large,

@@ -4,12 +4,24 @@
 /// (ffmpeg, GDAL, DCMTK, ...), 0.25-0.3 s of symbol lookups, and most runs read and write
 /// only EXR and PNG, which image_io does with OpenEXR and libpng. Plain types only: the
 /// module does not link librod.
+#include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace rod::oiio_module {
+
+/// The first `n` bytes of `file` into `out` (a format's magic number); false when the file
+/// cannot be read or is shorter. Inline: both image_io and the module use it.
+inline bool read_first_bytes(const std::string& file, char* out, std::size_t n) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return false;
+  const bool got = std::fread(out, 1, n, f) == n;
+  std::fclose(f);
+  return got;
+}
 
 /// What read() found: the first min(channels, 3) channels as floats, row 0 at the top,
 /// and what image_io needs to linearise them.
