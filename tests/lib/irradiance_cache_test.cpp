@@ -90,6 +90,26 @@ TEST(IrradianceCache, DeeperLevelsServeOnlyDeeperLookups) {
   EXPECT_TRUE(cache.lookup({0, 0, 0}, kUp, 2, {}, v));
 }
 
+TEST(IrradianceCache, ACoarseRecordServesOnlyRaysThatMatterAsLittle) {
+  // Radiance's rule (ambient.c, sumambient): a record made for a ray of weight w, with
+  // fewer divisions, serves rays of its level up to weight w / 0.9, and any deeper level.
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
+  IrradianceRecord coarse = record({0, 0, 0}, kUp, 2, 1);
+  coarse.weight = 0.05f;
+  cache.insert(coarse);
+  Rgb v;
+  EXPECT_FALSE(cache.lookup({0, 0, 0}, kUp, 0, {}, v, 1, 1.0f));
+  EXPECT_FALSE(cache.lookup({0, 0, 0}, kUp, 0, {}, v, 1, 0.06f));   // 0.9 x 0.06 > 0.05
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, kUp, 0, {}, v, 1, 0.055f));   // 0.9 x 0.055 < 0.05
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, kUp, 0, {}, v, 1, 0.05f));
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, kUp, 1, {}, v, 1, 1.0f));     // a deeper lookup
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, kUp, 0, {}, v));              // weight 0: any record
+  // A record of full weight beside it serves the ray the coarse one does not.
+  cache.insert(record({0.01f, 0, 0}, kUp, 3, 1));
+  ASSERT_TRUE(cache.lookup({0, 0, 0}, kUp, 0, {}, v, 1, 1.0f));
+  EXPECT_FLOAT_EQ(v.g, 3.0f);
+}
+
 TEST(IrradianceCache, WeightsAverageTwoRecords) {
   // Equal distances from both: equal weights, the mean of the values.
   IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings(CacheGuards{true, false, true, true, false, false}));
@@ -211,7 +231,9 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
   for (int i = 0; i < 3000; ++i) {
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
     const float radius = 0.01f * std::pow(300.0f, s.next());
-    cache.insert(record(p, random_normal(), 1 + 9 * s.next(), radius, int(4 * s.next())));
+    IrradianceRecord r = record(p, random_normal(), 1 + 9 * s.next(), radius, int(4 * s.next()));
+    if (s.next() < 0.3f) r.weight = 0.01f + 0.2f * s.next();  // coarse: made for a weak ray
+    cache.insert(r);
   }
   const std::vector<IrradianceRecord> all = cache.records_since(0);
   int served = 0;
@@ -219,9 +241,11 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
     const Vec3f p{5 * s.next() - 0.5f, 5 * s.next() - 0.5f, 0.01f * s.next()};
     const Vec3f n = random_normal();
     const int level = int(4 * s.next());
+    const float ray_weight = s.next() < 0.5f ? 1.0f : 0.25f * s.next();
     double sum = 0, weight = 0;
     for (const IrradianceRecord& r : all) {
       if (r.level > level) continue;
+      if (r.level == level && r.weight < 0.9f * ray_weight) continue;
       const float cos_n = dot(r.normal, n);
       if (cos_n <= 1 - cs.accuracy * cs.accuracy) continue;
       const float e = length(p - r.position) / (r.radius * reach_scale) + std::sqrt(std::max(0.0f, 1 - cos_n));
@@ -231,7 +255,7 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
       weight += w;
     }
     Rgb v;
-    const bool found = cache.lookup(p, n, level, {}, v, reach_scale);
+    const bool found = cache.lookup(p, n, level, {}, v, reach_scale, ray_weight);
     ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
     if (!found) continue;
     ++served;

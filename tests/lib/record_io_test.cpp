@@ -30,12 +30,12 @@ bool identical(const IrradianceRecord& a, const IrradianceRecord& b) {
   const float fa[] = {a.position.x, a.position.y, a.position.z, a.normal.x, a.normal.y,
                       a.normal.z, a.value.r, a.value.g, a.value.b, a.radius, a.rot_gradient.x,
                       a.rot_gradient.y, a.rot_gradient.z, a.trans_gradient.x, a.trans_gradient.y,
-                      a.trans_gradient.z};
+                      a.trans_gradient.z, a.weight};
   const float fb[] = {b.position.x, b.position.y, b.position.z, b.normal.x, b.normal.y,
                       b.normal.z, b.value.r, b.value.g, b.value.b, b.radius, b.rot_gradient.x,
                       b.rot_gradient.y, b.rot_gradient.z, b.trans_gradient.x, b.trans_gradient.y,
-                      b.trans_gradient.z};
-  for (int i = 0; i < 16; ++i)
+                      b.trans_gradient.z, b.weight};
+  for (int i = 0; i < 17; ++i)
     if (bits(fa[i]) != bits(fb[i])) return false;
   return a.corral == b.corral && a.level == b.level && a.reserved == b.reserved &&
          a.origin == b.origin;
@@ -63,6 +63,7 @@ std::vector<IrradianceRecord> random_records(std::size_t n, unsigned seed) {
     r.level = static_cast<std::uint8_t>(rng() % 33);
     r.reserved = static_cast<std::uint8_t>(rng());
     r.origin = static_cast<std::uint32_t>(rng());
+    r.weight = std::uniform_real_distribution<float>(0x1p-24f, 1.0f)(rng);
   }
   if (n > 0) {  // the corners of the value space
     IrradianceRecord& r = records[0];
@@ -75,7 +76,9 @@ std::vector<IrradianceRecord> random_records(std::size_t n, unsigned seed) {
     r.level = kMaxRecordLevel;
     r.reserved = 0xff;
     r.origin = 0xffffffffu;
+    r.weight = std::numeric_limits<float>::denorm_min();
   }
+  if (n > 1) records[1].weight = 1.0f;
   return records;
 }
 
@@ -148,21 +151,23 @@ TEST(RecordIoBatch, LayoutIsLittleEndianFieldByField) {
   r.level = 7;
   r.reserved = 0x5a;
   r.origin = 0xdeadbeef;
+  r.weight = 0.25f;
   const Bytes b = serialize_batch(std::vector<IrradianceRecord>{r, r});
-  ASSERT_EQ(b.size(), 10u + 2 * 72 + 4);
+  ASSERT_EQ(b.size(), 10u + 2 * 76 + 4);
   EXPECT_EQ(std::string(b.begin(), b.begin() + 4), "RODB");
-  EXPECT_EQ(b[4], 1);  // version 1, little-endian
+  EXPECT_EQ(b[4], 2);  // version 2, little-endian
   EXPECT_EQ(b[5], 0);
   EXPECT_EQ(le32(b, 6), 2u);
   const float expected[] = {1, -2, 0.5f, 0, 0, 1, 0.25f, 3, 4, 8, 1, 2, 3, -1, -2, -3};
   for (std::size_t k = 0; k < 2; ++k) {
-    const std::size_t at = 10 + 72 * k;
+    const std::size_t at = 10 + 76 * k;
     for (std::size_t i = 0; i < 16; ++i) EXPECT_EQ(le32(b, at + 4 * i), bits(expected[i])) << i;
     EXPECT_EQ(b[at + 64], 0x34);
     EXPECT_EQ(b[at + 65], 0x12);
     EXPECT_EQ(b[at + 66], 7);
     EXPECT_EQ(b[at + 67], 0x5a);
     EXPECT_EQ(le32(b, at + 68), 0xdeadbeefu);
+    EXPECT_EQ(le32(b, at + 72), bits(0.25f));
   }
   EXPECT_EQ(le32(b, b.size() - 4), ::crc32(0L, b.data(), static_cast<uInt>(b.size() - 4)));
 }
@@ -193,14 +198,14 @@ TEST(RecordIoBatch, EveryTruncationIsDetected) {
 
 TEST(RecordIoBatch, TruncationMessageNamesByteAndRecord) {
   const Bytes good = serialize_batch(random_records(40, 4));
-  const std::size_t cut = 10 + 72 * 16 + 5;  // inside the 17th record
+  const std::size_t cut = 10 + 76 * 16 + 5;  // inside the 17th record
   auto r = deserialize_batch(std::span(good).first(cut));
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message, "cache batch: truncated at byte 1167: in record 17 of 40");
+  EXPECT_EQ(r.error().message, "cache batch: truncated at byte 1231: in record 17 of 40");
   auto c = deserialize_batch(std::span(good).first(good.size() - 1));
   ASSERT_FALSE(c);
   EXPECT_EQ(c.error().message,
-            "cache batch: truncated at byte 2893: in the checksum after 40 records");
+            "cache batch: truncated at byte 3053: in the checksum after 40 records");
 }
 
 TEST(RecordIoBatch, TrailingBytesAreRefused) {
@@ -208,7 +213,7 @@ TEST(RecordIoBatch, TrailingBytesAreRefused) {
   b.push_back(0);
   auto r = deserialize_batch(b);
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("1 trailing bytes at byte 158"), std::string::npos)
+  EXPECT_NE(r.error().message.find("1 trailing bytes at byte 166"), std::string::npos)
       << r.error().message;
 }
 
@@ -220,19 +225,22 @@ TEST(RecordIoBatch, WrongMagicAndVersionAreRefused) {
   ASSERT_FALSE(m);
   EXPECT_NE(m.error().message.find("wrong magic at byte 0"), std::string::npos);
   EXPECT_FALSE(deserialize_batch(Bytes{'R', 'O', 'D', 'I', 'C'}));  // a cache file is no batch
-  Bytes version = b;
-  version[4] = 2;
-  fix_checksum(version);
-  auto v = deserialize_batch(version);
-  ASSERT_FALSE(v);
-  EXPECT_EQ(v.error().code, ErrorCode::unsupported);
-  EXPECT_NE(v.error().message.find("format version 2 at byte 4"), std::string::npos)
-      << v.error().message;
+  for (const std::uint8_t other : {1, 3}) {  // 1: the 72-byte records without a weight
+    Bytes version = b;
+    version[4] = other;
+    fix_checksum(version);
+    auto v = deserialize_batch(version);
+    ASSERT_FALSE(v);
+    EXPECT_EQ(v.error().code, ErrorCode::unsupported);
+    EXPECT_NE(v.error().message.find("format version " + std::to_string(other) + " at byte 4"),
+              std::string::npos)
+        << v.error().message;
+  }
 }
 
 TEST(RecordIoBatch, HugeCountInTinyBufferIsRefusedWithoutAllocating) {
   for (const std::uint32_t count : {0xffffffffu, 0x7fffffffu, 1u << 24, 2u}) {
-    Bytes b = {'R', 'O', 'D', 'B', 1, 0, 0, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8};
+    Bytes b = {'R', 'O', 'D', 'B', 2, 0, 0, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8};
     put_le32(b, 6, count);
     auto r = deserialize_batch(b);  // reserving `count` records would throw or abort
     ASSERT_FALSE(r);
@@ -262,6 +270,10 @@ TEST(RecordIoBatch, InvalidRecordsAreRefusedWithFieldAndOffset) {
       {"translational gradient",
        [](IrradianceRecord& r, float, float i) { r.trans_gradient.x = i; }},
       {"level", [](IrradianceRecord& r, float, float) { r.level = 33; }},
+      {"weight", [](IrradianceRecord& r, float, float) { r.weight = 0; }},
+      {"weight", [](IrradianceRecord& r, float, float) { r.weight = -0.5f; }},
+      {"weight", [](IrradianceRecord& r, float, float) { r.weight = 1.0001f; }},
+      {"weight", [](IrradianceRecord& r, float n, float) { r.weight = n; }},
   };
   for (const Case& c : cases) {
     auto records = random_records(3, 7);
@@ -271,7 +283,7 @@ TEST(RecordIoBatch, InvalidRecordsAreRefusedWithFieldAndOffset) {
     ASSERT_FALSE(r) << c.field;
     EXPECT_EQ(r.error().code, ErrorCode::invalid_input);
     const std::string& m = r.error().message;
-    EXPECT_EQ(m.rfind("cache batch: record 2 of 3 at byte 82: ", 0), 0u) << m;
+    EXPECT_EQ(m.rfind("cache batch: record 2 of 3 at byte 86: ", 0), 0u) << m;
     EXPECT_NE(m.find(c.field), std::string::npos) << m;
   }
 }
@@ -328,9 +340,9 @@ TEST(RecordIoCacheFile, LayoutMatchesTheHeaderTable) {
   auto b = cache_file_bytes(h, records);
   ASSERT_TRUE(b) << b.error().message;
   const std::size_t d = h.description.size();
-  ASSERT_EQ(b->size(), 27 + d + 4 + 3 * 72 + 4);
+  ASSERT_EQ(b->size(), 27 + d + 4 + 3 * 76 + 4);
   EXPECT_EQ(std::string(b->begin(), b->begin() + 5), "RODIC");
-  EXPECT_EQ((*b)[5], 1);
+  EXPECT_EQ((*b)[5], 2);
   EXPECT_EQ((*b)[6], 0);
   std::uint64_t scene = 0, settings = 0;
   for (int i = 7; i >= 0; --i) {

@@ -242,6 +242,7 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
   rec.normal = n;
   rec.value = value;
   rec.level = std::uint8_t(std::clamp(level, 0, 255));
+  rec.weight = weight;
   // Ward & Heckbert's translational gradient over the occluders' edges alone sees what an
   // edge uncovers as the point moves (the light in a slot under a cabinet); the patch
   // gradient does not.

@@ -248,7 +248,11 @@ void IrradianceCache::place(std::uint32_t index) {
 }
 
 void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
-                             const SegmentBlocked& blocked, float reach_scale, Sums& sums) const {
+                             const SegmentBlocked& blocked, float reach_scale, float ray_weight,
+                             Sums& sums) const {
+  // ambient.c, sumambient: a record of the lookup's level made for rays of lower weight
+  // (with fewer divisions) does not serve this one.
+  const float min_weight = 0.9f * ray_weight;
   const float a = m_settings.accuracy;
   // A record's reach scaled by s lies within its cell grown by s kLoose: visiting those
   // boxes finds every record that can serve.
@@ -279,6 +283,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
         for (int l = 0; any && l < Node::kLanes; ++l) {
           if (!near[l]) continue;
           const IrradianceRecord& r = m_records[b.index[l]];
+          if (r.level == level && r.weight < min_weight) continue;
           const Vec3f d = p - r.position;
           const float cos_n = dot(r.normal, n);
           if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
@@ -320,15 +325,16 @@ void IrradianceCache::note_contended() const {
 }
 
 bool IrradianceCache::lookup(const Vec3f& p, const Vec3f& n, int level,
-                             const SegmentBlocked& blocked, Rgb& value, float reach_scale) const {
+                             const SegmentBlocked& blocked, Rgb& value, float reach_scale,
+                             float ray_weight) const {
   Sums sums;
   if (m_parent) {
     if (m_parent->m_mutex.lock_shared()) note_contended();
-    m_parent->gather(p, n, level, blocked, reach_scale, sums);
+    m_parent->gather(p, n, level, blocked, reach_scale, ray_weight, sums);
     m_parent->m_mutex.unlock_shared();
   }
   if (m_mutex.lock_shared()) note_contended();
-  gather(p, n, level, blocked, reach_scale, sums);
+  gather(p, n, level, blocked, reach_scale, ray_weight, sums);
   m_mutex.unlock_shared();
   if (!(sums.weight > 1e-6f)) return false;
   value = sums.value / sums.weight;

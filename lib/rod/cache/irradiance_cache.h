@@ -94,9 +94,11 @@ class IrradianceCache {
   /// `blocked` is the leak guard's test ray (may be empty: then no leak test).
   /// `reach_scale` >= 1 lets records serve that many times farther than their reach (the
   /// distance term of the error divided by it): a selective render's less important
-  /// pixels (RenderSettings::reach_rays).
+  /// pixels (RenderSettings::reach_rays). `ray_weight`: the weight of the ray being shaded
+  /// (Radiance's rweight); a record of `level` whose weight is below 0.9 times it is not
+  /// used (0: every record serves).
   bool lookup(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
-              Rgb& value, float reach_scale = 1) const;
+              Rgb& value, float reach_scale = 1, float ray_weight = 0) const;
 
   /// Inserts a record made here, applying neighbour clamping; returns it as stored.
   IrradianceRecord insert(IrradianceRecord record);
@@ -125,7 +127,7 @@ class IrradianceCache {
     float weight = 0;
   };
   void gather(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
-              float reach_scale, Sums& sums) const;
+              float reach_scale, float ray_weight, Sums& sums) const;
   void place(std::uint32_t index);
   void clamp_neighbours(IrradianceRecord& record, std::uint32_t self, bool modify_others);
   float reach(const IrradianceRecord& r) const { return r.radius * m_settings.accuracy; }

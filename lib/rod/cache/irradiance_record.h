@@ -32,6 +32,11 @@ struct IrradianceRecord {
   /// computed k ambient bounces deeper (with fewer divisions, usable only at depth >= k).
   std::uint8_t level = 0;
   std::uint8_t reserved = 0;
+  /// Radiance's record weight (ambient.c, makeambient): 0.5^level, or 1.25 times the
+  /// weight of a ray that mattered less than a tenth of that, whose record was made with
+  /// fewer divisions. A lookup at the record's own level uses it only for rays of at most
+  /// 1/0.9 times this weight, so that a coarse record never serves a ray that matters.
+  float weight = 1;
   /// Who made it (farm worker id; 0 locally), kept for statistics.
   std::uint32_t origin = 0;
 };

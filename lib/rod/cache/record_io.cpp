@@ -125,6 +125,7 @@ void write_record(Writer& w, const IrradianceRecord& r) {
   w.u8(r.level);
   w.u8(r.reserved);
   w.u32(r.origin);
+  w.f32(r.weight);
 }
 
 IrradianceRecord read_record(Reader& in) {
@@ -141,6 +142,7 @@ IrradianceRecord read_record(Reader& in) {
   r.level = in.u8();
   r.reserved = in.u8();
   r.origin = in.u32();
+  r.weight = in.f32();
   return r;
 }
 
@@ -315,6 +317,10 @@ Expected<void> check_record(const IrradianceRecord& r) {
   if (r.level > kMaxRecordLevel) {
     return fail(ErrorCode::invalid_input,
                 fmt::format("level is {}, expected at most {}", r.level, kMaxRecordLevel));
+  }
+  if (!(r.weight > 0.0f && r.weight <= 1.0f)) {
+    return fail(ErrorCode::invalid_input,
+                fmt::format("weight is {}, expected a value in (0, 1]", r.weight));
   }
   return {};
 }

@@ -8,14 +8,17 @@
 ///        0     4  magic "RODB"
 ///        4     2  format version (kBatchVersion)
 ///        6     4  record count n
-///       10  72 n  records (kRecordBytes each, layout below)
-///  10+72 n     4  CRC-32 of bytes [0, 10 + 72 n)
+///       10  76 n  records (kRecordBytes each, layout below)
+///  10+76 n     4  CRC-32 of bytes [0, 10 + 76 n)
 ///
-/// Record layout (72 bytes, offsets within the record):
+/// Record layout (76 bytes, offsets within the record):
 ///    0 position xyz (3 f32)   12 normal xyz (3 f32)   24 value rgb (3 f32)
 ///   36 radius (f32)           40 rot_gradient (3 f32) 52 trans_gradient (3 f32)
 ///   64 corral (u16)           66 level (u8)           67 reserved (u8)
-///   68 origin (u32)
+///   68 origin (u32)           72 weight (f32)
+///
+/// Version 2 added the weight (version 1 had 72-byte records): a version-1 file is
+/// refused, since its records' weights are unknown and the cache must be remade.
 ///
 /// Cache file layout:
 ///   offset  size  field
@@ -26,8 +29,8 @@
 ///       23     4  description length d (u32, <= kMaxDescriptionBytes)
 ///       27     d  description (text, no line breaks)
 ///     27+d     4  record count n (u32, <= kMaxCacheFileRecords)
-///     31+d  72 n  records (the batch's record layout)
-/// 31+d+72 n    4  CRC-32 of everything before it
+///     31+d  76 n  records (the batch's record layout)
+/// 31+d+76 n    4  CRC-32 of everything before it
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -41,14 +44,14 @@
 
 namespace rod {
 
-inline constexpr std::size_t kRecordBytes = 72;
+inline constexpr std::size_t kRecordBytes = 76;
 inline constexpr std::size_t kBatchHeaderBytes = 10;
 inline constexpr std::size_t kChecksumBytes = 4;
-inline constexpr std::uint16_t kBatchVersion = 1;
-inline constexpr std::uint16_t kCacheFileVersion = 1;
+inline constexpr std::uint16_t kBatchVersion = 2;
+inline constexpr std::uint16_t kCacheFileVersion = 2;
 /// The description is one short line for people (e.g. the ambient settings).
 inline constexpr std::size_t kMaxDescriptionBytes = 4096;
-/// 16.7 million records, 1.2 GB: far more than a Radiance ambient file of a large scene.
+/// 16.7 million records, 1.3 GB: far more than a Radiance ambient file of a large scene.
 inline constexpr std::uint32_t kMaxCacheFileRecords = 1u << 24;
 /// Highest ambient level a record may carry (Radiance's -ab stops long before).
 inline constexpr std::uint8_t kMaxRecordLevel = 32;
@@ -56,8 +59,8 @@ inline constexpr std::uint8_t kMaxRecordLevel = 32;
 inline constexpr double kNormalLengthTolerance = 1e-3;
 
 /// Why `r` may not enter a cache, or nothing: a non-finite float, a normal whose length is
-/// off 1 by more than kNormalLengthTolerance, a negative or non-finite radius, or a level
-/// over kMaxRecordLevel. The message names the field and the values ("radius is -1").
+/// off 1 by more than kNormalLengthTolerance, a negative or non-finite radius, a level
+/// over kMaxRecordLevel, or a weight outside (0, 1]. The message names the field and the values ("radius is -1").
 /// Readers refuse such records; the cache should refuse to insert them too.
 [[nodiscard]] Expected<void> check_record(const IrradianceRecord& r);
 

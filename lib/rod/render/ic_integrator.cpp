@@ -190,14 +190,14 @@ class Tracer {
     if (!m_lights.empty())
       sum += direct_light(m_c.scene, m, hit, wo, weight, sum, m_c.settings.direct, m_s, m_rays);
     if (ambient_front.max_component() > 1e-6f)
-      sum += ambient_front * ambient(hit, n, ambient_front, weight, level, reflections);
+      sum += ambient_front * ambient(hit, n, weight, level, reflections);
     if (ambient_back.max_component() > 1e-6f)
-      sum += ambient_back * ambient(hit, -n, ambient_back, weight, level, reflections);
+      sum += ambient_back * ambient(hit, -n, weight, level, reflections);
     return sum;
   }
 
   /// E/pi arriving on the side `n` of the hit: from the cache, a new record, or -av.
-  Rgb ambient(const SurfaceHit& hit, const Vec3f& n, const Rgb& coef, float weight, int level,
+  Rgb ambient(const SurfaceHit& hit, const Vec3f& n, float weight, int level,
               int reflections) {
     const IcSettings& st = m_c.settings;
     if (level >= st.ambient_bounces || st.divisions <= 0) return ambient_value();
@@ -214,16 +214,18 @@ class Tracer {
     if (st.accuracy > 0) {
       ++m_counters.lookups;
       Rgb value;
-      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f)) {
+      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f, weight)) {
         ++m_counters.hits;
         return value;
       }
     }
     // A new record, with Radiance's weight (ambient.c, makeambient): 0.5^level, less
-    // for rays that matter little.
+    // for rays that matter little. Radiance's test takes the ray's weight, not times the
+    // surface's reflectance: with the reflectance, more records were coarse, and the lookup's
+    // weight test (IrradianceCache::lookup) made rays remake them (office, 64 x 43 -ab 8
+    // -aa .3: 66k records in 14.9 s where 28k took 11.1 s, relMSE 0.0097 against 0.0060).
     float record_weight = std::pow(kAverageReflectance, float(level));
-    const float ray_weight = weight * coef.max_component();
-    if (ray_weight < 0.1f * record_weight) record_weight = 1.25f * ray_weight;
+    if (weight < 0.1f * record_weight) record_weight = 1.25f * weight;
     HemisphereSettings hs;
     hs.divisions = int(float(st.divisions) * record_weight);
     hs.super_samples = int(float(st.super_samples) * record_weight);
