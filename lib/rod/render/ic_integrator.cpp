@@ -211,10 +211,17 @@ class Tracer {
         ++m_rays.shadow;
         return m_c.scene.occluded(Ray{from, d / len, 0.0f, len});
       };
+    // The full weight of a record of this level (ambient.c, makeambient: AVGREFL^level).
+    // A ray's weight as the lookup compares it is at most that: RoD's weights carry Monte
+    // Carlo factors that Radiance's (its coefficients' brightness) do not, such as a rough
+    // specular sample's, which may exceed 1; uncapped, they refused full records (the
+    // corridor's warm 500 x 500 frame made 2,140 records instead of 726).
+    const float full_weight = std::pow(kAverageReflectance, float(level));
     if (st.accuracy > 0) {
       ++m_counters.lookups;
       Rgb value;
-      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f, weight)) {
+      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f,
+                           std::min(weight, full_weight))) {
         ++m_counters.hits;
         return value;
       }
@@ -224,7 +231,7 @@ class Tracer {
     // surface's reflectance: with the reflectance, more records were coarse, and the lookup's
     // weight test (IrradianceCache::lookup) made rays remake them (office, 64 x 43 -ab 8
     // -aa .3: 66k records in 14.9 s where 28k took 11.1 s, relMSE 0.0097 against 0.0060).
-    float record_weight = std::pow(kAverageReflectance, float(level));
+    float record_weight = full_weight;
     if (weight < 0.1f * record_weight) record_weight = 1.25f * weight;
     HemisphereSettings hs;
     hs.divisions = int(float(st.divisions) * record_weight);
