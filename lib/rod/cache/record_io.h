@@ -60,8 +60,9 @@ inline constexpr double kNormalLengthTolerance = 1e-3;
 
 /// Why `r` may not enter a cache, or nothing: a non-finite float, a normal whose length is
 /// off 1 by more than kNormalLengthTolerance, a negative or non-finite radius, a level
-/// over kMaxRecordLevel, or a weight outside (0, 1]. The message names the field and the values ("radius is -1").
-/// Readers refuse such records; the cache should refuse to insert them too.
+/// over kMaxRecordLevel, or a weight outside (0, 1]. The message names the field and the
+/// values ("radius is -1"). Readers refuse such records; the cache should refuse to insert
+/// them too.
 [[nodiscard]] Expected<void> check_record(const IrradianceRecord& r);
 
 /// Size in bytes of serialize_batch() for `count` records.
