@@ -81,7 +81,15 @@ Expected<std::unique_ptr<Scheduler>> Scheduler::open(JobStore& store, SchedulerO
     if (!batches) return unexpected(batches.error());
     for (auto& b : *batches) {
       auto records = deserialize_batch(b);
-      job.add_batch(std::string(b.begin(), b.end()), "", records ? records->size() : 0);
+      if (!records) {
+        // A batch of another record format (a store written by an older build) or damaged:
+        // workers would refuse it, so it is left out; its records are made again where
+        // needed. Pixels are not affected.
+        logger()->warn("job {}: a stored cache batch is left out of the job's cache: {}", job.id,
+                       records.error().message);
+        continue;
+      }
+      job.add_batch(std::string(b.begin(), b.end()), "", records->size());
     }
     if (job.frames_done == int(job.frames.size())) {
       // Killed between storing its last frame and its own state: it is done.
@@ -331,7 +339,10 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     if (!batches) return unexpected(batches.error());
     for (const auto& b : *batches) {
       auto r = deserialize_batch(b);
-      if (!r) return rod::fail(ErrorCode::internal, fmt::format("job {}: a stored cache batch: {}", job_id, r.error().message));
+      if (!r) {  // left out of the job's cache when it was resumed (see Scheduler::open)
+        logger()->warn("job {}: a stored cache batch is left out of the results: {}", job_id, r.error().message);
+        continue;
+      }
       records.insert(records.end(), r->begin(), r->end());
     }
     stats["cache_records"] = records.size();

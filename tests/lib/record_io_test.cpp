@@ -397,6 +397,23 @@ TEST(RecordIoCacheFile, FileForOtherSettingsIsRefusedQuotingBoth) {
                 "not -aa 0.2 -ad 1024 -as 512 -ar 64 -ab 2; delete it or use another -af file");
 }
 
+TEST(RecordIoCacheFile, AFileOfAnotherFormatVersionIsRefusedSayingWhatToDo) {
+  auto good = cache_file_bytes(office_header(), random_records(2, 14));
+  ASSERT_TRUE(good) << good.error().message;
+  for (const std::uint8_t other : {1, 3}) {  // 1: 72-byte records without a weight
+    Bytes b = *good;
+    b[5] = other;
+    fix_checksum(b);
+    auto r = parse_cache_file_bytes(b, "office.amb");
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, ErrorCode::unsupported);
+    EXPECT_EQ(r.error().message,
+              "office.amb: format version " + std::to_string(other) +
+                  " at byte 5, this build reads version 2; it was made by " +
+                  (other == 1 ? "an older RoD: remove it and the cache is made anew" : "a newer RoD"));
+  }
+}
+
 TEST(RecordIoCacheFile, EveryByteFlipIsDetected) {
   auto good = cache_file_bytes(office_header(), random_records(2, 14));
   ASSERT_TRUE(good);

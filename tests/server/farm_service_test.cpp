@@ -744,6 +744,46 @@ TEST(FarmService, CacheSeedStartsTheJobsCache) {
 
 }
 
+// A store written by a build of another record format holds batches this build refuses:
+// a resumed job leaves them out of its cache, so that no worker is sent one.
+TEST(FarmService, AStoredCacheBatchOfAnotherFormatIsLeftOutWhenAJobResumes) {
+  const auto dir = test_dir();
+  const std::vector<IrradianceRecord> records = records_along_x(100);
+  std::string id;
+  {
+    InProcessFarm farm(dir);
+    v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
+    spec.mutable_settings()->set_method(v1::METHOD_IC);
+    spec.set_cache_mode(v1::CACHE_MODE_NONE);
+    spec.mutable_cache_seed()->set_path("office.amb");
+    spec.mutable_cache_seed()->set_sha256(upload_cache_file(farm, records));
+    ASSERT_TRUE(farm.submit(spec, &id).ok());
+    farm.stop();
+  }
+  {
+    auto store = server::JobStore::open(dir / "store");
+    ASSERT_TRUE(store) << store.error().message;
+    std::vector<std::uint8_t> old = serialize_batch(records_along_x(7));
+    old[4] = 1;  // format version 1
+    ASSERT_TRUE((*store)->append_cache_batch(id, old, 7));
+  }
+  InProcessFarm farm(dir);
+  EXPECT_EQ(farm.job(id).cache_records(), records.size());
+  FakeWorker w(farm, "w");
+  w.request(1);
+  std::size_t received = 0;
+  for (;;) {
+    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
+    ASSERT_TRUE(m);
+    if (m->has_lease()) break;
+    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
+                                    m->records().records().size()});
+    ASSERT_TRUE(batch) << batch.error().message;
+    received += batch->size();
+  }
+  EXPECT_EQ(received, records.size());
+}
+
 // A worker is told of at most two unfinished jobs ahead of their leases (`prepare`); a
 // third job comes with its first lease, and its cache's batches follow that lease. The
 // lease says how many follow, so that the worker merges the whole cache before it renders.

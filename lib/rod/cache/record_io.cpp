@@ -360,8 +360,15 @@ Expected<CacheFileContents> parse_cache_file_bytes(std::span<const std::uint8_t>
   if (auto ok = check_magic(bytes, kFileMagic, name); !ok) return unexpected(ok.error());
   if (auto ok = need(bytes, 7, name, "the format version"); !ok) return unexpected(ok.error());
   Reader in(bytes, 5);
-  if (auto ok = check_version(in.u16(), kCacheFileVersion, 5, name); !ok)
-    return unexpected(ok.error());
+  const std::uint16_t version = in.u16();
+  if (auto ok = check_version(version, kCacheFileVersion, 5, name); !ok) {
+    // An -af file outlives the build that wrote it: say what to do about it.
+    Error e = ok.error();
+    e.message += version < kCacheFileVersion
+                     ? "; it was made by an older RoD: remove it and the cache is made anew"
+                     : "; it was made by a newer RoD";
+    return unexpected(std::move(e));
+  }
   if (auto ok = need(bytes, 23, name, "the scene and settings hashes"); !ok)
     return unexpected(ok.error());
   CacheFileContents file;
