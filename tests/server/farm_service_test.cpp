@@ -691,6 +691,30 @@ std::string upload_cache_file(InProcessFarm& farm, const std::vector<IrradianceR
 // -af: a cache file uploaded beside the bundle starts the job's cache; a worker gets its
 // records before its first lease (in batches a message can hold), even in mode none. A
 // file not uploaded, one that does not parse, or one for a path job is refused.
+/// The record batches `w` is sent before its next lease, each decoded (a batch that does
+/// not decode fails the test) and at most 32,768 records, appended to `records`.
+void receive_batches_until_lease(FakeWorker& w, std::vector<IrradianceRecord>& records) {
+  for (;;) {
+    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
+    ASSERT_TRUE(m);
+    if (m->has_lease()) return;
+    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
+                                    m->records().records().size()});
+    ASSERT_TRUE(batch) << batch.error().message;
+    EXPECT_LE(batch->size(), 32768u);
+    records.insert(records.end(), batch->begin(), batch->end());
+  }
+}
+
+/// What a worker that connects now and asks for one tile is sent before its lease.
+std::vector<IrradianceRecord> cache_sent_to_a_new_worker(InProcessFarm& farm) {
+  FakeWorker w(farm, "w");
+  w.request(1);
+  std::vector<IrradianceRecord> received;
+  receive_batches_until_lease(w, received);  // its failures are the test's
+  return received;
+}
+
 TEST(FarmService, CacheSeedStartsTheJobsCache) {
   InProcessFarm farm(test_dir());
   const std::string scene = farm.upload(kSmallScene);
@@ -720,26 +744,10 @@ TEST(FarmService, CacheSeedStartsTheJobsCache) {
   std::string id;
   ASSERT_TRUE(farm.submit(spec, &id).ok());
   EXPECT_EQ(farm.job(id).cache_records(), records.size());
-  FakeWorker w(farm, "w");
-  w.request(1);
-  std::size_t received = 0;
-  float last_x = -1;
+  const std::vector<IrradianceRecord> received = cache_sent_to_a_new_worker(farm);
+  EXPECT_EQ(received.size(), records.size());
   bool ordered = true;
-  for (;;) {
-    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
-    ASSERT_TRUE(m);
-    if (m->has_lease()) break;
-    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
-                                    m->records().records().size()});
-    ASSERT_TRUE(batch) << batch.error().message;
-    EXPECT_LE(batch->size(), 32768u);
-    for (const auto& r : *batch) {
-      ordered = ordered && r.position.x > last_x;
-      last_x = r.position.x;
-    }
-    received += batch->size();
-  }
-  EXPECT_EQ(received, records.size());
+  for (std::size_t k = 1; k < received.size(); ++k) ordered = ordered && received[k].position.x > received[k - 1].position.x;
   EXPECT_TRUE(ordered);
 
 }
@@ -769,19 +777,8 @@ TEST(FarmService, AStoredCacheBatchOfAnotherFormatIsLeftOutWhenAJobResumes) {
   }
   InProcessFarm farm(dir);
   EXPECT_EQ(farm.job(id).cache_records(), records.size());
-  FakeWorker w(farm, "w");
-  w.request(1);
-  std::size_t received = 0;
-  for (;;) {
-    auto m = w.next([](const v1::SchedulerMessage& m) { return m.has_records() || m.has_lease(); });
-    ASSERT_TRUE(m);
-    if (m->has_lease()) break;
-    auto batch = deserialize_batch({reinterpret_cast<const std::uint8_t*>(m->records().records().data()),
-                                    m->records().records().size()});
-    ASSERT_TRUE(batch) << batch.error().message;
-    received += batch->size();
-  }
-  EXPECT_EQ(received, records.size());
+  const std::vector<IrradianceRecord> received = cache_sent_to_a_new_worker(farm);
+  EXPECT_EQ(received.size(), records.size());
 }
 
 // A worker is told of at most two unfinished jobs ahead of their leases (`prepare`); a
