@@ -85,6 +85,26 @@ TEST(Pattern, PatternsInAChainMultiplyAndAComputeErrorSkipsOne) {
   EXPECT_FLOAT_EQ(c.b, 2 * 3 * 0.25f);
 }
 
+// A pattern whose evaluation runs out of depth is skipped from then on, even when it is
+// one channel of three and the others evaluate: here red recurses without end where
+// x > 0.5, so after a ray there the floor is seen untinted where red would be cheap.
+TEST(Pattern, APatternThatRunsOutOfBudgetInOneChannelIsSkippedFromThenOn) {
+  const fs::path dir = test::temp_dir("PatternBudget");
+  test::write_text(dir / "deep.cal", "deep(x) = if(x - 1e9, 0, deep(x + 1));\nred = if(Px - 0.5, deep(0), 1);\n");
+  test::SceneWriter w;
+  const int tint = w.add(-1, "colorfunc", "tint", {}, {"red", "0.5", "0.25", "deep.cal"});
+  w.description.pattern_files["deep.cal"] = (dir / "deep.cal").string();
+  auto scene = glow_floor(w, tint);
+  ASSERT_NE(scene, nullptr);
+  const Rgb before = seen(*scene, down_at(0.2f, 0.3f));
+  EXPECT_FLOAT_EQ(before.g, 2 * 0.5f);  // red cheap here: tinted
+  EXPECT_FLOAT_EQ(seen(*scene, down_at(1.0f, 0.3f)).g, 2.0f);  // red too deep: skipped
+  const Rgb after = seen(*scene, down_at(0.2f, 0.3f));
+  EXPECT_FLOAT_EQ(after.r, 2.0f);
+  EXPECT_FLOAT_EQ(after.g, 2.0f);
+  EXPECT_FLOAT_EQ(after.b, 2.0f);
+}
+
 // A diffuse plane of reflectance rho under a sky (a `light` on a 180-degree source) whose
 // radiance is L (1 + Dz) for a ray travelling up with direction D: the plane sends
 // rho/pi * integral of L (1 + cos t) cos t over the hemisphere = rho L (1 + 2/3). The path

@@ -317,17 +317,18 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     // The pattern's evaluations share one ray: its variables are computed once for all.
     bool same_ray = false;
     const auto evaluate = [&](const std::int32_t* ids, std::size_t n, std::span<const double> args, double* out) {
-      bool bad = false;
       for (std::size_t c = 0; c < n; ++c) {
         bool failed = false;
         out[c] = m_program.eval(ids[c], r, args, &failed, same_ray);
         same_ray = true;
-        bad = bad || failed || !std::isfinite(out[c]);
+        if (!failed && std::isfinite(out[c])) continue;
+        // Asked at once: the next channel's evaluation would reset it.
+        if (CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
+          logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
+                         pat.label);
+        return false;
       }
-      if (bad && CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
-        logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
-                       pat.label);
-      return !bad;
+      return true;
     };
     if (pat.kind == PatternKind::brightdata) {
       double at[8];  // a table has at most 6 dimensions
