@@ -169,6 +169,18 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   p.from_world = inverse_similarity(xf.xfm);
   p.to_world = xf.xfm;
   p.scale = 1 / xf.xfm.scale_factor();
+  // What the ray variables hold for every ray: S, the world origin and axes (Tx.., I J K)
+  // in the pattern's frame.
+  p.frame.S = p.scale;
+  const Vec3d origin = p.from_world.point(Vec3d{0, 0, 0});
+  p.frame.origin[0] = origin.x, p.frame.origin[1] = origin.y, p.frame.origin[2] = origin.z;
+  const Vec3d axes[3] = {unit(p.from_world.vector(Vec3d{1, 0, 0})), unit(p.from_world.vector(Vec3d{0, 1, 0})),
+                         unit(p.from_world.vector(Vec3d{0, 0, 1}))};
+  for (int a = 0; a < 3; ++a) {
+    p.frame.axes[a][0] = axes[a].x;
+    p.frame.axes[a][1] = axes[a].y;
+    p.frame.axes[a][2] = axes[a].z;
+  }
   p.args = o.reals;
   // Each expression argument (a variable's name at its simplest) becomes a definition of its
   // own, parsed in the function file's context and linked with the files.
@@ -286,7 +298,11 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
   bool textured = false;
   for (const std::uint32_t k : m_chains[std::size_t(chain)]) {
     const Pattern& pat = m_patterns[k];
-    CalRay r;
+    // A division by zero or a domain error skips the pattern, as Radiance's "compute
+    // error" does; a pattern too costly to evaluate is skipped from then on.
+    if (m_disabled[k].load(std::memory_order_relaxed)) continue;
+    CalRay r = pat.frame;
+    r.args = pat.args;
     const Vec3d pp = pat.from_world.point(Vec3d{p.x, p.y, p.z});
     const Vec3d dd = unit(pat.from_world.vector(Vec3d{dir.x, dir.y, dir.z}));
     const Vec3d nn = unit(pat.from_world.vector(Vec3d{n.x, n.y, n.z}));
@@ -297,20 +313,6 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     // A distant source is met at Radiance's FHUGE.
     r.T = (std::isfinite(t) ? double(t) : 1e10) * pat.scale;
     r.Ts = r.T;
-    r.S = pat.scale;
-    const Vec3d o = pat.from_world.point(Vec3d{0, 0, 0});
-    r.origin[0] = o.x, r.origin[1] = o.y, r.origin[2] = o.z;
-    const Vec3d axes[3] = {unit(pat.from_world.vector(Vec3d{1, 0, 0})), unit(pat.from_world.vector(Vec3d{0, 1, 0})),
-                           unit(pat.from_world.vector(Vec3d{0, 0, 1}))};
-    for (int a = 0; a < 3; ++a) {
-      r.axes[a][0] = axes[a].x;
-      r.axes[a][1] = axes[a].y;
-      r.axes[a][2] = axes[a].z;
-    }
-    r.args = pat.args;
-    // A division by zero or a domain error skips the pattern, as Radiance's "compute
-    // error" does; a pattern too costly to evaluate is skipped from then on.
-    if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     double v[3] = {0, 0, 0};
     // Evaluates definitions ids[0..n) with `args` into out; false when one fails (and the
     // pattern given up on when it ran out of budget).

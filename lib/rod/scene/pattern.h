@@ -42,6 +42,9 @@ struct Pattern {
   Transform from_world;
   Transform to_world;        ///< the transform itself (a texture's perturbation goes back by it)
   double scale = 1;          ///< S: the inverse transform's scale (-s 2 gives 0.5)
+  /// The ray variables that do not change from ray to ray (S, origin, axes), made once;
+  /// its `args` are set per ray (this Pattern may move).
+  CalRay frame;
   std::vector<double> args;  ///< its real arguments: arg(1)...
   std::uint32_t object = 0;  ///< index into SceneDescription::objects
   std::string label;         ///< `file:line: type "name"`, for messages
