@@ -220,12 +220,10 @@ TEST(CalProgram, NoiseFunctionsMatchRadiancesValues) {
       {0.5, 0.5, 0.5, -0.25, -0.6879681247, 0.2495312503, 0, -0.3412551155},
   };
   for (const Case& c : cases) {
-    double g[3];
-    cal_noise3_gradient(c.x, c.y, c.z, g);
     EXPECT_NEAR(cal_noise3(c.x, c.y, c.z), c.noise, 1e-9) << c.x;
-    EXPECT_NEAR(g[0], c.dx, 1e-7) << c.x;
-    EXPECT_NEAR(g[1], c.dy, 1e-7) << c.x;
-    EXPECT_NEAR(g[2], c.dz, 1e-7) << c.x;
+    EXPECT_NEAR(cal_noise3_partial(c.x, c.y, c.z, 0), c.dx, 1e-7) << c.x;
+    EXPECT_NEAR(cal_noise3_partial(c.x, c.y, c.z, 1), c.dy, 1e-7) << c.x;
+    EXPECT_NEAR(cal_noise3_partial(c.x, c.y, c.z, 2), c.dz, 1e-7) << c.x;
     EXPECT_NEAR(cal_fnoise3(c.x, c.y, c.z), c.fractal, 1e-9) << c.x;
   }
   EXPECT_NEAR(cal_rand(0), 0.9544735165, 1e-9);

@@ -89,11 +89,11 @@ double cal_noise3(double x, double y, double z) {
                    lerp(u, grad(perm(AB + 1), x, y - 1, z - 1), grad(perm(BB + 1), x - 1, y - 1, z - 1))));
 }
 
-void cal_noise3_gradient(double x, double y, double z, double gradient[3]) {
+double cal_noise3_partial(double x, double y, double z, int axis) {
   const double n = cal_noise3(x, y, z);
-  gradient[0] = (n - cal_noise3(x - kNoiseStep, y, z)) / kNoiseStep;
-  gradient[1] = (n - cal_noise3(x, y - kNoiseStep, z)) / kNoiseStep;
-  gradient[2] = (n - cal_noise3(x, y, z - kNoiseStep)) / kNoiseStep;
+  const double back = cal_noise3(x - (axis == 0 ? kNoiseStep : 0), y - (axis == 1 ? kNoiseStep : 0),
+                                 z - (axis == 2 ? kNoiseStep : 0));
+  return (n - back) / kNoiseStep;
 }
 
 double cal_fnoise3(double x, double y, double z) {

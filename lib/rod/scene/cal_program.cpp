@@ -121,11 +121,7 @@ double apply(int b, std::span<const double> v) {
     case 18: return std::erfc(at(0));
     case 19: return cal_rand(at(0));
     case 20: return cal_noise3(at(0), at(1), at(2));
-    case 21: case 22: case 23: {
-      double g[3];
-      cal_noise3_gradient(at(0), at(1), at(2), g);
-      return g[b - 21];
-    }
+    case 21: case 22: case 23: return cal_noise3_partial(at(0), at(1), at(2), b - 21);
     case 24: return cal_fnoise3(at(0), at(1), at(2));
     default: return kNaN;
   }

@@ -120,9 +120,10 @@ class CalProgram {
 };
 
 /// Radiance's noise functions (noise3.c's behaviour): smooth lattice noise in [-1, 1]
-/// and its gradient, and a fractal sum of it.
+/// and one component of its gradient (noise3x/y/z: `axis` 0, 1, 2, a backward difference),
+/// and a fractal sum of it.
 double cal_noise3(double x, double y, double z);
-void cal_noise3_gradient(double x, double y, double z, double gradient[3]);
+double cal_noise3_partial(double x, double y, double z, int axis);
 double cal_fnoise3(double x, double y, double z);
 /// rand(x): a pseudo-random number in [0, 1) that depends on x only.
 double cal_rand(double x);
