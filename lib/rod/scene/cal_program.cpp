@@ -10,6 +10,8 @@
 
 #include <fmt/format.h>
 
+#include "rod/scene/xform_command.h"
+
 namespace rod {
 namespace {
 
@@ -465,10 +467,9 @@ class CalParser {
         while (m_at < m_text.size() && std::isdigit(static_cast<unsigned char>(m_text[m_at]))) ++m_at;
       }
     }
-    const std::string text(m_text.substr(start, m_at - start));
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (end != text.c_str() + text.size() || !std::isfinite(v)) return error(fmt::format("bad number \"{}\"", text));
+    const std::string_view text = m_text.substr(start, m_at - start);
+    const double v = is_real_word(text) ? real_word_value(text) : kNaN;
+    if (!std::isfinite(v)) return error(fmt::format("bad number \"{}\"", text));
     CalProgram::Node n;
     n.op = CalProgram::Op::number;
     n.value = v;

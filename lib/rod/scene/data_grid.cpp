@@ -8,6 +8,8 @@
 
 #include <fmt/format.h>
 
+#include "rod/scene/xform_command.h"
+
 namespace rod {
 namespace {
 
@@ -45,21 +47,17 @@ class Words {
   Expected<double> real(const char* what) {
     const std::string_view w = next();
     if (w.empty()) return error(fmt::format("the file ends where {} should be", what));
-    const std::string s(w);
-    char* end = nullptr;
-    const double v = std::strtod(s.c_str(), &end);
-    if (end != s.c_str() + s.size() || !std::isfinite(v)) return error(fmt::format("{}: \"{}\" is not a number", what, s));
+    // Radiance's fgetval: isflt() and atof().
+    const double v = is_real_word(w) ? real_word_value(w) : std::nan("");
+    if (!std::isfinite(v)) return error(fmt::format("{}: \"{}\" is not a number", what, w));
     return v;
   }
 
   Expected<long> integer(const char* what) {
     const std::string_view w = next();
     if (w.empty()) return error(fmt::format("the file ends where {} should be", what));
-    const std::string s(w);
-    char* end = nullptr;
-    const long v = std::strtol(s.c_str(), &end, 10);
-    if (end != s.c_str() + s.size()) return error(fmt::format("{}: \"{}\" is not an integer", what, s));
-    return v;
+    if (!is_integer_word(w)) return error(fmt::format("{}: \"{}\" is not an integer", what, w));  // isint()
+    return long(leading_integer(w));
   }
 
  private:
