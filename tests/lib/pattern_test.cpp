@@ -85,6 +85,27 @@ TEST(Pattern, PatternsInAChainMultiplyAndAComputeErrorSkipsOne) {
   EXPECT_FLOAT_EQ(c.b, 2 * 3 * 0.25f);
 }
 
+// Radiance applies a pattern between a surface and its material too (rayshade walks the
+// surface's modifiers to the material): `glow` modified by nothing, a brightfunc whose
+// modifier is the glow, and a surface whose modifier is the brightfunc. The glow used
+// directly by another surface stays as it is.
+TEST(Pattern, APatternBetweenASurfaceAndItsMaterialApplies) {
+  test::SceneWriter w;
+  const int glow = w.add(-1, "glow", "floor_glow", {2, 2, 2, 0});
+  const int tripled = w.add(glow, "brightfunc", "tripled", {}, {"3", "."});
+  const int halved = w.add(tripled, "colorfunc", "halved", {}, {"1", "0.5", "1", "."});
+  w.add(halved, "polygon", "left", {-5, -5, 0, 0, -5, 0, 0, 5, 0, -5, 5, 0});
+  w.add(glow, "polygon", "right", {0, -5, 0, 5, -5, 0, 5, 5, 0, 0, 5, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Rgb left = seen(**scene, down_at(-2, 0.3f));
+  EXPECT_FLOAT_EQ(left.r, 2 * 3.0f);
+  EXPECT_FLOAT_EQ(left.g, 2 * 3 * 0.5f);
+  const Rgb right = seen(**scene, down_at(2, 0.3f));
+  EXPECT_FLOAT_EQ(right.r, 2.0f);
+  EXPECT_FLOAT_EQ(right.g, 2.0f);
+}
+
 // A pattern whose evaluation runs out of depth is skipped from then on, even when it is
 // one channel of three and the others evaluate: here red recurses without end where
 // x > 0.5, so after a ray there the floor is seen untinted where red would be cheap.

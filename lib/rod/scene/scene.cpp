@@ -103,23 +103,29 @@ struct SceneBuilder {
     return std::uint32_t(scene.m_materials.size() - 1);
   }
 
+  /// The pattern of object `at` (an evaluated pattern), compiled once.
+  Expected<std::uint32_t> pattern_of(std::int32_t at) {
+    auto known = pattern_of_object.find(at);
+    if (known == pattern_of_object.end()) {
+      auto added = scene.m_patterns.add(desc, at);
+      if (!added) return unexpected(added.error());
+      known = pattern_of_object.emplace(at, *added).first;
+    }
+    return known->second;
+  }
+
   /// The patterns that modify material `o` (its modifier, that one's modifier, ...) and
-  /// that RoD evaluates, as a chain of scene.m_patterns; -1 when there are none. Other
-  /// patterns and textures in the chain are passed over (the loader warned).
-  Expected<std::int32_t> pattern_chain(const RadObject& o) {
-    std::vector<std::uint32_t> chain;
+  /// that RoD evaluates, after `chain` (the patterns between a surface and the material),
+  /// as a chain of scene.m_patterns; -1 when there are none. Other patterns and textures in
+  /// the chain are passed over (the loader warned).
+  Expected<std::int32_t> pattern_chain(const RadObject& o, std::vector<std::uint32_t> chain) {
     int depth = 0;
     for (std::int32_t at = o.modifier; at >= 0; at = desc.objects[std::size_t(at)].modifier) {
       if (++depth > 64) return fail(ErrorCode::invalid_input, where_of(o) + ": modifier chain too long");
-      const RadObject& p = desc.objects[std::size_t(at)];
-      if (!is_evaluated_pattern(p.type)) continue;
-      auto known = pattern_of_object.find(at);
-      if (known == pattern_of_object.end()) {
-        auto added = scene.m_patterns.add(desc, at);
-        if (!added) return unexpected(added.error());
-        known = pattern_of_object.emplace(at, *added).first;
-      }
-      chain.push_back(known->second);
+      if (!is_evaluated_pattern(desc.objects[std::size_t(at)].type)) continue;
+      auto k = pattern_of(at);
+      if (!k) return unexpected(k.error());
+      chain.push_back(*k);
     }
     if (chain.empty()) return -1;
     auto same = chain_of_patterns.find(chain);
@@ -129,12 +135,12 @@ struct SceneBuilder {
     return id;
   }
 
-  Expected<Material> convert_material(std::int32_t index, int depth) {
+  Expected<Material> convert_material(std::int32_t index, int depth, const std::vector<std::uint32_t>& above) {
     const RadObject& o = desc.objects[std::size_t(index)];
     const auto& r = o.reals;
     Material m;
     m.object = std::uint32_t(index);
-    auto chain = pattern_chain(o);
+    auto chain = pattern_chain(o, above);
     if (!chain) return unexpected(chain.error());
     m.patterns = *chain;
     auto need = [&](std::size_t count) -> Expected<void> {
@@ -202,7 +208,7 @@ struct SceneBuilder {
         if (alt < 0)
           return unexpected(object_error(o, ErrorCode::invalid_input,
                                          "unknown alternate material \"" + o.strings[0] + "\""));
-        auto resolved = resolve_material_chain(alt, depth + 1);
+        auto resolved = resolve_material_chain(alt, depth + 1, above);
         if (!resolved) return unexpected(resolved.error());
         Material alt_m = scene.m_materials[*resolved];
         alt_m.from_illum = true;
@@ -225,33 +231,44 @@ struct SceneBuilder {
     return m;
   }
 
-  /// Follows a modifier chain from object `index` to the material it ends in:
-  /// patterns and textures are skipped (not implemented; the parser has warned).
-  Expected<std::uint32_t> resolve_material_chain(std::int32_t index, int depth) {
+  /// Follows a modifier chain from object `index` to the material it ends in. Patterns
+  /// that RoD evaluates met on the way (between a surface and its material, which Radiance
+  /// applies before the material's own) go into `above` and so into the material's chain;
+  /// other patterns and textures are skipped (not implemented; the parser has warned).
+  /// Materials are kept per object for the chains that start there (`above` empty): one
+  /// reached through a pattern is a material of its own.
+  Expected<std::uint32_t> resolve_material_chain(std::int32_t index, int depth,
+                                                 std::vector<std::uint32_t> above = {}) {
     if (depth > 64)
       return fail(ErrorCode::invalid_input,
                   where_of(desc.objects[std::size_t(index)]) + ": modifier chain too long");
-    if (auto it = material_of_object.find(index); it != material_of_object.end())
+    const bool cached = above.empty();
+    if (auto it = material_of_object.find(index); cached && it != material_of_object.end())
       return it->second;
     const RadObject& o = desc.objects[std::size_t(index)];
     Expected<std::uint32_t> id;
     if (is_pattern_like(o.type)) {
       if (o.modifier < 0)
         return fail(ErrorCode::invalid_input, where_of(o) + ": pattern modifies nothing");
-      id = resolve_material_chain(o.modifier, depth + 1);
+      if (is_evaluated_pattern(o.type)) {
+        auto k = pattern_of(index);
+        if (!k) return unexpected(k.error());
+        above.push_back(*k);
+      }
+      id = resolve_material_chain(o.modifier, depth + 1, std::move(above));
     } else if (is_mixture(o.type)) {
       warn_once(o.type, where_of(o) + ": mixtures are not implemented; the first material it "
                                       "mixes is used");
       const std::int32_t first =
           o.strings.empty() ? -1 : find_named(o.strings[0], index);
       if (first < 0) return fail(ErrorCode::unsupported, where_of(o) + ": cannot resolve mixture");
-      id = resolve_material_chain(first, depth + 1);
+      id = resolve_material_chain(first, depth + 1, std::move(above));
     } else {
-      auto m = convert_material(index, depth);
+      auto m = convert_material(index, depth, above);
       if (!m) return unexpected(m.error());
       id = add_material(std::move(*m));
     }
-    if (id) material_of_object[index] = *id;
+    if (id && cached) material_of_object[index] = *id;
     return id;
   }
 
