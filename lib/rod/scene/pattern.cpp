@@ -110,7 +110,6 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     }
   }
   Pattern p;
-  p.object = std::uint32_t(index);
   p.label = where_of(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
   // `file_at`, the transform words after them.
@@ -210,10 +209,10 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     for (std::size_t c = 0; c < 3; ++c) {
       const std::string& f = o.strings[c];
       const std::int32_t known = m_program.find_visible(f, context);
-      p.three_args[c] = known < 0 || m_program.arity(known) >= 3;
+      const bool three_args = known < 0 || m_program.arity(known) >= 3;
       const char* channel = c == 0 ? "rod`r" : c == 1 ? "rod`g" : "rod`b";
       auto id = define(fmt::format("{}.c{}", tag, c), "(rod`r, rod`g, rod`b)",
-                       p.three_args[c] ? f + "(rod`r, rod`g, rod`b)" : f + "(" + channel + ")");
+                       three_args ? f + "(rod`r, rod`g, rod`b)" : f + "(" + channel + ")");
       if (!id) return unexpected(id.error());
       p.functions[c] = *id;
     }
@@ -272,8 +271,6 @@ Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const
 }
 
 std::int32_t PatternSet::add_chain(std::vector<std::uint32_t> patterns) {
-  m_textured.push_back(std::any_of(patterns.begin(), patterns.end(),
-                                   [&](std::uint32_t k) { return m_patterns[k].kind == PatternKind::texfunc; }));
   m_chains.push_back(std::move(patterns));
   return std::int32_t(m_chains.size() - 1);
 }

@@ -35,8 +35,6 @@ struct Pattern {
   std::array<std::int32_t, 3> functions{-1, -1, -1};
   std::int32_t grid = -1;                ///< brightdata: its table; colorpict: the red one of three
   std::vector<std::int32_t> coordinates;  ///< brightdata, colorpict: where the table is read
-  /// colorpict: whether the green and blue functions take (r, g, b) or their channel only
-  std::array<bool, 3> three_args{true, true, true};
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
@@ -46,7 +44,6 @@ struct Pattern {
   /// its `args` are set per ray (this Pattern may move).
   CalRay frame;
   std::vector<double> args;  ///< its real arguments: arg(1)...
-  std::uint32_t object = 0;  ///< index into SceneDescription::objects
   std::string label;         ///< `file:line: type "name"`, for messages
 };
 
@@ -63,8 +60,6 @@ class PatternSet {
   [[nodiscard]] Expected<void> link();
 
   bool empty() const { return m_patterns.empty(); }
-  /// True when chain `chain` holds a texture.
-  bool has_texture(std::int32_t chain) const { return chain >= 0 && m_textured[std::size_t(chain)]; }
   /// The factor that chain `chain` multiplies a colour by at world point `p` with unit
   /// normal `n` (the surface's front side), for a ray with unit direction `dir` (towards
   /// the point) that travelled `t`. A value that is not finite counts as 0.
@@ -84,7 +79,6 @@ class PatternSet {
   std::vector<std::pair<std::string, DataGrid>> m_grids;  ///< data files by path
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
-  std::vector<bool> m_textured;  ///< per chain
   /// Per pattern: skipped after an evaluation ran out of its step or depth budget.
   std::unique_ptr<std::atomic<bool>[]> m_disabled;
 };
