@@ -80,8 +80,6 @@ Vec3d unit(const Vec3d& v) {
   return len > 0 ? Vec3d{v.x / len, v.y / len, v.z / len} : v;
 }
 
-std::string where_of(const RadObject& o) { return fmt::format("{}: {} \"{}\"", to_string(o.where), o.type, o.name); }
-
 }  // namespace
 
 Expected<void> PatternSet::load_file(const std::string& name, const std::filesystem::path& path) {
@@ -110,7 +108,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     }
   }
   Pattern p;
-  p.label = where_of(o);
+  p.label = describe(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
   // `file_at`, the transform words after them.
   const PatternFileSlots slots = pattern_file_slots(o.type);
@@ -127,7 +125,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     if (o.strings.size() <= file_at)
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 3 (function, data file, function file)",
-                              where_of(o), o.strings.size()));
+                              describe(o), o.strings.size()));
     auto loaded = load_grid(desc, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
@@ -137,34 +135,34 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
     if (o.strings.size() < file_at + 3)
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 7 (three functions, picture, function "
-                              "file, u, v)", where_of(o), o.strings.size()));
+                              "file, u, v)", describe(o), o.strings.size()));
     auto loaded = load_picture(desc, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
     exprs = 2, first = file_at + 1;
   } else {
-    return fail(ErrorCode::unsupported, where_of(o) + ": not a pattern RoD evaluates");
+    return fail(ErrorCode::unsupported, describe(o) + ": not a pattern RoD evaluates");
   }
   const std::size_t words_at = std::max(file_at + 1, first + exprs);
   if (o.strings.size() < words_at)
     return fail(ErrorCode::invalid_input,
-                fmt::format("{}: {} string arguments, expected at least {}", where_of(o), o.strings.size(), words_at));
+                fmt::format("{}: {} string arguments, expected at least {}", describe(o), o.strings.size(), words_at));
   const std::string& file = o.strings[file_at];
   const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
   if (file != ".") {
     auto found = desc.pattern_files.find(file);
     if (found == desc.pattern_files.end())
       return fail(ErrorCode::not_found, fmt::format("{}: function file \"{}\" not found on the search path (RAYPATH)",
-                                                    where_of(o), file));
+                                                    describe(o), file));
     if (auto ok = load_file(file, found->second); !ok) return unexpected(ok.error());
   }
   const std::span<const std::string> words(o.strings.data() + words_at, o.strings.size() - words_at);
   XfTransform xf;
   auto used = parse_xf(words, xf);
-  if (!used) return fail(ErrorCode::invalid_input, where_of(o) + ": " + used.error().message);
+  if (!used) return fail(ErrorCode::invalid_input, describe(o) + ": " + used.error().message);
   if (*used != words.size())
     return fail(ErrorCode::invalid_input,
-                fmt::format("{}: \"{}\" is not a transform (after the function file)", where_of(o), words[*used]));
+                fmt::format("{}: \"{}\" is not a transform (after the function file)", describe(o), words[*used]));
   p.from_world = inverse_similarity(xf.xfm);
   p.to_world = xf.xfm;
   p.scale = 1 / xf.xfm.scale_factor();
@@ -187,7 +185,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
       -> Expected<std::int32_t> {
     // In parentheses: the string is one expression, not statements that could redefine names.
     if (auto ok = m_program.load(fmt::format("{}`{} = ({});", name, params, body), to_string(o.where), context); !ok)
-      return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", where_of(o), body, ok.error().message));
+      return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", describe(o), body, ok.error().message));
     return m_program.find(name);
   };
   const std::string tag = fmt::format("rod`pattern{}", m_patterns.size());
@@ -227,15 +225,15 @@ Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, co
   auto found = desc.pattern_files.find(name);
   if (found == desc.pattern_files.end())
     return fail(ErrorCode::not_found,
-                fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+                fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", describe(o), name));
   const std::string key = "picture:" + found->second;  // a file may parse as a table too
   for (std::size_t k = 0; k < m_grids.size(); ++k)
     if (m_grids[k].first == key) return std::int32_t(k);
   auto image = read_radiance_picture(found->second);
-  if (!image) return fail(image.error().code, where_of(o) + ": " + image.error().message);
+  if (!image) return fail(image.error().code, describe(o) + ": " + image.error().message);
   if (image->width < 2 || image->height < 2)
     return fail(ErrorCode::invalid_input, fmt::format("{}: picture \"{}\" is {} x {}, expected at least 2 x 2",
-                                                      where_of(o), name, image->width, image->height));
+                                                      describe(o), name, image->width, image->height));
   // Radiance's picture coordinates: the shorter side spans 0..1, v upwards from the
   // bottom row, the first and last pixels' centres on the edges; three tables of (v, u).
   const double w = image->width, h = image->height;
@@ -257,7 +255,7 @@ Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const
   auto found = desc.pattern_files.find(name);
   if (found == desc.pattern_files.end())
     return fail(ErrorCode::not_found,
-                fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", where_of(o), name));
+                fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", describe(o), name));
   const std::string key = "data:" + found->second;
   for (std::size_t k = 0; k < m_grids.size(); ++k)
     if (m_grids[k].first == key) return std::int32_t(k);

@@ -63,12 +63,8 @@ bool is_mixture(const std::string& type) {
   return c && *c == ObjectClass::mixture;
 }
 
-std::string where_of(const RadObject& o) {
-  return fmt::format("{}: {} \"{}\"", to_string(o.where), o.type, o.name);
-}
-
 Error object_error(const RadObject& o, ErrorCode code, const std::string& what) {
-  return Error{code, where_of(o) + ": " + what};
+  return Error{code, describe(o) + ": " + what};
 }
 
 }  // namespace
@@ -121,7 +117,7 @@ struct SceneBuilder {
   Expected<std::int32_t> pattern_chain(const RadObject& o, std::vector<std::uint32_t> chain) {
     int depth = 0;
     for (std::int32_t at = o.modifier; at >= 0; at = desc.objects[std::size_t(at)].modifier) {
-      if (++depth > 64) return fail(ErrorCode::invalid_input, where_of(o) + ": modifier chain too long");
+      if (++depth > 64) return fail(ErrorCode::invalid_input, describe(o) + ": modifier chain too long");
       if (!is_evaluated_pattern(desc.objects[std::size_t(at)].type)) continue;
       auto k = pattern_of(at);
       if (!k) return unexpected(k.error());
@@ -183,12 +179,12 @@ struct SceneBuilder {
       m.ior = float(r[3]);
       if (r[4] != 0)
         warn_once("dielectric-hartmann",
-                  where_of(o) + ": Hartmann dispersion constant ignored (no dispersion)");
+                  describe(o) + ": Hartmann dispersion constant ignored (no dispersion)");
     } else if (t == "light" || t == "spotlight") {
       if (t == "spotlight") {
         if (r.size() != 7 && r.size() != 3)
           return unexpected(object_error(o, ErrorCode::invalid_input, "expected 7 real arguments"));
-        warn_once("spotlight", where_of(o) + ": spotlight cone is ignored; rendered as light");
+        warn_once("spotlight", describe(o) + ": spotlight cone is ignored; rendered as light");
       } else if (auto ok = need(3); !ok) {
         return unexpected(ok.error());
       }
@@ -221,7 +217,7 @@ struct SceneBuilder {
       if (!options.lenient_materials)
         return unexpected(object_error(o, ErrorCode::unsupported,
                                        "material type not supported by RoD yet"));
-      warn_once(t, where_of(o) + ": material type not supported; rendered as grey plastic");
+      warn_once(t, describe(o) + ": material type not supported; rendered as grey plastic");
       m.kind = MaterialKind::plastic;
       m.color = Rgb(0.5f);
     }
@@ -241,7 +237,7 @@ struct SceneBuilder {
                                                  std::vector<std::uint32_t> above = {}) {
     if (depth > 64)
       return fail(ErrorCode::invalid_input,
-                  where_of(desc.objects[std::size_t(index)]) + ": modifier chain too long");
+                  describe(desc.objects[std::size_t(index)]) + ": modifier chain too long");
     const bool cached = above.empty();
     if (auto it = material_of_object.find(index); cached && it != material_of_object.end())
       return it->second;
@@ -249,7 +245,7 @@ struct SceneBuilder {
     Expected<std::uint32_t> id;
     if (is_pattern_like(o.type)) {
       if (o.modifier < 0)
-        return fail(ErrorCode::invalid_input, where_of(o) + ": pattern modifies nothing");
+        return fail(ErrorCode::invalid_input, describe(o) + ": pattern modifies nothing");
       if (is_evaluated_pattern(o.type)) {
         auto k = pattern_of(index);
         if (!k) return unexpected(k.error());
@@ -257,11 +253,11 @@ struct SceneBuilder {
       }
       id = resolve_material_chain(o.modifier, depth + 1, std::move(above));
     } else if (is_mixture(o.type)) {
-      warn_once(o.type, where_of(o) + ": mixtures are not implemented; the first material it "
+      warn_once(o.type, describe(o) + ": mixtures are not implemented; the first material it "
                                       "mixes is used");
       const std::int32_t first =
           o.strings.empty() ? -1 : find_named(o.strings[0], index);
-      if (first < 0) return fail(ErrorCode::unsupported, where_of(o) + ": cannot resolve mixture");
+      if (first < 0) return fail(ErrorCode::unsupported, describe(o) + ": cannot resolve mixture");
       id = resolve_material_chain(first, depth + 1, std::move(above));
     } else {
       auto m = convert_material(index, depth, above);
@@ -274,7 +270,7 @@ struct SceneBuilder {
 
   Expected<std::uint32_t> surface_material(const RadObject& o) {
     if (o.modifier < 0)
-      return fail(ErrorCode::invalid_input, where_of(o) + ": surface has modifier void (no material)");
+      return fail(ErrorCode::invalid_input, describe(o) + ": surface has modifier void (no material)");
     return resolve_material_chain(o.modifier, 0);
   }
 
@@ -287,13 +283,13 @@ struct SceneBuilder {
     const auto& r = o.reals;
     if (r.size() < 9 || r.size() % 3 != 0)
       return fail(ErrorCode::invalid_input,
-                  where_of(o) + fmt::format(": {} numbers, expected a multiple of 3 (at least 9)", r.size()));
+                  describe(o) + fmt::format(": {} numbers, expected a multiple of 3 (at least 9)", r.size()));
     std::vector<Vec3d> verts(r.size() / 3);
     for (std::size_t i = 0; i < verts.size(); ++i) verts[i] = {r[3 * i], r[3 * i + 1], r[3 * i + 2]};
     const PolygonTriangles tris = triangulate_polygon(verts);
     if (tris.triangles.empty()) {
       ++scene.m_stats.degenerate_skipped;
-      warn_once("degenerate-polygon", where_of(o) + ": degenerate polygon (zero area) skipped");
+      warn_once("degenerate-polygon", describe(o) + ": degenerate polygon (zero area) skipped");
       return {};
     }
     ++scene.m_stats.polygons;
@@ -327,13 +323,13 @@ struct SceneBuilder {
     auto count = [&](std::size_t n) -> Expected<void> {
       if (r.size() != n)
         return fail(ErrorCode::invalid_input,
-                    where_of(o) + fmt::format(": {} real arguments, expected {}", r.size(), n));
+                    describe(o) + fmt::format(": {} real arguments, expected {}", r.size(), n));
       return {};
     };
     Quadric q;
     if (t == "sphere" || t == "bubble") {
       if (auto ok = count(4); !ok) return ok;
-      if (!(r[3] > 0)) return fail(ErrorCode::invalid_input, where_of(o) + ": radius must be > 0");
+      if (!(r[3] > 0)) return fail(ErrorCode::invalid_input, describe(o) + ": radius must be > 0");
       q = make_sphere({r[0], r[1], r[2]}, r[3], t == "bubble");
     } else if (t == "cone" || t == "cup" || t == "cylinder" || t == "tube") {
       const bool cyl = t == "cylinder" || t == "tube";
@@ -341,16 +337,16 @@ struct SceneBuilder {
       const Vec3d p0{r[0], r[1], r[2]}, p1{r[3], r[4], r[5]};
       const double r0 = r[6], r1 = cyl ? r[6] : r[7];
       if (!(length(p1 - p0) > 0))
-        return fail(ErrorCode::invalid_input, where_of(o) + ": zero length");
+        return fail(ErrorCode::invalid_input, describe(o) + ": zero length");
       if (r0 < 0 || r1 < 0 || (r0 == 0 && r1 == 0))
-        return fail(ErrorCode::invalid_input, where_of(o) + ": illegal radii");
+        return fail(ErrorCode::invalid_input, describe(o) + ": illegal radii");
       q = make_cone(p0, p1, r0, r1, t == "cup" || t == "tube");
     } else if (t == "ring") {
       if (auto ok = count(8); !ok) return ok;
       const Vec3d n{r[3], r[4], r[5]};
-      if (!(length(n) > 0)) return fail(ErrorCode::invalid_input, where_of(o) + ": zero normal");
+      if (!(length(n) > 0)) return fail(ErrorCode::invalid_input, describe(o) + ": zero normal");
       const double ri = std::min(r[6], r[7]), ro = std::max(r[6], r[7]);
-      if (ri < 0 || ro <= ri) return fail(ErrorCode::invalid_input, where_of(o) + ": illegal radii");
+      if (ri < 0 || ro <= ri) return fail(ErrorCode::invalid_input, describe(o) + ": illegal radii");
       q = make_ring({r[0], r[1], r[2]}, n, ri, ro);
     }
     q.material = material;
@@ -366,7 +362,7 @@ struct SceneBuilder {
         q.light = add_light(l);
       } else {
         // Emitting cones, rings and bubbles are found by BSDF sampling only.
-        warn_once("emitting-" + t, where_of(o) + ": emitting " + t +
+        warn_once("emitting-" + t, describe(o) + ": emitting " + t +
                                        " is not sampled as a light source (found by bounces only)");
       }
     }
@@ -378,14 +374,14 @@ struct SceneBuilder {
     const auto& r = o.reals;
     if (r.size() != 4)
       return fail(ErrorCode::invalid_input,
-                  where_of(o) + fmt::format(": {} real arguments, expected 4", r.size()));
+                  describe(o) + fmt::format(": {} real arguments, expected 4", r.size()));
     const Vec3d dir{r[0], r[1], r[2]};
     if (!(length(dir) > 0) || !(r[3] > 0) || r[3] > 360)
-      return fail(ErrorCode::invalid_input, where_of(o) + ": direction must be non-zero and angle in (0, 360]");
+      return fail(ErrorCode::invalid_input, describe(o) + ": direction must be non-zero and angle in (0, 360]");
     const Material& m = scene.m_materials[material];
     if (!m.emits()) {
       warn_once("source-" + std::string(to_string(m.kind)),
-                where_of(o) + ": a source with a non-emitting material is invisible; ignored");
+                describe(o) + ": a source with a non-emitting material is invisible; ignored");
       return {};
     }
     Light l;
@@ -413,10 +409,10 @@ struct SceneBuilder {
       const bool source = t == "source";
       if (t == "instance" || t == "mesh")
         return fail(ErrorCode::unsupported,
-                    where_of(o) + ": " + t + " is not supported yet (frozen octrees and meshes)");
+                    describe(o) + ": " + t + " is not supported yet (frozen octrees and meshes)");
       if (!polygon && !quadric && !source) continue;
       for (double v : o.reals)
-        if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, where_of(o) + ": non-finite number");
+        if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
       auto material = surface_material(o);
       if (!material) return unexpected(material.error());
       if (scene.m_materials[*material].kind == MaterialKind::invisible) continue;
