@@ -106,6 +106,26 @@ TEST(Pattern, APatternBetweenASurfaceAndItsMaterialApplies) {
   EXPECT_FLOAT_EQ(right.g, 2.0f);
 }
 
+// One function file named two ways (through the search path and from its folder) is two
+// contexts in Radiance, so it is loaded for each.
+TEST(Pattern, OneFunctionFileNamedTwoWaysServesBothPatterns) {
+  const fs::path dir = test::temp_dir("PatternTwoNames");
+  test::write_text(dir / "v.cal", "v = 3;\n");
+  test::SceneWriter w;
+  const int a = w.add(-1, "brightfunc", "a", {}, {"v", "v.cal"});
+  const int b = w.add(-1, "brightfunc", "b", {}, {"v", "./v.cal"});
+  w.description.pattern_files["v.cal"] = (dir / "v.cal").string();
+  w.description.pattern_files["./v.cal"] = (dir / "v.cal").string();
+  const int ga = w.add(a, "glow", "ga", {2, 2, 2, 0});
+  const int gb = w.add(b, "glow", "gb", {1, 1, 1, 0});
+  w.add(ga, "polygon", "left", {-5, -5, 0, 0, -5, 0, 0, 5, 0, -5, 5, 0});
+  w.add(gb, "polygon", "right", {0, -5, 0, 5, -5, 0, 5, 5, 0, 0, 5, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_FLOAT_EQ(seen(**scene, down_at(-2, 0.3f)).g, 2 * 3.0f);
+  EXPECT_FLOAT_EQ(seen(**scene, down_at(2, 0.3f)).g, 1 * 3.0f);
+}
+
 // A pattern whose evaluation runs out of depth is skipped from then on, even when it is
 // one channel of three and the others evaluate: here red recurses without end where
 // x > 0.5, so after a ray there the floor is seen untinted where red would be cheap.

@@ -83,15 +83,17 @@ Vec3d unit(const Vec3d& v) {
 }  // namespace
 
 Expected<void> PatternSet::load_file(const std::string& name, const std::filesystem::path& path) {
-  if (std::find(m_loaded.begin(), m_loaded.end(), path.string()) != m_loaded.end()) return {};
+  // rayinit.cal is global; every other file has a context of its own, named after the
+  // file as the pattern writes it: two spellings of one file are two contexts.
+  const std::string context = name == "rayinit.cal" ? "" : CalProgram::context_of(name);
+  const std::string key = path.string() + '\n' + context;
+  if (std::find(m_loaded.begin(), m_loaded.end(), key) != m_loaded.end()) return {};
   std::ifstream in(path, std::ios::binary);
   if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read function file", path.string()));
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (!in.good() && !in.eof()) return fail(ErrorCode::io, fmt::format("{}: cannot read function file", path.string()));
-  // rayinit.cal is global; every other file has a context of its own.
-  if (auto ok = m_program.load(text, name, name == "rayinit.cal" ? "" : CalProgram::context_of(name)); !ok)
-    return ok;
-  m_loaded.push_back(path.string());
+  if (auto ok = m_program.load(text, name, context); !ok) return ok;
+  m_loaded.push_back(key);
   return {};
 }
 

@@ -75,7 +75,7 @@ class PatternSet {
   Expected<std::int32_t> load_picture(const SceneDescription& desc, const RadObject& o, const std::string& name);
   CalProgram m_program;
   bool m_prelude_loaded = false;
-  std::vector<std::string> m_loaded;  ///< function files already in m_program
+  std::vector<std::string> m_loaded;  ///< "path\ncontext" of the function files in m_program
   std::vector<std::pair<std::string, DataGrid>> m_grids;  ///< data files by path
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
