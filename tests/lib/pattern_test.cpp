@@ -203,6 +203,26 @@ TEST(Pattern, PatternedLightsLightASurfaceByTheirPattern) {
   }
 }
 
+// Direct light from a sphere split into several directions (-ds) reads the pattern where
+// each direction meets the sphere: a pattern that is 2 on the sphere's surface and 0 off it
+// doubles the light as a plain factor of 2 does.
+TEST(Pattern, APatternedSphereLightIsReadOnTheSphereInEveryDirection) {
+  const auto render = [](const std::string& factor) {
+    test::SceneWriter w;
+    const int p = w.add(-1, "brightfunc", "on_sphere", {}, {factor, "."});
+    const int lamp = w.add(p, "light", "lamp", {5, 5, 5});
+    w.add(lamp, "sphere", "bulb", {0, 0, 2, 0.3});
+    const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+    w.add(grey, "polygon", "floor", {-5, -5, 0, 5, -5, 0, 5, 5, 0, -5, 5, 0});
+    auto scene = Scene::build(w.description);
+    EXPECT_TRUE(scene) << scene.error().message;
+    return scene ? seen(**scene, Ray{{0.3f, 0.2f, 1.0f}, {0, 0, -1}}).g : 0.0f;
+  };
+  const float plain = render("2");
+  ASSERT_GT(plain, 0.0f);
+  EXPECT_NEAR(render("if(.001-abs(sqrt(Px*Px+Py*Py+(Pz-2)*(Pz-2))-.3),2,0)"), plain, 1e-5 * plain);
+}
+
 TEST(Pattern, PatternOnPlasticScalesItsColour) {
   // A white diffuse plane lit by a uniform sky of radiance 1 (a glow: ambient only):
   // ic's hemisphere average is exact here; the pattern scales rho.

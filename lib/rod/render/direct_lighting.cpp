@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "rod/render/bsdf.h"
+#include "rod/render/light_sampling.h"
 
 namespace rod {
 namespace {
@@ -92,9 +93,11 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
                 float one_minus_cos_max, float distance, const Scene& scene, const Light& l,
                 const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
   // The radiance along each direction: where it meets a sphere's near side, or the sky.
+  // (`distance`, to the sphere's nearest point, is the shadow rays' length.)
   const auto radiance = [&](const Vec3f& wi) {
-    return std::isinf(distance) ? scene.emission(l, hit.position, wi, distance)
-                                : scene.emission(l, hit.position + wi * distance, wi, distance);
+    if (std::isinf(distance)) return scene.emission(l, hit.position, wi, distance);
+    const float t = sphere_near_distance(wi, l.p0 - hit.position, l.radius * l.radius);
+    return scene.emission(l, hit.position + wi * t, wi, t);
   };
   const float cos_max = 1 - one_minus_cos_max;
   const float angle = 2 * std::acos(std::clamp(cos_max, -1.0f, 1.0f));

@@ -49,9 +49,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       const Frame f = Frame::from_normal(to_centre / d);
       out.wi = normalize(f.to_world({sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t}));
       // Distance to the near intersection with the sphere.
-      const float b = dot(out.wi, to_centre);
-      const float disc = std::max(0.0f, r2 - (d2 - b * b));
-      out.distance = std::max(0.0f, b - std::sqrt(disc));
+      out.distance = sphere_near_distance(out.wi, to_centre, r2);
       out.point = from + out.wi * out.distance;
       out.pdf = l.select_probability / (2 * kPi * one_minus_cos_max);
       out.radiance = scene.emission(l, out.point, out.wi, out.distance);
