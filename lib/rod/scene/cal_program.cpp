@@ -294,8 +294,6 @@ class CalParser {
     // A later definition replaces an earlier one, a constant's too (Radiance warns).
     const std::int32_t id = m_p.def_of(definition_name(*n));
     CalProgram::Def& d = m_p.m_defs[std::size_t(id)];
-    d.defined = true;
-    d.constant = kind == ':';
     d.params = int(m_params.size());
     d.body = *body;
     d.where = def_where;
@@ -536,7 +534,7 @@ Expected<void> CalProgram::link() {
   for (const Use& u : m_uses) {
     const Def& d = m_defs[std::size_t(u.def)];
     const std::string shown = d.name.substr(0, d.name.find('`'));  // without its file's context
-    if (!d.defined) return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\" is not defined", u.where, shown));
+    if (!d.defined()) return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\" is not defined", u.where, shown));
     if (u.arity >= 0 && d.params != u.arity)
       return fail(ErrorCode::invalid_input, fmt::format("{}: {} called with {} argument(s); {} defines {}", u.where,
                                                         shown, u.arity, d.where, d.params));
@@ -562,7 +560,7 @@ Expected<void> CalProgram::link() {
 
 std::int32_t CalProgram::find(std::string_view name) const {
   auto it = m_by_name.find(std::string(name));
-  return it == m_by_name.end() || !m_defs[std::size_t(it->second)].defined ? -1 : it->second;
+  return it == m_by_name.end() || !m_defs[std::size_t(it->second)].defined() ? -1 : it->second;
 }
 
 bool CalProgram::last_eval_exhausted() { return t_scratch.exhausted; }
@@ -595,9 +593,8 @@ double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const doub
   EvalScratch& t = t_scratch;
   t.steps = 0;
   t.exhausted = false;
-  if (same_ray && t.clock != 0) {
-    // The variables of the previous evaluation stand.
-  } else if (++t.clock == 0) {  // wrapped: no stamp may match by chance
+  // On the same ray the variables of the previous evaluation stand; else a new clock.
+  if (!(same_ray && t.clock != 0) && ++t.clock == 0) {  // wrapped: no stamp may match by chance
     std::fill(t.stamp.begin(), t.stamp.end(), 0u);
     t.clock = 1;
   }
@@ -613,7 +610,7 @@ double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const doub
 
 double CalProgram::eval_def(std::int32_t id, const CalRay& ray, std::span<const double> args, bool& bad) const {
   const Def& d = m_defs[std::size_t(id)];
-  if (!d.defined || int(args.size()) != d.params) return error_value(bad);
+  if (!d.defined() || int(args.size()) != d.params) return error_value(bad);
   Frame frame;
   frame.count = d.params;
   for (int k = 0; k < d.params; ++k) {

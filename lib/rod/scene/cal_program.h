@@ -91,9 +91,8 @@ class CalProgram {
     std::string name;
     std::string where;    ///< file:line of the definition
     int params = 0;
-    bool constant = false;
-    std::int32_t body = -1;
-    bool defined = false;  ///< false: only used so far
+    std::int32_t body = -1;  ///< -1: only used so far (`=` and `:` are evaluated alike)
+    bool defined() const { return body >= 0; }
   };
   struct Use {
     std::int32_t def;
