@@ -321,31 +321,26 @@ class CalParser {
   // E1 (depth counts nesting, so that "((((...))))" cannot overflow the stack).
   Expected<std::int32_t> expression(int depth) {
     if (depth > kMaxDepth) return error("expression nested too deeply");
-    auto left = term(depth);
-    if (!left) return left;
-    for (;;) {
-      if (auto ok = skip_space(); !ok) return unexpected(ok.error());
-      const char c = peek();
-      if (c != '+' && c != '-') return left;
-      ++m_at;
-      auto right = term(depth);
-      if (!right) return right;
-      left = binary(c == '+' ? CalProgram::Op::add : CalProgram::Op::sub, *left, *right);
-      if (!left) return left;
-    }
+    return left_associative(depth, &CalParser::term, '+', CalProgram::Op::add, '-', CalProgram::Op::sub);
   }
 
   Expected<std::int32_t> term(int depth) {
-    auto left = power(depth);
+    return left_associative(depth, &CalParser::power, '*', CalProgram::Op::mul, '/', CalProgram::Op::div);
+  }
+
+  /// One left-associative level: `next` (op `next`)*, its operators `c1` and `c2`.
+  Expected<std::int32_t> left_associative(int depth, Expected<std::int32_t> (CalParser::*next)(int), char c1,
+                                          CalProgram::Op op1, char c2, CalProgram::Op op2) {
+    auto left = (this->*next)(depth);
     if (!left) return left;
     for (;;) {
       if (auto ok = skip_space(); !ok) return unexpected(ok.error());
       const char c = peek();
-      if (c != '*' && c != '/') return left;
+      if (c != c1 && c != c2) return left;
       ++m_at;
-      auto right = power(depth);
+      auto right = (this->*next)(depth);
       if (!right) return right;
-      left = binary(c == '*' ? CalProgram::Op::mul : CalProgram::Op::div, *left, *right);
+      left = binary(c == c1 ? op1 : op2, *left, *right);
       if (!left) return left;
     }
   }
