@@ -249,13 +249,18 @@ TEST(RadianceParser, BinaryGarbageNeverCrashes) {
   }
 }
 
-TEST(RadianceParser, InstancesAndMeshesAreRefusedByName) {
-  auto inst = parse("void instance tree 1 tree.oct 0 0\n");
+TEST(RadianceParser, InstanceAndMeshArgumentsAreChecked) {
+  // A file name, then one transform (getinstance(): fullxf() must use every word).
+  EXPECT_EQ(error_of("void instance tree 0 0 0\n"),
+            "t.rad:1: instance \"tree\": 0 string arguments, expected at least 1");
+  EXPECT_EQ(error_of("void instance tree 4 tree.oct -t 1 0 0 0\n"),
+            "t.rad:1: instance \"tree\": bad transform at \"-t\"");
+  EXPECT_EQ(error_of("void mesh w 2 woman.rtm -q 0 0\n"), "t.rad:1: mesh \"w\": bad transform at \"-q\"");
+  EXPECT_EQ(error_of("void mesh w 1 woman.rtm 0 1 2\n"), "t.rad:1: mesh \"w\": 1 real argument, expected 0");
+  // A well-formed one names its file, which this parse (no files) cannot find.
+  auto inst = parse("void instance tree 3 tree.oct -rz 90 0 0\n");
   ASSERT_FALSE(inst);
-  EXPECT_EQ(inst.error().code, ErrorCode::unsupported);
-  EXPECT_EQ(inst.error().message, "t.rad:1: instance \"tree\": frozen octree instances are not supported yet");
-  EXPECT_EQ(error_of("void mesh w 1 woman.rtm 0 0\n"),
-            "t.rad:1: mesh \"w\": Radiance triangle meshes are not supported yet");
+  EXPECT_EQ(inst.error().code, ErrorCode::not_found);
 }
 
 TEST(RadianceParser, PatternsTexturesAndMixturesAreKept) {
@@ -569,7 +574,8 @@ TEST(RadianceParserScenes, OfficeExpandsAsRadiancesXformExpandsIt) {
   }
 }
 
-TEST(RadianceParserScenes, WomenStopsAtItsMesh) {
+// The counts are the shared scenes' README's, which oconv's object table confirmed.
+TEST(RadianceParserScenes, WomenLoadsItsMeshOnce) {
   const fs::path dir = shared_scene("women/test/renders");
   if (dir.empty() || !fs::exists(dir / "woman.rad")) GTEST_SKIP() << "shared scenes not found";
   LoadOptions options;
@@ -577,15 +583,27 @@ TEST(RadianceParserScenes, WomenStopsAtItsMesh) {
   const std::vector<fs::path> files{
       "basic.mat", "chrome.mat", "diorama_walls.rad", "closed_end.rad", "front_cap.rad",
       "!xform -n plainclothes -s 1.5 -rx 90 -rz -80 -t 1 0 0 -a 9 -rz 40 -i 1 -t -5 2.5 0 ./woman.rad",
+      "!xform -m chrome -n shiny -s 1.5 -rx 90 -rz -105 -t 1 0 0 -rz 20 -a 9 -rz 40 -i 1 -t -5 2.5 0 ./woman.rad",
       "rect_fixture.rad"};
   auto s = load_radiance(files, options);
-  ASSERT_FALSE(s);
-  EXPECT_EQ(s.error().code, ErrorCode::unsupported);
-  EXPECT_EQ(s.error().message.substr(0, 85),
-            "woman.rad:6: mesh \"woman\": Radiance triangle meshes are not supported yet (read by \"!");
+  ASSERT_TRUE(s) << s.error().message;
+  int meshes = 0, chrome = 0;
+  for (const RadObject& o : s->objects)
+    if (o.type == "mesh") {
+      ++meshes;
+      EXPECT_EQ(o.prototype, 0);
+      if (o.modifier_name == "chrome") ++chrome;
+    }
+  EXPECT_EQ(meshes, 18);
+  EXPECT_EQ(chrome, 9);
+  ASSERT_EQ(s->prototypes.size(), 1u);
+  EXPECT_TRUE(s->prototypes[0].is_mesh);
+  EXPECT_EQ(s->prototypes[0].mesh.triangles.size(), 49'667u);
+  EXPECT_EQ(s->prototypes[0].objects.size(), 21u);  // its materials
+  EXPECT_EQ(s->prototypes[0].mesh.normals.size(), s->prototypes[0].mesh.vertices.size());
 }
 
-TEST(RadianceParserScenes, CabinStopsAtItsFirstInstance) {
+TEST(RadianceParserScenes, CabinLoadsItsInstancedTrees) {
   const fs::path dir = shared_scene("cabin/obj/cabin");
   if (dir.empty() || !fs::exists(dir / "landscape")) GTEST_SKIP() << "shared scenes not found";
   if (radiance_on_path().empty())
@@ -593,14 +611,22 @@ TEST(RadianceParserScenes, CabinStopsAtItsFirstInstance) {
   LoadOptions options;
   options.working_dir = dir;
   options.allow_commands = true;
+  options.xform_search_path = {".", "../../lib"};
   const std::vector<fs::path> files{"pattmats", "cabin", "bathroom", "furniture", "winpanes.rad",
                                     "mirrors.rad", "summerday", "landscape", "lights.off",
                                     "daywindows"};
   auto s = load_radiance(files, options);
-  ASSERT_FALSE(s);
-  EXPECT_EQ(s.error().code, ErrorCode::unsupported);
-  EXPECT_EQ(s.error().message,
-            "landscape:13: instance \"tree.1\": frozen octree instances are not supported yet");
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_EQ(s->prototypes.size(), 2u);  // tree.oct and sapling.oct; n.150.oct inside them
+  std::int64_t instances = 0, flattened = 0;
+  for (const RadObject& o : s->objects) {
+    if (o.type != "instance") continue;
+    ++instances;
+    for (const RadObject& p : s->prototypes[std::size_t(o.prototype)].objects)
+      flattened += classify_object_type(p.type).value() == ObjectClass::surface;
+  }
+  EXPECT_EQ(instances, 82);
+  EXPECT_EQ(flattened, 26'737'800);
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include <embree3/rtcore.h>
 
@@ -14,12 +15,24 @@ namespace rod {
 struct EmbreeScene::Handles {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
-  unsigned triangle_geom = RTC_INVALID_GEOMETRY_ID;
   unsigned quadric_geom = RTC_INVALID_GEOMETRY_ID;
-  std::span<const Quadric> quadrics;
+  std::vector<RTCScene> prototypes;
+  std::vector<unsigned> prototype_quadric_geom;  ///< per prototype
+  std::vector<std::int32_t> instance_of_geom;    ///< top-level geometry id -> instance, or -1
+  std::vector<std::uint32_t> prototype_of_instance;
   ~Handles() {
     if (scene) rtcReleaseScene(scene);
+    for (RTCScene p : prototypes) rtcReleaseScene(p);
     if (device) rtcReleaseDevice(device);
+  }
+  /// What build() calls is_quadric for a hit of geometry `geom` in instance `instance`.
+  bool is_quadric(unsigned geom, unsigned inst_geom, std::int32_t& instance) const {
+    if (inst_geom == RTC_INVALID_GEOMETRY_ID) {
+      instance = -1;
+      return geom == quadric_geom;
+    }
+    instance = instance_of_geom[inst_geom];
+    return geom == prototype_quadric_geom[prototype_of_instance[std::size_t(instance)]];
   }
 };
 
@@ -60,7 +73,8 @@ void quadric_intersect_fn(const RTCIntersectFunctionNArguments* args) {
     RTCHitN_Ng_z(hits, n, k) = 1;
     RTCHitN_primID(hits, n, k) = args->primID;
     RTCHitN_geomID(hits, n, k) = args->geomID;
-    RTCHitN_instID(hits, n, k, 0) = RTC_INVALID_GEOMETRY_ID;
+    // Inside an instance the context holds the instance's id, which the hit must carry.
+    RTCHitN_instID(hits, n, k, 0) = args->context->instID[0];
   }
 }
 
@@ -83,9 +97,57 @@ void embree_error(void*, RTCError code, const char* message) {
 
 }  // namespace
 
-Expected<std::unique_ptr<EmbreeScene>> EmbreeScene::build(
-    std::span<const Vec3f> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
-    std::span<const Quadric> quadrics) {
+namespace {
+
+/// Attaches `g`'s triangles and quadrics to `scene`; returns the quadrics' geometry id.
+Expected<unsigned> attach_geometry(RTCDevice device, RTCScene scene, const GeometryView& g) {
+  if (!g.triangles.empty()) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    // Embree reads vertex buffers with 16-byte loads: the shared buffer it allocates
+    // is padded; we copy the positions in once at build time.
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                          g.vertices.size()));
+    auto* idx = static_cast<std::uint32_t*>(
+        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                3 * sizeof(std::uint32_t), g.triangles.size()));
+    if (!v || !idx) {
+      rtcReleaseGeometry(geom);
+      return fail(ErrorCode::internal, "embree: cannot allocate the triangle buffers");
+    }
+    std::memcpy(v, g.vertices.data(), g.vertices.size_bytes());
+    std::memcpy(idx, g.triangles.data(), g.triangles.size_bytes());
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  unsigned quadric_geom = RTC_INVALID_GEOMETRY_ID;
+  if (!g.quadrics.empty()) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+    rtcSetGeometryUserPrimitiveCount(geom, unsigned(g.quadrics.size()));
+    rtcSetGeometryUserData(geom, const_cast<Quadric*>(g.quadrics.data()));
+    rtcSetGeometryBoundsFunction(geom, quadric_bounds_fn, nullptr);
+    rtcSetGeometryIntersectFunction(geom, quadric_intersect_fn);
+    rtcSetGeometryOccludedFunction(geom, quadric_occluded_fn);
+    rtcCommitGeometry(geom);
+    quadric_geom = rtcAttachGeometry(scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  return quadric_geom;
+}
+
+RTCScene new_scene(RTCDevice device) {
+  RTCScene scene = rtcNewScene(device);
+  rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+  return scene;
+}
+
+}  // namespace
+
+Expected<std::unique_ptr<EmbreeScene>> EmbreeScene::build(const GeometryView& world,
+                                                          std::span<const GeometryView> prototypes,
+                                                          std::span<const InstanceView> instances) {
   std::unique_ptr<EmbreeScene> result(new EmbreeScene());
   result->m_handles = std::make_unique<Handles>();
   Handles& h = *result->m_handles;
@@ -94,41 +156,30 @@ Expected<std::unique_ptr<EmbreeScene>> EmbreeScene::build(
     return fail(ErrorCode::internal, "embree: cannot create a device (error " +
                                          std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
   rtcSetDeviceErrorFunction(h.device, embree_error, nullptr);
-  h.scene = rtcNewScene(h.device);
-  rtcSetSceneBuildQuality(h.scene, RTC_BUILD_QUALITY_HIGH);
-  rtcSetSceneFlags(h.scene, RTC_SCENE_FLAG_ROBUST);
-
-  if (!triangles.empty()) {
-    RTCGeometry geom = rtcNewGeometry(h.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    // Embree reads vertex buffers with 16-byte loads: the shared buffer it allocates
-    // is padded; we copy the positions in once at build time.
-    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                          vertices.size()));
-    auto* idx = static_cast<std::uint32_t*>(
-        rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                3 * sizeof(std::uint32_t), triangles.size()));
-    if (!v || !idx) {
-      rtcReleaseGeometry(geom);
-      return fail(ErrorCode::internal, "embree: cannot allocate the triangle buffers");
-    }
-    std::memcpy(v, vertices.data(), vertices.size_bytes());
-    std::memcpy(idx, triangles.data(), triangles.size_bytes());
-    rtcCommitGeometry(geom);
-    h.triangle_geom = rtcAttachGeometry(h.scene, geom);
-    rtcReleaseGeometry(geom);
+  for (const GeometryView& p : prototypes) {
+    h.prototypes.push_back(new_scene(h.device));
+    auto q = attach_geometry(h.device, h.prototypes.back(), p);
+    if (!q) return unexpected(q.error());
+    h.prototype_quadric_geom.push_back(*q);
+    rtcCommitScene(h.prototypes.back());
   }
-  if (!quadrics.empty()) {
-    h.quadrics = quadrics;
-    RTCGeometry geom = rtcNewGeometry(h.device, RTC_GEOMETRY_TYPE_USER);
-    rtcSetGeometryUserPrimitiveCount(geom, unsigned(quadrics.size()));
-    rtcSetGeometryUserData(geom, const_cast<Quadric*>(quadrics.data()));
-    rtcSetGeometryBoundsFunction(geom, quadric_bounds_fn, nullptr);
-    rtcSetGeometryIntersectFunction(geom, quadric_intersect_fn);
-    rtcSetGeometryOccludedFunction(geom, quadric_occluded_fn);
+  h.scene = new_scene(h.device);
+  auto q = attach_geometry(h.device, h.scene, world);
+  if (!q) return unexpected(q.error());
+  h.quadric_geom = *q;
+  for (std::size_t i = 0; i < instances.size(); ++i) {
+    const InstanceView& inst = instances[i];
+    ROD_CHECK(inst.prototype < h.prototypes.size());
+    RTCGeometry geom = rtcNewGeometry(h.device, RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(geom, h.prototypes[inst.prototype]);
+    rtcSetGeometryTimeStepCount(geom, 1);
+    rtcSetGeometryTransform(geom, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, inst.to_world.data());
     rtcCommitGeometry(geom);
-    h.quadric_geom = rtcAttachGeometry(h.scene, geom);
+    const unsigned id = rtcAttachGeometry(h.scene, geom);
     rtcReleaseGeometry(geom);
+    if (h.instance_of_geom.size() <= id) h.instance_of_geom.resize(id + 1, -1);
+    h.instance_of_geom[id] = std::int32_t(i);
+    h.prototype_of_instance.push_back(inst.prototype);
   }
   rtcCommitScene(h.scene);
   if (const RTCError err = rtcGetDeviceError(h.device); err != RTC_ERROR_NONE)
@@ -163,7 +214,7 @@ bool EmbreeScene::intersect(const Vec3f& org, const Vec3f& dir, float tnear, flo
   hit.t = rh.ray.tfar;
   hit.u = rh.hit.u;
   hit.v = rh.hit.v;
-  hit.is_quadric = rh.hit.geomID == m_handles->quadric_geom;
+  hit.is_quadric = m_handles->is_quadric(rh.hit.geomID, rh.hit.instID[0], hit.instance);
   hit.prim = rh.hit.primID;
   return true;
 }
@@ -201,7 +252,7 @@ void EmbreeScene::intersect_packet(std::span<const RawRay> rays, std::span<RawHi
     hits[k].t = rh.ray.tfar[k];
     hits[k].u = rh.hit.u[k];
     hits[k].v = rh.hit.v[k];
-    hits[k].is_quadric = rh.hit.geomID[k] == m_handles->quadric_geom;
+    hits[k].is_quadric = m_handles->is_quadric(rh.hit.geomID[k], rh.hit.instID[0][k], hits[k].instance);
     hits[k].prim = rh.hit.primID[k];
   }
 }

@@ -16,7 +16,22 @@ struct RawHit {
   float t = 0;
   float u = 0, v = 0;           ///< barycentrics for triangles
   bool is_quadric = false;
-  std::uint32_t prim = 0;       ///< triangle or quadric index
+  std::uint32_t prim = 0;       ///< triangle or quadric index (of the instance's prototype)
+  std::int32_t instance = -1;   ///< index into build()'s instances, -1 for the scene's own
+};
+
+/// Primitives in one coordinate frame, as build() reads them; `quadrics` must outlive the
+/// scene (the intersection callbacks read it).
+struct GeometryView {
+  std::span<const Vec3f> vertices;
+  std::span<const std::array<std::uint32_t, 3>> triangles;
+  std::span<const Quadric> quadrics;
+};
+
+/// One placement of a prototype: its local-to-world transform, row-major 3 x 4.
+struct InstanceView {
+  std::uint32_t prototype = 0;
+  std::array<float, 12> to_world{};
 };
 
 struct RawRay {
@@ -26,10 +41,11 @@ struct RawRay {
 
 class EmbreeScene {
  public:
-  /// Builds the BVH; `quadrics` must outlive the scene (the intersection callbacks read it).
-  static Expected<std::unique_ptr<EmbreeScene>> build(
-      std::span<const Vec3f> vertices, std::span<const std::array<std::uint32_t, 3>> triangles,
-      std::span<const Quadric> quadrics);
+  /// Builds the BVH of `world`, and one of each prototype that `instances` place (Embree
+  /// instances: a prototype's primitives are stored once however often it is placed).
+  static Expected<std::unique_ptr<EmbreeScene>> build(const GeometryView& world,
+                                                      std::span<const GeometryView> prototypes = {},
+                                                      std::span<const InstanceView> instances = {});
   ~EmbreeScene();
   EmbreeScene(const EmbreeScene&) = delete;
   EmbreeScene& operator=(const EmbreeScene&) = delete;

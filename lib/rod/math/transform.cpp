@@ -69,21 +69,39 @@ Vec3d Transform::vector(const Vec3d& v) const {
           m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
 }
 
+namespace {
+
+/// The cofactor matrix of the linear part: its inverse transpose times the determinant.
+std::array<std::array<double, 3>, 3> cofactors(const Transform& t) {
+  const auto& a = t.m;
+  return {{{a[1][1] * a[2][2] - a[1][2] * a[2][1], a[1][2] * a[2][0] - a[1][0] * a[2][2],
+            a[1][0] * a[2][1] - a[1][1] * a[2][0]},
+           {a[0][2] * a[2][1] - a[0][1] * a[2][2], a[0][0] * a[2][2] - a[0][2] * a[2][0],
+            a[0][1] * a[2][0] - a[0][0] * a[2][1]},
+           {a[0][1] * a[1][2] - a[0][2] * a[1][1], a[0][2] * a[1][0] - a[0][0] * a[1][2],
+            a[0][0] * a[1][1] - a[0][1] * a[1][0]}}};
+}
+
+}  // namespace
+
 Vec3d Transform::normal(const Vec3d& n) const {
-  // Inverse transpose of the linear part = cofactor matrix / det.
-  const auto& a = m;
-  const double c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
-  const double c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
-  const double c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
-  const double c10 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
-  const double c11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
-  const double c12 = a[0][1] * a[2][0] - a[0][0] * a[2][1];
-  const double c20 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
-  const double c21 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
-  const double c22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+  const auto c = cofactors(*this);
   const double inv_det = 1.0 / determinant(*this);
-  return Vec3d{c00 * n.x + c01 * n.y + c02 * n.z, c10 * n.x + c11 * n.y + c12 * n.z,
-               c20 * n.x + c21 * n.y + c22 * n.z} * inv_det;
+  return Vec3d{c[0][0] * n.x + c[0][1] * n.y + c[0][2] * n.z, c[1][0] * n.x + c[1][1] * n.y + c[1][2] * n.z,
+               c[2][0] * n.x + c[2][1] * n.y + c[2][2] * n.z} * inv_det;
+}
+
+Transform Transform::inverse() const {
+  const auto c = cofactors(*this);
+  const double inv_det = 1.0 / determinant(*this);
+  Transform r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r.m[std::size_t(i)][std::size_t(j)] = c[std::size_t(j)][std::size_t(i)] * inv_det;
+  const Vec3d t = r.vector(Vec3d{m[0][3], m[1][3], m[2][3]});
+  r.m[0][3] = -t.x;
+  r.m[1][3] = -t.y;
+  r.m[2][3] = -t.z;
+  return r;
 }
 
 double Transform::scale_factor() const { return std::cbrt(std::fabs(determinant(*this))); }

@@ -29,6 +29,8 @@ class Transform {
   /// Transforms a normal by the inverse transpose (the mirror image under a mirror), not
   /// normalised.
   Vec3d normal(const Vec3d& n) const;
+  /// The inverse transform (the linear part must be invertible).
+  Transform inverse() const;
   /// The uniform scale factor (cube root of |det|): radii scale by it.
   double scale_factor() const;
   /// True when the transform mirrors (det < 0): surfaces flip orientation.

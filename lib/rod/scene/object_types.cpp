@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "rod/math/vec.h"
+#include "rod/scene/xform_command.h"
 
 namespace rod {
 namespace {
@@ -81,11 +82,13 @@ constexpr std::array kCounts{
     NamedCounts{"illum", {0, 1, 3, 3, 1}},      NamedCounts{"spotlight", {0, 0, 7, 7, 1}},
     NamedCounts{"mist", {0, -1, 0, 7, 1}},      NamedCounts{"brighttext", {0, -1, 9, -1, 1}},
     NamedCounts{"colortext", {0, -1, 9, -1, 1}}, NamedCounts{"mixtext", {0, -1, 9, -1, 1}},
+    NamedCounts{"instance", {1, -1, 0, 0, 1}},  NamedCounts{"mesh", {1, -1, 0, 0, 1}},
 };
 
-constexpr std::array<std::string_view, 18> kImplemented{
+constexpr std::array<std::string_view, 20> kImplemented{
     "polygon", "sphere", "bubble", "cone",   "cup",    "cylinder",   "tube",  "ring",  "source",
-    "plastic", "metal",  "trans",  "mirror", "glass",  "dielectric", "light", "glow",  "illum"};
+    "plastic", "metal",  "trans",  "mirror", "glass",  "dielectric", "light", "glow",  "illum",
+    "instance", "mesh"};
 
 // Radiance's FTINY for double precision (src/common/fvect.h).
 constexpr double kTiny = 1e-6;
@@ -174,6 +177,15 @@ Expected<void> check_arguments(const RadObject& obj) {
       nr % std::size_t(c->real_multiple) != 0)
     return object_error(obj, plural(nr, "real") + ", expected " +
                                  expected_range(c->min_reals, c->max_reals, c->real_multiple));
+  if (obj.type == "instance" || obj.type == "mesh") {
+    // getinstance(), getmeshinst(): the words after the file name are one transform.
+    XfTransform xf;
+    const std::span<const std::string> words(obj.strings.begin() + 1, obj.strings.end());
+    auto used = parse_xf(words, xf);
+    if (!used) return object_error(obj, used.error().message, used.error().code);
+    if (*used != words.size())
+      return object_error(obj, fmt::format("bad transform at \"{}\"", words[*used]));
+  }
   if (obj.type == "source") {
     if (length3(obj.reals, 0) == 0.0)
       return object_error(obj, "direction 0 0 0, expected a non-zero vector");

@@ -97,13 +97,12 @@ Expected<void> PatternSet::load_file(const std::string& name, const std::filesys
   return {};
 }
 
-Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32_t index) {
-  const RadObject& o = desc.objects[std::size_t(index)];
+Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files) {
   if (!m_prelude_loaded) {
     // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
     // search path has none.
     m_prelude_loaded = true;
-    if (auto it = desc.pattern_files.find("rayinit.cal"); it != desc.pattern_files.end()) {
+    if (auto it = files.find("rayinit.cal"); it != files.end()) {
       if (auto ok = load_file("rayinit.cal", it->second); !ok) return unexpected(ok.error());
     } else if (auto ok = m_program.load(kCalPrelude, "(RoD's rayinit.cal)"); !ok) {
       return unexpected(ok.error());
@@ -128,7 +127,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 3 (function, data file, function file)",
                               describe(o), o.strings.size()));
-    auto loaded = load_grid(desc, o, o.strings[slots.data]);
+    auto loaded = load_grid(files, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
     exprs = m_grids[std::size_t(p.grid)].second.dimensions(), first = file_at + 1;
@@ -138,7 +137,7 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
       return fail(ErrorCode::invalid_input,
                   fmt::format("{}: {} string arguments, expected at least 7 (three functions, picture, function "
                               "file, u, v)", describe(o), o.strings.size()));
-    auto loaded = load_picture(desc, o, o.strings[slots.data]);
+    auto loaded = load_picture(files, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
     exprs = 2, first = file_at + 1;
@@ -152,8 +151,8 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   const std::string& file = o.strings[file_at];
   const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
   if (file != ".") {
-    auto found = desc.pattern_files.find(file);
-    if (found == desc.pattern_files.end())
+    auto found = files.find(file);
+    if (found == files.end())
       return fail(ErrorCode::not_found, fmt::format("{}: function file \"{}\" not found on the search path (RAYPATH)",
                                                     describe(o), file));
     if (auto ok = load_file(file, found->second); !ok) return unexpected(ok.error());
@@ -222,10 +221,10 @@ Expected<std::uint32_t> PatternSet::add(const SceneDescription& desc, std::int32
   return std::uint32_t(m_patterns.size() - 1);
 }
 
-Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, const RadObject& o,
+Expected<std::int32_t> PatternSet::load_picture(const FileMap& files, const RadObject& o,
                                                const std::string& name) {
-  auto found = desc.pattern_files.find(name);
-  if (found == desc.pattern_files.end())
+  auto found = files.find(name);
+  if (found == files.end())
     return fail(ErrorCode::not_found,
                 fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", describe(o), name));
   const std::string key = "picture:" + found->second;  // a file may parse as a table too
@@ -253,9 +252,9 @@ Expected<std::int32_t> PatternSet::load_picture(const SceneDescription& desc, co
   return std::int32_t(m_grids.size() - 3);
 }
 
-Expected<std::int32_t> PatternSet::load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name) {
-  auto found = desc.pattern_files.find(name);
-  if (found == desc.pattern_files.end())
+Expected<std::int32_t> PatternSet::load_grid(const FileMap& files, const RadObject& o, const std::string& name) {
+  auto found = files.find(name);
+  if (found == files.end())
     return fail(ErrorCode::not_found,
                 fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", describe(o), name));
   const std::string key = "data:" + found->second;

@@ -15,6 +15,7 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <map>
 #include <vector>
 
 #include "rod/core/expected.h"
@@ -49,10 +50,12 @@ struct Pattern {
 
 class PatternSet {
  public:
-  /// Compiles the pattern object `index` of `desc` (brightfunc, colorfunc, texfunc), loading its
-  /// function file from `files` (SceneDescription::pattern_files) once per file.
+  /// Where the search path found each file that patterns name (SceneDescription::pattern_files).
+  using FileMap = std::map<std::string, std::string>;
+  /// Compiles the pattern object `o` (brightfunc, colorfunc, texfunc, brightdata, colorpict),
+  /// loading its function file from `files` once per file.
   /// Returns the pattern's index. Errors: invalid_input with the object's file:line.
-  [[nodiscard]] Expected<std::uint32_t> add(const SceneDescription& desc, std::int32_t index);
+  [[nodiscard]] Expected<std::uint32_t> add(const RadObject& o, const FileMap& files);
   /// A chain: the patterns that modify one material, outermost first. Returns its index.
   std::int32_t add_chain(std::vector<std::uint32_t> patterns);
   /// Links the function files (call once after the last add()). Errors: a name used
@@ -71,8 +74,8 @@ class PatternSet {
 
  private:
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
-  Expected<std::int32_t> load_grid(const SceneDescription& desc, const RadObject& o, const std::string& name);
-  Expected<std::int32_t> load_picture(const SceneDescription& desc, const RadObject& o, const std::string& name);
+  Expected<std::int32_t> load_grid(const FileMap& files, const RadObject& o, const std::string& name);
+  Expected<std::int32_t> load_picture(const FileMap& files, const RadObject& o, const std::string& name);
   CalProgram m_program;
   bool m_prelude_loaded = false;
   std::vector<std::string> m_loaded;  ///< "path\ncontext" of the function files in m_program

@@ -24,6 +24,7 @@
 #include "rod/core/log.h"
 #include "rod/scene/genbox.h"
 #include "rod/scene/object_types.h"
+#include "rod/scene/radiance_binary.h"
 #include "rod/scene/xform_command.h"
 
 extern char** environ;
@@ -382,6 +383,17 @@ class Loader {
   /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
   /// search path: SceneDescription::pattern_files, files_read.
   Expected<void> find_pattern_files(SceneDescription& scene);
+  /// Reads the octree or mesh file of every `instance` and `mesh` once:
+  /// SceneDescription::prototypes, RadObject::prototype, files_read.
+  Expected<void> load_prototypes(SceneDescription& scene);
+  /// The objects of the frozen octree `name` that `o` names, instances in it flattened;
+  /// read once per file (`flat`), `stack` the octrees being flattened (a cycle is an error).
+  Expected<const std::vector<RadObject>*> octree_objects(
+      const RadObject& o, std::map<std::string, std::vector<RadObject>>& flat,
+      std::vector<std::string>& stack);
+  /// The file that `o` (instance or mesh) names, found as Radiance's getpath() finds it
+  /// from the working directory, checked against confinement and the size limit.
+  Expected<fs::path> object_file(const RadObject& o, const std::string& name);
   /// Radiance's getpath(): a regular file named `name` in `dir` when the name starts with
   /// '/' or '.', else the first along the search path (entries relative to `dir`).
   std::optional<fs::path> find_on_search_path(const fs::path& dir, const std::string& name) const;
@@ -596,10 +608,6 @@ Expected<void> Loader::read_object(Scanner& sc, const Source& src, std::vector<R
   }
   if (o.modifier_name == "inherit" && info.cls != ObjectClass::alias)
     return bad("modifier \"inherit\", which only an alias may have");
-  if (info.volume)
-    return bad(o.type == "instance" ? "frozen octree instances are not supported yet"
-                                    : "Radiance triangle meshes are not supported yet",
-               ErrorCode::unsupported);
   if (src.command_output) o.where.via += fmt::format(", line {}", start_line);
   if (auto r = check_arguments(o); !r) return r;
   o.where.via = src.via;
@@ -815,6 +823,7 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
   }
   if (geometry_warnings > kMaxGeometryWarnings)
     logger()->warn("{} more warnings about degenerate surfaces", geometry_warnings - kMaxGeometryWarnings);
+  if (auto ok = load_prototypes(scene); !ok) return unexpected(ok.error());
   if (auto ok = find_pattern_files(scene); !ok) return unexpected(ok.error());
   scene.files_read = take_files_read();
   return scene;
@@ -857,13 +866,176 @@ Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
     return {};
   };
   const RadObject* first = nullptr;
-  for (const RadObject& o : scene.objects) {
-    if (!is_evaluated_pattern(o.type)) continue;
-    if (!first) first = &o;
-    for (const std::string& name : pattern_file_names(o))
-      if (auto ok = add(o, name); !ok) return ok;
-  }
+  auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
+    for (const RadObject& o : objects) {
+      if (!is_evaluated_pattern(o.type)) continue;
+      if (!first) first = &o;
+      for (const std::string& name : pattern_file_names(o))
+        if (auto ok = add(o, name); !ok) return ok;
+    }
+    return {};
+  };
+  if (auto ok = scan(scene.objects); !ok) return ok;
+  for (const Prototype& p : scene.prototypes)
+    if (auto ok = scan(p.objects); !ok) return ok;
   if (first) return add(*first, "rayinit.cal");
+  return {};
+}
+
+Expected<fs::path> Loader::object_file(const RadObject& o, const std::string& name) {
+  const char* what = o.type == "mesh" ? "mesh" : "octree";
+  auto path = find_on_search_path(m_working_dir, name);
+  if (!path)
+    return object_error(o, fmt::format("cannot find {} file \"{}\" (looked on the search path from {})", what,
+                                       name, m_working_dir.string()),
+                        ErrorCode::not_found);
+  if (m_opt.confine_to_working_dir) {
+    const fs::path rel = path->lexically_relative(m_working_dir.lexically_normal());
+    if (rel.empty() || rel.is_absolute() || *rel.begin() == "..")
+      return object_error(o, fmt::format("file \"{}\" lies outside the job's files", name),
+                          ErrorCode::invalid_input);
+  }
+  return *path;
+}
+
+namespace {
+
+/// The objects of one octree or mesh file, checked as the text loader checks what it reads:
+/// argument counts, transforms, degenerate surfaces dropped (with a warning) and the
+/// modifier indexes of what follows them renumbered.
+Expected<std::vector<RadObject>> checked_objects(std::vector<RadObject> objects) {
+  std::vector<RadObject> kept;
+  kept.reserve(objects.size());
+  std::vector<std::int32_t> index(objects.size(), -1);
+  std::string warning;
+  int warnings = 0;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    RadObject& o = objects[i];
+    if (auto ok = check_arguments(o); !ok) return unexpected(ok.error());
+    const ObjectType* info = find_object_type(o.type);
+    if (info->cls == ObjectClass::surface && check_geometry(o, warning) == GeometryVerdict::drop) {
+      if (warnings++ < 3) logger()->warn("{}: {}", describe(o), warning);
+      continue;
+    }
+    if (o.modifier >= 0) o.modifier = index[std::size_t(o.modifier)];
+    if (o.alias_of >= 0) o.alias_of = index[std::size_t(o.alias_of)];
+    index[i] = std::int32_t(kept.size());
+    kept.push_back(std::move(o));
+  }
+  return kept;
+}
+
+}  // namespace
+
+Expected<const std::vector<RadObject>*> Loader::octree_objects(
+    const RadObject& o, std::map<std::string, std::vector<RadObject>>& flat, std::vector<std::string>& stack) {
+  auto path = object_file(o, o.strings[0]);
+  if (!path) return unexpected(path.error());
+  std::error_code ec;
+  const std::string key = fs::weakly_canonical(*path, ec).string();
+  if (auto it = flat.find(key); it != flat.end()) return &it->second;
+  if (std::find(stack.begin(), stack.end(), key) != stack.end())
+    return object_error(o, fmt::format("octree \"{}\" instances itself", o.strings[0]));
+  if (stack.size() >= std::size_t(m_opt.max_include_depth))
+    return object_error(o, fmt::format("instances nested more than {} deep", m_opt.max_include_depth),
+                        ErrorCode::limit_exceeded);
+  const std::string shown = display_name(*path);
+  auto bytes = read_file(*path, shown);
+  if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
+  m_files_read.push_back(path->string());
+  auto read = read_octree_objects(*bytes, shown);
+  if (!read) return object_error(o, read.error().message, read.error().code);
+  auto objects = checked_objects(std::move(*read));
+  if (!objects) return unexpected(objects.error());
+  // Embree, as Debian builds it, has one level of instancing (RTC_MAX_INSTANCE_LEVEL_COUNT
+  // 1): instances inside an instanced octree become copies of their objects, transformed as
+  // xform transforms them (patterns get the transform words, so they keep their frame).
+  std::vector<RadObject> out;
+  // Where each object of this file went in `out`: the copies an instance adds shift the
+  // objects after it.
+  std::vector<std::int32_t> at(objects->size(), -1);
+  stack.push_back(key);
+  for (std::size_t i = 0; i < objects->size(); ++i) {
+    RadObject& inner = (*objects)[i];
+    if (inner.modifier >= 0) inner.modifier = at[std::size_t(inner.modifier)];
+    if (inner.alias_of >= 0) inner.alias_of = at[std::size_t(inner.alias_of)];
+    if (inner.type == "mesh")
+      return object_error(inner, "a mesh inside an instanced octree is not supported; place it in the scene",
+                          ErrorCode::unsupported);
+    if (inner.type != "instance") {
+      at[i] = std::int32_t(out.size());
+      out.push_back(std::move(inner));
+      continue;
+    }
+    auto nested = octree_objects(inner, flat, stack);
+    if (!nested) return unexpected(nested.error());
+    XformRun run;
+    run.transform_words.assign(inner.strings.begin() + 1, inner.strings.end());
+    if (auto used = parse_xf(run.transform_words, run.transform); !used)
+      return object_error(inner, used.error().message, used.error().code);
+    std::vector<RadObject> copy = **nested;
+    if (auto ok = apply_xform(run, copy); !ok) return unexpected(ok.error());
+    if (auto ok = count_objects(copy.size(), describe(inner)); !ok) return unexpected(ok.error());
+    const auto offset = std::int32_t(out.size());
+    const std::string via = fmt::format("placed by {}", describe(inner));
+    for (RadObject& c : copy) {
+      if (c.modifier >= 0) c.modifier += offset;
+      if (c.alias_of >= 0) c.alias_of += offset;
+      // o_instance(): a modifier other than void replaces the materials of every surface.
+      if (inner.modifier >= 0 && find_object_type(c.type)->cls == ObjectClass::surface) {
+        c.modifier = inner.modifier;
+        c.modifier_name = inner.modifier_name;
+      }
+      c.where.via = via;
+      out.push_back(std::move(c));
+    }
+  }
+  stack.pop_back();
+  return &flat.emplace(key, std::move(out)).first->second;
+}
+
+Expected<void> Loader::load_prototypes(SceneDescription& scene) {
+  std::map<std::string, std::vector<RadObject>> flat;
+  std::map<std::string, std::int32_t> known;  // canonical path -> prototype
+  for (RadObject& o : scene.objects) {
+    if (o.type != "instance" && o.type != "mesh") continue;
+    auto path = object_file(o, o.strings[0]);
+    if (!path) return unexpected(path.error());
+    std::error_code ec;
+    const std::string key = fs::weakly_canonical(*path, ec).string() + (o.type == "mesh" ? "#mesh" : "");
+    if (auto it = known.find(key); it != known.end()) {
+      o.prototype = it->second;
+      continue;
+    }
+    Prototype p;
+    p.file = o.strings[0];
+    p.path = path->string();
+    p.is_mesh = o.type == "mesh";
+    if (p.is_mesh) {
+      const std::string shown = display_name(*path);
+      auto bytes = read_file(*path, shown);
+      if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
+      m_files_read.push_back(path->string());
+      auto mesh = read_mesh_file(*bytes, shown);
+      if (!mesh) return object_error(o, mesh.error().message, mesh.error().code);
+      for (const RadObject& m : mesh->objects)
+        if (find_object_type(m.type)->cls == ObjectClass::surface)
+          return object_error(m, "a surface among a mesh's materials");
+      auto objects = checked_objects(std::move(mesh->objects));
+      if (!objects) return unexpected(objects.error());
+      p.objects = std::move(*objects);
+      p.mesh = std::move(mesh->geometry);
+      if (auto ok = count_objects(p.mesh.triangles.size(), describe(o)); !ok) return unexpected(ok.error());
+    } else {
+      std::vector<std::string> stack;
+      auto objects = octree_objects(o, flat, stack);
+      if (!objects) return unexpected(objects.error());
+      p.objects = **objects;
+    }
+    o.prototype = std::int32_t(scene.prototypes.size());
+    known.emplace(key, o.prototype);
+    scene.prototypes.push_back(std::move(p));
+  }
   return {};
 }
 

@@ -15,6 +15,7 @@
 #include "rod/core/log.h"
 #include "rod/scene/object_types.h"
 #include "rod/scene/polygon_triangulation.h"
+#include "rod/scene/xform_command.h"
 
 namespace rod {
 
@@ -34,16 +35,36 @@ const char* to_string(MaterialKind kind) {
 }
 
 struct Scene::Impl {
-  std::vector<Vec3f> vertices;
-  std::vector<std::array<std::uint32_t, 3>> triangles;
   struct TriangleData {
     Vec3f normal;
-    std::uint32_t material;
+    std::uint32_t material;  ///< in a prototype: kVoid when its modifier is void
     std::int32_t light;
     std::uint32_t object;
   };
-  std::vector<TriangleData> triangle_data;
-  std::vector<Quadric> quadrics;
+  /// Primitives in one coordinate frame: the scene's, or a prototype's own.
+  struct Geometry {
+    std::vector<Vec3f> vertices;
+    std::vector<Vec3f> vertex_normals;  ///< meshes: one per vertex, zero where none; else empty
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+    std::vector<TriangleData> triangle_data;
+    std::vector<Quadric> quadrics;
+    GeometryView view() const { return {vertices, triangles, quadrics}; }
+  };
+  /// One instance or mesh object: where it places its prototype and with what material.
+  struct Placement {
+    std::uint32_t prototype = 0;
+    Transform to_world, to_local;
+    float scale = 1;               ///< to_world's uniform scale
+    std::uint32_t material = 0;    ///< the object's modifier; an invisible one when void
+    bool replaces = false;         ///< that modifier is not void: it replaces the prototype's own
+    std::uint32_t object = 0;
+  };
+  /// A prototype surface with modifier void: it has a material only where placed by an
+  /// object with one.
+  static constexpr std::uint32_t kVoid = 0xffffffffu;
+  Geometry world;
+  std::vector<Geometry> prototypes;
+  std::vector<Placement> placements;
   std::unique_ptr<EmbreeScene> embree;
 };
 
@@ -69,11 +90,23 @@ Error object_error(const RadObject& o, ErrorCode code, const std::string& what) 
 
 }  // namespace
 
-/// Turns the resolved object list into geometry, materials and lights.
+/// Turns a resolved object list (the scene's, or a prototype's) into geometry, materials and,
+/// for the scene's, lights.
 struct SceneBuilder {
-  const SceneDescription& desc;
+  using Geometry = Scene::Impl::Geometry;
+  SceneBuilder(const std::vector<RadObject>& objects, const SceneDescription& desc, const BuildOptions& options,
+               Scene& scene, Geometry& geo, bool world)
+      : objects(objects), desc(desc), options(options), scene(scene), geo(geo), world(world) {}
+  const std::vector<RadObject>& objects;
+  const SceneDescription& desc;  ///< pattern files, prototypes
   const BuildOptions& options;
   Scene& scene;
+  Geometry& geo;
+  /// The scene's own objects: lights are sampled and instances placed. A prototype's
+  /// surfaces may have modifier void (kVoid), and its light sources are not sampled:
+  /// Radiance's marksources() sees only the scene's own objects.
+  bool world = true;
+  std::unordered_map<std::int32_t, std::uint32_t> prototype_built;  ///< desc index -> impl index
   std::unordered_map<std::int32_t, std::uint32_t> material_of_object;
   std::unordered_map<std::int32_t, std::uint32_t> pattern_of_object;
   std::map<std::vector<std::uint32_t>, std::int32_t> chain_of_patterns;
@@ -103,7 +136,7 @@ struct SceneBuilder {
   Expected<std::uint32_t> pattern_of(std::int32_t at) {
     auto known = pattern_of_object.find(at);
     if (known == pattern_of_object.end()) {
-      auto added = scene.m_patterns.add(desc, at);
+      auto added = scene.m_patterns.add(objects[std::size_t(at)], desc.pattern_files);
       if (!added) return unexpected(added.error());
       known = pattern_of_object.emplace(at, *added).first;
     }
@@ -116,9 +149,9 @@ struct SceneBuilder {
   /// the chain are passed over (the loader warned).
   Expected<std::int32_t> pattern_chain(const RadObject& o, std::vector<std::uint32_t> chain) {
     int depth = 0;
-    for (std::int32_t at = o.modifier; at >= 0; at = desc.objects[std::size_t(at)].modifier) {
+    for (std::int32_t at = o.modifier; at >= 0; at = objects[std::size_t(at)].modifier) {
       if (++depth > 64) return fail(ErrorCode::invalid_input, describe(o) + ": modifier chain too long");
-      if (!is_evaluated_pattern(desc.objects[std::size_t(at)].type)) continue;
+      if (!is_evaluated_pattern(objects[std::size_t(at)].type)) continue;
       auto k = pattern_of(at);
       if (!k) return unexpected(k.error());
       chain.push_back(*k);
@@ -132,7 +165,7 @@ struct SceneBuilder {
   }
 
   Expected<Material> convert_material(std::int32_t index, int depth, const std::vector<std::uint32_t>& above) {
-    const RadObject& o = desc.objects[std::size_t(index)];
+    const RadObject& o = objects[std::size_t(index)];
     const auto& r = o.reals;
     Material m;
     m.object = std::uint32_t(index);
@@ -237,11 +270,11 @@ struct SceneBuilder {
                                                  std::vector<std::uint32_t> above = {}) {
     if (depth > 64)
       return fail(ErrorCode::invalid_input,
-                  describe(desc.objects[std::size_t(index)]) + ": modifier chain too long");
+                  describe(objects[std::size_t(index)]) + ": modifier chain too long");
     const bool cached = above.empty();
     if (auto it = material_of_object.find(index); cached && it != material_of_object.end())
       return it->second;
-    const RadObject& o = desc.objects[std::size_t(index)];
+    const RadObject& o = objects[std::size_t(index)];
     Expected<std::uint32_t> id;
     if (is_pattern_like(o.type)) {
       if (o.modifier < 0)
@@ -269,6 +302,7 @@ struct SceneBuilder {
   }
 
   Expected<std::uint32_t> surface_material(const RadObject& o) {
+    if (o.modifier < 0 && !world) return Scene::Impl::kVoid;
     if (o.modifier < 0)
       return fail(ErrorCode::invalid_input, describe(o) + ": surface has modifier void (no material)");
     return resolve_material_chain(o.modifier, 0);
@@ -293,14 +327,13 @@ struct SceneBuilder {
       return {};
     }
     ++scene.m_stats.polygons;
-    auto& impl = *scene.m_impl;
-    const auto base = std::uint32_t(impl.vertices.size());
-    for (const auto& v : verts) impl.vertices.push_back(Vec3f(v));
-    const Material& m = scene.m_materials[material];
+    const auto base = std::uint32_t(geo.vertices.size());
+    for (const auto& v : verts) geo.vertices.push_back(Vec3f(v));
+    const bool emits = emitting(o, material);
     const Vec3f normal(tris.normal);
     for (const auto& t : tris.triangles) {
       std::int32_t light = -1;
-      if (m.emits()) {
+      if (emits) {
         Light l;
         l.shape = LightShape::triangle;
         l.material = material;
@@ -311,8 +344,8 @@ struct SceneBuilder {
         l.area = 0.5f * length(cross(l.p1 - l.p0, l.p2 - l.p0));
         if (l.area > 0) light = add_light(l);
       }
-      impl.triangles.push_back({base + t[0], base + t[1], base + t[2]});
-      impl.triangle_data.push_back({normal, material, light, object});
+      geo.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+      geo.triangle_data.push_back({normal, material, light, object});
     }
     return {};
   }
@@ -351,8 +384,7 @@ struct SceneBuilder {
     }
     q.material = material;
     q.object = object;
-    const Material& m = scene.m_materials[material];
-    if (m.emits()) {
+    if (emitting(o, material)) {
       if (q.kind == Quadric::Kind::sphere && !q.inward) {
         Light l;
         l.shape = LightShape::sphere;
@@ -366,11 +398,106 @@ struct SceneBuilder {
                                        " is not sampled as a light source (found by bounces only)");
       }
     }
-    scene.m_impl->quadrics.push_back(q);
+    geo.quadrics.push_back(q);
+    return {};
+  }
+
+  /// True when `material` emits and the surface is sampled as a light (the scene's own);
+  /// warns once about emitters in prototypes, which only bounces find.
+  bool emitting(const RadObject& o, std::uint32_t material) {
+    if (material == Scene::Impl::kVoid || !scene.m_materials[material].emits()) return false;
+    if (world) return true;
+    warn_once("emitter-in-prototype", describe(o) + ": a light source inside an instanced octree or a mesh is "
+                                                    "not sampled as a light (nor is it by Radiance); found by bounces only");
+    return false;
+  }
+
+  std::uint32_t invisible_material() {
+    if (invisible < 0) {
+      Material m;
+      m.kind = MaterialKind::invisible;
+      scene.m_materials.push_back(m);
+      invisible = std::int32_t(scene.m_materials.size() - 1);
+    }
+    return std::uint32_t(invisible);
+  }
+  std::int32_t invisible = -1;
+
+  /// A mesh file's triangles, in the prototype's frame; degenerate ones skipped.
+  Expected<void> add_mesh(const MeshGeometry& mesh) {
+    for (const auto& v : mesh.vertices) geo.vertices.push_back(Vec3f(Vec3d{v[0], v[1], v[2]}));
+    for (const auto& n : mesh.normals) geo.vertex_normals.push_back(Vec3f{n[0], n[1], n[2]});
+    for (std::size_t k = 0; k < mesh.triangles.size(); ++k) {
+      const auto& t = mesh.triangles[k];
+      const Vec3d a{mesh.vertices[t[0]][0], mesh.vertices[t[0]][1], mesh.vertices[t[0]][2]};
+      const Vec3d b{mesh.vertices[t[1]][0], mesh.vertices[t[1]][1], mesh.vertices[t[1]][2]};
+      const Vec3d c{mesh.vertices[t[2]][0], mesh.vertices[t[2]][1], mesh.vertices[t[2]][2]};
+      const Vec3d n = cross(b - a, c - a);
+      const double len = length(n);
+      if (!(len > 0)) {
+        ++scene.m_stats.degenerate_skipped;
+        continue;
+      }
+      std::uint32_t material = Scene::Impl::kVoid;
+      if (mesh.materials[k] >= 0) {
+        auto m = resolve_material_chain(mesh.materials[k], 0);
+        if (!m) return unexpected(m.error());
+        material = *m;
+      }
+      geo.triangles.push_back(t);
+      geo.triangle_data.push_back({Vec3f(n / len), material, -1, 0});
+    }
+    return {};
+  }
+
+  /// An instance or mesh object: its prototype, built the first time, and its transform.
+  Expected<void> add_placement(const RadObject& o, std::uint32_t object) {
+    auto& impl = *scene.m_impl;
+    if (o.prototype < 0 || std::size_t(o.prototype) >= desc.prototypes.size())
+      return fail(ErrorCode::internal, describe(o) + ": its file was not loaded");
+    auto built = prototype_built.find(o.prototype);
+    if (built == prototype_built.end()) {
+      const Prototype& p = desc.prototypes[std::size_t(o.prototype)];
+      impl.prototypes.emplace_back();
+      SceneBuilder sub(p.objects, desc, options, scene, impl.prototypes.back(), false);
+      for (std::size_t i = 0; i < p.objects.size(); ++i)
+        sub.objects_by_name[p.objects[i].name].push_back(std::int32_t(i));
+      auto ok = p.is_mesh ? sub.add_mesh(p.mesh) : sub.add_objects();
+      if (!ok) return ok;
+      const Geometry& g = impl.prototypes.back();
+      scene.m_stats.prototype_primitives += std::int64_t(g.triangles.size() + g.quadrics.size());
+      built = prototype_built.emplace(o.prototype, std::uint32_t(impl.prototypes.size() - 1)).first;
+    }
+    XfTransform xf;
+    const std::span<const std::string> words(o.strings.begin() + 1, o.strings.end());
+    if (auto used = parse_xf(words, xf); !used || *used != words.size())
+      return fail(ErrorCode::invalid_input, describe(o) + ": bad transform");
+    Scene::Impl::Placement pl;
+    pl.prototype = built->second;
+    pl.to_world = xf.xfm;
+    pl.to_local = xf.xfm.inverse();
+    pl.scale = float(xf.scale);
+    pl.object = object;
+    if (o.modifier >= 0) {
+      // o_instance(), o_mesh(): a modifier other than void replaces the prototype's materials.
+      auto m = resolve_material_chain(o.modifier, 0);
+      if (!m) return unexpected(m.error());
+      pl.material = *m;
+      pl.replaces = true;
+    } else {
+      pl.material = invisible_material();
+    }
+    impl.placements.push_back(pl);
+    ++scene.m_stats.instances;
     return {};
   }
 
   Expected<void> add_source(const RadObject& o, std::uint32_t material) {
+    if (!world) {
+      warn_once("source-in-prototype", describe(o) + ": a source inside an instanced octree is ignored, as Radiance "
+                                                     "ignores it");
+      return {};
+    }
     const auto& r = o.reals;
     if (r.size() != 4)
       return fail(ErrorCode::invalid_input,
@@ -397,35 +524,48 @@ struct SceneBuilder {
     return {};
   }
 
-  Expected<void> run() {
-    for (std::size_t i = 0; i < desc.objects.size(); ++i)
-      objects_by_name[desc.objects[i].name].push_back(std::int32_t(i));
-    for (std::size_t i = 0; i < desc.objects.size(); ++i) {
-      const RadObject& o = desc.objects[i];
+  /// Every surface of `objects` into `geo`; in the scene's, instances and meshes placed.
+  Expected<void> add_objects() {
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      const RadObject& o = objects[i];
       const std::string& t = o.type;
       const bool polygon = t == "polygon";
       const bool quadric = t == "sphere" || t == "bubble" || t == "cone" || t == "cup" ||
                            t == "cylinder" || t == "tube" || t == "ring";
       const bool source = t == "source";
-      if (t == "instance" || t == "mesh")
-        return fail(ErrorCode::unsupported,
-                    describe(o) + ": " + t + " is not supported yet (frozen octrees and meshes)");
+      if (t == "instance" || t == "mesh") {
+        if (!world)  // the loader flattened them
+          return fail(ErrorCode::internal, describe(o) + ": an instance inside a prototype");
+        if (auto ok = add_placement(o, std::uint32_t(i)); !ok) return ok;
+        continue;
+      }
       if (!polygon && !quadric && !source) continue;
       for (double v : o.reals)
         if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
       auto material = surface_material(o);
       if (!material) return unexpected(material.error());
-      if (scene.m_materials[*material].kind == MaterialKind::invisible) continue;
-      ++scene.m_stats.primitives;
+      // A prototype keeps its invisible surfaces: a placement's own material may replace it.
+      if (world && scene.m_materials[*material].kind == MaterialKind::invisible) continue;
+      if (world) ++scene.m_stats.primitives;
       Expected<void> ok;
       if (polygon) ok = add_polygon(o, std::uint32_t(i), *material);
       else if (quadric) ok = add_quadric(o, std::uint32_t(i), *material);
       else ok = add_source(o, *material);
       if (!ok) return ok;
     }
+    return {};
+  }
+
+  Expected<void> run() {
+    for (std::size_t i = 0; i < objects.size(); ++i)
+      objects_by_name[objects[i].name].push_back(std::int32_t(i));
     auto& impl = *scene.m_impl;
-    scene.m_stats.triangles = std::int64_t(impl.triangles.size());
-    scene.m_stats.quadrics = std::int64_t(impl.quadrics.size());
+    // Sub-builders append to impl.prototypes while it is referenced: no reallocation.
+    impl.prototypes.reserve(desc.prototypes.size());
+    if (auto ok = add_objects(); !ok) return ok;
+    scene.m_stats.triangles = std::int64_t(impl.world.triangles.size());
+    scene.m_stats.quadrics = std::int64_t(impl.world.quadrics.size());
+    scene.m_stats.prototypes = std::int64_t(impl.prototypes.size());
     compute_bounds();
     assign_light_probabilities();
     for (const Material& m : scene.m_materials)
@@ -434,23 +574,51 @@ struct SceneBuilder {
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
     scene.m_stats.lights = std::int64_t(scene.m_lights.size());
-    auto embree = EmbreeScene::build(impl.vertices, impl.triangles, impl.quadrics);
+    std::vector<GeometryView> prototypes;
+    for (const Geometry& g : impl.prototypes) prototypes.push_back(g.view());
+    std::vector<InstanceView> instances;
+    for (const auto& pl : impl.placements) {
+      InstanceView v;
+      v.prototype = pl.prototype;
+      for (std::size_t r = 0; r < 3; ++r)
+        for (std::size_t c = 0; c < 4; ++c) v.to_world[4 * r + c] = float(pl.to_world.m[r][c]);
+      instances.push_back(v);
+    }
+    auto embree = EmbreeScene::build(impl.world.view(), prototypes, instances);
     if (!embree) return unexpected(embree.error());
     impl.embree = std::move(*embree);
     return {};
   }
 
-  void compute_bounds() {
-    Vec3f lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
-    for (const auto& v : scene.m_impl->vertices) {
+  static void bounds_of(const Geometry& g, Vec3f& lo, Vec3f& hi) {
+    for (const auto& v : g.vertices) {
       lo = min(lo, v);
       hi = max(hi, v);
     }
-    for (const auto& q : scene.m_impl->quadrics) {
+    for (const auto& q : g.quadrics) {
       Vec3d l, h;
       quadric_bounds(q, l, h);
       lo = min(lo, Vec3f(l));
       hi = max(hi, Vec3f(h));
+    }
+  }
+
+  void compute_bounds() {
+    const auto& impl = *scene.m_impl;
+    Vec3f lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+    bounds_of(impl.world, lo, hi);
+    std::vector<std::pair<Vec3f, Vec3f>> local(impl.prototypes.size(),
+                                               {Vec3f{1e30f, 1e30f, 1e30f}, Vec3f{-1e30f, -1e30f, -1e30f}});
+    for (std::size_t p = 0; p < impl.prototypes.size(); ++p) bounds_of(impl.prototypes[p], local[p].first, local[p].second);
+    for (const auto& pl : impl.placements) {
+      const auto& [l, h] = local[pl.prototype];
+      if (l.x > h.x) continue;
+      for (int corner = 0; corner < 8; ++corner) {
+        const Vec3d c{corner & 1 ? h.x : l.x, corner & 2 ? h.y : l.y, corner & 4 ? h.z : l.z};
+        const Vec3f w(pl.to_world.point(c));
+        lo = min(lo, w);
+        hi = max(hi, w);
+      }
     }
     if (lo.x > hi.x) lo = hi = Vec3f{};
     scene.m_bounds_min = lo;
@@ -495,7 +663,7 @@ struct SceneBuilder {
 Expected<std::unique_ptr<Scene>> Scene::build(const SceneDescription& description,
                                               const BuildOptions& options) {
   std::unique_ptr<Scene> scene(new Scene());
-  SceneBuilder builder{description, options, *scene, {}, {}, {}, {}, {}};
+  SceneBuilder builder(description.objects, description, options, *scene, scene->m_impl->world, true);
   if (auto ok = builder.run(); !ok) return unexpected(ok.error());
   if (auto ok = scene->m_patterns.link(); !ok) return unexpected(ok.error());
   return scene;
@@ -504,24 +672,67 @@ Expected<std::unique_ptr<Scene>> Scene::build(const SceneDescription& descriptio
 void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const {
   const Impl& impl = *m_impl;
   hit.t = raw.t;
+  hit.frame = -1;
+  hit.smoothed = false;
+  if (raw.instance < 0) {
+    const Impl::Geometry& g = impl.world;
+    if (raw.is_quadric) {
+      const Quadric& q = g.quadrics[raw.prim];
+      const Vec3d p = Vec3d(ray.org) + Vec3d(ray.dir) * double(raw.t);
+      hit.position = Vec3f(p);
+      hit.normal = Vec3f(quadric_normal(q, p));
+      hit.material = q.material;
+      hit.light = q.light;
+      hit.object = q.object;
+    } else {
+      const auto& d = g.triangle_data[raw.prim];
+      // Barycentric position is more accurate than org + t dir far from the origin.
+      const auto& tri = g.triangles[raw.prim];
+      const auto& v = g.vertices;
+      hit.position = v[tri[0]] * (1 - raw.u - raw.v) + v[tri[1]] * raw.u + v[tri[2]] * raw.v;
+      hit.normal = d.normal;
+      hit.material = d.material;
+      hit.light = d.light;
+      hit.object = d.object;
+    }
+    return;
+  }
+  // A placed prototype: the hit found in its own frame, carried back as o_instance() does.
+  const Impl::Placement& pl = impl.placements[std::size_t(raw.instance)];
+  const Impl::Geometry& g = impl.prototypes[pl.prototype];
+  std::uint32_t own = Impl::kVoid;
   if (raw.is_quadric) {
-    const Quadric& q = impl.quadrics[raw.prim];
+    const Quadric& q = g.quadrics[raw.prim];
     const Vec3d p = Vec3d(ray.org) + Vec3d(ray.dir) * double(raw.t);
     hit.position = Vec3f(p);
-    hit.normal = Vec3f(quadric_normal(q, p));
-    hit.material = q.material;
-    hit.light = q.light;
-    hit.object = q.object;
+    hit.normal = Vec3f(normalize(pl.to_world.vector(quadric_normal(q, pl.to_local.point(p)))));
+    own = q.material;
   } else {
-    const auto& d = impl.triangle_data[raw.prim];
-    // Barycentric position is more accurate than org + t dir far from the origin.
-    const auto& tri = impl.triangles[raw.prim];
-    const auto& v = impl.vertices;
-    hit.position = v[tri[0]] * (1 - raw.u - raw.v) + v[tri[1]] * raw.u + v[tri[2]] * raw.v;
-    hit.normal = d.normal;
-    hit.material = d.material;
-    hit.light = d.light;
-    hit.object = d.object;
+    const auto& d = g.triangle_data[raw.prim];
+    const auto& tri = g.triangles[raw.prim];
+    const auto& v = g.vertices;
+    const float w0 = 1 - raw.u - raw.v;
+    const Vec3f local = v[tri[0]] * w0 + v[tri[1]] * raw.u + v[tri[2]] * raw.v;
+    hit.position = Vec3f(pl.to_world.point(Vec3d(local)));
+    hit.normal = Vec3f(normalize(pl.to_world.vector(Vec3d(d.normal))));
+    own = d.material;
+    if (!g.vertex_normals.empty()) {
+      const auto& n = g.vertex_normals;
+      const bool all = length_squared(n[tri[0]]) > 0 && length_squared(n[tri[1]]) > 0 && length_squared(n[tri[2]]) > 0;
+      const Vec3f smooth = n[tri[0]] * w0 + n[tri[1]] * raw.u + n[tri[2]] * raw.v;
+      if (all && length_squared(smooth) > 0) {
+        hit.smoothed = true;
+        hit.smooth_normal = Vec3f(normalize(pl.to_world.vector(Vec3d(smooth))));
+      }
+    }
+  }
+  hit.light = -1;
+  hit.object = pl.object;
+  if (!pl.replaces && own != Impl::kVoid) {
+    hit.material = own;
+    hit.frame = raw.instance;
+  } else {
+    hit.material = pl.material;
   }
 }
 
@@ -547,10 +758,25 @@ const EmbreeScene& Scene::accel() const { return *m_impl->embree; }
 
 const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                        Material& scratch) const {
-  scratch = m;
-  Rgb tint;
-  Vec3f perturbation;
-  if (m_patterns.apply(m.patterns, hit.position, hit.normal, dir, t, tint, perturbation)) {
+  Vec3f perturbation = hit.smoothed ? hit.smooth_normal - hit.normal : Vec3f{};
+  Rgb tint(1.0f);
+  if (m.patterns >= 0) {
+    Vec3f pattern_perturbation;
+    bool textured = false;
+    if (hit.frame < 0) {
+      textured = m_patterns.apply(m.patterns, hit.position, hit.normal, dir, t, tint, pattern_perturbation);
+    } else {
+      // Patterns of a prototype's own materials see its coordinates (Radiance's r->rox).
+      const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
+      const Vec3f p(pl.to_local.point(Vec3d(hit.position)));
+      const Vec3f n(normalize(pl.to_local.vector(Vec3d(hit.normal))));
+      const Vec3f d(normalize(pl.to_local.vector(Vec3d(dir))));
+      textured = m_patterns.apply(m.patterns, p, n, d, t / pl.scale, tint, pattern_perturbation);
+      if (textured) pattern_perturbation = Vec3f(pl.to_world.vector(Vec3d(pattern_perturbation))) / pl.scale;
+    }
+    if (textured) perturbation += pattern_perturbation;
+  }
+  if (length_squared(perturbation) > 0) {
     // raynormal(): the normal plus the perturbation, kept on the ray's side of the surface.
     const Vec3f moved = hit.normal + perturbation;
     const float len = length(moved);
@@ -561,6 +787,8 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
       hit.normal = n;
     }
   }
+  if (m.patterns < 0) return m;
+  scratch = m;
   scratch.color = m.color * tint;
   return scratch;
 }

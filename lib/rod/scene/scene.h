@@ -37,7 +37,14 @@ struct SurfaceHit {
   Vec3f normal;
   std::uint32_t material = 0;
   std::int32_t light = -1;     ///< index into Scene::lights(), -1 when not sampled as one
-  std::uint32_t object = 0;    ///< index into the SceneDescription's objects
+  std::uint32_t object = 0;    ///< index into the SceneDescription's objects (an instance's or mesh's own)
+  /// The placement (instance or mesh) whose own coordinates the material's patterns use,
+  /// as Radiance's ray transform (r->rox) gives them; -1: the world's.
+  std::int32_t frame = -1;
+  /// A mesh triangle with vertex normals: `smooth_normal` is their interpolation, which
+  /// shade() makes the shading normal (o_mesh()'s perturbation).
+  bool smoothed = false;
+  Vec3f smooth_normal;
 };
 
 enum class LightShape : std::uint8_t { triangle, sphere, distant };
@@ -60,6 +67,10 @@ struct SceneStats {
   std::int64_t primitives = 0;  ///< surfaces that became geometry
   std::int64_t triangles = 0;
   std::int64_t quadrics = 0;
+  std::int64_t instances = 0;   ///< instance and mesh objects placed
+  std::int64_t prototypes = 0;  ///< octrees and meshes they place, each built once
+  /// Triangles and quadrics in the prototypes (once each, however often they are placed).
+  std::int64_t prototype_primitives = 0;
   std::int64_t lights = 0;      ///< light-source entries sampled by next-event estimation
   std::int64_t distant_sources = 0;
   std::int64_t polygons = 0;
@@ -98,7 +109,7 @@ class Scene {
   /// as Radiance's raynormal() keeps it). Returns `m` itself when it has no patterns, else
   /// `scratch` filled in.
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
-    if (m.patterns < 0) return m;
+    if (m.patterns < 0 && !hit.smoothed) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
   /// The radiance that light `l` sends along unit direction `dir` from its point `p`

@@ -1,6 +1,7 @@
 #pragma once
 /// What the scene loaders produce: Radiance's objects in the order oconv would store
 /// them, every inline command already expanded, every modifier reference resolved.
+#include <array>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -34,6 +35,33 @@ struct RadObject {
   /// For an object made by `alias`: index of the object it copies (its arguments are
   /// already copied into this one); otherwise -1.
   std::int32_t alias_of = -1;
+  /// For `instance` and `mesh`: index into SceneDescription::prototypes of the file it
+  /// names; otherwise -1.
+  std::int32_t prototype = -1;
+};
+
+/// A Radiance triangle mesh (obj2mesh's `.rtm`): vertices in the mesh's own coordinates.
+struct MeshGeometry {
+  std::vector<std::array<double, 3>> vertices;
+  /// One unit normal per vertex, or (0, 0, 0) where the file gives none; empty when no
+  /// vertex has one.
+  std::vector<std::array<float, 3>> normals;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  /// Per triangle: index into the prototype's objects of its material, or -1 (`void`:
+  /// the mesh object's own modifier applies).
+  std::vector<std::int32_t> materials;
+};
+
+/// What an `instance` (a frozen octree) or a `mesh` names, read once however many objects
+/// place it. Its objects' modifier indices refer to `objects`.
+struct Prototype {
+  std::string file;  ///< as the first object that names it wrote it
+  std::string path;  ///< where the search path found it
+  bool is_mesh = false;
+  /// Octree: its objects, instances inside it already flattened into them (transformed
+  /// as xform would). Mesh: its materials.
+  std::vector<RadObject> objects;
+  MeshGeometry mesh;  ///< meshes only
 };
 
 struct SceneDescription {
@@ -44,6 +72,9 @@ struct SceneDescription {
   /// the search path found each (also in files_read); "rayinit.cal" too when the search
   /// path has it.
   std::map<std::string, std::string> pattern_files;
+  /// The octrees and meshes that `instance` and `mesh` objects name (their files are in
+  /// files_read too).
+  std::vector<Prototype> prototypes;
 };
 
 }  // namespace rod
