@@ -100,7 +100,8 @@ class Reader {
       if (node == 1) {          // OT_FULL: a set of object numbers
         auto n = integer(objsize);
         if (!n) return unexpected(n.error());
-        if (*n < 0) return bad(fmt::format("an octree leaf of {} objects", *n));
+        if (*n < 0) return bad(fmt::format("an octree leaf of {} objects", *n), m_pos - std::size_t(objsize));
+        if (std::uint64_t(*n) > left() / std::uint64_t(objsize)) return truncated();
         if (auto ok = skip(std::uint64_t(*n) * std::uint64_t(objsize)); !ok) return ok;
       } else if (node == 2) {   // OT_TREE: eight children follow
         pending += 8;
@@ -171,27 +172,34 @@ Expected<std::vector<RadObject>> read_scene(Reader& in, int objsize, const std::
     o.name = std::move(*name);
     o.where.file = shown;
     o.where.via = fmt::format("object {} of the file", objects.size());
+    const std::size_t ns_at = in.position();
     auto ns = in.integer(2);
     if (!ns) return unexpected(ns.error());
-    if (*ns < 0) return in.bad(fmt::format("{} string arguments", *ns));
+    if (*ns < 0) return in.bad(fmt::format("{} string arguments", *ns), ns_at);
     for (std::int64_t i = 0; i < *ns; ++i) {
       auto s = in.string();
       if (!s) return unexpected(s.error());
       o.strings.push_back(std::move(*s));
     }
+    const std::size_t nf_at = in.position();
     auto nf = in.integer(2);
     if (!nf) return unexpected(nf.error());
     if (*nf < 0 || std::uint64_t(*nf) * 5 > in.left()) {
-      if (*nf < 0) return in.bad(fmt::format("{} real arguments", *nf));
+      if (*nf < 0) return in.bad(fmt::format("{} real arguments", *nf), nf_at);
       return in.truncated();
     }
     for (std::int64_t i = 0; i < *nf; ++i) {
+      const std::size_t r_at = in.position();
       auto r = in.real();
       if (!r) return unexpected(r.error());
-      if (!std::isfinite(*r)) return in.bad(fmt::format("object \"{}\": real argument {} is not finite", o.name, i + 1));
+      if (!std::isfinite(*r))
+        return in.bad(fmt::format("object \"{}\": real argument {} is not finite", o.name, i + 1), r_at);
       o.reals.push_back(*r);
     }
     if (info->cls == ObjectClass::alias) {
+      if (o.strings.size() > 1)
+        return in.bad(fmt::format("alias \"{}\" with {} string arguments, expected 0 or 1", o.name, o.strings.size()),
+                      at);
       std::int32_t target = -1;
       if (o.strings.empty()) {
         target = o.modifier;
@@ -211,7 +219,8 @@ Expected<std::vector<RadObject>> read_scene(Reader& in, int objsize, const std::
       o.reals = old.reals;
       o.alias_of = target;
     }
-    by_name[o.name].push_back(std::int32_t(objects.size()));
+    // lastmod(): an alias names a modifier, never a surface.
+    if (is_modifier(info->cls)) by_name[o.name].push_back(std::int32_t(objects.size()));
     objects.push_back(std::move(o));
   }
   return objects;
@@ -226,13 +235,14 @@ Expected<std::vector<RadObject>> read_octree_objects(std::string_view bytes, con
   if (!objsize) return unexpected(objsize.error());
   for (int i = 0; i < 4; ++i)  // the cube's origin and size, as text
     if (auto s = in.string(); !s) return unexpected(s.error());
+  const std::size_t files_at = in.position();
   auto first = in.string();
   if (!first) return unexpected(first.error());
   if (!first->empty())
     return fail(ErrorCode::unsupported,
-                fmt::format("{}: an octree that names its scene files (\"{}\") instead of holding them; "
+                fmt::format("{}: byte {}: an octree that names its scene files (\"{}\") instead of holding them; "
                             "RoD instances frozen octrees only: make it with oconv -f",
-                            shown, *first));
+                            shown, files_at, *first));
   if (auto n = in.integer(*objsize); !n) return unexpected(n.error());
   if (auto ok = in.skip_octree(*objsize); !ok) return unexpected(ok.error());
   return read_scene(in, *objsize, shown);
@@ -275,7 +285,7 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
     if (s->empty() || *end != '\0' || !std::isfinite(v))
       return in.bad(fmt::format("cube bound \"{}\" is not a number", *s), at);
   }
-  if (!(cube[3] > 0)) return in.bad(fmt::format("cube size {}", cube[3]));
+  if (!(cube[3] > 0)) return in.bad(fmt::format("cube size {}", cube[3]), 0);
   for (int i = 0; i < 4; ++i)  // (u, v) limits: RoD does not give patterns Lu, Lv
     if (auto r = in.real(); !r) return unexpected(r.error());
   if (auto ok = in.skip_octree(*objsize); !ok) return unexpected(ok.error());
@@ -284,17 +294,19 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
   if (!materials) return unexpected(materials.error());
   mesh.objects = std::move(*materials);
   const auto nmats = std::int64_t(mesh.objects.size());
+  const std::size_t npatches_at = in.position();
   auto npatches = in.integer(4);
   if (!npatches) return unexpected(npatches.error());
   // A patch takes at least 14 bytes: a bound against absurd counts before allocating.
   if (*npatches < 0 || std::uint64_t(*npatches) > in.left() / 14 + 1)
-    return in.bad(fmt::format("{} patches", *npatches));
+    return in.bad(fmt::format("{} patches", *npatches), npatches_at);
   MeshGeometry& g = mesh.geometry;
   struct Joiner {
     std::int64_t patch;
     std::int64_t a, b, c;  // vertex ids: patch << 8 | local, or local indices of `patch`
     std::int32_t material;
     int global;            // how many of a, b are ids from other patches
+    std::size_t at;        // where in the file
   };
   std::vector<std::uint32_t> first_vertex;
   std::vector<std::uint32_t> vertex_count;
@@ -310,9 +322,10 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
     auto flags = in.integer(1);
     if (!flags) return unexpected(flags.error());
     if (!(*flags & 1) || (*flags & ~std::int64_t(7))) return in.bad(fmt::format("bad patch flags {}", *flags), at);
+    const std::size_t nverts_at = in.position();
     auto nverts = in.integer(2);
     if (!nverts) return unexpected(nverts.error());
-    if (*nverts <= 0 || *nverts > 256) return in.bad(fmt::format("{} vertices in patch {}", *nverts, p));
+    if (*nverts <= 0 || *nverts > 256) return in.bad(fmt::format("{} vertices in patch {}", *nverts, p), nverts_at);
     first_vertex.push_back(std::uint32_t(g.vertices.size()));
     vertex_count.push_back(std::uint32_t(*nverts));
     for (std::int64_t i = 0; i < *nverts; ++i) {
@@ -337,12 +350,14 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
     }
     if (*flags & 4)
       if (auto ok = in.skip(std::uint64_t(*nverts) * 8); !ok) return unexpected(ok.error());
+    const std::size_t ntris_at = in.position();
     auto ntris = in.integer(2);
     if (!ntris) return unexpected(ntris.error());
-    if (*ntris < 0 || *ntris > 512) return in.bad(fmt::format("{} local triangles in patch {}", *ntris, p));
+    if (*ntris < 0 || *ntris > 512)
+      return in.bad(fmt::format("{} local triangles in patch {}", *ntris, p), ntris_at);
     const std::size_t local_first = tris.size();
     for (std::int64_t i = 0; i < *ntris; ++i) {
-      Joiner t{p, 0, 0, 0, -1, 0};
+      Joiner t{p, 0, 0, 0, -1, 0, in.position()};
       for (std::int64_t* v : {&t.a, &t.b, &t.c}) {
         auto x = in.integer(1);
         if (!x) return unexpected(x.error());
@@ -372,11 +387,12 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
       for (std::size_t i = local_first; i < tris.size(); ++i) tris[i].material = *mm;
     }
     for (int joined = 1; joined <= 2; ++joined) {
+      const std::size_t n_at = in.position();
       auto n = in.integer(2);
       if (!n) return unexpected(n.error());
-      if (*n < 0 || *n > 256) return in.bad(fmt::format("{} joiner triangles in patch {}", *n, p));
+      if (*n < 0 || *n > 256) return in.bad(fmt::format("{} joiner triangles in patch {}", *n, p), n_at);
       for (std::int64_t i = 0; i < *n; ++i) {
-        Joiner t{p, 0, 0, 0, -1, joined};
+        Joiner t{p, 0, 0, 0, -1, joined, in.position()};
         auto a = in.integer(4);
         if (!a) return unexpected(a.error());
         t.a = *a;
@@ -421,8 +437,7 @@ Expected<MeshFile> read_mesh_file(std::string_view bytes, const std::string& sho
     const std::int64_t b = t.global >= 2 ? global(t.b) : local(t.patch, t.b);
     const std::int64_t c = local(t.patch, t.c);
     if (a < 0 || b < 0 || c < 0)
-      return fail(ErrorCode::invalid_input,
-                  fmt::format("{}: triangle {} of patch {} names a vertex that no patch has", shown, i, t.patch));
+      return in.bad(fmt::format("a triangle of patch {} names a vertex that no patch has", t.patch), t.at);
     g.triangles.push_back({std::uint32_t(a), std::uint32_t(b), std::uint32_t(c)});
     g.materials.push_back(t.material);
   }
