@@ -169,6 +169,18 @@ SCENES = {
                        "picture"], "../../office.vf", raypath=".:../../lib",
                       rod_options=["--allow-commands"], neutral_of="office_night",
                       note="shared office, night; its two brighttext pages neutral for rpict"),
+    "women": IcScene("women", SHARED_SCENES / "women" / "test" / "renders",
+                     ["basic.mat", "chrome.mat", "diorama_walls.rad", "closed_end.rad", "front_cap.rad",
+                      "!xform -n plainclothes -s 1.5 -rx 90 -rz -80 -t 1 0 0 -a 9 -rz 40 -i 1 -t -5 2.5 0 "
+                      "./woman.rad",
+                      "!xform -m chrome -n shiny -s 1.5 -rx 90 -rz -105 -t 1 0 0 -rz 20 -a 9 -rz 40 -i 1 "
+                      "-t -5 2.5 0 ./woman.rad", "rect_fixture.rad"], "inside.vf", raypath=".:../../lib",
+                     note="shared women: 18 placements of one 49,667-triangle mesh"),
+    "cabin": IcScene("cabin", SHARED_SCENES / "cabin" / "obj" / "cabin",
+                     ["pattmats", "cabin", "bathroom", "furniture", "winpanes.rad", "mirrors.rad",
+                      "summerday", "landscape", "lights.off", "daywindows"], "vf/living2",
+                     raypath=".:../../lib", rod_options=["--allow-commands"],
+                     note="shared cabin, summer noon, living room; 82 instanced trees outside"),
 }
 
 

@@ -13,13 +13,20 @@
 namespace rod {
 namespace {
 
-CacheSettings settings(CacheGuards guards = {}) {
+CacheSettings settings(CacheGuards guards = {}, RecordModel model = RecordModel::hessian) {
   CacheSettings s;
   s.accuracy = 0.2f;
   s.min_radius = 0.01f;
   s.max_radius = 10;
   s.guards = guards;
+  s.model = model;
   return s;
+}
+
+/// sumambient()'s largest normal angle for a ray of weight `w` at -aa `a` (radians).
+double radiance_max_angle(double a, double w) {
+  const double m = 10 * kPiD / 180 + a;
+  return w < 0.6 ? (m - kPiD / 2) * std::pow(w, 0.13) + kPiD / 2 : m;
 }
 
 IrradianceRecord record(Vec3f p, Vec3f n, float value, float radius, int level = 0) {
@@ -45,13 +52,32 @@ TEST(IrradianceCache, LookupInsideRadiusReturnsRecord) {
 }
 
 TEST(IrradianceCache, NormalDifferenceEndsReach) {
+  auto tilted = [](double deg) {
+    return Vec3f{float(std::sin(deg * kPiD / 180)), 0, float(std::cos(deg * kPiD / 180))};
+  };
+  {
+    // Ward: sqrt(1 - cos 20deg) = 0.245 > 0.2; sqrt(1 - cos 10deg) = 0.123 < 0.2.
+    IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings({}, RecordModel::ward));
+    cache.insert(record({0, 0, 0}, kUp, 2, 1));
+    Rgb v;
+    EXPECT_FALSE(cache.lookup({0, 0, 0}, tilted(20), 0, {}, v));
+    EXPECT_TRUE(cache.lookup({0, 0, 0}, tilted(10), 0, {}, v));
+  }
+  // Radiance 5: 10 degrees plus -aa radians (21.5 degrees) for a ray that matters, about
+  // 39 degrees for one of weight 0.1, as sumambient() opens the angle.
   IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
   cache.insert(record({0, 0, 0}, kUp, 2, 1));
   Rgb v;
-  // sqrt(1 - cos 20deg) = 0.245 > 0.2; sqrt(1 - cos 10deg) = 0.123 < 0.2.
-  const float a20 = 20 * kPi / 180, a10 = 10 * kPi / 180;
-  EXPECT_FALSE(cache.lookup({0, 0, 0}, {std::sin(a20), 0, std::cos(a20)}, 0, {}, v));
-  EXPECT_TRUE(cache.lookup({0, 0, 0}, {std::sin(a10), 0, std::cos(a10)}, 0, {}, v));
+  const double strict = radiance_max_angle(0.2, 1) * 180 / kPiD, open = radiance_max_angle(0.2, 0.1) * 180 / kPiD;
+  EXPECT_NEAR(strict, 21.46, 0.01);
+  EXPECT_NEAR(open, 39.2, 0.1);
+  // sumambient() measures the angle as sqrt(2 - 2 cos), a little under the angle itself:
+  // 21.5 and 39.2 "degrees" are 21.5 and 39.7 degrees.
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, tilted(strict - 0.3), 0, {}, v, 1, 1.0f));
+  EXPECT_FALSE(cache.lookup({0, 0, 0}, tilted(strict + 0.3), 0, {}, v, 1, 1.0f));
+  // A deeper ray that matters little (level 1, weight 0.1): the level-0 record serves it.
+  EXPECT_TRUE(cache.lookup({0, 0, 0}, tilted(open - 0.3), 1, {}, v, 1, 0.1f));
+  EXPECT_FALSE(cache.lookup({0, 0, 0}, tilted(open + 1), 1, {}, v, 1, 0.1f));
 }
 
 TEST(IrradianceCache, RecordInFrontOfPointIsNotUsed) {
@@ -215,8 +241,9 @@ TEST(IrradianceCache, ConcurrentInsertsAndLookupsLoseNothing) {
 /// records of its level or below, computed directly from the records as stored (with
 /// neighbour clamping, later records shrink earlier ones' radii).
 /// `reach_scale`: the lookups' (IrradianceCache::lookup), the distance term divided by it.
-void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served, float reach_scale = 1) {
-  const CacheSettings cs = settings(guards);
+void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served, float reach_scale = 1,
+                                       RecordModel model = RecordModel::hessian) {
+  const CacheSettings cs = settings(guards, model);
   IrradianceCache cache({0, 0, 0}, {4, 4, 1}, cs);
   Sampler s(7, 0, 0, 0);
   auto random_normal = [&] {
@@ -246,17 +273,26 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
     for (const IrradianceRecord& r : all) {
       if (r.level > level) continue;
       if (r.level == level && r.weight < 0.9f * ray_weight) continue;
-      const float cos_n = dot(r.normal, n);
-      if (cos_n <= 1 - cs.accuracy * cs.accuracy) continue;
-      const float e = length(p - r.position) / (r.radius * reach_scale) + std::sqrt(std::max(0.0f, 1 - cos_n));
-      if (e >= cs.accuracy) continue;
-      const double w = 1 / std::max(double(e), 1e-4) - 1 / double(cs.accuracy);
+      const double cos_n = dot(r.normal, n), a = cs.accuracy;
+      const double distance = length(p - r.position) / (r.radius * reach_scale);
+      double w = 0;
+      if (model == RecordModel::ward) {
+        if (cos_n <= 1 - a * a) continue;
+        const double e = distance + std::sqrt(std::max(0.0, 1 - cos_n));
+        if (e >= a) continue;
+        w = 1 / std::max(e, 1e-4) - 1 / a;
+      } else {
+        const double max_angle = radiance_max_angle(a, ray_weight);
+        const double angle = std::sqrt(std::max(0.0, 2 - 2 * cos_n));
+        if (cos_n <= 0 || angle >= max_angle || distance >= a) continue;
+        w = (1 - angle / max_angle) * (1 - distance / a);
+      }
       sum += w * r.value.g;
       weight += w;
     }
     Rgb v;
     const bool found = cache.lookup(p, n, level, {}, v, reach_scale, ray_weight);
-    ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z;
+    ASSERT_EQ(found, weight > 1e-6) << "at " << p.x << " " << p.y << " " << p.z << ", weight " << weight;
     if (!found) continue;
     ++served;
     EXPECT_NEAR(v.g, sum / weight, 1e-3 * sum / weight) << "at " << p.x << " " << p.y;
@@ -266,25 +302,35 @@ void expect_octree_matches_brute_force(const CacheGuards& guards, int min_served
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFinds) {
   expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 300);
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 300, 1, RecordModel::ward);
 }
 
 TEST(IrradianceCache, OctreeFindsWhatABruteForceSumFindsWithReachesScaledUp) {
   // A selective render's less important pixels: records within 2.2 x their reach, some
   // of them beyond their octree cell's loose box, are found as a sum over all finds them.
   expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 600, 2.2f);
+  expect_octree_matches_brute_force(CacheGuards{false, false, false, false, false, false}, 600, 2.2f,
+                                    RecordModel::ward);
 }
 
-TEST(IrradianceCache, AReachScaleLetsARecordServeFartherWithWardsWeightOfTheScaledError) {
+TEST(IrradianceCache, AReachScaleLetsARecordServeFartherWithTheWeightOfTheScaledDistance) {
+  for (const RecordModel model : {RecordModel::ward, RecordModel::hessian}) {
+    IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings({}, model));
+    cache.insert(record({0, 0, 0}, kUp, 2, 1));
+    cache.insert(record({0.5f, 0, 0}, kUp, 4, 1));
+    Rgb v;
+    // At x = 0.3 both records are beyond -aa 0.2 (distances 0.3, 0.2); scaled by 2 they
+    // are 0.15 and 0.1: Ward's weights 1/0.15 - 5 and 1/0.1 - 5, Radiance's hat functions
+    // 1 - 0.15/0.2 and 1 - 0.1/0.2.
+    EXPECT_FALSE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v));
+    ASSERT_TRUE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v, 2));
+    const bool ward = model == RecordModel::ward;
+    const double w0 = ward ? 1 / 0.15 - 5 : 0.25, w1 = ward ? 1 / 0.1 - 5 : 0.5;
+    EXPECT_NEAR(v.g, (2 * w0 + 4 * w1) / (w0 + w1), 1e-4);
+  }
   IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
   cache.insert(record({0, 0, 0}, kUp, 2, 1));
-  cache.insert(record({0.5f, 0, 0}, kUp, 4, 1));
   Rgb v;
-  // At x = 0.3 both records are beyond -aa 0.2 (errors 0.3, 0.2); scaled by 2 the errors
-  // are 0.15 and 0.1, weights 1/0.15 - 5 and 1/0.1 - 5.
-  EXPECT_FALSE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v));
-  ASSERT_TRUE(cache.lookup({0.3f, 0, 0}, kUp, 0, {}, v, 2));
-  const double w0 = 1 / 0.15 - 5, w1 = 1 / 0.1 - 5;
-  EXPECT_NEAR(v.g, (2 * w0 + 4 * w1) / (w0 + w1), 1e-4);
   // A scale below 1 is taken as 1: never less than -aa's reach (at x = 0.15 the error is
   // 0.15; halved reaches would make it 0.3).
   ASSERT_TRUE(cache.lookup({0.15f, 0, 0}, kUp, 0, {}, v, 0.5f));

@@ -201,6 +201,7 @@ IrradianceCache::IrradianceCache(const Vec3f& lo, const Vec3f& hi, const CacheSe
     m_bin_centre[b] = centre;
     const float reach = tolerance + spread + 1e-3f;  // a margin for rounding
     m_bin_cos[b] = reach >= kPi ? -2.0f : std::cos(reach);
+    m_bin_spread[b] = spread + 1e-3f;
     m_trees[b].emplace_back();
   }
 }
@@ -258,6 +259,24 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   // boxes finds every record that can serve.
   const float s = std::max(1.0f, reach_scale), s2 = s * s, loose = kLoose * s;
   const float behind_tolerance = m_settings.min_radius * a;
+  // The hessian model accepts as Radiance 5's sumambient() does: the normals within 10
+  // degrees plus -aa radians, an angle that opens towards 90 degrees for rays that matter
+  // little (weight under 0.6), and separately the distance within -aa record radii; the
+  // weight is the product of the two hat functions. The ward model sums the two terms
+  // (Ward 1988) within a fixed angle.
+  const bool separate = m_settings.model == RecordModel::hessian;
+  float max_angle = 0, widest_angle = 0, cos_max = 0, sin_max = 0;
+  if (separate) {
+    const float w = ray_weight > 0 ? ray_weight : 1.0f;
+    max_angle = 10 * kPi / 180 + a;
+    if (w < 0.6f) max_angle = (max_angle - kPi / 2) * std::pow(w, 0.13f) + kPi / 2;
+    // The test measures the angle as sqrt(2 - 2 cos) = 2 sin(angle / 2), a little under
+    // the angle: the bins must reach the angle it lets through (and normals facing).
+    const float widest = std::min(kPi / 2, 2 * std::asin(std::min(1.0f, max_angle / 2)));
+    cos_max = std::cos(widest);
+    sin_max = std::sin(widest);
+    widest_angle = widest;
+  }
   // Slots left uninitialised, each cell constructed in place when pushed: zeroing the
   // 4 kB of a Cell array (its corners have default values) was a tenth of a lookup's time.
   // Cell is trivially destructible: nothing to destroy when popped.
@@ -267,7 +286,15 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   };
   Slot stack[8 * kMaxDepth + 8];
   for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
-    if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) continue;
+    if (separate) {
+      // cos(max_angle + spread): the bin's cone grown by the lookup's angle.
+      const float spread = m_bin_spread[bin];
+      if (widest_angle + spread < kPi &&
+          dot(n, m_bin_centre[bin]) < cos_max * std::cos(spread) - sin_max * std::sin(spread))
+        continue;
+    } else if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) {
+      continue;
+    }
     const std::vector<Node>& nodes = m_trees[bin];
     int top = 0;
     std::construct_at(&stack[top++].cell, Cell{0, m_origin, m_size});
@@ -286,11 +313,26 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
           if (r.level == level && r.weight < min_weight) continue;
           const Vec3f d = p - r.position;
           const float cos_n = dot(r.normal, n);
-          if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
-          if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
-          // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
-          const float error = std::sqrt(d2[l]) / (r.radius * s) + std::sqrt(std::max(0.0f, 1 - cos_n));
-          if (error >= a) continue;
+          float w = 0;  // the record's weight in the sum
+          if (separate) {
+            if (cos_n <= 0) continue;
+            // Radians as sumambient() approximates them; cos_n may round above 1.
+            const float angle = std::sqrt(std::max(0.0f, 2 - 2 * cos_n));
+            if (angle >= max_angle) continue;
+            if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
+            const float distance = std::sqrt(d2[l]) / (r.radius * s);
+            if (distance >= a) continue;
+            w = (1 - angle / max_angle) * (1 - distance / a);
+          } else {
+            if (cos_n <= 1 - a * a) continue;  // sqrt(1 - cos) >= a
+            if (m_settings.guards.behind && dot(d, (r.normal + n) * 0.5f) < -behind_tolerance) continue;
+            // Ward 1988: error = |x - x_i| / R_i + sqrt(1 - n . n_i); used below -aa.
+            const float error = std::sqrt(d2[l]) / (r.radius * s) + std::sqrt(std::max(0.0f, 1 - cos_n));
+            if (error >= a) continue;
+            // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
+            // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
+            w = 1 / std::max(error, 1e-4f) - 1 / a;
+          }
           if (m_settings.guards.leak && r.corral != 0 && blocked &&
               (r.corral >> sector_of(r, d) & 1u)) {
             m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
@@ -300,9 +342,6 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
               continue;
             }
           }
-          // Weight 1/e - 1/a falls to zero at the edge of a record's reach, so records
-          // fade in and out instead of switching (Křivánek & Gautron 2009, eq. 2.9).
-          const float w = 1 / std::max(error, 1e-4f) - 1 / a;
           float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
           f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
           sums.value += r.value * (f * w);
