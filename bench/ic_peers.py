@@ -179,8 +179,9 @@ SCENES = {
     "cabin": IcScene("cabin", SHARED_SCENES / "cabin" / "obj" / "cabin",
                      ["pattmats", "cabin", "bathroom", "furniture", "winpanes.rad", "mirrors.rad",
                       "summerday", "landscape", "lights.off", "daywindows"], "vf/living2",
-                     raypath=".:../../lib", rod_options=["--allow-commands"],
-                     note="shared cabin, summer noon, living room; 82 instanced trees outside"),
+                     raypath=".:../../lib", rod_options=["--allow-commands"], ab=1, lr=7,
+                     note="shared cabin, summer noon, living room, -ab 1 (rpict -ab 2 takes 254 s "
+                          "at 64 x 46 here: the daylight bounces off 82 instanced trees)"),
 }
 
 
@@ -288,7 +289,8 @@ def scene_hash(scene: IcScene, settings: dict) -> str:
     h = hashlib.sha256()
     for name in [*scene.files, scene.view]:
         h.update(name.encode())
-        h.update((scene.workdir / name).read_bytes())
+        if not name.startswith("!"):  # an inline command: its words are its identity
+            h.update((scene.workdir / name).read_bytes())
     h.update(json.dumps(settings, sort_keys=True).encode())
     return h.hexdigest()[:12]
 

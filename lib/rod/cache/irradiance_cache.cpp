@@ -202,6 +202,8 @@ IrradianceCache::IrradianceCache(const Vec3f& lo, const Vec3f& hi, const CacheSe
     const float reach = tolerance + spread + 1e-3f;  // a margin for rounding
     m_bin_cos[b] = reach >= kPi ? -2.0f : std::cos(reach);
     m_bin_spread[b] = spread + 1e-3f;
+    m_bin_spread_cos[b] = std::cos(m_bin_spread[b]);
+    m_bin_spread_sin[b] = std::sin(m_bin_spread[b]);
     m_trees[b].emplace_back();
   }
 }
@@ -288,9 +290,8 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
     if (separate) {
       // cos(max_angle + spread): the bin's cone grown by the lookup's angle.
-      const float spread = m_bin_spread[bin];
-      if (widest_angle + spread < kPi &&
-          dot(n, m_bin_centre[bin]) < cos_max * std::cos(spread) - sin_max * std::sin(spread))
+      if (widest_angle + m_bin_spread[bin] < kPi &&
+          dot(n, m_bin_centre[bin]) < cos_max * m_bin_spread_cos[bin] - sin_max * m_bin_spread_sin[bin])
         continue;
     } else if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) {
       continue;

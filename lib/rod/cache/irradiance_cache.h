@@ -149,6 +149,7 @@ class IrradianceCache {
   std::array<Vec3f, kNormalBins> m_bin_centre;
   std::array<float, kNormalBins> m_bin_cos;
   std::array<float, kNormalBins> m_bin_spread;  ///< angle from the centre to the bin's corners
+  std::array<float, kNormalBins> m_bin_spread_cos, m_bin_spread_sin;
   std::unordered_map<std::uint64_t, std::uint32_t> m_by_key;
   std::int64_t m_inserts = 0, m_duplicates = 0;  // under the exclusive lock
 };

@@ -14,8 +14,8 @@
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <utility>
 #include <map>
+#include <utility>
 #include <vector>
 
 #include "rod/core/expected.h"

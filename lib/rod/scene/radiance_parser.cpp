@@ -394,6 +394,8 @@ class Loader {
   /// The file that `o` (instance or mesh) names, found as Radiance's getpath() finds it
   /// from the working directory, checked against confinement and the size limit.
   Expected<fs::path> object_file(const RadObject& o, const std::string& name);
+  /// The bytes of that file (in files_read); errors name `o`.
+  Expected<std::string> read_object_file(const RadObject& o, const fs::path& path);
   /// Radiance's getpath(): a regular file named `name` in `dir` when the name starts with
   /// '/' or '.', else the first along the search path (entries relative to `dir`).
   std::optional<fs::path> find_on_search_path(const fs::path& dir, const std::string& name) const;
@@ -898,6 +900,13 @@ Expected<fs::path> Loader::object_file(const RadObject& o, const std::string& na
   return *path;
 }
 
+Expected<std::string> Loader::read_object_file(const RadObject& o, const fs::path& path) {
+  auto bytes = read_file(path, display_name(path));
+  if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
+  m_files_read.push_back(path.string());
+  return bytes;
+}
+
 namespace {
 
 /// The objects of one octree or mesh file, checked as the text loader checks what it reads:
@@ -940,9 +949,8 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
     return object_error(o, fmt::format("instances nested more than {} deep", m_opt.max_include_depth),
                         ErrorCode::limit_exceeded);
   const std::string shown = display_name(*path);
-  auto bytes = read_file(*path, shown);
-  if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
-  m_files_read.push_back(path->string());
+  auto bytes = read_object_file(o, *path);
+  if (!bytes) return unexpected(bytes.error());
   auto read = read_octree_objects(*bytes, shown);
   if (!read) return object_error(o, read.error().message, read.error().code);
   auto objects = checked_objects(std::move(*read));
@@ -1012,11 +1020,9 @@ Expected<void> Loader::load_prototypes(SceneDescription& scene) {
     p.path = path->string();
     p.is_mesh = o.type == "mesh";
     if (p.is_mesh) {
-      const std::string shown = display_name(*path);
-      auto bytes = read_file(*path, shown);
-      if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
-      m_files_read.push_back(path->string());
-      auto mesh = read_mesh_file(*bytes, shown);
+      auto bytes = read_object_file(o, *path);
+      if (!bytes) return unexpected(bytes.error());
+      auto mesh = read_mesh_file(*bytes, display_name(*path));
       if (!mesh) return object_error(o, mesh.error().message, mesh.error().code);
       for (const RadObject& m : mesh->objects)
         if (find_object_type(m.type)->cls == ObjectClass::surface)

@@ -44,8 +44,9 @@ struct LoadOptions {
 /// order with every inline command expanded; `modifier` indexes resolved (most recent
 /// earlier definition of that name among modifiers, -1 for void), aliases copied
 /// (`mod alias new old`: old's type and arguments with modifier `mod`; `inherit alias new
-/// old`: with old's modifier; alias_of = old). `instance` and `mesh` are refused (not
-/// supported yet); patterns, textures and mixtures are kept and warned about once per type.
+/// old`: with old's modifier; alias_of = old). The octree and mesh files that `instance` and
+/// `mesh` objects name are read once each into SceneDescription::prototypes (instances inside
+/// an octree flattened); patterns, textures and mixtures are kept and warned about once per type.
 /// Quadrics with a negative radius are flipped as Radiance does; degenerate ones (zero
 /// radius, illegal ring radii, zero-length axis) are skipped with a warning, as Radiance
 /// skips them.

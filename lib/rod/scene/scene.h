@@ -105,9 +105,9 @@ class Scene {
   std::span<const Material> materials() const { return m_materials; }
   /// Material `m` as it is at `hit`, for a ray with unit direction `dir` (towards the point)
   /// that travelled `t`: `color` times its patterns' values there, and hit.normal moved by
-  /// its textures (then the shading normal, on the same side of the ray as the surface's,
-  /// as Radiance's raynormal() keeps it). Returns `m` itself when it has no patterns, else
-  /// `scratch` filled in.
+  /// its textures and a mesh's vertex normals (then the shading normal, on the same side of
+  /// the ray as the surface's, as Radiance's raynormal() keeps it). Returns `m` itself when
+  /// it has no patterns, else `scratch` filled in.
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.patterns < 0 && !hit.smoothed) return m;
     return shade_patterned(m, hit, dir, t, scratch);
