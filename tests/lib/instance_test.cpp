@@ -322,6 +322,37 @@ TEST(Instance, BadReferencesAreNamedWithFileAndLine) {
   EXPECT_NE(error("void instance it\n1 files.oct\n0\n0\n").find("oconv -f"), std::string::npos);
 }
 
+TEST(Instance, ItsFilesAreReadOnceWithThePatternFilesTheyNameAndStayInsideABundle) {
+  const fs::path dir = test::temp_dir("InstanceFiles");
+  std::vector<RadObject> v;
+  v.push_back(object(-1, v, "brightfunc", "b", {}, {"v", "my.cal"}));
+  v.push_back(object(0, v, "glow", "g", {2, 2, 2, 0}));
+  v.push_back(object(1, v, "polygon", "floor", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0}));
+  write_binary(dir / "floor.oct", RadianceBinaryWriter::octree_file(v));
+  test::write_text(dir / "my.cal", "v = 1.5;\n");
+  auto desc = load_in(dir, "void instance a\n1 floor.oct\n0\n0\nvoid instance b\n5 floor.oct -t 5 0 0\n0\n0\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  ASSERT_EQ(desc->prototypes.size(), 1u);
+  EXPECT_EQ(std::count(desc->files_read.begin(), desc->files_read.end(), (dir / "floor.oct").lexically_normal().string()),
+            1);
+  // The pattern inside the octree found its function file: a farm bundle carries both.
+  ASSERT_EQ(desc->pattern_files.count("my.cal"), 1u);
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  // A farm job's scene may not reach an octree outside its files.
+  write_binary(dir.parent_path() / "outside.oct", RadianceBinaryWriter::octree_file(v));
+  test::write_text(dir / "escape.rad", "void instance out\n1 ../outside.oct\n0\n0\n");
+  LoadOptions options;
+  options.working_dir = dir;
+  options.confine_to_working_dir = true;
+  const std::vector<fs::path> escape{"escape.rad"};
+  auto refused = load_radiance(escape, options);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message,
+            "escape.rad:1: instance \"out\": file \"../outside.oct\" lies outside the job's files");
+  fs::remove(dir.parent_path() / "outside.oct");
+}
+
 // ---- peers: octrees and meshes that Radiance's programs made ----
 
 TEST(InstancePeer, AnOctreeFromOconvIsHitWhereItsSceneTextIs) {

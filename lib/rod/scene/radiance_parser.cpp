@@ -394,7 +394,7 @@ class Loader {
   /// The file that `o` (instance or mesh) names, found as Radiance's getpath() finds it
   /// from the working directory, checked against confinement and the size limit.
   Expected<fs::path> object_file(const RadObject& o, const std::string& name);
-  /// The bytes of that file (in files_read); errors name `o`.
+  /// The bytes of that file (read_file() adds it to files_read); errors name `o`.
   Expected<std::string> read_object_file(const RadObject& o, const fs::path& path);
   /// Radiance's getpath(): a regular file named `name` in `dir` when the name starts with
   /// '/' or '.', else the first along the search path (entries relative to `dir`).
@@ -903,7 +903,6 @@ Expected<fs::path> Loader::object_file(const RadObject& o, const std::string& na
 Expected<std::string> Loader::read_object_file(const RadObject& o, const fs::path& path) {
   auto bytes = read_file(path, display_name(path));
   if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
-  m_files_read.push_back(path.string());
   return bytes;
 }
 
