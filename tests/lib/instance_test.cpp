@@ -198,13 +198,19 @@ TEST(Instance, InstancesInsideAnOctreeArePlacedByBothTransforms) {
   EXPECT_GT(hits, 1000);
 }
 
+/// A glow floor over [0, 1]^2 in z = 0 modified by a brightfunc of `strings`.
+std::vector<RadObject> glow_floor(std::vector<std::string> strings) {
+  std::vector<RadObject> v;
+  v.push_back(object(-1, v, "brightfunc", "b", {}, std::move(strings)));
+  v.push_back(object(0, v, "glow", "g", {2, 2, 2, 0}));
+  v.push_back(object(1, v, "polygon", "floor", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0}));
+  return v;
+}
+
 TEST(Instance, PatternsOfTheOctreesOwnMaterialsMoveWithIt) {
   const fs::path dir = test::temp_dir("InstancePattern");
   // A glow floor over [0, 1]^2 whose brightness depends on Px: 3 where x > 0.5, else 0.5.
-  std::vector<RadObject> v;
-  v.push_back(object(-1, v, "brightfunc", "halves", {}, {"if(Px-.5,3,.5)", "."}));
-  v.push_back(object(0, v, "glow", "g", {2, 2, 2, 0}));
-  v.push_back(object(1, v, "polygon", "floor", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0}));
+  const auto v = glow_floor({"if(Px-.5,3,.5)", "."});
   write_binary(dir / "floor.oct", RadianceBinaryWriter::octree_file(v));
   auto scene = build_in(dir, "void instance f\n7 floor.oct -s 2 -t 5 0 0\n0\n0\n");
   ASSERT_NE(scene, nullptr);
@@ -324,10 +330,7 @@ TEST(Instance, BadReferencesAreNamedWithFileAndLine) {
 
 TEST(Instance, ItsFilesAreReadOnceWithThePatternFilesTheyNameAndStayInsideABundle) {
   const fs::path dir = test::temp_dir("InstanceFiles");
-  std::vector<RadObject> v;
-  v.push_back(object(-1, v, "brightfunc", "b", {}, {"v", "my.cal"}));
-  v.push_back(object(0, v, "glow", "g", {2, 2, 2, 0}));
-  v.push_back(object(1, v, "polygon", "floor", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0}));
+  const auto v = glow_floor({"v", "my.cal"});
   write_binary(dir / "floor.oct", RadianceBinaryWriter::octree_file(v));
   test::write_text(dir / "my.cal", "v = 1.5;\n");
   auto desc = load_in(dir, "void instance a\n1 floor.oct\n0\n0\nvoid instance b\n5 floor.oct -t 5 0 0\n0\n0\n");
