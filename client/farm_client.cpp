@@ -68,20 +68,15 @@ Expected<v1::JobSpec> make_job_spec(const RenderOptions& options, const RenderJo
   if (!description) return unexpected(description.error());
   // The workers look for patterns' files beside the scene files only (the bundle), as this
   // load did: one missing here would fail every tile there.
-  auto check_patterns = [&](const std::vector<RadObject>& objects) -> Expected<void> {
-    for (const RadObject& o : objects) {
-      if (!is_evaluated_pattern(o.type)) continue;
-      for (const std::string& name : pattern_file_names(o))
-        if (name != "." && !description->pattern_files.count(name))
-          return unexpected(object_error(o, fmt::format("file \"{}\" not found below the working directory (a farm "
-                                                        "job does not search RAYPATH)", name),
-                                         ErrorCode::not_found));
-    }
+  auto found = for_each_evaluated_pattern(*description, [&](const RadObject& o) -> Expected<void> {
+    for (const std::string& name : pattern_file_names(o))
+      if (name != "." && !description->pattern_files.count(name))
+        return unexpected(object_error(o, fmt::format("file \"{}\" not found below the working directory (a farm "
+                                                      "job does not search RAYPATH)", name),
+                                       ErrorCode::not_found));
     return {};
-  };
-  if (auto ok = check_patterns(description->objects); !ok) return unexpected(ok.error());
-  for (const Prototype& p : description->prototypes)
-    if (auto ok = check_patterns(p.objects); !ok) return unexpected(ok.error());
+  });
+  if (!found) return unexpected(found.error());
 
   v1::JobSpec spec;
   spec.set_name(farm_options.name.empty() ? options.scenes.front() : farm_options.name);

@@ -270,4 +270,18 @@ std::vector<std::string> pattern_file_names(const RadObject& o) {
   return names;
 }
 
+Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
+                                          const std::function<Expected<void>(const RadObject&)>& visit) {
+  auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
+    for (const RadObject& o : objects)
+      if (is_evaluated_pattern(o.type))
+        if (auto ok = visit(o); !ok) return ok;
+    return {};
+  };
+  if (auto ok = scan(desc.objects); !ok) return ok;
+  for (const Prototype& p : desc.prototypes)
+    if (auto ok = scan(p.objects); !ok) return ok;
+  return {};
+}
+
 }  // namespace rod

@@ -3,6 +3,7 @@
 /// counts of the types RoD implements (Radiance reference manual), and the checks Radiance
 /// makes on them when it loads a scene.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -57,6 +58,11 @@ PatternFileSlots pattern_file_slots(std::string_view type);
 /// The files an evaluated pattern names (pattern_file_slots), as written; fewer when its
 /// strings are cut short.
 std::vector<std::string> pattern_file_names(const RadObject& o);
+
+/// Calls `visit` for every pattern RoD evaluates in `desc`: the scene's objects in order,
+/// then each prototype's (octrees and meshes). Stops at the first error it returns.
+Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
+                                          const std::function<Expected<void>(const RadObject&)>& visit);
 
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".
 std::string_view to_string(ObjectClass cls);

@@ -868,18 +868,13 @@ Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
     return {};
   };
   const RadObject* first = nullptr;
-  auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
-    for (const RadObject& o : objects) {
-      if (!is_evaluated_pattern(o.type)) continue;
-      if (!first) first = &o;
-      for (const std::string& name : pattern_file_names(o))
-        if (auto ok = add(o, name); !ok) return ok;
-    }
+  auto ok = for_each_evaluated_pattern(scene, [&](const RadObject& o) -> Expected<void> {
+    if (!first) first = &o;
+    for (const std::string& name : pattern_file_names(o))
+      if (auto added = add(o, name); !added) return added;
     return {};
-  };
-  if (auto ok = scan(scene.objects); !ok) return ok;
-  for (const Prototype& p : scene.prototypes)
-    if (auto ok = scan(p.objects); !ok) return ok;
+  });
+  if (!ok) return ok;
   if (first) return add(*first, "rayinit.cal");
   return {};
 }
