@@ -386,16 +386,24 @@ class Loader {
   /// Reads the octree or mesh file of every `instance` and `mesh` once:
   /// SceneDescription::prototypes, RadObject::prototype, files_read.
   Expected<void> load_prototypes(SceneDescription& scene);
-  /// The objects of the frozen octree `name` that `o` names, instances in it flattened;
+  /// The file that an instance or mesh names: where the search path found it, its
+  /// canonical path (one prototype per file) and its name in messages.
+  struct ObjectFile {
+    fs::path path;
+    std::string key;
+    std::string shown;
+  };
+  /// The file that `o` (instance or mesh) names, found as Radiance's getpath() finds it
+  /// from the working directory, checked against confinement.
+  Expected<ObjectFile> object_file(const RadObject& o);
+  /// The bytes of that file (read_file() checks the size limit and adds it to files_read);
+  /// errors name `o`.
+  Expected<std::string> read_object_file(const RadObject& o, const ObjectFile& file);
+  /// The objects of the frozen octree `file` that `o` names, instances in it flattened;
   /// read once per file (`flat`), `stack` the octrees being flattened (a cycle is an error).
   Expected<const std::vector<RadObject>*> octree_objects(
-      const RadObject& o, std::map<std::string, std::vector<RadObject>>& flat,
+      const RadObject& o, const ObjectFile& file, std::map<std::string, std::vector<RadObject>>& flat,
       std::vector<std::string>& stack);
-  /// The file that `o` (instance or mesh) names, found as Radiance's getpath() finds it
-  /// from the working directory, checked against confinement and the size limit.
-  Expected<fs::path> object_file(const RadObject& o, const std::string& name);
-  /// The bytes of that file (read_file() adds it to files_read); errors name `o`.
-  Expected<std::string> read_object_file(const RadObject& o, const fs::path& path);
   /// Radiance's getpath(): a regular file named `name` in `dir` when the name starts with
   /// '/' or '.', else the first along the search path (entries relative to `dir`).
   std::optional<fs::path> find_on_search_path(const fs::path& dir, const std::string& name) const;
@@ -879,7 +887,8 @@ Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
   return {};
 }
 
-Expected<fs::path> Loader::object_file(const RadObject& o, const std::string& name) {
+Expected<Loader::ObjectFile> Loader::object_file(const RadObject& o) {
+  const std::string& name = o.strings[0];
   const char* what = o.type == "mesh" ? "mesh" : "octree";
   auto path = find_on_search_path(m_working_dir, name);
   if (!path)
@@ -892,11 +901,12 @@ Expected<fs::path> Loader::object_file(const RadObject& o, const std::string& na
       return object_error(o, fmt::format("file \"{}\" lies outside the job's files", name),
                           ErrorCode::invalid_input);
   }
-  return *path;
+  std::error_code ec;
+  return ObjectFile{*path, fs::weakly_canonical(*path, ec).string(), display_name(*path)};
 }
 
-Expected<std::string> Loader::read_object_file(const RadObject& o, const fs::path& path) {
-  auto bytes = read_file(path, display_name(path));
+Expected<std::string> Loader::read_object_file(const RadObject& o, const ObjectFile& file) {
+  auto bytes = read_file(file.path, file.shown);
   if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
   return bytes;
 }
@@ -931,21 +941,18 @@ Expected<std::vector<RadObject>> checked_objects(std::vector<RadObject> objects)
 }  // namespace
 
 Expected<const std::vector<RadObject>*> Loader::octree_objects(
-    const RadObject& o, std::map<std::string, std::vector<RadObject>>& flat, std::vector<std::string>& stack) {
-  auto path = object_file(o, o.strings[0]);
-  if (!path) return unexpected(path.error());
-  std::error_code ec;
-  const std::string key = fs::weakly_canonical(*path, ec).string();
+    const RadObject& o, const ObjectFile& file, std::map<std::string, std::vector<RadObject>>& flat,
+    std::vector<std::string>& stack) {
+  const std::string& key = file.key;
   if (auto it = flat.find(key); it != flat.end()) return &it->second;
   if (std::find(stack.begin(), stack.end(), key) != stack.end())
     return object_error(o, fmt::format("octree \"{}\" instances itself", o.strings[0]));
   if (stack.size() >= std::size_t(m_opt.max_include_depth))
     return object_error(o, fmt::format("instances nested more than {} deep", m_opt.max_include_depth),
                         ErrorCode::limit_exceeded);
-  const std::string shown = display_name(*path);
-  auto bytes = read_object_file(o, *path);
+  auto bytes = read_object_file(o, file);
   if (!bytes) return unexpected(bytes.error());
-  auto read = read_octree_objects(*bytes, shown);
+  auto read = read_octree_objects(*bytes, file.shown);
   if (!read) return object_error(o, read.error().message, read.error().code);
   auto objects = checked_objects(std::move(*read));
   if (!objects) return unexpected(objects.error());
@@ -969,7 +976,9 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
       out.push_back(std::move(inner));
       continue;
     }
-    auto nested = octree_objects(inner, flat, stack);
+    auto inner_file = object_file(inner);
+    if (!inner_file) return unexpected(inner_file.error());
+    auto nested = octree_objects(inner, *inner_file, flat, stack);
     if (!nested) return unexpected(nested.error());
     XformRun run;
     run.transform_words.assign(inner.strings.begin() + 1, inner.strings.end());
@@ -1001,22 +1010,21 @@ Expected<void> Loader::load_prototypes(SceneDescription& scene) {
   std::map<std::string, std::int32_t> known;  // canonical path -> prototype
   for (RadObject& o : scene.objects) {
     if (o.type != "instance" && o.type != "mesh") continue;
-    auto path = object_file(o, o.strings[0]);
-    if (!path) return unexpected(path.error());
-    std::error_code ec;
-    const std::string key = fs::weakly_canonical(*path, ec).string() + (o.type == "mesh" ? "#mesh" : "");
+    auto file = object_file(o);
+    if (!file) return unexpected(file.error());
+    const std::string key = file->key + (o.type == "mesh" ? "#mesh" : "");
     if (auto it = known.find(key); it != known.end()) {
       o.prototype = it->second;
       continue;
     }
     Prototype p;
     p.file = o.strings[0];
-    p.path = path->string();
+    p.path = file->path.string();
     p.is_mesh = o.type == "mesh";
     if (p.is_mesh) {
-      auto bytes = read_object_file(o, *path);
+      auto bytes = read_object_file(o, *file);
       if (!bytes) return unexpected(bytes.error());
-      auto mesh = read_mesh_file(*bytes, display_name(*path));
+      auto mesh = read_mesh_file(*bytes, file->shown);
       if (!mesh) return object_error(o, mesh.error().message, mesh.error().code);
       for (const RadObject& m : mesh->objects)
         if (find_object_type(m.type)->cls == ObjectClass::surface)
@@ -1028,7 +1036,7 @@ Expected<void> Loader::load_prototypes(SceneDescription& scene) {
       if (auto ok = count_objects(p.mesh.triangles.size(), describe(o)); !ok) return unexpected(ok.error());
     } else {
       std::vector<std::string> stack;
-      auto objects = octree_objects(o, flat, stack);
+      auto objects = octree_objects(o, *file, flat, stack);
       if (!objects) return unexpected(objects.error());
       p.objects = **objects;
     }
