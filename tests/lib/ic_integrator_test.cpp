@@ -1,9 +1,11 @@
 // The `ic` integrator against closed forms and against `path` where both must agree.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "rod/render/ic_integrator.h"
+#include "rod/render/path_integrator.h"
 #include "rod/render/renderer.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
@@ -184,6 +186,115 @@ TEST(IcIntegrator, LightPiercingTheSurfaceLightsItFromTheAbovePartOnly) {
       EXPECT_NEAR(got, expected, 2e-3 * expected) << "cut " << k.cut;
     }
   }
+}
+
+// Radiance's illum (source.c): a window whose light `ic` samples as a source. Here a 1 x 1
+// m window in an otherwise open ceiling, facing down, radiance L; behind it a smaller sky
+// panel (a glow of radius 0, which no one samples as a source) of the same radiance, seen
+// from the floor point only through the window. The floor gets the window's light by
+// Lambert's formula with -ab 0; with -ab 1 the ambient rays that meet the window's front
+// add nothing (its light was counted), where without the illum they would find the sky;
+// the camera looks through the window at the sky.
+std::vector<Vec3d> window_corners(double z) { return {{-0.5, -0.5, z}, {-0.5, 0.5, z}, {0.5, 0.5, z}, {0.5, -0.5, z}}; }
+
+test::SceneWriter window_scene(double le, double rho, bool window_faces_down, bool with_window = true) {
+  test::SceneWriter w;
+  const int sky = w.add(-1, "glow", "sky", {le, le, le, 0});
+  // At z 1.55, 0.9 m across: from p below, all of it lies behind the window.
+  w.add(sky, "polygon", "sky_panel", {-0.45, -0.45, 1.55, -0.45, 0.45, 1.55, 0.45, 0.45, 1.55, 0.45, -0.45, 1.55});
+  if (with_window) {
+    const int window = w.add(-1, "illum", "window", {le, le, le}, {"void"});
+    std::vector<double> v;
+    auto corners = window_corners(1.5);
+    if (!window_faces_down) std::reverse(corners.begin(), corners.end());
+    for (const Vec3d& c : corners) v.insert(v.end(), {c.x, c.y, c.z});
+    w.add(window, "polygon", "pane", v);
+  }
+  const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+  w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  return w;
+}
+
+TEST(IcIntegrator, AnIllumWindowIsSampledAsASourceAndCountedOnce) {
+  const double le = 3, rho = 0.5;
+  auto scene = Scene::build(window_scene(le, rho, true).description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_EQ((*scene)->stats().illum_sources, 2) << "the window's two triangles";
+  const Vec3d p{0.7, 0.2, 0};
+  const double expected = rho / kPiD * test::lambert_polygon_irradiance(window_corners(1.5), p, {0, 0, 1}, le);
+  IcSettings s;
+  s.direct.sampling = 0.02f;  // small pieces: the centre rule's error is O(ds^2)
+  s.direct.threshold = 0;
+  auto cache = cache_for(**scene, s);
+  const Ray down{Vec3f(p) + Vec3f{0, 0, 1}, {0, 0, -1}};
+  const double direct = trace_once(**scene, s, down, *cache).g;
+  EXPECT_NEAR(direct, expected, 2e-3 * expected);
+  s.ambient_bounces = 1;
+  s.divisions = 1024;
+  auto cache1 = cache_for(**scene, s);
+  EXPECT_NEAR(trace_once(**scene, s, down, *cache1).g, direct, 1e-6 * expected)
+      << "an ambient ray that meets the window's front adds nothing";
+  // The camera sees the sky through the (void) illum.
+  EXPECT_NEAR(trace_once(**scene, s, Ray{{0, 0, 1}, {0, 0, 1}}, *cache1).g, le, 1e-6 * le);
+}
+
+// Turned to face the sky, the window lights nothing below it, and an ambient ray meets its
+// back: there it is its alternate material (void: it passes), and the floor sees the sky
+// as it would with no window at all (the same hemisphere samples: equal to float noise).
+TEST(IcIntegrator, AnIllumSeenFromBehindIsItsAlternateMaterial) {
+  const double le = 3, rho = 0.5;
+  IcSettings s;
+  s.ambient_bounces = 1;
+  s.divisions = 1024;
+  const Ray down{{0.7f, 0.2f, 1}, {0, 0, -1}};
+  auto turned = Scene::build(window_scene(le, rho, false).description);
+  auto bare = Scene::build(window_scene(le, rho, false, false).description);
+  ASSERT_TRUE(turned && bare);
+  auto cache = cache_for(**turned, s);
+  auto bare_cache = cache_for(**bare, s);
+  const double got = trace_once(**turned, s, down, *cache).g;
+  const double without = trace_once(**bare, s, down, *bare_cache).g;
+  const double sky = rho / kPiD *
+                     test::lambert_polygon_irradiance({{-0.45, -0.45, 1.55}, {0.45, -0.45, 1.55}, {0.45, 0.45, 1.55},
+                                                       {-0.45, 0.45, 1.55}},
+                                                      {0.7, 0.2, 0}, {0, 0, 1}, le);
+  ASSERT_GT(without, 0.5 * sky) << "the ambient rays find the sky";
+  EXPECT_NEAR(got, without, 1e-4 * without);
+}
+
+// `path` never samples an illum (its light would be counted twice): it finds the sky
+// behind the window through it, by next-event estimation of the sky panel and by bounces.
+// The mean over many paths of one pixel is the sky's Lambert value, within 4 standard
+// errors; sampling the illum too would double it. (The sky lies 5 cm behind the window:
+// shadow rays that crossed it from a new origin off its plane once ended past the sky's
+// plane when slanted, and a fifth of them were shadowed, 12 % of the light.)
+TEST(IcIntegrator, PathFindsTheLightBehindAnIllumAndDoesNotSampleIt) {
+  const double le = 3, rho = 0.5;
+  auto scene = Scene::build(window_scene(le, rho, true).description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  for (const Light& l : (*scene)->lights()) {
+    if (l.illum) {
+      EXPECT_EQ(l.select_probability, 0.0f);
+    }
+  }
+  const Vec3d p{0.7, 0.2, 0};
+  const double expected = rho / kPiD *
+                          test::lambert_polygon_irradiance({{-0.45, -0.45, 1.55}, {0.45, -0.45, 1.55},
+                                                            {0.45, 0.45, 1.55}, {-0.45, 0.45, 1.55}},
+                                                           p, {0, 0, 1}, le);
+  const Ray down{Vec3f(p) + Vec3f{0, 0, 1}, {0, 0, -1}};
+  constexpr int kPaths = 20000;
+  double sum = 0, sum2 = 0;
+  RayCounters rays;
+  for (int k = 0; k < kPaths; ++k) {
+    Sampler sampler(7, 0, 0, std::uint32_t(k));
+    const double v = trace_path(**scene, down, sampler, PathSettings{}, rays).g;
+    sum += v;
+    sum2 += v * v;
+  }
+  const double mean = sum / kPaths;
+  const double error = std::sqrt(std::max(0.0, sum2 / kPaths - mean * mean) / kPaths);
+  EXPECT_NEAR(mean, expected, 4 * error + 1e-3 * expected) << "standard error " << error;
 }
 
 struct Rendered {

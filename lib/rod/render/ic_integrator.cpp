@@ -47,6 +47,14 @@ class Tracer {
         attenuation = Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
       }
       const Material& m = m_materials[hit.material];
+      if (hides_sources(kind) && hit.light >= 0 && m_lights[std::size_t(hit.light)].illum &&
+          dot(ray.dir, hit.normal) < 0) {
+        // An illum met from its front by an ambient or rough-specular ray: its light is
+        // direct_light()'s (source.c's badcomponent()); from behind, or by any other ray,
+        // the illum is its alternate material (passillum()).
+        if (first) *first = SampleHit{travelled, hit.normal};
+        return {};
+      }
       if (m.kind == MaterialKind::invisible) {
         ray = spawn_ray(m_c.scene, hit.position, hit.normal, ray.dir);
         continue;

@@ -1,5 +1,6 @@
 #include "rod/render/path_integrator.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -27,6 +28,10 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
   if (!scene.has_straight_transmitters()) return {};
   Rgb t(1.0f);
   const auto materials = scene.materials();
+  // The crossings continue the one ray from just past each surface (by spawn_ray()'s
+  // offset, measured off the surface): a new origin moved off the surface would move the
+  // ray's end too, when the ray is slanted, past a light just behind a pane.
+  const float eps = 1e-5f * scene.scale();
   for (int crossings = 0; crossings < 16; ++crossings) {
     SurfaceHit hit;
     if (!scene.intersect(ray, hit)) return t;
@@ -35,11 +40,11 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
-    t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
+    const float cos_i = std::fabs(dot(ray.dir, hit.normal));
+    t *= straight_transmittance(m, cos_i);
     if (t.is_black()) return t;
-    const float travelled = hit.t;
-    ray = spawn_ray(scene, hit.position, hit.normal, ray.dir, ray.tfar - travelled);
-    if (ray.tfar <= 0) return t;
+    ray.tnear = hit.t + eps / std::max(cos_i, 0.01f);
+    if (ray.tnear >= ray.tfar) return t;
   }
   return {};
 }

@@ -35,9 +35,12 @@ struct Material {
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction
   float glow_radius = 0;      ///< glow: Radiance's maximum radius (scene units)
-  /// True for materials made from an `illum` (secondary light source): the path tracer
-  /// renders its alternate material, later integrators may sample it as a light.
-  bool from_illum = false;
+  /// For the material that an `illum` (a secondary light source) renders as, its
+  /// alternate material or `invisible`: the emitting material (kind `light`, the illum's
+  /// radiance and patterns) that shadow rays aimed at it see; -1 for other materials.
+  /// `ic` samples an illum as a light source, as rpict does; `path` finds that light by
+  /// bounces through the alternate material instead, and does not sample it.
+  std::int32_t illum = -1;
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
   /// (Scene::shade); -1 for none.
   std::int32_t patterns = -1;

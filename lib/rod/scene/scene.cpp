@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <set>
 #include <string>
 #include <unordered_map>
@@ -230,8 +231,17 @@ struct SceneBuilder {
       m.glow_radius = float(r[3]);
     } else if (t == "illum") {
       if (auto ok = need(3); !ok) return unexpected(ok.error());
-      // The path tracer renders an illum as its alternate material (or not at all), so
-      // that light reaching through it is not counted twice.
+      // Two materials, as source.c's m_light() tells an illum's rays apart: the emitter
+      // (its radiance and patterns) that shadow rays aimed at it see, and the alternate
+      // material (or none: invisible) that every other ray sees, so that the light
+      // reaching through it is not counted twice.
+      m.kind = MaterialKind::light;
+      m.color = rgb();
+      if (!std::isfinite(m.color.r) || !std::isfinite(m.color.g) || !std::isfinite(m.color.b))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+      Material seen;
+      seen.kind = MaterialKind::invisible;
+      seen.object = std::uint32_t(index);
       if (!o.strings.empty() && o.strings[0] != "void") {
         const std::int32_t alt = find_named(o.strings[0], index);
         if (alt < 0)
@@ -239,13 +249,13 @@ struct SceneBuilder {
                                          "unknown alternate material \"" + o.strings[0] + "\""));
         auto resolved = resolve_material_chain(alt, depth + 1, above);
         if (!resolved) return unexpected(resolved.error());
-        Material alt_m = scene.m_materials[*resolved];
-        alt_m.from_illum = true;
-        alt_m.object = std::uint32_t(index);
-        return alt_m;
+        seen = scene.m_materials[*resolved];
+        seen.object = std::uint32_t(index);
       }
-      m.kind = MaterialKind::invisible;
-      m.from_illum = true;
+      auto emitter = add_material(std::move(m));
+      if (!emitter) return unexpected(emitter.error());
+      seen.illum = std::int32_t(*emitter);
+      return seen;
     } else {
       if (!options.lenient_materials)
         return unexpected(object_error(o, ErrorCode::unsupported,
@@ -329,14 +339,12 @@ struct SceneBuilder {
     ++scene.m_stats.polygons;
     const auto base = std::uint32_t(geo.vertices.size());
     for (const auto& v : verts) geo.vertices.push_back(Vec3f(v));
-    const bool emits = emitting(o, material);
+    const auto emitter = source_material(o, material);
     const Vec3f normal(tris.normal);
     for (const auto& t : tris.triangles) {
       std::int32_t light = -1;
-      if (emits) {
-        Light l;
-        l.shape = LightShape::triangle;
-        l.material = material;
+      if (emitter) {
+        Light l = make_light(LightShape::triangle, *emitter, material);
         l.p0 = Vec3f(verts[t[0]]);
         l.p1 = Vec3f(verts[t[1]]);
         l.p2 = Vec3f(verts[t[2]]);
@@ -384,11 +392,9 @@ struct SceneBuilder {
     }
     q.material = material;
     q.object = object;
-    if (emitting(o, material)) {
+    if (const auto emitter = source_material(o, material)) {
       if (q.kind == Quadric::Kind::sphere && !q.inward) {
-        Light l;
-        l.shape = LightShape::sphere;
-        l.material = material;
+        Light l = make_light(LightShape::sphere, *emitter, material);
         l.p0 = Vec3f(q.p0);
         l.radius = float(q.r0);
         q.light = add_light(l);
@@ -402,14 +408,26 @@ struct SceneBuilder {
     return {};
   }
 
-  /// True when `material` emits and the surface is sampled as a light (the scene's own);
-  /// warns once about emitters in prototypes, which only bounces find.
-  bool emitting(const RadObject& o, std::uint32_t material) {
-    if (material == Scene::Impl::kVoid || !scene.m_materials[material].emits()) return false;
-    if (world) return true;
+  /// The emitting material of the light source that a surface of `material` is (its
+  /// own, or an illum's emitter), when it is sampled as one: the scene's own surfaces
+  /// only. Warns once about sources in prototypes, which only bounces find.
+  std::optional<std::uint32_t> source_material(const RadObject& o, std::uint32_t material) {
+    if (material == Scene::Impl::kVoid) return std::nullopt;
+    const Material& m = scene.m_materials[material];
+    if (!m.emits() && m.illum < 0) return std::nullopt;
+    if (world) return m.illum >= 0 ? std::uint32_t(m.illum) : material;
     warn_once("emitter-in-prototype", describe(o) + ": a light source inside an instanced octree or a mesh is "
                                                     "not sampled as a light (nor is it by Radiance); found by bounces only");
-    return false;
+    return std::nullopt;
+  }
+
+  /// A light of `shape` whose emitter is `emitter`, for a surface of `material`.
+  Light make_light(LightShape shape, std::uint32_t emitter, std::uint32_t material) const {
+    Light l;
+    l.shape = shape;
+    l.material = emitter;
+    l.illum = emitter != material;
+    return l;
   }
 
   std::uint32_t invisible_material() {
@@ -506,6 +524,11 @@ struct SceneBuilder {
     if (!(length(dir) > 0) || !(r[3] > 0) || r[3] > 360)
       return fail(ErrorCode::invalid_input, describe(o) + ": direction must be non-zero and angle in (0, 360]");
     const Material& m = scene.m_materials[material];
+    if (m.illum >= 0) {
+      warn_once("source-illum", describe(o) + ": an illum on a distant source is not sampled (RoD samples illum "
+                                              "polygons and spheres); ignored");
+      return {};
+    }
     if (!m.emits()) {
       warn_once("source-" + std::string(to_string(m.kind)),
                 describe(o) + ": a source with a non-emitting material is invisible; ignored");
@@ -544,8 +567,10 @@ struct SceneBuilder {
         if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
       auto material = surface_material(o);
       if (!material) return unexpected(material.error());
-      // A prototype keeps its invisible surfaces: a placement's own material may replace it.
-      if (world && scene.m_materials[*material].kind == MaterialKind::invisible) continue;
+      // A prototype keeps its invisible surfaces: a placement's own material may replace
+      // it; the scene keeps those of an illum, a light source.
+      const Material& m = scene.m_materials[*material];
+      if (world && m.kind == MaterialKind::invisible && m.illum < 0) continue;
       if (world) ++scene.m_stats.primitives;
       Expected<void> ok;
       if (polygon) ok = add_polygon(o, std::uint32_t(i), *material);
@@ -569,11 +594,13 @@ struct SceneBuilder {
     compute_bounds();
     assign_light_probabilities();
     for (const Material& m : scene.m_materials)
-      if (m.kind == MaterialKind::glass ||
+      if (m.kind == MaterialKind::glass || m.kind == MaterialKind::invisible ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
     scene.m_stats.lights = std::int64_t(scene.m_lights.size());
+    scene.m_stats.illum_sources =
+        std::count_if(scene.m_lights.begin(), scene.m_lights.end(), [](const Light& l) { return l.illum; });
     std::vector<GeometryView> prototypes;
     for (const Geometry& g : impl.prototypes) prototypes.push_back(g.view());
     std::vector<InstanceView> instances;
@@ -630,15 +657,18 @@ struct SceneBuilder {
 
   /// Lights are chosen in proportion to an estimate of their power: brightness x area
   /// x pi for surfaces; for distant sources brightness x solid angle x the area of the
-  /// scene's bounding disc (the power they deliver to a scene of that size).
+  /// scene's bounding disc (the power they deliver to a scene of that size). Illums are
+  /// never chosen: the light they stand for is found through them by bounces.
   void assign_light_probabilities() {
     auto& lights = scene.m_lights;
     const Vec3f extent = scene.m_bounds_max - scene.m_bounds_min;
     const float scene_radius = std::max(0.5f * length(extent), 1e-3f);
     double total = 0;
     std::vector<double> power(lights.size());
+    std::size_t last = 0;  // one past the last light that may be chosen
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const Light& l = lights[i];
+      if (l.illum) continue;
       const double b = std::max(1e-9f, brightness(scene.m_materials[l.material].color));
       switch (l.shape) {
         case LightShape::triangle: power[i] = b * l.area * kPiD; break;
@@ -648,15 +678,18 @@ struct SceneBuilder {
           break;
       }
       total += power[i];
+      last = i + 1;
     }
+    scene.m_light_cdf.clear();
+    if (last == 0) return;
     double running = 0;
     scene.m_light_cdf.resize(lights.size());
     for (std::size_t i = 0; i < lights.size(); ++i) {
       lights[i].select_probability = float(power[i] / total);
       running += power[i];
-      scene.m_light_cdf[i] = float(running / total);
+      // From the last that may be chosen on, 1: upper_bound() never passes it.
+      scene.m_light_cdf[i] = i + 1 >= last ? 1.0f : float(running / total);
     }
-    if (!lights.empty()) scene.m_light_cdf.back() = 1.0f;
   }
 };
 

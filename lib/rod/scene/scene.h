@@ -52,7 +52,10 @@ enum class LightShape : std::uint8_t { triangle, sphere, distant };
 /// A light source that next-event estimation samples.
 struct Light {
   LightShape shape = LightShape::triangle;
-  std::uint32_t material = 0;
+  std::uint32_t material = 0;  ///< the emitting material (an illum's: its radiance, not its alternate)
+  /// An `illum` surface: a source for `ic`'s direct light (Radiance's secondary source),
+  /// never chosen by light_cdf() (`path` reaches its light through it by bounces).
+  bool illum = false;
   Vec3f p0, p1, p2;            ///< triangle vertices; sphere: p0 centre
   Vec3f normal;                ///< triangle: unit front normal
   float area = 0;              ///< triangle area (m^2)
@@ -72,6 +75,7 @@ struct SceneStats {
   /// Triangles and quadrics in the prototypes (once each, however often they are placed).
   std::int64_t prototype_primitives = 0;
   std::int64_t lights = 0;      ///< light-source entries sampled by next-event estimation
+  std::int64_t illum_sources = 0;  ///< of those, `illum` entries (sampled by `ic` only)
   std::int64_t distant_sources = 0;
   std::int64_t polygons = 0;
   std::int64_t degenerate_skipped = 0;  ///< zero-area polygons and the like, warned once
@@ -118,6 +122,7 @@ class Scene {
   Rgb emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const;
   std::span<const Light> lights() const { return m_lights; }
   /// Cumulative select_probability over lights(), last entry 1: for choosing a light.
+  /// `illum` entries have probability 0; empty when every light is one.
   std::span<const float> light_cdf() const { return m_light_cdf; }
   /// Distant sources (`source` with light/glow) by index; also in lights().
   std::span<const std::uint32_t> distant_lights() const { return m_distant; }
