@@ -33,7 +33,8 @@ Each point run is one row of bench/results/ic_peers.csv:
             see a light source; *_all: over every pixel
   bias_*    mean luminance(a) / mean luminance(b) - 1, same pixels as relmse_*
   source_pixels  pixels left out: those that change between rpict -ab 0 -dv+ and -dv-
-            (a light source seen directly), grown by one pixel. A source's edge pixels
+            (a light source seen directly) and, in a scene with windows (the cabin), those
+            whose centre ray's first surface is a window (rtrace -om), grown by one pixel. A source's edge pixels
             are half lit in RoD's pixel-averaged images and all or nothing in rpict's
             -pj 0 ones; with the 1e-2 offset one such pixel (25 against 0.03) adds 5 to
             the relMSE of a 48 x 48 image.
@@ -137,6 +138,12 @@ class IcScene:
     # neutral (shared_scenes.UNEVALUATED_TYPES: the scene as RoD reads it), so that the two
     # differ by the cache only.
     neutral_of: str = ""
+    # Modifiers of the windows (illum and glass) through which the view sees outdoors: the
+    # pixels whose first surface carries one are left out as light sources are. Behind
+    # the cabin's windows a pixel's centre meets leaves far smaller than the pixel, and a
+    # line moved by a thousandth of a foot sees another leaf: those pixels measure
+    # geometry, not the cache (one of them held 90 % of a relMSE of 0.49).
+    windows: tuple[str, ...] = ()
 
 
 STABILITY = ROOT / "scenes" / "stability"
@@ -180,6 +187,7 @@ SCENES = {
                      ["pattmats", "cabin", "bathroom", "furniture", "winpanes.rad", "mirrors.rad",
                       "summerday", "landscape", "lights.off", "daywindows"], "vf/living2",
                      raypath=".:../../lib", rod_options=["--allow-commands"], ab=1, lr=7,
+                     windows=("window_illum", "window_glass"),
                      note="shared cabin, summer noon, living room, -ab 1 (rpict -ab 2 takes 254 s "
                           "at 64 x 46 here: the daylight bounces off 82 instanced trees)"),
 }
@@ -365,9 +373,24 @@ def downsample(image: np.ndarray, factor: int) -> np.ndarray:
         axis=(1, 3)).astype(np.float32)
 
 
+def window_pixels(scene: IcScene, args, octree: Path, env: dict, shape) -> np.ndarray:
+    """True where the first surface of a pixel's centre ray (vwrays -pj 0, rtrace -om: the
+    rays rpict -pj 0 traces) carries one of scene.windows."""
+    size = ["-x", str(args.size), "-y", str(args.size)]
+    rays = subprocess.run(["vwrays", "-ff", "-pj", "0", "-vf", scene.view, *size], cwd=str(scene.workdir),
+                          env=env, capture_output=True, check=True).stdout
+    names = subprocess.run(["rtrace", "-h-", "-ff", "-om", "-ab", "0", str(octree)], input=rays,
+                           cwd=str(scene.workdir), env=env, capture_output=True, check=True).stdout.split()
+    if len(names) != shape[0] * shape[1]:
+        raise SystemExit(f"{scene.name}: rtrace -om gave {len(names)} modifiers for {shape[1]} x {shape[0]} pixels")
+    wanted = {w.encode() for w in scene.windows}
+    return np.array([n in wanted for n in names]).reshape(shape)
+
+
 def source_mask(scene: IcScene, args, octree: Path, env: dict) -> np.ndarray:
     """True where a pixel sees no light source: rpict -ab 0 with -dv+ and -dv- agree there
-    (-dv- makes sources black when seen directly), and in no neighbour do they differ."""
+    (-dv- makes sources black when seen directly), and in no neighbour do they differ;
+    nor, for a scene with windows, does it or a neighbour look outdoors through one."""
     images = []
     for dv in ("+", "-"):
         out = args.work / f"ic_{scene.name}_{args.size}px_dv{dv}.hdr"
@@ -376,6 +399,8 @@ def source_mask(scene: IcScene, args, octree: Path, env: dict) -> np.ndarray:
         run_timed(cmd, scene.workdir, env, stdout_path=out)
         images.append(im.luminance(im.read_image(out)))
     source = np.abs(images[0] - images[1]) > 1e-6
+    if scene.windows:
+        source |= window_pixels(scene, args, octree, env, source.shape)
     grown = source.copy()
     grown[1:] |= source[:-1]
     grown[:-1] |= source[1:]
@@ -542,7 +567,9 @@ def summary_markdown(summary: list[dict], rows: list[dict]) -> str:
                         if s["source_pixels"] == s["source_pixels"]), float("nan"))
         lines.append(f"#### {scene} ({size} × {size}){': ' + note if note else ''}")
         lines.append("")
-        lines.append(f"Errors over the pixels that see no light source ({fmt(sources, '.0f')} "
+        seen = "no light source" + (" and look outdoors through no window" if scene in SCENES and
+                                    SCENES[scene].windows else "")
+        lines.append(f"Errors over the pixels that see {seen} ({fmt(sources, '.0f')} "
                      "left out); the last column over all pixels.")
         lines.append("")
         lines.append("| method | setting | spp | runs | seconds | CPU s | relMSE vs path ref | "

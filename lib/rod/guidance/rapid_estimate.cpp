@@ -32,7 +32,7 @@ int follow_to_seen(const Scene& scene, Ray r, SurfaceHit hit, std::int32_t& seen
     }
     if (bounce == kSeenBounces) return rays;
     const Vec3f dir = mirror ? r.dir - hit.normal * (2 * dot(r.dir, hit.normal)) : r.dir;
-    r = spawn_ray(scene, hit.position, hit.normal, dir);
+    r = mirror ? spawn_ray(scene, hit.position, hit.normal, dir) : pass_ray(scene, hit, dir);
     ++rays;
     if (!scene.intersect(r, hit)) return rays;
   }

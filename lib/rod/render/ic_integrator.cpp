@@ -56,7 +56,7 @@ class Tracer {
         return {};
       }
       if (m.kind == MaterialKind::invisible) {
-        ray = spawn_ray(m_c.scene, hit.position, hit.normal, ray.dir);
+        ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
       if (first) *first = SampleHit{travelled, hit.normal};
@@ -70,8 +70,7 @@ class Tracer {
     if (!hit) return escaped(ray, RayKind::camera);
     const Material& m = m_materials[hit->material];
     if (m.kind == MaterialKind::invisible)
-      return trace(spawn_ray(m_c.scene, hit->position, hit->normal, ray.dir), RayKind::camera, 1.0f, 0, 0, -1,
-                   nullptr);
+      return trace(pass_ray(m_c.scene, *hit, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, *hit, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
 
@@ -113,13 +112,15 @@ class Tracer {
     return true;
   }
 
+  /// A reflected or transmitted ray; `straight`: through the surface along the parent's
+  /// line (pass_ray()).
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
-            int level, int reflections, std::int32_t medium) {
+            int level, int reflections, std::int32_t medium, bool straight = false) {
     float w = weight * coef.max_component();
     float scale = 1;
     if (!(w > 0) || !continue_ray(w, reflections + 1, scale)) return {};
     ++m_rays.bounce;
-    const Ray r = spawn_ray(m_c.scene, hit.position, hit.normal, dir);
+    const Ray r = straight ? pass_ray(m_c.scene, hit, dir) : spawn_ray(m_c.scene, hit.position, hit.normal, dir);
     return coef * scale * trace(r, kind, w, level, reflections + 1, medium, nullptr);
   }
 
@@ -146,7 +147,7 @@ class Tracer {
         thin_glass(m.color, m.ior, std::fabs(dot(wo, n)), refl, trans);
         // The straight pass keeps the ray's kind: glass does not deflect sources.
         return child(hit, reflect(wo, n), refl, pure_child(kind), weight, level, reflections, medium) +
-               child(hit, -wo, trans, kind, weight, level, reflections, medium);
+               child(hit, -wo, trans, kind, weight, level, reflections, medium, true);
       }
       case MaterialKind::dielectric: {
         const Vec3f n = front ? hit.normal : -hit.normal;
@@ -183,7 +184,7 @@ class Tracer {
     auto specular = [&](const Rgb& lobe, bool transmit, const Vec3f& pure_dir, Rgb& ambient_side) {
       if (lobe.max_component() <= 1e-6f) return;
       if (l.pure) {
-        sum += child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium);
+        sum += child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium, transmit);
       } else if (brightness(lobe) > st) {
         Vec3f wi;
         Rgb w;

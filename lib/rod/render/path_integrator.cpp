@@ -28,10 +28,6 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
   if (!scene.has_straight_transmitters()) return {};
   Rgb t(1.0f);
   const auto materials = scene.materials();
-  // The crossings continue the one ray from just past each surface (by spawn_ray()'s
-  // offset, measured off the surface): a new origin moved off the surface would move the
-  // ray's end too, when the ray is slanted, past a light just behind a pane.
-  const float eps = 1e-5f * scene.scale();
   for (int crossings = 0; crossings < 16; ++crossings) {
     SurfaceHit hit;
     if (!scene.intersect(ray, hit)) return t;
@@ -40,13 +36,19 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
-    const float cos_i = std::fabs(dot(ray.dir, hit.normal));
-    t *= straight_transmittance(m, cos_i);
+    t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
     if (t.is_black()) return t;
-    ray.tnear = hit.t + eps / std::max(cos_i, 0.01f);
+    // On along the same line, to the same end: a new origin moved off the surface would
+    // move the end too, for a slanted ray past a light just behind a pane.
+    ray = pass_ray(scene, hit, ray.dir, ray.tfar - hit.t);
     if (ray.tnear >= ray.tfar) return t;
   }
   return {};
+}
+
+Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float tfar) {
+  const float eps = 1e-5f * scene.scale();  // as spawn_ray()'s, measured off the surface
+  return Ray{hit.position, dir, eps / std::max(std::fabs(dot(dir, hit.normal)), 0.01f), tfar};
 }
 
 Ray spawn_ray(const Scene& scene, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float tfar) {
@@ -150,7 +152,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         beta = beta / q;
       }
     }
-    ray = spawn_ray(scene, hit.position, hit.normal, bs.wi);
+    ray = bs.straight ? pass_ray(scene, hit, bs.wi) : spawn_ray(scene, hit.position, hit.normal, bs.wi);
     ++counters.bounce;
   }
   return finite(radiance) ? radiance : Rgb{};

@@ -41,6 +41,13 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& sampler,
 Ray spawn_ray(const Scene& scene, const Vec3f& p, const Vec3f& n, const Vec3f& dir,
               float tfar = 1e30f);
 
+/// The ray that goes on straight through the surface of `hit` (invisible, thin glass's or
+/// pure `trans`'s transmission): the same line, from the hit point, its tnear past the
+/// surface by spawn_ray()'s offset, as Radiance's raytrans() keeps the line. (A new
+/// origin moved off the surface shifts the line: behind a window, that changed which
+/// leaves of the cabin's trees a pixel saw.) `tfar` is measured from the hit point.
+Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float tfar = 1e30f);
+
 /// What reaches the end of shadow ray `ray`: 1 when nothing is in the way, the product
 /// of straight-through transmittances when only thin glass (or pure specular `trans`)
 /// is, 0 when anything opaque is.
