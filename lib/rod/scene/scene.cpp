@@ -593,8 +593,9 @@ struct SceneBuilder {
     scene.m_stats.prototypes = std::int64_t(impl.prototypes.size());
     compute_bounds();
     assign_light_probabilities();
+    // Shadow rays look through these (an invisible surface is kept only for an illum).
     for (const Material& m : scene.m_materials)
-      if (m.kind == MaterialKind::glass || m.kind == MaterialKind::invisible ||
+      if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
