@@ -277,6 +277,14 @@ TEST(IcIntegrator, PathFindsTheLightBehindAnIllumAndDoesNotSampleIt) {
       EXPECT_EQ(l.select_probability, 0.0f);
     }
   }
+  // With illums alone there is nothing for next-event estimation to choose.
+  test::SceneWriter alone;
+  const int window = alone.add(-1, "illum", "window", {le, le, le}, {"void"});
+  alone.add(window, "polygon", "pane", {-0.5, -0.5, 1.5, -0.5, 0.5, 1.5, 0.5, 0.5, 1.5, 0.5, -0.5, 1.5});
+  auto only_illum = Scene::build(alone.description);
+  ASSERT_TRUE(only_illum) << only_illum.error().message;
+  EXPECT_EQ((*only_illum)->lights().size(), 2u);
+  EXPECT_TRUE((*only_illum)->light_cdf().empty());
   const Vec3d p{0.7, 0.2, 0};
   const double expected = rho / kPiD *
                           test::lambert_polygon_irradiance({{-0.45, -0.45, 1.55}, {0.45, -0.45, 1.55},
