@@ -326,6 +326,17 @@ TEST(Instance, BadReferencesAreNamedWithFileAndLine) {
   write_binary(dir / "files.oct", w.bytes);
   EXPECT_EQ(code("void instance it\n1 files.oct\n0\n0\n"), ErrorCode::unsupported);
   EXPECT_NE(error("void instance it\n1 files.oct\n0\n0\n").find("oconv -f"), std::string::npos);
+  // A file over the size limit is named as what it should have been.
+  test::write_text(dir / "small.rad", "void instance it\n1 thing.oct\n0\n0\n");
+  LoadOptions tight;
+  tight.working_dir = dir;
+  tight.max_file_bytes = 64;  // the scene's 33 bytes pass, the octree's do not
+  const std::vector<fs::path> small{"small.rad"};
+  auto limited = load_radiance(small, tight);
+  ASSERT_FALSE(limited);
+  EXPECT_EQ(limited.error().code, ErrorCode::limit_exceeded);
+  EXPECT_EQ(limited.error().message.rfind("small.rad:1: instance \"it\": octree \"thing.oct\" has ", 0), 0u)
+      << limited.error().message;
 }
 
 TEST(Instance, ItsFilesAreReadOnceWithThePatternFilesTheyNameAndStayInsideABundle) {

@@ -378,7 +378,9 @@ class Loader {
   Expected<std::vector<RadObject>> read_xform_file(const std::string& name, const Source& src,
                                                    const SourceLocation& where,
                                                    const std::string& command);
-  Expected<std::string> read_file(const fs::path& path, const std::string& display);
+  /// The text of `path` (shown as `display`), at most max_file_bytes; `what` names it in errors.
+  Expected<std::string> read_file(const fs::path& path, const std::string& display,
+                                  std::string_view what = "scene file");
   Expected<void> count_objects(std::uint64_t n, const std::string& context);
   /// Finds the function files of the patterns RoD evaluates (and rayinit.cal) on the
   /// search path: SceneDescription::pattern_files, files_read.
@@ -438,21 +440,21 @@ Expected<void> Loader::count_objects(std::uint64_t n, const std::string& context
   return {};
 }
 
-Expected<std::string> Loader::read_file(const fs::path& path, const std::string& display) {
+Expected<std::string> Loader::read_file(const fs::path& path, const std::string& display, std::string_view what) {
   std::error_code ec;
   const auto status = fs::status(path, ec);
   if (!ec && fs::exists(status) && !fs::is_regular_file(status))  // no devices, FIFOs, folders
     return fail(ErrorCode::invalid_input,
-                fmt::format("cannot open scene file \"{}\": not a regular file", display));
+                fmt::format("cannot open {} \"{}\": not a regular file", what, display));
   const auto size = fs::file_size(path, ec);
   if (!ec && size > m_opt.max_file_bytes)
     return fail(ErrorCode::limit_exceeded,
-                fmt::format("scene file \"{}\" has {} bytes, more than the limit of {}", display,
+                fmt::format("{} \"{}\" has {} bytes, more than the limit of {}", what, display,
                             size, m_opt.max_file_bytes));
   std::ifstream in(path, std::ios::binary);
   if (!in)
     return fail(ec ? ErrorCode::not_found : ErrorCode::io,
-                fmt::format("cannot open scene file \"{}\": {}", display,
+                fmt::format("cannot open {} \"{}\": {}", what, display,
                             ec ? ec.message() : errno_text(errno)));
   std::string text;
   char buffer[65536];
@@ -460,11 +462,11 @@ Expected<std::string> Loader::read_file(const fs::path& path, const std::string&
     text.append(buffer, std::size_t(in.gcount()));
     if (text.size() > m_opt.max_file_bytes)
       return fail(ErrorCode::limit_exceeded,
-                  fmt::format("scene file \"{}\" is longer than the limit of {} bytes", display,
+                  fmt::format("{} \"{}\" is longer than the limit of {} bytes", what, display,
                               m_opt.max_file_bytes));
   }
   if (in.bad())
-    return fail(ErrorCode::io, fmt::format("cannot read scene file \"{}\"", display));
+    return fail(ErrorCode::io, fmt::format("cannot read {} \"{}\"", what, display));
   m_files_read.push_back(path.lexically_normal().string());
   return text;
 }
@@ -906,7 +908,7 @@ Expected<Loader::ObjectFile> Loader::object_file(const RadObject& o) {
 }
 
 Expected<std::string> Loader::read_object_file(const RadObject& o, const ObjectFile& file) {
-  auto bytes = read_file(file.path, file.shown);
+  auto bytes = read_file(file.path, file.shown, o.type == "mesh" ? "mesh file" : "octree");
   if (!bytes) return object_error(o, bytes.error().message, bytes.error().code);
   return bytes;
 }
