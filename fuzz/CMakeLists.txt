@@ -6,6 +6,8 @@
 #   build/fuzz/fuzz/exr_fuzz -max_total_time=600 build/fuzz/corpus/exr   (seeds: EXR files)
 #   build/fuzz/fuzz/cal_program_fuzz -max_total_time=600 -dict=fuzz/cal_program.dict DIR
 #       (seeds: the shared scenes' .cal files)
+#   build/fuzz/fuzz/scene_build_fuzz -max_total_time=600 -dict=fuzz/radiance_parser.dict DIR
+#       (seeds: radiance_parser's corpus and scenes/*/*.rad; builds the Scene, traces rays)
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "ROD_BUILD_FUZZ needs clang (cmake --preset fuzz)")
 endif()
