@@ -8,28 +8,16 @@
 #include <string_view>
 
 #include "rod/cache/irradiance_cache.h"
-#include "rod/core/log.h"
 #include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
 #include "rod/scene/radiance_parser.h"
 #include "rod/scene/scene.h"
+#include "fuzz_load_options.h"
 
 namespace {
 
 const rod::LoadOptions& fuzz_options() {
-  static const rod::LoadOptions options = [] {
-    rod::LoadOptions o;
-    o.allow_commands = false;
-    o.working_dir = "/nonexistent/rod-fuzz";
-    o.max_file_bytes = 1 << 20;
-    o.max_objects = 20'000;
-    o.max_arguments = 10'000;
-    o.max_include_depth = 8;
-    o.max_xform_copies = 1'000;
-    o.command_timeout_s = 1.0;
-    rod::logger()->set_level(spdlog::level::off);
-    return o;
-  }();
+  static const rod::LoadOptions options = rod::fuzz::load_options(20'000);
   return options;
 }
 
