@@ -6,18 +6,10 @@
 
 #include "fuzz_load_options.h"
 
-namespace {
-
-const rod::LoadOptions& fuzz_options() {
-  static const rod::LoadOptions options = rod::fuzz::load_options(100'000);
-  return options;
-}
-
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  static const rod::LoadOptions options = rod::fuzz::load_options(100'000);
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  auto scene = rod::parse_radiance_text(text, "fuzz.rad", fuzz_options());
+  auto scene = rod::parse_radiance_text(text, "fuzz.rad", options);
   if (scene) {
     // Every resolved modifier points at an earlier object.
     for (std::size_t i = 0; i < scene->objects.size(); ++i) {

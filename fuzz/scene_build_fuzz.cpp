@@ -14,18 +14,10 @@
 #include "rod/scene/scene.h"
 #include "fuzz_load_options.h"
 
-namespace {
-
-const rod::LoadOptions& fuzz_options() {
-  static const rod::LoadOptions options = rod::fuzz::load_options(20'000);
-  return options;
-}
-
-}  // namespace
-
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  static const rod::LoadOptions options = rod::fuzz::load_options(20'000);
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  auto description = rod::parse_radiance_text(text, "fuzz.rad", fuzz_options());
+  auto description = rod::parse_radiance_text(text, "fuzz.rad", options);
   if (!description) return 0;
   rod::BuildOptions build;
   build.lenient_materials = true;
