@@ -390,8 +390,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {mode:17s} {len(rs)} frames in {time.perf_counter() - t0:.1f} s; "
                   f"s/frame: {' '.join(str(r['seconds'])[:6] for r in rs[:12])}"
                   f"{' ...' if len(rs) > 12 else ''}", flush=True)
-        ran = {(args.scene, str(args.size), m) for m in modes}
-        rows = [r for r in old if (r["scene"], str(r["size"]), r["mode"]) not in ran] + new_rows
+        # The frames run now replace their rows; other frames of the same mode stay (a
+        # mode may be run a few frames at a time: path at ic's error takes minutes a frame).
+        ran = {(args.scene, str(args.size), r["mode"], str(r["frame"])) for r in new_rows}
+        rows = [r for r in old if (r["scene"], str(r["size"]), r["mode"], str(r["frame"])) not in ran] + new_rows
         write_csv(args.csv, rows)
         print(f"wrote {args.csv} ({len(rows)} rows)")
     if not rows:
