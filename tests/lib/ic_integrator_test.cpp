@@ -305,6 +305,38 @@ TEST(IcIntegrator, PathFindsTheLightBehindAnIllumAndDoesNotSampleIt) {
   EXPECT_NEAR(mean, expected, 4 * error + 1e-3 * expected) << "standard error " << error;
 }
 
+// A ray that passes an invisible illum goes on along its own line, as Radiance's
+// raytrans() does. A floor 200 m wide (ray offsets of 1e-3) is white up to x = 1.9995 and
+// black beyond; a ray from (0, 0, 2) down at 45 degrees crosses a void illum at z = 1 and
+// meets the floor at x = 2, on the black side. Restarted from an origin moved 1e-3 off the
+// illum, as it once was, its line met the floor at x = 1.999, on the white side. Both
+// integrators must see what they see without the illum: black.
+TEST(IcIntegrator, ARayPassingAnInvisibleIllumKeepsItsLine) {
+  for (const bool with_illum : {true, false}) {
+    test::SceneWriter w;
+    const int sun = w.add(-1, "light", "sun", {1e4, 1e4, 1e4});
+    w.add(sun, "source", "disc", {0, 0, 1, 1});
+    const int white = w.add(-1, "plastic", "white", {0.8, 0.8, 0.8, 0, 0});
+    const int black = w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
+    w.add(white, "polygon", "lit", {-100, -100, 0, 1.9995, -100, 0, 1.9995, 100, 0, -100, 100, 0});
+    w.add(black, "polygon", "dark", {1.9995, -100, 0, 100, -100, 0, 100, 100, 0, 1.9995, 100, 0});
+    if (with_illum) {
+      const int window = w.add(-1, "illum", "window", {0, 0, 0}, {"void"});
+      w.add(window, "polygon", "pane", {-10, -10, 1, 10, -10, 1, 10, 10, 1, -10, 10, 1});
+    }
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    const Ray ray{{0, 0, 2}, normalize(Vec3f{1, 0, -1})};
+    IcSettings s;
+    auto cache = cache_for(**scene, s);
+    EXPECT_EQ(trace_once(**scene, s, ray, *cache).g, 0.0f) << (with_illum ? "through the illum" : "alone");
+    RayCounters rays;
+    Sampler sampler(3, 0, 0, 0);
+    EXPECT_EQ(trace_path(**scene, ray, sampler, PathSettings{}, rays).g, 0.0f)
+        << (with_illum ? "through the illum" : "alone");
+  }
+}
+
 struct Rendered {
   Image image;
   RenderStats stats;
