@@ -155,8 +155,8 @@ Expected<std::string> Scheduler::submit(const v1::JobSpec& spec_in) {
       job.add_batch(std::string(b.batch.begin(), b.batch.end()), "", b.count);
     job.planner = std::make_shared<FramePlanner>(d.store, job.spec, job.settings, d.work_dir);
     for (auto& [id, w] : d.workers) d.prepare_locked(w, out);
+    d.send(out);
   }
-  d.send(out);
   d.push_task({Task::Kind::plan, stored->id, 0});
   logger()->info("job {} submitted: {} frame(s), {}", stored->id, spec->frames_size(), spec->name());
   return stored->id;
@@ -228,8 +228,8 @@ Expected<v1::JobStatus> Scheduler::cancel(const std::string& job_id) {
     d.end_job_locked(*job, StoredJobState::cancelled, "", out);
     logger()->info("job {} cancelled", job_id);
     status = d.status_locked(*job);
+    d.send(out);
   }
-  d.send(out);
   return status;
 }
 
@@ -404,8 +404,8 @@ void Scheduler::worker_gone(const std::string& worker_id) {
     for (Job* job : distributed) d.announce_peers_locked(*job, worker_id, out);
     logger()->info("worker {} disconnected; {} lease(s) back in the queue", worker_id, held.size());
     d.dispatch_locked(out);
+    d.send(out);
   }
-  d.send(out);
 }
 
 void Scheduler::request_work(const std::string& worker_id, std::uint32_t slots) {
@@ -418,8 +418,8 @@ void Scheduler::request_work(const std::string& worker_id, std::uint32_t slots) 
     w->second.wanted = std::min<std::uint32_t>(w->second.wanted + slots, 1024);
     d.prepare_locked(w->second, out);
     d.dispatch_locked(out);
+    d.send(out);
   }
-  d.send(out);
 }
 
 Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileResult& result) {
@@ -513,8 +513,8 @@ void Scheduler::fail(const std::string& worker_id, const v1::TileFailure& failur
     // to prepare has not failed the tile: the next lease carries the job.
     if (!failure.job_unknown()) d.count_failure_locked(w, job, lease, failure.reason(), out);
     d.dispatch_locked(out);
+    d.send(out);
   }
-  d.send(out);
 }
 
 void Scheduler::renew(const std::string& worker_id, const v1::Heartbeat& heartbeat) {
@@ -567,8 +567,8 @@ Expected<void> Scheduler::share_records(const std::string& worker_id, const v1::
     // peers have them already; the scheduler only keeps them for late joiners.
     if (job->mode == v1::CACHE_MODE_CENTRALISED && !ended(job->state)) d.send_batches_locked(w->second, *job, out);
     else job->cursor[worker_id] = job->batches.size();
+    d.send(out);
   }
-  d.send(out);
   return {};
 }
 

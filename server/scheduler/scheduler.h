@@ -41,8 +41,10 @@ struct SchedulerOptions {
   farm::JobLimits limits;
 };
 
-/// Where a connected worker's messages go: the rpc layer writes them to its stream.
-/// Called with the scheduler's lock released; must not block for long.
+/// Where a connected worker's messages go: the rpc layer queues them for its stream.
+/// Called with the scheduler's lock held, so that a worker's messages leave in the order
+/// the scheduler decided them (a lease from one thread once overtook the cache records
+/// that another had sent before it); must not block, nor call the scheduler.
 using WorkerOutbox = std::function<void(rod::v1::SchedulerMessage&&)>;
 
 /// What a watcher receives; `done` after the job's last event.

@@ -373,8 +373,8 @@ void Scheduler::Impl::commit_batch(std::deque<Commit>& batch) {
     for (std::size_t k = 0; k < tiles.size(); ++k)
       apply_commit_locked(*job, tiles[k], fresh ? Expected<bool>((*fresh)[k]) : unexpected(fresh.error()), out);
     dispatch_locked(out);
+    send(out);
   }
-  send(out);
 }
 
 void Scheduler::Impl::count_failure_locked(Worker& w, Job& job, const Lease& lease, const std::string& reason, Outgoing& out) {
@@ -525,8 +525,8 @@ void Scheduler::Impl::plan_next(const std::string& job_id) {
       job.next_plan = index + 1;
       dispatch_locked(out);
     }
+    send(out);
   }
-  send(out);
   push_task({Task::Kind::plan, job_id, 0});
 }
 
@@ -609,8 +609,8 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
       if (frame.done == int(frame.tiles.size())) queue_assembly_locked(job, frame);  // no ray left to spend
       dispatch_locked(out);
     }
+    send(out);
   }
-  send(out);
 }
 
 void Scheduler::Impl::assemble(const std::string& job_id, int index) {
@@ -712,8 +712,8 @@ void Scheduler::Impl::expire() {
       any = true;
     }
     if (any) dispatch_locked(out);
+    send(out);
   }
-  send(out);
 }
 
 bool Scheduler::Impl::snapshot(const std::string& job_id, const std::shared_ptr<JobEventQueue>& queue) {

@@ -228,6 +228,7 @@ struct Scheduler::Impl {
   /// done or another lease of it still runs.
   void release_locked(const Lease& lease);
 
+  /// Delivers `out` to the workers' outboxes; with the lock held (see WorkerOutbox).
   void send(Outgoing& out);
 
   // ---- group commit of results ----

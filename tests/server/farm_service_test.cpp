@@ -803,6 +803,10 @@ TEST(FarmService, ALeaseThatIntroducesAJobSaysHowManyCacheBatchesFollowIt) {
   auto a = other.lease(), b = other.lease();
   ASSERT_TRUE(a && b);
   ASSERT_EQ(a->job_id() + b->job_id(), first + second);
+  // The third job planned first: an idle worker with nothing pending takes the lease that
+  // `other` holds and has not begun (the second job's), which under load it once did.
+  for (int k = 0; k < 2000 && farm.job(third).tiles() == 0; ++k) std::this_thread::sleep_for(5ms);
+  ASSERT_GT(farm.job(third).tiles(), 0u);
   w.request(1);
   auto lease = w.lease();
   ASSERT_TRUE(lease);
