@@ -201,9 +201,8 @@ IrradianceCache::IrradianceCache(const Vec3f& lo, const Vec3f& hi, const CacheSe
     m_bin_centre[b] = centre;
     const float reach = tolerance + spread + 1e-3f;  // a margin for rounding
     m_bin_cos[b] = reach >= kPi ? -2.0f : std::cos(reach);
-    m_bin_spread[b] = spread + 1e-3f;
-    m_bin_spread_cos[b] = std::cos(m_bin_spread[b]);
-    m_bin_spread_sin[b] = std::sin(m_bin_spread[b]);
+    m_bin_spread_cos[b] = std::cos(spread + 1e-3f);
+    m_bin_spread_sin[b] = std::sin(spread + 1e-3f);
     m_trees[b].emplace_back();
   }
 }
@@ -267,7 +266,7 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   // weight is the product of the two hat functions. The ward model sums the two terms
   // (Ward 1988) within a fixed angle.
   const bool separate = m_settings.model == RecordModel::hessian;
-  float max_angle = 0, widest_angle = 0, cos_max = 0, sin_max = 0;
+  float max_angle = 0, cos_max = 0, sin_max = 0;
   if (separate) {
     const float w = ray_weight > 0 ? ray_weight : 1.0f;
     max_angle = 10 * kPi / 180 + a;
@@ -277,7 +276,6 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
     const float widest = std::min(kPi / 2, 2 * std::asin(std::min(1.0f, max_angle / 2)));
     cos_max = std::cos(widest);
     sin_max = std::sin(widest);
-    widest_angle = widest;
   }
   // Slots left uninitialised, each cell constructed in place when pushed: zeroing the
   // 4 kB of a Cell array (its corners have default values) was a tenth of a lookup's time.
@@ -289,10 +287,10 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
   Slot stack[8 * kMaxDepth + 8];
   for (std::uint32_t bin = 0; bin < kNormalBins; ++bin) {
     if (separate) {
-      // cos(max_angle + spread): the bin's cone grown by the lookup's angle.
-      if (widest_angle + m_bin_spread[bin] < kPi &&
-          dot(n, m_bin_centre[bin]) < cos_max * m_bin_spread_cos[bin] - sin_max * m_bin_spread_sin[bin])
-        continue;
+      // cos(widest + spread): the bin's cone grown by the lookup's angle. Both angles are
+      // at most 90 and 55 degrees (a whole cube face), so the sum stays under 180, where
+      // the cosine still falls with the angle.
+      if (dot(n, m_bin_centre[bin]) < cos_max * m_bin_spread_cos[bin] - sin_max * m_bin_spread_sin[bin]) continue;
     } else if (dot(n, m_bin_centre[bin]) < m_bin_cos[bin]) {
       continue;
     }

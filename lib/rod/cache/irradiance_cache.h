@@ -148,7 +148,7 @@ class IrradianceCache {
   std::array<std::vector<Node>, kNormalBins> m_trees;
   std::array<Vec3f, kNormalBins> m_bin_centre;
   std::array<float, kNormalBins> m_bin_cos;
-  std::array<float, kNormalBins> m_bin_spread;  ///< angle from the centre to the bin's corners
+  /// Cosine and sine of the angle from a bin's centre to its farthest corner.
   std::array<float, kNormalBins> m_bin_spread_cos, m_bin_spread_sin;
   std::unordered_map<std::uint64_t, std::uint32_t> m_by_key;
   std::int64_t m_inserts = 0, m_duplicates = 0;  // under the exclusive lock
