@@ -418,6 +418,7 @@ class Loader {
   };
   std::vector<Reading> m_include_stack;  // files being read, outermost first
   std::vector<std::string> m_files_read;
+  std::map<std::string, ObjectFile> m_object_files;  ///< object_file() by the name an instance or mesh gives
   std::uint64_t m_made = 0;  // objects made so far, against max_objects
 };
 
@@ -891,6 +892,9 @@ Expected<void> Loader::find_pattern_files(SceneDescription& scene) {
 
 Expected<Loader::ObjectFile> Loader::object_file(const RadObject& o) {
   const std::string& name = o.strings[0];
+  // Found once per name: the search starts from the working directory whatever names it
+  // (the cabin's trees name one nested octree 2,401 times).
+  if (auto known = m_object_files.find(name); known != m_object_files.end()) return known->second;
   const char* what = o.type == "mesh" ? "mesh" : "octree";
   auto path = find_on_search_path(m_working_dir, name);
   if (!path)
@@ -904,7 +908,8 @@ Expected<Loader::ObjectFile> Loader::object_file(const RadObject& o) {
                           ErrorCode::invalid_input);
   }
   std::error_code ec;
-  return ObjectFile{*path, fs::weakly_canonical(*path, ec).string(), display_name(*path)};
+  return m_object_files.emplace(name, ObjectFile{*path, fs::weakly_canonical(*path, ec).string(), display_name(*path)})
+      .first->second;
 }
 
 Expected<std::string> Loader::read_object_file(const RadObject& o, const ObjectFile& file) {
