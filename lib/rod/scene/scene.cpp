@@ -180,6 +180,11 @@ struct SceneBuilder {
       return {};
     };
     auto rgb = [&]() { return Rgb(float(r[0]), float(r[1]), float(r[2])); };
+    auto finite = [&](const Material& x) -> Expected<void> {
+      for (float v : {x.color.r, x.color.g, x.color.b, x.specularity, x.roughness})
+        if (!std::isfinite(v)) return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+      return {};
+    };
     const std::string& t = o.type;
     if (t == "plastic" || t == "metal") {
       if (auto ok = need(5); !ok) return unexpected(ok.error());
@@ -237,8 +242,7 @@ struct SceneBuilder {
       // reaching through it is not counted twice.
       m.kind = MaterialKind::light;
       m.color = rgb();
-      if (!std::isfinite(m.color.r) || !std::isfinite(m.color.g) || !std::isfinite(m.color.b))
-        return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+      if (auto ok = finite(m); !ok) return unexpected(ok.error());
       Material seen;
       seen.kind = MaterialKind::invisible;
       seen.object = std::uint32_t(index);
@@ -264,9 +268,7 @@ struct SceneBuilder {
       m.kind = MaterialKind::plastic;
       m.color = Rgb(0.5f);
     }
-    for (float v : {m.color.r, m.color.g, m.color.b, m.specularity, m.roughness})
-      if (!std::isfinite(v))
-        return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+    if (auto ok = finite(m); !ok) return unexpected(ok.error());
     return m;
   }
 
