@@ -186,6 +186,35 @@ TEST(Bsdf, TransSplitsEnergyAsRadiance) {
   EXPECT_NEAR(sampled_albedo(m, {0, 0, 1}), 0.8, 1e-5);
 }
 
+// The direct component's lobes widen with the source's solid angle omega as normal.c's
+// dirnorm() widens them: reflection off a flat surface with alpha^2 + omega / (4 pi),
+// transmission with alpha^2 + omega / pi. At the mirror direction and straight through,
+// Radiance's Gaussians are rs / (4 pi a^2 cos_o) and ts / (pi a^2), with the diffuse
+// parts unchanged.
+TEST(Bsdf, DirectLobesWidenWithTheSourceAsRadiance) {
+  const float omega = 0.1f;
+  const Vec3f n{0, 0, 1};
+  const float t = 30 * kPi / 180;
+  const Vec3f wo{std::sin(t), 0, std::cos(t)}, mirror{-wo.x, -wo.y, wo.z};
+  const Material plastic = make(MaterialKind::plastic, Rgb(0.5f), 0.05f, 0.1f);
+  const NormalLobes p = normal_lobes(plastic, wo.z);
+  const double a2 = p.alpha2;
+  for (const bool flat : {true, false}) {
+    const double widened = a2 + (flat ? omega / (4 * kPiD) : 0.0);
+    const double expected =
+        p.diffuse_reflect.g * mirror.z / kPiD + p.specular_reflect.g / (4 * kPiD * widened * wo.z);
+    EXPECT_NEAR(eval_lobes(p, n, wo, mirror, wo.z, omega, flat).g, expected, 1e-4 * expected) << "flat " << flat;
+  }
+  const Material trans = make(MaterialKind::trans, Rgb(0.8f), 0.02f, 0.1f, 0.6f, 0.5f);
+  const Vec3f up{0, 0, 1};
+  const NormalLobes l = normal_lobes(trans, 1);
+  const double expected = l.diffuse_transmit.g / kPiD + l.specular_transmit.g / (kPiD * (l.alpha2 + omega / kPiD));
+  EXPECT_NEAR(eval_lobes(l, n, up, -up, 1, omega, false).g, expected, 1e-4 * expected);
+  // Without a source size the lobes are eval_bsdf's.
+  float pdf = 0;
+  EXPECT_NEAR(eval_lobes(p, n, wo, mirror, wo.z, 0, true).g, eval_bsdf(plastic, n, wo, mirror, pdf).g, 1e-6);
+}
+
 TEST(Bsdf, EmittersAbsorb) {
   const Material m = make(MaterialKind::light, Rgb(10.0f));
   Sampler s(1, 0, 0, 0);

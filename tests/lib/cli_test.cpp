@@ -103,7 +103,7 @@ TEST(Cli, RendersAndWritesStats) {
   EXPECT_EQ(j["rays"]["camera"], 64);
   EXPECT_EQ(j["scene"]["quadrics"], 1);
   EXPECT_EQ(j["scene"]["triangles"], 2);
-  EXPECT_EQ(j["scene"]["lights"], 2);
+  EXPECT_EQ(j["scene"]["lights"], 1) << "the square panel is one parallelogram source";
   for (const char* key : {"seconds_total", "seconds_build", "seconds_render", "samples", "threads", "peak_rss_mb"})
     EXPECT_TRUE(j.contains(key)) << key;
 }

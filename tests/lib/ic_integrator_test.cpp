@@ -144,6 +144,57 @@ TEST(IcIntegrator, AreaLightMatchesLambertAndIsCountedOnce) {
   EXPECT_NEAR(trace_once(**scene, s, ray, *cache1).g, direct, 1e-6 * expected);
 }
 
+// A parallelogram source is split as Radiance splits a flat source (srcsamp.c,
+// flt_partit): halved across its longer side while a part's half side exceeds ds / 2 of
+// its distance (a camera ray's weight is 1), at most 64 parts. Counted by hand for a floor
+// point under the middle of the light, -ds .25 (half sides up to 0.125 of the distance):
+// a 1 x 1 m square at 10 m stays whole; at 3 m its half side 0.5 exceeds 0.375, halves of
+// 0.25 do not exceed 0.377: four parts; at 1 m sixteen; a 2 x 0.5 m rectangle at 3 m is
+// cut across its length only, into four 0.5 x 0.5 m parts. The value is Lambert's within
+// the midpoint rule's error on each part, about 2/3 (h/d)^2 per axis for half side h at
+// distance d.
+Rgb trace_counted(const Scene& scene, const IcSettings& settings, const Ray& ray, RayCounters& rays) {
+  IcCounters counters;
+  Sampler sampler(1, 0, 0, 0);
+  auto cache = cache_for(scene, settings);
+  const IcContext context{scene, settings, *cache, nullptr};
+  return trace_ic(context, ray, sampler, rays, counters);
+}
+
+TEST(IcIntegrator, AParallelogramSourceSplitsAsRadiancesFlatSources) {
+  const double le = 10, rho = 0.5;
+  struct Case {
+    double half_x, half_y, height;
+    int parts;
+    double part_half;  // a part's half side
+  };
+  for (const Case& k : {Case{0.5, 0.5, 10, 1, 0.5}, Case{0.5, 0.5, 3, 4, 0.25}, Case{0.5, 0.5, 1, 16, 0.125},
+                        Case{1, 0.25, 3, 4, 0.25}}) {
+    test::SceneWriter w;
+    const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+    const double x = k.half_x, y = k.half_y, h = k.height;
+    w.add(lamp, "polygon", "panel", {-x, -y, h, -x, y, h, x, y, h, x, -y, h});  // facing down
+    const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+    w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    ASSERT_EQ((*scene)->lights().size(), 1u);
+    EXPECT_EQ((*scene)->lights()[0].shape, LightShape::parallelogram);
+    IcSettings s;
+    s.direct.threshold = 0;  // test every piece
+    RayCounters rays;
+    const Ray down{{0, 0, 0.5f}, {0, 0, -1}};
+    const double got = trace_counted(**scene, s, down, rays).g;
+    SCOPED_TRACE(testing::Message() << 2 * x << " x " << 2 * y << " m at " << h << " m");
+    EXPECT_EQ(rays.shadow, k.parts);
+    const double expected = rho / kPiD *
+                            test::lambert_polygon_irradiance({{-x, -y, h}, {-x, y, h}, {x, y, h}, {x, -y, h}},
+                                                             {0, 0, 0}, {0, 0, 1}, le);
+    const double ratio = k.part_half / h;
+    EXPECT_NEAR(got, expected, 2 * (2.0 / 3.0) * ratio * ratio * expected);
+  }
+}
+
 // A light triangle that pierces the floor: the floor's point sees only the part above its
 // plane, a trapezoid, in closed form. In the first case the floor passes through the
 // midpoints of the edges, so the first split leaves one quarter wholly below (dropped
@@ -219,7 +270,7 @@ TEST(IcIntegrator, AnIllumWindowIsSampledAsASourceAndCountedOnce) {
   const double le = 3, rho = 0.5;
   auto scene = Scene::build(window_scene(le, rho, true).description);
   ASSERT_TRUE(scene) << scene.error().message;
-  EXPECT_EQ((*scene)->stats().illum_sources, 2) << "the window's two triangles";
+  EXPECT_EQ((*scene)->stats().illum_sources, 1) << "the square window is one parallelogram";
   const Vec3d p{0.7, 0.2, 0};
   const double expected = rho / kPiD * test::lambert_polygon_irradiance(window_corners(1.5), p, {0, 0, 1}, le);
   IcSettings s;
@@ -283,7 +334,7 @@ TEST(IcIntegrator, PathFindsTheLightBehindAnIllumAndDoesNotSampleIt) {
   alone.add(window, "polygon", "pane", {-0.5, -0.5, 1.5, -0.5, 0.5, 1.5, 0.5, 0.5, 1.5, 0.5, -0.5, 1.5});
   auto only_illum = Scene::build(alone.description);
   ASSERT_TRUE(only_illum) << only_illum.error().message;
-  EXPECT_EQ((*only_illum)->lights().size(), 2u);
+  EXPECT_EQ((*only_illum)->lights().size(), 1u);
   EXPECT_TRUE((*only_illum)->light_cdf().empty());
   const Vec3d p{0.7, 0.2, 0};
   const double expected = rho / kPiD *

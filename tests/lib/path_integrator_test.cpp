@@ -128,6 +128,33 @@ TEST(PathIntegrator, SmallAreaLightFollowsLambertsFormula) {
   EXPECT_NEAR(e1 / e2, 4.0, 1e-3);
 }
 
+// A large slanted parallelogram source close to the floor, one light sampled uniformly
+// over its area (both its triangles stand for it when a bounce meets it): the floor's
+// radiance is Lambert's, at points under it and beside it.
+TEST(PathIntegrator, ParallelogramLightFollowsLambertsFormula) {
+  const double le = 5, rho = 0.5;
+  // Corners a, b, c, d with d = a + c - b; facing down (counter-clockwise from below).
+  const std::vector<Vec3d> quad = {{-0.6, -0.3, 0.6}, {-0.2, 0.5, 0.5}, {0.8, 0.4, 0.7}, {0.4, -0.4, 0.8}};
+  test::SceneWriter w;
+  const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+  std::vector<double> reals;
+  for (const auto& v : quad) reals.insert(reals.end(), {v.x, v.y, v.z});
+  w.add(lamp, "polygon", "panel", reals);
+  const int floor_m = w.add(-1, "plastic", "floor_paint", {rho, rho, rho, 0, 0});
+  w.add(floor_m, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  ASSERT_EQ((*scene)->lights().size(), 1u);
+  ASSERT_EQ((*scene)->lights()[0].shape, LightShape::parallelogram);
+  for (const double x : {0.0, 1.2}) {
+    const Vec3d p{x, 0, 0};
+    const double e = test::lambert_polygon_irradiance(quad, p, {0, 0, 1}, le);
+    const Ray ray{Vec3f{float(x), -0.2f, 0.2f}, normalize(Vec3f{0, 0.2f, -0.2f})};
+    SCOPED_TRACE(testing::Message() << "x " << x);
+    expect_within_noise(estimate(**scene, ray, 20000), rho * e / kPiD);
+  }
+}
+
 // A sphere light seen through next-event estimation and through BSDF sampling alike:
 // the floor under a spherical source of radius r at height h gets E = pi L r^2 / h^2.
 TEST(PathIntegrator, SphereLightIrradianceOnFloor) {

@@ -73,8 +73,10 @@ NormalLobes normal_lobes(const Material& m, float cos_o) {
 
 namespace {
 
+/// f |cos| of the lobes and the pdf of sample_bsdf(); the specular values with roughness
+/// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
-                float cos_o, float& pdf) {
+                float cos_o, float& pdf, float a2r, float a2t) {
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
@@ -87,8 +89,7 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
       const float c2 = cos_d * cos_d;
       if (cos_d > 0) {
         // normal.c's dirnorm: f cos_i = rs exp(-tan^2 d / a^2) / (4 pi a^2 cos_o).
-        value += l.specular_reflect *
-                 (std::exp(-((1 - c2) / c2) / l.alpha2) / (4 * kPi * l.alpha2 * cos_o));
+        value += l.specular_reflect * (std::exp(-((1 - c2) / c2) / a2r) / (4 * kPi * a2r * cos_o));
         pdf += l.p[1] * gaussian_density(l.alpha2, cos_d) / (4 * std::max(dot(wo, h), kTiny));
       }
     }
@@ -96,19 +97,24 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
     value += l.diffuse_transmit * (-cos_i / kPi);
     pdf += l.p[2] * (-cos_i) / kPi;
     if (!l.pure && l.p[3] > 0) {
-      const float d = gaussian_density(l.alpha2, dot(wi, -wo));
-      value += l.specular_transmit * d;
-      pdf += l.p[3] * d;
+      value += l.specular_transmit * gaussian_density(a2t, dot(wi, -wo));
+      pdf += l.p[3] * gaussian_density(l.alpha2, dot(wi, -wo));
     }
   }
   return value;
 }
 
+Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o, float& pdf) {
+  return eval_normal(l, n, wo, wi, cos_o, pdf, l.alpha2, l.alpha2);
+}
+
 }  // namespace
 
-Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o) {
+Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o,
+               float source_omega, bool flat) {
   float pdf = 0;
-  return eval_normal(lobes, n, wo, wi, cos_o, pdf);
+  const float a2r = lobes.alpha2 + (flat ? source_omega / (4 * kPi) : 0.0f);
+  return eval_normal(lobes, n, wo, wi, cos_o, pdf, a2r, lobes.alpha2 + source_omega / kPi);
 }
 
 bool sample_rough_specular(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, bool transmit,

@@ -33,9 +33,14 @@ struct NormalLobes {
 /// The lobes of a plastic/metal/trans material seen at cos(n, wo) = `cos_o` (> 0).
 NormalLobes normal_lobes(const Material& m, float cos_o);
 
-/// f |cos| of the lobes for wi, with `n` facing wo and cos_o = max(n . wo, 0.001): what
-/// eval_bsdf returns, without recomputing the lobes for every direction.
-Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o);
+/// f |cos| of the lobes for light from a source of solid angle `source_omega` towards
+/// wi, with `n` facing wo and cos_o = max(n . wo, 0.001), for the direct component:
+/// eval_bsdf's value, without recomputing the lobes for every direction. As normal.c's
+/// dirnorm() does, the source's size widens the rough specular lobes (alpha^2 plus
+/// omega / pi in transmission, plus omega / 4 pi in reflection off a `flat` surface),
+/// so that a large piece aimed at its centre does not put the lobe's peak on all of it.
+Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o,
+               float source_omega, bool flat);
 
 /// Draws a direction from the rough specular reflection (or, with `transmit`, the rough
 /// specular transmission) lobe alone; `weight` = that lobe's f |cos| / pdf. `n` faces wo.

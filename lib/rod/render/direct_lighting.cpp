@@ -32,48 +32,23 @@ struct Surface {
 
 void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& wi,
                float distance, float omega, const Rgb& radiance, std::vector<Piece>& out) {
-  (void)hit;
-  const Rgb f = eval_lobes(m.lobes, m.n, wo, wi, m.cos_o);
+  const Rgb f = eval_lobes(m.lobes, m.n, wo, wi, m.cos_o, omega, hit.flat);
   if (f.is_black() || !(omega > 0)) return;
   Piece p{wi, distance, f * radiance * omega, 0};
   p.brightness = brightness(p.contribution);
   if (p.brightness > 0) out.push_back(p);
 }
 
-/// True when no point of triangle abc lies above the plane through `o` with normal `n`:
-/// no corner does, hence no convex combination of them (a piece's jittered target is
-/// one, since -dj <= 1).
-bool below(const Vec3f& o, const Vec3f& n, const Vec3f& a, const Vec3f& b, const Vec3f& c) {
-  return dot(a - o, n) <= 0 && dot(b - o, n) <= 0 && dot(c - o, n) <= 0;
+/// True when no point of the convex hull of `corners` lies above the plane through `o`
+/// with normal `n`: no corner does, hence no convex combination of them (a piece's
+/// jittered target is one, since -dj <= 1).
+bool below(const Vec3f& o, const Vec3f& n, std::initializer_list<Vec3f> corners) {
+  return std::all_of(corners.begin(), corners.end(), [&](const Vec3f& c) { return dot(c - o, n) <= 0; });
 }
 
-/// Splits triangle abc (`area` m^2) of light l in four at its edges' midpoints while the
-/// side of its area exceeds ds.sampling times its distance, at most kMaxSplits times, and
-/// adds a piece for each part left; parts wholly below an opaque surface are dropped.
-void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
-                    const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
-                    int depth, const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
-  // A part below a surface that transmits nothing would give no piece: not split further.
-  if (!m.transmits && below(hit.position, m.n, a, b, c)) return;
-  const Vec3f centre = (a + b + c) / 3.0f;
-  // A piece's size is the side of the square of its area (Radiance measures a flat
-  // source by its extents; the longest edge of a thin triangle would split too finely).
-  if (ds.sampling > 0 && depth < kMaxSplits &&
-      area > ds.sampling * ds.sampling * length_squared(centre - hit.position)) {
-    const Vec3f ab = (a + b) * 0.5f, bc = (b + c) * 0.5f, ca = (c + a) * 0.5f;
-    const float quarter = area * 0.25f;
-    split_triangle(m, hit, wo, scene, l, a, ab, ca, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, scene, l, ab, b, bc, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, scene, l, ca, bc, c, quarter, depth + 1, ds, s, out);
-    split_triangle(m, hit, wo, scene, l, ab, bc, ca, quarter, depth + 1, ds, s, out);
-    return;
-  }
-  Vec3f target = centre;
-  if (ds.jitter > 0) {
-    const float su = std::sqrt(s.next()), v = s.next();
-    const Vec3f random = a * (1 - su) + b * (su * (1 - v)) + c * (su * v);
-    target = centre + (random - centre) * ds.jitter;
-  }
+/// The piece of light l around `target` (a point of a part of `area` m^2 of its surface).
+void add_target(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+                const Vec3f& target, float area, std::vector<Piece>& out) {
   const Vec3f to = target - hit.position;
   // Lights emit from the front only, and a surface that transmits nothing gets no light
   // from behind it: both tested before the square root and the BSDF.
@@ -87,11 +62,69 @@ void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
   add_piece(m, hit, wo, wi, dist, area * cos_l / (dist * dist), scene.emission(l, target, wi, dist), out);
 }
 
+/// Splits triangle abc (`area` m^2) of light l in four at its edges' midpoints while it
+/// is larger than a part that srcsamp.c's flt_partit() would keep (a parallelogram whose
+/// half sides are at most `ratio` times its distance, the triangle being half of one: an
+/// area above 2 ratio^2 d^2), at most kMaxSplits times, and adds a piece for each part
+/// left; parts wholly below an opaque surface are dropped. (The side of the triangle's
+/// area measures it, not its longest edge: a thin triangle would split too finely.)
+void split_triangle(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+                    const Vec3f& a, const Vec3f& b, const Vec3f& c, float area,
+                    int depth, const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& out) {
+  // A part below a surface that transmits nothing would give no piece: not split further.
+  if (!m.transmits && below(hit.position, m.n, {a, b, c})) return;
+  const Vec3f centre = (a + b + c) / 3.0f;
+  if (ratio > 0 && depth < kMaxSplits && area > 2 * ratio * ratio * length_squared(centre - hit.position)) {
+    const Vec3f ab = (a + b) * 0.5f, bc = (b + c) * 0.5f, ca = (c + a) * 0.5f;
+    const float quarter = area * 0.25f;
+    split_triangle(m, hit, wo, scene, l, a, ab, ca, quarter, depth + 1, ds, ratio, s, out);
+    split_triangle(m, hit, wo, scene, l, ab, b, bc, quarter, depth + 1, ds, ratio, s, out);
+    split_triangle(m, hit, wo, scene, l, ca, bc, c, quarter, depth + 1, ds, ratio, s, out);
+    split_triangle(m, hit, wo, scene, l, ab, bc, ca, quarter, depth + 1, ds, ratio, s, out);
+    return;
+  }
+  Vec3f target = centre;
+  if (ds.jitter > 0) {
+    const float su = std::sqrt(s.next()), v = s.next();
+    const Vec3f random = a * (1 - su) + b * (su * (1 - v)) + c * (su * v);
+    target = centre + (random - centre) * ds.jitter;
+  }
+  add_target(m, hit, wo, scene, l, target, area, out);
+}
+
+/// srcsamp.c's flt_partit(): the part of a parallelogram light with centre `c` and half
+/// sides `u`, `v` is halved across its longer side while either half side exceeds `ratio`
+/// times the part's distance and `parts` (64 for the whole light, source.h's MAXSPART)
+/// allows; a piece aims at each part's centre, moved by up to -dj of its half sides.
+void split_parallelogram(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene,
+                         const Light& l, const Vec3f& c, const Vec3f& u, const Vec3f& v, int parts,
+                         const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& out) {
+  if (!m.transmits && below(hit.position, m.n, {c - u - v, c + u - v, c + u + v, c - u + v})) return;
+  const float limit = ratio * ratio * length_squared(c - hit.position);
+  const float u2 = length_squared(u), v2 = length_squared(v);
+  if (ratio > 0 && parts >= 2 && (u2 > limit || v2 > limit)) {
+    const bool across_u = u2 > v2;
+    const Vec3f half = (across_u ? u : v) * 0.5f;
+    const Vec3f& other = across_u ? v : u;
+    for (const float side : {-1.0f, 1.0f}) {
+      if (across_u) split_parallelogram(m, hit, wo, scene, l, c + half * side, half, other, parts / 2, ds, ratio, s, out);
+      else split_parallelogram(m, hit, wo, scene, l, c + half * side, other, half, parts / 2, ds, ratio, s, out);
+    }
+    return;
+  }
+  Vec3f target = c;
+  if (ds.jitter > 0) {
+    const float a = ds.jitter * (1 - 2 * s.next()), b = ds.jitter * (1 - 2 * s.next());
+    target = c + u * a + v * b;
+  }
+  add_target(m, hit, wo, scene, l, target, 4 * length(cross(u, v)), out);
+}
+
 /// A cone of directions (a sphere seen from outside, or a distant source) in n x n
 /// cells of equal solid angle, one direction per cell.
 void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& axis,
                 float one_minus_cos_max, float distance, const Scene& scene, const Light& l,
-                const DirectSettings& ds, Sampler& s, std::vector<Piece>& out) {
+                const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& out) {
   // The radiance along each direction: where it meets a sphere's near side, or the sky.
   // (`distance`, to the sphere's nearest point, is the shadow rays' length.)
   const auto radiance = [&](const Vec3f& wi) {
@@ -102,7 +135,7 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
   const float cos_max = 1 - one_minus_cos_max;
   const float angle = 2 * std::acos(std::clamp(cos_max, -1.0f, 1.0f));
   int n = 1;
-  if (ds.sampling > 0) n = std::clamp(int(std::ceil(angle / ds.sampling)), 1, 8);  // at most 64, as above
+  if (ratio > 0) n = std::clamp(int(std::ceil(angle / ratio)), 1, 8);  // at most 64, as above
   const float omega = 2 * kPi * one_minus_cos_max / float(n * n);
   const Frame f = Frame::from_normal(axis);
   if (n == 1 && !(ds.jitter > 0)) {
@@ -148,10 +181,10 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
   m.lobes = normal_lobes(material, m.cos_o);
   m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
-  // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while
-  // size / distance exceeds ds / (2 weight).
-  DirectSettings split = ds;
-  split.sampling = ds.sampling / (2 * std::max(ray_weight, 1e-3f));
+  // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while a
+  // part's half side / distance exceeds ds / (2 weight), so that its side is at most
+  // ds / weight of its distance.
+  const float ratio = ds.sampling / (2 * std::max(ray_weight, 1e-3f));
   const auto materials = scene.materials();
   for (const Light& l : scene.lights()) {
     const Material& lm = materials[l.material];
@@ -164,8 +197,16 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         // normal) has no piece in front either: every piece aims at a convex combination
         // of the corners. Tested once here, not at each of up to 64 pieces (on the
         // corridor, the hemisphere samples that hit the ceiling above its lights).
-        if (below(hit.position, -l.normal, l.p0, l.p1, l.p2)) break;
-        split_triangle(m, hit, wo, scene, l, l.p0, l.p1, l.p2, l.area, 0, split, s, pieces);
+        if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2})) break;
+        split_triangle(m, hit, wo, scene, l, l.p0, l.p1, l.p2, l.area, 0, ds, ratio, s, pieces);
+        break;
+      }
+      case LightShape::parallelogram: {
+        const Vec3f u = (l.p1 - l.p0) * 0.5f, v = (l.p2 - l.p0) * 0.5f, c = l.p0 + u + v;
+        if (lm.kind != MaterialKind::light && !is_direct_source(lm, length(c - hit.position))) break;
+        if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2, l.p1 + l.p2 - l.p0})) break;
+        constexpr int kMaxParts = 64;  // source.h's MAXSPART
+        split_parallelogram(m, hit, wo, scene, l, c, u, v, kMaxParts, ds, ratio, s, pieces);
         break;
       }
       case LightShape::sphere: {
@@ -177,13 +218,13 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         if (!is_direct_source(lm, d)) break;
         const float sin2 = r2 / d2;
         split_cone(m, hit, wo, to_centre / d, sin2 / (1 + std::sqrt(1 - sin2)), d - l.radius, scene, l,
-                   split, s, pieces);
+                   ds, ratio, s, pieces);
         break;
       }
       case LightShape::distant:
         if (!is_direct_source(lm, std::numeric_limits<float>::infinity())) break;
         split_cone(m, hit, wo, l.direction, l.one_minus_cos, std::numeric_limits<float>::infinity(),
-                   scene, l, split, s, pieces);
+                   scene, l, ds, ratio, s, pieces);
         break;
     }
   }

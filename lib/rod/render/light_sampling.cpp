@@ -17,9 +17,15 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
   out.light = std::uint32_t(chosen);
   // The radiance towards `from` (with the light's patterns where they apply).
   switch (l.shape) {
-    case LightShape::triangle: {
-      const float su = std::sqrt(u1);
-      const Vec3f p = l.p0 * (1 - su) + l.p1 * (su * (1 - u2)) + l.p2 * (su * u2);
+    case LightShape::triangle:
+    case LightShape::parallelogram: {
+      Vec3f p;
+      if (l.shape == LightShape::parallelogram) {
+        p = l.p0 + (l.p1 - l.p0) * u1 + (l.p2 - l.p0) * u2;
+      } else {
+        const float su = std::sqrt(u1);
+        p = l.p0 * (1 - su) + l.p1 * (su * (1 - u2)) + l.p2 * (su * u2);
+      }
       const Vec3f d = p - from;
       const float d2 = length_squared(d);
       if (!(d2 > 0)) return false;

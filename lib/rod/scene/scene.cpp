@@ -49,6 +49,7 @@ struct Scene::Impl {
     std::vector<std::array<std::uint32_t, 3>> triangles;
     std::vector<TriangleData> triangle_data;
     std::vector<Quadric> quadrics;
+    bool mesh = false;  ///< a mesh file's triangles (not flat as polygons are)
     GeometryView view() const { return {vertices, triangles, quadrics}; }
   };
   /// One instance or mesh object: where it places its prototype and with what material.
@@ -325,6 +326,14 @@ struct SceneBuilder {
     return std::int32_t(scene.m_lights.size() - 1);
   }
 
+  /// Four corners whose diagonals bisect each other (within 1e-6 of the longer one): a
+  /// planar parallelogram.
+  static bool is_parallelogram(const std::vector<Vec3d>& v) {
+    if (v.size() != 4) return false;
+    const double diagonal = std::max(length(v[2] - v[0]), length(v[3] - v[1]));
+    return diagonal > 0 && length(v[0] + v[2] - v[1] - v[3]) <= 1e-6 * diagonal;
+  }
+
   Expected<void> add_polygon(const RadObject& o, std::uint32_t object, std::uint32_t material) {
     const auto& r = o.reals;
     if (r.size() < 9 || r.size() % 3 != 0)
@@ -343,9 +352,19 @@ struct SceneBuilder {
     for (const auto& v : verts) geo.vertices.push_back(Vec3f(v));
     const auto emitter = source_material(o, material);
     const Vec3f normal(tris.normal);
+    std::int32_t parallelogram = -1;  // the light both triangles of a parallelogram stand for
+    if (emitter && is_parallelogram(verts)) {
+      Light l = make_light(LightShape::parallelogram, *emitter, material);
+      l.p0 = Vec3f(verts[0]);
+      l.p1 = Vec3f(verts[1]);
+      l.p2 = Vec3f(verts[3]);
+      l.normal = normal;
+      l.area = float(length(cross(verts[1] - verts[0], verts[3] - verts[0])));
+      parallelogram = add_light(l);
+    }
     for (const auto& t : tris.triangles) {
-      std::int32_t light = -1;
-      if (emitter) {
+      std::int32_t light = parallelogram;
+      if (emitter && parallelogram < 0) {
         Light l = make_light(LightShape::triangle, *emitter, material);
         l.p0 = Vec3f(verts[t[0]]);
         l.p1 = Vec3f(verts[t[1]]);
@@ -445,6 +464,7 @@ struct SceneBuilder {
 
   /// A mesh file's triangles, in the prototype's frame; degenerate ones skipped.
   Expected<void> add_mesh(const MeshGeometry& mesh) {
+    geo.mesh = true;
     for (const auto& v : mesh.vertices) geo.vertices.push_back(Vec3f(Vec3d{v[0], v[1], v[2]}));
     for (const auto& n : mesh.normals) geo.vertex_normals.push_back(Vec3f{n[0], n[1], n[2]});
     for (std::size_t k = 0; k < mesh.triangles.size(); ++k) {
@@ -674,7 +694,8 @@ struct SceneBuilder {
       if (l.illum) continue;
       const double b = std::max(1e-9f, brightness(scene.m_materials[l.material].color));
       switch (l.shape) {
-        case LightShape::triangle: power[i] = b * l.area * kPiD; break;
+        case LightShape::triangle:
+        case LightShape::parallelogram: power[i] = b * l.area * kPiD; break;
         case LightShape::sphere: power[i] = b * 4 * kPiD * kPiD * l.radius * l.radius; break;
         case LightShape::distant:
           power[i] = b * 2 * kPiD * l.one_minus_cos * kPiD * scene_radius * scene_radius;
@@ -720,6 +741,7 @@ void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) c
       hit.material = q.material;
       hit.light = q.light;
       hit.object = q.object;
+      hit.flat = q.kind == Quadric::Kind::ring;
     } else {
       const auto& d = g.triangle_data[raw.prim];
       // Barycentric position is more accurate than org + t dir far from the origin.
@@ -730,6 +752,7 @@ void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) c
       hit.material = d.material;
       hit.light = d.light;
       hit.object = d.object;
+      hit.flat = true;
     }
     return;
   }
@@ -743,6 +766,7 @@ void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) c
     hit.position = Vec3f(p);
     hit.normal = Vec3f(normalize(pl.to_world.vector(quadric_normal(q, pl.to_local.point(p)))));
     own = q.material;
+    hit.flat = q.kind == Quadric::Kind::ring;
   } else {
     const auto& d = g.triangle_data[raw.prim];
     const auto& tri = g.triangles[raw.prim];
@@ -752,6 +776,7 @@ void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) c
     hit.position = Vec3f(pl.to_world.point(Vec3d(local)));
     hit.normal = Vec3f(normalize(pl.to_world.vector(Vec3d(d.normal))));
     own = d.material;
+    hit.flat = !g.mesh;
     if (!g.vertex_normals.empty()) {
       const auto& n = g.vertex_normals;
       const bool all = length_squared(n[tri[0]]) > 0 && length_squared(n[tri[1]]) > 0 && length_squared(n[tri[2]]) > 0;
@@ -833,7 +858,7 @@ Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) c
   const Material& m = m_materials[l.material];
   if (m.patterns < 0) return m.color;
   Vec3f n = -dir;  // a distant source faces the ray
-  if (l.shape == LightShape::triangle) n = l.normal;
+  if (l.shape == LightShape::triangle || l.shape == LightShape::parallelogram) n = l.normal;
   else if (l.shape == LightShape::sphere) n = normalize(p - l.p0);
   return m.color * m_patterns.tint(m.patterns, p, n, dir, t);
 }
@@ -846,7 +871,8 @@ float Scene::light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f
                        const Vec3f& hit_position) const {
   const Light& l = m_lights[light_index];
   switch (l.shape) {
-    case LightShape::triangle: {
+    case LightShape::triangle:
+    case LightShape::parallelogram: {
       const float cos_l = -dot(direction, l.normal);
       if (cos_l <= 0) return 0;
       const float d2 = length_squared(hit_position - from);

@@ -45,9 +45,16 @@ struct SurfaceHit {
   /// shade() makes the shading normal (o_mesh()'s perturbation).
   bool smoothed = false;
   Vec3f smooth_normal;
+  /// A polygon's or a ring's (Radiance's isflat(); a mesh's triangles are not): a light's
+  /// reflection in it keeps the light's size (the direct component widens its rough
+  /// specular lobe by it).
+  bool flat = false;
 };
 
-enum class LightShape : std::uint8_t { triangle, sphere, distant };
+/// A polygon source with four corners that form a parallelogram is one parallelogram
+/// (Radiance samples such a polygon as one source, srcsupp.c's fsetsrc()); other polygons
+/// are their triangles.
+enum class LightShape : std::uint8_t { triangle, parallelogram, sphere, distant };
 
 /// A light source that next-event estimation samples.
 struct Light {
@@ -56,9 +63,11 @@ struct Light {
   /// An `illum` surface: a source for `ic`'s direct light (Radiance's secondary source),
   /// never chosen by light_cdf() (`path` reaches its light through it by bounces).
   bool illum = false;
-  Vec3f p0, p1, p2;            ///< triangle vertices; sphere: p0 centre
-  Vec3f normal;                ///< triangle: unit front normal
-  float area = 0;              ///< triangle area (m^2)
+  /// Triangle: its vertices; parallelogram: a corner and its two neighbours (the fourth
+  /// corner is p1 + p2 - p0); sphere: p0 centre.
+  Vec3f p0, p1, p2;
+  Vec3f normal;                ///< triangle, parallelogram: unit front normal
+  float area = 0;              ///< triangle, parallelogram: area (m^2)
   float radius = 0;            ///< sphere radius
   Vec3f direction;             ///< distant: unit direction towards the source
   float cos_half_angle = 1;    ///< distant: cosine of half the cone's apex angle
