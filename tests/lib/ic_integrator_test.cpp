@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "rod/render/bsdf.h"
+#include "rod/render/direct_lighting.h"
 #include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
 #include "rod/render/renderer.h"
@@ -193,6 +195,56 @@ TEST(IcIntegrator, AParallelogramSourceSplitsAsRadiancesFlatSources) {
     const double ratio = k.part_half / h;
     EXPECT_NEAR(got, expected, 2 * (2.0 / 3.0) * ratio * ratio * expected);
   }
+}
+
+// A glossy floor (roughness 0.05) seen from the camera in the mirror direction of a 2 x 1
+// m light's centre: its highlight against a brute-force integral of the same BSDF over
+// the light (800 x 400 points). At -ds .25 Radiance's rule keeps the pieces wider than
+// the lobe, and the highlight is what the piece centres happen to meet; the camera's
+// view splits pieces to the lobe's angle (measured: 48 pieces, 0.45 % under the integral).
+// The same point seen by an ambient sample (`seen` false, Radiance's rule: 8 pieces) is
+// 5.5 % under it: the test would catch the rule lost.
+TEST(IcIntegrator, AHighlightSeenByTheCameraIsSplitToTheLobe) {
+  const double le = 10;
+  test::SceneWriter w;
+  const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+  const double x0 = 0.5, x1 = 2.5, y0 = -0.5, y1 = 0.5, h = 2;
+  w.add(lamp, "polygon", "panel", {x0, y0, h, x0, y1, h, x1, y1, h, x1, y0, h});  // facing down
+  const int gloss = w.add(-1, "plastic", "gloss", {0.5, 0.5, 0.5, 0.05, 0.05});
+  w.add(gloss, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Vec3f eye{-1.5f, 0, 2}, p{0, 0, 0};
+  const Vec3f wo = normalize(eye - p), n{0, 0, 1};
+  const Material& m = (*scene)->materials()[(*scene)->lights()[0].material == 0 ? 1 : 0];
+  ASSERT_EQ(m.kind, MaterialKind::plastic);
+  const NormalLobes lobes = normal_lobes(m, wo.z);
+  double exact = 0;
+  constexpr int kU = 800, kV = 400;
+  const double cell = (x1 - x0) * (y1 - y0) / (kU * kV);
+  for (int i = 0; i < kU; ++i)
+    for (int j = 0; j < kV; ++j) {
+      const Vec3f q{float(x0 + (x1 - x0) * (i + 0.5) / kU), float(y0 + (y1 - y0) * (j + 0.5) / kV), float(h)};
+      const Vec3f d = q - p;
+      const float d2 = length_squared(d);
+      const Vec3f wi = d / std::sqrt(d2);
+      exact += eval_lobes(lobes, n, wo, wi, wo.z, 0, false).g * le * wi.z * cell / d2;
+    }
+  IcSettings s;  // -ds .25
+  s.direct.threshold = 0;
+  RayCounters seen_rays;
+  const double seen = trace_counted(**scene, s, Ray{eye, -wo}, seen_rays).g;
+  EXPECT_NEAR(seen, exact, 0.03 * exact) << "the camera's view of the highlight";
+  // As an ambient sample sees it, with Radiance's pieces (direct_light's default).
+  SurfaceHit hit;
+  hit.position = p;
+  hit.normal = n;
+  hit.flat = true;
+  Sampler sampler(1, 0, 0, 0);
+  RayCounters rays;
+  const double unseen = direct_light(**scene, m, hit, wo, 1, {}, s.direct, sampler, rays).g;
+  EXPECT_GT(std::fabs(unseen - exact), 3 * std::fabs(seen - exact));
+  EXPECT_LT(rays.shadow, seen_rays.shadow);
 }
 
 // A light triangle that pierces the floor: the floor's point sees only the part above its

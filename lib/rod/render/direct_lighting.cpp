@@ -173,7 +173,7 @@ bool is_direct_source(const Material& m, float distance) {
 
 Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& ds, Sampler& s,
-                 RayCounters& counters) {
+                 RayCounters& counters, bool seen) {
   thread_local std::vector<Piece> pieces;
   pieces.clear();
   Surface m;
@@ -184,7 +184,9 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while a
   // part's half side / distance exceeds ds / (2 weight), so that its side is at most
   // ds / weight of its distance.
-  const float ratio = ds.sampling / (2 * std::max(ray_weight, 1e-3f));
+  float ratio = ds.sampling / (2 * std::max(ray_weight, 1e-3f));
+  const bool glossy = !m.lobes.pure && (!m.lobes.specular_reflect.is_black() || !m.lobes.specular_transmit.is_black());
+  if (seen && glossy && ratio > 0) ratio = std::min(ratio, std::sqrt(m.lobes.alpha2));
   const auto materials = scene.materials();
   for (const Light& l : scene.lights()) {
     const Material& lm = materials[l.material];
