@@ -5,7 +5,10 @@
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
+#include <cstddef>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include <fmt/format.h>
@@ -17,57 +20,100 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 /// Nesting of one expression as the parser allows it (parentheses, signs, and the
-/// operands of a chain like a + b + c ...): a bound on the evaluator's recursion per body.
+/// operands of a chain like a + b + c ...): a bound on the compiler's recursion per body.
 constexpr int kMaxDepth = 1000;
-/// Nodes deeper than this in one evaluation (bodies calling bodies) give up, marked bad:
-/// a definition that calls itself without end (`f(x) = f(x)`, `a = a + 1`) ends instead of
-/// overflowing the stack.
-constexpr int kMaxEvalDepth = 4000;
+/// Blocks (bodies and arguments) nested deeper than this in one evaluation give up,
+/// marked bad: a definition that calls itself without end (`f(x) = f(x)`, `a = a + 1`)
+/// ends instead of overflowing the stack.
+constexpr int kMaxEvalDepth = 1000;
 /// Parameters of one function, and arguments of one call.
 constexpr int kMaxParams = 32;
 /// Nodes of one program: a bound on what a hostile file can make us allocate.
 constexpr std::size_t kMaxNodes = 4'000'000;
-/// Nodes one evaluation may visit before it gives up (marked bad): functions that call
-/// each other twice over, 30 deep, would otherwise take minutes per point.
+/// Instructions one evaluation may run (a block's size counts at its entry) before it
+/// gives up, marked bad: functions that call each other twice over, 30 deep, would
+/// otherwise take minutes per point.
 constexpr std::int64_t kMaxSteps = 2'000'000;
 
 /// Per thread, for the evaluation under way: its step count, and each variable's value
 /// once computed (Radiance computes a variable once per ray, too), valid where the
 /// variable's stamp is the evaluation's.
+/// The registers of the blocks under way, in chunks that never move (a block's pointer
+/// stays valid while the blocks it runs take theirs).
+class RegisterStack {
+ public:
+  struct Mark {
+    std::size_t chunk = 0, top = 0;
+  };
+  double* push(std::size_t n, Mark& mark) {
+    mark = {m_chunk, m_top};
+    if (m_chunks.empty()) add(n);
+    if (m_top + n > m_sizes[m_chunk]) {
+      ++m_chunk;
+      // Chunks past the current one hold no live registers: a small one may be replaced.
+      if (m_chunk == m_chunks.size()) add(n);
+      else if (m_sizes[m_chunk] < n) replace(m_chunk, n);
+      m_top = 0;
+    }
+    double* p = m_chunks[m_chunk].get() + m_top;
+    m_top += n;
+    return p;
+  }
+  void pop(const Mark& mark) {
+    m_chunk = mark.chunk;
+    m_top = mark.top;
+  }
+
+ private:
+  static constexpr std::size_t kChunk = 1 << 14;
+  void add(std::size_t n) {
+    m_chunks.emplace_back();
+    m_sizes.push_back(0);
+    replace(m_chunks.size() - 1, n);
+  }
+  void replace(std::size_t k, std::size_t n) {
+    m_sizes[k] = std::max(n, kChunk);
+    m_chunks[k] = std::make_unique<double[]>(m_sizes[k]);
+  }
+  std::vector<std::unique_ptr<double[]>> m_chunks;
+  std::vector<std::size_t> m_sizes;
+  std::size_t m_chunk = 0, m_top = 0;
+};
+
 struct EvalScratch {
   std::int64_t steps = 0;
   bool exhausted = false;  ///< the evaluation ran out of steps or depth
   std::uint32_t clock = 0;
   std::vector<std::uint32_t> stamp;
   std::vector<double> value;
+  RegisterStack registers;
 };
 thread_local EvalScratch t_scratch;
 
-// The ray's variables (func.c), with the index CalProgram's Op::ray nodes carry. The
-// perturbed values of *func materials (NxP, RdotP) are the unperturbed ones here: patterns
+// The ray's variables (func.c), with the index CalProgram's Op::ray nodes carry. Patterns
 // are evaluated before textures move the normal.
 constexpr std::array<std::string_view, 31> kRayNames{
     "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Ts", "Rdot", "S",
     "Tx", "Ty", "Tz", "Ix", "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz",
     "NxP", "NyP", "NzP", "RdotP", "Lu", "Lv"};
 
-double ray_value(int k, const CalRay& r) {
-  switch (k) {
-    case 0: case 1: case 2: return r.D[k];
-    case 3: case 4: case 5: return r.N[k - 3];
-    case 6: case 7: case 8: return r.P[k - 6];
-    case 9: return r.T;
-    case 10: return r.Ts;
-    case 11: return r.Rdot;
-    case 12: return r.S;
-    case 13: case 14: case 15: return r.origin[k - 13];
-    case 16: case 17: case 18: return r.axes[0][k - 16];
-    case 19: case 20: case 21: return r.axes[1][k - 19];
-    case 22: case 23: case 24: return r.axes[2][k - 22];
-    case 25: case 26: case 27: return r.N[k - 25];
-    case 28: return r.Rdot;
-    default: return 0;  // Lu, Lv: only meshes have (u, v)
-  }
+/// Where ray variable k (kRayNames) lies in a CalRay, in bytes; -1 for Lu and Lv (only
+/// meshes have (u, v)), which are 0. The perturbed values of *func materials (NxP,
+/// RdotP) are the unperturbed ones.
+constexpr std::ptrdiff_t ray_slot(int k) {
+  constexpr std::ptrdiff_t d = sizeof(double);
+  if (k < 3) return std::ptrdiff_t(offsetof(CalRay, D)) + k * d;
+  if (k < 6) return std::ptrdiff_t(offsetof(CalRay, N)) + (k - 3) * d;
+  if (k < 9) return std::ptrdiff_t(offsetof(CalRay, P)) + (k - 6) * d;
+  if (k == 9) return offsetof(CalRay, T);
+  if (k == 10) return offsetof(CalRay, Ts);
+  if (k == 11) return offsetof(CalRay, Rdot);
+  if (k == 12) return offsetof(CalRay, S);
+  if (k < 16) return std::ptrdiff_t(offsetof(CalRay, origin)) + (k - 13) * d;
+  if (k < 25) return std::ptrdiff_t(offsetof(CalRay, axes)) + (k - 16) * d;
+  if (k < 28) return std::ptrdiff_t(offsetof(CalRay, N)) + (k - 25) * d;
+  if (k == 28) return offsetof(CalRay, Rdot);
+  return -1;
 }
 
 struct Builtin {
@@ -182,6 +228,20 @@ double source_function(int which, double a, double b, const CalRay& r) {
     }
     default: return kNaN;
   }
+}
+
+/// x^n for a whole n, |n| <= 64, by squaring: what pow() gives within a few ulps
+/// (Radiance's calcomp calls pow(); the cabin's sky takes (Dz + 1.01)^10 and ^-10 for
+/// every direction). A zero x to a negative n gives infinity, as pow() does.
+double integer_power(double x, int n) {
+  unsigned e = unsigned(n < 0 ? -n : n);
+  double result = 1, base = x;
+  while (e) {
+    if (e & 1u) result *= base;
+    base *= base;
+    e >>= 1;
+  }
+  return n < 0 ? 1 / result : result;
 }
 
 bool name_start(char c) { return std::isalpha(static_cast<unsigned char>(c)) || c == '_' || c == '`'; }
@@ -550,6 +610,7 @@ Expected<void> CalProgram::link() {
     }
     n.op = Op::function_ref;
   }
+  compile();
   return {};
 }
 
@@ -573,17 +634,235 @@ bool CalProgram::is_builtin(std::string_view name) { return builtin_index(name) 
 /// The values bound to a call's parameters; a parameter bound to a function holds its
 /// definition in `function` (-1: a number).
 struct CalProgram::Frame {
-  /// Arguments are evaluated when the body first uses them, in the caller's frame, and
-  /// kept (calcomp's call by need: an argument the body does not use is never computed).
-  /// Only the first `count` entries are set, by the caller: left uninitialised, a frame
-  /// costs no 512-byte clear per call (13 % of the cabin's window pattern, cal_bench).
+  /// Arguments run when the body first uses them, on the caller's registers and in the
+  /// caller's frame, and are kept (calcomp's call by need: an argument the body does not
+  /// use is never computed). Only the first `count` entries are set, by the caller: left
+  /// uninitialised, a frame costs no clear per call.
   mutable std::array<double, kMaxParams> value;
   std::array<std::int32_t, kMaxParams> function;
-  std::array<std::int32_t, kMaxParams> node;  ///< the argument's expression (-1: value given)
-  mutable std::uint32_t evaluated = 0;           ///< bit k: value[k] is known
+  const SiteArg* args = nullptr;  ///< the call's arguments (nullptr: all values given)
+  double* caller_registers = nullptr;
   const Frame* caller = nullptr;
+  mutable std::uint32_t evaluated = 0;  ///< bit k: value[k] is known
   int count = 0;
 };
+
+/// Compiles every definition's body, and the arguments of the calls in it, into a block.
+class CalProgram::Compiler {
+ public:
+  explicit Compiler(CalProgram& p) : m_p(p) {}
+
+  void run() {
+    m_p.m_code.clear();
+    m_p.m_blocks.assign(m_p.m_defs.size(), {});
+    m_p.m_sites.clear();
+    m_p.m_site_args.clear();
+    m_p.m_lists.clear();
+    m_p.m_body.assign(m_p.m_defs.size(), -1);
+    for (std::size_t d = 0; d < m_p.m_defs.size(); ++d) {
+      if (!m_p.m_defs[d].defined()) continue;
+      m_p.m_body[d] = std::int32_t(d);
+      compile(m_p.m_blocks[d], m_p.m_defs[d].body);
+    }
+  }
+
+ private:
+  using Code = CalProgram::Code;
+  using Op = CalProgram::Op;
+  /// A value at compile time: a register, or a constant.
+  struct Value {
+    bool constant = false;
+    double k = 0;
+    std::int32_t reg = -1;
+  };
+
+  void compile(CalProgram::Block& b, std::int32_t node) {
+    m_temps = 0;
+    b.first = here();
+    emit(Code::ret, 0, reg(expression(node)));
+    // The arguments of the calls made so far (and those they make), each ending in ret.
+    while (!m_arguments.empty()) {
+      const auto [node_at, arg] = m_arguments.back();
+      m_arguments.pop_back();
+      const std::int32_t pc = here();
+      emit(Code::ret, 0, reg(expression(node_at)));
+      CalProgram::SiteArg& sa = m_p.m_site_args[std::size_t(arg)];
+      sa.pc = pc;
+      sa.size = here() - pc;
+    }
+    b.size = here() - b.first;
+    b.registers = m_temps;
+  }
+
+  std::int32_t temp() { return m_temps++; }
+  std::int32_t emit(Code op, std::int32_t dst, std::int32_t a = 0, std::int32_t b = 0, std::int32_t ref = 0,
+                    double k = 0) {
+    m_p.m_code.push_back({op, dst, a, b, ref, k});
+    return std::int32_t(m_p.m_code.size() - 1);
+  }
+  std::int32_t here() const { return std::int32_t(m_p.m_code.size()); }
+  std::int32_t arg_node(const CalProgram::Node& n, int k) const { return m_p.m_args[std::size_t(n.a + k)]; }
+  /// `v` in a register (a constant is loaded into one).
+  std::int32_t reg(const Value& v) {
+    if (!v.constant) return v.reg;
+    const std::int32_t r = temp();
+    emit(Code::konst, r, 0, 0, 0, v.k);
+    return r;
+  }
+  Value in_temp(Code op, std::int32_t a = 0, std::int32_t b = 0, std::int32_t ref = 0, double k = 0) {
+    const std::int32_t r = temp();
+    emit(op, r, a, b, ref, k);
+    return {false, 0, r};
+  }
+  static Value constant(double k) { return {true, k, -1}; }
+
+  Value expression(std::int32_t at) {
+    const CalProgram::Node n = m_p.m_nodes[std::size_t(at)];
+    switch (n.op) {
+      case Op::number: return constant(n.value);
+      case Op::ray:
+        if (ray_slot(n.ref) < 0) return constant(0);
+        return in_temp(Code::ray, 0, 0, std::int32_t(ray_slot(n.ref)));
+      case Op::parameter: return in_temp(Code::param, 0, 0, n.ref);
+      case Op::variable: {
+        const CalProgram::Def& d = m_p.m_defs[std::size_t(n.ref)];
+        if (d.params != 0) return in_temp(Code::bad);
+        // A variable that is a number, a ray variable or arg(number) (rayinit.cal's A1 =
+        // arg(1)) is read where it is used: the same value, without its once-per-ray
+        // bookkeeping.
+        const CalProgram::Node& body = m_p.m_nodes[std::size_t(d.body)];
+        if (body.op == Op::number || body.op == Op::ray) return expression(d.body);
+        if (body.op == Op::builtin && body.ref == kArgBuiltin) {
+          const CalProgram::Node& index = m_p.m_nodes[std::size_t(arg_node(body, 0))];
+          if (index.op == Op::number) return in_temp(Code::arg_k, 0, 0, 0, index.value);
+        }
+        return in_temp(Code::var, 0, 0, n.ref);
+      }
+      case Op::function_ref: return in_temp(Code::bad);  // only meaningful as an argument (calls take it)
+      case Op::add: return binary(Code::add, Code::add_k, Code::add_k, n);
+      case Op::sub: return binary(Code::sub, Code::sub_k, Code::k_sub, n);
+      case Op::mul: return binary(Code::mul, Code::mul_k, Code::mul_k, n);
+      case Op::div: return binary(Code::div, Code::div_k, Code::k_div, n);
+      case Op::pow: return binary(Code::pow, Code::pow_k, Code::k_pow, n);
+      case Op::neg: {
+        const Value a = expression(n.a);
+        if (a.constant) return constant(-a.k);
+        return in_temp(Code::neg, a.reg);
+      }
+      case Op::builtin: return builtin(n);
+      case Op::call:
+      case Op::call_param: return call(n);
+    }
+    return in_temp(Code::bad);
+  }
+
+  /// a op b; `right_k`: op with a constant b (r[a] op k); `left_k`: with a constant a
+  /// (k op r[b]; the same as right_k for + and *, which commute). Two constants fold where the result is a
+  /// plain number (a division by zero or a bad power stays, to fail when run).
+  Value binary(Code op, Code right_k, Code left_k, const CalProgram::Node& n) {
+    const Value a = expression(n.a);
+    const Value b = expression(n.b);
+    if (a.constant && b.constant) {
+      double v = kNaN;
+      switch (op) {
+        case Code::add: v = a.k + b.k; break;
+        case Code::sub: v = a.k - b.k; break;
+        case Code::mul: v = a.k * b.k; break;
+        case Code::div: v = b.k == 0 ? kNaN : a.k / b.k; break;
+        case Code::pow: v = std::pow(a.k, b.k); break;
+        default: break;
+      }
+      if (std::isfinite(v)) return constant(v);
+    }
+    if (b.constant && !a.constant) {
+      // x ^ n for a small whole n: by multiplications (b = 1, ref = n), not libm's pow.
+      if (op == Code::pow && b.k == std::trunc(b.k) && std::fabs(b.k) <= 64)
+        return in_temp(Code::pow_k, a.reg, 1, std::int32_t(b.k), b.k);
+      return in_temp(right_k, a.reg, 0, 0, b.k);
+    }
+    if (a.constant && !b.constant) {
+      if (left_k == right_k) return in_temp(right_k, b.reg, 0, 0, a.k);  // + and * commute
+      return in_temp(left_k, 0, b.reg, 0, a.k);
+    }
+    return in_temp(op, reg(a), reg(b));
+  }
+
+  Value builtin(const CalProgram::Node& n) {
+    if (n.ref == 0) {  // if(c, a, b): only the branch taken
+      const std::int32_t r = temp();
+      const Value c = expression(arg_node(n, 0));
+      if (c.constant) return c.k > 0 ? expression(arg_node(n, 1)) : expression(arg_node(n, 2));
+      const std::int32_t skip = emit(Code::jump_unless, 0, c.reg);
+      emit(Code::mov, r, reg(expression(arg_node(n, 1))));
+      const std::int32_t done = emit(Code::jump, 0);
+      m_p.m_code[std::size_t(skip)].ref = here();
+      emit(Code::mov, r, reg(expression(arg_node(n, 2))));
+      m_p.m_code[std::size_t(done)].ref = here();
+      return {false, 0, r};
+    }
+    if (n.ref == 1) {  // select(k, a1, ...): only the one chosen; its targets, then the end
+      const std::int32_t r = temp();
+      const std::int32_t x = reg(expression(arg_node(n, 0)));
+      const auto list = std::int32_t(m_p.m_lists.size());
+      m_p.m_lists.resize(m_p.m_lists.size() + std::size_t(n.b), 0);
+      emit(Code::select, r, x, n.b - 1, list);
+      std::vector<std::int32_t> ends;
+      for (int k = 1; k < n.b; ++k) {
+        m_p.m_lists[std::size_t(list + k - 1)] = here();
+        emit(Code::mov, r, reg(expression(arg_node(n, k))));
+        ends.push_back(emit(Code::jump, 0));
+      }
+      m_p.m_lists[std::size_t(list + n.b - 1)] = here();
+      for (const std::int32_t e : ends) m_p.m_code[std::size_t(e)].ref = here();
+      return {false, 0, r};
+    }
+    if (n.ref == kArgBuiltin) return in_temp(Code::arg, reg(expression(arg_node(n, 0))));
+    if (n.ref == kSourceCorr || n.ref == kSourceTheta || n.ref == kSourcePhi) {
+      const std::int32_t a = reg(expression(arg_node(n, 0)));
+      const std::int32_t b = n.ref == kSourceCorr ? reg(expression(arg_node(n, 1))) : a;
+      return in_temp(Code::source, a, b, n.ref);
+    }
+    std::vector<std::int32_t> args;
+    for (int k = 0; k < n.b; ++k) args.push_back(reg(expression(arg_node(n, k))));
+    const auto list = std::int32_t(m_p.m_lists.size());
+    m_p.m_lists.insert(m_p.m_lists.end(), args.begin(), args.end());
+    return in_temp(Code::builtin, list, n.b, n.ref);
+  }
+
+  Value call(const CalProgram::Node& n) {
+    CalProgram::CallSite site;
+    site.target = n.ref;
+    site.through_parameter = n.op == Op::call_param;
+    site.first = std::int32_t(m_p.m_site_args.size());
+    site.count = n.b;
+    for (int k = 0; k < n.b; ++k) {
+      const std::int32_t node = arg_node(n, k);
+      const CalProgram::Node& a = m_p.m_nodes[std::size_t(node)];
+      CalProgram::SiteArg sa;
+      if (a.op == Op::function_ref) {
+        sa.function = a.ref;
+      } else if (a.op == Op::number) {  // cheap and without errors: given at the call
+        sa.known = true;
+        sa.value = a.value;
+      } else if (a.op == Op::ray) {
+        sa.known = true;
+        sa.slot = std::int32_t(ray_slot(a.ref));
+      } else {
+        if (a.op == Op::parameter) sa.parameter = a.ref;
+        m_arguments.emplace_back(node, std::int32_t(m_p.m_site_args.size()));
+      }
+      m_p.m_site_args.push_back(sa);
+    }
+    m_p.m_sites.push_back(site);
+    return in_temp(Code::call, 0, 0, std::int32_t(m_p.m_sites.size() - 1));
+  }
+
+  CalProgram& m_p;
+  std::vector<std::pair<std::int32_t, std::int32_t>> m_arguments;  // (node, site argument) to compile
+  std::int32_t m_temps = 0;
+};
+
+void CalProgram::compile() { Compiler(*this).run(); }
 
 double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const double> args, bool* bad,
                         bool same_ray) const {
@@ -600,131 +879,224 @@ double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const doub
     t.value.resize(m_defs.size(), 0.0);
   }
   bool failed = false;
-  const double v = eval_def(id, ray, args, failed);
+  double v = 0;
+  const Def& d = m_defs[std::size_t(id)];
+  if (!d.defined() || int(args.size()) != d.params || std::size_t(id) >= m_body.size() || m_body[std::size_t(id)] < 0) {
+    v = error_value(failed);
+  } else {
+    Frame frame;
+    frame.count = d.params;
+    for (int k = 0; k < d.params; ++k) {
+      frame.value[std::size_t(k)] = args[std::size_t(k)];
+      frame.function[std::size_t(k)] = -1;
+    }
+    frame.evaluated = ~0u;
+    v = run(m_body[std::size_t(id)], ray, &frame, 0, failed);
+  }
   if (bad) *bad = failed;
   return v;
 }
 
-double CalProgram::eval_def(std::int32_t id, const CalRay& ray, std::span<const double> args, bool& bad) const {
-  const Def& d = m_defs[std::size_t(id)];
-  if (!d.defined() || int(args.size()) != d.params) return error_value(bad);
-  Frame frame;
-  frame.count = d.params;
-  for (int k = 0; k < d.params; ++k) {
-    frame.value[std::size_t(k)] = args[std::size_t(k)];
-    frame.function[std::size_t(k)] = -1;
-    frame.node[std::size_t(k)] = -1;
-  }
-  frame.evaluated = ~0u;
-  return eval_node(d.body, ray, &frame, 0, bad);
-}
-
-double CalProgram::eval_node(std::int32_t at, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
-  if (depth > kMaxEvalDepth || ++t_scratch.steps > kMaxSteps) {
-    t_scratch.exhausted = true;
+double CalProgram::run(std::int32_t id, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
+  EvalScratch& t = t_scratch;
+  const Block& block = m_blocks[std::size_t(id)];
+  if (depth > kMaxEvalDepth || (t.steps += block.size) > kMaxSteps) {
+    t.exhausted = true;
     return error_value(bad);
   }
-  const Node& n = m_nodes[std::size_t(at)];
-  const auto sub = [&](std::int32_t k) { return eval_node(k, ray, frame, depth + 1, bad); };
-  switch (n.op) {
-    case Op::number: return n.value;
-    case Op::ray: return ray_value(n.ref, ray);
-    case Op::parameter: {
-      if (!frame || n.ref >= frame->count) return error_value(bad);
-      const auto k = std::size_t(n.ref);
-      if (!(frame->evaluated >> k & 1u)) {
-        if (frame->node[k] < 0) return error_value(bad);  // a function passed, used as a number
-        frame->value[k] = eval_node(frame->node[k], ray, frame->caller, depth + 1, bad);
-        frame->evaluated |= 1u << k;
-      }
-      return frame->value[k];
-    }
-    case Op::variable: {
-      const Def& d = m_defs[std::size_t(n.ref)];
-      if (d.params != 0) return error_value(bad);
-      EvalScratch& t = t_scratch;
-      const auto k = std::size_t(n.ref);
-      if (t.stamp[k] == t.clock) return t.value[k];
-      // A variable sees no parameters: its definition is global.
-      bool failed = false;
-      const double v = eval_node(d.body, ray, nullptr, depth + 1, failed);
-      if (failed) {  // not kept: it may have failed only for being deep in a recursion
-        bad = true;
-        return v;
-      }
-      t.stamp[k] = t.clock;
-      t.value[k] = v;
-      return v;
-    }
-    case Op::function_ref: return error_value(bad);  // only meaningful as an argument (calls take it)
-    case Op::add: return sub(n.a) + sub(n.b);
-    case Op::sub: return sub(n.a) - sub(n.b);
-    case Op::mul: return sub(n.a) * sub(n.b);
-    case Op::div: {
-      const double num = sub(n.a), den = sub(n.b);
-      return den == 0 ? error_value(bad) : num / den;  // Radiance: "Division by zero", 0
-    }
-    case Op::pow: {
-      const double r = std::pow(sub(n.a), sub(n.b));
-      return std::isfinite(r) ? r : error_value(bad);  // "Illegal power", 0
-    }
-    case Op::neg: return -sub(n.a);
-    case Op::builtin: return call_builtin(n, ray, frame, depth, bad);
-    case Op::call:
-    case Op::call_param: return eval_call(n, ray, frame, depth, bad);
-  }
-  return error_value(bad);
+  RegisterStack::Mark mark;
+  double* const r = t.registers.push(std::size_t(block.registers), mark);
+  const double v = exec(m_code.data() + block.first, r, ray, frame, depth, bad);
+  t.registers.pop(mark);
+  return v;
 }
 
-double CalProgram::eval_call(const Node& n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
-  std::int32_t target = n.ref;
-  if (n.op == Op::call_param) {
-    if (!frame || n.ref >= frame->count) return error_value(bad);
-    target = frame->function[std::size_t(n.ref)];
-    if (target < 0) return error_value(bad);  // a number called as a function
-  }
-  const Def& d = m_defs[std::size_t(target)];
-  if (d.params != n.b) return error_value(bad);
-  Frame callee;
-  callee.count = n.b;
-  callee.caller = frame;
-  for (int k = 0; k < n.b; ++k) {
-    const std::int32_t arg = m_args[std::size_t(n.a + k)];
-    const Node& a = m_nodes[std::size_t(arg)];
-    callee.function[std::size_t(k)] = -1;
-    callee.node[std::size_t(k)] = arg;
-    if (a.op == Op::function_ref) {
-      callee.function[std::size_t(k)] = a.ref;
-    } else if (a.op == Op::parameter && frame && a.ref < frame->count && frame->function[std::size_t(a.ref)] != -1) {
-      callee.function[std::size_t(k)] = frame->function[std::size_t(a.ref)];  // passed on
-    }
-  }
-  return eval_node(d.body, ray, &callee, depth + 1, bad);
-}
-
-double CalProgram::call_builtin(const Node& n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
-  const auto arg = [&](int k) { return eval_node(m_args[std::size_t(n.a + k)], ray, frame, depth + 1, bad); };
-  if (n.ref == kArgBuiltin) {  // arg(0): how many; arg(k): the k-th real argument
-    const double k = std::floor(arg(0) + 0.5);
+double CalProgram::exec(const Insn* in, double* const r, const CalRay& ray, const Frame* frame, int depth,
+                        bool& bad) const {
+  const Insn* const code = m_code.data();
+  const char* const ray_bytes = reinterpret_cast<const char*>(&ray);
+  const auto checked = [&](double v) { return std::isfinite(v) ? v : error_value(bad); };
+  const auto argument = [&](double x) {
+    const double k = std::floor(x + 0.5);
     if (!std::isfinite(k)) return error_value(bad);
     if (k < 1) return double(ray.args.size());
     return k <= double(ray.args.size()) ? ray.args[std::size_t(k) - 1] : error_value(bad);
+  };
+  // One jump per instruction, from each instruction's own end (GNU C's labels as values,
+  // which GCC and Clang take): a branch predictor learns the sequences of a body.
+  static const void* const kDispatch[] = {
+      &&op_ray, &&op_konst, &&op_add, &&op_sub, &&op_mul, &&op_div, &&op_pow, &&op_add_k, &&op_sub_k,
+      &&op_k_sub, &&op_mul_k, &&op_div_k, &&op_k_div, &&op_pow_k, &&op_k_pow, &&op_neg, &&op_mov, &&op_var,
+      &&op_param, &&op_call, &&op_bad, &&op_jump, &&op_jump_unless, &&op_select, &&op_arg, &&op_arg_k,
+      &&op_source, &&op_builtin, &&op_ret};
+  static_assert(sizeof(kDispatch) / sizeof(kDispatch[0]) == std::size_t(Code::ret) + 1);
+#define ROD_CAL_NEXT goto* kDispatch[std::size_t((++in)->op)]
+#define ROD_CAL_GO goto* kDispatch[std::size_t(in->op)]
+  ROD_CAL_GO;
+op_ray:
+  std::memcpy(&r[in->dst], ray_bytes + in->ref, sizeof(double));
+  ROD_CAL_NEXT;
+op_konst:
+  r[in->dst] = in->k;
+  ROD_CAL_NEXT;
+op_add:
+  r[in->dst] = r[in->a] + r[in->b];
+  ROD_CAL_NEXT;
+op_sub:
+  r[in->dst] = r[in->a] - r[in->b];
+  ROD_CAL_NEXT;
+op_mul:
+  r[in->dst] = r[in->a] * r[in->b];
+  ROD_CAL_NEXT;
+op_div:  // Radiance: "Division by zero", 0
+  r[in->dst] = r[in->b] == 0 ? error_value(bad) : r[in->a] / r[in->b];
+  ROD_CAL_NEXT;
+op_pow:  // "Illegal power", 0
+  r[in->dst] = checked(std::pow(r[in->a], r[in->b]));
+  ROD_CAL_NEXT;
+op_add_k:
+  r[in->dst] = r[in->a] + in->k;
+  ROD_CAL_NEXT;
+op_sub_k:
+  r[in->dst] = r[in->a] - in->k;
+  ROD_CAL_NEXT;
+op_k_sub:
+  r[in->dst] = in->k - r[in->b];
+  ROD_CAL_NEXT;
+op_mul_k:
+  r[in->dst] = r[in->a] * in->k;
+  ROD_CAL_NEXT;
+op_div_k:
+  r[in->dst] = in->k == 0 ? error_value(bad) : r[in->a] / in->k;
+  ROD_CAL_NEXT;
+op_k_div:
+  r[in->dst] = r[in->b] == 0 ? error_value(bad) : in->k / r[in->b];
+  ROD_CAL_NEXT;
+op_pow_k:
+  r[in->dst] = checked(in->b ? integer_power(r[in->a], in->ref) : std::pow(r[in->a], in->k));
+  ROD_CAL_NEXT;
+op_k_pow:
+  r[in->dst] = checked(std::pow(in->k, r[in->b]));
+  ROD_CAL_NEXT;
+op_neg:
+  r[in->dst] = -r[in->a];
+  ROD_CAL_NEXT;
+op_mov:
+  r[in->dst] = r[in->a];
+  ROD_CAL_NEXT;
+op_var: {
+  // A variable sees no parameters, and is computed once per ray.
+  EvalScratch& t = t_scratch;
+  const auto k = std::size_t(in->ref);
+  if (t.stamp[k] == t.clock) {
+    r[in->dst] = t.value[k];
+  } else {
+    bool failed = false;
+    const double v = run(m_body[k], ray, nullptr, depth + 1, failed);
+    if (failed) {  // not kept: it may have failed only for being deep in a recursion
+      bad = true;
+    } else {
+      t.stamp[k] = t.clock;
+      t.value[k] = v;
+    }
+    r[in->dst] = v;
   }
-  if (n.ref == kSourceCorr || n.ref == kSourceTheta || n.ref == kSourcePhi) {
-    const double r = source_function(n.ref, arg(0), n.ref == kSourceCorr ? arg(1) : 0, ray);
-    return std::isfinite(r) ? r : error_value(bad);
+  ROD_CAL_NEXT;
+}
+op_param: {
+  const auto k = std::size_t(in->ref);
+  if (!frame || in->ref >= frame->count) {
+    r[in->dst] = error_value(bad);
+  } else {
+    if (!(frame->evaluated >> k & 1u)) {
+      const SiteArg& a = frame->args[k];
+      EvalScratch& t = t_scratch;
+      if (a.pc < 0) {  // a function passed is no number
+        frame->value[k] = error_value(bad);
+      } else if (depth > kMaxEvalDepth || (t.steps += a.size) > kMaxSteps) {
+        t.exhausted = true;
+        frame->value[k] = error_value(bad);
+      } else {
+        frame->value[k] = exec(code + a.pc, frame->caller_registers, ray, frame->caller, depth + 1, bad);
+      }
+      frame->evaluated |= 1u << k;
+    }
+    r[in->dst] = frame->value[k];
   }
-  if (n.ref == 0) return arg(0) > 0 ? arg(1) : arg(2);  // if: only the branch taken
-  if (n.ref == 1) {                                     // select: only the one chosen
-    const double x = arg(0);
-    const double k = std::floor(x + 0.5);
-    if (!(x >= -0.5) || !(k <= double(n.b - 1))) return error_value(bad);  // NaN too
-    return k == 0 ? double(n.b - 1) : arg(int(k));
+  ROD_CAL_NEXT;
+}
+op_call: {
+  const CallSite& site = m_sites[std::size_t(in->ref)];
+  std::int32_t target = site.target;
+  if (site.through_parameter)
+    target = frame && site.target < frame->count ? frame->function[std::size_t(site.target)] : -1;
+  if (target < 0 || m_defs[std::size_t(target)].params != site.count) {  // a number called as a function
+    r[in->dst] = error_value(bad);
+    ROD_CAL_NEXT;
   }
-  std::array<double, kMaxParams> v{};
-  for (int k = 0; k < n.b; ++k) v[std::size_t(k)] = arg(k);
-  const double r = apply(n.ref, std::span<const double>(v.data(), std::size_t(n.b)));
-  return std::isfinite(r) ? r : error_value(bad);  // "domain error", 0
+  Frame callee;
+  callee.count = site.count;
+  callee.caller = frame;
+  callee.caller_registers = r;
+  callee.args = m_site_args.data() + site.first;
+  for (int k = 0; k < site.count; ++k) {
+    const SiteArg& a = callee.args[k];
+    callee.function[std::size_t(k)] = a.function;
+    if (a.parameter >= 0 && frame && a.parameter < frame->count && frame->function[std::size_t(a.parameter)] != -1)
+      callee.function[std::size_t(k)] = frame->function[std::size_t(a.parameter)];  // passed on
+    if (a.known) {
+      if (a.slot >= 0) std::memcpy(&callee.value[std::size_t(k)], ray_bytes + a.slot, sizeof(double));
+      else callee.value[std::size_t(k)] = a.value;
+      callee.evaluated |= 1u << k;
+    }
+  }
+  r[in->dst] = run(m_body[std::size_t(target)], ray, &callee, depth + 1, bad);
+  ROD_CAL_NEXT;
+}
+op_bad:
+  r[in->dst] = error_value(bad);
+  ROD_CAL_NEXT;
+op_jump:
+  in = code + in->ref;
+  ROD_CAL_GO;
+op_jump_unless:  // if() takes its first branch when the test is > 0
+  if (r[in->a] > 0) ROD_CAL_NEXT;
+  in = code + in->ref;
+  ROD_CAL_GO;
+op_select: {
+  const double x = r[in->a];
+  const double k = std::floor(x + 0.5);
+  const std::int32_t* targets = m_lists.data() + in->ref;
+  if (!(x >= -0.5) || !(k <= double(in->b))) {  // NaN too
+    r[in->dst] = error_value(bad);
+    in = code + targets[in->b];
+  } else if (k == 0) {
+    r[in->dst] = double(in->b);
+    in = code + targets[in->b];
+  } else {
+    in = code + targets[std::size_t(k) - 1];
+  }
+  ROD_CAL_GO;
+}
+op_arg:  // arg(0): how many; arg(k): the k-th real argument
+  r[in->dst] = argument(r[in->a]);
+  ROD_CAL_NEXT;
+op_arg_k:
+  r[in->dst] = argument(in->k);
+  ROD_CAL_NEXT;
+op_source:
+  r[in->dst] = checked(source_function(in->ref, r[in->a], r[in->b], ray));
+  ROD_CAL_NEXT;
+op_builtin: {  // "domain error", 0
+  std::array<double, kMaxParams> v;
+  for (std::int32_t k = 0; k < in->b; ++k) v[std::size_t(k)] = r[m_lists[std::size_t(in->a + k)]];
+  r[in->dst] = checked(apply(in->ref, std::span<const double>(v.data(), std::size_t(in->b))));
+  ROD_CAL_NEXT;
+}
+op_ret:
+  return r[in->a];
+#undef ROD_CAL_NEXT
+#undef ROD_CAL_GO
 }
 
 }  // namespace rod

@@ -99,15 +99,51 @@ class CalProgram {
     int arity;  ///< -1: used as a variable
     std::string where;
   };
+  // The compiled form, made by link(): each definition's body is a block of instructions
+  // over registers, with the code of the arguments of its calls after its own (calcomp
+  // calls by need: an argument runs when the callee first uses it, on the caller's
+  // registers and parameters); if() and select() jump over the choices not taken.
+  // Written by hand (no Debian package compiles calcomp): one dispatch per instruction,
+  // where walking the tree cost a call and a hard-to-predict jump per node.
+  enum class Code : std::uint8_t {
+    ray, konst, add, sub, mul, div, pow, add_k, sub_k, k_sub, mul_k, div_k, k_div, pow_k, k_pow, neg, mov,
+    var, param, call, bad, jump, jump_unless, select, arg, arg_k, source, builtin, ret,
+  };
+  struct Insn {
+    Code op = Code::bad;
+    std::int32_t dst = 0, a = 0, b = 0;  ///< registers (a, b: operands; builtin: a list, b its size)
+    std::int32_t ref = 0;                ///< ray slot, def, parameter, call site, jump target, builtin
+    double k = 0;                        ///< the constant operand of the _k forms
+  };
+  struct Block {
+    std::int32_t first = 0, size = 0;  ///< its instructions in m_code (its arguments' included)
+    std::int32_t registers = 0;
+  };
+  /// A call of a user's function: its arguments in m_site_args[first, first + count).
+  struct CallSite {
+    std::int32_t target = -1;  ///< the def, or the caller's parameter that holds it
+    bool through_parameter = false;
+    std::int32_t first = 0, count = 0;
+  };
+  struct SiteArg {
+    std::int32_t pc = -1;        ///< the argument's code in its caller's block (-1: none)
+    std::int32_t size = 0;       ///< its instructions
+    bool known = false;          ///< a constant or a ray variable: `value` / `slot` given at the call
+    double value = 0;
+    std::int32_t slot = -1;      ///< a ray variable's place in CalRay
+    std::int32_t function = -1;  ///< a function's name given as the argument
+    std::int32_t parameter = -1; ///< the argument is the caller's parameter: its function, if any, passes on
+  };
   struct Frame;
-  double eval_def(std::int32_t id, const CalRay& ray, std::span<const double> args, bool& bad) const;
+  class Compiler;
+  friend class Compiler;
+  void compile();
+  double run(std::int32_t block, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
+  double exec(const Insn* in, double* r, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   static double error_value(bool& bad) {
     bad = true;
     return 0;
   }
-  double eval_node(std::int32_t n, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
-  double call_builtin(const Node& node, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
-  double eval_call(const Node& node, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   std::int32_t def_of(const std::string& qualified);
 
   friend class CalParser;
@@ -116,6 +152,13 @@ class CalProgram {
   std::vector<Def> m_defs;
   std::vector<Use> m_uses;
   std::unordered_map<std::string, std::int32_t> m_by_name;
+  // Compiled by link().
+  std::vector<Insn> m_code;
+  std::vector<Block> m_blocks;
+  std::vector<std::int32_t> m_body;  ///< def -> its body's block (-1: undefined)
+  std::vector<CallSite> m_sites;
+  std::vector<SiteArg> m_site_args;
+  std::vector<std::int32_t> m_lists;  ///< builtin arguments' registers; select's jump targets
 };
 
 /// Radiance's noise functions (noise3.c's behaviour): smooth lattice noise in [-1, 1]

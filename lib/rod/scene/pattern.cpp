@@ -165,6 +165,7 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
     return fail(ErrorCode::invalid_input,
                 fmt::format("{}: \"{}\" is not a transform (after the function file)", describe(o), words[*used]));
   p.from_world = inverse_similarity(xf.xfm);
+  p.identity = p.from_world.is_identity();
   p.to_world = xf.xfm;
   p.scale = 1 / xf.xfm.scale_factor();
   // What the ray variables hold for every ray: S, the world origin and axes (Tx.., I J K)
@@ -299,9 +300,9 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     CalRay r = pat.frame;
     r.args = pat.args;
-    const Vec3d pp = pat.from_world.point(Vec3d{p.x, p.y, p.z});
-    const Vec3d dd = unit(pat.from_world.vector(Vec3d{dir.x, dir.y, dir.z}));
-    const Vec3d nn = unit(pat.from_world.vector(Vec3d{n.x, n.y, n.z}));
+    const Vec3d pp = pat.identity ? Vec3d{p.x, p.y, p.z} : pat.from_world.point(Vec3d{p.x, p.y, p.z});
+    const Vec3d dd = unit(pat.identity ? Vec3d{dir.x, dir.y, dir.z} : pat.from_world.vector(Vec3d{dir.x, dir.y, dir.z}));
+    const Vec3d nn = unit(pat.identity ? Vec3d{n.x, n.y, n.z} : pat.from_world.vector(Vec3d{n.x, n.y, n.z}));
     r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
     r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
     r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;

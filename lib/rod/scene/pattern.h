@@ -39,6 +39,7 @@ struct Pattern {
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
+  bool identity = true;      ///< from_world is the identity (no transform words): not applied
   Transform to_world;        ///< the transform itself (a texture's perturbation goes back by it)
   double scale = 1;          ///< S: the inverse transform's scale (-s 2 gives 0.5)
   /// The ray variables that do not change from ray to ray (S, origin, axes), made once;
