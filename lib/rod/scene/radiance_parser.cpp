@@ -991,10 +991,15 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
     run.transform_words.assign(inner.strings.begin() + 1, inner.strings.end());
     if (auto used = parse_xf(run.transform_words, run.transform); !used)
       return object_error(inner, used.error().message, used.error().code);
-    std::vector<RadObject> copy = **nested;
-    if (auto ok = apply_xform(run, copy); !ok) return unexpected(ok.error());
-    if (auto ok = count_objects(copy.size(), describe(inner)); !ok) return unexpected(ok.error());
-    const auto offset = std::int32_t(out.size());
+    const std::vector<RadObject>& placed = **nested;
+    if (auto ok = count_objects(placed.size(), describe(inner)); !ok) return unexpected(ok.error());
+    const std::size_t start = out.size();
+    // Grown geometrically: an octree that places a small one thousands of times.
+    if (out.capacity() < start + placed.size()) out.reserve(std::max(2 * out.capacity(), start + placed.size()));
+    out.insert(out.end(), placed.begin(), placed.end());
+    const std::span<RadObject> copy(out.data() + start, placed.size());
+    if (auto ok = apply_xform(run, copy, false); !ok) return unexpected(ok.error());
+    const auto offset = std::int32_t(start);
     const std::string via = fmt::format("placed by {}", describe(inner));
     for (RadObject& c : copy) {
       if (c.modifier >= 0) c.modifier += offset;
@@ -1005,7 +1010,6 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
         c.modifier_name = inner.modifier_name;
       }
       c.where.via = via;
-      out.push_back(std::move(c));
     }
   }
   stack.pop_back();
@@ -1015,6 +1019,7 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
 Expected<void> Loader::load_prototypes(SceneDescription& scene) {
   std::map<std::string, std::vector<RadObject>> flat;
   std::map<std::string, std::int32_t> known;  // canonical path -> prototype
+  std::vector<std::pair<std::size_t, std::string>> octrees;  // prototype, its key in `flat`
   for (RadObject& o : scene.objects) {
     if (o.type != "instance" && o.type != "mesh") continue;
     auto file = object_file(o);
@@ -1045,12 +1050,15 @@ Expected<void> Loader::load_prototypes(SceneDescription& scene) {
       std::vector<std::string> stack;
       auto objects = octree_objects(o, *file, flat, stack);
       if (!objects) return unexpected(objects.error());
-      p.objects = **objects;
+      octrees.emplace_back(scene.prototypes.size(), file->key);  // moved out at the end
     }
     o.prototype = std::int32_t(scene.prototypes.size());
     known.emplace(key, o.prototype);
     scene.prototypes.push_back(std::move(p));
   }
+  // A later octree may nest one placed before: the flattened objects leave `flat` (held
+  // once, not copied) only when no octree is left to read.
+  for (const auto& [index, key] : octrees) scene.prototypes[index].objects = std::move(flat.at(key));
   return {};
 }
 

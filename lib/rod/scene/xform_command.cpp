@@ -475,7 +475,7 @@ Expected<std::vector<XformRun>> plan_xform(std::span<const std::string> args,
   return std::move(planner.runs);
 }
 
-Expected<void> apply_xform(const XformRun& run, std::vector<RadObject>& objects) {
+Expected<void> apply_xform(const XformRun& run, std::span<RadObject> objects, bool printed) {
   const bool reverse = run.transform.mirrored != run.invert;
   for (RadObject& o : objects) {
     const ObjectType* info = find_object_type(o.type);
@@ -483,7 +483,7 @@ Expected<void> apply_xform(const XformRun& run, std::vector<RadObject>& objects)
     for (double& v : o.reals) {
       if (!std::isfinite(v))
         return object_error(o, "the transform makes a real argument non-finite");
-      v = print_round(v, digits);
+      if (printed) v = print_round(v, digits);
     }
     if (info == nullptr || is_modifier(info->cls)) continue;
     if (run.new_modifier) o.modifier_name = *run.new_modifier;

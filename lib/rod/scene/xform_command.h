@@ -89,8 +89,10 @@ Expected<std::vector<XformRun>> plan_xform(std::span<const std::string> args,
 /// only under -I; glow radius, spotlight direction, dielectric/interface absorption, mist,
 /// and text vectors; transform words appended to the strings of instance, mesh and every
 /// function type. -n prefixes and -m replaces only surfaces' identifiers and modifiers.
-/// Reals are rounded as xform prints them. A real that the transform makes non-finite is
-/// an error naming the object.
-Expected<void> apply_xform(const XformRun& run, std::vector<RadObject>& objects);
+/// Reals are rounded as xform prints them (`printed`: an xform command's output, which
+/// Radiance reads as text), or kept exact (an instance flattened into its octree's
+/// copy, which Radiance transforms in double precision). A real that the transform makes
+/// non-finite is an error naming the object.
+Expected<void> apply_xform(const XformRun& run, std::span<RadObject> objects, bool printed = true);
 
 }  // namespace rod
