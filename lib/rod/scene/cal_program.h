@@ -12,7 +12,8 @@
 /// (Radiance warns and the pattern is skipped).
 ///
 /// Written by hand: no Debian package evaluates this language, and RoD must not run
-/// Radiance's code. Evaluation walks a flat array of nodes; nothing allocates per call.
+/// Radiance's code. link() compiles the definitions to flat code (see Code below); nothing
+/// allocates per evaluation once a thread's register stack has grown.
 #include <cstdint>
 #include <span>
 #include <string>
