@@ -184,9 +184,15 @@ TEST(IcIntegrator, AParallelogramSourceSplitsAsRadiancesFlatSources) {
     EXPECT_EQ((*scene)->lights()[0].shape, LightShape::parallelogram);
     IcSettings s;
     s.direct.threshold = 0;  // test every piece
+    // As an ambient sample's hit of weight 1 sees it (the camera's pieces are finer).
+    SurfaceHit hit;
+    hit.position = {0, 0, 0};
+    hit.normal = {0, 0, 1};
+    hit.flat = true;
+    Sampler sampler(1, 0, 0, 0);
     RayCounters rays;
-    const Ray down{{0, 0, 0.5f}, {0, 0, -1}};
-    const double got = trace_counted(**scene, s, down, rays).g;
+    const Material& grey_m = (*scene)->materials()[(*scene)->lights()[0].material == 0 ? 1 : 0];
+    const double got = direct_light(**scene, grey_m, hit, {0, 0, 1}, 1, {}, s.direct, sampler, rays).g;
     SCOPED_TRACE(testing::Message() << 2 * x << " x " << 2 * y << " m at " << h << " m");
     EXPECT_EQ(rays.shadow, k.parts);
     const double expected = rho / kPiD *

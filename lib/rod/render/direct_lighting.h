@@ -27,9 +27,9 @@ bool is_direct_source(const Material& m, float distance);
 /// Reflected (and transmitted) radiance towards `wo` from all direct sources at `hit`,
 /// for a plastic/metal/trans material. `ray_weight` is the ray's weight in the image
 /// (-dt is relative to it), `so_far` what the ray already carries. `seen`: the ray is
-/// the camera's or a mirror's view of it, so its highlights show as they are; the pieces
-/// are then also no wider than the material's rough specular lobe (an angle of its
-/// roughness), where -ds alone would make them wider. Radiance does not do this: aimed at
+/// the camera's or a mirror's view of it, so what it gets shows as it is; its pieces are
+/// then half the size -ds makes them, and no wider than the material's rough specular
+/// lobe (an angle of its roughness). Radiance does not do this: aimed at
 /// a wide piece's centre, a narrow lobe's highlight is all or nothing across the piece
 /// (the shared cabin's wood floor reflects its windows 9 % too brightly at -ds .25).
 Rgb direct_light(const Scene& scene, const Material& m, const SurfaceHit& hit, const Vec3f& wo,
