@@ -145,8 +145,8 @@ int ray_index(std::string_view name) {
   return -1;
 }
 
-/// A library function other than if, select and arg (lazy, in call_builtin) on values
-/// already evaluated.
+/// A library function other than if, select and arg (compiled apart: Compiler::builtin)
+/// on values already evaluated.
 double apply(int b, std::span<const double> v) {
   const auto at = [&](std::size_t k) { return k < v.size() ? v[k] : kNaN; };
   switch (b) {
