@@ -90,6 +90,16 @@ struct EvalScratch {
 };
 thread_local EvalScratch t_scratch;
 
+/// Whether running `size` more instructions `depth` blocks deep passes an evaluation's
+/// budget (then marked exhausted); counts them otherwise.
+bool out_of_budget(EvalScratch& t, int depth, std::int32_t size) {
+  if (depth > kMaxEvalDepth || (t.steps += size) > kMaxSteps) {
+    t.exhausted = true;
+    return true;
+  }
+  return false;
+}
+
 // The ray's variables (func.c), with the index CalProgram's Op::ray nodes carry. Patterns
 // are evaluated before textures move the normal.
 constexpr std::array<std::string_view, 31> kRayNames{
@@ -658,12 +668,8 @@ class CalProgram::Compiler {
     m_p.m_sites.clear();
     m_p.m_site_args.clear();
     m_p.m_lists.clear();
-    m_p.m_body.assign(m_p.m_defs.size(), -1);
-    for (std::size_t d = 0; d < m_p.m_defs.size(); ++d) {
-      if (!m_p.m_defs[d].defined()) continue;
-      m_p.m_body[d] = std::int32_t(d);
-      compile(m_p.m_blocks[d], m_p.m_defs[d].body);
-    }
+    for (std::size_t d = 0; d < m_p.m_defs.size(); ++d)
+      if (m_p.m_defs[d].defined()) compile(m_p.m_blocks[d], m_p.m_defs[d].body);
   }
 
  private:
@@ -881,7 +887,7 @@ double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const doub
   bool failed = false;
   double v = 0;
   const Def& d = m_defs[std::size_t(id)];
-  if (!d.defined() || int(args.size()) != d.params || std::size_t(id) >= m_body.size() || m_body[std::size_t(id)] < 0) {
+  if (!d.defined() || int(args.size()) != d.params || std::size_t(id) >= m_blocks.size()) {  // or not linked
     v = error_value(failed);
   } else {
     Frame frame;
@@ -891,19 +897,16 @@ double CalProgram::eval(std::int32_t id, const CalRay& ray, std::span<const doub
       frame.function[std::size_t(k)] = -1;
     }
     frame.evaluated = ~0u;
-    v = run(m_body[std::size_t(id)], ray, &frame, 0, failed);
+    v = run(id, ray, &frame, 0, failed);
   }
   if (bad) *bad = failed;
   return v;
 }
 
-double CalProgram::run(std::int32_t id, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
+double CalProgram::run(std::int32_t def, const CalRay& ray, const Frame* frame, int depth, bool& bad) const {
   EvalScratch& t = t_scratch;
-  const Block& block = m_blocks[std::size_t(id)];
-  if (depth > kMaxEvalDepth || (t.steps += block.size) > kMaxSteps) {
-    t.exhausted = true;
-    return error_value(bad);
-  }
+  const Block& block = m_blocks[std::size_t(def)];
+  if (out_of_budget(t, depth, block.size)) return error_value(bad);
   RegisterStack::Mark mark;
   double* const r = t.registers.push(std::size_t(block.registers), mark);
   const double v = exec(m_code.data() + block.first, r, ray, frame, depth, bad);
@@ -992,7 +995,7 @@ op_var: {
     r[in->dst] = t.value[k];
   } else {
     bool failed = false;
-    const double v = run(m_body[k], ray, nullptr, depth + 1, failed);
+    const double v = run(in->ref, ray, nullptr, depth + 1, failed);
     if (failed) {  // not kept: it may have failed only for being deep in a recursion
       bad = true;
     } else {
@@ -1013,8 +1016,7 @@ op_param: {
       EvalScratch& t = t_scratch;
       if (a.pc < 0) {  // a function passed is no number
         frame->value[k] = error_value(bad);
-      } else if (depth > kMaxEvalDepth || (t.steps += a.size) > kMaxSteps) {
-        t.exhausted = true;
+      } else if (out_of_budget(t, depth, a.size)) {
         frame->value[k] = error_value(bad);
       } else {
         frame->value[k] = exec(code + a.pc, frame->caller_registers, ray, frame->caller, depth + 1, bad);
@@ -1050,7 +1052,7 @@ op_call: {
       callee.evaluated |= 1u << k;
     }
   }
-  r[in->dst] = run(m_body[std::size_t(target)], ray, &callee, depth + 1, bad);
+  r[in->dst] = run(target, ray, &callee, depth + 1, bad);
   ROD_CAL_NEXT;
 }
 op_bad:

@@ -139,7 +139,7 @@ class CalProgram {
   class Compiler;
   friend class Compiler;
   void compile();
-  double run(std::int32_t block, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
+  double run(std::int32_t def, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   double exec(const Insn* in, double* r, const CalRay& ray, const Frame* frame, int depth, bool& bad) const;
   static double error_value(bool& bad) {
     bad = true;
@@ -155,8 +155,7 @@ class CalProgram {
   std::unordered_map<std::string, std::int32_t> m_by_name;
   // Compiled by link().
   std::vector<Insn> m_code;
-  std::vector<Block> m_blocks;
-  std::vector<std::int32_t> m_body;  ///< def -> its body's block (-1: undefined)
+  std::vector<Block> m_blocks;  ///< by def: its body's block (empty for an undefined def)
   std::vector<CallSite> m_sites;
   std::vector<SiteArg> m_site_args;
   std::vector<std::int32_t> m_lists;  ///< builtin arguments' registers; select's jump targets
