@@ -300,9 +300,14 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     if (m_disabled[k].load(std::memory_order_relaxed)) continue;
     CalRay r = pat.frame;
     r.args = pat.args;
-    const Vec3d pp = pat.identity ? Vec3d{p.x, p.y, p.z} : pat.from_world.point(Vec3d{p.x, p.y, p.z});
-    const Vec3d dd = unit(pat.identity ? Vec3d{dir.x, dir.y, dir.z} : pat.from_world.vector(Vec3d{dir.x, dir.y, dir.z}));
-    const Vec3d nn = unit(pat.identity ? Vec3d{n.x, n.y, n.z} : pat.from_world.vector(Vec3d{n.x, n.y, n.z}));
+    Vec3d pp{p.x, p.y, p.z}, dd{dir.x, dir.y, dir.z}, nn{n.x, n.y, n.z};
+    if (!pat.identity) {
+      pp = pat.from_world.point(pp);
+      dd = pat.from_world.vector(dd);
+      nn = pat.from_world.vector(nn);
+    }
+    dd = unit(dd);
+    nn = unit(nn);
     r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
     r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
     r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;
