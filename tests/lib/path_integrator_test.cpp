@@ -96,21 +96,27 @@ TEST(PathIntegrator, DiffusePlaneUnderUniformSkyReflectsRhoL) {
   }
 }
 
+/// A light polygon of radiance `le` with corners `corners` over a 100 m diffuse floor of
+/// reflectance `rho` at z = 0.
+test::SceneWriter light_over_floor(const std::vector<Vec3d>& corners, double le, double rho) {
+  test::SceneWriter w;
+  const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+  std::vector<double> reals;
+  for (const auto& v : corners) reals.insert(reals.end(), {v.x, v.y, v.z});
+  w.add(lamp, "polygon", "panel", reals);
+  const int floor_m = w.add(-1, "plastic", "floor_paint", {rho, rho, rho, 0, 0});
+  w.add(floor_m, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  return w;
+}
+
 // A small square light above an infinite-like diffuse floor: the floor's radiance is
 // rho E / pi with E from Lambert's formula, at several heights (inverse square) and offsets.
 TEST(PathIntegrator, SmallAreaLightFollowsLambertsFormula) {
   const double le = 50, rho = 0.5, half = 0.05;
   for (const double h : {0.5, 1.0, 2.0}) {
-    test::SceneWriter w;
-    const int lamp = w.add(-1, "light", "lamp", {le, le, le});
     // Facing down: counter-clockwise seen from below.
     const std::vector<Vec3d> square = {{-half, -half, h}, {-half, half, h}, {half, half, h}, {half, -half, h}};
-    std::vector<double> reals;
-    for (const auto& v : square) reals.insert(reals.end(), {v.x, v.y, v.z});
-    w.add(lamp, "polygon", "panel", reals);
-    const int floor_m = w.add(-1, "plastic", "floor_paint", {rho, rho, rho, 0, 0});
-    w.add(floor_m, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
-    auto scene = Scene::build(w.description);
+    auto scene = Scene::build(light_over_floor(square, le, rho).description);
     ASSERT_TRUE(scene) << scene.error().message;
     for (const double x : {0.0, 0.7}) {
       const Vec3d p{x, 0, 0};
@@ -135,14 +141,7 @@ TEST(PathIntegrator, ParallelogramLightFollowsLambertsFormula) {
   const double le = 5, rho = 0.5;
   // Corners a, b, c, d with d = a + c - b; facing down (counter-clockwise from below).
   const std::vector<Vec3d> quad = {{-0.6, -0.3, 0.6}, {-0.2, 0.5, 0.5}, {0.8, 0.4, 0.7}, {0.4, -0.4, 0.8}};
-  test::SceneWriter w;
-  const int lamp = w.add(-1, "light", "lamp", {le, le, le});
-  std::vector<double> reals;
-  for (const auto& v : quad) reals.insert(reals.end(), {v.x, v.y, v.z});
-  w.add(lamp, "polygon", "panel", reals);
-  const int floor_m = w.add(-1, "plastic", "floor_paint", {rho, rho, rho, 0, 0});
-  w.add(floor_m, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
-  auto scene = Scene::build(w.description);
+  auto scene = Scene::build(light_over_floor(quad, le, rho).description);
   ASSERT_TRUE(scene) << scene.error().message;
   ASSERT_EQ((*scene)->lights().size(), 1u);
   ASSERT_EQ((*scene)->lights()[0].shape, LightShape::parallelogram);
