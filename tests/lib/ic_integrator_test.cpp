@@ -253,6 +253,71 @@ TEST(IcIntegrator, AHighlightSeenByTheCameraIsSplitToTheLobe) {
   EXPECT_LT(rays.shadow, seen_rays.shadow);
 }
 
+// The pieces left untested are weighed by their light's hit rate over the render so far
+// (source.c's ntests/nhits). A floor point under a bright 0.2 m square light (4 pieces at
+// -ds .05) has a dim 2 x 2 m panel to one side, a tenth as bright and hidden by a black
+// blocker, in 64 pieces (8 x 8, half sides 0.125 m at 3.6 m or more) too dim for -dt .05
+// to test. Its light is the square's alone: what every piece tested (-dt 0) gives, and
+// Lambert's. Without hit rates the panel's pieces get the tested pieces' rate, 1, and add
+// its unshadowed tenth; once a render has found the panel's rays blocked (here: the -dt 0
+// call), they add nothing.
+TEST(IcIntegrator, UntestedPiecesOfAHiddenLightAddWhatTheirLightsHitRateSays) {
+  const double le = 100, rho = 0.5;
+  test::SceneWriter w;
+  const int lamp = w.add(-1, "light", "lamp", {le, le, le});
+  w.add(lamp, "polygon", "square", {-0.1, -0.1, 2, -0.1, 0.1, 2, 0.1, 0.1, 2, 0.1, -0.1, 2});  // facing down
+  const double le_dim = 2.5;
+  const int dim = w.add(-1, "light", "dim", {le_dim, le_dim, le_dim});
+  w.add(dim, "polygon", "panel", {3, -1, 2, 3, 1, 2, 5, 1, 2, 5, -1, 2});
+  const int black = w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
+  w.add(black, "polygon", "blocker", {1, -1, 1, 3, -1, 1, 3, 1, 1, 1, 1, 1});
+  const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+  w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  ASSERT_EQ((*scene)->lights().size(), 2u);
+  const auto grey_m = std::find_if((*scene)->materials().begin(), (*scene)->materials().end(),
+                                   [](const Material& m) { return m.kind == MaterialKind::plastic && m.color.g > 0; });
+  ASSERT_NE(grey_m, (*scene)->materials().end());
+  SurfaceHit hit;
+  hit.position = {0, 0, 0};
+  hit.normal = {0, 0, 1};
+  hit.flat = true;
+  DirectSettings all;
+  all.sampling = 0.05f;
+  all.threshold = 0;
+  DirectSettings usual = all;
+  usual.threshold = 0.05f;
+  const auto light = [&](const DirectSettings& d, SourceTally* tally, std::int64_t& shadow_rays) {
+    Sampler sampler(1, 0, 0, 0);
+    RayCounters rays;
+    const double g = direct_light(**scene, *grey_m, hit, {0, 0, 1}, 1, {}, d, sampler, rays, false, tally).g;
+    shadow_rays = rays.shadow;
+    return g;
+  };
+  SourceTally tally;
+  std::int64_t rays_all = 0, rays_usual = 0, rays_unweighed = 0;
+  const double every_piece = light(all, &tally, rays_all);
+  EXPECT_EQ(rays_all, 4 + 64);
+  EXPECT_EQ(tally.rate(0), 1.0);  // the square (the first light)
+  EXPECT_EQ(tally.rate(1), 0.0);  // the hidden panel
+  const double square = rho / kPiD *
+                        test::lambert_polygon_irradiance({{-0.1, -0.1, 2}, {-0.1, 0.1, 2}, {0.1, 0.1, 2}, {0.1, -0.1, 2}},
+                                                         {0, 0, 0}, {0, 0, 1}, le);
+  EXPECT_NEAR(every_piece, square, 2 * (2.0 / 3.0) * 0.025 * 0.025 * square);  // the midpoint rule's bound
+  const double weighed = light(usual, &tally, rays_usual);
+  EXPECT_EQ(rays_usual, 4);  // the square's pieces only
+  EXPECT_NEAR(weighed, every_piece, 1e-6 * every_piece);
+  const double unweighed = light(usual, nullptr, rays_unweighed);
+  EXPECT_EQ(rays_unweighed, rays_usual);
+  // The panel unshadowed: its Lambert value from the floor point.
+  const double panel = rho / kPiD *
+                       test::lambert_polygon_irradiance({{3, -1, 2}, {3, 1, 2}, {5, 1, 2}, {5, -1, 2}}, {0, 0, 0},
+                                                        {0, 0, 1}, le_dim);
+  const double ratio = 0.125 / std::sqrt(13.0);
+  EXPECT_NEAR(unweighed - every_piece, panel, 2 * (2.0 / 3.0) * ratio * ratio * panel);
+}
+
 // A light triangle that pierces the floor: the floor's point sees only the part above its
 // plane, a trapezoid, in closed form. In the first case the floor passes through the
 // midpoints of the edges, so the first split leaves one quarter wholly below (dropped

@@ -17,6 +17,7 @@ struct Piece {
   float distance = 0;  ///< to the aimed point; infinity for distant sources
   Rgb contribution;    ///< f |cos| L omega, unshadowed
   float brightness = 0;
+  std::uint32_t light = 0;  ///< index in Scene::lights()
 };
 
 // 4^3 = 64 pieces per triangle at most: Radiance partitions a source into at most 64
@@ -165,6 +166,20 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
 
 }  // namespace
 
+void SourceTally::count(std::uint32_t light, bool hit) {
+  if (light >= m_tests.size()) {
+    m_tests.resize(light + 1, 0);
+    m_hits.resize(light + 1, 0);
+  }
+  ++m_tests[light];
+  if (hit) ++m_hits[light];
+}
+
+double SourceTally::rate(std::uint32_t light) const {
+  if (light >= m_tests.size() || m_tests[light] == 0) return 1;
+  return double(m_hits[light]) / double(m_tests[light]);
+}
+
 bool is_direct_source(const Material& m, float distance) {
   if (m.kind == MaterialKind::light) return true;
   if (m.kind != MaterialKind::glow) return false;
@@ -174,7 +189,7 @@ bool is_direct_source(const Material& m, float distance) {
 
 Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& ds, Sampler& s,
-                 RayCounters& counters, bool seen) {
+                 RayCounters& counters, bool seen, SourceTally* tally) {
   thread_local std::vector<Piece> pieces;
   pieces.clear();
   Surface m;
@@ -195,8 +210,11 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   if (seen) ratio *= 0.5f;
   if (seen && glossy && ratio > 0) ratio = std::min(ratio, std::sqrt(m.lobes.alpha2));
   const auto materials = scene.materials();
-  for (const Light& l : scene.lights()) {
+  const auto lights = scene.lights();
+  for (std::size_t index = 0; index < lights.size(); ++index) {
+    const Light& l = lights[index];
     const Material& lm = materials[l.material];
+    const std::size_t first_piece = pieces.size();
     switch (l.shape) {
       case LightShape::triangle: {
         if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
@@ -236,6 +254,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
                    scene, l, ds, ratio, s, pieces);
         break;
     }
+    for (std::size_t k = first_piece; k < pieces.size(); ++k) pieces[k].light = std::uint32_t(index);
   }
   if (pieces.empty()) return {};
   std::sort(pieces.begin(), pieces.end(),
@@ -249,7 +268,9 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   const float threshold = ds.threshold / std::max(ray_weight, 1e-6f);
   constexpr std::size_t kMinTested = 2;  // source.c's MINSHADCNT
   Rgb sum;
-  float tested = 0, visible = 0;
+  // source.c's hit statistics: the tested pieces' hits and the sum of their lights' rates.
+  double hits = 0, expected_hits = 0;
+  const auto rate = [&](std::uint32_t light) { return tally ? tally->rate(light) : 1.0; };
   std::size_t i = 0;
   for (; i < count; ++i) {
     const float rest = i + check >= count ? tail[i] : tail[i] - tail[i + check];
@@ -266,18 +287,21 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
       shadow.tfar = len * (1 - 1e-4f);
     }
     ++counters.shadow;
-    tested += p.brightness;
-    if (shadow.tfar <= 0) continue;
-    const Rgb through = shadow_transmittance(scene, shadow, counters);
-    if (through.is_black()) continue;
+    const Rgb through = shadow.tfar > 0 ? shadow_transmittance(scene, shadow, counters) : Rgb{};
+    const bool hit = !through.is_black();
+    if (tally) tally->count(p.light, hit);
+    expected_hits += rate(p.light);
+    if (!hit) continue;
+    hits += 1;
     sum += p.contribution * through;
-    visible += p.brightness * brightness(through);
   }
-  // The untested rest, predicted from how much of the tested light got through.
-  if (i < count && tested > 0) {
-    const float fraction = visible / tested;
-    for (; i < count; ++i) sum += pieces[i].contribution * fraction;
-  }
+  if (i == count) return sum;
+  // The untested rest, each piece at its light's hit rate times how much better than
+  // their lights' rates the tested ones fared here (source.c; 0.5 when their lights'
+  // rays all failed so far).
+  const double here = expected_hits > 1e-6 ? hits / expected_hits : 0.5;
+  for (; i < count; ++i)
+    sum += pieces[i].contribution * float(std::min(1.0, here * rate(pieces[i].light)));
   return sum;
 }
 

@@ -3,8 +3,13 @@
 /// pieces no larger than -ds / (2 ray weight) times their distance (srcsamp.c), one shadow ray goes to each piece
 /// (at its centre, or jittered within it by -dj), and the pieces are tested in order of
 /// their unshadowed contribution until what is left is below -dt of the total; the
-/// untested rest is added scaled by the visible fraction of the tested ones. -dc, the
+/// untested rest is added scaled as source.c scales it, by the hit rate of each one's
+/// source over the render so far (SourceTally) times how much better than their sources'
+/// rates the tested pieces fared here. -dc, the
 /// certainty, sets how many of the tail are weighed in that stopping test (n^dc).
+#include <cstdint>
+#include <vector>
+
 #include "rod/render/path_integrator.h"
 #include "rod/render/sampler.h"
 #include "rod/scene/scene.h"
@@ -16,6 +21,20 @@ struct DirectSettings {
   float certainty = 0.5f;   ///< -dc
   float jitter = 0;         ///< -dj, 0..1
   float sampling = 0.25f;   ///< -ds, size/distance ratio of a piece; 0: one per light
+};
+
+/// How often shadow rays to each light got through (source.c's ntests and nhits, which
+/// Radiance keeps for a whole render): the pieces left untested at a point are weighed
+/// by their light's rate. One tally per thread, or per tile in a deterministic render.
+class SourceTally {
+ public:
+  /// One shadow ray to light `light`, `hit` when it got through.
+  void count(std::uint32_t light, bool hit);
+  /// The fraction of light `light`'s shadow rays that got through; 1 before any.
+  double rate(std::uint32_t light) const;
+
+ private:
+  std::vector<std::uint64_t> m_tests, m_hits;  // by light index, grown on demand
 };
 
 /// True when light `l` is a direct source seen from `distance` away: `light` always,
@@ -32,8 +51,11 @@ bool is_direct_source(const Material& m, float distance);
 /// lobe (an angle of its roughness). Radiance does not do this: aimed at
 /// a wide piece's centre, a narrow lobe's highlight is all or nothing across the piece
 /// (the shared cabin's wood floor reflects its windows 9 % too brightly at -ds .25).
+/// `tally` (when given) gets this call's shadow rays and weighs its untested pieces;
+/// without one every light's rate counts as 1.
 Rgb direct_light(const Scene& scene, const Material& m, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& settings,
-                 Sampler& sampler, RayCounters& counters, bool seen = false);
+                 Sampler& sampler, RayCounters& counters, bool seen = false,
+                 SourceTally* tally = nullptr);
 
 }  // namespace rod

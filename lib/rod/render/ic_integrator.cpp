@@ -198,7 +198,7 @@ class Tracer {
     specular(l.specular_transmit, true, -wo, ambient_back);
     if (!m_lights.empty())
       sum += direct_light(m_c.scene, m, hit, wo, weight, sum, m_c.settings.direct, m_s, m_rays,
-                          kind == RayKind::camera || kind == RayKind::reflected);
+                          kind == RayKind::camera || kind == RayKind::reflected, m_c.sources);
     if (ambient_front.max_component() > 1e-6f)
       sum += ambient_front * ambient(hit, n, weight, level, reflections);
     if (ambient_back.max_component() > 1e-6f)

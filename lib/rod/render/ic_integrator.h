@@ -59,6 +59,9 @@ struct IcContext {
   /// records this many times farther than -aa does (>= 1): a selective render's pixels
   /// that get fewer rays (RenderSettings::reach_rays). Records are made as always.
   float reach_scale = 1;
+  /// The shadow-ray statistics that weigh untested source pieces (direct_light()); the
+  /// caller's thread's own, never shared between threads.
+  SourceTally* sources = nullptr;
 };
 
 /// Radiance arriving along `camera_ray` (unit direction).

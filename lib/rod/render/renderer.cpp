@@ -20,6 +20,7 @@ struct ThreadCounters {
   RayCounters rays;
   IcCounters ic;
   std::int64_t samples = 0;
+  SourceTally sources;  ///< this thread's, in a render whose tiles need not be deterministic
 };
 
 /// The samples of one pixel, averaged; `shade` traces one primary ray. Sample k of the
@@ -75,10 +76,10 @@ float reach_scale(const RenderSettings& settings, std::size_t pixel) {
   return float(std::min(scale, kMaxReachScale));
 }
 
-/// The pixels of `r` into `image` (when given), with `cache` for ic.
+/// The pixels of `r` into `image` (when given), with `cache` and `sources` for ic.
 void render_block(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
                   const FilterSampler& filter, const PixelRect& r, IrradianceCache* cache,
-                  AmbientAverage* average, Image* image, ThreadCounters& local) {
+                  SourceTally& sources, AmbientAverage* average, Image* image, ThreadCounters& local) {
   for (int j = r.y0; j < r.y1; ++j) {
     for (int i = r.x0; i < r.x1; ++i) {
       Rgb value;
@@ -88,6 +89,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         }, local.samples);
       } else {
         IcContext context{scene, settings.ic, *cache, average};
+        context.sources = &sources;
         context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_ic(context, ray, s, local.rays, local.ic);
@@ -117,10 +119,11 @@ std::vector<PixelRect> schedule_tiles(const RenderSettings& settings, const Pixe
 
 /// Renders `tiles` in parallel, one task per tile, timing each into `seconds` (when
 /// given). Deterministic ic: each tile writes only its own cache over the shared one,
-/// merged afterwards in tile order.
+/// merged afterwards in tile order, and counts its shadow rays in its own copy of
+/// `sources` (otherwise each thread counts in its own tally).
 void render_tiles(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
-                  const std::vector<PixelRect>& tiles, bool tile_local_caches, Image* image,
-                  tbb::enumerable_thread_specific<ThreadCounters>& counters, AmbientAverage* average,
+                  const std::vector<PixelRect>& tiles, bool tile_local_caches, const SourceTally& sources,
+                  Image* image, tbb::enumerable_thread_specific<ThreadCounters>& counters, AmbientAverage* average,
                   const std::function<void(std::int64_t)>& on_done, std::vector<double>* seconds) {
   const FilterSampler filter(settings.filter);
   const int count = int(tiles.size());
@@ -129,13 +132,18 @@ void render_tiles(const Scene& scene, const View& view, ImageSize size, const Re
     for (int t = r.begin(); t < r.end(); ++t) {
       const PixelRect& tile = tiles[std::size_t(t)];
       IrradianceCache* cache = settings.cache;
+      ThreadCounters& local = counters.local();
+      SourceTally tile_sources;
+      SourceTally* tally = &local.sources;
       if (tile_local_caches) {
+        tile_sources = sources;
+        tally = &tile_sources;
         locals[std::size_t(t)] = std::make_unique<IrradianceCache>(
             scene.bounds_min(), scene.bounds_max(), settings.cache->settings(), settings.cache);
         cache = locals[std::size_t(t)].get();
       }
       const auto start = std::chrono::steady_clock::now();
-      render_block(scene, view, size, settings, filter, tile, cache, average, image, counters.local());
+      render_block(scene, view, size, settings, filter, tile, cache, *tally, average, image, local);
       if (seconds)
         (*seconds)[std::size_t(t)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       if (on_done) on_done(tile.area());
@@ -167,6 +175,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   tbb::task_arena arena(threads);
   arena.execute([&] {
     const bool deterministic = ic && settings.deterministic;
+    SourceTally overture_sources;  // what the deterministic tiles start from
     if (deterministic) {
       // Overture: the view at an eighth of the resolution, one sample per pixel, on one
       // thread in pixel order, straight into the shared cache: deterministic, and it makes
@@ -181,7 +190,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
       ThreadCounters& local = counters.local();
       const std::int64_t image_samples = local.samples;  // the overture's are not the image's
       render_block(scene, view, small, overture, filter, PixelRect{0, 0, small.x, small.y},
-                   settings.cache, &average, nullptr, local);
+                   settings.cache, overture_sources, &average, nullptr, local);
       local.samples = image_samples;
       stats.seconds_overture +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - overture_start).count();
@@ -189,7 +198,8 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
     const int grid = std::max(1, settings.tile_size) * (deterministic ? 2 : 1);
     const std::vector<PixelRect> tiles = schedule_tiles(settings, rect, grid);
     std::vector<double> tile_seconds(settings.tiles.empty() ? 0 : tiles.size(), 0.0);
-    render_tiles(scene, view, size, settings, tiles, deterministic, &image, counters, &average, report,
+    render_tiles(scene, view, size, settings, tiles, deterministic, overture_sources, &image, counters, &average,
+                 report,
                  settings.tiles.empty() ? nullptr : &tile_seconds);
     if (stats.tile_seconds.size() < tile_seconds.size()) stats.tile_seconds.resize(tile_seconds.size(), 0.0);
     for (std::size_t t = 0; t < tile_seconds.size(); ++t) stats.tile_seconds[t] += tile_seconds[t];
