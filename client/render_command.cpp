@@ -211,7 +211,9 @@ int run_render(const std::vector<std::string>& raw_args) {
     j["threads"] = total.threads;
     j["scene"] = {{"objects", description->objects.size()}, {"primitives", ss.primitives},
                   {"triangles", ss.triangles}, {"quadrics", ss.quadrics}, {"lights", ss.lights},
-                  {"illum_sources", ss.illum_sources}, {"distant_sources", ss.distant_sources}, {"degenerate_skipped", ss.degenerate_skipped}};
+                  {"illum_sources", ss.illum_sources}, {"distant_sources", ss.distant_sources}, {"degenerate_skipped", ss.degenerate_skipped},
+                  {"instances", ss.instances}, {"prototypes", ss.prototypes},
+                  {"prototype_primitives", ss.prototype_primitives}};
     j["view"] = view_string(views.front());
     j["frames"] = frames_json;
     if (selective_render) j["guidance"] = frames_json.back()["guidance"];

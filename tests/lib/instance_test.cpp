@@ -196,6 +196,11 @@ TEST(Instance, InstancesInsideAnOctreeArePlacedByBothTransforms) {
   ASSERT_NE(moved, nullptr);
   const int hits = expect_same_hits(*placed, *moved, probe_rays({0, 0, 1}, 5, 3000), 2e-3f);
   EXPECT_GT(hits, 1000);
+  // One prototype, outer.oct, with thing.oct's objects copied into it twice: as many
+  // triangles and quadrics as the xformed text makes in the scene itself.
+  EXPECT_EQ(placed->stats().instances, 1);
+  EXPECT_EQ(placed->stats().prototypes, 1);
+  EXPECT_EQ(placed->stats().prototype_primitives, moved->stats().triangles + moved->stats().quadrics);
 }
 
 /// A glow floor over [0, 1]^2 in z = 0 modified by a brightfunc of `strings`.

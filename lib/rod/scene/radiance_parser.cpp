@@ -966,39 +966,57 @@ Expected<const std::vector<RadObject>*> Loader::octree_objects(
   // Embree, as Debian builds it, has one level of instancing (RTC_MAX_INSTANCE_LEVEL_COUNT
   // 1): instances inside an instanced octree become copies of their objects, transformed as
   // xform transforms them (patterns get the transform words, so they keep their frame).
+  // First every nested octree (flattened once, into `flat`) and every instance's
+  // transform, in the file's order (so the first error is the same), which sizes `out`
+  // once: grown as it filled, the flattened objects were moved up to twice over (the
+  // cabin's trees: 372,808 of them).
+  struct Nested {
+    const std::vector<RadObject>* objects = nullptr;
+    XformRun run;
+  };
+  std::vector<Nested> nested(objects->size());
+  std::size_t total = 0;
+  stack.push_back(key);
+  for (std::size_t i = 0; i < objects->size(); ++i) {
+    const RadObject& inner = (*objects)[i];
+    if (inner.type == "mesh")
+      return object_error(inner, "a mesh inside an instanced octree is not supported; place it in the scene",
+                          ErrorCode::unsupported);
+    if (inner.type != "instance") {
+      ++total;
+      continue;
+    }
+    auto inner_file = object_file(inner);
+    if (!inner_file) return unexpected(inner_file.error());
+    auto placed = octree_objects(inner, *inner_file, flat, stack);
+    if (!placed) return unexpected(placed.error());
+    Nested& n = nested[i];
+    n.objects = *placed;
+    n.run.transform_words.assign(inner.strings.begin() + 1, inner.strings.end());
+    if (auto used = parse_xf(n.run.transform_words, n.run.transform); !used)
+      return object_error(inner, used.error().message, used.error().code);
+    if (auto ok = count_objects(n.objects->size(), describe(inner)); !ok) return unexpected(ok.error());
+    total += n.objects->size();
+  }
   std::vector<RadObject> out;
+  out.reserve(total);
   // Where each object of this file went in `out`: the copies an instance adds shift the
   // objects after it.
   std::vector<std::int32_t> at(objects->size(), -1);
-  stack.push_back(key);
   for (std::size_t i = 0; i < objects->size(); ++i) {
     RadObject& inner = (*objects)[i];
     if (inner.modifier >= 0) inner.modifier = at[std::size_t(inner.modifier)];
     if (inner.alias_of >= 0) inner.alias_of = at[std::size_t(inner.alias_of)];
-    if (inner.type == "mesh")
-      return object_error(inner, "a mesh inside an instanced octree is not supported; place it in the scene",
-                          ErrorCode::unsupported);
     if (inner.type != "instance") {
       at[i] = std::int32_t(out.size());
       out.push_back(std::move(inner));
       continue;
     }
-    auto inner_file = object_file(inner);
-    if (!inner_file) return unexpected(inner_file.error());
-    auto nested = octree_objects(inner, *inner_file, flat, stack);
-    if (!nested) return unexpected(nested.error());
-    XformRun run;
-    run.transform_words.assign(inner.strings.begin() + 1, inner.strings.end());
-    if (auto used = parse_xf(run.transform_words, run.transform); !used)
-      return object_error(inner, used.error().message, used.error().code);
-    const std::vector<RadObject>& placed = **nested;
-    if (auto ok = count_objects(placed.size(), describe(inner)); !ok) return unexpected(ok.error());
+    const std::vector<RadObject>& placed = *nested[i].objects;
     const std::size_t start = out.size();
-    // Grown geometrically: an octree that places a small one thousands of times.
-    if (out.capacity() < start + placed.size()) out.reserve(std::max(2 * out.capacity(), start + placed.size()));
     out.insert(out.end(), placed.begin(), placed.end());
     const std::span<RadObject> copy(out.data() + start, placed.size());
-    if (auto ok = apply_xform(run, copy, false); !ok) return unexpected(ok.error());
+    if (auto ok = apply_xform(nested[i].run, copy, false); !ok) return unexpected(ok.error());
     const auto offset = std::int32_t(start);
     const std::string via = fmt::format("placed by {}", describe(inner));
     for (RadObject& c : copy) {
