@@ -480,13 +480,13 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         std::lock_guard lock(lease_mutex);
         held.erase(lease.lease_id());
       }
-      JobExchange& x = exchanges[lease.job_id()];
       // A tile's records are in this worker's cache, and its later tiles use them: they
       // go to the job's cache even when the lease was taken back while the tile rendered
       // (its duplicate finished first). Dropped, a later tile's lookups that they served
       // would fail against the job's cache, and a warm frame would make them again.
-      if (output && x.mode != v1::CACHE_MODE_NONE)
-        x.buffer.insert(x.buffer.end(), output->records.begin(), output->records.end());
+      if (auto shared = exchanges.find(lease.job_id());
+          output && shared != exchanges.end() && shared->second.mode != v1::CACHE_MODE_NONE)
+        shared->second.buffer.insert(shared->second.buffer.end(), output->records.begin(), output->records.end());
       if (cancelled.count(lease.lease_id())) {
         flush_if_asked();
         continue;
@@ -511,7 +511,9 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       r->set_samples(std::uint64_t(output->stats.samples));
       r->set_records_made(output->records.size());
       r->set_cache_lookups(std::uint64_t(output->stats.ic.lookups));
-      // Records first: the scheduler stores them before the tile counts as done.
+      // Records first (in the buffer above): the scheduler stores them before the tile
+      // counts as done.
+      JobExchange& x = exchanges[lease.job_id()];
       counted.records_made += output->records.size();
       counted.seconds_rendering += output->stats.seconds;
       if (x.mode != v1::CACHE_MODE_NONE) {
