@@ -268,6 +268,7 @@ def draw_chart(rows: list[dict], path: Path, title: str) -> None:
     axes[0].set_yscale("log")
     axes[1].set_ylabel("cache records created")
     axes[1].set_yscale("symlog", linthresh=10)
+    axes[1].set_ylim(bottom=0)  # counts: no negative half of the symlog axis
     axes[2].set_ylabel("mean luminance (W sr⁻¹ m⁻²)")
     axes[2].set_xlabel("frame")
     for ax in axes:
