@@ -146,6 +146,26 @@ TEST(CalProgram, ArgumentsAreEvaluatedOnlyWhenUsed) {
   }
 }
 
+// Small variables are compiled where they are used, and a register one use filled serves
+// the uses after it on the same path only: x below is used in an if() arm not taken, in a
+// select() arm, in a call's argument (run inside the call, before the x after it) and then
+// again. Each use must see x = 2 Dx = 3, worked by hand.
+TEST(CalProgram, AVariableUsedOnSeveralPathsHasItsValueOnEach) {
+  const CalProgram p = linked("x = Dx * 2;\ny = if(Dy, x + 1, 3);\nz = y + x;\ns = select(Dz, x, 7) + x;\n"
+                              "f(a) = a + 1;\nw = f(x) + x;\nv = if(Dy, 0, x) + x * x;\n");
+  for (const double dy : {-1.0, 1.0}) {
+    CalRay ray;
+    ray.D[0] = 1.5, ray.D[1] = dy, ray.D[2] = 2;
+    SCOPED_TRACE(testing::Message() << "Dy " << dy);
+    for (const auto& [name, want] : {std::pair{"z", dy > 0 ? 4.0 + 3 : 3.0 + 3}, {"s", 7.0 + 3},
+                                     {"w", 4.0 + 3}, {"v", (dy > 0 ? 0.0 : 3.0) + 9}}) {
+      bool bad = true;
+      EXPECT_DOUBLE_EQ(p.eval(p.find(name), ray, {}, &bad), want) << name;
+      EXPECT_FALSE(bad) << name;
+    }
+  }
+}
+
 TEST(CalProgram, NaNsAndHugeValuesAreErrorsNotCrashes) {
   const CalProgram p = linked("nan = 1e300 * 1e300 * 0;\ns = select(nan, 1, 2);\na = arg(nan);\n"
                               "n = noise3(1e30, 0, 0) + fnoise3(1e16, 0, 0);\nd = D(nan);\n");

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <cstddef>
 #include <limits>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -684,12 +685,16 @@ class CalProgram::Compiler {
 
   void compile(CalProgram::Block& b, std::int32_t node) {
     m_temps = 0;
+    m_known.clear();
     b.first = here();
     emit(Code::ret, 0, reg(expression(node)));
     // The arguments of the calls made so far (and those they make), each ending in ret.
     while (!m_arguments.empty()) {
       const auto [node_at, arg] = m_arguments.back();
       m_arguments.pop_back();
+      // An argument runs when the callee first uses it: no register of the body before
+      // it is known to hold its variable then.
+      m_known.clear();
       const std::int32_t pc = here();
       emit(Code::ret, 0, reg(expression(node_at)));
       CalProgram::SiteArg& sa = m_p.m_site_args[std::size_t(arg)];
@@ -741,6 +746,17 @@ class CalProgram::Compiler {
         if (body.op == Op::builtin && body.ref == kArgBuiltin) {
           const CalProgram::Node& index = m_p.m_nodes[std::size_t(arg_node(body, 0))];
           if (index.op == Op::number) return in_temp(Code::arg_k, 0, 0, 0, index.value);
+        }
+        if (const auto known = m_known.find(n.ref); known != m_known.end()) return known->second;
+        if (inlined(n.ref)) {
+          // A small variable's body is compiled where it is used, and its register serves
+          // its later uses on the same path: no call, no once-per-ray bookkeeping (gensky's
+          // sky calls four such variables an evaluation). The same value: a body is pure.
+          m_inlining.push_back(n.ref);
+          const Value v = expression(d.body);
+          m_inlining.pop_back();
+          m_known.emplace(n.ref, v);
+          return v;
         }
         return in_temp(Code::var, 0, 0, n.ref);
       }
@@ -799,10 +815,13 @@ class CalProgram::Compiler {
       const Value c = expression(arg_node(n, 0));
       if (c.constant) return c.k > 0 ? expression(arg_node(n, 1)) : expression(arg_node(n, 2));
       const std::int32_t skip = emit(Code::jump_unless, 0, c.reg);
+      const auto before = m_known;  // what an arm computes is known in that arm only
       emit(Code::mov, r, reg(expression(arg_node(n, 1))));
+      m_known = before;
       const std::int32_t done = emit(Code::jump, 0);
       m_p.m_code[std::size_t(skip)].ref = here();
       emit(Code::mov, r, reg(expression(arg_node(n, 2))));
+      m_known = before;
       m_p.m_code[std::size_t(done)].ref = here();
       return {false, 0, r};
     }
@@ -813,9 +832,11 @@ class CalProgram::Compiler {
       m_p.m_lists.resize(m_p.m_lists.size() + std::size_t(n.b), 0);
       emit(Code::select, r, x, n.b - 1, list);
       std::vector<std::int32_t> ends;
+      const auto before = m_known;
       for (int k = 1; k < n.b; ++k) {
         m_p.m_lists[std::size_t(list + k - 1)] = here();
         emit(Code::mov, r, reg(expression(arg_node(n, k))));
+        m_known = before;
         ends.push_back(emit(Code::jump, 0));
       }
       m_p.m_lists[std::size_t(list + n.b - 1)] = here();
@@ -863,9 +884,43 @@ class CalProgram::Compiler {
     return in_temp(Code::call, 0, 0, std::int32_t(m_p.m_sites.size() - 1));
   }
 
+  /// Whether variable `def`'s body is compiled where it is used: at most kInlineNodes
+  /// nodes, no parameter (a variable has none), not a variable being inlined already
+  /// (recursion stays a call, and fails as one), at most kInlineDepth deep.
+  bool inlined(std::int32_t def) const {
+    constexpr std::size_t kInlineDepth = 6;
+    constexpr int kInlineNodes = 48;
+    if (m_inlining.size() >= kInlineDepth) return false;
+    if (std::find(m_inlining.begin(), m_inlining.end(), def) != m_inlining.end()) return false;
+    int budget = kInlineNodes;
+    return small_without_parameters(m_p.m_defs[std::size_t(def)].body, budget);
+  }
+  bool small_without_parameters(std::int32_t at, int& budget) const {
+    if (--budget < 0) return false;
+    const CalProgram::Node& n = m_p.m_nodes[std::size_t(at)];
+    switch (n.op) {
+      case Op::parameter:
+      case Op::call_param: return false;
+      case Op::add:
+      case Op::sub:
+      case Op::mul:
+      case Op::div:
+      case Op::pow: return small_without_parameters(n.a, budget) && small_without_parameters(n.b, budget);
+      case Op::neg: return small_without_parameters(n.a, budget);
+      case Op::builtin:
+      case Op::call:
+        for (int k = 0; k < n.b; ++k)
+          if (!small_without_parameters(arg_node(n, k), budget)) return false;
+        return true;
+      default: return true;  // numbers, ray variables, variables, function names
+    }
+  }
+
   CalProgram& m_p;
   std::vector<std::pair<std::int32_t, std::int32_t>> m_arguments;  // (node, site argument) to compile
   std::int32_t m_temps = 0;
+  std::vector<std::int32_t> m_inlining;      ///< variables whose bodies are being compiled in place
+  std::map<std::int32_t, Value> m_known;     ///< inlined variables' values on the path compiled so far
 };
 
 void CalProgram::compile() { Compiler(*this).run(); }
