@@ -146,22 +146,34 @@ TEST(CalProgram, ArgumentsAreEvaluatedOnlyWhenUsed) {
   }
 }
 
-// Small variables are compiled where they are used, and a register one use filled serves
-// the uses after it on the same path only: x below is used in an if() arm not taken, in a
-// select() arm, in a call's argument (run inside the call, before the x after it) and then
-// again. Each use must see x = 2 Dx = 3, worked by hand.
+// Small variables and functions are compiled where they are used, and a register one use
+// filled serves the uses after it on the same path only: x below is used in an if() arm
+// not taken, in a select() arm, in a call's argument and then again; h's parameter in an
+// arm and after it; g's second argument only when its first is positive (by need: 1/0
+// never runs otherwise). Each value worked by hand, with x = 2 Dx = 3.
 TEST(CalProgram, AVariableUsedOnSeveralPathsHasItsValueOnEach) {
-  const CalProgram p = linked("x = Dx * 2;\ny = if(Dy, x + 1, 3);\nz = y + x;\ns = select(Dz, x, 7) + x;\n"
-                              "f(a) = a + 1;\nw = f(x) + x;\nv = if(Dy, 0, x) + x * x;\n");
+  const CalProgram p = linked(
+      "x = Dx * 2;\ny = if(Dy, x + 1, 3);\nz = y + x;\ns = select(Dz, x, 7) + x;\n"
+      "f(a) = a + 1;\nw = f(x) + x;\nv = if(Dy, 0, x) + x * x;\n"
+      "h(p) = if(Dy, p, 1) + p * 2;\ne = h(x);\ng(p, q) = if(p, q, 0) + p;\nd = g(Dy, 1 / 0);\n");
   for (const double dy : {-1.0, 1.0}) {
     CalRay ray;
     ray.D[0] = 1.5, ray.D[1] = dy, ray.D[2] = 2;
     SCOPED_TRACE(testing::Message() << "Dy " << dy);
     for (const auto& [name, want] : {std::pair{"z", dy > 0 ? 4.0 + 3 : 3.0 + 3}, {"s", 7.0 + 3},
-                                     {"w", 4.0 + 3}, {"v", (dy > 0 ? 0.0 : 3.0) + 9}}) {
+                                     {"w", 4.0 + 3}, {"v", (dy > 0 ? 0.0 : 3.0) + 9},
+                                     {"e", (dy > 0 ? 3.0 : 1.0) + 6}}) {
       bool bad = true;
       EXPECT_DOUBLE_EQ(p.eval(p.find(name), ray, {}, &bad), want) << name;
       EXPECT_FALSE(bad) << name;
+    }
+    bool bad = false;
+    const double d = p.eval(p.find("d"), ray, {}, &bad);
+    if (dy > 0) {
+      EXPECT_TRUE(bad) << "g's second argument, 1/0, is used";
+    } else {
+      EXPECT_FALSE(bad) << "g's second argument is not used";
+      EXPECT_DOUBLE_EQ(d, -1.0);
     }
   }
 }

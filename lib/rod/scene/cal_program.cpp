@@ -685,6 +685,7 @@ class CalProgram::Compiler {
 
   void compile(CalProgram::Block& b, std::int32_t node) {
     m_temps = 0;
+    m_envs = 0;
     m_known.clear();
     b.first = here();
     emit(Code::ret, 0, reg(expression(node)));
@@ -734,7 +735,19 @@ class CalProgram::Compiler {
       case Op::ray:
         if (ray_slot(n.ref) < 0) return constant(0);
         return in_temp(Code::ray, 0, 0, std::int32_t(ray_slot(n.ref)));
-      case Op::parameter: return in_temp(Code::param, 0, 0, n.ref);
+      case Op::parameter: {
+        if (!m_env) return in_temp(Code::param, 0, 0, n.ref);
+        // In a body compiled in place: the call's argument, compiled where first used on
+        // this path (calcomp's call by need), in the caller's own terms.
+        const std::int32_t key = parameter_key(*m_env, n.ref);
+        if (const auto known = m_known.find(key); known != m_known.end()) return known->second;
+        const Env* inner = m_env;
+        m_env = inner->outer;
+        const Value v = expression(arg_node(m_p.m_nodes[std::size_t(inner->call)], n.ref));
+        m_env = inner;
+        m_known.emplace(key, v);
+        return v;
+      }
       case Op::variable: {
         const CalProgram::Def& d = m_p.m_defs[std::size_t(n.ref)];
         if (d.params != 0) return in_temp(Code::bad);
@@ -773,6 +786,19 @@ class CalProgram::Compiler {
       }
       case Op::builtin: return builtin(n);
       case Op::call:
+        if (inlined_call(n)) {
+          // A small function of arithmetic (wmean(a, x, b, y) of gensky's sky) is compiled
+          // in place: its parameters are the call's arguments, each compiled where the
+          // body first uses it on a path, as calcomp evaluates arguments by need.
+          const Env env{at, m_envs++, m_env};
+          m_inlining.push_back(n.ref);
+          m_env = &env;
+          const Value v = expression(m_p.m_defs[std::size_t(n.ref)].body);
+          m_env = env.outer;
+          m_inlining.pop_back();
+          return v;
+        }
+        return call(n);
       case Op::call_param: return call(n);
     }
     return in_temp(Code::bad);
@@ -884,43 +910,73 @@ class CalProgram::Compiler {
     return in_temp(Code::call, 0, 0, std::int32_t(m_p.m_sites.size() - 1));
   }
 
-  /// Whether variable `def`'s body is compiled where it is used: at most kInlineNodes
-  /// nodes, no parameter (a variable has none), not a variable being inlined already
-  /// (recursion stays a call, and fails as one), at most kInlineDepth deep.
-  bool inlined(std::int32_t def) const {
-    constexpr std::size_t kInlineDepth = 6;
-    constexpr int kInlineNodes = 48;
-    if (m_inlining.size() >= kInlineDepth) return false;
-    if (std::find(m_inlining.begin(), m_inlining.end(), def) != m_inlining.end()) return false;
-    int budget = kInlineNodes;
-    return small_without_parameters(m_p.m_defs[std::size_t(def)].body, budget);
+  /// A call whose callee's body is being compiled in place: the call's node (its
+  /// arguments), a number of its own (its parameters' keys in m_known), the one around it.
+  struct Env {
+    std::int32_t call = -1;
+    std::int32_t id = 0;
+    const Env* outer = nullptr;
+  };
+  static std::int32_t parameter_key(const Env& e, std::int32_t k) { return -1 - (e.id * kMaxParams + k); }
+
+  static constexpr std::size_t kInlineDepth = 6;
+  static constexpr int kInlineNodes = 48;
+  bool inlinable(std::int32_t def) const {
+    return m_inlining.size() < kInlineDepth &&
+           std::find(m_inlining.begin(), m_inlining.end(), def) == m_inlining.end();
   }
-  bool small_without_parameters(std::int32_t at, int& budget) const {
+  /// Whether variable `def`'s body is compiled where it is used: at most kInlineNodes
+  /// nodes, no parameter (a variable has none), not a definition being compiled in place
+  /// already (recursion stays a call, and fails as one), at most kInlineDepth deep.
+  bool inlined(std::int32_t def) const {
+    int budget = kInlineNodes;
+    return inlinable(def) && small(m_p.m_defs[std::size_t(def)].body, budget, false, true);
+  }
+  /// Whether call `n`'s callee is: a function of that many parameters whose body of at
+  /// most kInlineNodes nodes makes no call (a call's arguments would run later, outside
+  /// the body's parameters) and passes no function, called with no function passed.
+  bool inlined_call(const CalProgram::Node& n) const {
+    if (n.ref < 0 || std::size_t(n.ref) >= m_p.m_defs.size()) return false;
+    const CalProgram::Def& d = m_p.m_defs[std::size_t(n.ref)];
+    if (!d.defined() || d.params != n.b || d.params == 0 || !inlinable(n.ref)) return false;
+    for (int k = 0; k < n.b; ++k)
+      if (m_p.m_nodes[std::size_t(arg_node(n, k))].op == Op::function_ref) return false;
+    int budget = kInlineNodes;
+    return small(d.body, budget, true, false);
+  }
+  bool small(std::int32_t at, int& budget, bool parameters, bool calls) const {
     if (--budget < 0) return false;
     const CalProgram::Node& n = m_p.m_nodes[std::size_t(at)];
     switch (n.op) {
-      case Op::parameter:
-      case Op::call_param: return false;
+      case Op::parameter: return parameters;
+      case Op::call_param:
+      case Op::function_ref: return false;
       case Op::add:
       case Op::sub:
       case Op::mul:
       case Op::div:
-      case Op::pow: return small_without_parameters(n.a, budget) && small_without_parameters(n.b, budget);
-      case Op::neg: return small_without_parameters(n.a, budget);
-      case Op::builtin:
+      case Op::pow: return small(n.a, budget, parameters, calls) && small(n.b, budget, parameters, calls);
+      case Op::neg: return small(n.a, budget, parameters, calls);
       case Op::call:
+        if (!calls) return false;
+        [[fallthrough]];
+      case Op::builtin:
         for (int k = 0; k < n.b; ++k)
-          if (!small_without_parameters(arg_node(n, k), budget)) return false;
+          if (!small(arg_node(n, k), budget, parameters, calls)) return false;
         return true;
-      default: return true;  // numbers, ray variables, variables, function names
+      default: return true;  // numbers, ray variables, variables (whose calls use no parameter)
     }
   }
 
   CalProgram& m_p;
   std::vector<std::pair<std::int32_t, std::int32_t>> m_arguments;  // (node, site argument) to compile
   std::int32_t m_temps = 0;
-  std::vector<std::int32_t> m_inlining;      ///< variables whose bodies are being compiled in place
-  std::map<std::int32_t, Value> m_known;     ///< inlined variables' values on the path compiled so far
+  std::vector<std::int32_t> m_inlining;  ///< definitions whose bodies are being compiled in place
+  /// Values of variables compiled in place (key: the definition) and of parameters of
+  /// bodies compiled in place (parameter_key) on the path compiled so far.
+  std::map<std::int32_t, Value> m_known;
+  const Env* m_env = nullptr;  ///< the innermost call compiled in place
+  std::int32_t m_envs = 0;
 };
 
 void CalProgram::compile() { Compiler(*this).run(); }
