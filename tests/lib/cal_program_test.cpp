@@ -6,6 +6,8 @@
 #include <cmath>
 #include <string>
 
+#include <fmt/format.h>
+
 #include "rod/scene/cal_program.h"
 #include "rod/scene/pattern.h"
 
@@ -176,6 +178,25 @@ TEST(CalProgram, AVariableUsedOnSeveralPathsHasItsValueOnEach) {
       EXPECT_DOUBLE_EQ(d, -1.0);
     }
   }
+}
+
+// Bodies compiled in place again in each if() arm would multiply: here 20 variables a
+// level, each the sum of the 20 below it inside an if(), six levels deep. Compiled in
+// place without a per-block limit that is 20^5 bodies, over a hundred million
+// instructions; with it the file links at once. Its value: 20^6 Dx.
+TEST(CalProgram, DefinitionsCompiledInPlaceDoNotMultiplyWithoutBound) {
+  constexpr int kFan = 20, kLevels = 6;
+  std::string text;
+  for (int j = 0; j < kFan; ++j) text += fmt::format("a0_{} = Dx;\n", j);
+  for (int k = 1; k <= kLevels; ++k)
+    for (int j = 0; j < kFan; ++j) {
+      text += fmt::format("a{}_{} = if(Dy", k, j);
+      for (int i = 0; i < kFan; ++i) text += fmt::format("{}a{}_{}", i ? " + " : ", ", k - 1, i);
+      text += ", 0);\n";
+    }
+  CalRay ray;
+  ray.D[0] = 1.5, ray.D[1] = 1;
+  EXPECT_DOUBLE_EQ(value_of(text, fmt::format("a{}_0", kLevels), ray), std::pow(double(kFan), kLevels) * 1.5);
 }
 
 TEST(CalProgram, NaNsAndHugeValuesAreErrorsNotCrashes) {

@@ -686,6 +686,7 @@ class CalProgram::Compiler {
   void compile(CalProgram::Block& b, std::int32_t node) {
     m_temps = 0;
     m_envs = 0;
+    m_inlined_nodes = 0;
     m_known.clear();
     b.first = here();
     emit(Code::ret, 0, reg(expression(node)));
@@ -921,6 +922,7 @@ class CalProgram::Compiler {
 
   static constexpr std::size_t kInlineDepth = 6;
   static constexpr int kInlineNodes = 48;
+  static constexpr int kBlockInlineNodes = 4096;
   bool inlinable(std::int32_t def) const {
     return m_inlining.size() < kInlineDepth &&
            std::find(m_inlining.begin(), m_inlining.end(), def) == m_inlining.end();
@@ -928,21 +930,30 @@ class CalProgram::Compiler {
   /// Whether variable `def`'s body is compiled where it is used: at most kInlineNodes
   /// nodes, no parameter (a variable has none), not a definition being compiled in place
   /// already (recursion stays a call, and fails as one), at most kInlineDepth deep.
-  bool inlined(std::int32_t def) const {
+  bool inlined(std::int32_t def) {
     int budget = kInlineNodes;
-    return inlinable(def) && small(m_p.m_defs[std::size_t(def)].body, budget, false, true);
+    return inlinable(def) && small(m_p.m_defs[std::size_t(def)].body, budget, false, true) && spend(budget);
+  }
+  /// Counts a body of kInlineNodes - `left` nodes against the block's kBlockInlineNodes:
+  /// bodies compiled again in each arm of if() and select() could otherwise multiply
+  /// (a file of a hundred definitions, six deep, into billions of instructions).
+  bool spend(int left) {
+    const int nodes = kInlineNodes - left;
+    if (m_inlined_nodes + nodes > kBlockInlineNodes) return false;
+    m_inlined_nodes += nodes;
+    return true;
   }
   /// Whether call `n`'s callee is: a function of that many parameters whose body of at
   /// most kInlineNodes nodes makes no call (a call's arguments would run later, outside
   /// the body's parameters) and passes no function, called with no function passed.
-  bool inlined_call(const CalProgram::Node& n) const {
+  bool inlined_call(const CalProgram::Node& n) {
     if (n.ref < 0 || std::size_t(n.ref) >= m_p.m_defs.size()) return false;
     const CalProgram::Def& d = m_p.m_defs[std::size_t(n.ref)];
     if (!d.defined() || d.params != n.b || d.params == 0 || !inlinable(n.ref)) return false;
     for (int k = 0; k < n.b; ++k)
       if (m_p.m_nodes[std::size_t(arg_node(n, k))].op == Op::function_ref) return false;
     int budget = kInlineNodes;
-    return small(d.body, budget, true, false);
+    return small(d.body, budget, true, false) && spend(budget);
   }
   bool small(std::int32_t at, int& budget, bool parameters, bool calls) const {
     if (--budget < 0) return false;
@@ -977,6 +988,7 @@ class CalProgram::Compiler {
   std::map<std::int32_t, Value> m_known;
   const Env* m_env = nullptr;  ///< the innermost call compiled in place
   std::int32_t m_envs = 0;
+  int m_inlined_nodes = 0;  ///< nodes compiled in place in this block (and its arguments)
 };
 
 void CalProgram::compile() { Compiler(*this).run(); }
