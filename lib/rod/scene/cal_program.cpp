@@ -5,8 +5,8 @@
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
-#include <cstring>
 #include <cstddef>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <memory>
@@ -36,9 +36,6 @@ constexpr std::size_t kMaxNodes = 4'000'000;
 /// otherwise take minutes per point.
 constexpr std::int64_t kMaxSteps = 2'000'000;
 
-/// Per thread, for the evaluation under way: its step count, and each variable's value
-/// once computed (Radiance computes a variable once per ray, too), valid where the
-/// variable's stamp is the evaluation's.
 /// The registers of the blocks under way, in chunks that never move (a block's pointer
 /// stays valid while the blocks it runs take theirs).
 class RegisterStack {
@@ -81,6 +78,9 @@ class RegisterStack {
   std::size_t m_chunk = 0, m_top = 0;
 };
 
+/// Per thread, for the evaluation under way: its step count, and each variable's value
+/// once computed (Radiance computes a variable once per ray, too), valid where the
+/// variable's stamp is the evaluation's.
 struct EvalScratch {
   std::int64_t steps = 0;
   bool exhausted = false;  ///< the evaluation ran out of steps or depth
@@ -753,14 +753,13 @@ class CalProgram::Compiler {
         const CalProgram::Def& d = m_p.m_defs[std::size_t(n.ref)];
         if (d.params != 0) return in_temp(Code::bad);
         // A variable that is a number, a ray variable or arg(number) (rayinit.cal's A1 =
-        // arg(1)) is read where it is used: the same value, without its once-per-ray
-        // bookkeeping.
+        // arg(1)) is read where it is used, whatever the limits on compiling in place: the
+        // same value, without its once-per-ray bookkeeping.
         const CalProgram::Node& body = m_p.m_nodes[std::size_t(d.body)];
-        if (body.op == Op::number || body.op == Op::ray) return expression(d.body);
-        if (body.op == Op::builtin && body.ref == kArgBuiltin) {
-          const CalProgram::Node& index = m_p.m_nodes[std::size_t(arg_node(body, 0))];
-          if (index.op == Op::number) return in_temp(Code::arg_k, 0, 0, 0, index.value);
-        }
+        if (body.op == Op::number || body.op == Op::ray ||
+            (body.op == Op::builtin && body.ref == kArgBuiltin &&
+             m_p.m_nodes[std::size_t(arg_node(body, 0))].op == Op::number))
+          return expression(d.body);
         if (const auto known = m_known.find(n.ref); known != m_known.end()) return known->second;
         if (inlined(n.ref)) {
           // A small variable's body is compiled where it is used, and its register serves
@@ -870,7 +869,11 @@ class CalProgram::Compiler {
       for (const std::int32_t e : ends) m_p.m_code[std::size_t(e)].ref = here();
       return {false, 0, r};
     }
-    if (n.ref == kArgBuiltin) return in_temp(Code::arg, reg(expression(arg_node(n, 0))));
+    if (n.ref == kArgBuiltin) {  // arg(k): a constant k is read without a register
+      const Value index = expression(arg_node(n, 0));
+      if (index.constant) return in_temp(Code::arg_k, 0, 0, 0, index.k);
+      return in_temp(Code::arg, reg(index));
+    }
     if (n.ref == kSourceCorr || n.ref == kSourceTheta || n.ref == kSourcePhi) {
       const std::int32_t a = reg(expression(arg_node(n, 0)));
       const std::int32_t b = n.ref == kSourceCorr ? reg(expression(arg_node(n, 1))) : a;
