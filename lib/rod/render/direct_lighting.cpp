@@ -269,7 +269,8 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   constexpr std::size_t kMinTested = 2;  // source.c's MINSHADCNT
   Rgb sum;
   // source.c's hit statistics: the tested pieces' hits and the sum of their lights' rates.
-  double hits = 0, expected_hits = 0;
+  std::size_t hits = 0;
+  double expected_hits = 0;
   const auto rate = [&](std::uint32_t light) { return tally ? tally->rate(light) : 1.0; };
   std::size_t i = 0;
   for (; i < count; ++i) {
@@ -292,14 +293,14 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
     if (tally) tally->count(p.light, hit);
     expected_hits += rate(p.light);
     if (!hit) continue;
-    hits += 1;
+    ++hits;
     sum += p.contribution * through;
   }
   if (i == count) return sum;
   // The untested rest, each piece at its light's hit rate times how much better than
   // their lights' rates the tested ones fared here (source.c; 0.5 when their lights'
   // rays all failed so far).
-  const double here = expected_hits > 1e-6 ? hits / expected_hits : 0.5;
+  const double here = expected_hits > 1e-6 ? double(hits) / expected_hits : 0.5;
   for (; i < count; ++i)
     sum += pieces[i].contribution * float(std::min(1.0, here * rate(pieces[i].light)));
   return sum;

@@ -1,12 +1,12 @@
 #pragma once
 /// Radiance's direct component (source.c, direct()): every light source is split into
-/// pieces no larger than -ds / (2 ray weight) times their distance (srcsamp.c), one shadow ray goes to each piece
-/// (at its centre, or jittered within it by -dj), and the pieces are tested in order of
-/// their unshadowed contribution until what is left is below -dt of the total; the
-/// untested rest is added scaled as source.c scales it, by the hit rate of each one's
-/// source over the render so far (SourceTally) times how much better than their sources'
-/// rates the tested pieces fared here. -dc, the
-/// certainty, sets how many of the tail are weighed in that stopping test (n^dc).
+/// pieces no larger than -ds / (2 ray weight) times their distance (srcsamp.c), one
+/// shadow ray goes to each piece (at its centre, or jittered within it by -dj), and the
+/// pieces are tested in order of their unshadowed contribution until what is left is
+/// below -dt of the total; the untested rest is added scaled as source.c scales it, by
+/// the hit rate of each one's source over the render so far (SourceTally) times how much
+/// better than their sources' rates the tested pieces fared here. -dc, the certainty,
+/// sets how many of the tail are weighed in that stopping test (n^dc).
 #include <cstdint>
 #include <vector>
 
