@@ -167,8 +167,56 @@ TEST(IrradianceCache, LeakTestRejectsBlockedRecords) {
   int tests = 0;
   EXPECT_FALSE(cache.lookup({0.1f, 0, 0}, kUp, 0, [&](const Vec3f&, const Vec3f&) { ++tests; return true; }, v));
   EXPECT_TRUE(cache.lookup({0.1f, 0, 0}, kUp, 0, [&](const Vec3f&, const Vec3f&) { ++tests; return false; }, v));
-  EXPECT_EQ(tests, 2);
+  // The first lookup stops at its first ray; the second casts both (low and raised).
+  EXPECT_EQ(tests, 3);
+  EXPECT_EQ(cache.counters().leak_tests, 3);
   EXPECT_EQ(cache.counters().leaks_plugged, 1);
+}
+
+/// Whether the segment a-b meets the axis-aligned box [lo, hi] (slab test).
+bool segment_meets_box(const Vec3f& a, const Vec3f& b, const Vec3f& lo, const Vec3f& hi) {
+  float t0 = 0, t1 = 1;
+  for (int k = 0; k < 3; ++k) {
+    const float o = a[k], d = b[k] - a[k];
+    if (std::abs(d) < 1e-12f) {
+      if (o < lo[k] || o > hi[k]) return false;
+      continue;
+    }
+    float ta = (lo[k] - o) / d, tb = (hi[k] - o) / d;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+TEST(IrradianceCache, LeakTestSeesAnOccluderStandingOffTheSurface) {
+  // A floor (z = 0) and a slab whose underside is 2 cm above it, from x = 0.095 on: the
+  // shading point at x = 0.1 lies 5 mm inside the slot, the record 10 cm away on the open
+  // floor (reach 0.2, flagged all round). The ray just off the floor (1 cm up) passes
+  // under the slab; the raised one (0.364 x 0.1 = 3.6 cm up) starts inside it.
+  const Vec3f lo{0.095f, -1, 0.02f}, hi{1, 1, 0.5f};
+  int rays = 0;
+  const SegmentBlocked slab = [&](const Vec3f& a, const Vec3f& b) {
+    ++rays;
+    return segment_meets_box(a, b, lo, hi);
+  };
+  IrradianceCache cache({-1, -1, -1}, {1, 1, 1}, settings());
+  IrradianceRecord r = record({0, 0, 0}, kUp, 5, 1);
+  r.corral = 0xffff;
+  cache.insert(r);
+  Rgb v;
+  EXPECT_FALSE(cache.lookup({0.1f, 0, 0}, kUp, 0, slab, v));
+  EXPECT_EQ(rays, 2);
+  EXPECT_FALSE(slab({0.1f, 0, 0.01f}, {0, 0, 0.01f}));  // the low ray alone lets it through
+  // Deeper lookups cast the low ray alone (their values are averaged over a hemisphere).
+  rays = 0;
+  EXPECT_TRUE(cache.lookup({0.1f, 0, 0}, kUp, 1, slab, v));
+  EXPECT_EQ(rays, 1);
+  // Outside the slot, at x = 0.09 (before the slab), both rays pass.
+  EXPECT_TRUE(cache.lookup({0.09f, 0, 0}, kUp, 0, slab, v));
+  EXPECT_FLOAT_EQ(v.g, 5.0f);
 }
 
 TEST(IrradianceCache, BatchInsertSkipsDuplicatesAndCursorsCount) {

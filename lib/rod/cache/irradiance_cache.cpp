@@ -333,14 +333,8 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
             w = 1 / std::max(error, 1e-4f) - 1 / a;
           }
           if (m_settings.guards.leak && r.corral != 0 && blocked &&
-              (r.corral >> sector_of(r, d) & 1u)) {
-            m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
-            const float lift = 0.05f * r.radius * a;
-            if (blocked(p + n * lift, r.position + r.normal * lift)) {
-              m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
-              continue;
-            }
-          }
+              (r.corral >> sector_of(r, d) & 1u) && leaks(p, n, r, std::sqrt(d2[l]), blocked, level == 0))
+            continue;
           float f = 1 + dot(r.trans_gradient, d) + dot(r.rot_gradient, cross(r.normal, n));
           f = std::clamp(f, 0.05f, 20.0f);  // ambient.c's extambient() limits
           sums.value += r.value * (f * w);
@@ -356,6 +350,30 @@ void IrradianceCache::gather(const Vec3f& p, const Vec3f& n, int level,
       }, loose);
     }
   }
+}
+
+bool IrradianceCache::leaks(const Vec3f& p, const Vec3f& n, const IrradianceRecord& r,
+                            float distance, const SegmentBlocked& blocked, bool raised) const {
+  // Test rays between the points, each lifted off its surface at both ends: one just off
+  // it (5 % of the record's reach), for a wall that rises from the surface between them;
+  // with `raised`, one at 20 degrees of their distance, tan 20 = 0.364, for an occluder
+  // that stands off the surface. Radiance's plugaleak() aims its one ray from the shading
+  // point to 20 degrees above the record, which passes under an occluder beside the
+  // shading point: a point 5 mm inside a 2 cm slot behind a chest's front face took a
+  // record from the open wall 14 cm away, at twice the slot's irradiance (the corner
+  // scene; bench/README.md). The gather asks for the raised ray at level 0 only, where a
+  // lookup's value is a pixel's: at every level it cut the corner's error by 8 % more
+  // for 27 % more time (the test rays outnumbered the lookups).
+  const float low = 0.05f * r.radius * m_settings.accuracy;
+  const float high = 0.364f * distance;
+  m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
+  bool blocked_any = blocked(p + n * low, r.position + r.normal * low);
+  if (!blocked_any && raised && high > low) {
+    m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
+    blocked_any = blocked(p + n * high, r.position + r.normal * high);
+  }
+  if (blocked_any) m_mutex.counter(kLeaks).fetch_add(1, std::memory_order_relaxed);
+  return blocked_any;
 }
 
 void IrradianceCache::note_contended() const {

@@ -29,7 +29,8 @@ struct CacheGuards {
   /// (Křivánek et al. 2006; Radiance 5 does the same): no extrapolation past zero.
   bool gradient_limit = true;
   /// A record flagged in the direction of the shading point (a hemisphere sample hit
-  /// a wall inside its reach) is used only if a test ray between them is not blocked.
+  /// a wall inside its reach) is used only if a test ray between them just off the
+  /// surfaces is not blocked, nor, at level 0, one 20 degrees of their distance above them.
   bool leak = true;
   /// A level-0 record nearer to an occluder than -aa times -ar's minimum radius may be
   /// smaller than that minimum: down to its nearest hemisphere hit over -aa, so that its
@@ -126,6 +127,10 @@ class IrradianceCache {
     Rgb value;
     float weight = 0;
   };
+  /// The leak guard's test for record `r` at `distance` from the shading point (p, n):
+  /// true when one of its rays is blocked (with `raised`, also the ray 20 degrees up).
+  bool leaks(const Vec3f& p, const Vec3f& n, const IrradianceRecord& r, float distance,
+             const SegmentBlocked& blocked, bool raised) const;
   void gather(const Vec3f& p, const Vec3f& n, int level, const SegmentBlocked& blocked,
               float reach_scale, float ray_weight, Sums& sums) const;
   void place(std::uint32_t index);
