@@ -39,6 +39,7 @@ SETTINGS = {
     "default": ["-ab", "2", "-aa", "0.2", "-ad", "512", "-as", "128", "-ar", "64"],
     "careful": ["-ab", "3", "-aa", "0.1", "-ad", "1024", "-as", "256", "-ar", "128"],
 }
+SEED_BASE = 1000
 GUARDS = ["none", "behind,leak", "behind,leak,gradient", "behind,leak,gradient,near",
           "behind,leak,gradient,near,occlusion", "all"]
 
@@ -64,30 +65,38 @@ def main() -> int:
     ap.add_argument("--settings", default=",".join(SETTINGS), help="default,careful")
     ap.add_argument("--guards", default=";".join(GUARDS), help="guard sets separated by ;")
     ap.add_argument("--rod", type=Path, default=ROOT / "build" / "release" / "client" / "rod")
+    ap.add_argument("--table-only", action="store_true", help="redraw the table and chart from the CSV")
     args = ap.parse_args()
     work = ROOT / "bench" / "results" / "work" / "ic_guards"
     work.mkdir(parents=True, exist_ok=True)
     env = bench_env.machine()
     commit = bench_env.git_commit(ROOT)
     rows = []
-    for scene in args.scenes.split(","):
+    for scene in ([] if args.table_only else args.scenes.split(",")):
         for setting, options in SETTINGS.items():
             if setting not in args.settings.split(","):
                 continue
             lr = int(options[options.index("-ab") + 1])
-            ref = work / f"{scene}-path-lr{lr}-{args.size}-{args.ref_spp}.exr"
+            # Every reference sample through the pixel's centre (-pj 0), the point ic traces:
+            # against a pixel's area average, the edges of the bench and the chest dominated
+            # every error (the guards' differences hid in it).
+            ref = work / f"{scene}-path-lr{lr}-{args.size}-{args.ref_spp}-pj0.exr"
             if not ref.exists():
                 seconds, _ = render(args.rod, scene, args.size, ["--method", "path", "--spp", str(args.ref_spp),
-                                                                 "-lr", str(lr), "-lw", "0"], ref, args.ref_threads)
+                                                                 "-lr", str(lr), "-lw", "0", "-pj", "0"], ref,
+                                    args.ref_threads)
                 print(f"{scene}: path -lr {lr} reference {args.ref_spp} spp in {seconds:.1f} s", flush=True)
             reference = im.read_image(ref)
             for guards in args.guards.split(";"):
                 for r in range(args.runs):
                     out = work / f"{scene}-{setting}-{guards.replace(',', '+')}-run{r}.exr"
+                    # Run r draws seed 1000 + r: the error of one draw scatters by some 10 %,
+                    # as much as a guard may change it, so the table takes medians of draws.
                     seconds, j = render(args.rod, scene, args.size,
-                                        ["--method", "ic", "--spp", "1", "-pj", "0", "--ic-guards", guards] + options,
+                                        ["--method", "ic", "--spp", "1", "-pj", "0", "--seed", str(SEED_BASE + r),
+                                         "--ic-guards", guards] + options,
                                         out, args.threads)
-                    row = {"scene": scene, "setting": setting, "guards": guards, "run": r,
+                    row = {"scene": scene, "setting": setting, "guards": guards, "run": r, "seed": SEED_BASE + r,
                            "seconds": j["seconds_render"], "records": j["ic"]["records"],
                            "leaks_plugged": j["ic"]["leaks_plugged"],
                            "relmse": im.relmse(im.read_image(out), reference),
@@ -102,10 +111,11 @@ def main() -> int:
         with csv_path.open() as f:
             done = {(x["scene"], x["setting"], x["guards"]) for x in rows}
             rows = [x for x in csv.DictReader(f) if (x["scene"], x["setting"], x["guards"]) not in done] + rows
-    with csv_path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    if not args.table_only:
+        with csv_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
 
     def med(scene, setting, guards, key):
         values = [float(x[key]) for x in rows if (x["scene"], x["setting"], x["guards"]) == (scene, setting, guards)]
@@ -113,7 +123,8 @@ def main() -> int:
 
     scenes = list(dict.fromkeys(x["scene"] for x in rows))
     lines = [f"{args.size}x{args.size}, 1 spp at pixel centres, {args.threads} threads, medians of "
-             f"{args.runs}; reference: `path -lr N -lw 0` for `-ab N` at {args.ref_spp} spp; commit {commit}; {env['cpu']}.", "",
+             f"{args.runs}; reference: `path -lr N -lw 0 -pj 0` for `-ab N` at {args.ref_spp} spp; "
+             f"commit {', '.join(sorted({x['commit'] for x in rows}))}; {env['cpu']}.", "",
              "| scene | setting | guards | seconds | records | relMSE | bias |", "|---|---|---|---|---|---|---|"]
     for scene in scenes:
         for setting in SETTINGS:
@@ -121,7 +132,7 @@ def main() -> int:
                 if med(scene, setting, guards, "seconds") != med(scene, setting, guards, "seconds"):
                     continue  # not run
                 lines.append(f"| {scene} | {setting} | {guards} | {med(scene, setting, guards, 'seconds'):.2f} | "
-                             f"{med(scene, setting, guards, 'records'):.0f} | {med(scene, setting, guards, 'relmse'):.4f} | "
+                             f"{med(scene, setting, guards, 'records'):.0f} | {med(scene, setting, guards, 'relmse'):.5f} | "
                              f"{100 * med(scene, setting, guards, 'bias'):+.1f} % |")
     (ROOT / "bench" / "results" / "ic_guards.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
@@ -130,7 +141,7 @@ def main() -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(scenes), figsize=(4 * len(scenes), 3.6), squeeze=False)
-    markers = dict(zip(GUARDS, "ox^s"))
+    markers = dict(zip(GUARDS, "ox^sDv"))  # one per guard set (zip would drop the rest)
     for ax, scene in zip(axes[0], scenes):
         for setting, colour in (("default", "tab:blue"), ("careful", "tab:red")):
             for guards in GUARDS:
