@@ -432,6 +432,35 @@ TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
   EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s4, trace).record.radius, 0.05f);
 }
 
+TEST(HemisphereSampler, NearOccluderGuardStopsAtThePixelsFootprint) {
+  // The same floor point 2 cm from a wall. Seen through a pixel 3 cm wide there, the guard
+  // shrinks the reach to the pixel (0.15 m radius at -aa .2), not to the wall; through a
+  // pixel 10 cm wide, to -ar's minimum radius (0.2 m), never beyond it.
+  const float wall = 0.02f;
+  auto trace = [&](const Vec3f& dir, SampleHit& h) {
+    if (dir.x <= 0) return Rgb(0.5f);
+    h.distance = wall / dir.x;
+    h.normal = {-1, 0, 0};
+    return Rgb(dir.y > 0 ? 5.0f : 0.1f);
+  };
+  CacheSettings cs = settings(CacheGuards{true, false, true, true, true, false});
+  cs.min_radius = 0.2f;
+  cs.max_radius = 5;
+  HemisphereSettings hs = dense();
+  hs.min_reach = 0.03f;
+  Sampler s(4, 0, 0, 0);
+  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s, trace).record.radius, 0.15f);
+  hs.min_reach = 0.1f;
+  Sampler s2(4, 0, 0, 0);
+  EXPECT_FLOAT_EQ(sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s2, trace).record.radius, 0.2f);
+  // A footprint below the wall's distance leaves the wall's reach.
+  hs.min_reach = 0.005f;
+  Sampler s3(4, 0, 0, 0);
+  const float r = sample_hemisphere({0, 0, 0}, kUp, 0, 1, hs, cs, s3, trace).record.radius;
+  EXPECT_GE(r * cs.accuracy, wall * (1 - 1e-5f));
+  EXPECT_LT(r * cs.accuracy, 1.25f * wall);
+}
+
 /// `cs` with the occlusion guard on.
 CacheSettings with_occlusion(CacheSettings cs) {
   cs.guards.occlusion_gradient = true;

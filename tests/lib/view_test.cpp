@@ -196,6 +196,28 @@ TEST(View, PixelRayRowZeroIsTheTopRow) {
   expect_near(corner->dir, expected_corner->dir, 1e-15, "bottom-right");
 }
 
+TEST(View, PixelFootprintIsThePixelsWidthAcrossItsRays) {
+  // Perspective, 60 degrees over 500 pixels: the centre pixel spans 2 tan 30 / 500 of the
+  // image plane at unit distance, and its edge rays' unit directions are that far apart
+  // (2h / sqrt(1 + h^2) for h = tan 30 / 500: 2e-9 less).
+  const View v = parse({"-vh", "60", "-vv", "60"});
+  const PixelFootprint c = pixel_footprint(v, {500, 500}, 250, 250);
+  EXPECT_NEAR(c.angle, 2 * std::tan(30 * kDeg) / 500, 1e-8);
+  EXPECT_NEAR(c.width, 0, 1e-12);
+  // A corner pixel is narrower across its rays: its edges subtend less angle off-axis.
+  EXPECT_LT(pixel_footprint(v, {500, 500}, 0, 0).angle, c.angle);
+  // Parallel, 10 units over 100 pixels: 0.1 wide, no spread.
+  const View l = parse({"-vtl", "-vh", "10", "-vv", "10"});
+  const PixelFootprint p = pixel_footprint(l, {100, 100}, 3, 97);
+  EXPECT_NEAR(p.width, 0.1, 1e-12);
+  EXPECT_NEAR(p.angle, 0, 1e-15);
+  // Beyond a fisheye's circle there are no rays: zeros.
+  const View h = parse({"-vth", "-vh", "180", "-vv", "180"});
+  const PixelFootprint out = pixel_footprint(h, {100, 100}, 0, 0);
+  EXPECT_EQ(out.width, 0);
+  EXPECT_EQ(out.angle, 0);
+}
+
 TEST(View, SetupRejectsBadViewsWithRadianceMessages) {
   const auto message = [](std::vector<std::string> args) {
     View view;

@@ -290,6 +290,12 @@ HemisphereResult sample_hemisphere(const Vec3f& p, const Vec3f& n, int level, fl
     for (const Stratum& st : strata) nearest = std::min(nearest, st.min_distance);
     if (std::isfinite(nearest) && nearest > 0)
       lower = std::max(cache.min_radius / kNearestRefinement, std::min(lower, nearest / cache.accuracy));
+    // Nor below the camera ray's pixel: a reach under the pixel's footprint resolves
+    // nothing the pixel shows, and every new sample position inside the pixel would miss
+    // the records its earlier samples made (Tabellion & Lamorlette 2004 clamp radii in
+    // screen space for the same reason). Never above -ar's minimum, so a record keeps at
+    // most Radiance's own size when a later frame comes closer.
+    lower = std::max(lower, std::min(cache.min_radius, settings.min_reach / cache.accuracy));
   }
   radius = std::max(radius, lower);
   radius /= std::sqrt(std::max(weight, 1e-6f));

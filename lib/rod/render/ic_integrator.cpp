@@ -164,14 +164,15 @@ class Tracer {
         return sum;
       }
       default:
-        return shade_normal(hit, m, wo, kind, weight, level, reflections, medium);
+        return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled);
     }
   }
 
   static Vec3f reflect(const Vec3f& wo, const Vec3f& n) { return n * (2 * dot(wo, n)) - wo; }
 
+  /// `travelled`: the ray's length to `hit` (a camera ray's sets the pixel's footprint).
   Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
-                   int level, int reflections, std::int32_t medium) {
+                   int level, int reflections, std::int32_t medium, float travelled) {
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
     const float cos_o = std::max(dot(n, wo), 0.001f);
     const NormalLobes l = normal_lobes(m, cos_o);
@@ -199,16 +200,19 @@ class Tracer {
     if (!m_lights.empty())
       sum += direct_light(m_c.scene, m, hit, wo, weight, sum, m_c.settings.direct, m_s, m_rays,
                           kind == RayKind::camera || kind == RayKind::reflected, m_c.sources);
+    const float footprint =
+        kind == RayKind::camera ? m_c.footprint_width + travelled * m_c.footprint_angle : 0.0f;
     if (ambient_front.max_component() > 1e-6f)
-      sum += ambient_front * ambient(hit, n, weight, level, reflections);
+      sum += ambient_front * ambient(hit, n, weight, level, reflections, footprint);
     if (ambient_back.max_component() > 1e-6f)
-      sum += ambient_back * ambient(hit, -n, weight, level, reflections);
+      sum += ambient_back * ambient(hit, -n, weight, level, reflections, footprint);
     return sum;
   }
 
   /// E/pi arriving on the side `n` of the hit: from the cache, a new record, or -av.
+  /// `footprint`: the camera ray's pixel's width there (0 for any other ray).
   Rgb ambient(const SurfaceHit& hit, const Vec3f& n, float weight, int level,
-              int reflections) {
+              int reflections, float footprint) {
     const IcSettings& st = m_c.settings;
     if (level >= st.ambient_bounces || st.divisions <= 0) return ambient_value();
     const Vec3f p = hit.position;
@@ -246,6 +250,7 @@ class Tracer {
     HemisphereSettings hs;
     hs.divisions = int(float(st.divisions) * record_weight);
     hs.super_samples = int(float(st.super_samples) * record_weight);
+    hs.min_reach = footprint;
     const float sample_weight = weight * kAverageReflectance;
     const Vec3f origin_normal = n;
     auto trace_sample = [&](const Vec3f& dir, SampleHit& first) {

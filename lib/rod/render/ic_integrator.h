@@ -62,6 +62,12 @@ struct IcContext {
   /// The shadow-ray statistics that weigh untested source pieces (direct_light()); the
   /// caller's thread's own, never shared between threads.
   SourceTally* sources = nullptr;
+  /// The footprint of the camera ray's pixel at distance t is footprint_width + t *
+  /// footprint_angle, world units across the ray: the near guard does not shrink a record
+  /// made at the camera ray's own surface below a reach of one footprint
+  /// (HemisphereSettings::min_reach). Zeros: no floor.
+  float footprint_width = 0;
+  float footprint_angle = 0;
 };
 
 /// Radiance arriving along `camera_ray` (unit direction).

@@ -424,4 +424,18 @@ std::optional<Ray3d> pixel_ray(const View& view, ImageSize size, int i, int j, d
   return view_ray(view, x, y);
 }
 
+PixelFootprint pixel_footprint(const View& view, ImageSize size, int i, int j) {
+  PixelFootprint f;
+  // (dx, dy) of the edge midpoints: left and right, then top and bottom.
+  constexpr double kEdges[2][4] = {{0.0, 0.5, 1.0, 0.5}, {0.5, 0.0, 0.5, 1.0}};
+  for (const auto& e : kEdges) {
+    const auto a = pixel_ray(view, size, i, j, e[0], e[1]);
+    const auto b = pixel_ray(view, size, i, j, e[2], e[3]);
+    if (!a || !b) continue;
+    f.width = std::max(f.width, length(b->org - a->org));
+    f.angle = std::max(f.angle, length(b->dir - a->dir));
+  }
+  return f;
+}
+
 }  // namespace rod

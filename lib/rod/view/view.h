@@ -125,4 +125,14 @@ struct ImageSize {
 [[nodiscard]] std::optional<Ray3d> pixel_ray(const View& view, ImageSize size, int i, int j,
                                              double dx = 0.5, double dy = 0.5);
 
+/// How wide pixel (i, j) is across its rays at distance t along them: width + t angle
+/// (world units; radians), the larger of the two separations of the rays through its
+/// opposite edges' midpoints. Zeros where those rays do not exist (beyond a fisheye's
+/// circle).
+struct PixelFootprint {
+  double width = 0;
+  double angle = 0;
+};
+[[nodiscard]] PixelFootprint pixel_footprint(const View& view, ImageSize size, int i, int j);
+
 }  // namespace rod
