@@ -362,8 +362,9 @@ bool IrradianceCache::leaks(const Vec3f& p, const Vec3f& n, const IrradianceReco
   // shading point: a point 5 mm inside a 2 cm slot behind a chest's front face took a
   // record from the open wall 14 cm away, at twice the slot's irradiance (the corner
   // scene; bench/README.md). The gather asks for the raised ray at level 0 only, where a
-  // lookup's value is a pixel's: at every level it cut the corner's error by 8 % more
-  // for 27 % more time (the test rays outnumbered the lookups).
+  // lookup's value is a pixel's: at every level it cut the corner's error by 7 % more
+  // (0.00088 against 0.00095, 64 x 64) for 17 % more time (the test rays outnumbered the
+  // lookups).
   const float low = 0.05f * r.radius * m_settings.accuracy;
   const float high = 0.364f * distance;
   m_mutex.counter(kLeakTests).fetch_add(1, std::memory_order_relaxed);
