@@ -397,22 +397,33 @@ HemisphereSettings dense() {
   return h;
 }
 
-TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
-  // A floor point 2 cm from a wall (the plane x = 0.02) that a shadow's edge crosses
-  // right beside it, as at the colonnade's plinths, with -ar's minimum radius 0.2 m: the
-  // minimum would give a reach of 4 cm at -aa .2, along the wall's foot across the edge.
-  // The record's own (Hessian) radius is smaller; with the guard the reach is the nearest
-  // hit's distance: a near-horizontal sample meets the wall just beyond 2 cm.
-  float wall = 0.02f;
-  auto trace = [&](const Vec3f& dir, SampleHit& h) {
+/// A floor point at the origin beside a wall, the plane x = `wall`, that a shadow's edge
+/// crosses straight across from the point (as at the colonnade's plinths); sky elsewhere.
+HemisphereTrace wall_beside(const float& wall) {
+  return [&wall](const Vec3f& dir, SampleHit& h) {
     if (dir.x <= 0) return Rgb(0.5f);  // the sky
     h.distance = wall / dir.x;
     h.normal = {-1, 0, 0};
-    return Rgb(dir.y > 0 ? 5.0f : 0.1f);  // a shadow's edge on the wall, straight across from the point
+    return Rgb(dir.y > 0 ? 5.0f : 0.1f);
   };
+}
+
+/// The near guard on (occlusion and neighbour clamping off), -ar's minimum radius 0.2 m.
+CacheSettings near_guard_settings() {
   CacheSettings cs = settings(CacheGuards{true, false, true, true, true, false});
   cs.min_radius = 0.2f;
   cs.max_radius = 5;
+  return cs;
+}
+
+TEST(HemisphereSampler, NearOccluderGuardStopsALevel0RecordsReachAtTheWall) {
+  // The floor point 2 cm from the wall, with -ar's minimum radius 0.2 m: the minimum would
+  // give a reach of 4 cm at -aa .2, along the wall's foot across the shadow's edge. The
+  // record's own (Hessian) radius is smaller; with the guard the reach is the nearest
+  // hit's distance: a near-horizontal sample meets the wall just beyond 2 cm.
+  float wall = 0.02f;
+  const HemisphereTrace trace = wall_beside(wall);
+  const CacheSettings cs = near_guard_settings();
   Sampler s(4, 0, 0, 0);
   const auto near = sample_hemisphere({0, 0, 0}, kUp, 0, 1, dense(), cs, s, trace);
   ASSERT_TRUE(near.ok);
@@ -437,15 +448,8 @@ TEST(HemisphereSampler, NearOccluderGuardStopsAtThePixelsFootprint) {
   // shrinks the reach to the pixel (0.15 m radius at -aa .2), not to the wall; through a
   // pixel 10 cm wide, to -ar's minimum radius (0.2 m), never beyond it.
   const float wall = 0.02f;
-  auto trace = [&](const Vec3f& dir, SampleHit& h) {
-    if (dir.x <= 0) return Rgb(0.5f);
-    h.distance = wall / dir.x;
-    h.normal = {-1, 0, 0};
-    return Rgb(dir.y > 0 ? 5.0f : 0.1f);
-  };
-  CacheSettings cs = settings(CacheGuards{true, false, true, true, true, false});
-  cs.min_radius = 0.2f;
-  cs.max_radius = 5;
+  const HemisphereTrace trace = wall_beside(wall);
+  const CacheSettings cs = near_guard_settings();
   HemisphereSettings hs = dense();
   hs.min_reach = 0.03f;
   Sampler s(4, 0, 0, 0);
