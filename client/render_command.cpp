@@ -175,6 +175,7 @@ int run_render(const std::vector<std::string>& raw_args) {
       f["records_total"] = stats.records_after;
       f["lookups"] = stats.ic.lookups;
       f["hit_rate"] = stats.ic.lookups > 0 ? double(stats.ic.hits) / double(stats.ic.lookups) : 0.0;
+      f["far_hits"] = stats.ic.far_hits;
       f["ambient_rays"] = stats.ic.ambient_rays;
       f["seconds_overture"] = stats.seconds_overture;
     }
@@ -223,6 +224,7 @@ int run_render(const std::vector<std::string>& raw_args) {
                  {"records", cache->size()}, {"records_loaded", loaded_records},
                  {"lookups", total.ic.lookups},
                  {"hit_rate", total.ic.lookups > 0 ? double(total.ic.hits) / double(total.ic.lookups) : 0.0},
+                 {"far_hits", total.ic.far_hits},
                  {"records_made", total.ic.records_made}, {"ambient_rays", total.ic.ambient_rays},
                  {"leak_tests", c.leak_tests}, {"leaks_plugged", c.leaks_plugged},
                  {"lock_contended", c.contended}};

@@ -155,9 +155,11 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   if (o.method != "path" && o.method != "ic")
     return fail(ErrorCode::invalid_input, "--method: \"" + o.method + "\" is not available (available: path, ic)");
   job.ic = o.method == "ic";
-  if (job.guidance.selective_aa && (!job.ic || reach_rays(job.guidance) == 0)) {
-    logger()->warn("--selective-aa on: no effect (it needs --method ic and --importance task, saliency or combined)");
-    job.guidance.selective_aa = false;  // as rendered: the stats say so too
+  if (!job.ic || reach_rays(job.guidance) == 0) {
+    if (!o.selective.selective_aa.empty() && job.guidance.selective_aa != SelectiveAccuracy::off)
+      logger()->warn("--selective-aa {}: no effect (it needs --method ic and --importance task, saliency or combined)",
+                     o.selective.selective_aa);
+    job.guidance.selective_aa = SelectiveAccuracy::off;  // as rendered: the stats say so too
   }
   auto guards = parse_guards(o.guards_text);
   if (!guards) return unexpected(guards.error());

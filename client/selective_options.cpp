@@ -27,11 +27,11 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
   app.add_option("--adaptive-max", o.adaptive_max, "adaptive: most rays in one pixel (default 4 x --max-rpp)");
   app.add_option("--maps", o.maps_dir, "write the guidance maps (EXR + PNG) into this folder");
   app.add_option("--selective-aa", o.selective_aa,
-                 "ic, task/saliency/combined: on lets a pixel given n of --max-rpp rays accept cache records "
-                 "(max/n)^(1/4) times farther (hessian records; ^(1/2) ward): fewer new records, cells of "
-                 "records visible in the periphery; off gives every pixel -aa")
-      ->check(CLI::IsMember({"on", "off"}))
-      ->default_val("off");
+                 "ic, task/saliency/combined: how a pixel given n of --max-rpp rays uses the cache. fallback "
+                 "(the default): with -aa, and where no record serves, records (max/n)^(1/4) times farther "
+                 "(hessian; ^(1/2) ward) before a new one is made; on: always that far (fewer records, their "
+                 "cells visible in the periphery); off: -aa in every pixel")
+      ->check(CLI::IsMember({"off", "fallback", "on"}));
 }
 
 bool selective(const SelectiveOptions& o) { return !o.importance.empty() || o.tiles > 0 || !o.maps_dir.empty(); }
@@ -66,7 +66,11 @@ Expected<GuidanceSettings> guidance_settings(const SelectiveOptions& o, int spp,
   g.adaptive_first = o.adaptive_first;
   g.adaptive_budget = o.budget_rpp;
   g.adaptive_max = o.adaptive_max;
-  g.selective_aa = o.selective_aa == "on";
+  if (!o.selective_aa.empty()) {
+    auto mode = parse_selective_accuracy(o.selective_aa);
+    if (!mode) return unexpected(mode.error());
+    g.selective_aa = *mode;
+  }
   return g;
 }
 
@@ -78,7 +82,7 @@ nlohmann::json guidance_json(const GuidanceMaps& maps, const GuidanceSettings& s
       {"importance", std::string(to_string(settings.importance.mode))},
       {"min_rpp", settings.min_rays},
       {"max_rpp", settings.max_rays},
-      {"selective_aa", settings.selective_aa},
+      {"selective_aa", std::string(to_string(settings.selective_aa))},
       {"seconds", maps.seconds},
       {"seconds_estimate", e.seconds},
       {"seconds_saliency", maps.seconds_saliency},

@@ -22,7 +22,8 @@ struct SelectiveOptions {
   int max_rpp = 5, min_rpp = 1, tiles = 0, estimate_scale = 2;
   int adaptive_first = 2, adaptive_max = 0;
   double budget_rpp = 0;
-  std::string tiling = "kd", maps_dir, selective_aa = "off";
+  std::string tiling = "kd", maps_dir;
+  std::string selective_aa;  ///< empty: not given (fallback where it applies)
 };
 
 void add_selective_options(CLI::App& app, SelectiveOptions& options);

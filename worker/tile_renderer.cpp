@@ -81,7 +81,7 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   if (!lease.rays_per_pixel().empty()) {
     if (auto ok = unpack(lease.rays_per_pixel(), job.rays, "rays"); !ok) return unexpected(ok.error());
     settings.rays_per_pixel = job.rays;
-    settings.reach_rays = reach_rays(job.settings.guidance);  // as render_selective sets it
+    set_selective_reach(settings, job.settings.guidance);  // as render_selective sets it
   }
   if (!lease.first_sample().empty()) {  // an adaptive second pass
     if (auto ok = unpack(lease.first_sample(), job.first_sample, "first samples"); !ok) return unexpected(ok.error());

@@ -16,8 +16,9 @@ namespace rod::farm {
 /// The farm protocol's revision, in every worker's Hello; a scheduler refuses older
 /// workers (RoD's version string alone did not change with the protocol). 2: FlushRecords,
 /// TileResult.variance and TileLease.first_sample (--importance adaptive). 3:
-/// GuidanceSettings.selective_accuracy and TileLease.records_follow.
-inline constexpr std::uint32_t kFarmProtocol = 3;
+/// GuidanceSettings.selective_accuracy and TileLease.records_follow. 4:
+/// selective_accuracy an enum whose unset value is fallback (it was off).
+inline constexpr std::uint32_t kFarmProtocol = 4;
 
 /// INVALID_ARGUMENT bad input, NOT_FOUND, UNIMPLEMENTED unsupported, RESOURCE_EXHAUSTED
 /// over a limit, UNAVAILABLE the environment (retry), INTERNAL bugs.

@@ -131,7 +131,16 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
     ROD_TRY(in_range("settings.guidance.max_rays", g.max_rays(), g.min_rays(), unsigned(kMaxRaysPerPixel)));
     gs.min_rays = int(g.min_rays());
     gs.max_rays = int(g.max_rays());
-    gs.selective_aa = g.selective_accuracy();
+    switch (g.selective_accuracy()) {
+      case v1::SELECTIVE_ACCURACY_UNSPECIFIED:
+      case v1::SELECTIVE_ACCURACY_FALLBACK: gs.selective_aa = SelectiveAccuracy::fallback; break;
+      case v1::SELECTIVE_ACCURACY_ON: gs.selective_aa = SelectiveAccuracy::on; break;
+      case v1::SELECTIVE_ACCURACY_OFF: gs.selective_aa = SelectiveAccuracy::off; break;
+      default:
+        return fail(ErrorCode::invalid_input,
+                    fmt::format("settings.guidance.selective_accuracy: {} is not a --selective-aa mode",
+                                int(g.selective_accuracy())));
+    }
     if (gs.importance.mode == ImportanceMode::adaptive) {
       ROD_TRY(in_range("settings.guidance.adaptive_first_rays", g.adaptive_first_rays(), 2u,
                        unsigned(kMaxRaysPerPixel)));
@@ -223,7 +232,11 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   g->set_adaptive_first_rays(std::uint32_t(gs.adaptive_first));
   g->set_adaptive_budget(gs.adaptive_budget);
   g->set_adaptive_max_rays(std::uint32_t(gs.adaptive_max));
-  g->set_selective_accuracy(gs.selective_aa);
+  switch (gs.selective_aa) {
+    case SelectiveAccuracy::off: g->set_selective_accuracy(v1::SELECTIVE_ACCURACY_OFF); break;
+    case SelectiveAccuracy::fallback: g->set_selective_accuracy(v1::SELECTIVE_ACCURACY_FALLBACK); break;
+    case SelectiveAccuracy::on: g->set_selective_accuracy(v1::SELECTIVE_ACCURACY_ON); break;
+  }
   m.set_tiles(std::uint32_t(s.tiles));
   m.set_tiling(gs.scheme == TileScheme::strips ? v1::TILE_SCHEME_STRIPS : v1::TILE_SCHEME_KD);
   m.set_exposure(s.exposure);

@@ -282,5 +282,65 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   EXPECT_LT(run(RecordModel::hessian, 1, 16).records, hessian.records);
 }
 
+// RenderSettings::reach_on_miss (--selective-aa fallback): the farther reach only where
+// no record serves at -aa. Whether a lookup makes a record is then what it is with the
+// reach always on (a record within -aa's reach is within the farther one), so from empty
+// caches both make the same records, fewer than -aa alone; and a pixel that a record
+// serves at -aa keeps -aa's value: over a cache that serves every lookup at -aa, fallback
+// renders what -aa alone renders, bit for bit, and the reach always on does not.
+TEST(SelectiveRender, FallbackReachServesOnlyLookupsThatFindNoRecordAtAa) {
+  Room r = room();
+  const ImageSize size{32, 24};
+  // One ray a pixel: its camera ray is drawn before any record's rays, so a second render
+  // with the same seed looks up at the same points.
+  const std::vector<std::uint16_t> counts(std::size_t(size.x) * size.y, 1);
+  struct Run {
+    Image image;
+    std::int64_t records, far_hits;
+  };
+  IcSettings ic;
+  ic.ambient_bounces = 1;
+  ic.divisions = 64;
+  ic.super_samples = 16;
+  auto new_cache = [&] {
+    return std::make_unique<IrradianceCache>(r.scene->bounds_min(), r.scene->bounds_max(),
+                                             cache_settings_for(*r.scene, ic));
+  };
+  auto run = [&](IrradianceCache& cache, int reach_rays, bool on_miss) {
+    RenderSettings s;
+    s.seed = 3;
+    s.threads = 1;  // one insertion order: record counts compare exactly
+    s.method = Method::ic;
+    s.ic = ic;
+    s.cache = &cache;
+    s.rays_per_pixel = counts;
+    s.reach_rays = reach_rays;  // 4 rays to 1: 4^(1/4) = 1.41 times farther
+    s.reach_on_miss = on_miss;
+    RenderStats stats;
+    Image image = render(r, size, s, &stats);
+    return Run{std::move(image), stats.ic.records_made, stats.ic.far_hits};
+  };
+  auto same = [](const Image& a, const Image& b) {
+    return std::memcmp(a.rgb.data(), b.rgb.data(), a.rgb.size() * sizeof(float)) == 0;
+  };
+  auto plain_cache = new_cache(), on_cache = new_cache(), fallback_cache = new_cache();
+  const Run plain = run(*plain_cache, 0, false), on = run(*on_cache, 4, false),
+            fallback = run(*fallback_cache, 4, true);
+  ASSERT_GT(plain.records, 20);
+  EXPECT_LT(fallback.records, plain.records);
+  EXPECT_EQ(fallback.records, on.records);
+  EXPECT_GT(fallback.far_hits, 0);
+  EXPECT_EQ(on.far_hits, 0);
+  EXPECT_EQ(plain.far_hits, 0);
+  // plain_cache now has a record at every point looked up: -aa serves them all.
+  const Run plain_again = run(*plain_cache, 0, false);
+  ASSERT_EQ(plain_again.records, 0);
+  const Run fallback_again = run(*plain_cache, 4, true), on_again = run(*plain_cache, 4, false);
+  EXPECT_EQ(fallback_again.records, 0);
+  EXPECT_EQ(fallback_again.far_hits, 0);
+  EXPECT_TRUE(same(fallback_again.image, plain_again.image));
+  EXPECT_FALSE(same(on_again.image, plain_again.image));
+}
+
 }  // namespace
 }  // namespace rod

@@ -4,6 +4,7 @@
 // local `rod render` (path: each pixel's samples depend only on seed, frame, pixel and
 // sample), and a restarted scheduler must not render a committed tile again.
 #include <gtest/gtest.h>
+
 #include <signal.h>
 #include <fcntl.h>
 #include <spawn.h>
@@ -12,6 +13,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <thread>
 
@@ -353,24 +355,25 @@ TEST(FarmSystem, EmbeddedFarmLoadsExtendsAndSavesAnAmbientFile) {
   EXPECT_FALSE(fs::exists(dir / "other.exr"));
 }
 
-// --selective-aa on reaches the workers: with it a farm's ic saliency frame reuses records
-// farther from the pixels that get fewer rays and so makes fewer, as rod render does.
+// --selective-aa reaches the workers: on and fallback let a farm's ic saliency frame
+// reuse records farther from the pixels that get fewer rays and so make fewer, as rod
+// render does.
 TEST(FarmSystem, EmbeddedFarmPassesSelectiveAaToItsWorkers) {
   const fs::path dir = test_dir();
   write_text(dir / "small.rad", kSmallScene);
   const std::string args = "small.rad " + std::string(kSmallView) +
                            " -x 48 -y 48 --method ic -ab 1 -ad 64 -as 16 --importance saliency --max-rpp 16"
                            " --tiles 8 --workers 1 --worker-threads 1 -q";
-  std::uint64_t made[2] = {0, 0};
-  for (const int on : {0, 1}) {
-    const std::string name = on ? "on" : "off";
+  std::map<std::string, std::uint64_t> made;
+  for (const std::string name : {"off", "fallback", "on"}) {
     const CliRun farm = run_cli("farm " + args + " --selective-aa " + name + " -o " + name + ".exr --stats " + name +
                                     ".json", dir);
     ASSERT_EQ(farm.status, 0) << farm.err;
-    made[on] = stats_of(dir / (name + ".json"))["frames"][0]["records_made"].get<std::uint64_t>();
+    made[name] = stats_of(dir / (name + ".json"))["frames"][0]["records_made"].get<std::uint64_t>();
   }
-  ASSERT_GT(made[0], 20u);
-  EXPECT_LT(made[1], made[0]);
+  ASSERT_GT(made["off"], 20u);
+  EXPECT_LT(made["on"], made["off"]);
+  EXPECT_LT(made["fallback"], made["off"]);
 }
 
 TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {

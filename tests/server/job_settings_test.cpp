@@ -8,7 +8,7 @@
 namespace rod {
 namespace {
 
-farm::JobSettings selective_ic(ImportanceMode mode, bool selective_aa) {
+farm::JobSettings selective_ic(ImportanceMode mode, SelectiveAccuracy selective_aa) {
   farm::JobSettings s;
   s.render.method = Method::ic;
   s.guidance.importance.mode = mode;
@@ -20,23 +20,41 @@ farm::JobSettings selective_ic(ImportanceMode mode, bool selective_aa) {
 }
 
 TEST(JobSettings, SelectiveAaCrossesTheProtoAndGivesTheReachRodRenderGives) {
-  for (const bool on : {true, false})
+  for (const SelectiveAccuracy aa : {SelectiveAccuracy::off, SelectiveAccuracy::fallback, SelectiveAccuracy::on})
     for (const ImportanceMode mode :
          {ImportanceMode::task, ImportanceMode::saliency, ImportanceMode::combined, ImportanceMode::adaptive}) {
-      SCOPED_TRACE(std::string(to_string(mode)) + (on ? " on" : " off"));
-      const farm::JobSettings sent = selective_ic(mode, on);
+      SCOPED_TRACE(std::string(to_string(mode)) + " " + std::string(to_string(aa)));
+      const farm::JobSettings sent = selective_ic(mode, aa);
       auto got = farm::settings_from_proto(farm::settings_to_proto(sent));
       ASSERT_TRUE(got) << got.error().message;
-      EXPECT_EQ(got->guidance.selective_aa, on);
-      // Adaptive never scales (its first pass gives every pixel the same rays).
-      EXPECT_EQ(reach_rays(got->guidance), on && mode != ImportanceMode::adaptive ? 6 : 0);
+      EXPECT_EQ(got->guidance.selective_aa, aa);
+      // What a worker renders a tile with (worker/tile_renderer.cpp), against what
+      // render_selective would: adaptive never scales (its first pass gives every pixel
+      // the same rays).
+      RenderSettings worker, local;
+      set_selective_reach(worker, got->guidance);
+      set_selective_reach(local, sent.guidance);
+      const bool scaled = aa != SelectiveAccuracy::off && mode != ImportanceMode::adaptive;
+      EXPECT_EQ(worker.reach_rays, scaled ? 6 : 0);
+      EXPECT_EQ(worker.reach_on_miss, aa == SelectiveAccuracy::fallback);
+      EXPECT_EQ(worker.reach_rays, local.reach_rays);
+      EXPECT_EQ(worker.reach_on_miss, local.reach_on_miss);
     }
-  // A message without the field (an older client) gets the default: off.
-  v1::RenderSettings message = farm::settings_to_proto(selective_ic(ImportanceMode::task, true));
+  // A message without the field gets rod render's default, fallback; protocol 3's bool
+  // true is on; a number that names no mode is refused, naming the field.
+  v1::RenderSettings message = farm::settings_to_proto(selective_ic(ImportanceMode::task, SelectiveAccuracy::on));
   message.mutable_guidance()->clear_selective_accuracy();
   auto got = farm::settings_from_proto(message);
   ASSERT_TRUE(got) << got.error().message;
-  EXPECT_FALSE(got->guidance.selective_aa);
+  EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::fallback);
+  message.mutable_guidance()->set_selective_accuracy(v1::SelectiveAccuracy(1));
+  got = farm::settings_from_proto(message);
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::on);
+  message.mutable_guidance()->set_selective_accuracy(v1::SelectiveAccuracy(9));
+  got = farm::settings_from_proto(message);
+  ASSERT_FALSE(got);
+  EXPECT_NE(got.error().message.find("settings.guidance.selective_accuracy"), std::string::npos) << got.error().message;
 }
 
 }  // namespace

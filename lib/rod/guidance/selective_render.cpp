@@ -114,13 +114,35 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
   return maps;
 }
 
+Expected<SelectiveAccuracy> parse_selective_accuracy(std::string_view text) {
+  for (SelectiveAccuracy m : {SelectiveAccuracy::off, SelectiveAccuracy::fallback, SelectiveAccuracy::on})
+    if (text == to_string(m)) return m;
+  return fail(ErrorCode::invalid_input,
+              "--selective-aa: \"" + std::string(text) + "\": expected off, fallback or on");
+}
+
+std::string_view to_string(SelectiveAccuracy mode) {
+  switch (mode) {
+    case SelectiveAccuracy::off: return "off";
+    case SelectiveAccuracy::fallback: return "fallback";
+    case SelectiveAccuracy::on: return "on";
+  }
+  return "off";
+}
+
 int reach_rays(const GuidanceSettings& settings) {
+  if (settings.selective_aa == SelectiveAccuracy::off) return 0;
   switch (settings.importance.mode) {
     case ImportanceMode::task:
     case ImportanceMode::saliency:
-    case ImportanceMode::combined: return settings.selective_aa ? settings.max_rays : 0;
+    case ImportanceMode::combined: return settings.max_rays;
     default: return 0;
   }
+}
+
+void set_selective_reach(RenderSettings& render, const GuidanceSettings& settings) {
+  render.reach_rays = reach_rays(settings);
+  render.reach_on_miss = settings.selective_aa == SelectiveAccuracy::fallback;
 }
 
 Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize size,
@@ -129,7 +151,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
                                  const ProgressCallback& progress) {
   RenderSettings first = render;
   first.rays_per_pixel = maps.rays.counts;
-  first.reach_rays = reach_rays(settings);
+  set_selective_reach(first, settings);
   first.tiles = maps.tiles;
   const bool adaptive = settings.importance.mode == ImportanceMode::adaptive;
   ScalarMap variance;

@@ -4,6 +4,7 @@
 /// map — then the render, each pixel with its own rays, over tiles of equal predicted
 /// cost. `adaptive` adds a second pass that spends the rest of a budget by noise.
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "rod/guidance/adaptive_sampling.h"
@@ -17,6 +18,19 @@
 #include "rod/tiling/tiler.h"
 
 namespace rod {
+
+/// --selective-aa: how an ic pixel given n of max_rays rays (n < max_rays) looks up the
+/// cache (RenderSettings::reach_rays, reach_on_miss; docs/selective_rendering.md).
+enum class SelectiveAccuracy {
+  off,       ///< with -aa, as a pixel given every ray does
+  /// The default: with -aa; a lookup that finds no record there accepts records
+  /// (max_rays/n)^(1/4) times farther before it makes a new one.
+  fallback,
+  on,        ///< every lookup accepts records that much farther
+};
+
+[[nodiscard]] Expected<SelectiveAccuracy> parse_selective_accuracy(std::string_view text);
+std::string_view to_string(SelectiveAccuracy mode);
 
 struct GuidanceSettings {
   ImportanceSettings importance;
@@ -36,16 +50,18 @@ struct GuidanceSettings {
   int adaptive_first = 2;
   double adaptive_budget = 0;
   int adaptive_max = 0;
-  /// --selective-aa on: ic pixels given fewer than max_rays rays accept cache records
-  /// farther (RenderSettings::reach_rays). Off (the default): every pixel uses -aa; on
-  /// shows the records' cells in the periphery (docs/selective_rendering.md).
-  bool selective_aa = false;
+  /// --selective-aa: how ic pixels given fewer than max_rays rays use the cache.
+  SelectiveAccuracy selective_aa = SelectiveAccuracy::fallback;
 };
 
 /// RenderSettings::reach_rays for these settings: max_rays for the task, saliency and
-/// combined modes with selective_aa, else 0. Not for adaptive, whose first pass gives
-/// every pixel the same rays and whose final counts are known only after it.
+/// combined modes unless selective_aa is off, else 0. Not for adaptive, whose first pass
+/// gives every pixel the same rays and whose final counts are known only after it.
 int reach_rays(const GuidanceSettings& settings);
+
+/// Sets `render`'s reach_rays and reach_on_miss as these settings ask: what
+/// render_selective and a farm worker's tiles render with.
+void set_selective_reach(RenderSettings& render, const GuidanceSettings& settings);
 
 struct GuidanceMaps {
   RapidEstimate estimate;

@@ -234,9 +234,20 @@ class Tracer {
     if (st.accuracy > 0) {
       ++m_counters.lookups;
       Rgb value;
-      if (m_c.cache.lookup(p, n, level, blocked, value, level == 0 ? m_c.reach_scale : 1.0f,
-                           std::min(weight, full_weight))) {
+      const float scale = level == 0 ? m_c.reach_scale : 1.0f;
+      const float ray_weight = std::min(weight, full_weight);
+      const bool on_miss = m_c.reach_on_miss && scale > 1;
+      if (m_c.cache.lookup(p, n, level, blocked, value, on_miss ? 1.0f : scale, ray_weight)) {
         ++m_counters.hits;
+        return value;
+      }
+      // --selective-aa fallback: a pixel that gets few rays takes a record from a little
+      // farther away rather than 700 rays for a new one. The second lookup repeats the
+      // first's search with larger boxes; it runs only on a miss (about 1 lookup in 1,000
+      // in a warm frame), where a new record would cost hundreds of lookups.
+      if (on_miss && m_c.cache.lookup(p, n, level, blocked, value, scale, ray_weight)) {
+        ++m_counters.hits;
+        ++m_counters.far_hits;
         return value;
       }
     }

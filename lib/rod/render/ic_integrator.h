@@ -34,11 +34,13 @@ struct IcCounters {
   std::int64_t records_made = 0;  ///< computed (stored, or used once with -aa 0)
   std::int64_t lookups = 0;
   std::int64_t hits = 0;
+  std::int64_t far_hits = 0;  ///< hits served only by IcContext::reach_on_miss's farther reach
   IcCounters& operator+=(const IcCounters& o) {
     ambient_rays += o.ambient_rays;
     records_made += o.records_made;
     lookups += o.lookups;
     hits += o.hits;
+    far_hits += o.far_hits;
     return *this;
   }
 };
@@ -59,6 +61,9 @@ struct IcContext {
   /// records this many times farther than -aa does (>= 1): a selective render's pixels
   /// that get fewer rays (RenderSettings::reach_rays). Records are made as always.
   float reach_scale = 1;
+  /// reach_scale only for a lookup that finds no record at -aa, before a new record is
+  /// made (RenderSettings::reach_on_miss).
+  bool reach_on_miss = false;
   /// The shadow-ray statistics that weigh untested source pieces (direct_light()); the
   /// caller's thread's own, never shared between threads.
   SourceTally* sources = nullptr;

@@ -91,6 +91,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         IcContext context{scene, settings.ic, *cache, average};
         context.sources = &sources;
         context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
+        context.reach_on_miss = settings.reach_on_miss;
         const PixelFootprint footprint = pixel_footprint(view, size, i, j);
         context.footprint_width = float(footprint.width);
         context.footprint_angle = float(footprint.angle);

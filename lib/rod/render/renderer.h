@@ -56,6 +56,9 @@ struct RenderSettings {
   /// and a ward record's with the distance (Yee, Pattanaik & Greenberg 2001 scaled
   /// Radiance's -aa per pixel by their saliency map); at most 2. 0: every pixel uses -aa.
   int reach_rays = 0;
+  /// With reach_rays: a level-0 lookup accepts records farther only when none serves it
+  /// at -aa, instead of making a new record (--selective-aa fallback); false: always.
+  bool reach_on_miss = false;
   /// The index of each pixel's first sample (same layout; empty: 0): a second pass that
   /// adds samples continues each pixel's random sequence where the first pass stopped.
   std::span<const std::uint16_t> first_sample;
