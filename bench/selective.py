@@ -33,8 +33,9 @@ Per scene (--scenes, default corridor,colonnade), at --size x --size, --threads 
   metrics     relMSE (image_metrics.relmse_region: (a-b)^2 / (b^2 + 1e-2)) per region and
               over the whole image; HDR-FLIP (image_metrics.flip_hdr_map, 67 ppd) of the
               full image against the reference, averaged over the task region and the
-              whole image (first --flip-runs runs of each mode); guidance_fraction from
-              the stats
+              whole image (first --flip-runs runs of each mode); guidance_fraction
+              (estimate, maps, tiles) from the stats, estimate_fraction the rapid
+              estimate's seconds alone over the render's (the issue's 5 % bound)
   tiles       --tile-scene (corridor), combined mode, --tile-counts (16,64,256) x strips/kd,
               --tile-runs runs each: the stats' predicted and measured max/mean tile cost
   walk        --walk-modes (uniform,TM,SM,combined) along the scene's .vpath (--walk-scenes,
@@ -105,7 +106,7 @@ COLUMNS = ["kind", "scene", "mode", "run", "seed", "size", "threads", "budget_rp
            "mean_rpp", "frame_seconds", "seconds", "cpu_seconds", "seconds_total",
            "seconds_render",
            "samples", "rays_total", "records_created", "guidance_seconds",
-           "guidance_fraction", "relmse_task", "relmse_salient", "relmse_periphery",
+           "guidance_fraction", "estimate_seconds", "estimate_fraction", "relmse_task", "relmse_salient", "relmse_periphery",
            "relmse_all", "flip_task", "flip_all", "region_pixels", "tiles", "tiling",
            "predicted_max_over_mean", "measured_max_over_mean", "frame", "mean_luminance",
            "settings", "rod", "commit", "machine", "load1", "image"]
@@ -151,6 +152,15 @@ def mode_args(mode: str) -> list[str]:
     if mode.startswith("adaptive@"):
         return [*BASE_MODES["adaptive"], "--budget-rpp", mode.split("@", 1)[1]]
     return BASE_MODES[mode]
+
+
+def estimate_columns(guidance: dict, render_seconds) -> dict:
+    """The rapid estimate's seconds and their share of the render they guide: the issue's
+    5 % bound is on the estimate; guidance_fraction adds the maps and tiles."""
+    e = guidance.get("seconds_estimate")
+    if e is None or not render_seconds:
+        return {"estimate_seconds": "", "estimate_fraction": ""}
+    return {"estimate_seconds": e, "estimate_fraction": e / render_seconds}
 
 
 def budget_of(mode: str) -> str:
@@ -267,6 +277,7 @@ class Bench:
              "records_created": made,
              "guidance_seconds": g.get("seconds", ""),
              "guidance_fraction": g.get("guidance_fraction", ""),
+             **estimate_columns(g, stats.get("seconds_render")),
              "settings": " ".join(self.ambient + ([self.args.mode_options] if kind != "fill" and
                                                   self.args.mode_options else [])),
              "rod": self.rod_id, "commit": self.commit,
@@ -422,7 +433,8 @@ class Bench:
                 "mean_rpp": (f"{g['samples'] / a.size**2:.4f}" if "samples" in g else ""),
                 "rays_total": f.get("rays", ""), "records_created": f.get("records_created", ""),
                 "guidance_seconds": g.get("seconds", ""),
-                "guidance_fraction": g.get("guidance_fraction", ""), "frame": original,
+                "guidance_fraction": g.get("guidance_fraction", ""),
+                **estimate_columns(g, f.get("seconds")), "frame": original,
                 "mean_luminance": mean, "settings": " ".join(self.ambient), "rod": self.rod_id,
                 "commit": self.commit, "machine": self.machine,
                 "load1": f"{bench_env.load1():.2f}",
@@ -485,7 +497,7 @@ def summarize(rows: list[dict], scene: str, size: str) -> dict[str, dict]:
         out[mode] = {"runs": len(m), "frame_seconds": _median(frame_seconds(r) for r in m),
                      **{k: col(k) for k in (
             "seconds", "cpu_seconds", "seconds_render", "mean_rpp", "samples", "rays_total",
-            "records_created", "guidance_fraction", "relmse_task", "relmse_salient",
+            "records_created", "guidance_fraction", "estimate_fraction", "relmse_task", "relmse_salient",
             "relmse_periphery", "relmse_all", "flip_task", "flip_all")},
             "region_pixels": m[0].get("region_pixels", "")}
     u = out.get("uniform", {})
@@ -553,8 +565,13 @@ def acceptance(summary: dict[str, dict]) -> list[tuple[str, str, str]]:
     worst = max((v for v in g if v == v), default=float("nan"))
     fracs = ", ".join(f"{m} {v * 100:.1f} %" for m, v in
                       ((m, s["guidance_fraction"]) for m, s in summary.items()) if v == v)
-    out.append(("guidance ≤ 5 % of render time (median of the runs, every mode)",
-                verdict(worst <= 0.05 if worst == worst else None),
+    e = [s["estimate_fraction"] for s in summary.values()]
+    worst_e = max((v for v in e if v == v), default=float("nan"))
+    out.append(("rapid estimate ≤ 5 % of render time (the issue's bound; median of the runs, "
+                "every mode)", verdict(worst_e <= 0.05 if worst_e == worst_e else None),
+                f"largest {worst_e * 100:.2f} %"))
+    out.append(("all guidance (estimate, maps, tiles) ≤ 5 % of render time (median of the runs, "
+                "every mode)", verdict(worst <= 0.05 if worst == worst else None),
                 f"largest {worst * 100:.2f} % ({fracs})"))
     return out
 
@@ -571,8 +588,8 @@ def markdown(rows: list[dict], args) -> str:
                   f"{max(s['runs'] for s in summary.values())} runs.", "",
                   "| mode | runs | rays/pixel | frame s | speed-up | process s | speed-up "
                   "(process) | rays total | speed-up (rays) | records made | relMSE task | "
-                  "salient | periphery | all | FLIP task | FLIP all | guidance % |",
-                  "|" + "---|" * 17]
+                  "salient | periphery | all | FLIP task | FLIP all | estimate % | guidance % |",
+                  "|" + "---|" * 18]
         for mode, s in summary.items():
             lines.append(
                 f"| {mode} | {s['runs']} | {fmt(s['mean_rpp'], '.2f')} | "
@@ -583,6 +600,7 @@ def markdown(rows: list[dict], args) -> str:
                 f"{fmt(s['relmse_task'], '.4g')} | {fmt(s['relmse_salient'], '.4g')} | "
                 f"{fmt(s['relmse_periphery'], '.4g')} | {fmt(s['relmse_all'], '.4g')} | "
                 f"{fmt(s['flip_task'], '.4f')} | {fmt(s['flip_all'], '.4f')} | "
+                f"{fmt(s['estimate_fraction'] * 100, '.2f')} | "
                 f"{fmt(s['guidance_fraction'] * 100, '.2f')} |")
         ref = [r for r in rows if r["kind"] == "reference" and r["scene"] == scene
                and r["size"] == size]
