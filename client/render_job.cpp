@@ -157,7 +157,8 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   job.ic = o.method == "ic";
   if (!job.ic || reach_rays(job.guidance) == 0) {
     if (!o.selective.selective_aa.empty() && job.guidance.selective_aa != SelectiveAccuracy::off)
-      logger()->warn("--selective-aa {}: no effect (it needs --method ic and --importance task, saliency or combined)",
+      logger()->warn("--selective-aa {}: no effect (it needs --method ic and --importance task, saliency or "
+                     "combined; fallback also adaptive)",
                      o.selective.selective_aa);
     job.guidance.selective_aa = SelectiveAccuracy::off;  // as rendered: the stats say so too
   }

@@ -282,6 +282,39 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   EXPECT_LT(run(RecordModel::hessian, 1, 16).records, hessian.records);
 }
 
+// Adaptive takes --selective-aa fallback too: its pixels, given fewer than max_rays rays
+// so far, reach farther where no record serves, and so make fewer records than with off.
+TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecords) {
+  Room r = room();
+  const ImageSize size{32, 24};
+  auto run = [&](SelectiveAccuracy aa) {
+    RenderSettings s;
+    s.seed = 5;
+    s.threads = 1;
+    s.method = Method::ic;
+    s.ic.ambient_bounces = 1;
+    s.ic.divisions = 64;
+    s.ic.super_samples = 16;
+    IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
+    s.cache = &cache;
+    GuidanceSettings g;
+    g.importance.mode = ImportanceMode::adaptive;
+    g.adaptive_budget = 3;
+    g.selective_aa = aa;
+    auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
+    EXPECT_TRUE(maps) << maps.error().message;
+    SelectiveStats stats;
+    EXPECT_TRUE(render_selective(*r.scene, r.view, size, s, *maps, g, stats));
+    EXPECT_GT(maps->extra.total(), 0);
+    return stats.render.ic;
+  };
+  const IcCounters off = run(SelectiveAccuracy::off), fallback = run(SelectiveAccuracy::fallback);
+  ASSERT_GT(off.records_made, 20);
+  EXPECT_EQ(off.far_hits, 0);
+  EXPECT_GT(fallback.far_hits, 0);
+  EXPECT_LT(fallback.records_made, off.records_made);
+}
+
 // RenderSettings::reach_on_miss (--selective-aa fallback): the farther reach only where
 // no record serves at -aa. Whether a lookup makes a record is then what it is with the
 // reach always on (a record within -aa's reach is within the farther one), so from empty

@@ -29,12 +29,13 @@ TEST(JobSettings, SelectiveAaCrossesTheProtoAndGivesTheReachRodRenderGives) {
       ASSERT_TRUE(got) << got.error().message;
       EXPECT_EQ(got->guidance.selective_aa, aa);
       // What a worker renders a tile with (worker/tile_renderer.cpp), against what
-      // render_selective would: adaptive never scales (its first pass gives every pixel
-      // the same rays).
+      // render_selective would: adaptive scales with fallback only (its first pass gives
+      // every pixel the same few rays).
       RenderSettings worker, local;
       set_selective_reach(worker, got->guidance);
       set_selective_reach(local, sent.guidance);
-      const bool scaled = aa != SelectiveAccuracy::off && mode != ImportanceMode::adaptive;
+      const bool scaled = mode == ImportanceMode::adaptive ? aa == SelectiveAccuracy::fallback
+                                                           : aa != SelectiveAccuracy::off;
       EXPECT_EQ(worker.reach_rays, scaled ? 6 : 0);
       EXPECT_EQ(worker.reach_on_miss, aa == SelectiveAccuracy::fallback);
       EXPECT_EQ(worker.reach_rays, local.reach_rays);

@@ -136,6 +136,8 @@ int reach_rays(const GuidanceSettings& settings) {
     case ImportanceMode::task:
     case ImportanceMode::saliency:
     case ImportanceMode::combined: return settings.max_rays;
+    case ImportanceMode::adaptive:
+      return settings.selective_aa == SelectiveAccuracy::fallback ? settings.max_rays : 0;
     default: return 0;
   }
 }
@@ -174,6 +176,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   RenderSettings second = render;
   second.rays_per_pixel = maps.extra.counts;
   second.first_sample = maps.rays.counts;
+  set_selective_reach(second, settings);
   second.tiles = maps.extra_tiles;
   const auto t1 = std::chrono::steady_clock::now();
   auto more = render_image(scene, view, size, second, stats.render, progress);

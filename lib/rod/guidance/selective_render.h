@@ -55,8 +55,9 @@ struct GuidanceSettings {
 };
 
 /// RenderSettings::reach_rays for these settings: max_rays for the task, saliency and
-/// combined modes unless selective_aa is off, else 0. Not for adaptive, whose first pass
-/// gives every pixel the same rays and whose final counts are known only after it.
+/// combined modes unless selective_aa is off, and for adaptive with fallback (each pass
+/// looks up with the rays its pixels have so far); else 0. `on` is not for adaptive: its
+/// first pass gives every pixel the same few rays, so every lookup would reach farther.
 int reach_rays(const GuidanceSettings& settings);
 
 /// Sets `render`'s reach_rays and reach_on_miss as these settings ask: what

@@ -243,8 +243,8 @@ class Tracer {
       }
       // --selective-aa fallback: a pixel that gets few rays takes a record from a little
       // farther away rather than 700 rays for a new one. The second lookup repeats the
-      // first's search with larger boxes; it runs only on a miss (about 1 lookup in 1,000
-      // in a warm frame), where a new record would cost hundreds of lookups.
+      // first's search with larger boxes; it runs only on a miss (1 lookup in 2,000 in the
+      // corridor's warm frames), where a new record would cost hundreds of lookups.
       if (on_miss && m_c.cache.lookup(p, n, level, blocked, value, scale, ray_weight)) {
         ++m_counters.hits;
         ++m_counters.far_hits;
