@@ -28,9 +28,9 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
   app.add_option("--maps", o.maps_dir, "write the guidance maps (EXR + PNG) into this folder");
   app.add_option("--selective-aa", o.selective_aa,
                  "ic, task/saliency/combined: how a pixel given n of --max-rpp rays uses the cache. fallback "
-                 "(the default): with -aa, and where no record serves, records (max/n)^(1/4) times farther "
-                 "(hessian; ^(1/2) ward) before a new one is made; on: always that far (fewer records, their "
-                 "cells visible in the periphery); off: -aa in every pixel")
+                 "(the default; adaptive too): with -aa, and where no record serves, records (max/n)^(1/4) "
+                 "times farther (hessian; ^(1/2) ward) before a new one is made; on: always that far (fewer "
+                 "records, their cells visible in the periphery); off: -aa in every pixel")
       ->check(CLI::IsMember({"off", "fallback", "on"}));
 }
 
