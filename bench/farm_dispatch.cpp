@@ -113,7 +113,8 @@ void fake_worker(const std::shared_ptr<grpc::Channel>& channel, grpc::ClientCont
     const std::size_t bytes = std::size_t(r.x1() - r.x0()) * std::size_t(r.y1() - r.y0()) * 12;
     reply.mutable_result()->set_lease_id(m.lease().lease_id());
     reply.mutable_result()->mutable_rgb()->assign(bytes, '\0');
-    stream->Write(reply);
+    // As rod-worker does: the result may wait for the next request to go out with it.
+    stream->Write(reply, grpc::WriteOptions().set_buffer_hint());
     stream->Write(more);
     ++results;
   }

@@ -90,9 +90,13 @@ class Session {
     m_stream = stub.Connect(&m_context);
   }
 
-  bool write(const v1::WorkerMessage& m) {
+  /// `more_follows`: the caller writes again at once (a tile's result, then its next
+  /// WorkRequest), so gRPC may hold this message and send both in one system call.
+  bool write(const v1::WorkerMessage& m, bool more_follows = false) {
     std::lock_guard lock(m_write);
-    return m_stream->Write(m);
+    grpc::WriteOptions options;
+    if (more_follows) options.set_buffer_hint();
+    return m_stream->Write(m, options);
   }
 
   void start_reader() {
@@ -522,7 +526,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       } else if (flush_requested) {
         ok = share_all();
       }
-      ok = ok && session.write(reply);
+      // The next WorkRequest follows at the top of the loop (or the stream's close).
+      ok = ok && session.write(reply, /*more_follows=*/!asked);
       ++tiles_done;
       ++counted.tiles;
       if (config.max_tiles > 0 && tiles_done >= config.max_tiles) {
