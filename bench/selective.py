@@ -105,7 +105,7 @@ MAX_RPP = 5
 COLUMNS = ["kind", "scene", "mode", "run", "seed", "size", "threads", "budget_rpp",
            "mean_rpp", "frame_seconds", "seconds", "cpu_seconds", "seconds_total",
            "seconds_render",
-           "samples", "rays_total", "records_created", "guidance_seconds",
+           "samples", "rays_total", "records_created", "lookups", "far_hits", "guidance_seconds",
            "guidance_fraction", "estimate_seconds", "estimate_fraction", "relmse_task", "relmse_salient", "relmse_periphery",
            "relmse_all", "flip_task", "flip_all", "region_pixels", "tiles", "tiling",
            "predicted_max_over_mean", "measured_max_over_mean", "frame", "mean_luminance",
@@ -155,12 +155,14 @@ def mode_args(mode: str) -> list[str]:
 
 
 def estimate_columns(guidance: dict, render_seconds) -> dict:
-    """The rapid estimate's seconds and their share of the render they guide: the issue's
+    """The rapid estimate's seconds and their share of the render they guide (the stats'
+    estimate_fraction; computed from render_seconds for stats older than it): the issue's
     5 % bound is on the estimate; guidance_fraction adds the maps and tiles."""
     e = guidance.get("seconds_estimate")
-    if e is None or not render_seconds:
+    if e is None:
         return {"estimate_seconds": "", "estimate_fraction": ""}
-    return {"estimate_seconds": e, "estimate_fraction": e / render_seconds}
+    fraction = guidance.get("estimate_fraction", e / render_seconds if render_seconds else "")
+    return {"estimate_seconds": e, "estimate_fraction": fraction}
 
 
 def budget_of(mode: str) -> str:
@@ -275,6 +277,8 @@ class Bench:
              "seconds_render": stats.get("seconds_render", ""), "samples": samples,
              "rays_total": stats.get("rays", {}).get("total", ""),
              "records_created": made,
+             "lookups": stats.get("ic", {}).get("lookups", ""),
+             "far_hits": stats.get("ic", {}).get("far_hits", ""),
              "guidance_seconds": g.get("seconds", ""),
              "guidance_fraction": g.get("guidance_fraction", ""),
              **estimate_columns(g, stats.get("seconds_render")),

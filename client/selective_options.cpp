@@ -30,8 +30,7 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
                  "ic, task/saliency/combined: how a pixel given n of --max-rpp rays uses the cache. fallback "
                  "(the default; adaptive too): with -aa, and where no record serves, records (max/n)^(1/4) "
                  "times farther (hessian; ^(1/2) ward) before a new one is made; on: always that far (fewer "
-                 "records, their cells visible in the periphery); off: -aa in every pixel")
-      ->check(CLI::IsMember({"off", "fallback", "on"}));
+                 "records, their cells visible in the periphery); off: -aa in every pixel");
 }
 
 bool selective(const SelectiveOptions& o) { return !o.importance.empty() || o.tiles > 0 || !o.maps_dir.empty(); }
@@ -88,7 +87,9 @@ nlohmann::json guidance_json(const GuidanceMaps& maps, const GuidanceSettings& s
       {"seconds_saliency", maps.seconds_saliency},
       {"estimate_rays", e.rays.camera + e.rays.shadow + e.rays.bounce},
       {"estimate_size", {e.image.width, e.image.height}},
-      // The bound: guidance costs at most 5 % of the render it guides.
+      // The bound: the rapid estimate costs at most 5 % of the render it guides;
+      // guidance_fraction adds the maps and tiles.
+      {"estimate_fraction", render_seconds > 0 ? e.seconds / render_seconds : 0.0},
       {"guidance_fraction", render_seconds > 0 ? maps.seconds / render_seconds : 0.0},
       {"task_patterns", settings.task_patterns},
       {"task_pixels", maps.task_pixels},

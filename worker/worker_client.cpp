@@ -96,6 +96,7 @@ class Session {
     std::lock_guard lock(m_write);
     grpc::WriteOptions options;
     if (more_follows) options.set_buffer_hint();
+    m_held = more_follows;
     return m_stream->Write(m, options);
   }
 
@@ -147,6 +148,18 @@ class Session {
   /// Ends the stream; when the scheduler ended it, its status says why.
   grpc::Status close() {
     if (!broken()) {
+      // A message held by the buffer hint leaves now, before the cancel below can drop it
+      // (a stop that came between a result and the request that was to follow it).
+      bool held;
+      {
+        std::lock_guard lock(m_write);
+        held = m_held;
+      }
+      if (held) {  // an empty heartbeat renews nothing
+        v1::WorkerMessage flush;
+        flush.mutable_heartbeat();
+        write(flush);
+      }
       m_stream->WritesDone();
       m_context.TryCancel();
     }
@@ -165,6 +178,7 @@ class Session {
   grpc::ClientContext m_context;
   std::unique_ptr<Stream> m_stream;
   std::mutex m_write;
+  bool m_held = false;  ///< the last write had the buffer hint (guarded by m_write)
   std::mutex m_mutex;
   std::condition_variable m_ready;
   std::deque<v1::SchedulerMessage> m_inbox;
@@ -526,8 +540,9 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       } else if (flush_requested) {
         ok = share_all();
       }
-      // The next WorkRequest follows at the top of the loop (or the stream's close).
-      ok = ok && session.write(reply, /*more_follows=*/!asked);
+      // The next WorkRequest follows at the top of the loop, unless the worker stops here.
+      const bool request_follows = !stop && !(config.max_tiles > 0 && tiles_done + 1 >= config.max_tiles);
+      ok = ok && session.write(reply, request_follows);
       ++tiles_done;
       ++counted.tiles;
       if (config.max_tiles > 0 && tiles_done >= config.max_tiles) {

@@ -132,7 +132,9 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
     gs.min_rays = int(g.min_rays());
     gs.max_rays = int(g.max_rays());
     switch (g.selective_accuracy()) {
-      case v1::SELECTIVE_ACCURACY_UNSPECIFIED:
+      case v1::SELECTIVE_ACCURACY_UNSPECIFIED:  // as protocol 3 read it: a job stored then resumes as it began
+        gs.selective_aa = g.selective_accuracy_on() ? SelectiveAccuracy::on : SelectiveAccuracy::off;
+        break;
       case v1::SELECTIVE_ACCURACY_FALLBACK: gs.selective_aa = SelectiveAccuracy::fallback; break;
       case v1::SELECTIVE_ACCURACY_ON: gs.selective_aa = SelectiveAccuracy::on; break;
       case v1::SELECTIVE_ACCURACY_OFF: gs.selective_aa = SelectiveAccuracy::off; break;

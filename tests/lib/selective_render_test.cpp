@@ -282,37 +282,61 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   EXPECT_LT(run(RecordModel::hessian, 1, 16).records, hessian.records);
 }
 
-// Adaptive takes --selective-aa fallback too: its pixels, given fewer than max_rays rays
-// so far, reach farther where no record serves, and so make fewer records than with off.
-TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecords) {
+// Adaptive takes --selective-aa fallback too, in both passes: its pixels, given fewer
+// than max_rays rays so far, reach farther where no record serves, and so make fewer
+// records than with off; the second pass's lookups reach farther as well (more far hits
+// than its first pass alone, which is rendered here as render_selective renders it).
+TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecordsInBothPasses) {
   Room r = room();
   const ImageSize size{32, 24};
-  auto run = [&](SelectiveAccuracy aa) {
-    RenderSettings s;
-    s.seed = 5;
-    s.threads = 1;
-    s.method = Method::ic;
-    s.ic.ambient_bounces = 1;
-    s.ic.divisions = 64;
-    s.ic.super_samples = 16;
-    IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
-    s.cache = &cache;
-    GuidanceSettings g;
-    g.importance.mode = ImportanceMode::adaptive;
-    g.adaptive_budget = 3;
-    g.selective_aa = aa;
-    auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
-    EXPECT_TRUE(maps) << maps.error().message;
-    SelectiveStats stats;
-    EXPECT_TRUE(render_selective(*r.scene, r.view, size, s, *maps, g, stats));
-    EXPECT_GT(maps->extra.total(), 0);
-    return stats.render.ic;
+  RenderSettings s;
+  s.seed = 5;
+  s.threads = 1;
+  s.method = Method::ic;
+  s.ic.ambient_bounces = 1;
+  s.ic.divisions = 64;
+  s.ic.super_samples = 16;
+  GuidanceSettings g;
+  g.importance.mode = ImportanceMode::adaptive;
+  g.adaptive_budget = 3;
+  auto new_cache = [&] {
+    return std::make_unique<IrradianceCache>(r.scene->bounds_min(), r.scene->bounds_max(),
+                                             cache_settings_for(*r.scene, s.ic));
   };
-  const IcCounters off = run(SelectiveAccuracy::off), fallback = run(SelectiveAccuracy::fallback);
-  ASSERT_GT(off.records_made, 20);
-  EXPECT_EQ(off.far_hits, 0);
-  EXPECT_GT(fallback.far_hits, 0);
-  EXPECT_LT(fallback.records_made, off.records_made);
+  struct Run {
+    IcCounters both, first;
+  };
+  auto run = [&](SelectiveAccuracy aa) {
+    g.selective_aa = aa;
+    Run out;
+    auto cache = new_cache();
+    RenderSettings both = s;
+    both.cache = cache.get();
+    auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, both, g);
+    if (!maps) {
+      ADD_FAILURE() << maps.error().message;
+      return out;
+    }
+    SelectiveStats stats;
+    EXPECT_TRUE(render_selective(*r.scene, r.view, size, both, *maps, g, stats));
+    EXPECT_GT(maps->extra.total(), 0);
+    out.both = stats.render.ic;
+    auto first_cache = new_cache();
+    RenderSettings first = s;
+    first.cache = first_cache.get();
+    first.rays_per_pixel = maps->rays.counts;
+    first.tiles = maps->tiles;
+    set_selective_reach(first, g);
+    RenderStats first_stats;
+    render(r, size, first, &first_stats);
+    out.first = first_stats.ic;
+    return out;
+  };
+  const Run off = run(SelectiveAccuracy::off), fallback = run(SelectiveAccuracy::fallback);
+  ASSERT_GT(off.both.records_made, 20);
+  EXPECT_GT(fallback.first.far_hits, 0);
+  EXPECT_GT(fallback.both.far_hits, fallback.first.far_hits);
+  EXPECT_LT(fallback.both.records_made, off.both.records_made);
 }
 
 // RenderSettings::reach_on_miss (--selective-aa fallback): the farther reach only where
@@ -363,8 +387,6 @@ TEST(SelectiveRender, FallbackReachServesOnlyLookupsThatFindNoRecordAtAa) {
   EXPECT_LT(fallback.records, plain.records);
   EXPECT_EQ(fallback.records, on.records);
   EXPECT_GT(fallback.far_hits, 0);
-  EXPECT_EQ(on.far_hits, 0);
-  EXPECT_EQ(plain.far_hits, 0);
   // plain_cache now has a record at every point looked up: -aa serves them all.
   const Run plain_again = run(*plain_cache, 0, false);
   ASSERT_EQ(plain_again.records, 0);

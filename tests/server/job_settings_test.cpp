@@ -41,17 +41,26 @@ TEST(JobSettings, SelectiveAaCrossesTheProtoAndGivesTheReachRodRenderGives) {
       EXPECT_EQ(worker.reach_rays, local.reach_rays);
       EXPECT_EQ(worker.reach_on_miss, local.reach_on_miss);
     }
-  // A message without the field gets rod render's default, fallback; protocol 3's bool
-  // true is on; a number that names no mode is refused, naming the field.
-  v1::RenderSettings message = farm::settings_to_proto(selective_ic(ImportanceMode::task, SelectiveAccuracy::on));
+  // A message without the field reads as protocol 3 read it, so that a job stored then
+  // resumes as it began: off, or on with protocol 3's bool; a number that names no mode is
+  // refused, naming the field.
+  v1::RenderSettings message = farm::settings_to_proto(selective_ic(ImportanceMode::task, SelectiveAccuracy::fallback));
   message.mutable_guidance()->clear_selective_accuracy();
   auto got = farm::settings_from_proto(message);
   ASSERT_TRUE(got) << got.error().message;
-  EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::fallback);
-  message.mutable_guidance()->set_selective_accuracy(v1::SelectiveAccuracy(1));
+  EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::off);
+  message.mutable_guidance()->set_selective_accuracy_on(true);
   got = farm::settings_from_proto(message);
   ASSERT_TRUE(got) << got.error().message;
   EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::on);
+  // The bool is never written, and a mode given wins over it.
+  EXPECT_FALSE(farm::settings_to_proto(selective_ic(ImportanceMode::task, SelectiveAccuracy::on))
+                   .guidance()
+                   .selective_accuracy_on());
+  message.mutable_guidance()->set_selective_accuracy(v1::SELECTIVE_ACCURACY_FALLBACK);
+  got = farm::settings_from_proto(message);
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_EQ(got->guidance.selective_aa, SelectiveAccuracy::fallback);
   message.mutable_guidance()->set_selective_accuracy(v1::SelectiveAccuracy(9));
   got = farm::settings_from_proto(message);
   ASSERT_FALSE(got);

@@ -43,11 +43,13 @@ _IC_DEFAULTS = dict(
     guard_occlusion=True,
     ward_records=False,       # hessian records
 )
-_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=2)  # rod render --adaptive-first
+_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=2,  # rod render --adaptive-first
+                          selective_accuracy=st.SELECTIVE_ACCURACY_FALLBACK)  # --selective-aa
 
 # Enum fields that also take a name: "path", "METHOD_PATH" or the number.
 _ENUMS = {"method": ("METHOD_", st.Method), "filter": ("PIXEL_FILTER_", st.PixelFilter),
-          "tiling": ("TILE_SCHEME_", st.TileScheme), "importance": ("IMPORTANCE_", st.Importance)}
+          "tiling": ("TILE_SCHEME_", st.TileScheme), "importance": ("IMPORTANCE_", st.Importance),
+          "selective_accuracy": ("SELECTIVE_ACCURACY_", st.SelectiveAccuracy)}
 
 
 def _enum(field: str, value):

@@ -271,11 +271,16 @@ class RenderSettingsTest(unittest.TestCase):
         self.assertEqual((ic.guard_behind, ic.guard_neighbour, ic.guard_gradient, ic.guard_leak, ic.guard_near,
                           ic.guard_occlusion, ic.ward_records), (True, False, True, True, True, True, False))
         self.assertEqual(s.guidance.importance, st.IMPORTANCE_NONE)
+        self.assertEqual(s.guidance.selective_accuracy, st.SELECTIVE_ACCURACY_FALLBACK)
 
     def test_names_and_nested_fields(self):
         s = render_settings("ic", 8, x=64, y=32, filter="gaussian", tiling="STRIPS", ic={"ambient_bounces": 2})
         self.assertEqual((s.method, s.filter, s.tiling), (st.METHOD_IC, st.PIXEL_FILTER_GAUSSIAN, st.TILE_SCHEME_STRIPS))
         self.assertEqual((s.ic.ambient_bounces, s.ic.divisions), (2, 512))
+        s = render_settings(guidance={"selective_accuracy": "off"})
+        self.assertEqual(s.guidance.selective_accuracy, st.SELECTIVE_ACCURACY_OFF)
+        with self.assertRaises(ValueError):
+            render_settings(guidance={"selective_accuracy": "sometimes"})
         with self.assertRaises(ValueError):
             render_settings(method="photon")
         with self.assertRaises(TypeError):
