@@ -42,6 +42,25 @@ Image render(const Room& r, ImageSize size, const RenderSettings& s, RenderStats
   return *image;
 }
 
+/// A cheap ic render: one bounce, 64 divisions, 16 super-samples. With one thread the
+/// records go in in one order, so record counts compare exactly.
+RenderSettings small_ic(std::uint64_t seed, int threads) {
+  RenderSettings s;
+  s.seed = seed;
+  s.threads = threads;
+  s.method = Method::ic;
+  s.ic.ambient_bounces = 1;
+  s.ic.divisions = 64;
+  s.ic.super_samples = 16;
+  return s;
+}
+
+/// An empty cache over the room for these ic settings.
+std::unique_ptr<IrradianceCache> new_cache(const Room& r, const IcSettings& ic) {
+  return std::make_unique<IrradianceCache>(r.scene->bounds_min(), r.scene->bounds_max(),
+                                           cache_settings_for(*r.scene, ic));
+}
+
 bool same_pixel(const Image& a, const Image& b, int i, int j) {
   const Rgb x = a.at(i, j), y = b.at(i, j);
   return std::memcmp(&x, &y, sizeof(Rgb)) == 0;
@@ -213,13 +232,7 @@ TEST(SelectiveRender, AdaptiveMeetsItsBudget) {
 TEST(SelectiveRender, AdaptiveCountsTheRecordsOfBothPasses) {
   Room r = room();
   const ImageSize size{24, 16};
-  RenderSettings s;
-  s.seed = 5;
-  s.threads = 2;
-  s.method = Method::ic;
-  s.ic.ambient_bounces = 1;
-  s.ic.divisions = 64;
-  s.ic.super_samples = 16;
+  RenderSettings s = small_ic(5, 2);
   IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
   s.cache = &cache;
   GuidanceSettings g;
@@ -249,13 +262,7 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
     std::int64_t records;
   };
   auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays) {
-    RenderSettings s;
-    s.seed = 3;
-    s.threads = 1;  // one insertion order: record counts compare exactly
-    s.method = Method::ic;
-    s.ic.ambient_bounces = 1;
-    s.ic.divisions = 64;
-    s.ic.super_samples = 16;
+    RenderSettings s = small_ic(3, 1);
     s.ic.records = model;
     IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
     s.cache = &cache;
@@ -289,27 +296,17 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
 TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecordsInBothPasses) {
   Room r = room();
   const ImageSize size{32, 24};
-  RenderSettings s;
-  s.seed = 5;
-  s.threads = 1;
-  s.method = Method::ic;
-  s.ic.ambient_bounces = 1;
-  s.ic.divisions = 64;
-  s.ic.super_samples = 16;
+  RenderSettings s = small_ic(5, 1);
   GuidanceSettings g;
   g.importance.mode = ImportanceMode::adaptive;
   g.adaptive_budget = 3;
-  auto new_cache = [&] {
-    return std::make_unique<IrradianceCache>(r.scene->bounds_min(), r.scene->bounds_max(),
-                                             cache_settings_for(*r.scene, s.ic));
-  };
   struct Run {
     IcCounters both, first;
   };
   auto run = [&](SelectiveAccuracy aa) {
     g.selective_aa = aa;
     Run out;
-    auto cache = new_cache();
+    auto cache = new_cache(r, s.ic);
     RenderSettings both = s;
     both.cache = cache.get();
     auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, both, g);
@@ -321,7 +318,7 @@ TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecordsInBothPasses) {
     EXPECT_TRUE(render_selective(*r.scene, r.view, size, both, *maps, g, stats));
     EXPECT_GT(maps->extra.total(), 0);
     out.both = stats.render.ic;
-    auto first_cache = new_cache();
+    auto first_cache = new_cache(r, s.ic);
     RenderSettings first = s;
     first.cache = first_cache.get();
     first.rays_per_pixel = maps->rays.counts;
@@ -355,20 +352,9 @@ TEST(SelectiveRender, FallbackReachServesOnlyLookupsThatFindNoRecordAtAa) {
     Image image;
     std::int64_t records, far_hits;
   };
-  IcSettings ic;
-  ic.ambient_bounces = 1;
-  ic.divisions = 64;
-  ic.super_samples = 16;
-  auto new_cache = [&] {
-    return std::make_unique<IrradianceCache>(r.scene->bounds_min(), r.scene->bounds_max(),
-                                             cache_settings_for(*r.scene, ic));
-  };
+  const RenderSettings base = small_ic(3, 1);
   auto run = [&](IrradianceCache& cache, int reach_rays, bool on_miss) {
-    RenderSettings s;
-    s.seed = 3;
-    s.threads = 1;  // one insertion order: record counts compare exactly
-    s.method = Method::ic;
-    s.ic = ic;
+    RenderSettings s = base;
     s.cache = &cache;
     s.rays_per_pixel = counts;
     s.reach_rays = reach_rays;  // 4 rays to 1: 4^(1/4) = 1.41 times farther
@@ -380,7 +366,8 @@ TEST(SelectiveRender, FallbackReachServesOnlyLookupsThatFindNoRecordAtAa) {
   auto same = [](const Image& a, const Image& b) {
     return std::memcmp(a.rgb.data(), b.rgb.data(), a.rgb.size() * sizeof(float)) == 0;
   };
-  auto plain_cache = new_cache(), on_cache = new_cache(), fallback_cache = new_cache();
+  auto plain_cache = new_cache(r, base.ic), on_cache = new_cache(r, base.ic),
+       fallback_cache = new_cache(r, base.ic);
   const Run plain = run(*plain_cache, 0, false), on = run(*on_cache, 4, false),
             fallback = run(*fallback_cache, 4, true);
   ASSERT_GT(plain.records, 20);
