@@ -82,5 +82,30 @@ TEST(SelectiveCli, BadOptionsAreOneLineErrorsAndWriteNothing) {
   }
 }
 
+// --selective-aa where it cannot apply (path, no importance, on with adaptive): a warning
+// when it was given, silence when it was not, and the stats say what was rendered (off);
+// where it applies the stats say the mode used, fallback by default.
+TEST(SelectiveCli, SelectiveAaWarnsOnlyWhenGivenWhereItHasNoEffect) {
+  const fs::path dir = test::temp_dir("SelectiveCliAa");
+  test::write_text(dir / "room.rad", kRoom);
+  const std::string base = std::string("render room.rad ") + kView + " -o out.exr --stats s.json ";
+  struct Case {
+    const char* options;
+    bool warns;
+    const char* used;
+  };
+  for (const Case& c : {Case{"--importance task --task 'task_*'", false, "off"},
+                        Case{"--importance task --task 'task_*' --selective-aa on", true, "off"},
+                        Case{"--method ic -ab 1 -ad 32 --importance adaptive --selective-aa on", true, "off"},
+                        Case{"--method ic -ab 1 -ad 32 --importance adaptive", false, "fallback"},
+                        Case{"--method ic -ab 1 -ad 32 --importance saliency", false, "fallback"},
+                        Case{"--method ic -ab 1 -ad 32 --importance saliency --selective-aa on", false, "on"}}) {
+    auto run = test::run_cli(base + c.options, dir);
+    ASSERT_EQ(run.status, 0) << c.options << ": " << run.err;
+    EXPECT_EQ(run.err.find("--selective-aa") != std::string::npos, c.warns) << c.options << ": " << run.err;
+    EXPECT_EQ(read_json(dir / "s.json")["guidance"]["selective_aa"], c.used) << c.options;
+  }
+}
+
 }  // namespace
 }  // namespace rod
