@@ -529,6 +529,7 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       r->set_samples(std::uint64_t(output->stats.samples));
       r->set_records_made(output->records.size());
       r->set_cache_lookups(std::uint64_t(output->stats.ic.lookups));
+      r->set_cache_far_hits(std::uint64_t(output->stats.ic.far_hits));
       // Records first (in the buffer above): the scheduler stores them before the tile
       // counts as done.
       JobExchange& x = exchanges[lease.job_id()];

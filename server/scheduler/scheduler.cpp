@@ -291,7 +291,7 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
     if (auto tiles = m_impl->store.tiles(job_id, f.index, false)) {
       std::map<std::string, int> by_worker;
       double render_seconds = 0;
-      std::uint64_t rays = 0, records = 0, lookups = 0;
+      std::uint64_t rays = 0, records = 0, lookups = 0, far_hits = 0;
       for (const StoredTile& t : *tiles) {
         ++by_worker[t.worker];
         auto s = nlohmann::json::parse(t.stats_json, nullptr, false);
@@ -300,6 +300,7 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
           rays += s.value("rays", std::uint64_t(0));
           records += s.value("records_made", std::uint64_t(0));
           lookups += s.value("lookups", std::uint64_t(0));
+          far_hits += s.value("far_hits", std::uint64_t(0));
         }
       }
       fj["tiles_by_worker"] = by_worker;
@@ -307,6 +308,7 @@ Expected<std::vector<ResultFile>> Scheduler::results(const std::string& job_id, 
       fj["rays"] = rays;
       fj["records_made"] = records;  // by the tiles that were kept (a duplicate's are not counted)
       fj["cache_lookups"] = lookups;
+      fj["far_hits"] = far_hits;
     }
     frames_json.push_back(fj);
   }
@@ -476,7 +478,7 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     tile.rgb.insert(tile.rgb.end(), result.variance().begin(), result.variance().end());
     tile.stats_json = nlohmann::json{{"seconds", result.seconds()}, {"rays", result.rays()},
                                      {"samples", result.samples()}, {"records_made", result.records_made()},
-                                     {"lookups", result.cache_lookups()}}
+                                     {"lookups", result.cache_lookups()}, {"far_hits", result.cache_far_hits()}}
                           .dump();
   }
   // Committed before it counts as done (a tile that is done survives kill -9), by the

@@ -357,23 +357,27 @@ TEST(FarmSystem, EmbeddedFarmLoadsExtendsAndSavesAnAmbientFile) {
 
 // --selective-aa reaches the workers: on and fallback let a farm's ic saliency frame
 // reuse records farther from the pixels that get fewer rays and so make fewer, as rod
-// render does.
+// render does; the frame's far_hits count fallback's farther lookups.
 TEST(FarmSystem, EmbeddedFarmPassesSelectiveAaToItsWorkers) {
   const fs::path dir = test_dir();
   write_text(dir / "small.rad", kSmallScene);
   const std::string args = "small.rad " + std::string(kSmallView) +
                            " -x 48 -y 48 --method ic -ab 1 -ad 64 -as 16 --importance saliency --max-rpp 16"
                            " --tiles 8 --workers 1 --worker-threads 1 -q";
-  std::map<std::string, std::uint64_t> made;
+  std::map<std::string, std::uint64_t> made, far_hits;
   for (const std::string name : {"off", "fallback", "on"}) {
     const CliRun farm = run_cli("farm " + args + " --selective-aa " + name + " -o " + name + ".exr --stats " + name +
                                     ".json", dir);
     ASSERT_EQ(farm.status, 0) << farm.err;
-    made[name] = stats_of(dir / (name + ".json"))["frames"][0]["records_made"].get<std::uint64_t>();
+    const auto frame = stats_of(dir / (name + ".json"))["frames"][0];
+    made[name] = frame["records_made"].get<std::uint64_t>();
+    far_hits[name] = frame["far_hits"].get<std::uint64_t>();
   }
   ASSERT_GT(made["off"], 20u);
   EXPECT_LT(made["on"], made["off"]);
   EXPECT_LT(made["fallback"], made["off"]);
+  EXPECT_GT(far_hits["fallback"], 0u);
+  EXPECT_EQ(far_hits["off"], 0u);
 }
 
 TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {
