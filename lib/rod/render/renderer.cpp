@@ -92,9 +92,13 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         context.sources = &sources;
         context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
         context.reach_on_miss = settings.reach_on_miss;
-        const PixelFootprint footprint = pixel_footprint(view, size, i, j);
-        context.footprint_width = float(footprint.width);
-        context.footprint_angle = float(footprint.angle);
+        // The footprint is the near guard's floor (HemisphereSettings::min_reach), four
+        // pixel rays a pixel: without the guard nothing reads it.
+        if (settings.ic.guards.near_occluder) {
+          const PixelFootprint footprint = pixel_footprint(view, size, i, j);
+          context.footprint_width = float(footprint.width);
+          context.footprint_angle = float(footprint.angle);
+        }
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_ic(context, ray, s, local.rays, local.ic);
         }, local.samples);
