@@ -194,7 +194,8 @@ struct JobExchange {
 
 /// What a worker counts for its --stats file.
 struct WorkerCounters {
-  std::uint64_t tiles = 0, tiles_failed = 0, records_made = 0;
+  std::uint64_t tiles = 0, tiles_failed = 0;
+  std::uint64_t records_made = 0;  ///< by every tile rendered, one taken back meanwhile too
   std::uint64_t batches_to_scheduler = 0, bytes_to_scheduler = 0;
   std::uint64_t batches_from_scheduler = 0, bytes_from_scheduler = 0, records_from_scheduler_new = 0;
   double seconds_rendering = 0;
@@ -502,6 +503,11 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       // go to the job's cache even when the lease was taken back while the tile rendered
       // (its duplicate finished first). Dropped, a later tile's lookups that they served
       // would fail against the job's cache, and a warm frame would make them again.
+      // They count as made here too, so the worker's stats agree with the job's cache.
+      if (output) {
+        counted.records_made += output->records.size();
+        counted.seconds_rendering += output->stats.seconds;
+      }
       if (auto shared = exchanges.find(lease.job_id());
           output && shared != exchanges.end() && shared->second.mode != v1::CACHE_MODE_NONE)
         shared->second.buffer.insert(shared->second.buffer.end(), output->records.begin(), output->records.end());
@@ -533,8 +539,6 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       // Records first (in the buffer above): the scheduler stores them before the tile
       // counts as done.
       JobExchange& x = exchanges[lease.job_id()];
-      counted.records_made += output->records.size();
-      counted.seconds_rendering += output->stats.seconds;
       if (x.mode != v1::CACHE_MODE_NONE) {
         if (flush_requested) ok = share_all();
         else if (x.buffer.size() >= x.threshold || lease.flush_records()) ok = share(lease.job_id(), x);
