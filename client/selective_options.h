@@ -20,7 +20,7 @@ struct SelectiveOptions {
   double fovea_deg = 2, ppd = 0;
   float task_weight = 0.5f, saliency_weight = 0.5f;
   int max_rpp = 5, min_rpp = 1, tiles = 0, estimate_scale = 2;
-  int adaptive_first = 2, adaptive_max = 0;
+  int adaptive_first = 1, adaptive_max = 0;
   double budget_rpp = 0;
   std::string tiling = "kd", maps_dir;
   std::string selective_aa;  ///< empty: not given (fallback where it applies)

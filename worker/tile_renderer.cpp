@@ -87,6 +87,10 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
     if (auto ok = unpack(lease.first_sample(), job.first_sample, "first samples"); !ok) return unexpected(ok.error());
     settings.first_sample = job.first_sample;
   }
+  if (!lease.reach_counts().empty()) {  // an adaptive pass: reach by importance
+    if (auto ok = unpack(lease.reach_counts(), job.reach, "reach counts"); !ok) return unexpected(ok.error());
+    settings.reach_counts = job.reach;
+  }
   if (lease.variance()) {  // an adaptive first pass
     if (job.variance.width != size.x || job.variance.height != size.y) job.variance = ScalarMap(size.x, size.y);
     settings.variance = &job.variance;

@@ -53,6 +53,7 @@ class TileRenderer {
     Image frame;                       ///< render_rect's target, sized per frame
     std::vector<std::uint16_t> rays;   ///< rays per pixel of the frame; only the lease's rect is set
     std::vector<std::uint16_t> first_sample;  ///< likewise, an adaptive second pass's first samples
+    std::vector<std::uint16_t> reach;         ///< likewise, an adaptive pass's reach counts
     ScalarMap variance;                ///< likewise, an adaptive first pass's variance
     std::uint64_t last_used = 0;
   };

@@ -144,7 +144,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
                                 int(g.selective_accuracy())));
     }
     if (gs.importance.mode == ImportanceMode::adaptive) {
-      ROD_TRY(in_range("settings.guidance.adaptive_first_rays", g.adaptive_first_rays(), 2u,
+      ROD_TRY(in_range("settings.guidance.adaptive_first_rays", g.adaptive_first_rays(), 1u,
                        unsigned(kMaxRaysPerPixel)));
       ROD_TRY(in_range("settings.guidance.adaptive_budget", g.adaptive_budget(), 0.0, double(kMaxRaysPerPixel)));
       ROD_TRY(in_range("settings.guidance.adaptive_max_rays", g.adaptive_max_rays(), 0u, unsigned(kMaxRaysPerPixel)));

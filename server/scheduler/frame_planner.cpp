@@ -51,6 +51,7 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   }
   if (m_settings.guidance.importance.mode == ImportanceMode::adaptive) {
     frame.first_tiles = int(frame.tiles.size());
+    frame.reach = std::move(maps->reach.counts);
     // The second pass needs the importance and the budget: kept for the first few frames
     // not yet second-planned (planning runs ahead in frame order, second passes come in
     // about the same order), made again for the others.

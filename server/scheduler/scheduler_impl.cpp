@@ -245,6 +245,7 @@ void Scheduler::Impl::grant_locked(Worker& worker, Job& job, int f, int t, bool 
   } else if (!frame.plan.rays.empty()) {
     l->set_rays_per_pixel(in_rect(frame.plan.rays));
   }
+  if (!frame.plan.reach.empty()) l->set_reach_counts(in_rect(frame.plan.reach));
   l->set_variance(frame.plan.first_tiles > 0 && !second_pass);
   l->set_deadline_seconds(options.lease_seconds);
   l->set_duplicate(duplicate);

@@ -25,7 +25,7 @@ namespace fs = std::filesystem;
 
 /// The schema this code reads and writes, kept in `PRAGMA user_version`. Version 0 is a
 /// fresh (empty) file; a newer version is refused, since its meaning is unknown here.
-constexpr int kSchemaVersion = 3;
+constexpr int kSchemaVersion = 4;
 /// How long a statement waits for another connection's lock (say, an operator's sqlite3
 /// shell) before it fails with SQLITE_BUSY, in milliseconds.
 constexpr int kBusyTimeoutMs = 5000;
@@ -34,8 +34,8 @@ constexpr std::size_t kRectBytes = 16;
 /// read_blob() reads in chunks of this many bytes (the size is not trusted in advance).
 constexpr std::size_t kReadChunkBytes = std::size_t{1} << 20;
 
-// The schema, version 3 (version 1 lacked frames.maps, version 2 frames.extra and
-// .first_tiles; open() upgrades them step by step). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
+// The schema, version 4 (version 1 lacked frames.maps, version 2 frames.extra and
+// .first_tiles, version 3 frames.reach; open() upgrades them step by step). Tables keep a rowid (no WITHOUT ROWID): frame and tile rows hold
 // blobs of up to megabytes, which WITHOUT ROWID tables store badly.
 //  - tiles rows exist for tiles that failed but are not done yet (done = 0), so that
 //    failures count across restarts; only done rows are results.
@@ -65,6 +65,7 @@ CREATE TABLE frames(
   maps TEXT NOT NULL DEFAULT '',
   extra BLOB NOT NULL DEFAULT x'',
   first_tiles INTEGER NOT NULL DEFAULT 0,
+  reach BLOB NOT NULL DEFAULT x'',
   PRIMARY KEY(job, frame_index));
 CREATE TABLE tiles(
   job INTEGER NOT NULL REFERENCES jobs(seq),
@@ -82,12 +83,13 @@ CREATE TABLE cache_batches(
   batch BLOB NOT NULL,
   count INTEGER NOT NULL);
 CREATE INDEX cache_batches_by_job ON cache_batches(job, seq);
-PRAGMA user_version = 3;
+PRAGMA user_version = 4;
 )sql";
 
 /// The upgrades, each from the version before: index v - 1 takes version v to v + 1.
 /// 1 -> 2: a frame's guidance maps' blobs (`name sha256` lines). 2 -> 3: an adaptive
-/// frame's second-pass rays and first-pass tile count.
+/// frame's second-pass rays and first-pass tile count. 3 -> 4: an adaptive frame's
+/// reach counts (empty in a frame planned before: its tiles reach by their rays).
 constexpr const char* kUpgrades[] = {
     R"sql(
 ALTER TABLE frames ADD COLUMN maps TEXT NOT NULL DEFAULT '';
@@ -97,6 +99,10 @@ PRAGMA user_version = 2;
 ALTER TABLE frames ADD COLUMN extra BLOB NOT NULL DEFAULT x'';
 ALTER TABLE frames ADD COLUMN first_tiles INTEGER NOT NULL DEFAULT 0;
 PRAGMA user_version = 3;
+)sql",
+    R"sql(
+ALTER TABLE frames ADD COLUMN reach BLOB NOT NULL DEFAULT x'';
+PRAGMA user_version = 4;
 )sql"};
 static_assert(std::size(kUpgrades) == kSchemaVersion - 1);
 
@@ -380,19 +386,19 @@ struct JobStore::Impl {
          "ORDER BY seq ASC"},
         {&upsert_frame,
          "INSERT INTO frames(job, frame_index, width, height, tiles, rays, done, exr_sha, "
-         "png_sha, seconds, maps, extra, first_tiles) "
-         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13) "
+         "png_sha, seconds, maps, extra, first_tiles, reach) "
+         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14) "
          "ON CONFLICT(job, frame_index) DO UPDATE SET width = excluded.width, "
          "height = excluded.height, tiles = excluded.tiles, rays = excluded.rays, "
          "done = excluded.done, exr_sha = excluded.exr_sha, png_sha = excluded.png_sha, "
          "seconds = excluded.seconds, maps = excluded.maps, extra = excluded.extra, "
-         "first_tiles = excluded.first_tiles"},
+         "first_tiles = excluded.first_tiles, reach = excluded.reach"},
         {&set_frame_done,
          "UPDATE frames SET done = 1, exr_sha = ?3, png_sha = ?4, seconds = ?5 "
          "WHERE job = ?1 AND frame_index = ?2"},
         {&select_frames,
          "SELECT frame_index, width, height, tiles, rays, done, exr_sha, png_sha, seconds, maps, extra, "
-         "first_tiles FROM frames WHERE job = ?1 ORDER BY frame_index"},
+         "first_tiles, reach FROM frames WHERE job = ?1 ORDER BY frame_index"},
         // A row that is done keeps its first result: the update's WHERE makes the
         // duplicate a no-op, which sqlite3_changes() then reports as 0.
         {&upsert_tile,
@@ -877,9 +883,14 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
                 fmt::format("job {} frame {}: {} second-pass values and {} first-pass tiles of {}", shown(job_id),
                             frame.index, frame.extra.size(), frame.first_tiles, frame.tiles.size()));
   }
+  if (!frame.reach.empty() && frame.reach.size() != pixels) {
+    return fail(ErrorCode::invalid_input, fmt::format("job {} frame {}: {} reach counts, expected 0 or {}",
+                                                      shown(job_id), frame.index, frame.reach.size(), pixels));
+  }
   const std::vector<std::uint8_t> tiles = encode_rects(frame.tiles);
   const std::vector<std::uint8_t> rays = encode_rays(frame.rays);
   const std::vector<std::uint8_t> extra = encode_rays(frame.extra);
+  const std::vector<std::uint8_t> reach = encode_rays(frame.reach);
   const std::string maps = encode_maps(frame.maps);  // bound SQLITE_STATIC: must outlive the step
   std::lock_guard lock(m_impl->mutex);
   const auto seq = m_impl->job_seq(job_id);
@@ -888,7 +899,7 @@ Expected<void> JobStore::put_frame_plan(std::string_view job_id, const StoredFra
   q.int64(1, *seq).int64(2, frame.index).int64(3, frame.width).int64(4, frame.height);
   q.blob(5, tiles).blob(6, rays).int64(7, frame.done ? 1 : 0).text(8, frame.exr_sha);
   q.text(9, frame.png_sha).real(10, frame.seconds).text(11, maps);
-  q.blob(12, extra).int64(13, frame.first_tiles);
+  q.blob(12, extra).int64(13, frame.first_tiles).blob(14, reach);
   if (q.step() != SQLITE_DONE) {
     return m_impl->sql_error(
         fmt::format("storing the plan of job {} frame {}", job_id, frame.index));
@@ -958,6 +969,13 @@ Expected<std::vector<StoredFrame>> JobStore::frames(std::string_view job_id) con
                               m_impl->db_file.string(), job_id, f.index, extra.size(), f.first_tiles, f.tiles.size()));
     }
     f.extra = decode_rays(extra);
+    const std::vector<std::uint8_t> reach = q.column_blob(12);
+    if (!reach.empty() && reach.size() != 2 * pixels) {
+      return fail(ErrorCode::invalid_input, fmt::format("{}: job {} frame {}: {} reach bytes, expected 0 or {}",
+                                                        m_impl->db_file.string(), job_id, f.index, reach.size(),
+                                                        2 * pixels));
+    }
+    f.reach = decode_rays(reach);
     out.push_back(std::move(f));
   }
   if (rc != SQLITE_DONE) {

@@ -69,6 +69,9 @@ struct StoredFrame {
   /// first pass is done: empty until then). 0: not adaptive.
   int first_tiles = 0;
   std::vector<std::uint16_t> extra;
+  /// --importance adaptive: width * height ray counts by which both passes' cache reach
+  /// goes (RenderSettings::reach_counts: the importance map's rays); empty: by their rays.
+  std::vector<std::uint16_t> reach;
 };
 
 /// A finished tile (its pixels are kept until the frame is assembled).

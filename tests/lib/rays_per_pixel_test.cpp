@@ -127,6 +127,59 @@ TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {
   EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
 }
 
+/// A first pass of one ray per pixel: the renderer's variance is 0 there (no spread of one
+/// ray), and the image holds the rays' values themselves.
+FirstPass one_ray_pass(int w, int h) {
+  return FirstPass{Image(w, h, Rgb(1.0f)), ScalarMap(w, h, 0.0f),
+                   RaysPerPixel{w, h, std::vector<std::uint16_t>(std::size_t(w) * h, 1)}};
+}
+
+TEST(AdaptiveSampling, OneRayPixelsTakeTheirNoiseFromTheirNeighbours) {
+  // Left half: rays of mean 1 and standard deviation 0.4; right half 0.1. The 5 x 5
+  // spread of the values estimates each half's sigma, so n follows it 4 : 1 as with
+  // two-ray pixels' own variances.
+  const int w = 64, h = 64;
+  FirstPass f = one_ray_pass(w, h);
+  std::mt19937 rng(11);
+  std::normal_distribution<float> g(0, 1);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) f.image.set(i, j, Rgb(1.0f + (i < w / 2 ? 0.4f : 0.1f) * g(rng)));
+  ScalarMap importance(w, h, 1.0f);
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 5;
+  a.max_rays = 1000;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  double n_noisy = 0, n_quiet = 0;
+  for (int j = 0; j < h; ++j) {
+    for (int i = 0; i < 24; ++i) n_noisy += 1 + extra.counts[std::size_t(j) * w + i];
+    for (int i = 40; i < 64; ++i) n_quiet += 1 + extra.counts[std::size_t(j) * w + i];
+  }
+  // sqrt of a 25-sample variance is biased low by about 1 %, alike in both halves.
+  EXPECT_NEAR(n_noisy / n_quiet, 4.0, 0.2);
+}
+
+TEST(AdaptiveSampling, OneRayPixelsOfANoiselessEdgeGetTheRaysNearTheEdge) {
+  // No noise: 0.2 left of column 30, 1 from it. Only pixels whose 5 x 5 window holds both
+  // sides (columns 28..31) have a spread; everything else keeps its one ray.
+  const int w = 64, h = 16;
+  FirstPass f = one_ray_pass(w, h);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) f.image.set(i, j, Rgb(i < 30 ? 0.2f : 1.0f));
+  ScalarMap importance(w, h, 1.0f);
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 2;
+  a.max_rays = 1000;
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const auto c = extra.counts[std::size_t(j) * w + i];
+      if (i < 28 || i > 31) EXPECT_EQ(c, 0) << "pixel " << i << "," << j;
+      else EXPECT_GT(c, 0) << "pixel " << i << "," << j;
+    }
+}
+
 TEST(AdaptiveSampling, CapsPixelsAtMaxRays) {
   const int w = 16, h = 16;
   FirstPass f = first_pass(w, h, 1.0f, 0.0f);  // only the left half is noisy

@@ -261,14 +261,16 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
     Image image;
     std::int64_t records;
   };
-  auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays) {
+  // reach_count > 0: RenderSettings::reach_counts, that count in every pixel.
+  auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays, std::uint16_t reach_count = 0) {
     RenderSettings s = small_ic(3, 1);
     s.ic.records = model;
     IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
     s.cache = &cache;
-    const std::vector<std::uint16_t> counts(pixels, rays);
+    const std::vector<std::uint16_t> counts(pixels, rays), reach(reach_count > 0 ? pixels : 0, reach_count);
     s.rays_per_pixel = counts;
     s.reach_rays = reach_rays;
+    s.reach_counts = reach;
     RenderStats stats;
     Image image = render(r, size, s, &stats);
     return Run{std::move(image), stats.ic.records_made};
@@ -287,6 +289,13 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   // The scale stops at 2: 256 rays to 1 (a hessian scale of 4) makes what 16 to 1 (2) makes.
   EXPECT_EQ(run(RecordModel::hessian, 1, 256).records, run(RecordModel::hessian, 1, 16).records);
   EXPECT_LT(run(RecordModel::hessian, 1, 16).records, hessian.records);
+  // Reach counts, when given, stand for the rays (adaptive's importance map): 1 ray that
+  // counts as 4 looks up with -aa, bit for bit; 4 rays that count as 1 reach as 1 ray does.
+  const Run counted_full = run(RecordModel::hessian, 1, 4, 4);
+  EXPECT_EQ(counted_full.records, hessian_plain.records);
+  EXPECT_EQ(std::memcmp(counted_full.image.rgb.data(), hessian_plain.image.rgb.data(),
+                        hessian_plain.image.rgb.size() * sizeof(float)), 0);
+  EXPECT_LT(run(RecordModel::hessian, 4, 4, 1).records, full.records);
 }
 
 // Adaptive takes --selective-aa fallback too, in both passes: its pixels, given fewer
@@ -324,6 +333,7 @@ TEST(SelectiveRender, AdaptiveWithFallbackMakesFewerRecordsInBothPasses) {
     first.rays_per_pixel = maps->rays.counts;
     first.tiles = maps->tiles;
     set_selective_reach(first, g);
+    first.reach_counts = maps->reach.counts;
     RenderStats first_stats;
     render(r, size, first, &first_stats);
     out.first = first_stats.ic;

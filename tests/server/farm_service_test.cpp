@@ -14,11 +14,15 @@
 
 #include "farm_test_support.h"
 #include "rod/cache/record_io.h"
+#include "rod/guidance/selective_render.h"
 #include "rod/image/image_io.h"
 #include "rod/render/renderer.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
 #include "cache_peers.h"
+#include "farm/lease_maps.h"
+#include "farm/sha256.h"
+#include "tile_renderer.h"
 #include "worker_client.h"
 
 namespace rod::test {
@@ -867,11 +871,21 @@ TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
 // --importance adaptive: the first pass's leases ask for the variance; once every first-
 // pass tile is in, the scheduler plans the second pass (more tiles, whose leases carry
 // each pixel's first sample); a restarted scheduler keeps both passes' plans and finishes.
+/// The uint16 little-endian values of a lease's per-pixel field.
+std::vector<std::uint16_t> lease_counts(const std::string& packed) {
+  std::vector<std::uint16_t> out(packed.size() / 2);
+  for (std::size_t p = 0; p < out.size(); ++p)
+    out[p] = std::uint16_t(std::uint8_t(packed[2 * p]) | std::uint8_t(packed[2 * p + 1]) << 8);
+  return out;
+}
+
 TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   const auto dir = test_dir();
   std::string id;
   std::size_t first_tiles = 4, all_tiles = 0;
   std::vector<v1::TileLease> extra_leases;  // the second pass's, for its rays per pixel
+  std::vector<v1::TileLease> every_lease;   // both passes', for their reach counts
+  v1::JobSpec job;
   {
     InProcessFarm farm(dir);
     v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
@@ -885,6 +899,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     g->set_estimate_scale(2);
     g->set_adaptive_first_rays(2);
     g->set_adaptive_budget(3);
+    job = spec;
     ASSERT_TRUE(farm.submit(spec, &id).ok());
     FakeWorker w(farm, "w");
     for (std::size_t k = 0; k < first_tiles; ++k) {
@@ -895,6 +910,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
       EXPECT_TRUE(lease->variance());
       EXPECT_TRUE(lease->first_sample().empty());
       EXPECT_FALSE(lease->rays_per_pixel().empty());
+      every_lease.push_back(*lease);
       w.finish(*lease, 0.5f);
     }
     ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() > first_tiles; })) << farm.job(id).tiles();
@@ -911,6 +927,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
       ASSERT_EQ(std::uint8_t(second->first_sample()[2 * p]) | std::uint8_t(second->first_sample()[2 * p + 1]) << 8,
                 2);
     extra_leases.push_back(*second);
+    every_lease.push_back(*second);
     w.finish(*second, 0.25f);
     ASSERT_TRUE(eventually([&] { return farm.job(id).tiles_done() == first_tiles + 1; }));
     w.close();
@@ -926,6 +943,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     ASSERT_TRUE(lease);
     EXPECT_GE(lease->tile_index(), first_tiles + 0);
     extra_leases.push_back(*lease);
+    every_lease.push_back(*lease);
     w.finish(*lease, 0.25f);
   }
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
@@ -949,6 +967,43 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   }
   EXPECT_EQ(differ, 0u);
   EXPECT_GT(merged, 0u);
+
+  // Both passes' leases carry the reach counts rod render's passes use: the importance
+  // map's rays (plan_guidance's maps.reach), not the passes' own (2, then by noise).
+  auto settings = farm::check_job_spec(job);
+  ASSERT_TRUE(settings) << settings.error().message;
+  const auto scene_file = dir / "small.rad";
+  write_text(scene_file, kSmallScene);
+  std::vector<std::filesystem::path> files = {scene_file};
+  auto description = load_scene_files(files, LoadOptions{});
+  ASSERT_TRUE(description);
+  auto scene = Scene::build(*description);
+  ASSERT_TRUE(scene);
+  auto view = farm::frame_view(job, 0);
+  ASSERT_TRUE(view);
+  const ImageSize size = farm::frame_size(*settings, *view);
+  RenderSettings render = settings->render;
+  render.threads = 1;
+  auto maps = plan_guidance(**scene, *description, *view, size, render, settings->guidance);
+  ASSERT_TRUE(maps) << maps.error().message;
+  ASSERT_EQ(maps->reach.counts.size(), std::size_t(size.x) * std::size_t(size.y));
+  ASSERT_EQ(every_lease.size(), all_tiles);
+  std::size_t checked = 0, reaching = 0;
+  for (const v1::TileLease& l : every_lease) {
+    const auto reach = lease_counts(l.reach_counts());
+    ASSERT_EQ(reach.size(), std::size_t(l.rect().x1() - l.rect().x0()) * std::size_t(l.rect().y1() - l.rect().y0()))
+        << "tile " << l.tile_index();
+    std::size_t k = 0;
+    for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
+      for (int x = l.rect().x0(); x < l.rect().x1(); ++x, ++k) {
+        ASSERT_EQ(reach[k], maps->reach.counts[std::size_t(y) * std::size_t(size.x) + std::size_t(x)])
+            << "tile " << l.tile_index() << " pixel " << x << "," << y;
+        ++checked;
+        reaching += reach[k] != 2;
+      }
+  }
+  EXPECT_GT(checked, 0u);
+  EXPECT_GT(reaching, 0u) << "every reach count equals the first pass's rays: nothing told apart";
 }
 
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
@@ -999,6 +1054,69 @@ TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {
   EXPECT_EQ(differ, 0u) << "values that differ from the local render";
 }
 
+
+// A worker renders an adaptive lease's pixels with the reach its reach counts give, not
+// its rays': one ray counted as max_rays looks up the cache with -aa, and so renders what
+// one ray renders with --selective-aa off, bit for bit; without the counts, one ray of
+// four reaches farther (fallback) and renders otherwise. (A whole frame in one tile, on
+// one worker, from an empty cache each time.)
+TEST(FarmService, WorkerTilesReachByTheLeasesReachCounts) {
+  const auto dir = test_dir();
+  const auto scene_file = dir / "small.rad";
+  write_text(scene_file, kSmallScene);
+  const std::string_view text = kSmallScene;
+  const std::string sha = farm::sha256_hex({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+  const int size = 40;
+  auto render = [&](v1::SelectiveAccuracy aa, std::uint16_t reach) -> Expected<worker::TileOutput> {
+    v1::JobSpec spec = small_job(sha, size, 1, 1);
+    v1::RenderSettings* rs = spec.mutable_settings();
+    rs->set_method(v1::METHOD_IC);
+    rs->mutable_ic()->set_ambient_bounces(1);
+    rs->mutable_ic()->set_accuracy(0.2f);
+    rs->mutable_ic()->set_divisions(32);
+    rs->mutable_ic()->set_resolution(32);
+    v1::GuidanceSettings* g = rs->mutable_guidance();
+    g->set_importance(v1::IMPORTANCE_ADAPTIVE);
+    g->set_min_rays(1);
+    g->set_max_rays(4);
+    g->set_task_weight(0.5f);
+    g->set_saliency_weight(0.5f);
+    g->set_estimate_scale(2);
+    g->set_adaptive_first_rays(1);
+    g->set_selective_accuracy(aa);
+    static int n = 0;
+    worker::TileRenderer renderer(dir / fmt::format("worker{}", n++), 1,
+                                  [&](const std::string&) -> Expected<std::filesystem::path> { return scene_file; });
+    v1::JobForWorker job;
+    job.set_job_id("j");
+    *job.mutable_spec() = spec;
+    if (auto ok = renderer.add_job(job); !ok) return unexpected(ok.error());
+    v1::TileLease lease;
+    lease.set_lease_id(1);
+    lease.set_job_id("j");
+    lease.set_width(size);
+    lease.set_height(size);
+    const PixelRect rect{0, 0, size, size};
+    lease.mutable_rect()->set_x1(size);
+    lease.mutable_rect()->set_y1(size);
+    const std::vector<std::uint16_t> ones(std::size_t(size) * size, 1), counts(ones.size(), reach);
+    lease.set_rays_per_pixel(farm::pack_rect(ones, size, rect));
+    if (reach > 0) lease.set_reach_counts(farm::pack_rect(counts, size, rect));
+    return renderer.render(lease);
+  };
+  auto off = render(v1::SELECTIVE_ACCURACY_OFF, 0);
+  auto counted = render(v1::SELECTIVE_ACCURACY_FALLBACK, 4);
+  auto uncounted = render(v1::SELECTIVE_ACCURACY_FALLBACK, 0);
+  ASSERT_TRUE(off && counted && uncounted) << (off ? counted ? uncounted.error().message : counted.error().message
+                                                   : off.error().message);
+  ASSERT_GT(off->records.size(), 20u);
+  EXPECT_EQ(counted->records.size(), off->records.size());
+  EXPECT_EQ(counted->rgb, off->rgb);
+  EXPECT_EQ(counted->stats.ic.far_hits, 0);
+  EXPECT_GT(uncounted->stats.ic.far_hits, 0);
+  EXPECT_LT(uncounted->records.size(), off->records.size());
+  EXPECT_NE(uncounted->rgb, off->rgb);
+}
 
 /// Two real workers on an ic job: each one's records reach the other, through the
 /// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.

@@ -74,7 +74,7 @@ TEST(JobStore, OpenCreatesFolderDatabaseAndBlobDir) {
   sqlite3_stmt* s = nullptr;
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
-  EXPECT_EQ(sqlite3_column_int(s, 0), 3);
+  EXPECT_EQ(sqlite3_column_int(s, 0), 4);
   sqlite3_finalize(s);
   ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA journal_mode", -1, &s, nullptr), SQLITE_OK);
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
@@ -258,6 +258,7 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   f.maps = {{"estimate.exr", fake_sha('a')}, {"tiles.png", fake_sha('b')}};
   f.first_tiles = 2;
   f.extra = {0, 3, 65535, 1, 0, 7};
+  f.reach = {5, 1, 1, 2, 65535, 3};
   ASSERT_TRUE(store->put_frame_plan("j1", f));
   StoredFrame uniform;
   uniform.index = 0;
@@ -286,6 +287,8 @@ TEST(JobStore, FramePlanRoundTripsTilesAndRaysExactly) {
   EXPECT_EQ(b.first_tiles, 2);
   EXPECT_EQ(b.extra, f.extra);
   EXPECT_TRUE(a.extra.empty());
+  EXPECT_EQ(b.reach, f.reach);
+  EXPECT_TRUE(a.reach.empty());
   EXPECT_FALSE(b.done);
   EXPECT_EQ(b.exr_sha, "");
 
@@ -337,6 +340,9 @@ TEST(JobStore, FramePlanWithWrongRayCountIsInvalidInput) {
   EXPECT_FALSE(store->put_frame_plan("j1", f));
   f.rays = {2, 2, 2, 2};
   f.extra = {1, 1};
+  EXPECT_FALSE(store->put_frame_plan("j1", f));
+  f.extra.clear();
+  f.reach = {5, 5, 5};  // reach counts, likewise, one per pixel
   EXPECT_FALSE(store->put_frame_plan("j1", f));
   auto frames = store->frames("j1");
   ASSERT_TRUE(frames);
@@ -628,8 +634,9 @@ TEST(JobStore, NewerSchemaVersionIsInvalidInput) {
   EXPECT_NE(store.error().message.find("99"), std::string::npos) << store.error().message;
 }
 
-// Stores written by the version-1 schema (no frames.maps) and the version-2 one (no
-// frames.extra, .first_tiles) open: the columns are added, their frames keep their plans.
+// Stores written by the version-1 schema (no frames.maps), the version-2 one (no
+// frames.extra, .first_tiles) and the version-3 one (no frames.reach) open: the columns
+// are added, their frames keep their plans.
 void check_upgrade(const std::string& downgrade) {
   const fs::path dir = fresh_dir();
   StoredFrame f;
@@ -658,10 +665,13 @@ void check_upgrade(const std::string& downgrade) {
   ASSERT_EQ(frames->size(), 1u);
   EXPECT_EQ((*frames)[0].tiles, f.tiles);
   EXPECT_TRUE((*frames)[0].maps.empty());
+  EXPECT_TRUE((*frames)[0].reach.empty());
   f.maps = {{"rpp.exr", fake_sha('c')}};
+  f.reach = {5, 1};
   ASSERT_TRUE((*store)->put_frame_plan("j1", f));
   frames = (*store)->frames("j1");
   ASSERT_TRUE(frames);
+  EXPECT_EQ((*frames)[0].reach, f.reach);
   ASSERT_EQ((*frames)[0].maps.size(), 1u);
   EXPECT_EQ((*frames)[0].maps[0].sha256, fake_sha('c'));
 }
@@ -669,12 +679,17 @@ void check_upgrade(const std::string& downgrade) {
 TEST(JobStore, VersionOneStoreIsUpgraded) {
   check_upgrade(
       "ALTER TABLE frames DROP COLUMN maps; ALTER TABLE frames DROP COLUMN extra; "
-      "ALTER TABLE frames DROP COLUMN first_tiles; PRAGMA user_version = 1");
+      "ALTER TABLE frames DROP COLUMN first_tiles; ALTER TABLE frames DROP COLUMN reach; "
+      "PRAGMA user_version = 1");
 }
 
 TEST(JobStore, VersionTwoStoreIsUpgraded) {
   check_upgrade("ALTER TABLE frames DROP COLUMN extra; ALTER TABLE frames DROP COLUMN first_tiles; "
-                "PRAGMA user_version = 2");
+                "ALTER TABLE frames DROP COLUMN reach; PRAGMA user_version = 2");
+}
+
+TEST(JobStore, VersionThreeStoreIsUpgraded) {
+  check_upgrade("ALTER TABLE frames DROP COLUMN reach; PRAGMA user_version = 3");
 }
 
 TEST(JobStore, OtherProgramsDatabaseIsInvalidInput) {

@@ -43,7 +43,7 @@ _IC_DEFAULTS = dict(
     guard_occlusion=True,
     ward_records=False,       # hessian records
 )
-_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=2,  # rod render --adaptive-first
+_GUIDANCE_DEFAULTS = dict(importance=st.IMPORTANCE_NONE, adaptive_first_rays=1,  # rod render --adaptive-first
                           selective_accuracy=st.SELECTIVE_ACCURACY_FALLBACK)  # --selective-aa
 
 # Enum fields that also take a name: "path", "METHOD_PATH" or the number.

@@ -35,8 +35,9 @@ Expected<void> check(const GuidanceSettings& s) {
   if (s.importance.mode == ImportanceMode::task && s.task_patterns.empty())
     return bad("--importance task: no --task pattern names the task objects");
   if (s.importance.mode == ImportanceMode::adaptive) {
-    if (s.adaptive_first < 2 || s.adaptive_first > kMaxRaysPerPixel)
-      return bad("--adaptive-first: " + std::to_string(s.adaptive_first) + ": need >= 2 (a variance)");
+    if (s.adaptive_first < 1 || s.adaptive_first > kMaxRaysPerPixel)
+      return bad("--adaptive-first: " + std::to_string(s.adaptive_first) + ": need 1 to " +
+                 std::to_string(kMaxRaysPerPixel));
     if (!(s.adaptive_budget >= 0) || !std::isfinite(s.adaptive_budget) || s.adaptive_budget > kMaxRaysPerPixel)
       return bad("--budget-rpp: need a mean rays per pixel in [0, 65535]");
     if (s.adaptive_max < 0 || s.adaptive_max > kMaxRaysPerPixel) return bad("--adaptive-max: not in [0, 65535]");
@@ -99,6 +100,7 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
     maps.budget = settings.adaptive_budget > 0
                       ? std::int64_t(std::llround(settings.adaptive_budget * double(size.x) * size.y))
                       : maps.rays.total();
+    maps.reach = std::move(maps.rays);
     maps.rays = RaysPerPixel{size.x, size.y,
                              std::vector<std::uint16_t>(std::size_t(size.x) * size.y,
                                                         std::uint16_t(settings.adaptive_first))};
@@ -154,6 +156,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   RenderSettings first = render;
   first.rays_per_pixel = maps.rays.counts;
   set_selective_reach(first, settings);
+  first.reach_counts = maps.reach.counts;
   first.tiles = maps.tiles;
   const bool adaptive = settings.importance.mode == ImportanceMode::adaptive;
   ScalarMap variance;
@@ -177,6 +180,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   second.rays_per_pixel = maps.extra.counts;
   second.first_sample = maps.rays.counts;
   set_selective_reach(second, settings);
+  second.reach_counts = maps.reach.counts;
   second.tiles = maps.extra_tiles;
   const auto t1 = std::chrono::steady_clock::now();
   auto more = render_image(scene, view, size, second, stats.render, progress);

@@ -44,10 +44,10 @@ struct GuidanceSettings {
   /// Make the estimate even when the mode needs none (for --maps).
   bool estimate_always = false;
   TileScheme scheme = TileScheme::kd;      ///< --tiling
-  /// adaptive: rays of the first pass per pixel (>= 2, for a variance), the total
-  /// budget in mean rays per pixel (0: the combined map's mean) and the cap per pixel
-  /// (0: 4 x max_rays).
-  int adaptive_first = 2;
+  /// adaptive: rays of the first pass per pixel (>= 1; a pixel of one ray takes its
+  /// noise from its neighbours), the total budget in mean rays per pixel (0: the
+  /// combined map's mean) and the cap per pixel (0: 4 x max_rays).
+  int adaptive_first = 1;
   double adaptive_budget = 0;
   int adaptive_max = 0;
   /// --selective-aa: how ic pixels given fewer than max_rays rays use the cache.
@@ -70,6 +70,9 @@ struct GuidanceMaps {
   ScalarMap task;        ///< empty when the mode does not use it
   ScalarMap importance;
   RaysPerPixel rays;     ///< the render's (adaptive: the first pass's)
+  /// adaptive: the importance map's rays (min + (max - min) x importance), by which both
+  /// passes' cache reach goes (RenderSettings::reach_counts); empty otherwise
+  RaysPerPixel reach;
   std::vector<PixelRect> tiles;
   RaysPerPixel extra;    ///< adaptive: the second pass's rays (after render_selective)
   std::vector<PixelRect> extra_tiles;  ///< adaptive: the second pass's tiles

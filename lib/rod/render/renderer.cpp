@@ -69,7 +69,9 @@ constexpr double kMaxReachScale = 2;
 /// IcContext::reach_scale of `pixel` (RenderSettings::reach_rays).
 float reach_scale(const RenderSettings& settings, std::size_t pixel) {
   if (settings.reach_rays <= 0 || settings.rays_per_pixel.empty()) return 1;
-  const int rays = settings.rays_per_pixel[pixel] + (settings.first_sample.empty() ? 0 : settings.first_sample[pixel]);
+  const int rays = !settings.reach_counts.empty()
+                       ? settings.reach_counts[pixel]
+                       : settings.rays_per_pixel[pixel] + (settings.first_sample.empty() ? 0 : settings.first_sample[pixel]);
   if (rays <= 0 || rays >= settings.reach_rays) return 1;
   const double ratio = double(settings.reach_rays) / rays;
   const double scale = settings.ic.records == RecordModel::ward ? std::sqrt(ratio) : std::sqrt(std::sqrt(ratio));
@@ -241,6 +243,8 @@ Expected<Image> render_image(const Scene& scene, const View& view, ImageSize siz
                                               " entries for " + std::to_string(pixels) + " pixels");
   if (!settings.first_sample.empty() && settings.first_sample.size() != pixels)
     return fail(ErrorCode::invalid_input, "first-sample map: wrong size");
+  if (!settings.reach_counts.empty() && settings.reach_counts.size() != pixels)
+    return fail(ErrorCode::invalid_input, "reach-count map: wrong size");
   if (settings.variance && (settings.variance->width != size.x || settings.variance->height != size.y))
     return fail(ErrorCode::invalid_input, "variance map: not the image's size");
   if (settings.method == Method::ic && settings.cache == nullptr)

@@ -59,6 +59,10 @@ struct RenderSettings {
   /// With reach_rays: a level-0 lookup accepts records farther only when none serves it
   /// at -aa, instead of making a new record (--selective-aa fallback); false: always.
   bool reach_on_miss = false;
+  /// With reach_rays: the ray count each pixel's reach is judged by (same layout); empty:
+  /// its rays, first_sample's included. Adaptive gives the importance map's rays, since
+  /// its own counts follow noise (an edge's many rays say nothing of where one looks).
+  std::span<const std::uint16_t> reach_counts;
   /// The index of each pixel's first sample (same layout; empty: 0): a second pass that
   /// adds samples continues each pixel's random sequence where the first pass stopped.
   std::span<const std::uint16_t> first_sample;
