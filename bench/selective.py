@@ -20,11 +20,14 @@ Per scene (--scenes, default corridor,colonnade), at --size x --size, --threads 
               combined  --importance combined --task 'task_*' (0.5 task + 0.5 saliency)
               adaptive  --importance adaptive --task 'task_*' (default budget: combined's)
               adaptive@B  the same with --budget-rpp B, for each B of --budgets
-                        (2,2.5,3,4): the budget sweep. rod's first pass has 2 rays per
-                        pixel (at least 2: a variance), and a budget below it is spent on
-                        the first pass alone, so the sweep starts at 2 (= uniform 2 rpp).
-                        Where its task relMSE crosses uniform's: log relMSE interpolated
-                        linearly in log budget, seconds linearly in budget
+                        (2,2.5,3,4): the budget sweep. rod's first pass has 1 ray per
+                        pixel (--adaptive-first), and a budget below it is spent on the
+                        first pass alone. Where its task relMSE crosses uniform's: log
+                        relMSE interpolated linearly in log budget, seconds linearly in
+                        budget
+              adaptiveSM@B  --importance adaptive without --task (saliency importance),
+                        for each B of --sm-budgets, judged likewise on the top-20 %
+                        saliency region (the SM criterion's region)
               all with --min-rpp 1 --max-rpp 5, --tiles/--tiling from --mode-tiles, --maps;
               --runs runs each, round-robin over the modes; run r has seed 1000 + r
   regions     from the combined run's maps: task = task.exr >= 1 (task objects and the
@@ -137,21 +140,29 @@ BASE_MODES = {
     "SM": ["--importance", "saliency"],
     "combined": ["--importance", "combined", "--task", TASK_GLOB],
     "adaptive": ["--importance", "adaptive", "--task", TASK_GLOB],
+    # No task: the saliency map is the importance (the SM criterion's adaptive peer).
+    "adaptiveSM": ["--importance", "adaptive"],
 }
+SWEEPS = {"adaptive": "relmse_task", "adaptiveSM": "relmse_salient"}  # the region each is judged on
 
 
-# The budget sweep starts at 2 rays per pixel: the first pass needs >= 2 rays
-# (`--adaptive-first 1` is refused: "need >= 2 (a variance)"), and a --budget-rpp below
-# the first pass is spent on the first pass alone, without an error or a warning
-# (--budget-rpp 1.2 renders 2 rays in every pixel; the stats' adaptive.budget says 2).
+# rod's first pass has --adaptive-first rays per pixel (1 by default: a pixel of one ray
+# takes its noise from its 5 x 5 neighbourhood); a --budget-rpp below it is spent on the
+# first pass alone (the stats' adaptive.budget says so). --adaptive-first F gives F.
 
 
 def mode_args(mode: str) -> list[str]:
-    """rod options of a mode name: a BASE_MODES key or adaptive@B (B rays per pixel of both
-    passes, rod's default first pass of 2)."""
-    if mode.startswith("adaptive@"):
-        return [*BASE_MODES["adaptive"], "--budget-rpp", mode.split("@", 1)[1]]
+    """rod options of a mode name: a BASE_MODES key, or adaptive@B / adaptiveSM@B (B rays
+    per pixel of both passes)."""
+    if "@" in mode:
+        family, budget = mode.split("@", 1)
+        return [*BASE_MODES[family], "--budget-rpp", budget]
     return BASE_MODES[mode]
+
+
+def sweep_of(mode: str) -> str:
+    """The budget sweep a mode belongs to ("adaptive", "adaptiveSM"), or ""."""
+    return mode.split("@", 1)[0] if "@" in mode else ""
 
 
 def estimate_columns(guidance: dict, render_seconds) -> dict:
@@ -166,7 +177,7 @@ def estimate_columns(guidance: dict, render_seconds) -> dict:
 
 
 def budget_of(mode: str) -> str:
-    return mode.split("@", 1)[1] if mode.startswith("adaptive@") else ""
+    return mode.split("@", 1)[1] if "@" in mode else ""
 
 
 # --- small helpers ---------------------------------------------------------------------------
@@ -477,7 +488,7 @@ def add_metrics(r: dict, ref: np.ndarray, masks: dict[str, np.ndarray], flip: bo
 
 def mode_order(modes) -> list[str]:
     base = [m for m in BASE_MODES if m in modes]
-    sweep = sorted((m for m in modes if m.startswith("adaptive@")), key=lambda m: _num(budget_of(m)))
+    sweep = sorted((m for m in modes if sweep_of(m)), key=lambda m: (sweep_of(m), _num(budget_of(m))))
     return base + sweep
 
 
@@ -512,17 +523,19 @@ def summarize(rows: list[dict], scene: str, size: str) -> dict[str, dict]:
     return out
 
 
-def adaptive_match(summary: dict[str, dict]) -> dict:
-    """Budget at which adaptive's task-region relMSE equals uniform's: linear interpolation
-    of log relMSE against log budget between the two sweep points that bracket it; the
-    seconds there: linear interpolation of seconds against budget between the same points."""
+def adaptive_match(summary: dict[str, dict], family: str = "adaptive") -> dict:
+    """Budget at which a sweep's relMSE in its region (SWEEPS: task for adaptive, top-20 %
+    saliency for adaptiveSM) equals uniform's: linear interpolation of log relMSE against
+    log budget between the two sweep points that bracket it; the seconds there: linear
+    interpolation of seconds against budget between the same points."""
     u = summary.get("uniform")
-    pts = sorted(((s["mean_rpp"], s["relmse_task"], s["frame_seconds"])
-                  for m, s in summary.items() if m.startswith("adaptive@")), key=lambda p: p[0])
+    region = SWEEPS[family]
+    pts = sorted(((s["mean_rpp"], s[region], s["frame_seconds"])
+                  for m, s in summary.items() if sweep_of(m) == family), key=lambda p: p[0])
     pts = [p for p in pts if all(v == v and v > 0 for v in p)]
     if not u or not pts:
         return {"status": "no data"}
-    target = u["relmse_task"]
+    target = u[region]
     for (b0, e0, t0), (b1, e1, t1) in zip(pts, pts[1:]):
         if (e0 - target) * (e1 - target) <= 0 and e0 != e1:
             w = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
@@ -613,16 +626,17 @@ def markdown(rows: list[dict], args) -> str:
         lines += ["", "Acceptance:", ""]
         for what, verdict, detail in acceptance(summary):
             lines.append(f"- **{verdict}** — {what}: {detail}")
-        m = adaptive_match(summary)
-        if m["status"] == "interpolated":
-            lines.append(f"- adaptive matches uniform's task relMSE at {m['budget']:.2f} rays/"
-                         f"pixel (log-log interpolation between {m['between'][0]:.2f} and "
-                         f"{m['between'][1]:.2f}): {m['seconds']:.1f} s, speed-up "
-                         f"{m['speedup']:.2f}×")
-        elif m["status"] != "no data":
-            lines.append(f"- adaptive: task relMSE {m['status']} of the sweep (nearest: "
-                         f"{m['budget']:.2f} rays/pixel, {m['seconds']:.1f} s, speed-up "
-                         f"{m['speedup']:.2f}× {'or more' if 'below' in m['status'] else ''})")
+        for family, label in (("adaptive", "task"), ("adaptiveSM", "top-20 % saliency")):
+            m = adaptive_match(summary, family)
+            if m["status"] == "interpolated":
+                lines.append(f"- {family} matches uniform's {label} relMSE at {m['budget']:.2f} "
+                             f"rays/pixel (log-log interpolation between {m['between'][0]:.2f} "
+                             f"and {m['between'][1]:.2f}): {m['seconds']:.1f} s, speed-up "
+                             f"{m['speedup']:.2f}×")
+            elif m["status"] != "no data":
+                lines.append(f"- {family}: {label} relMSE {m['status']} of the sweep (nearest: "
+                             f"{m['budget']:.2f} rays/pixel, {m['seconds']:.1f} s, speed-up "
+                             f"{m['speedup']:.2f}× {'or more' if 'below' in m['status'] else ''})")
         lines.append("")
     tiles = [r for r in rows if r["kind"] == "tiles"]
     if tiles:
@@ -685,15 +699,16 @@ def _plt():
 def chart_modes(rows: list[dict], scene: str, size: str, path: Path) -> None:
     plt = _plt()
     summary = summarize(rows, scene, size)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), dpi=110)
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5), dpi=110)
     colours = {"uniform": "k", "TM": "tab:blue", "SM": "tab:orange", "combined": "tab:green",
-               "adaptive": "tab:red"}
+               "adaptive": "tab:red", "adaptiveSM": "tab:purple"}
     for ax, key, label in ((axes[0], "relmse_task", "task-region relMSE"),
-                           (axes[1], "relmse_all", "whole-image relMSE")):
+                           (axes[1], "relmse_salient", "top-20 %-saliency relMSE"),
+                           (axes[2], "relmse_all", "whole-image relMSE")):
         raw = [r for r in rows if r["kind"] == "mode" and r["scene"] == scene
                and r["size"] == size]
         for mode, s in summary.items():
-            if mode.startswith("adaptive@"):
+            if sweep_of(mode):
                 continue
             c = colours.get(mode, "gray")
             ax.scatter([_num(r[key]) for r in raw if r["mode"] == mode],
@@ -701,14 +716,17 @@ def chart_modes(rows: list[dict], scene: str, size: str, path: Path) -> None:
                        alpha=0.3, s=12)
             ax.scatter([s[key]], [s["frame_seconds"]], color=c, s=60, label=mode, zorder=3,
                        marker="s" if mode == "uniform" else "o")
-        sweep = sorted(((s["mean_rpp"], s[key], s["frame_seconds"]) for m, s in summary.items()
-                        if m.startswith("adaptive@")), key=lambda p: p[0])
-        if sweep:
-            ax.plot([p[1] for p in sweep], [p[2] for p in sweep], "-", color="tab:red",
-                    alpha=0.6, label="adaptive, budget sweep")
+        for family in SWEEPS:
+            sweep = sorted(((s["mean_rpp"], s[key], s["frame_seconds"]) for m, s in summary.items()
+                            if sweep_of(m) == family), key=lambda p: p[0])
+            if not sweep:
+                continue
+            c = colours[family]
+            ax.plot([p[1] for p in sweep], [p[2] for p in sweep], "-o", color=c, ms=3,
+                    alpha=0.6, label=f"{family}, budget sweep")
             for b, e, t in sweep:
                 ax.annotate(f"{b:.2f}", (e, t), textcoords="offset points", xytext=(4, 4),
-                            fontsize=7, color="tab:red")
+                            fontsize=7, color=c)
         if "uniform" in summary:
             ax.axvline(summary["uniform"][key], color="k", ls=":", lw=0.8)
             ax.axvline(summary["uniform"][key] * 1.1, color="k", ls="--", lw=0.6, alpha=0.5)
@@ -873,6 +891,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--modes", default="uniform,TM,SM,combined,adaptive")
     p.add_argument("--budgets", default="2,2.5,3,4",
                    help="adaptive --budget-rpp sweep (default 2,2.5,3,4)")
+    p.add_argument("--sm-budgets", default="",
+                   help="adaptiveSM (adaptive without --task: saliency importance) "
+                        "--budget-rpp sweep, judged on the top-20 %% saliency region "
+                        "(default none)")
     p.add_argument("--ambient", default=DEFAULT_AMBIENT,
                    help=f"ic options of every render (default {DEFAULT_AMBIENT!r})")
     p.add_argument("--ref-rpp", type=int, default=256,
@@ -913,6 +935,7 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"--scenes: unknown {s} (known: {', '.join(SCENES)})")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     modes += [f"adaptive@{b.strip()}" for b in args.budgets.split(",") if b.strip()]
+    modes += [f"adaptiveSM@{b.strip()}" for b in args.sm_budgets.split(",") if b.strip()]
     for m in modes:
         if m.split("@")[0] not in BASE_MODES:
             p.error(f"--modes: unknown {m}")
