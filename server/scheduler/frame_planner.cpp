@@ -40,8 +40,14 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
   auto maps = guidance(index, *view, size);
   if (!maps) return unexpected(maps.error());
   if (!m_settings.selective()) maps->tiles = frame.tiles;  // the uniform split, as rendered
+  const bool adaptive = m_settings.guidance.importance.mode == ImportanceMode::adaptive;
   if (write_maps) {
+    // Adaptive's importance so far is the task map's part: its whole map (and the
+    // saliency) is written with the second pass's, as rod render writes only that one.
+    ScalarMap importance;
+    if (adaptive) std::swap(importance, maps->importance);
     auto files = store_maps(*maps, index);
+    if (adaptive) std::swap(importance, maps->importance);
     if (!files) return unexpected(files.error());
     frame.maps = std::move(*files);
   }
@@ -49,14 +55,16 @@ Expected<StoredFrame> FramePlanner::plan(int index) {
     frame.tiles = std::move(maps->tiles);
     frame.rays = std::move(maps->rays.counts);
   }
-  if (m_settings.guidance.importance.mode == ImportanceMode::adaptive) {
+  if (adaptive) {
     frame.first_tiles = int(frame.tiles.size());
-    frame.reach = std::move(maps->reach.counts);
-    // The second pass needs the importance and the budget: kept for the first few frames
+    frame.reach = maps->reach.counts;
+    // The second pass needs the task map and the budget: kept for the first few frames
     // not yet second-planned (planning runs ahead in frame order, second passes come in
     // about the same order), made again for the others.
-    if (m_first_pass.size() < kFirstPassesKept)
-      m_first_pass[index] = FirstPass{std::move(maps->importance), maps->budget};
+    if (m_first_pass.size() < kFirstPassesKept) {
+      maps->estimate = {};
+      m_first_pass[index] = std::move(*maps);
+    }
   }
   return frame;
 }
@@ -84,28 +92,29 @@ Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& f
     if (!view) return unexpected(view.error());
     auto maps = guidance(frame.index, *view, ImageSize{frame.width, frame.height});
     if (!maps) return unexpected(maps.error());
-    kept = m_first_pass.emplace(frame.index, FirstPass{std::move(maps->importance), maps->budget}).first;
+    maps->estimate = {};
+    kept = m_first_pass.emplace(frame.index, std::move(*maps)).first;
   }
-  const GuidanceSettings& g = m_settings.guidance;
-  AdaptiveSettings a;  // as render_selective sets it
-  a.budget = kept->second.budget;
-  a.max_rays = g.adaptive_max > 0 ? g.adaptive_max : 4 * g.max_rays;
-  const RaysPerPixel first_rays{frame.width, frame.height, frame.rays};
-  const RaysPerPixel extra = adaptive_extra_rays(first, variance, first_rays, kept->second.importance, a);
+  GuidanceMaps maps = std::move(kept->second);
   m_first_pass.erase(kept);
-  auto tiles = split_tiles(extra.as_map(), m_settings.tiles, g.scheme);  // as render_selective splits
-  if (!tiles) return unexpected(tiles.error());
-  if (g.estimate_always) {  // --maps: rpp_extra and tiles_extra, as rod render writes them
+  maps.rays = RaysPerPixel{frame.width, frame.height, frame.rays};  // as the first pass rendered
+  // As render_selective plans it: the saliency of the first pass, the whole importance,
+  // the second pass's reach, rays and tiles.
+  if (auto ok = plan_adaptive_pass(maps, first, variance, m_settings.guidance); !ok) return ok;
+  if (m_settings.guidance.estimate_always) {  // --maps: what rod render writes after its passes
     GuidanceMaps second;
-    second.extra = extra;
-    second.extra_tiles = *tiles;
+    second.saliency = std::move(maps.saliency);
+    second.importance = std::move(maps.importance);
+    second.extra = maps.extra;
+    second.extra_tiles = maps.extra_tiles;
     auto files = store_maps(second, frame.index);
     if (!files) return unexpected(files.error());
     frame.maps.insert(frame.maps.end(), files->begin(), files->end());
   }
-  frame.extra = extra.counts;
   // No ray left to spend: no second-pass tiles (their pixels would all stay as they are).
-  if (extra.total() > 0) frame.tiles.insert(frame.tiles.end(), tiles->begin(), tiles->end());
+  if (maps.extra.total() > 0) frame.tiles.insert(frame.tiles.end(), maps.extra_tiles.begin(), maps.extra_tiles.end());
+  frame.extra = std::move(maps.extra.counts);
+  frame.reach = std::move(maps.reach.counts);
   return {};
 }
 

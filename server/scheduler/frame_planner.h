@@ -38,13 +38,10 @@ class FramePlanner {
   /// The guidance pass of frame `index` (loads the scene on first use).
   [[nodiscard]] Expected<GuidanceMaps> guidance(int index, const View& view, ImageSize size);
 
-  /// What an adaptive frame's second pass needs of its first pass's plan.
-  struct FirstPass {
-    ScalarMap importance;
-    std::int64_t budget = 0;
-  };
+  /// What an adaptive frame's second pass needs of its first pass's plan (the task map,
+  /// the budget; the estimate is dropped), by frame index.
   static constexpr std::size_t kFirstPassesKept = 4;
-  std::map<int, FirstPass> m_first_pass;
+  std::map<int, GuidanceMaps> m_first_pass;
 
   JobStore& m_store;
   std::shared_ptr<const rod::v1::JobSpec> m_spec;

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <random>
 
 #include "rod/guidance/selective_render.h"
 #include "scene_builder.h"
@@ -225,6 +226,53 @@ TEST(SelectiveRender, AdaptiveMeetsItsBudget) {
   ASSERT_TRUE(image);
   EXPECT_NEAR(double(stats.render.samples), 4.0 * size.x * size.y, 1.0);
   EXPECT_EQ(stats.render.samples, maps->rays.total() + maps->extra.total());
+}
+
+// Adaptive makes its saliency from its first pass, not from the rapid estimate: before the
+// first pass the estimate is not shaded (black: no direct-light rays spent on it), the
+// saliency is empty and the importance is the task map's; after it (plan_adaptive_pass
+// on a made-up first pass: noisy grey with one bright square) the saliency peaks on the square,
+// the importance is task and saliency combined, the reach follows it and, with no
+// --budget-rpp, the budget is its rays.
+TEST(SelectiveRender, AdaptiveTakesItsSaliencyFromItsFirstPass) {
+  Room r = room();
+  const ImageSize size{256, 192};  // the saliency's nine levels need an estimate of 128 x 96
+  RenderSettings s;
+  s.threads = 1;
+  GuidanceSettings g;
+  g.importance.mode = ImportanceMode::adaptive;
+  g.task_patterns = {"task_*"};
+  auto maps = plan_guidance(*r.scene, r.w.description, r.view, size, s, g);
+  ASSERT_TRUE(maps) << maps.error().message;
+  EXPECT_TRUE(maps->saliency.empty());
+  ASSERT_FALSE(maps->task.empty());
+  for (float v : maps->estimate.image.rgb) ASSERT_EQ(v, 0.0f) << "the estimate was shaded";
+  EXPECT_EQ(maps->estimate.rays.shadow, 0);
+  const ScalarMap task_only = importance_map(size.x, size.y, {}, maps->task, {ImportanceMode::task});
+  EXPECT_EQ(maps->importance.values, task_only.values);
+  EXPECT_EQ(maps->reach.counts, rays_per_pixel(task_only, g.min_rays, g.max_rays).counts);
+  EXPECT_EQ(maps->budget, 0);
+
+  Image first(size.x, size.y);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> noise(-0.05f, 0.05f);
+  for (int j = 0; j < size.y; ++j)
+    for (int i = 0; i < size.x; ++i)
+      first.set(i, j, Rgb((i >= 176 && i < 208 && j >= 120 && j < 152 ? 5.0f : 0.2f) + noise(rng)));
+  ASSERT_TRUE(plan_adaptive_pass(*maps, first, ScalarMap(size.x, size.y, 0.01f), g));
+  ASSERT_EQ(maps->saliency.width, size.x);
+  std::size_t peak = 0;
+  for (std::size_t p = 0; p < maps->saliency.values.size(); ++p)
+    if (maps->saliency.values[p] > maps->saliency.values[peak]) peak = p;
+  const int px = int(peak % std::size_t(size.x)), py = int(peak / std::size_t(size.x));
+  EXPECT_TRUE(px >= 160 && px < 224 && py >= 104 && py < 168) << "saliency peaks at " << px << "," << py;
+  ImportanceSettings both;
+  both.mode = ImportanceMode::combined;
+  const ScalarMap combined = importance_map(size.x, size.y, maps->saliency, maps->task, both);
+  EXPECT_EQ(maps->importance.values, combined.values);
+  EXPECT_EQ(maps->reach.counts, rays_per_pixel(combined, g.min_rays, g.max_rays).counts);
+  EXPECT_EQ(maps->budget, maps->reach.total());
+  EXPECT_LE(std::abs(double(maps->rays.total() + maps->extra.total()) - double(maps->budget)), 1.0);
 }
 
 // With ic, the records both passes made are counted from the first pass's start (a

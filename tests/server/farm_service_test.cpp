@@ -899,6 +899,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     g->set_estimate_scale(2);
     g->set_adaptive_first_rays(2);
     g->set_adaptive_budget(3);
+    g->add_task_patterns("ball");  // so that the reach counts are not the same everywhere
     job = spec;
     ASSERT_TRUE(farm.submit(spec, &id).ok());
     FakeWorker w(farm, "w");
@@ -968,8 +969,9 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   EXPECT_EQ(differ, 0u);
   EXPECT_GT(merged, 0u);
 
-  // Both passes' leases carry the reach counts rod render's passes use: the importance
-  // map's rays (plan_guidance's maps.reach), not the passes' own (2, then by noise).
+  // Both passes' leases carry the reach counts rod render's passes use: the first pass's
+  // the task map's rays (plan_guidance's maps.reach), the second pass's the whole
+  // importance's, the saliency made from the first pass (here 0.5 everywhere).
   auto settings = farm::check_job_spec(job);
   ASSERT_TRUE(settings) << settings.error().message;
   const auto scene_file = dir / "small.rad";
@@ -986,24 +988,31 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   render.threads = 1;
   auto maps = plan_guidance(**scene, *description, *view, size, render, settings->guidance);
   ASSERT_TRUE(maps) << maps.error().message;
-  ASSERT_EQ(maps->reach.counts.size(), std::size_t(size.x) * std::size_t(size.y));
+  const std::vector<std::uint16_t> first_reach = maps->reach.counts;
+  ASSERT_TRUE(plan_adaptive_pass(*maps, Image(size.x, size.y, Rgb(0.5f)), ScalarMap(size.x, size.y, 0.5f),
+                                 settings->guidance));
+  const std::vector<std::uint16_t>& second_reach = maps->reach.counts;
+  ASSERT_EQ(first_reach.size(), std::size_t(size.x) * std::size_t(size.y));
+  ASSERT_EQ(second_reach.size(), first_reach.size());
   ASSERT_EQ(every_lease.size(), all_tiles);
-  std::size_t checked = 0, reaching = 0;
+  std::size_t checked = 0;
+  std::set<std::uint16_t> seen;
   for (const v1::TileLease& l : every_lease) {
     const auto reach = lease_counts(l.reach_counts());
+    const auto& expected = l.tile_index() < first_tiles ? first_reach : second_reach;
     ASSERT_EQ(reach.size(), std::size_t(l.rect().x1() - l.rect().x0()) * std::size_t(l.rect().y1() - l.rect().y0()))
         << "tile " << l.tile_index();
     std::size_t k = 0;
     for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
       for (int x = l.rect().x0(); x < l.rect().x1(); ++x, ++k) {
-        ASSERT_EQ(reach[k], maps->reach.counts[std::size_t(y) * std::size_t(size.x) + std::size_t(x)])
+        ASSERT_EQ(reach[k], expected[std::size_t(y) * std::size_t(size.x) + std::size_t(x)])
             << "tile " << l.tile_index() << " pixel " << x << "," << y;
         ++checked;
-        reaching += reach[k] != 2;
+        seen.insert(reach[k]);
       }
   }
   EXPECT_GT(checked, 0u);
-  EXPECT_GT(reaching, 0u) << "every reach count equals the first pass's rays: nothing told apart";
+  EXPECT_GT(seen.size(), 1u) << "every reach count the same: nothing told apart";
 }
 
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {

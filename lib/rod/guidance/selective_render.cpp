@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "rod/core/log.h"
 
 namespace rod {
@@ -16,6 +18,18 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 Expected<std::vector<PixelRect>> tiles_for(const RaysPerPixel& rays, const GuidanceSettings& settings) {
   if (settings.tiles <= 0) return std::vector<PixelRect>{};
   return split_tiles(rays.as_map(), settings.tiles, settings.scheme);
+}
+
+/// A map made on the estimate's grid, at the image's size. The estimate is smaller than
+/// the image by an integer factor: nearest is exact on the estimate's own grid, and the
+/// map is smooth (saliency: pyramid level 4) anyway.
+ScalarMap to_image_size(const ScalarMap& small, ImageSize size) {
+  ScalarMap map(size.x, size.y);
+  for (int j = 0; j < size.y; ++j)
+    for (int i = 0; i < size.x; ++i)
+      map.at(i, j) = small.at(std::min(small.width - 1, i * small.width / size.x),
+                              std::min(small.height - 1, j * small.height / size.y));
+  return map;
 }
 
 Expected<void> check(const GuidanceSettings& s) {
@@ -60,23 +74,18 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
     EstimateSettings estimate = settings.estimate;
     estimate.ic = render.ic;
     estimate.threads = render.threads;
-    estimate.shade = uses_saliency(mode) || settings.estimate_always;
+    // Adaptive takes its saliency from its own first pass (plan_adaptive_pass), which has
+    // every pixel and the indirect light: its estimate is shaded only for --maps.
+    estimate.shade = (uses_saliency(mode) && mode != ImportanceMode::adaptive) || settings.estimate_always;
     estimate.objects = has_task;
     auto e = rapid_estimate(scene, view, size, estimate);
     if (!e) return unexpected(e.error());
     maps.estimate = std::move(*e);
   }
 
-  if (uses_saliency(mode)) {
+  if (uses_saliency(mode) && mode != ImportanceMode::adaptive) {
     const auto s0 = std::chrono::steady_clock::now();
-    const ScalarMap small = saliency_map(maps.estimate.image, settings.saliency);
-    maps.saliency = ScalarMap(size.x, size.y);
-    // The estimate is smaller than the image by an integer factor: nearest is exact on
-    // the estimate's own grid and the map is smooth (level 4) anyway.
-    for (int j = 0; j < size.y; ++j)
-      for (int i = 0; i < size.x; ++i)
-        maps.saliency.at(i, j) = small.at(std::min(small.width - 1, i * small.width / size.x),
-                                          std::min(small.height - 1, j * small.height / size.y));
+    maps.saliency = to_image_size(saliency_map(maps.estimate.image, settings.saliency), size);
     maps.seconds_saliency = seconds_since(s0);
   }
   if (has_task) {
@@ -94,26 +103,58 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
   }
   ImportanceSettings importance = settings.importance;
   if (mode == ImportanceMode::adaptive) importance.mode = has_task ? ImportanceMode::combined : ImportanceMode::saliency;
+  // Adaptive, before its first pass: the task map's part only (no saliency yet).
   maps.importance = importance_map(size.x, size.y, maps.saliency, maps.task, importance);
   maps.rays = rays_per_pixel(maps.importance, settings.min_rays, settings.max_rays);
   if (mode == ImportanceMode::adaptive) {
     maps.budget = settings.adaptive_budget > 0
                       ? std::int64_t(std::llround(settings.adaptive_budget * double(size.x) * size.y))
-                      : maps.rays.total();
+                      : 0;  // the whole importance map's, once the saliency is known
     maps.reach = std::move(maps.rays);
     maps.rays = RaysPerPixel{size.x, size.y,
                              std::vector<std::uint16_t>(std::size_t(size.x) * size.y,
                                                         std::uint16_t(settings.adaptive_first))};
-    if (maps.budget <= maps.rays.total())
-      logger()->warn("--importance adaptive: the budget ({:.3g} rays per pixel) is not above the "
-                     "first pass (--adaptive-first {}): no second pass, no adaptive rays",
-                     double(maps.budget) / (double(size.x) * size.y), settings.adaptive_first);
   }
   auto tiles = tiles_for(maps.rays, settings);
   if (!tiles) return unexpected(tiles.error());
   maps.tiles = std::move(*tiles);
   maps.seconds = seconds_since(start);
   return maps;
+}
+
+Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const ScalarMap& variance,
+                                  const GuidanceSettings& settings) {
+  const auto start = std::chrono::steady_clock::now();
+  const ImageSize size{first.width, first.height};
+  // The first pass at the estimate's size (the saliency's scales are set for it), each
+  // pixel the mean of its block.
+  const int scale = std::max(1, settings.estimate.scale);
+  Image small((size.x + scale - 1) / scale, (size.y + scale - 1) / scale);
+  const cv::Mat full(size.y, size.x, CV_32FC3, const_cast<float*>(first.rgb.data()));
+  cv::Mat reduced(small.height, small.width, CV_32FC3, small.rgb.data());
+  cv::resize(full, reduced, reduced.size(), 0, 0, cv::INTER_AREA);
+  maps.saliency = to_image_size(saliency_map(small, settings.saliency), size);
+  maps.seconds_saliency += seconds_since(start);
+
+  ImportanceSettings importance = settings.importance;
+  importance.mode = maps.task.empty() ? ImportanceMode::saliency : ImportanceMode::combined;
+  maps.importance = importance_map(size.x, size.y, maps.saliency, maps.task, importance);
+  // The second pass reaches by the whole importance; the first reached by the task's.
+  maps.reach = rays_per_pixel(maps.importance, settings.min_rays, settings.max_rays);
+  if (maps.budget <= 0) maps.budget = maps.reach.total();
+  if (maps.budget <= maps.rays.total())
+    logger()->warn("--importance adaptive: the budget ({:.3g} rays per pixel) is not above the "
+                   "first pass (--adaptive-first {}): no second pass, no adaptive rays",
+                   double(maps.budget) / (double(size.x) * size.y), settings.adaptive_first);
+  AdaptiveSettings a;
+  a.budget = maps.budget;
+  a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
+  maps.extra = adaptive_extra_rays(first, variance, maps.rays, maps.importance, a);
+  auto tiles = tiles_for(maps.extra, settings);
+  if (!tiles) return unexpected(tiles.error());
+  maps.extra_tiles = std::move(*tiles);
+  maps.seconds += seconds_since(start);
+  return {};
 }
 
 Expected<SelectiveAccuracy> parse_selective_accuracy(std::string_view text) {
@@ -169,13 +210,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   if (!image || !adaptive) return image;
   stats.seconds_first = seconds_since(t0);
 
-  AdaptiveSettings a;
-  a.budget = maps.budget;
-  a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
-  maps.extra = adaptive_extra_rays(*image, variance, maps.rays, maps.importance, a);
-  auto tiles = tiles_for(maps.extra, settings);
-  if (!tiles) return unexpected(tiles.error());
-  maps.extra_tiles = std::move(*tiles);
+  if (auto ok = plan_adaptive_pass(maps, *image, variance, settings); !ok) return unexpected(ok.error());
   RenderSettings second = render;
   second.rays_per_pixel = maps.extra.counts;
   second.first_sample = maps.rays.counts;

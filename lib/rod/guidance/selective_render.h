@@ -66,18 +66,24 @@ void set_selective_reach(RenderSettings& render, const GuidanceSettings& setting
 
 struct GuidanceMaps {
   RapidEstimate estimate;
-  ScalarMap saliency;    ///< empty when the mode does not use it
+  /// Empty when the mode does not use it. adaptive: made from its first pass by
+  /// plan_adaptive_pass (empty until then), not from the estimate.
+  ScalarMap saliency;
   ScalarMap task;        ///< empty when the mode does not use it
+  /// adaptive: the task map's part until plan_adaptive_pass, then task and saliency.
   ScalarMap importance;
   RaysPerPixel rays;     ///< the render's (adaptive: the first pass's)
-  /// adaptive: the importance map's rays (min + (max - min) x importance), by which both
-  /// passes' cache reach goes (RenderSettings::reach_counts); empty otherwise
+  /// adaptive: the importance map's rays (min + (max - min) x importance), by which the
+  /// passes' cache reach goes (RenderSettings::reach_counts): the first pass's from the
+  /// task part, the second's from the whole map; empty otherwise
   RaysPerPixel reach;
   std::vector<PixelRect> tiles;
   RaysPerPixel extra;    ///< adaptive: the second pass's rays (after render_selective)
   std::vector<PixelRect> extra_tiles;  ///< adaptive: the second pass's tiles
-  std::int64_t budget = 0;  ///< adaptive: rays of both passes together
-  double seconds = 0;    ///< guidance: estimate, maps, tiles
+  /// adaptive: rays of both passes together (0 until plan_adaptive_pass when
+  /// --budget-rpp is not given: then the whole importance map's rays)
+  std::int64_t budget = 0;
+  double seconds = 0;    ///< guidance: estimate, maps, tiles (adaptive: plan_adaptive_pass too)
   double seconds_saliency = 0;
   int task_pixels = 0;   ///< pixels that show a task object
   double ppd = 0;        ///< the task map's pixels per degree
@@ -96,8 +102,15 @@ struct SelectiveStats {
   double seconds_second = 0;   ///< adaptive: the second pass
 };
 
+/// adaptive, after the first pass (`first`, with its `variance`): the saliency of the
+/// first pass (averaged to the estimate's size), the whole importance, the reach and
+/// budget from it, and the second pass's rays (adaptive_extra_rays) and tiles. rod
+/// render's passes and the farm's planner both plan the second pass with it.
+[[nodiscard]] Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const ScalarMap& variance,
+                                                const GuidanceSettings& settings);
+
 /// Renders with the maps' rays and tiles (`render`'s spp, rays and tiles are replaced).
-/// adaptive: a first pass at maps.rays, then maps.extra by adaptive_extra_rays, each
+/// adaptive: a first pass at maps.rays, then plan_adaptive_pass and maps.extra, each
 /// pixel's samples continuing its random sequence, the two means weighted by their rays.
 [[nodiscard]] Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize size,
                                                const RenderSettings& render, GuidanceMaps& maps,
