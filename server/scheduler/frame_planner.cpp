@@ -7,7 +7,6 @@
 #include <fmt/format.h>
 
 #include "farm/sha256.h"
-#include "rod/guidance/adaptive_sampling.h"
 #include "rod/guidance/guidance_map_files.h"
 #include "rod/guidance/selective_render.h"
 #include "rod/tiling/tiler.h"

@@ -65,34 +65,62 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
       score[p] = std::sqrt(weight) * sigma / (mu + eps);
     }
 
-  // Water-filling: total(lambda) = sum clamp(lambda * score, first, max) grows with
-  // lambda; bisect for the lambda whose total is the budget, to within a quarter of a
-  // ray (the rounding below keeps the total only to within one ray anyway: more
-  // digits of lambda cost a pass over the image each and change no pixel's count).
+  // Water-filling: total(lambda) = sum clamp(lambda * score, first, cap) grows with lambda,
+  // piecewise linearly; find the lambda whose total is the budget, to within a quarter of
+  // a ray (the rounding below keeps the total only to within one ray anyway). A pixel of
+  // score 0, or capped at its first rays, keeps them whatever lambda is, so only the
+  // others are summed; and false position on the bracket (the Illinois rule, so that one
+  // end cannot stall) needs a handful of passes over them where bisection needed forty.
   const int hi = std::clamp(settings.max_rays, 0, kMaxRaysPerPixel);
+  struct Live {
+    double score, first, cap;
+    std::size_t pixel;
+  };
+  std::vector<Live> live;
+  double fixed = 0, all_capped = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
+    if (score[p] > 0 && cap > f) {
+      live.push_back({score[p], f, cap, p});
+      all_capped += cap;
+    } else {
+      fixed += f;
+    }
+  }
+  all_capped += fixed;
   auto total_for = [&](double lambda) {
-    double t = 0;
-    for (std::size_t p = 0; p < n; ++p)
-      t += std::clamp(lambda * score[p], double(first_rays.counts[p]), double(std::max<int>(hi, first_rays.counts[p])));
+    double t = fixed;
+    for (const Live& q : live) t += std::clamp(lambda * q.score, q.first, q.cap);
     return t;
   };
   ScalarMap extra(w, h, 0.0f);
-  const double budget = double(settings.budget);
-  if (budget > double(first_rays.total()) && total_for(1e300) > double(first_rays.total())) {
-    double lo_l = 0, hi_l = 1;
-    if (total_for(1e300) <= budget) lo_l = hi_l = 1e300;  // every pixel at its cap
-    double t_hi = total_for(hi_l);
-    while (t_hi < budget) t_hi = total_for(hi_l *= 2);
-    for (int it = 0; it < 100 && lo_l < hi_l && t_hi - budget > 0.25; ++it) {
-      const double mid = 0.5 * (lo_l + hi_l);
-      const double t = total_for(mid);
-      if (t < budget) lo_l = mid;
-      else hi_l = mid, t_hi = t;
+  const double budget = double(settings.budget), first_total = double(first_rays.total());
+  if (budget > first_total && all_capped > first_total) {
+    double lambda = 1e300;  // every pixel at its cap
+    if (all_capped > budget) {
+      double score_sum = 0;
+      for (const Live& q : live) score_sum += q.score;
+      double lo = 0, t_lo = first_total, up = budget / score_sum, t_up = total_for(up);
+      while (t_up < budget) lo = up, t_lo = t_up, t_up = total_for(up *= 2);
+      double f_lo = t_lo - budget, f_up = t_up - budget;  // the Illinois rule halves these
+      int kept = 0;                                        // which end stayed last: -1 lo, +1 up
+      for (int it = 0; it < 100 && lo < up && t_up - budget > 0.25; ++it) {
+        double m = lo - f_lo * (up - lo) / (f_up - f_lo);
+        if (!(m > lo && m < up)) m = 0.5 * (lo + up);
+        const double t = total_for(m);
+        if (t < budget) {
+          lo = m, t_lo = t, f_lo = t - budget;
+          if (kept == -1) f_up *= 0.5;
+          kept = -1;
+        } else {
+          up = m, t_up = t, f_up = t - budget;
+          if (kept == 1) f_lo *= 0.5;
+          kept = 1;
+        }
+      }
+      lambda = up;
     }
-    for (std::size_t p = 0; p < n; ++p) {
-      const double f = first_rays.counts[p];
-      extra.values[p] = float(std::clamp(hi_l * score[p], f, double(std::max<double>(hi, f))) - f);
-    }
+    for (const Live& q : live) extra.values[q.pixel] = float(std::clamp(lambda * q.score, q.first, q.cap) - q.first);
   }
   return round_rays(extra, 0, kMaxRaysPerPixel);
 }
