@@ -22,7 +22,7 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
   app.add_option("--tiling", o.tiling, "tiles: strips (full rows) or kd (split in both axes)")->default_val("kd");
   app.add_option("--estimate-scale", o.estimate_scale, "rapid estimate at 1/N of the pixels per side")
       ->default_val(2);
-  app.add_option("--budget-rpp", o.budget_rpp, "adaptive: mean rays per pixel of both passes (default: combined's)");
+  app.add_option("--budget-rpp", o.budget_rpp, "adaptive: mean rays per pixel of both passes (default: the rays its importance map asks for)");
   app.add_option("--adaptive-first", o.adaptive_first, "adaptive: rays per pixel of the first pass")->default_val(1);
   app.add_option("--adaptive-max", o.adaptive_max, "adaptive: most rays in one pixel (default 4 x --max-rpp)");
   app.add_option("--maps", o.maps_dir, "write the guidance maps (EXR + PNG) into this folder");

@@ -309,13 +309,14 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
     Image image;
     std::int64_t records;
   };
-  // reach_count > 0: RenderSettings::reach_counts, that count in every pixel.
-  auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays, std::uint16_t reach_count = 0) {
+  // reach_count >= 0: RenderSettings::reach_counts, that count in every pixel.
+  auto run = [&](RecordModel model, std::uint16_t rays, int reach_rays, int reach_count = -1) {
     RenderSettings s = small_ic(3, 1);
     s.ic.records = model;
     IrradianceCache cache(r.scene->bounds_min(), r.scene->bounds_max(), cache_settings_for(*r.scene, s.ic));
     s.cache = &cache;
-    const std::vector<std::uint16_t> counts(pixels, rays), reach(reach_count > 0 ? pixels : 0, reach_count);
+    const std::vector<std::uint16_t> counts(pixels, rays),
+        reach(reach_count >= 0 ? pixels : 0, std::uint16_t(std::max(0, reach_count)));
     s.rays_per_pixel = counts;
     s.reach_rays = reach_rays;
     s.reach_counts = reach;
@@ -344,6 +345,8 @@ TEST(SelectiveRender, PixelsWithFewerRaysThanReachRaysReuseRecordsFarther) {
   EXPECT_EQ(std::memcmp(counted_full.image.rgb.data(), hessian_plain.image.rgb.data(),
                         hessian_plain.image.rgb.size() * sizeof(float)), 0);
   EXPECT_LT(run(RecordModel::hessian, 4, 4, 1).records, full.records);
+  // A count of 0 (importance 0 with --min-rpp 0) reaches as 1 does, the farthest.
+  EXPECT_EQ(run(RecordModel::hessian, 1, 4, 0).records, hessian.records);
 }
 
 // Adaptive takes --selective-aa fallback too, in both passes: its pixels, given fewer

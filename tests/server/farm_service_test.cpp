@@ -886,9 +886,13 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   std::vector<v1::TileLease> extra_leases;  // the second pass's, for its rays per pixel
   std::vector<v1::TileLease> every_lease;   // both passes', for their reach counts
   v1::JobSpec job;
+  // The first pass's tiles come back at 0.25, 0.5, 0.75, 1: a first pass that is not flat,
+  // so that its saliency is not either.
+  const auto first_value = [](std::uint32_t tile) { return 0.25f * float(tile + 1); };
   {
     InProcessFarm farm(dir);
-    v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 4);
+    // 128 pixels: an estimate of 64, which the saliency's pyramid needs to see anything.
+    v1::JobSpec spec = small_job(farm.upload(kSmallScene), 128, 1, 4);
     v1::GuidanceSettings* g = spec.mutable_settings()->mutable_guidance();
     g->set_importance(v1::IMPORTANCE_ADAPTIVE);
     g->set_min_rays(1);
@@ -912,7 +916,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
       EXPECT_TRUE(lease->first_sample().empty());
       EXPECT_FALSE(lease->rays_per_pixel().empty());
       every_lease.push_back(*lease);
-      w.finish(*lease, 0.5f);
+      w.finish(*lease, first_value(lease->tile_index()));
     }
     ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() > first_tiles; })) << farm.job(id).tiles();
     all_tiles = farm.job(id).tiles();
@@ -948,30 +952,42 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     w.finish(*lease, 0.25f);
   }
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }));
-  // Every pixel: the first pass's 0.5 from 2 rays and the second's 0.25 from its n, merged
-  // by their rays; 0.5 where the second pass gave none.
+  // Every pixel: the first pass's value from 2 rays and the second's 0.25 from its n,
+  // merged by their rays; the first pass's where the second gave none.
   auto image = fetched_frame(farm, id, dir, "adaptive.exr");
   ASSERT_TRUE(image) << image.error().message;
-  std::vector<float> expected(std::size_t(image->width) * std::size_t(image->height), 0.5f);
+  Image first(image->width, image->height);
+  ScalarMap first_variance(image->width, image->height);  // the fake's: its value again
+  for (const v1::TileLease& l : every_lease) {
+    if (l.tile_index() >= first_tiles) continue;
+    for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
+      for (int x = l.rect().x0(); x < l.rect().x1(); ++x) {
+        first.set(x, y, Rgb(first_value(l.tile_index())));
+        first_variance.at(x, y) = first_value(l.tile_index());
+      }
+  }
+  std::vector<float> expected(std::size_t(image->width) * std::size_t(image->height));
+  for (std::size_t p = 0; p < expected.size(); ++p) expected[p] = first.rgb[3 * p];
   for (const v1::TileLease& l : extra_leases) {
     std::size_t k = 0;
     for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
       for (int x = l.rect().x0(); x < l.rect().x1(); ++x, k += 2) {
         const float n2 = float(std::uint8_t(l.rays_per_pixel()[k]) | std::uint8_t(l.rays_per_pixel()[k + 1]) << 8);
-        if (n2 > 0) expected[std::size_t(y) * std::size_t(image->width) + std::size_t(x)] = (0.5f * 2 + 0.25f * n2) / (2 + n2);
+        const float v1 = first.at(x, y).r;
+        if (n2 > 0) expected[std::size_t(y) * std::size_t(image->width) + std::size_t(x)] = (v1 * 2 + 0.25f * n2) / (2 + n2);
       }
   }
   std::size_t differ = 0, merged = 0;
   for (std::size_t p = 0; p < expected.size(); ++p) {
     differ += image->rgb[3 * p] != expected[p];
-    merged += expected[p] != 0.5f;
+    merged += expected[p] != first.rgb[3 * p];
   }
   EXPECT_EQ(differ, 0u);
   EXPECT_GT(merged, 0u);
 
   // Both passes' leases carry the reach counts rod render's passes use: the first pass's
   // the task map's rays (plan_guidance's maps.reach), the second pass's the whole
-  // importance's, the saliency made from the first pass (here 0.5 everywhere).
+  // importance's, the saliency made from the first pass (the four tiles' values).
   auto settings = farm::check_job_spec(job);
   ASSERT_TRUE(settings) << settings.error().message;
   const auto scene_file = dir / "small.rad";
@@ -989,11 +1005,11 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   auto maps = plan_guidance(**scene, *description, *view, size, render, settings->guidance);
   ASSERT_TRUE(maps) << maps.error().message;
   const std::vector<std::uint16_t> first_reach = maps->reach.counts;
-  ASSERT_TRUE(plan_adaptive_pass(*maps, Image(size.x, size.y, Rgb(0.5f)), ScalarMap(size.x, size.y, 0.5f),
-                                 settings->guidance));
+  ASSERT_TRUE(plan_adaptive_pass(*maps, first, first_variance, settings->guidance));
   const std::vector<std::uint16_t>& second_reach = maps->reach.counts;
   ASSERT_EQ(first_reach.size(), std::size_t(size.x) * std::size_t(size.y));
   ASSERT_EQ(second_reach.size(), first_reach.size());
+  EXPECT_NE(second_reach, first_reach) << "the saliency changed no reach count: the passes not told apart";
   ASSERT_EQ(every_lease.size(), all_tiles);
   std::size_t checked = 0;
   std::set<std::uint16_t> seen;
@@ -1111,6 +1127,7 @@ TEST(FarmService, WorkerTilesReachByTheLeasesReachCounts) {
     const std::vector<std::uint16_t> ones(std::size_t(size) * size, 1), counts(ones.size(), reach);
     lease.set_rays_per_pixel(farm::pack_rect(ones, size, rect));
     if (reach > 0) lease.set_reach_counts(farm::pack_rect(counts, size, rect));
+    if (reach == 9999) lease.set_reach_counts(lease.reach_counts().substr(0, 10));  // too short
     return renderer.render(lease);
   };
   auto off = render(v1::SELECTIVE_ACCURACY_OFF, 0);
@@ -1125,6 +1142,13 @@ TEST(FarmService, WorkerTilesReachByTheLeasesReachCounts) {
   EXPECT_GT(uncounted->stats.ic.far_hits, 0);
   EXPECT_LT(uncounted->records.size(), off->records.size());
   EXPECT_NE(uncounted->rgb, off->rgb);
+  // Reach counts for fewer pixels than the tile has: refused, naming the lease.
+  const std::uint16_t bad = 9999;  // a marker render() below turns into a short field
+  auto short_counts = [&]() -> Expected<worker::TileOutput> { return render(v1::SELECTIVE_ACCURACY_FALLBACK, bad); };
+  auto refused = short_counts();
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::invalid_input);
+  EXPECT_NE(refused.error().message.find("lease 1"), std::string::npos) << refused.error().message;
 }
 
 /// Two real workers on an ic job: each one's records reach the other, through the

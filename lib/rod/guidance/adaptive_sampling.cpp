@@ -24,7 +24,8 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
   // the pixels' values. In a flat region that is the per-ray noise; across an edge, the
   // spread a pixel's own rays would have where they straddle it. Its mean is likewise
   // the neighbourhood's, since one ray's value may be 0 (a blocked shadow ray).
-  cv::Mat sigma2(h, w, CV_32F), value(h, w, CV_32F);
+  // The values in double: a square of a float brightness past 1.8e19 would overflow.
+  cv::Mat sigma2(h, w, CV_32F), value(h, w, CV_64F);
   double mean_luminance = 0;
   bool single = false;
   for (int j = 0; j < h; ++j)
@@ -33,17 +34,19 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
       const float v = variance.values[p] * float(first_rays.counts[p]);  // per-ray variance
       sigma2.at<float>(j, i) = std::isfinite(v) ? std::max(0.0f, v) : 0.0f;
       const float b = std::max(0.0f, brightness(first.at(i, j)));
-      value.at<float>(j, i) = std::isfinite(b) ? b : 0.0f;
-      mean_luminance += value.at<float>(j, i);
+      value.at<double>(j, i) = std::isfinite(b) ? b : 0.0;
+      mean_luminance += value.at<double>(j, i);
       single = single || first_rays.counts[p] == 1;
     }
   cv::blur(sigma2, sigma2, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REPLICATE);
   cv::Mat local_mean, local_spread;
   if (single) {
+    // Reflected at the border, not replicated: a corner's window would hold its own value
+    // 9 times of 25 and so understate its spread.
     cv::Mat square;
     cv::multiply(value, value, square);
-    cv::blur(value, local_mean, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REPLICATE);
-    cv::blur(square, local_spread, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+    cv::blur(value, local_mean, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
+    cv::blur(square, local_spread, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
     local_spread -= local_mean.mul(local_mean);
   }
   mean_luminance /= double(std::max<std::size_t>(1, n));
@@ -58,11 +61,12 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
       const double weight = settings.importance_floor +
                             (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
       const bool one = first_rays.counts[p] == 1;
-      const double mu = one ? double(local_mean.at<float>(j, i)) : double(value.at<float>(j, i));
+      const double mu = one ? local_mean.at<double>(j, i) : value.at<double>(j, i);
       // The box filter's running sums can leave a value a rounding error below 0.
-      const double s2 = one ? local_spread.at<float>(j, i) : sigma2.at<float>(j, i);
+      const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
       const double sigma = std::sqrt(std::max(0.0, s2));
-      score[p] = std::sqrt(weight) * sigma / (mu + eps);
+      const double x = std::sqrt(weight) * sigma / (mu + eps);
+      score[p] = std::isfinite(x) ? x : 0.0;  // as a variance that is not finite counts (above)
     }
 
   // Water-filling: total(lambda) = sum clamp(lambda * score, first, cap) grows with lambda,

@@ -20,7 +20,9 @@ struct AdaptiveSettings {
 
 /// The extra rays per pixel of the second pass. `first` is the first pass's image,
 /// `variance` its per-pixel variance of the mean luminance (RenderSettings::variance)
-/// and `first_rays` its rays. A pixel's error after n rays is about
+/// and `first_rays` its rays. sigma^2 is the pixel's per-ray variance averaged over
+/// 5 x 5 pixels; a pixel of one ray has none, so its sigma^2 and mu are its 5 x 5
+/// neighbourhood's variance and mean of the one-ray values. A pixel's error after n rays is about
 /// w * sigma^2 / (n * (mu + eps)^2) (sigma the per-ray standard deviation, mu the mean,
 /// w = floor + (1 - floor) * importance); the n that minimise the sum of that under
 /// sum n = budget are proportional to sqrt(w) * sigma / (mu + eps) (a Lagrange

@@ -45,8 +45,9 @@ struct GuidanceSettings {
   bool estimate_always = false;
   TileScheme scheme = TileScheme::kd;      ///< --tiling
   /// adaptive: rays of the first pass per pixel (>= 1; a pixel of one ray takes its
-  /// noise from its neighbours), the total budget in mean rays per pixel (0: the
-  /// combined map's mean) and the cap per pixel (0: 4 x max_rays).
+  /// noise from its neighbours), the total budget in mean rays per pixel (0: the mean
+  /// of the rays its importance map, made after the first pass, asks for) and the cap
+  /// per pixel (0: 4 x max_rays).
   int adaptive_first = 1;
   double adaptive_budget = 0;
   int adaptive_max = 0;
@@ -78,7 +79,7 @@ struct GuidanceMaps {
   /// task part, the second's from the whole map; empty otherwise
   RaysPerPixel reach;
   std::vector<PixelRect> tiles;
-  RaysPerPixel extra;    ///< adaptive: the second pass's rays (after render_selective)
+  RaysPerPixel extra;    ///< adaptive: the second pass's rays (after plan_adaptive_pass)
   std::vector<PixelRect> extra_tiles;  ///< adaptive: the second pass's tiles
   /// adaptive: rays of both passes together (0 until plan_adaptive_pass when
   /// --budget-rpp is not given: then the whole importance map's rays)

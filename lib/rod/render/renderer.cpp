@@ -69,8 +69,10 @@ constexpr double kMaxReachScale = 2;
 /// IcContext::reach_scale of `pixel` (RenderSettings::reach_rays).
 float reach_scale(const RenderSettings& settings, std::size_t pixel) {
   if (settings.reach_rays <= 0 || settings.rays_per_pixel.empty()) return 1;
+  // A reach count of 0 (importance 0 with --min-rpp 0) is the least important pixel:
+  // it reaches as 1 ray does, not as a pixel given none.
   const int rays = !settings.reach_counts.empty()
-                       ? settings.reach_counts[pixel]
+                       ? std::max<int>(1, settings.reach_counts[pixel])
                        : settings.rays_per_pixel[pixel] + (settings.first_sample.empty() ? 0 : settings.first_sample[pixel]);
   if (rays <= 0 || rays >= settings.reach_rays) return 1;
   const double ratio = double(settings.reach_rays) / rays;
