@@ -67,6 +67,17 @@ FirstPass first_pass(int w, int h, float noisy, float quiet) {
   return f;
 }
 
+/// Rays of both passes in columns 0..23 over those in 40..63 (away from the middle, which
+/// the 5 x 5 windows mix), for a first pass of `first` rays everywhere.
+double left_over_right(const RaysPerPixel& extra, int first) {
+  double left = 0, right = 0;
+  for (int j = 0; j < extra.height; ++j) {
+    for (int i = 0; i < 24; ++i) left += first + extra.counts[std::size_t(j) * std::size_t(extra.width) + std::size_t(i)];
+    for (int i = 40; i < 64; ++i) right += first + extra.counts[std::size_t(j) * std::size_t(extra.width) + std::size_t(i)];
+  }
+  return left / right;
+}
+
 TEST(AdaptiveSampling, SpendsTheBudgetInProportionToNoise) {
   const int w = 64, h = 32;
   FirstPass f = first_pass(w, h, 0.4f, 0.1f);
@@ -76,14 +87,8 @@ TEST(AdaptiveSampling, SpendsTheBudgetInProportionToNoise) {
   a.max_rays = 1000;
   const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
   EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
-  // Totals n proportional to sigma: the noisy half's n is 4x the quiet half's (away from
-  // the boundary that the 5 x 5 blur of the variance mixes: columns 28..35).
-  double n_noisy = 0, n_quiet = 0;
-  for (int j = 0; j < h; ++j) {
-    for (int i = 0; i < 24; ++i) n_noisy += 2 + extra.counts[std::size_t(j) * w + i];
-    for (int i = 40; i < 64; ++i) n_quiet += 2 + extra.counts[std::size_t(j) * w + i];
-  }
-  EXPECT_NEAR(n_noisy / n_quiet, 4.0, 0.1);
+  // Totals n proportional to sigma: the noisy half's n is 4x the quiet half's.
+  EXPECT_NEAR(left_over_right(extra, 2), 4.0, 0.1);
 }
 
 TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
@@ -99,12 +104,7 @@ TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
   const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
   // n proportional to sqrt(weight): sqrt(1) / sqrt(0.25) = 2 (the floor's pixels), where
   // every total stays above the first pass's 2 rays (budget 4 per pixel: 16/3 and 8/3).
-  double left = 0, right = 0;
-  for (int j = 0; j < h; ++j) {
-    for (int i = 0; i < 24; ++i) left += 2 + extra.counts[std::size_t(j) * w + i];
-    for (int i = 40; i < 64; ++i) right += 2 + extra.counts[std::size_t(j) * w + i];
-  }
-  EXPECT_NEAR(left / right, 2.0, 0.05);
+  EXPECT_NEAR(left_over_right(extra, 2), 2.0, 0.05);
   // No budget beyond the first pass: no extra rays.
   a.budget = f.rays.total();
   EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, f.rays, importance, a).total(), 0);
@@ -150,13 +150,8 @@ TEST(AdaptiveSampling, OneRayPixelsTakeTheirNoiseFromTheirNeighbours) {
   a.max_rays = 1000;
   const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
   EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
-  double n_noisy = 0, n_quiet = 0;
-  for (int j = 0; j < h; ++j) {
-    for (int i = 0; i < 24; ++i) n_noisy += 1 + extra.counts[std::size_t(j) * w + i];
-    for (int i = 40; i < 64; ++i) n_quiet += 1 + extra.counts[std::size_t(j) * w + i];
-  }
   // sqrt of a 25-sample variance is biased low by about 1 %, alike in both halves.
-  EXPECT_NEAR(n_noisy / n_quiet, 4.0, 0.2);
+  EXPECT_NEAR(left_over_right(extra, 1), 4.0, 0.2);
 }
 
 TEST(AdaptiveSampling, OneRayPixelsOfANoiselessEdgeGetTheRaysNearTheEdge) {
