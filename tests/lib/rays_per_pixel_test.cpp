@@ -67,6 +67,17 @@ FirstPass first_pass(int w, int h, float noisy, float quiet) {
   return f;
 }
 
+/// The second pass's rays for a budget of `rpp` rays per pixel of both passes, with no
+/// cap worth the name; the totals must meet the budget to within one ray.
+RaysPerPixel spend(const FirstPass& f, const ScalarMap& importance, int rpp) {
+  AdaptiveSettings a;
+  a.budget = std::int64_t(f.image.width) * f.image.height * rpp;
+  a.max_rays = 1000;
+  RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  return extra;
+}
+
 /// Rays of both passes in columns 0..23 over those in 40..63 (away from the middle, which
 /// the 5 x 5 windows mix), for a first pass of `first` rays everywhere.
 double left_over_right(const RaysPerPixel& extra, int first) {
@@ -81,12 +92,7 @@ double left_over_right(const RaysPerPixel& extra, int first) {
 TEST(AdaptiveSampling, SpendsTheBudgetInProportionToNoise) {
   const int w = 64, h = 32;
   FirstPass f = first_pass(w, h, 0.4f, 0.1f);
-  ScalarMap importance(w, h, 1.0f);
-  AdaptiveSettings a;
-  a.budget = std::int64_t(w) * h * 5;
-  a.max_rays = 1000;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
-  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  const RaysPerPixel extra = spend(f, ScalarMap(w, h, 1.0f), 5);
   // Totals n proportional to sigma: the noisy half's n is 4x the quiet half's.
   EXPECT_NEAR(left_over_right(extra, 2), 4.0, 0.1);
 }
@@ -119,12 +125,7 @@ TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(0, 1);
   for (float& v : f.variance.values) v = u(rng) < 0.3f ? std::pow(10.0f, 10.0f + 20.0f * u(rng)) : 0.0f;
-  ScalarMap importance(w, h, 1.0f);
-  AdaptiveSettings a;
-  a.budget = std::int64_t(w) * h * 3;
-  a.max_rays = 1000;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
-  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  const RaysPerPixel extra = spend(f, ScalarMap(w, h, 1.0f), 3);
 }
 
 /// A first pass of one ray per pixel: the renderer's variance is 0 there (no spread of one
@@ -144,12 +145,7 @@ TEST(AdaptiveSampling, OneRayPixelsTakeTheirNoiseFromTheirNeighbours) {
   std::normal_distribution<float> g(0, 1);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) f.image.set(i, j, Rgb(1.0f + (i < w / 2 ? 0.4f : 0.1f) * g(rng)));
-  ScalarMap importance(w, h, 1.0f);
-  AdaptiveSettings a;
-  a.budget = std::int64_t(w) * h * 5;
-  a.max_rays = 1000;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
-  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  const RaysPerPixel extra = spend(f, ScalarMap(w, h, 1.0f), 5);
   // sqrt of a 25-sample variance is biased low by about 1 %, alike in both halves.
   EXPECT_NEAR(left_over_right(extra, 1), 4.0, 0.2);
 }
@@ -161,12 +157,7 @@ TEST(AdaptiveSampling, OneRayPixelsOfANoiselessEdgeGetTheRaysNearTheEdge) {
   FirstPass f = one_ray_pass(w, h);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) f.image.set(i, j, Rgb(i < 30 ? 0.2f : 1.0f));
-  ScalarMap importance(w, h, 1.0f);
-  AdaptiveSettings a;
-  a.budget = std::int64_t(w) * h * 2;
-  a.max_rays = 1000;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
-  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  const RaysPerPixel extra = spend(f, ScalarMap(w, h, 1.0f), 2);
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) {
       const auto c = extra.counts[std::size_t(j) * w + i];
