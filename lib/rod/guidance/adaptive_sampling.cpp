@@ -54,21 +54,6 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
   // pixel's brightness, but never to less than 5 % of the image's mean.
   const double eps = 0.05 * mean_luminance + 1e-12;
 
-  std::vector<double> score(n);
-  for (int j = 0; j < h; ++j)
-    for (int i = 0; i < w; ++i) {
-      const std::size_t p = std::size_t(j) * std::size_t(w) + std::size_t(i);
-      const double weight = settings.importance_floor +
-                            (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
-      const bool one = first_rays.counts[p] == 1;
-      const double mu = one ? local_mean.at<double>(j, i) : value.at<double>(j, i);
-      // The box filter's running sums can leave a value a rounding error below 0.
-      const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
-      const double sigma = std::sqrt(std::max(0.0, s2));
-      const double x = std::sqrt(weight) * sigma / (mu + eps);
-      score[p] = std::isfinite(x) ? x : 0.0;  // as a variance that is not finite counts (above)
-    }
-
   // Water-filling: total(lambda) = sum clamp(lambda * score, first, cap) grows with lambda,
   // piecewise linearly; find the lambda whose total is the budget, to within a quarter of
   // a ray (the rounding below keeps the total only to within one ray anyway). A pixel of
@@ -82,15 +67,26 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
   };
   std::vector<Live> live;
   double fixed = 0, all_capped = 0;
-  for (std::size_t p = 0; p < n; ++p) {
-    const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
-    if (score[p] > 0 && cap > f) {
-      live.push_back({score[p], f, cap, p});
-      all_capped += cap;
-    } else {
-      fixed += f;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      const std::size_t p = std::size_t(j) * std::size_t(w) + std::size_t(i);
+      const double weight = settings.importance_floor +
+                            (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
+      const bool one = first_rays.counts[p] == 1;
+      const double mu = one ? local_mean.at<double>(j, i) : value.at<double>(j, i);
+      // The box filter's running sums can leave a value a rounding error below 0.
+      const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
+      const double sigma = std::sqrt(std::max(0.0, s2));
+      const double score = std::sqrt(weight) * sigma / (mu + eps);
+      const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
+      // A score that is not finite counts as 0, as a variance that is not finite does (above).
+      if (std::isfinite(score) && score > 0 && cap > f) {
+        live.push_back({score, f, cap, p});
+        all_capped += cap;
+      } else {
+        fixed += f;
+      }
     }
-  }
   all_capped += fixed;
   auto total_for = [&](double lambda) {
     double t = fixed;

@@ -70,20 +70,21 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
   const ImportanceMode mode = settings.importance.mode;
   const bool has_task = !settings.task_patterns.empty();
 
+  // Adaptive takes its saliency from its own first pass (plan_adaptive_pass), which has
+  // every pixel and the indirect light: its estimate is shaded only for --maps.
+  const bool saliency_from_estimate = uses_saliency(mode) && mode != ImportanceMode::adaptive;
   if (mode != ImportanceMode::none || has_task || settings.estimate_always) {
     EstimateSettings estimate = settings.estimate;
     estimate.ic = render.ic;
     estimate.threads = render.threads;
-    // Adaptive takes its saliency from its own first pass (plan_adaptive_pass), which has
-    // every pixel and the indirect light: its estimate is shaded only for --maps.
-    estimate.shade = (uses_saliency(mode) && mode != ImportanceMode::adaptive) || settings.estimate_always;
+    estimate.shade = saliency_from_estimate || settings.estimate_always;
     estimate.objects = has_task;
     auto e = rapid_estimate(scene, view, size, estimate);
     if (!e) return unexpected(e.error());
     maps.estimate = std::move(*e);
   }
 
-  if (uses_saliency(mode) && mode != ImportanceMode::adaptive) {
+  if (saliency_from_estimate) {
     const auto s0 = std::chrono::steady_clock::now();
     maps.saliency = to_image_size(saliency_map(maps.estimate.image, settings.saliency), size);
     maps.seconds_saliency = seconds_since(s0);
