@@ -106,7 +106,7 @@ void BM_RodPathTracing(benchmark::State& state) {
     }
     ++round;
   }
-  const double rays = double(counters.camera + counters.shadow + counters.bounce);
+  const double rays = double(counters.total());
   state.counters["rays_per_s"] = benchmark::Counter(rays, benchmark::Counter::kIsRate);
   state.counters["rays_per_sample"] = rays / double(counters.camera);
 }

@@ -167,7 +167,7 @@ int run_render(const std::vector<std::string>& raw_args) {
       const auto records = cache->records_since(0);
       if (auto ok = save_cache_file(rp.af, cache_header, records); !ok) return report(ok.error());
     }
-    const std::int64_t rays = stats.rays.camera + stats.rays.shadow + stats.rays.bounce;
+    const std::int64_t rays = stats.rays.total();
     nlohmann::json f = {{"frame", frame_numbers[k]}, {"seconds", stats.seconds}, {"rays", rays},
                         {"view", view_string(view)}};
     if (ic) {
@@ -205,9 +205,9 @@ int run_render(const std::vector<std::string>& raw_args) {
     j["seconds_render"] = total.seconds;
     j["rays"] = {{"camera", total.rays.camera}, {"shadow", total.rays.shadow},
                  {"bounce", total.rays.bounce},
-                 {"total", total.rays.camera + total.rays.shadow + total.rays.bounce}};
+                 {"total", total.rays.total()}};
     j["rays_per_second"] = total.seconds > 0
-        ? double(total.rays.camera + total.rays.shadow + total.rays.bounce) / total.seconds : 0.0;
+        ? double(total.rays.total()) / total.seconds : 0.0;
     j["samples"] = total.samples;
     j["threads"] = total.threads;
     j["scene"] = {{"objects", description->objects.size()}, {"primitives", ss.primitives},

@@ -85,7 +85,7 @@ nlohmann::json guidance_json(const GuidanceMaps& maps, const GuidanceSettings& s
       {"seconds", maps.seconds},
       {"seconds_estimate", e.seconds},
       {"seconds_saliency", maps.seconds_saliency},
-      {"estimate_rays", e.rays.camera + e.rays.shadow + e.rays.bounce},
+      {"estimate_rays", e.rays.total()},
       {"estimate_size", {e.image.width, e.image.height}},
       // The bound: the rapid estimate costs at most 5 % of the render it guides;
       // guidance_fraction adds the maps and tiles.

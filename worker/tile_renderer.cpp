@@ -8,6 +8,21 @@
 #include "rod/render/ic_integrator.h"
 
 namespace rod::worker {
+namespace {
+
+/// The floats of `map` over `rect`, as TileResult carries them (float32 LE, rows top to bottom).
+std::string rect_floats(const ScalarMap& map, const PixelRect& rect) {
+  std::string bytes(std::size_t(rect.area()) * sizeof(float), '\0');
+  std::size_t k = 0;
+  for (int y = rect.y0; y < rect.y1; ++y)
+    for (int x = rect.x0; x < rect.x1; ++x, k += sizeof(float)) {
+      const float v = map.at(x, y);
+      std::memcpy(bytes.data() + k, &v, sizeof(float));
+    }
+  return bytes;
+}
+
+}  // namespace
 
 TileRenderer::TileRenderer(std::filesystem::path cache_dir, int threads, farm::BlobFile blob_file)
     : m_cache_dir(std::move(cache_dir)), m_threads(threads), m_blob_file(std::move(blob_file)) {}
@@ -93,19 +108,16 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   }
   if (lease.variance()) {  // an adaptive first pass
     if (job.variance.width != size.x || job.variance.height != size.y) job.variance = ScalarMap(size.x, size.y);
+    if (job.cost.width != size.x || job.cost.height != size.y) job.cost = ScalarMap(size.x, size.y);
     settings.variance = &job.variance;
+    settings.cost = &job.cost;
   }
   TileOutput out;
   const std::size_t cursor = job.cache ? job.cache->local_size() : 0;
   render_rect(*job.scene.scene, *view, size, settings, rect, job.frame, out.stats);
   if (lease.variance()) {
-    out.variance.resize(std::size_t(rect.area()) * sizeof(float));
-    std::size_t k = 0;
-    for (int y = rect.y0; y < rect.y1; ++y)
-      for (int x = rect.x0; x < rect.x1; ++x, k += sizeof(float)) {
-        const float v = job.variance.at(x, y);
-        std::memcpy(out.variance.data() + k, &v, sizeof(float));
-      }
+    out.variance = rect_floats(job.variance, rect);
+    out.cost = rect_floats(job.cost, rect);
   }
   if (job.cache) out.records = job.cache->local_records_since(cursor);
   const std::size_t row = std::size_t(rect.width()) * 3;

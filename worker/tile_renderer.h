@@ -25,6 +25,7 @@ struct TileOutput {
   RenderStats stats;
   std::vector<IrradianceRecord> records; ///< records this tile made (not those merged meanwhile)
   std::string variance;                  ///< lease.variance(): float32 LE per pixel of the rect
+  std::string cost;                      ///< lease.variance(): likewise, RenderSettings::cost
 };
 
 class TileRenderer {
@@ -55,6 +56,7 @@ class TileRenderer {
     std::vector<std::uint16_t> first_sample;  ///< likewise, an adaptive second pass's first samples
     std::vector<std::uint16_t> reach;         ///< likewise, an adaptive pass's reach counts
     ScalarMap variance;                ///< likewise, an adaptive first pass's variance
+    ScalarMap cost;                    ///< and its cost
     std::uint64_t last_used = 0;
   };
   std::shared_ptr<Job> find(const std::string& job_id) const;

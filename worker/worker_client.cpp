@@ -530,8 +530,9 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
       r->set_lease_id(lease.lease_id());
       r->set_rgb(std::move(output->rgb));
       r->set_variance(std::move(output->variance));
+      r->set_cost(std::move(output->cost));
       r->set_seconds(output->stats.seconds);
-      r->set_rays(std::uint64_t(output->stats.rays.camera + output->stats.rays.shadow + output->stats.rays.bounce));
+      r->set_rays(std::uint64_t(output->stats.rays.total()));
       r->set_samples(std::uint64_t(output->stats.samples));
       r->set_records_made(output->records.size());
       r->set_cache_lookups(std::uint64_t(output->stats.ic.lookups));

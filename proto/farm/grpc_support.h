@@ -18,8 +18,9 @@ namespace rod::farm {
 /// TileResult.variance and TileLease.first_sample (--importance adaptive). 3:
 /// GuidanceSettings.selective_accuracy and TileLease.records_follow. 4:
 /// selective_accuracy an enum with fallback (field 15; 14 keeps protocol 3's bool). 5:
-/// TileLease.reach_counts (adaptive passes reach by importance).
-inline constexpr std::uint32_t kFarmProtocol = 5;
+/// TileLease.reach_counts (adaptive passes reach by importance). 6: TileResult.cost
+/// (the second pass weighs noise by what a ray costs).
+inline constexpr std::uint32_t kFarmProtocol = 6;
 
 /// INVALID_ARGUMENT bad input, NOT_FOUND, UNIMPLEMENTED unsupported, RESOURCE_EXHAUSTED
 /// over a limit, UNAVAILABLE the environment (retry), INTERNAL bugs.

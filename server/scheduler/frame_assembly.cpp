@@ -17,16 +17,31 @@ namespace rod::server {
 
 std::size_t stored_tile_bytes(const StoredFrame& frame, int tile_index) {
   const bool first_pass = frame.first_tiles > 0 && tile_index < frame.first_tiles;
-  return std::size_t(frame.tiles[std::size_t(tile_index)].area()) * (first_pass ? 4 : 3) * sizeof(float);
+  return std::size_t(frame.tiles[std::size_t(tile_index)].area()) * (first_pass ? 5 : 3) * sizeof(float);
 }
 
+namespace {
+
+/// One float per pixel of `r`, from `from`, into the frame-sized `map`.
+void paste_floats(const PixelRect& r, int frame_width, const std::uint8_t* from, ScalarMap& map) {
+  for (int y = r.y0; y < r.y1; ++y)
+    std::memcpy(&map.values[std::size_t(y) * std::size_t(frame_width) + std::size_t(r.x0)],
+                from + std::size_t(y - r.y0) * std::size_t(r.width()) * sizeof(float),
+                std::size_t(r.width()) * sizeof(float));
+}
+
+}  // namespace
+
 Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, const std::vector<StoredTile>& tiles,
-                           Image& image, Image* second, ScalarMap* variance) {
+                           Image& image, Image* second, ScalarMap* variance, ScalarMap* cost) {
   for (const StoredTile& t : tiles) {
     const PixelRect& r = frame.tiles[std::size_t(t.tile_index)];
     const bool second_pass = frame.first_tiles > 0 && t.tile_index >= frame.first_tiles;
     const std::size_t bytes = stored_tile_bytes(frame, t.tile_index);
-    if (t.rgb.size() != bytes || (second_pass && !second))
+    // A first-pass tile stored by protocol 5 or older: variance but no cost.
+    const bool without_cost = frame.first_tiles > 0 && !second_pass &&
+                              t.rgb.size() == bytes - std::size_t(r.area()) * sizeof(float);
+    if ((t.rgb.size() != bytes && !without_cost) || (second_pass && !second))
       return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}{}", job_id,
                                                    frame.index, t.tile_index, t.rgb.size(), bytes,
                                                    second_pass && !second ? ", and no second pass yet" : ""));
@@ -35,12 +50,11 @@ Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, 
     for (int y = r.y0; y < r.y1; ++y)
       std::memcpy(&into.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
                   t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
-    if (variance && frame.first_tiles > 0 && !second_pass) {
-      const auto* var = t.rgb.data() + std::size_t(r.area()) * 3 * sizeof(float);
-      for (int y = r.y0; y < r.y1; ++y)
-        std::memcpy(&variance->values[std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)],
-                    var + std::size_t(y - r.y0) * std::size_t(r.width()) * sizeof(float),
-                    std::size_t(r.width()) * sizeof(float));
+    if (frame.first_tiles > 0 && !second_pass) {
+      const auto* after_rgb = t.rgb.data() + std::size_t(r.area()) * 3 * sizeof(float);
+      if (variance) paste_floats(r, frame.width, after_rgb, *variance);
+      if (cost && without_cost) *cost = ScalarMap{};
+      if (cost && !cost->empty()) paste_floats(r, frame.width, after_rgb + std::size_t(r.area()) * sizeof(float), *cost);
     }
   }
   return {};

@@ -84,7 +84,8 @@ Expected<GuidanceMaps> FramePlanner::guidance(int index, const View& view, Image
   return plan_guidance(*m_scene->scene, m_scene->description, view, size, render, m_settings.guidance);
 }
 
-Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance) {
+Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance,
+                                              const ScalarMap& cost) {
   auto kept = m_first_pass.find(frame.index);
   if (kept == m_first_pass.end()) {  // planned by an earlier run, or long ago: the same maps again
     auto view = farm::frame_view(*m_spec, frame.index);
@@ -99,7 +100,7 @@ Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& f
   maps.rays = RaysPerPixel{frame.width, frame.height, frame.rays};  // as the first pass rendered
   // As render_selective plans it: the saliency of the first pass, the whole importance,
   // the second pass's reach, rays and tiles.
-  if (auto ok = plan_adaptive_pass(maps, first, variance, m_settings.guidance); !ok) return ok;
+  if (auto ok = plan_adaptive_pass(maps, first, variance, cost, m_settings.guidance); !ok) return ok;
   if (m_settings.guidance.estimate_always) {  // --maps: what rod render writes after its passes
     GuidanceMaps second;
     second.saliency = std::move(maps.saliency);

@@ -28,11 +28,12 @@ class FramePlanner {
   /// scene (selective), the view, the tiler, the disk.
   [[nodiscard]] Expected<StoredFrame> plan(int index);
   /// --importance adaptive, once the first pass is done: plan_adaptive_pass on the first
-  /// pass's image and variance, as render_selective plans it: the second pass's rays
+  /// pass's image, variance and cost, as render_selective plans it: the second pass's rays
   /// (frame.extra), its reach counts (frame.reach, replacing the first pass's) and its
   /// tiles, appended to frame.tiles (none when no ray is left to spend); with --maps the
   /// saliency, the importance, rpp_extra and tiles_extra are stored too.
-  [[nodiscard]] Expected<void> plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance);
+  [[nodiscard]] Expected<void> plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance,
+                                                const ScalarMap& cost);
 
  private:
   /// Writes the maps and moves them into the store's blobs: (file name, hash), by name.

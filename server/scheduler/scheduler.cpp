@@ -448,15 +448,17 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
       w->second.told_to_flush = false;
     }
     std::erase(frame.tiles[std::size_t(lease.tile)].leases, lease.id);
-    // An adaptive frame's first pass also returns each pixel's variance.
+    // An adaptive frame's first pass also returns each pixel's variance and cost.
     const bool with_variance = frame.plan.first_tiles > 0 && lease.tile < frame.plan.first_tiles;
     const std::size_t expected_variance = with_variance ? std::size_t(r.area()) * sizeof(float) : 0;
-    if (result.rgb().size() != expected || result.variance().size() != expected_variance) {
+    if (result.rgb().size() != expected || result.variance().size() != expected_variance ||
+        result.cost().size() != expected_variance) {
       // The worker's fault: counted as a failed attempt, so that a tile no worker returns
       // whole fails its job with the reason instead of going round for ever.
-      const std::string reason =
-          fmt::format("result for lease {}: {} bytes of pixels and {} of variance, expected {} and {}", lease.id,
-                      result.rgb().size(), result.variance().size(), expected, expected_variance);
+      const std::string reason = fmt::format(
+          "result for lease {}: {} bytes of pixels, {} of variance and {} of cost, expected {}, {} and {}", lease.id,
+          result.rgb().size(), result.variance().size(), result.cost().size(), expected, expected_variance,
+          expected_variance);
       d.release_locked(lease);
       if (auto w = d.workers.find(worker_id); w != d.workers.end())
         d.count_failure_locked(w->second, job, lease, reason, out);
@@ -476,6 +478,7 @@ Expected<void> Scheduler::complete(const std::string& worker_id, const v1::TileR
     tile.worker = worker_id;
     tile.rgb.assign(result.rgb().begin(), result.rgb().end());
     tile.rgb.insert(tile.rgb.end(), result.variance().begin(), result.variance().end());
+    tile.rgb.insert(tile.rgb.end(), result.cost().begin(), result.cost().end());
     tile.stats_json = nlohmann::json{{"seconds", result.seconds()}, {"rays", result.rays()},
                                      {"samples", result.samples()}, {"records_made", result.records_made()},
                                      {"lookups", result.cache_lookups()}, {"far_hits", result.cache_far_hits()}}

@@ -572,19 +572,19 @@ void Scheduler::Impl::plan_second_pass(const std::string& job_id, int index) {
     planner = job->planner;
   }
   const auto t_plan = std::chrono::steady_clock::now();
-  // The first pass's image and variance, from its tiles (the only ones so far).
+  // The first pass's image, variance and cost, from its tiles (the only ones so far).
   Expected<void> planned;
   auto tiles = store.tiles(job_id, index, true);
   Image first(plan.width, plan.height);
-  ScalarMap variance(plan.width, plan.height);
+  ScalarMap variance(plan.width, plan.height), cost(plan.width, plan.height);
   if (!tiles)
     planned = unexpected(tiles.error());
   else if (tiles->size() != std::size_t(plan.first_tiles))
     planned = rod::fail(ErrorCode::internal, fmt::format("job {} frame {}: {} of {} first-pass tiles stored", job_id,
                                                          index, tiles->size(), plan.first_tiles));
   else
-    planned = paste_tiles(job_id, plan, *tiles, first, nullptr, &variance);
-  if (planned) planned = planner->plan_second_pass(plan, first, variance);
+    planned = paste_tiles(job_id, plan, *tiles, first, nullptr, &variance, &cost);
+  if (planned) planned = planner->plan_second_pass(plan, first, variance, cost);
   if (planned) planned = store.put_frame_plan(job_id, plan);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
   Outgoing out;

@@ -65,8 +65,8 @@ struct StoredFrame {
   /// The guidance maps (--maps), written when the frame was planned: "estimate.exr", ...
   std::vector<StoredFile> maps;
   /// --importance adaptive: tiles[0, first_tiles) are the first pass (`rays`; their
-  /// results carry each pixel's variance), the rest the second (`extra`, planned once the
-  /// first pass is done: empty until then). 0: not adaptive.
+  /// results carry each pixel's variance and cost), the rest the second (`extra`, planned
+  /// once the first pass is done: empty until then). 0: not adaptive.
   int first_tiles = 0;
   std::vector<std::uint16_t> extra;
   /// --importance adaptive: width * height ray counts by which both passes' cache reach

@@ -73,7 +73,7 @@ RaysPerPixel spend(const FirstPass& f, const ScalarMap& importance, int rpp) {
   AdaptiveSettings a;
   a.budget = std::int64_t(f.image.width) * f.image.height * rpp;
   a.max_rays = 1000;
-  RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a);
   EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
   return extra;
 }
@@ -107,13 +107,35 @@ TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
   a.budget = std::int64_t(w) * h * 4;
   a.max_rays = 1000;
   a.importance_floor = 0.25f;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a);
   // n proportional to sqrt(weight): sqrt(1) / sqrt(0.25) = 2 (the floor's pixels), where
   // every total stays above the first pass's 2 rays (budget 4 per pixel: 16/3 and 8/3).
   EXPECT_NEAR(left_over_right(extra, 2), 2.0, 0.05);
   // No budget beyond the first pass: no extra rays.
   a.budget = f.rays.total();
-  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, f.rays, importance, a).total(), 0);
+  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a).total(), 0);
+}
+
+TEST(AdaptiveSampling, RaysFollowNoiseOverTheSquareRootOfWhatARayCosts) {
+  const int w = 64, h = 32;
+  FirstPass f = first_pass(w, h, 0.3f, 0.3f);  // equal noise everywhere
+  ScalarMap cost(w, h, 1.0f);
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w / 2; ++i) cost.at(i, j) = 4.0f;  // the left half's rays trace 4 rays each
+  AdaptiveSettings a;
+  a.budget = std::int64_t(w) * h * 4;
+  a.max_rays = 1000;
+  const ScalarMap importance(w, h, 1.0f);
+  // n proportional to 1 / sqrt(c): the right half gets twice the left's (8/3 and 16/3 a
+  // pixel, both above the first pass's 2), and the budget is still met in rays.
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a);
+  EXPECT_NEAR(left_over_right(extra, 2), 0.5, 0.02);
+  EXPECT_LE(std::abs(double(f.rays.total() + extra.total()) - double(a.budget)), 1.0);
+  // A cost under one ray (a pixel outside a fisheye's circle traces none) counts as one:
+  // 0 on the left and 1 on the right are equal costs.
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w / 2; ++i) cost.at(i, j) = 0.0f;
+  EXPECT_NEAR(left_over_right(adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a), 2), 1.0, 0.02);
 }
 
 TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {
@@ -173,7 +195,7 @@ TEST(AdaptiveSampling, CapsPixelsAtMaxRays) {
   AdaptiveSettings a;
   a.budget = std::int64_t(w) * h * 10;
   a.max_rays = 6;
-  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, f.rays, importance, a);
+  const RaysPerPixel extra = adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a);
   for (auto c : extra.counts) ASSERT_LE(2 + c, 6);
 }
 

@@ -149,6 +149,52 @@ TEST(SelectiveRender, VarianceIsTheSampleVarianceOverTheCount) {
     }
 }
 
+// A pixel's cost is the rays its samples traced, per sample: each pixel rendered on its
+// own (a rect of one pixel) traces cost x rays of them by its stats. With ic the rays
+// that made new records are left out of it, and they are all that is left of the stats'.
+TEST(SelectiveRender, CostIsTheRaysAPixelsSamplesTracedPerSample) {
+  const Room r = room();
+  const ImageSize size{9, 7};
+  std::vector<std::uint16_t> rays(std::size_t(size.x) * size.y);
+  for (std::size_t p = 0; p < rays.size(); ++p) rays[p] = std::uint16_t(p % 4);  // 0 to 3, some none
+  RenderSettings s;
+  s.seed = 4;
+  s.threads = 1;
+  s.rays_per_pixel = rays;
+  ScalarMap cost(size.x, size.y, -1.0f);
+  s.cost = &cost;
+  render(r, size, s);
+  RenderSettings alone = s;
+  alone.cost = nullptr;
+  for (int j = 0; j < size.y; ++j)
+    for (int i = 0; i < size.x; ++i) {
+      const std::size_t p = std::size_t(j) * size.x + i;
+      Image image(size.x, size.y);
+      RenderStats stats;
+      render_rect(*r.scene, r.view, size, alone, PixelRect{i, j, i + 1, j + 1}, image, stats);
+      // The cost is a float: the product is the count to float precision.
+      ASSERT_NEAR(double(cost.at(i, j)) * rays[p], double(stats.rays.total()), 1e-6 * double(stats.rays.total()))
+          << i << "," << j;
+      if (rays[p] > 0) {
+        ASSERT_GE(cost.at(i, j), 1.0f) << "a sample traces its camera ray at least";
+      }
+    }
+
+  RenderSettings ic = small_ic(4, 1);
+  ic.rays_per_pixel = rays;
+  auto cache = new_cache(r, ic.ic);
+  ic.cache = cache.get();
+  ic.cost = &cost;
+  RenderStats stats;
+  render(r, size, ic, &stats);
+  ASSERT_GT(stats.ic.records_made, 0);
+  ASSERT_GT(stats.ic.record_rays, 0);
+  double traced = 0;
+  for (std::size_t p = 0; p < rays.size(); ++p) traced += double(cost.values[p]) * rays[p];
+  EXPECT_NEAR(traced + double(stats.ic.record_rays), double(stats.rays.total()), 1e-6 * double(stats.rays.total()));
+  EXPECT_LT(traced, 0.5 * double(stats.rays.total())) << "a cold cache's records are most of its rays";
+}
+
 TEST(SelectiveRender, TilesOfEqualCostChangeNoPixel) {
   const Room r = room();
   const ImageSize size{40, 30};
@@ -259,7 +305,7 @@ TEST(SelectiveRender, AdaptiveTakesItsSaliencyFromItsFirstPass) {
   for (int j = 0; j < size.y; ++j)
     for (int i = 0; i < size.x; ++i)
       first.set(i, j, Rgb((i >= 176 && i < 208 && j >= 120 && j < 152 ? 5.0f : 0.2f) + noise(rng)));
-  ASSERT_TRUE(plan_adaptive_pass(*maps, first, ScalarMap(size.x, size.y, 0.01f), g));
+  ASSERT_TRUE(plan_adaptive_pass(*maps, first, ScalarMap(size.x, size.y, 0.01f), ScalarMap{}, g));
   ASSERT_EQ(maps->saliency.width, size.x);
   std::size_t peak = 0;
   for (std::size_t p = 0; p < maps->saliency.values.size(); ++p)

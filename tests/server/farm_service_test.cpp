@@ -889,6 +889,8 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   // The first pass's tiles come back at 0.25, 0.5, 0.75, 1: a first pass that is not flat,
   // so that its saliency is not either.
   const auto first_value = [](std::uint32_t tile) { return 0.25f * float(tile + 1); };
+  // And cost 1, 4, 7 and 10 rays a sample: the second pass must weigh its noise by them.
+  const auto first_cost = [](std::uint32_t tile) { return 1.0f + 3.0f * float(tile); };
   {
     InProcessFarm farm(dir);
     // 128 pixels: an estimate of 64, which the saliency's pyramid needs to see anything.
@@ -916,7 +918,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
       EXPECT_TRUE(lease->first_sample().empty());
       EXPECT_FALSE(lease->rays_per_pixel().empty());
       every_lease.push_back(*lease);
-      w.finish(*lease, first_value(lease->tile_index()));
+      w.finish(*lease, first_value(lease->tile_index()), first_cost(lease->tile_index()));
     }
     ASSERT_TRUE(eventually([&] { return farm.job(id).tiles() > first_tiles; })) << farm.job(id).tiles();
     all_tiles = farm.job(id).tiles();
@@ -958,12 +960,14 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   ASSERT_TRUE(image) << image.error().message;
   Image first(image->width, image->height);
   ScalarMap first_variance(image->width, image->height);  // the fake's: its value again
+  ScalarMap first_costs(image->width, image->height);
   for (const v1::TileLease& l : every_lease) {
     if (l.tile_index() >= first_tiles) continue;
     for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
       for (int x = l.rect().x0(); x < l.rect().x1(); ++x) {
         first.set(x, y, Rgb(first_value(l.tile_index())));
         first_variance.at(x, y) = first_value(l.tile_index());
+        first_costs.at(x, y) = first_cost(l.tile_index());
       }
   }
   std::vector<float> expected(std::size_t(image->width) * std::size_t(image->height));
@@ -985,9 +989,10 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   EXPECT_EQ(differ, 0u);
   EXPECT_GT(merged, 0u);
 
-  // Both passes' leases carry the reach counts rod render's passes use: the first pass's
-  // the task map's rays (plan_guidance's maps.reach), the second pass's the whole
-  // importance's, the saliency made from the first pass (the four tiles' values).
+  // Both passes' leases carry what rod render's passes use: the reach counts (the first
+  // pass's the task map's rays, plan_guidance's maps.reach, the second pass's the whole
+  // importance's, the saliency made from the first pass: the four tiles' values), and the
+  // second pass's rays, planned from the first pass's variance and cost.
   auto settings = farm::check_job_spec(job);
   ASSERT_TRUE(settings) << settings.error().message;
   const auto scene_file = dir / "small.rad";
@@ -1005,7 +1010,20 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   auto maps = plan_guidance(**scene, *description, *view, size, render, settings->guidance);
   ASSERT_TRUE(maps) << maps.error().message;
   const std::vector<std::uint16_t> first_reach = maps->reach.counts;
-  ASSERT_TRUE(plan_adaptive_pass(*maps, first, first_variance, settings->guidance));
+  GuidanceMaps equal_costs = *maps;
+  ASSERT_TRUE(plan_adaptive_pass(*maps, first, first_variance, first_costs, settings->guidance));
+  ASSERT_TRUE(plan_adaptive_pass(equal_costs, first, first_variance, ScalarMap{}, settings->guidance));
+  EXPECT_NE(maps->extra.counts, equal_costs.extra.counts) << "the costs changed no pixel's rays";
+  std::size_t extra_checked = 0;
+  for (const v1::TileLease& l : extra_leases) {
+    const auto rays = lease_counts(l.rays_per_pixel());
+    std::size_t k = 0;
+    for (int y = l.rect().y0(); y < l.rect().y1(); ++y)
+      for (int x = l.rect().x0(); x < l.rect().x1(); ++x, ++k, ++extra_checked)
+        ASSERT_EQ(rays.at(k), maps->extra.counts[std::size_t(y) * std::size_t(size.x) + std::size_t(x)])
+            << "tile " << l.tile_index() << " pixel " << x << "," << y;
+  }
+  EXPECT_GT(extra_checked, 0u);
   const std::vector<std::uint16_t>& second_reach = maps->reach.counts;
   ASSERT_EQ(first_reach.size(), std::size_t(size.x) * std::size_t(size.y));
   ASSERT_EQ(second_reach.size(), first_reach.size());
@@ -1029,6 +1047,39 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   }
   EXPECT_GT(checked, 0u);
   EXPECT_GT(seen.size(), 1u) << "every reach count the same: nothing told apart";
+}
+
+// A first-pass result needs its cost as much as its variance (protocol 6): one without is
+// the worker's fault, a failed attempt that names what is missing.
+TEST(FarmService, AdaptiveFirstPassResultWithoutItsCostIsRefused) {
+  server::SchedulerOptions options;
+  options.max_tile_failures = 1;
+  options.max_worker_failures = 100;
+  InProcessFarm farm(test_dir(), options);
+  v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 1);
+  v1::GuidanceSettings* g = spec.mutable_settings()->mutable_guidance();
+  g->set_importance(v1::IMPORTANCE_ADAPTIVE);
+  g->set_min_rays(1);
+  g->set_max_rays(4);
+  g->set_adaptive_first_rays(1);
+  g->set_adaptive_budget(2);
+  std::string id;
+  ASSERT_TRUE(farm.submit(spec, &id).ok());
+  FakeWorker w(farm, "w");
+  auto lease = w.take();
+  ASSERT_TRUE(lease);
+  ASSERT_TRUE(lease->variance());
+  const std::size_t pixels = std::size_t(lease->rect().x1() - lease->rect().x0()) *
+                             std::size_t(lease->rect().y1() - lease->rect().y0());
+  v1::WorkerMessage m;
+  m.mutable_result()->set_lease_id(lease->lease_id());
+  m.mutable_result()->set_rgb(std::string(pixels * 3 * sizeof(float), '\0'));
+  m.mutable_result()->set_variance(std::string(pixels * sizeof(float), '\0'));
+  w.send(m);
+  ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_FAILED; }));
+  const std::string error = farm.job(id).error();
+  EXPECT_NE(error.find("0 of cost, expected"), std::string::npos) << error;
+  EXPECT_NE(error.find(std::to_string(pixels * sizeof(float))), std::string::npos) << error;
 }
 
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {

@@ -271,8 +271,9 @@ class FakeWorker {
     request(1);
     return lease();
   }
-  /// Returns black pixels of the right size for `lease`.
-  void finish(const v1::TileLease& lease, float value = 0.0f) {
+  /// Returns pixels of `value` of the right size for `lease` (an adaptive first pass's
+  /// with a variance of `value` and a cost of `cost` rays).
+  void finish(const v1::TileLease& lease, float value = 0.0f, float cost = 1.0f) {
     v1::WorkerMessage m;
     const std::size_t pixels = std::size_t(lease.rect().x1() - lease.rect().x0()) *
                                std::size_t(lease.rect().y1() - lease.rect().y0());
@@ -280,10 +281,14 @@ class FakeWorker {
     for (std::size_t i = 0; i < pixels * 3; ++i) std::memcpy(&rgb[i * sizeof(float)], &value, sizeof(float));
     m.mutable_result()->set_lease_id(lease.lease_id());
     m.mutable_result()->set_rgb(std::move(rgb));
-    if (lease.variance()) {  // an adaptive first pass: a variance of `value` in every pixel
-      std::string variance(pixels * sizeof(float), '\0');
-      for (std::size_t i = 0; i < pixels; ++i) std::memcpy(&variance[i * sizeof(float)], &value, sizeof(float));
+    if (lease.variance()) {
+      std::string variance(pixels * sizeof(float), '\0'), costs(pixels * sizeof(float), '\0');
+      for (std::size_t i = 0; i < pixels; ++i) {
+        std::memcpy(&variance[i * sizeof(float)], &value, sizeof(float));
+        std::memcpy(&costs[i * sizeof(float)], &cost, sizeof(float));
+      }
       m.mutable_result()->set_variance(std::move(variance));
+      m.mutable_result()->set_cost(std::move(costs));
     }
     send(m);
   }

@@ -9,11 +9,12 @@
 
 namespace rod {
 
-RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
+RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, const ScalarMap& cost,
                                  const RaysPerPixel& first_rays, const ScalarMap& importance,
                                  const AdaptiveSettings& settings) {
   const int w = first.width, h = first.height;
   ROD_CHECK(variance.width == w && variance.height == h);
+  ROD_CHECK(cost.empty() || (cost.width == w && cost.height == h));
   ROD_CHECK(first_rays.width == w && first_rays.height == h);
   ROD_CHECK(importance.width == w && importance.height == h);
   const std::size_t n = first.pixel_count();
@@ -49,6 +50,13 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
     cv::blur(square, local_spread, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
     local_spread -= local_mean.mul(local_mean);
   }
+  // A ray's cost, like its noise, is its neighbourhood's: one sample's shadow and
+  // specular rays vary from ray to ray. At least one ray (the camera's).
+  cv::Mat ray_cost;
+  if (!cost.empty()) {
+    const cv::Mat given(h, w, CV_32F, const_cast<float*>(cost.values.data()));
+    cv::blur(given, ray_cost, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
+  }
   mean_luminance /= double(std::max<std::size_t>(1, n));
   // eps keeps black pixels from taking the whole budget: noise is judged relative to the
   // pixel's brightness, but never to less than 5 % of the image's mean.
@@ -77,7 +85,8 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
       // The box filter's running sums can leave a value a rounding error below 0.
       const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
       const double sigma = std::sqrt(std::max(0.0, s2));
-      const double score = std::sqrt(weight) * sigma / (mu + eps);
+      const double c = ray_cost.empty() ? 1.0 : std::max(1.0, double(ray_cost.at<float>(j, i)));
+      const double score = std::sqrt(weight / c) * sigma / (mu + eps);
       const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
       // A score that is not finite counts as 0, as a variance that is not finite does (above).
       if (std::isfinite(score) && score > 0 && cap > f) {

@@ -19,15 +19,18 @@ struct AdaptiveSettings {
 };
 
 /// The extra rays per pixel of the second pass. `first` is the first pass's image,
-/// `variance` its per-pixel variance of the mean luminance (RenderSettings::variance)
-/// and `first_rays` its rays. sigma^2 is the pixel's per-ray variance averaged over
+/// `variance` its per-pixel variance of the mean luminance (RenderSettings::variance),
+/// `cost` its rays traced per sample (RenderSettings::cost; empty: every ray costs the
+/// same) and `first_rays` its rays. sigma^2 is the pixel's per-ray variance averaged over
 /// 5 x 5 pixels; a pixel of one ray has none, so its sigma^2 and mu are its 5 x 5
 /// neighbourhood's variance and mean of the one-ray values. A pixel's error after n rays is about
 /// w * sigma^2 / (n * (mu + eps)^2) (sigma the per-ray standard deviation, mu the mean,
-/// w = floor + (1 - floor) * importance); the n that minimise the sum of that under
-/// sum n = budget are proportional to sqrt(w) * sigma / (mu + eps) (a Lagrange
-/// multiplier), clamped to [first_rays, max_rays] (water-filling).
-RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance,
+/// w = floor + (1 - floor) * importance), and a ray in it costs c (its 5 x 5 mean of
+/// `cost`); the n that minimise the sum of that for what they cost, sum c * n, are
+/// proportional to sqrt(w / c) * sigma / (mu + eps) (a Lagrange multiplier: Neyman's
+/// allocation), scaled so that sum n = budget and clamped to [first_rays, max_rays]
+/// (water-filling).
+RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, const ScalarMap& cost,
                                  const RaysPerPixel& first_rays, const ScalarMap& importance,
                                  const AdaptiveSettings& settings);
 

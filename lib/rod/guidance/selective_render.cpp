@@ -124,7 +124,7 @@ Expected<GuidanceMaps> plan_guidance(const Scene& scene, const SceneDescription&
 }
 
 Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const ScalarMap& variance,
-                                  const GuidanceSettings& settings) {
+                                  const ScalarMap& cost, const GuidanceSettings& settings) {
   const auto start = std::chrono::steady_clock::now();
   const ImageSize size{first.width, first.height};
   // The first pass at the estimate's size (the saliency's scales are set for it), each
@@ -150,7 +150,7 @@ Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const 
   AdaptiveSettings a;
   a.budget = maps.budget;
   a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
-  maps.extra = adaptive_extra_rays(first, variance, maps.rays, maps.importance, a);
+  maps.extra = adaptive_extra_rays(first, variance, cost, maps.rays, maps.importance, a);
   auto tiles = tiles_for(maps.extra, settings);
   if (!tiles) return unexpected(tiles.error());
   maps.extra_tiles = std::move(*tiles);
@@ -201,17 +201,19 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   first.reach_counts = maps.reach.counts;
   first.tiles = maps.tiles;
   const bool adaptive = settings.importance.mode == ImportanceMode::adaptive;
-  ScalarMap variance;
+  ScalarMap variance, cost;
   if (adaptive) {
     variance = ScalarMap(size.x, size.y);
+    cost = ScalarMap(size.x, size.y);
     first.variance = &variance;
+    first.cost = &cost;
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto image = render_image(scene, view, size, first, stats.render, progress);
   if (!image || !adaptive) return image;
   stats.seconds_first = seconds_since(t0);
 
-  if (auto ok = plan_adaptive_pass(maps, *image, variance, settings); !ok) return unexpected(ok.error());
+  if (auto ok = plan_adaptive_pass(maps, *image, variance, cost, settings); !ok) return unexpected(ok.error());
   RenderSettings second = render;
   second.rays_per_pixel = maps.extra.counts;
   second.first_sample = maps.rays.counts;

@@ -103,12 +103,13 @@ struct SelectiveStats {
   double seconds_second = 0;   ///< adaptive: the second pass
 };
 
-/// adaptive, after the first pass (`first`, with its `variance`): the saliency of the
+/// adaptive, after the first pass (`first`, with its `variance` and `cost`, the rays per
+/// sample of RenderSettings::cost; empty: every ray costs the same): the saliency of the
 /// first pass (averaged to the estimate's size), the whole importance, the reach and
 /// budget from it, and the second pass's rays (adaptive_extra_rays) and tiles. rod
 /// render's passes and the farm's planner both plan the second pass with it.
 [[nodiscard]] Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const ScalarMap& variance,
-                                                const GuidanceSettings& settings);
+                                                const ScalarMap& cost, const GuidanceSettings& settings);
 
 /// Renders with the maps' rays and tiles (`render`'s spp, rays and tiles are replaced).
 /// adaptive: a first pass at maps.rays, then plan_adaptive_pass and maps.extra, each

@@ -275,8 +275,11 @@ class Tracer {
       }
       return trace(r, RayKind::ambient, w, level + 1, reflections + 1, -1, &first) * scale;
     };
+    const std::int64_t rays_before = m_rays.total();
     const HemisphereResult made = sample_hemisphere(p, n, level, record_weight, hs,
                                                     m_c.cache.settings(), m_s, trace_sample);
+    // Level 0 only: every deeper record is made inside a level-0 record's hemisphere.
+    if (level == 0) m_counters.record_rays += m_rays.total() - rays_before;
     if (!made.ok) return ambient_value();
     ++m_counters.records_made;
     if (m_c.average) {

@@ -35,12 +35,16 @@ struct IcCounters {
   std::int64_t lookups = 0;
   std::int64_t hits = 0;
   std::int64_t far_hits = 0;  ///< hits served only by IcContext::reach_on_miss's farther reach
+  /// Rays (of every kind) traced to make level-0 records, the deeper records they needed
+  /// included: the part of a pixel's cost that another ray in it would not pay again.
+  std::int64_t record_rays = 0;
   IcCounters& operator+=(const IcCounters& o) {
     ambient_rays += o.ambient_rays;
     records_made += o.records_made;
     lookups += o.lookups;
     hits += o.hits;
     far_hits += o.far_hits;
+    record_rays += o.record_rays;
     return *this;
   }
 };

@@ -24,6 +24,7 @@ struct RayCounters {
   std::int64_t camera = 0;
   std::int64_t shadow = 0;
   std::int64_t bounce = 0;
+  std::int64_t total() const { return camera + shadow + bounce; }
   RayCounters& operator+=(const RayCounters& o) {
     camera += o.camera;
     shadow += o.shadow;

@@ -23,13 +23,18 @@ struct ThreadCounters {
   SourceTally sources;  ///< this thread's, in a render whose tiles need not be deterministic
 };
 
+/// The rays (primary samples) of `pixel` in this pass.
+int pixel_rays(const RenderSettings& settings, std::size_t pixel) {
+  return settings.rays_per_pixel.empty() ? settings.spp : settings.rays_per_pixel[pixel];
+}
+
 /// The samples of one pixel, averaged; `shade` traces one primary ray. Sample k of the
 /// pixel always uses Sampler(seed, frame, pixel, k), whatever the pixel's ray count.
 template <class Shade>
 Rgb render_pixel(const View& view, ImageSize size, const RenderSettings& settings,
                  const FilterSampler& filter, int i, int j, Shade&& shade, std::int64_t& samples) {
   const std::size_t pixel = std::size_t(j) * std::size_t(size.x) + std::size_t(i);
-  const int count = settings.rays_per_pixel.empty() ? settings.spp : settings.rays_per_pixel[pixel];
+  const int count = pixel_rays(settings, pixel);
   const int first = settings.first_sample.empty() ? 0 : settings.first_sample[pixel];
   Rgb sum;
   double sum_y = 0, sum_y2 = 0;
@@ -86,6 +91,15 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
                   SourceTally& sources, AmbientAverage* average, Image* image, ThreadCounters& local) {
   for (int j = r.y0; j < r.y1; ++j) {
     for (int i = r.x0; i < r.x1; ++i) {
+      if (pixel_rays(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i)) == 0) {
+        // No rays (most of an adaptive second pass's pixels): black, no noise, no cost,
+        // and not even the footprint.
+        if (image) image->set(i, j, Rgb{});
+        if (settings.variance) settings.variance->at(i, j) = 0;
+        if (settings.cost) settings.cost->at(i, j) = 0;
+        continue;
+      }
+      const std::int64_t traced = local.rays.total() - local.ic.record_rays, samples = local.samples;
       Rgb value;
       if (settings.method == Method::path) {
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
@@ -108,6 +122,11 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         }, local.samples);
       }
       if (image) image->set(i, j, value);
+      if (settings.cost) {
+        const std::int64_t count = local.samples - samples;
+        settings.cost->at(i, j) =
+            count > 0 ? float(double(local.rays.total() - local.ic.record_rays - traced) / double(count)) : 0.0f;
+      }
     }
   }
 }
@@ -199,6 +218,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
       overture.rays_per_pixel = {};
       overture.first_sample = {};
       overture.variance = nullptr;
+      overture.cost = nullptr;
       ThreadCounters& local = counters.local();
       const std::int64_t image_samples = local.samples;  // the overture's are not the image's
       render_block(scene, view, small, overture, filter, PixelRect{0, 0, small.x, small.y},
@@ -249,6 +269,8 @@ Expected<Image> render_image(const Scene& scene, const View& view, ImageSize siz
     return fail(ErrorCode::invalid_input, "reach-count map: wrong size");
   if (settings.variance && (settings.variance->width != size.x || settings.variance->height != size.y))
     return fail(ErrorCode::invalid_input, "variance map: not the image's size");
+  if (settings.cost && (settings.cost->width != size.x || settings.cost->height != size.y))
+    return fail(ErrorCode::invalid_input, "cost map: not the image's size");
   if (settings.method == Method::ic && settings.cache == nullptr)
     return fail(ErrorCode::invalid_input, "--method ic: no irradiance cache given");
   Image image(size.x, size.y);

@@ -72,6 +72,11 @@ struct RenderSettings {
   /// When given (image-sized): per pixel, the variance of the pixel's mean luminance
   /// (brightness), estimated from its samples (0 with fewer than 2).
   ScalarMap* variance = nullptr;
+  /// When given (image-sized): per pixel, the rays its samples traced, per sample
+  /// (camera, shadow and bounce rays), without those that made new irradiance-cache
+  /// records: a record is made once, and a later pass over the pixel finds it. What a
+  /// further ray in the pixel would cost, in rays (adaptive sampling weighs noise by it).
+  ScalarMap* cost = nullptr;
 };
 
 struct RenderStats {
