@@ -25,6 +25,10 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
   app.add_option("--budget-rpp", o.budget_rpp, "adaptive: mean rays per pixel of both passes (default: the rays its importance map asks for)");
   app.add_option("--adaptive-first", o.adaptive_first, "adaptive: rays per pixel of the first pass")->default_val(1);
   app.add_option("--adaptive-max", o.adaptive_max, "adaptive: most rays in one pixel (default 4 x --max-rpp)");
+  app.add_option("--adaptive-floor", o.adaptive_floor,
+                 "adaptive: how much the noise of an unimportant pixel counts against an important one's "
+                 "(0: not at all, it keeps its first-pass rays; 1: alike)")
+      ->default_val(0);
   app.add_option("--maps", o.maps_dir, "write the guidance maps (EXR + PNG) into this folder");
   app.add_option("--selective-aa", o.selective_aa,
                  "ic, task/saliency/combined: how a pixel given n of --max-rpp rays uses the cache. fallback "
@@ -65,6 +69,7 @@ Expected<GuidanceSettings> guidance_settings(const SelectiveOptions& o, int spp,
   g.adaptive_first = o.adaptive_first;
   g.adaptive_budget = o.budget_rpp;
   g.adaptive_max = o.adaptive_max;
+  g.adaptive_floor = o.adaptive_floor;
   if (!o.selective_aa.empty()) {
     auto mode = parse_selective_accuracy(o.selective_aa);
     if (!mode) return unexpected(mode.error());

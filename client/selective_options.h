@@ -22,6 +22,7 @@ struct SelectiveOptions {
   int max_rpp = 5, min_rpp = 1, tiles = 0, estimate_scale = 2;
   int adaptive_first = 1, adaptive_max = 0;
   double budget_rpp = 0;
+  float adaptive_floor = 0;
   std::string tiling = "kd", maps_dir;
   std::string selective_aa;  ///< empty: not given (fallback where it applies)
 };

@@ -148,9 +148,11 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
                        unsigned(kMaxRaysPerPixel)));
       ROD_TRY(in_range("settings.guidance.adaptive_budget", g.adaptive_budget(), 0.0, double(kMaxRaysPerPixel)));
       ROD_TRY(in_range("settings.guidance.adaptive_max_rays", g.adaptive_max_rays(), 0u, unsigned(kMaxRaysPerPixel)));
+      ROD_TRY(in_range("settings.guidance.adaptive_floor", g.adaptive_floor(), 0.0f, 1.0f));
       gs.adaptive_first = int(g.adaptive_first_rays());
       gs.adaptive_budget = g.adaptive_budget();
       gs.adaptive_max = int(g.adaptive_max_rays());
+      gs.adaptive_floor = g.adaptive_floor();
     }
   } else {
     if (r.spp > kMaxRaysPerPixel)
@@ -234,6 +236,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   g->set_adaptive_first_rays(std::uint32_t(gs.adaptive_first));
   g->set_adaptive_budget(gs.adaptive_budget);
   g->set_adaptive_max_rays(std::uint32_t(gs.adaptive_max));
+  g->set_adaptive_floor(gs.adaptive_floor);
   switch (gs.selective_aa) {
     case SelectiveAccuracy::off: g->set_selective_accuracy(v1::SELECTIVE_ACCURACY_OFF); break;
     case SelectiveAccuracy::fallback: g->set_selective_accuracy(v1::SELECTIVE_ACCURACY_FALLBACK); break;

@@ -111,6 +111,18 @@ TEST(AdaptiveSampling, ImportanceTiltsRaysTowardsWhereTheViewerLooks) {
   // n proportional to sqrt(weight): sqrt(1) / sqrt(0.25) = 2 (the floor's pixels), where
   // every total stays above the first pass's 2 rays (budget 4 per pixel: 16/3 and 8/3).
   EXPECT_NEAR(left_over_right(extra, 2), 2.0, 0.05);
+  // The default floor, 0: the unimportant half keeps its first pass's rays, and the
+  // important half takes the whole budget (2 + 4 rays a pixel there).
+  a.importance_floor = AdaptiveSettings{}.importance_floor;
+  ASSERT_EQ(a.importance_floor, 0.0f);
+  const RaysPerPixel only = adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a);
+  for (int j = 0; j < h; ++j)
+    for (int i = w / 2; i < w; ++i) ASSERT_EQ(only.counts[std::size_t(j) * w + i], 0) << i << "," << j;
+  EXPECT_NEAR(left_over_right(only, 2), 3.0, 0.05);
+  // An importance of 0 everywhere is no importance: the budget is spent as if every
+  // pixel were important, not left unspent.
+  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, ScalarMap(w, h, 0.0f), a).counts,
+            adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, ScalarMap(w, h, 1.0f), a).counts);
   // No budget beyond the first pass: no extra rays.
   a.budget = f.rays.total();
   EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a).total(), 0);

@@ -74,6 +74,7 @@ TEST(SelectiveCli, BadOptionsAreOneLineErrorsAndWriteNothing) {
                         Case{"--importance task --task 'task_*' --fovea-deg -1", "--fovea-deg"},
                         Case{"--importance task --task 'task_*' -vtl", "--ppd"},
                         Case{"--importance adaptive --adaptive-first 0", "--adaptive-first"},
+                        Case{"--importance adaptive --adaptive-floor 1.5", "--adaptive-floor"},
                         Case{"--importance saliency --selective-aa yes", "--selective-aa"}}) {
     auto run = test::run_cli(base + c.options, dir);
     EXPECT_EQ(run.status, 2) << c.options << ": " << run.err;

@@ -905,6 +905,7 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     g->set_estimate_scale(2);
     g->set_adaptive_first_rays(2);
     g->set_adaptive_budget(3);
+    g->set_adaptive_floor(0.25f);  // not the default: the scheduler's plan must take it
     g->add_task_patterns("ball");  // so that the reach counts are not the same everywhere
     job = spec;
     ASSERT_TRUE(farm.submit(spec, &id).ok());
@@ -1010,10 +1011,14 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   auto maps = plan_guidance(**scene, *description, *view, size, render, settings->guidance);
   ASSERT_TRUE(maps) << maps.error().message;
   const std::vector<std::uint16_t> first_reach = maps->reach.counts;
-  GuidanceMaps equal_costs = *maps;
+  GuidanceMaps equal_costs = *maps, default_floor = *maps;
   ASSERT_TRUE(plan_adaptive_pass(*maps, first, first_variance, first_costs, settings->guidance));
   ASSERT_TRUE(plan_adaptive_pass(equal_costs, first, first_variance, ScalarMap{}, settings->guidance));
   EXPECT_NE(maps->extra.counts, equal_costs.extra.counts) << "the costs changed no pixel's rays";
+  GuidanceSettings floor0 = settings->guidance;
+  floor0.adaptive_floor = 0;
+  ASSERT_TRUE(plan_adaptive_pass(default_floor, first, first_variance, first_costs, floor0));
+  EXPECT_NE(maps->extra.counts, default_floor.extra.counts) << "the floor changed no pixel's rays";
   std::size_t extra_checked = 0;
   for (const v1::TileLease& l : extra_leases) {
     const auto rays = lease_counts(l.rays_per_pixel());

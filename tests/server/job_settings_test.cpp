@@ -2,6 +2,8 @@
 // what `rod render` would use (here: --selective-aa and the reach it gives pixels).
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "farm/job_settings.h"
 #include "rod/guidance/selective_render.h"
 
@@ -65,6 +67,23 @@ TEST(JobSettings, SelectiveAaCrossesTheProtoAndGivesTheReachRodRenderGives) {
   got = farm::settings_from_proto(message);
   ASSERT_FALSE(got);
   EXPECT_NE(got.error().message.find("settings.guidance.selective_accuracy"), std::string::npos) << got.error().message;
+}
+
+// --adaptive-floor crosses the proto as given; outside [0, 1] (NaN too) it is refused,
+// naming the field.
+TEST(JobSettings, AdaptiveFloorCrossesTheProtoAndIsRefusedOutsideZeroToOne) {
+  farm::JobSettings sent = selective_ic(ImportanceMode::adaptive, SelectiveAccuracy::fallback);
+  sent.guidance.adaptive_floor = 0.3f;
+  auto got = farm::settings_from_proto(farm::settings_to_proto(sent));
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_EQ(got->guidance.adaptive_floor, 0.3f);
+  for (const float bad : {-0.1f, 1.5f, std::numeric_limits<float>::quiet_NaN()}) {
+    v1::RenderSettings message = farm::settings_to_proto(sent);
+    message.mutable_guidance()->set_adaptive_floor(bad);
+    got = farm::settings_from_proto(message);
+    ASSERT_FALSE(got) << bad;
+    EXPECT_NE(got.error().message.find("settings.guidance.adaptive_floor"), std::string::npos) << got.error().message;
+  }
 }
 
 }  // namespace

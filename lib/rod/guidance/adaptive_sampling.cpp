@@ -75,11 +75,18 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
   };
   std::vector<Live> live;
   double fixed = 0, all_capped = 0;
+  // An importance of 0 everywhere (no task seen, a saliency too small or flat to find
+  // anything) says nothing is more important than anything else: every pixel counts alike,
+  // rather than none.
+  const bool no_importance =
+      std::none_of(importance.values.begin(), importance.values.end(), [](float v) { return v > 0; });
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w; ++i) {
       const std::size_t p = std::size_t(j) * std::size_t(w) + std::size_t(i);
-      const double weight = settings.importance_floor +
-                            (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
+      const double weight =
+          no_importance ? 1.0
+                        : settings.importance_floor +
+                              (1.0 - settings.importance_floor) * std::clamp(double(importance.values[p]), 0.0, 1.0);
       const bool one = first_rays.counts[p] == 1;
       const double mu = one ? local_mean.at<double>(j, i) : value.at<double>(j, i);
       // The box filter's running sums can leave a value a rounding error below 0.

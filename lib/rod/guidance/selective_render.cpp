@@ -55,6 +55,8 @@ Expected<void> check(const GuidanceSettings& s) {
     if (!(s.adaptive_budget >= 0) || !std::isfinite(s.adaptive_budget) || s.adaptive_budget > kMaxRaysPerPixel)
       return bad("--budget-rpp: need a mean rays per pixel in [0, 65535]");
     if (s.adaptive_max < 0 || s.adaptive_max > kMaxRaysPerPixel) return bad("--adaptive-max: not in [0, 65535]");
+    if (!(s.adaptive_floor >= 0 && s.adaptive_floor <= 1))
+      return bad("--adaptive-floor: " + std::to_string(s.adaptive_floor) + ": need 0 to 1");
   }
   return {};
 }
@@ -150,6 +152,7 @@ Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const 
   AdaptiveSettings a;
   a.budget = maps.budget;
   a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
+  a.importance_floor = settings.adaptive_floor;
   maps.extra = adaptive_extra_rays(first, variance, cost, maps.rays, maps.importance, a);
   auto tiles = tiles_for(maps.extra, settings);
   if (!tiles) return unexpected(tiles.error());

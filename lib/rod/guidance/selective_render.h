@@ -51,6 +51,9 @@ struct GuidanceSettings {
   int adaptive_first = 1;
   double adaptive_budget = 0;
   int adaptive_max = 0;
+  /// adaptive: how much the noise of a pixel of importance 0 counts, as a fraction of an
+  /// important pixel's (AdaptiveSettings::importance_floor; --adaptive-floor, 0..1).
+  float adaptive_floor = 0;
   /// --selective-aa: how ic pixels given fewer than max_rays rays use the cache.
   SelectiveAccuracy selective_aa = SelectiveAccuracy::fallback;
 };
