@@ -37,7 +37,7 @@ struct HemisphereSettings {
   int divisions = 512;      ///< -ad, already scaled by the ambient level's weight
   int super_samples = 128;  ///< -as, likewise
   /// The near guard's floor on a level-0 record's reach, world units: the footprint of
-  /// the camera ray's pixel at the record's point (IcContext::footprint_width); 0: none.
+  /// the camera ray's pixel at the record's point (IcContext::footprint_view); 0: none.
   float min_reach = 0;
 };
 

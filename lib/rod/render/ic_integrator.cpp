@@ -200,19 +200,26 @@ class Tracer {
     if (!m_lights.empty())
       sum += direct_light(m_c.scene, m, hit, wo, weight, sum, m_c.settings.direct, m_s, m_rays,
                           kind == RayKind::camera || kind == RayKind::reflected, m_c.sources);
-    const float footprint =
-        kind == RayKind::camera ? m_c.footprint_width + travelled * m_c.footprint_angle : 0.0f;
+    const float camera_distance = kind == RayKind::camera ? travelled : -1.0f;
     if (ambient_front.max_component() > 1e-6f)
-      sum += ambient_front * ambient(hit, n, weight, level, reflections, footprint);
+      sum += ambient_front * ambient(hit, n, weight, level, reflections, camera_distance);
     if (ambient_back.max_component() > 1e-6f)
-      sum += ambient_back * ambient(hit, -n, weight, level, reflections, footprint);
+      sum += ambient_back * ambient(hit, -n, weight, level, reflections, camera_distance);
     return sum;
   }
 
   /// E/pi arriving on the side `n` of the hit: from the cache, a new record, or -av.
-  /// `footprint`: the camera ray's pixel's width there (0 for any other ray).
+  /// The width of the camera ray's pixel at `distance` along it (IcContext::footprint_view).
+  float footprint(float distance) const {
+    if (!m_c.footprint_view) return 0;
+    const PixelFootprint f = pixel_footprint(*m_c.footprint_view, m_c.footprint_size, m_c.footprint_x, m_c.footprint_y);
+    return float(f.width) + distance * float(f.angle);
+  }
+
+  /// `camera_distance`: a camera ray's length to `hit`, for its pixel's footprint there
+  /// (negative for any other ray: no footprint).
   Rgb ambient(const SurfaceHit& hit, const Vec3f& n, float weight, int level,
-              int reflections, float footprint) {
+              int reflections, float camera_distance) {
     const IcSettings& st = m_c.settings;
     if (level >= st.ambient_bounces || st.divisions <= 0) return ambient_value();
     const Vec3f p = hit.position;
@@ -261,7 +268,7 @@ class Tracer {
     HemisphereSettings hs;
     hs.divisions = int(float(st.divisions) * record_weight);
     hs.super_samples = int(float(st.super_samples) * record_weight);
-    hs.min_reach = footprint;
+    hs.min_reach = camera_distance >= 0 ? footprint(camera_distance) : 0.0f;
     const float sample_weight = weight * kAverageReflectance;
     const Vec3f origin_normal = n;
     auto trace_sample = [&](const Vec3f& dir, SampleHit& first) {

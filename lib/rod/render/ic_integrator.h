@@ -10,6 +10,7 @@
 #include "rod/cache/irradiance_cache.h"
 #include "rod/render/direct_lighting.h"
 #include "rod/render/path_integrator.h"
+#include "rod/view/view.h"
 
 namespace rod {
 
@@ -71,12 +72,16 @@ struct IcContext {
   /// The shadow-ray statistics that weigh untested source pieces (direct_light()); the
   /// caller's thread's own, never shared between threads.
   SourceTally* sources = nullptr;
-  /// The footprint of the camera ray's pixel at distance t is footprint_width + t *
-  /// footprint_angle, world units across the ray: the near guard does not shrink a record
-  /// made at the camera ray's own surface below a reach of one footprint
-  /// (HemisphereSettings::min_reach). Zeros: no floor.
-  float footprint_width = 0;
-  float footprint_angle = 0;
+  /// The camera ray's pixel (x, y) of an image of `footprint_size` seen by
+  /// `footprint_view`: its footprint at distance t is width + t * angle (pixel_footprint),
+  /// world units across the ray, and the near guard does not shrink a record made at the
+  /// camera ray's own surface below a reach of one footprint (HemisphereSettings::min_reach).
+  /// Computed only when such a record is made (one level-0 lookup in some thousands of a
+  /// warm frame): four view rays for every pixel were 2 % of an adaptive frame's
+  /// instructions. No view: no floor.
+  const View* footprint_view = nullptr;
+  ImageSize footprint_size{};
+  int footprint_x = 0, footprint_y = 0;
 };
 
 /// Radiance arriving along `camera_ray` (unit direction).

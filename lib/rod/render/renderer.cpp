@@ -92,8 +92,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
   for (int j = r.y0; j < r.y1; ++j) {
     for (int i = r.x0; i < r.x1; ++i) {
       if (pixel_rays(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i)) == 0) {
-        // No rays (most of an adaptive second pass's pixels): black, no noise, no cost,
-        // and not even the footprint.
+        // No rays (most of an adaptive second pass's pixels): black, no noise, no cost.
         if (image) image->set(i, j, Rgb{});
         if (settings.variance) settings.variance->at(i, j) = 0;
         if (settings.cost) settings.cost->at(i, j) = 0;
@@ -111,11 +110,12 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
         context.reach_on_miss = settings.reach_on_miss;
         // The footprint is the near guard's floor (HemisphereSettings::min_reach), four
-        // pixel rays a pixel: without the guard nothing reads it.
+        // pixel rays a pixel, made only where a record is: without the guard nothing reads it.
         if (settings.ic.guards.near_occluder) {
-          const PixelFootprint footprint = pixel_footprint(view, size, i, j);
-          context.footprint_width = float(footprint.width);
-          context.footprint_angle = float(footprint.angle);
+          context.footprint_view = &view;
+          context.footprint_size = size;
+          context.footprint_x = i;
+          context.footprint_y = j;
         }
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
           return trace_ic(context, ray, s, local.rays, local.ic);
