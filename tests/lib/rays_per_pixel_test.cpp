@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -148,6 +149,14 @@ TEST(AdaptiveSampling, RaysFollowNoiseOverTheSquareRootOfWhatARayCosts) {
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w / 2; ++i) cost.at(i, j) = 0.0f;
   EXPECT_NEAR(left_over_right(adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a), 2), 1.0, 0.02);
+  // Garbage (a NaN, an infinity, a negative cost, as a worker might send) counts as one
+  // ray, like the rest of this map: the same rays as no costs at all.
+  ScalarMap garbage(w, h, 1.0f);
+  garbage.at(3, 3) = std::numeric_limits<float>::quiet_NaN();
+  garbage.at(40, 20) = std::numeric_limits<float>::infinity();
+  garbage.at(20, 10) = -5.0f;
+  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, garbage, f.rays, importance, a).counts,
+            adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a).counts);
 }
 
 TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {

@@ -92,7 +92,10 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
       // The box filter's running sums can leave a value a rounding error below 0.
       const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
       const double sigma = std::sqrt(std::max(0.0, s2));
-      const double c = ray_cost.empty() ? 1.0 : std::max(1.0, double(ray_cost.at<float>(j, i)));
+      // A cost that is not finite (a worker's garbage, or an infinity whose box sums went
+      // NaN) counts as one ray, as a cost below one does.
+      const double given_cost = ray_cost.empty() ? 1.0 : double(ray_cost.at<float>(j, i));
+      const double c = std::isfinite(given_cost) ? std::max(1.0, given_cost) : 1.0;
       const double score = std::sqrt(weight / c) * sigma / (mu + eps);
       const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
       // A score that is not finite counts as 0, as a variance that is not finite does (above).

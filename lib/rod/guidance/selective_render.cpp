@@ -154,6 +154,12 @@ Expected<void> plan_adaptive_pass(GuidanceMaps& maps, const Image& first, const 
   a.max_rays = settings.adaptive_max > 0 ? settings.adaptive_max : 4 * settings.max_rays;
   a.importance_floor = settings.adaptive_floor;
   maps.extra = adaptive_extra_rays(first, variance, cost, maps.rays, maps.importance, a);
+  const std::int64_t spent = maps.rays.total() + maps.extra.total(), pixels = std::int64_t(size.x) * size.y;
+  if (maps.budget > maps.rays.total() && spent + pixels / 100 < maps.budget)
+    logger()->warn("--importance adaptive: {:.3g} of the budget's {:.3g} rays per pixel spent: every pixel whose "
+                   "importance and noise ask for more is at --adaptive-max ({}); a lower --budget-rpp, a higher "
+                   "--adaptive-max or --adaptive-floor would spend the rest",
+                   double(spent) / double(pixels), double(maps.budget) / double(pixels), a.max_rays);
   auto tiles = tiles_for(maps.extra, settings);
   if (!tiles) return unexpected(tiles.error());
   maps.extra_tiles = std::move(*tiles);
