@@ -452,7 +452,7 @@ void Scheduler::Impl::apply_commit_locked(Job& job, const StoredTile& tile, cons
   bool previews = false;
   for (const auto& w : job.watchers) previews = previews || w->previews;
   if (previews) {
-    // The pixels only (an adaptive first-pass tile's variance follows them).
+    // The pixels only (an adaptive first-pass tile's variance and cost follow them).
     const std::size_t bytes = std::size_t(frame.plan.tiles[std::size_t(tile.tile_index)].area()) * 3 * sizeof(float);
     const std::string rgb(tile.rgb.begin(), tile.rgb.begin() + std::ptrdiff_t(std::min(bytes, tile.rgb.size())));
     done->set_preview_rgb8(preview_rgb8(rgb, preview_settings(job, tile.frame_index)));

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -149,14 +150,30 @@ TEST(AdaptiveSampling, RaysFollowNoiseOverTheSquareRootOfWhatARayCosts) {
   for (int j = 0; j < h; ++j)
     for (int i = 0; i < w / 2; ++i) cost.at(i, j) = 0.0f;
   EXPECT_NEAR(left_over_right(adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a), 2), 1.0, 0.02);
-  // Garbage (a NaN, an infinity, a negative cost, as a worker might send) counts as one
-  // ray, like the rest of this map: the same rays as no costs at all.
-  ScalarMap garbage(w, h, 1.0f);
-  garbage.at(3, 3) = std::numeric_limits<float>::quiet_NaN();
-  garbage.at(40, 20) = std::numeric_limits<float>::infinity();
-  garbage.at(20, 10) = -5.0f;
-  EXPECT_EQ(adaptive_extra_rays(f.image, f.variance, garbage, f.rays, importance, a).counts,
-            adaptive_extra_rays(f.image, f.variance, ScalarMap{}, f.rays, importance, a).counts);
+  // Garbage as a worker might send it (a NaN, infinities, a negative cost, a huge one) in
+  // four pixels of the 4 : 1 map touches only their 5 x 5 windows: every other pixel gets
+  // the rays it gets without them, to within the one ray that the rounding moves.
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) cost.at(i, j) = i < w / 2 ? 4.0f : 1.0f;
+  const RaysPerPixel clean = adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a);
+  const int bad[][2] = {{10, 5}, {20, 25}, {45, 10}, {55, 20}};
+  cost.at(10, 5) = std::numeric_limits<float>::quiet_NaN();
+  cost.at(20, 25) = -std::numeric_limits<float>::infinity();
+  cost.at(45, 10) = -5.0f;
+  cost.at(55, 20) = 1e30f;
+  const RaysPerPixel dirty = adaptive_extra_rays(f.image, f.variance, cost, f.rays, importance, a);
+  int compared = 0;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      bool near = false;
+      for (const auto& b : bad) near = near || (std::abs(i - b[0]) <= 2 && std::abs(j - b[1]) <= 2);
+      if (near) continue;
+      const std::size_t p = std::size_t(j) * w + i;
+      ASSERT_LE(std::abs(int(dirty.counts[p]) - int(clean.counts[p])), 1) << i << "," << j;
+      ++compared;
+    }
+  EXPECT_EQ(compared, w * h - 4 * 25);  // the four windows lie apart, inside the image
+  EXPECT_NEAR(left_over_right(dirty, 2), 0.5, 0.02);
 }
 
 TEST(AdaptiveSampling, NoiseOverTwentyDecadesNextToSilenceStillGetsTheBudget) {

@@ -179,8 +179,19 @@ TEST(SelectiveRender, CostIsTheRaysAPixelsSamplesTracedPerSample) {
         ASSERT_GE(cost.at(i, j), 1.0f) << "a sample traces its camera ray at least";
       }
     }
+  // The same costs from four threads: each pixel's are its own thread's counters.
+  ScalarMap threaded(size.x, size.y, -1.0f);
+  RenderSettings four = s;
+  four.threads = 4;
+  four.cost = &threaded;
+  render(r, size, four);
+  EXPECT_EQ(threaded.values, cost.values);
 
+  // ic with two bounces (records made inside records, counted once): what the records
+  // kept took is left out, the rest is the pixels'; every pixel with rays costs at least
+  // its camera rays.
   RenderSettings ic = small_ic(4, 1);
+  ic.ic.ambient_bounces = 2;
   ic.rays_per_pixel = rays;
   auto cache = new_cache(r, ic.ic);
   ic.cache = cache.get();
@@ -190,9 +201,27 @@ TEST(SelectiveRender, CostIsTheRaysAPixelsSamplesTracedPerSample) {
   ASSERT_GT(stats.ic.records_made, 0);
   ASSERT_GT(stats.ic.record_rays, 0);
   double traced = 0;
-  for (std::size_t p = 0; p < rays.size(); ++p) traced += double(cost.values[p]) * rays[p];
+  for (std::size_t p = 0; p < rays.size(); ++p) {
+    traced += double(cost.values[p]) * rays[p];
+    if (rays[p] > 0) {
+      ASSERT_GE(cost.values[p], 1.0f) << p;
+    }
+  }
   EXPECT_NEAR(traced + double(stats.ic.record_rays), double(stats.rays.total()), 1e-6 * double(stats.rays.total()));
   EXPECT_LT(traced, 0.5 * double(stats.rays.total())) << "a cold cache's records are most of its rays";
+  // -aa 0 keeps no record: every value is computed afresh, for every ray, and so is part
+  // of the pixel's cost.
+  RenderSettings fresh = ic;
+  fresh.ic.accuracy = 0;
+  auto fresh_cache = new_cache(r, fresh.ic);
+  fresh.cache = fresh_cache.get();
+  stats = RenderStats{};
+  render(r, size, fresh, &stats);
+  ASSERT_GT(stats.ic.records_made, 0);
+  EXPECT_EQ(stats.ic.record_rays, 0);
+  traced = 0;
+  for (std::size_t p = 0; p < rays.size(); ++p) traced += double(cost.values[p]) * rays[p];
+  EXPECT_NEAR(traced, double(stats.rays.total()), 1e-6 * double(stats.rays.total()));
 }
 
 TEST(SelectiveRender, TilesOfEqualCostChangeNoPixel) {

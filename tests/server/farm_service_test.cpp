@@ -1083,8 +1083,11 @@ TEST(FarmService, AdaptiveFirstPassResultWithoutItsCostIsRefused) {
   w.send(m);
   ASSERT_TRUE(eventually([&] { return farm.job(id).state() == v1::JOB_STATE_FAILED; }));
   const std::string error = farm.job(id).error();
-  EXPECT_NE(error.find("0 of cost, expected"), std::string::npos) << error;
-  EXPECT_NE(error.find(std::to_string(pixels * sizeof(float))), std::string::npos) << error;
+  const std::string floats = std::to_string(pixels * sizeof(float));
+  EXPECT_NE(error.find(floats + " of variance and 0 of cost, expected " +
+                       std::to_string(pixels * 3 * sizeof(float)) + ", " + floats + " and " + floats),
+            std::string::npos)
+      << error;
 }
 
 TEST(FarmService, RealWorkerRendersTheSameImageAsALocalRender) {

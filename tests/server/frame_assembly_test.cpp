@@ -61,6 +61,10 @@ TEST(FrameAssembly, FirstPassTilesStoredWithoutCostEmptyTheCostMap) {
   EXPECT_TRUE(cost.empty());
   for (int y = 0; y < f.height; ++y)
     for (int x = 0; x < f.width; ++x) EXPECT_EQ(variance.at(x, y), 100.0f + float(10 * y + x)) << x << "," << y;
+  // In the other order too: a tile with its cost after one without leaves the map empty.
+  cost = ScalarMap(f.width, f.height);
+  ASSERT_TRUE(paste_tiles("j", f, {stored(f, 0, 4), stored(f, 1, 5)}, image, nullptr, &variance, &cost));
+  EXPECT_TRUE(cost.empty());
   // Any other size is an internal error naming the tile.
   auto bad = paste_tiles("j", f, {stored(f, 0, 5), stored(f, 1, 6)}, image, nullptr, &variance, &cost);
   ASSERT_FALSE(bad);

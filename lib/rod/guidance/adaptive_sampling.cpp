@@ -51,10 +51,19 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
     local_spread -= local_mean.mul(local_mean);
   }
   // A ray's cost, like its noise, is its neighbourhood's: one sample's shadow and
-  // specular rays vary from ray to ray. At least one ray (the camera's).
+  // specular rays vary from ray to ray. At least one ray (the camera's). A cost that is
+  // not finite, or below 0 (a worker's garbage), counts as none, and none counts as more
+  // than kMaxCost, before the box filter, whose running sums would carry one bad value
+  // along its row.
+  constexpr float kMaxCost = 1e6f;
   cv::Mat ray_cost;
   if (!cost.empty()) {
-    const cv::Mat given(h, w, CV_32F, const_cast<float*>(cost.values.data()));
+    cv::Mat given(h, w, CV_32F);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        const float c = cost.values[std::size_t(j) * std::size_t(w) + std::size_t(i)];
+        given.at<float>(j, i) = std::isfinite(c) ? std::clamp(c, 0.0f, kMaxCost) : 0.0f;
+      }
     cv::blur(given, ray_cost, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
   }
   mean_luminance /= double(std::max<std::size_t>(1, n));
@@ -92,10 +101,7 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
       // The box filter's running sums can leave a value a rounding error below 0.
       const double s2 = one ? local_spread.at<double>(j, i) : double(sigma2.at<float>(j, i));
       const double sigma = std::sqrt(std::max(0.0, s2));
-      // A cost that is not finite (a worker's garbage, or an infinity whose box sums went
-      // NaN) counts as one ray, as a cost below one does.
-      const double given_cost = ray_cost.empty() ? 1.0 : double(ray_cost.at<float>(j, i));
-      const double c = std::isfinite(given_cost) ? std::max(1.0, given_cost) : 1.0;
+      const double c = ray_cost.empty() ? 1.0 : std::max(1.0, double(ray_cost.at<float>(j, i)));
       const double score = std::sqrt(weight / c) * sigma / (mu + eps);
       const double f = first_rays.counts[p], cap = std::max<double>(hi, f);
       // A score that is not finite counts as 0, as a variance that is not finite does (above).

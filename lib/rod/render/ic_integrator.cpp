@@ -208,7 +208,6 @@ class Tracer {
     return sum;
   }
 
-  /// E/pi arriving on the side `n` of the hit: from the cache, a new record, or -av.
   /// The width of the camera ray's pixel at `distance` along it (IcContext::footprint_view).
   float footprint(float distance) const {
     if (!m_c.footprint_view) return 0;
@@ -216,6 +215,7 @@ class Tracer {
     return float(f.width) + distance * float(f.angle);
   }
 
+  /// E/pi arriving on the side `n` of the hit: from the cache, a new record, or -av.
   /// `camera_distance`: a camera ray's length to `hit`, for its pixel's footprint there
   /// (negative for any other ray: no footprint).
   Rgb ambient(const SurfaceHit& hit, const Vec3f& n, float weight, int level,
@@ -285,8 +285,6 @@ class Tracer {
     const std::int64_t rays_before = m_rays.total();
     const HemisphereResult made = sample_hemisphere(p, n, level, record_weight, hs,
                                                     m_c.cache.settings(), m_s, trace_sample);
-    // Level 0 only: every deeper record is made inside a level-0 record's hemisphere.
-    if (level == 0) m_counters.record_rays += m_rays.total() - rays_before;
     if (!made.ok) return ambient_value();
     ++m_counters.records_made;
     if (m_c.average) {
@@ -297,7 +295,13 @@ class Tracer {
       }
     }
     // Only records that a cache file or a farm batch would accept (finite, unit normal).
-    if (st.accuracy > 0 && check_record(made.record)) m_c.cache.insert(made.record);
+    if (st.accuracy > 0 && check_record(made.record)) {
+      m_c.cache.insert(made.record);
+      // A record kept for later rays: its rays are not what another ray here would cost
+      // (with -aa 0, or a record refused, they are paid again). Level 0 only: every deeper
+      // record is made inside a level-0 record's hemisphere.
+      if (level == 0) m_counters.record_rays += m_rays.total() - rays_before;
+    }
     return made.record.value;
   }
 

@@ -36,8 +36,9 @@ struct IcCounters {
   std::int64_t lookups = 0;
   std::int64_t hits = 0;
   std::int64_t far_hits = 0;  ///< hits served only by IcContext::reach_on_miss's farther reach
-  /// Rays (of every kind) traced to make level-0 records, the deeper records they needed
-  /// included: the part of a pixel's cost that another ray in it would not pay again.
+  /// Rays (of every kind) traced to make the level-0 records kept in the cache, the deeper
+  /// records they needed included: the part of a pixel's cost that another ray in it
+  /// would not pay again (0 with -aa 0, where nothing is kept).
   std::int64_t record_rays = 0;
   IcCounters& operator+=(const IcCounters& o) {
     ambient_rays += o.ambient_rays;

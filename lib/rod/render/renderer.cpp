@@ -98,6 +98,8 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         if (settings.cost) settings.cost->at(i, j) = 0;
         continue;
       }
+      // A pixel's cost is the difference of this thread's counters across it: nothing the
+      // tracer calls runs TBB work of its own, which would count another tile's rays here.
       const std::int64_t traced = local.rays.total() - local.ic.record_rays, samples = local.samples;
       Rgb value;
       if (settings.method == Method::path) {
