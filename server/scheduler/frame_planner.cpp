@@ -107,6 +107,7 @@ Expected<void> FramePlanner::plan_second_pass(StoredFrame& frame, const Image& f
     second.importance = std::move(maps.importance);
     second.extra = maps.extra;
     second.extra_tiles = maps.extra_tiles;
+    second.cost = cost;
     auto files = store_maps(second, frame.index);
     if (!files) return unexpected(files.error());
     frame.maps.insert(frame.maps.end(), files->begin(), files->end());

@@ -31,7 +31,7 @@ class FramePlanner {
   /// pass's image, variance and cost, as render_selective plans it: the second pass's rays
   /// (frame.extra), its reach counts (frame.reach, replacing the first pass's) and its
   /// tiles, appended to frame.tiles (none when no ray is left to spend); with --maps the
-  /// saliency, the importance, rpp_extra and tiles_extra are stored too.
+  /// saliency, the importance, rpp_extra, tiles_extra and the first pass's cost are stored too.
   [[nodiscard]] Expected<void> plan_second_pass(StoredFrame& frame, const Image& first, const ScalarMap& variance,
                                                 const ScalarMap& cost);
 

@@ -259,8 +259,9 @@ std::vector<std::string> file_names(const fs::path& dir) {
 
 // --maps on the farm: the scheduler plans the frame, so it writes the maps; rod farm puts
 // them where rod render does, under the same names, with the same values (selective,
-// uniform and adaptive jobs; adaptive: the second pass's rpp_extra and tiles_extra, and an
-// image bit-identical to rod render's, its two passes planned, rendered and merged apart).
+// uniform and adaptive jobs; adaptive: the second pass's rpp_extra and tiles_extra, the
+// first pass's cost from the workers, and an image bit-identical to rod render's, its two
+// passes planned, rendered and merged apart).
 TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
   const fs::path dir = test_dir();
   write_text(dir / "small.rad", kSmallScene);
@@ -280,6 +281,7 @@ TEST(FarmSystem, EmbeddedFarmWritesTheMapsRodRenderWrites) {
     EXPECT_NE(std::find(names.begin(), names.end(), "tiles.png"), names.end());
     if (mode.find("adaptive") != std::string::npos) {
       EXPECT_NE(std::find(names.begin(), names.end(), "rpp_extra.exr"), names.end());
+      EXPECT_NE(std::find(names.begin(), names.end(), "cost.exr"), names.end());
     }
     for (const std::string& name : names) {
       if (fs::path(name).extension() == ".png") {  // the same 8-bit picture, encoded the same way

@@ -49,7 +49,7 @@ Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::
     if (auto ok = write_image(maps.estimate.image, dir / ("estimate" + suffix + ".png"), png); !ok) return ok;
   }
   for (const auto& [name, map] : {std::pair{"saliency", &maps.saliency}, std::pair{"task", &maps.task},
-                                  std::pair{"importance", &maps.importance}})
+                                  std::pair{"importance", &maps.importance}, std::pair{"cost", &maps.cost}})
     if (auto ok = write_map(dir, name + suffix, *map); !ok) return ok;
   const ScalarMap rays = maps.rays.as_map();
   if (auto ok = write_map(dir, "rpp" + suffix, rays); !ok) return ok;

@@ -11,7 +11,8 @@ namespace rod {
 
 /// Writes the maps of one frame into `dir` as EXR and PNG (grey, brightest = most
 /// important): estimate, saliency, task, importance, rpp, tiles (PNG: drawn over the rays
-/// per pixel; EXR: each pixel's tile index), + rpp_extra and tiles_extra for adaptive.
+/// per pixel; EXR: each pixel's tile index), + rpp_extra, tiles_extra and cost
+/// (its first pass's rays per sample) for adaptive.
 /// `suffix` tells frames apart ("" or "_0001").
 [[nodiscard]] Expected<void> write_guidance_maps(const std::filesystem::path& dir, const std::string& suffix,
                                                  const GuidanceMaps& maps);

@@ -223,6 +223,7 @@ Expected<Image> render_selective(const Scene& scene, const View& view, ImageSize
   stats.seconds_first = seconds_since(t0);
 
   if (auto ok = plan_adaptive_pass(maps, *image, variance, cost, settings); !ok) return unexpected(ok.error());
+  if (settings.estimate_always) maps.cost = std::move(cost);  // --maps
   RenderSettings second = render;
   second.rays_per_pixel = maps.extra.counts;
   second.first_sample = maps.rays.counts;

@@ -84,6 +84,9 @@ struct GuidanceMaps {
   std::vector<PixelRect> tiles;
   RaysPerPixel extra;    ///< adaptive: the second pass's rays (after plan_adaptive_pass)
   std::vector<PixelRect> extra_tiles;  ///< adaptive: the second pass's tiles
+  /// adaptive with --maps (estimate_always): the first pass's rays per sample
+  /// (RenderSettings::cost) that weighed its noise; empty otherwise
+  ScalarMap cost;
   /// adaptive: rays of both passes together (0 until plan_adaptive_pass when
   /// --budget-rpp is not given: then the whole importance map's rays)
   std::int64_t budget = 0;
