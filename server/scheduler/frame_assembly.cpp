@@ -54,7 +54,8 @@ Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, 
       const auto* after_rgb = t.rgb.data() + std::size_t(r.area()) * 3 * sizeof(float);
       if (variance) paste_floats(r, frame.width, after_rgb, *variance);
       if (cost && without_cost) *cost = ScalarMap{};
-      if (cost && !cost->empty()) paste_floats(r, frame.width, after_rgb + std::size_t(r.area()) * sizeof(float), *cost);
+      if (cost && !cost->empty())
+        paste_floats(r, frame.width, after_rgb + std::size_t(r.area()) * sizeof(float), *cost);
     }
   }
   return {};
