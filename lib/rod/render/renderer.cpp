@@ -91,7 +91,9 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
                   SourceTally& sources, AmbientAverage* average, Image* image, ThreadCounters& local) {
   for (int j = r.y0; j < r.y1; ++j) {
     for (int i = r.x0; i < r.x1; ++i) {
-      if (pixel_rays(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i)) == 0) {
+      const std::size_t pixel = std::size_t(j) * std::size_t(size.x) + std::size_t(i);
+      const int rays = pixel_rays(settings, pixel);
+      if (rays == 0) {
         // No rays (most of an adaptive second pass's pixels): black, no noise, no cost.
         if (image) image->set(i, j, Rgb{});
         if (settings.variance) settings.variance->at(i, j) = 0;
@@ -100,7 +102,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
       }
       // A pixel's cost is the difference of this thread's counters across it: nothing the
       // tracer calls runs TBB work of its own, which would count another tile's rays here.
-      const std::int64_t traced = local.rays.total() - local.ic.record_rays, samples = local.samples;
+      const std::int64_t traced = local.rays.total() - local.ic.record_rays;
       Rgb value;
       if (settings.method == Method::path) {
         value = render_pixel(view, size, settings, filter, i, j, [&](const Ray& ray, Sampler& s) {
@@ -109,7 +111,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
       } else {
         IcContext context{scene, settings.ic, *cache, average};
         context.sources = &sources;
-        context.reach_scale = reach_scale(settings, std::size_t(j) * std::size_t(size.x) + std::size_t(i));
+        context.reach_scale = reach_scale(settings, pixel);
         context.reach_on_miss = settings.reach_on_miss;
         // The footprint is the near guard's floor (HemisphereSettings::min_reach), four
         // pixel rays a pixel, made only where a record is: without the guard nothing reads it.
@@ -124,11 +126,8 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
         }, local.samples);
       }
       if (image) image->set(i, j, value);
-      if (settings.cost) {
-        const std::int64_t count = local.samples - samples;
-        settings.cost->at(i, j) =
-            count > 0 ? float(double(local.rays.total() - local.ic.record_rays - traced) / double(count)) : 0.0f;
-      }
+      if (settings.cost)
+        settings.cost->at(i, j) = float(double(local.rays.total() - local.ic.record_rays - traced) / double(rays));
     }
   }
 }
