@@ -26,7 +26,15 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
   // spread a pixel's own rays would have where they straddle it. Its mean is likewise
   // the neighbourhood's, since one ray's value may be 0 (a blocked shadow ray).
   // The values in double: a square of a float brightness past 1.8e19 would overflow.
-  cv::Mat sigma2(h, w, CV_32F), value(h, w, CV_64F);
+  //
+  // A ray's cost, like its noise, is its neighbourhood's: one sample's shadow and
+  // specular rays vary from ray to ray. At least one ray (the camera's). A cost that is
+  // not finite, or below 0 (a worker's garbage), counts as none, and none counts as more
+  // than kMaxCost, before the box filter, whose running sums would carry one bad value
+  // along its row.
+  constexpr float kMaxCost = 1e6f;
+  cv::Mat sigma2(h, w, CV_32F), value(h, w, CV_64F), ray_cost;
+  if (!cost.empty()) ray_cost.create(h, w, CV_32F);
   double mean_luminance = 0;
   bool single = false;
   for (int j = 0; j < h; ++j)
@@ -38,8 +46,13 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
       value.at<double>(j, i) = std::isfinite(b) ? b : 0.0;
       mean_luminance += value.at<double>(j, i);
       single = single || first_rays.counts[p] == 1;
+      if (!ray_cost.empty()) {
+        const float c = cost.values[p];
+        ray_cost.at<float>(j, i) = std::isfinite(c) ? std::clamp(c, 0.0f, kMaxCost) : 0.0f;
+      }
     }
   cv::blur(sigma2, sigma2, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+  if (!ray_cost.empty()) cv::blur(ray_cost, ray_cost, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
   cv::Mat local_mean, local_spread;
   if (single) {
     // Reflected at the border, not replicated: a corner's window would hold its own value
@@ -49,22 +62,6 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
     cv::blur(value, local_mean, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
     cv::blur(square, local_spread, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
     local_spread -= local_mean.mul(local_mean);
-  }
-  // A ray's cost, like its noise, is its neighbourhood's: one sample's shadow and
-  // specular rays vary from ray to ray. At least one ray (the camera's). A cost that is
-  // not finite, or below 0 (a worker's garbage), counts as none, and none counts as more
-  // than kMaxCost, before the box filter, whose running sums would carry one bad value
-  // along its row.
-  constexpr float kMaxCost = 1e6f;
-  cv::Mat ray_cost;
-  if (!cost.empty()) {
-    cv::Mat given(h, w, CV_32F);
-    for (int j = 0; j < h; ++j)
-      for (int i = 0; i < w; ++i) {
-        const float c = cost.values[std::size_t(j) * std::size_t(w) + std::size_t(i)];
-        given.at<float>(j, i) = std::isfinite(c) ? std::clamp(c, 0.0f, kMaxCost) : 0.0f;
-      }
-    cv::blur(given, ray_cost, cv::Size(5, 5), cv::Point(-1, -1), cv::BORDER_REFLECT_101);
   }
   mean_luminance /= double(std::max<std::size_t>(1, n));
   // eps keeps black pixels from taking the whole budget: noise is judged relative to the
