@@ -868,9 +868,6 @@ TEST(FarmService, RestartKeepsCommittedTilesAndResumes) {
   EXPECT_EQ(farm.scheduler->counters().leases, 2u);  // only the two tiles not committed
 }
 
-// --importance adaptive: the first pass's leases ask for the variance; once every first-
-// pass tile is in, the scheduler plans the second pass (more tiles, whose leases carry
-// each pixel's first sample); a restarted scheduler keeps both passes' plans and finishes.
 /// The uint16 little-endian values of a lease's per-pixel field.
 std::vector<std::uint16_t> lease_counts(const std::string& packed) {
   std::vector<std::uint16_t> out(packed.size() / 2);
@@ -879,6 +876,18 @@ std::vector<std::uint16_t> lease_counts(const std::string& packed) {
   return out;
 }
 
+/// `g` for --importance adaptive, 1 to 4 rays per pixel, a first pass of `first_rays`:
+/// what the adaptive tests here share.
+void set_adaptive(v1::GuidanceSettings& g, std::uint32_t first_rays) {
+  g.set_importance(v1::IMPORTANCE_ADAPTIVE);
+  g.set_min_rays(1);
+  g.set_max_rays(4);
+  g.set_adaptive_first_rays(first_rays);
+}
+
+// --importance adaptive: the first pass's leases ask for the variance; once every first-
+// pass tile is in, the scheduler plans the second pass (more tiles, whose leases carry
+// each pixel's first sample); a restarted scheduler keeps both passes' plans and finishes.
 TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
   const auto dir = test_dir();
   std::string id;
@@ -896,14 +905,11 @@ TEST(FarmService, AdaptiveJobPlansItsSecondPassOnceTheFirstIsDone) {
     // 128 pixels: an estimate of 64, which the saliency's pyramid needs to see anything.
     v1::JobSpec spec = small_job(farm.upload(kSmallScene), 128, 1, 4);
     v1::GuidanceSettings* g = spec.mutable_settings()->mutable_guidance();
-    g->set_importance(v1::IMPORTANCE_ADAPTIVE);
-    g->set_min_rays(1);
-    g->set_max_rays(4);
+    set_adaptive(*g, 2);
     g->set_fovea_deg(2);
     g->set_task_weight(0.5f);
     g->set_saliency_weight(0.5f);
     g->set_estimate_scale(2);
-    g->set_adaptive_first_rays(2);
     g->set_adaptive_budget(3);
     g->set_adaptive_floor(0.25f);  // not the default: the scheduler's plan must take it
     g->add_task_patterns("ball");  // so that the reach counts are not the same everywhere
@@ -1063,10 +1069,7 @@ TEST(FarmService, AdaptiveFirstPassResultWithoutItsCostIsRefused) {
   InProcessFarm farm(test_dir(), options);
   v1::JobSpec spec = small_job(farm.upload(kSmallScene), 32, 1, 1);
   v1::GuidanceSettings* g = spec.mutable_settings()->mutable_guidance();
-  g->set_importance(v1::IMPORTANCE_ADAPTIVE);
-  g->set_min_rays(1);
-  g->set_max_rays(4);
-  g->set_adaptive_first_rays(1);
+  set_adaptive(*g, 1);
   g->set_adaptive_budget(2);
   std::string id;
   ASSERT_TRUE(farm.submit(spec, &id).ok());
@@ -1160,13 +1163,10 @@ TEST(FarmService, WorkerTilesReachByTheLeasesReachCounts) {
     rs->mutable_ic()->set_divisions(32);
     rs->mutable_ic()->set_resolution(32);
     v1::GuidanceSettings* g = rs->mutable_guidance();
-    g->set_importance(v1::IMPORTANCE_ADAPTIVE);
-    g->set_min_rays(1);
-    g->set_max_rays(4);
+    set_adaptive(*g, 1);
     g->set_task_weight(0.5f);
     g->set_saliency_weight(0.5f);
     g->set_estimate_scale(2);
-    g->set_adaptive_first_rays(1);
     g->set_selective_accuracy(aa);
     static int n = 0;
     worker::TileRenderer renderer(dir / fmt::format("worker{}", n++), 1,
