@@ -1,28 +1,11 @@
 #include "tile_renderer.h"
 
-#include <cstring>
-
 #include <fmt/format.h>
 
 #include "farm/lease_maps.h"
 #include "rod/render/ic_integrator.h"
 
 namespace rod::worker {
-namespace {
-
-/// The floats of `map` over `rect`, as TileResult carries them (float32 LE, rows top to bottom).
-std::string rect_floats(const ScalarMap& map, const PixelRect& rect) {
-  std::string bytes(std::size_t(rect.area()) * sizeof(float), '\0');
-  std::size_t k = 0;
-  for (int y = rect.y0; y < rect.y1; ++y)
-    for (int x = rect.x0; x < rect.x1; ++x, k += sizeof(float)) {
-      const float v = map.at(x, y);
-      std::memcpy(bytes.data() + k, &v, sizeof(float));
-    }
-  return bytes;
-}
-
-}  // namespace
 
 TileRenderer::TileRenderer(std::filesystem::path cache_dir, int threads, farm::BlobFile blob_file)
     : m_cache_dir(std::move(cache_dir)), m_threads(threads), m_blob_file(std::move(blob_file)) {}
@@ -116,15 +99,11 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   const std::size_t cursor = job.cache ? job.cache->local_size() : 0;
   render_rect(*job.scene.scene, *view, size, settings, rect, job.frame, out.stats);
   if (lease.variance()) {
-    out.variance = rect_floats(job.variance, rect);
-    out.cost = rect_floats(job.cost, rect);
+    out.variance = farm::pack_rect_floats(job.variance.values, size.x, 1, rect);
+    out.cost = farm::pack_rect_floats(job.cost.values, size.x, 1, rect);
   }
   if (job.cache) out.records = job.cache->local_records_since(cursor);
-  const std::size_t row = std::size_t(rect.width()) * 3;
-  out.rgb.resize(row * std::size_t(rect.height()) * sizeof(float));
-  for (int y = rect.y0; y < rect.y1; ++y)
-    std::memcpy(out.rgb.data() + std::size_t(y - rect.y0) * row * sizeof(float),
-                &job.frame.rgb[(std::size_t(y) * std::size_t(size.x) + std::size_t(rect.x0)) * 3], row * sizeof(float));
+  out.rgb = farm::pack_rect_floats(job.frame.rgb, size.x, 3, rect);
   return out;
 }
 

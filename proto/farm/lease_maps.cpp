@@ -1,5 +1,7 @@
 #include "farm/lease_maps.h"
 
+#include <cstring>
+
 #include <fmt/format.h>
 
 namespace rod::farm {
@@ -27,6 +29,24 @@ Expected<void> unpack_rect(std::string_view packed, const PixelRect& rect, int w
     for (int x = rect.x0; x < rect.x1; ++x, k += 2)
       map[std::size_t(y) * std::size_t(width) + std::size_t(x)] = std::uint16_t(bytes[k] | (bytes[k + 1] << 8));
   return {};
+}
+
+std::string pack_rect_floats(std::span<const float> map, int width, int channels, const PixelRect& rect) {
+  const std::size_t row = std::size_t(rect.width()) * std::size_t(channels);
+  std::string bytes(row * std::size_t(rect.height()) * sizeof(float), '\0');
+  for (int y = rect.y0; y < rect.y1; ++y)
+    std::memcpy(bytes.data() + std::size_t(y - rect.y0) * row * sizeof(float),
+                &map[(std::size_t(y) * std::size_t(width) + std::size_t(rect.x0)) * std::size_t(channels)],
+                row * sizeof(float));
+  return bytes;
+}
+
+void paste_rect_floats(const std::uint8_t* packed, const PixelRect& rect, int width, int channels,
+                       std::span<float> map) {
+  const std::size_t row = std::size_t(rect.width()) * std::size_t(channels);
+  for (int y = rect.y0; y < rect.y1; ++y)
+    std::memcpy(&map[(std::size_t(y) * std::size_t(width) + std::size_t(rect.x0)) * std::size_t(channels)],
+                packed + std::size_t(y - rect.y0) * row * sizeof(float), row * sizeof(float));
 }
 
 }  // namespace rod::farm

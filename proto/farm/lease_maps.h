@@ -1,7 +1,11 @@
 #pragma once
-/// A lease's per-pixel maps (TileLease.rays_per_pixel, .first_sample): a frame-sized
-/// uint16 map cut to the tile's rect, little-endian, row by row. The scheduler packs
-/// them, the worker unpacks them, through here, so both read the same layout.
+/// The per-pixel maps of leases and results, cut to a tile's rect, row by row from the top:
+/// - a lease's uint16 maps (TileLease.rays_per_pixel, .first_sample, .reach_counts),
+///   little-endian; the scheduler packs them, the worker unpacks them;
+/// - a result's float32 maps (TileResult.rgb with 3 channels, .variance and .cost with 1),
+///   in the host's order (little-endian on every platform RoD builds for); the worker packs
+///   them, the scheduler pastes them into the frame.
+/// Both sides go through here, so both read the same layout.
 #include <cstdint>
 #include <span>
 #include <string>
@@ -21,5 +25,13 @@ std::string pack_rect(std::span<const std::uint16_t> map, int width, const Pixel
 /// `what` for 8 pixels", when `packed` does not hold one value per pixel of `rect`.
 [[nodiscard]] Expected<void> unpack_rect(std::string_view packed, const PixelRect& rect, int width, int height,
                                          std::vector<std::uint16_t>& map, std::string_view what);
+
+/// The `channels` floats of each pixel of `map` (`width` pixels per row) over `rect`.
+std::string pack_rect_floats(std::span<const float> map, int width, int channels, const PixelRect& rect);
+
+/// Writes the floats that pack_rect_floats made of `rect` (read from `packed`, which must
+/// hold rect.area() * channels of them) into the frame-sized `map`.
+void paste_rect_floats(const std::uint8_t* packed, const PixelRect& rect, int width, int channels,
+                       std::span<float> map);
 
 }  // namespace rod::farm

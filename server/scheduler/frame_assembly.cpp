@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <tbb/task_group.h>
 
+#include "farm/lease_maps.h"
 #include "farm/sha256.h"
 #include "rod/guidance/selective_render.h"
 #include "rod/image/image_io.h"
@@ -19,18 +20,6 @@ std::size_t stored_tile_bytes(const StoredFrame& frame, int tile_index) {
   const bool first_pass = frame.first_tiles > 0 && tile_index < frame.first_tiles;
   return std::size_t(frame.tiles[std::size_t(tile_index)].area()) * (first_pass ? 5 : 3) * sizeof(float);
 }
-
-namespace {
-
-/// One float per pixel of `r`, from `from`, into the frame-sized `map`.
-void paste_floats(const PixelRect& r, int frame_width, const std::uint8_t* from, ScalarMap& map) {
-  for (int y = r.y0; y < r.y1; ++y)
-    std::memcpy(&map.values[std::size_t(y) * std::size_t(frame_width) + std::size_t(r.x0)],
-                from + std::size_t(y - r.y0) * std::size_t(r.width()) * sizeof(float),
-                std::size_t(r.width()) * sizeof(float));
-}
-
-}  // namespace
 
 Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, const std::vector<StoredTile>& tiles,
                            Image& image, Image* second, ScalarMap* variance, ScalarMap* cost) {
@@ -45,17 +34,14 @@ Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, 
       return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}{}", job_id,
                                                    frame.index, t.tile_index, t.rgb.size(), bytes,
                                                    second_pass && !second ? ", and no second pass yet" : ""));
-    Image& into = second_pass ? *second : image;
-    const std::size_t row_floats = std::size_t(r.width()) * 3;
-    for (int y = r.y0; y < r.y1; ++y)
-      std::memcpy(&into.rgb[(std::size_t(y) * std::size_t(frame.width) + std::size_t(r.x0)) * 3],
-                  t.rgb.data() + std::size_t(y - r.y0) * row_floats * sizeof(float), row_floats * sizeof(float));
+    const auto* packed = reinterpret_cast<const std::uint8_t*>(t.rgb.data());
+    farm::paste_rect_floats(packed, r, frame.width, 3, (second_pass ? *second : image).rgb);
     if (frame.first_tiles > 0 && !second_pass) {
-      const auto* after_rgb = t.rgb.data() + std::size_t(r.area()) * 3 * sizeof(float);
-      if (variance) paste_floats(r, frame.width, after_rgb, *variance);
+      const auto* after_rgb = packed + std::size_t(r.area()) * 3 * sizeof(float);
+      if (variance) farm::paste_rect_floats(after_rgb, r, frame.width, 1, variance->values);
       if (cost && without_cost) *cost = ScalarMap{};
       if (cost && !cost->empty())
-        paste_floats(r, frame.width, after_rgb + std::size_t(r.area()) * sizeof(float), *cost);
+        farm::paste_rect_floats(after_rgb + std::size_t(r.area()) * sizeof(float), r, frame.width, 1, cost->values);
     }
   }
   return {};
