@@ -9,7 +9,11 @@ scaling   `rod farm --workers N --worker-threads 1` for N = 1, 2 (each worker wi
           Time = the frame's seconds in stats.json (first lease to assembled frame: what
           the workers share; for the walk, the job's: first lease to last frame), and the
           rod process's wall clock. --runs runs each, N
-          interleaved; medians. Parallel efficiency = t(1) / (2 t(2)).
+          interleaved; medians. Parallel efficiency = t(1) / (2 t(2)). It is split in two:
+          busy = the workers' seconds in the tiles kept / (N t), the share of the workers'
+          time the farm kept filled; and slowdown = the tiles' seconds at 2 workers / at 1,
+          what two renders side by side cost each other on this machine's 2 cores.
+          efficiency = busy(2) / busy(1) / slowdown.
 fault     a --fault-frames-frame job (path, the corridor's view path, --fault-size) on a
           rod-server and 2 rod-workers as processes: every --kill-every seconds one worker
           is killed with SIGKILL and started again; once, half-way, the scheduler is
@@ -18,9 +22,11 @@ fault     a --fault-frames-frame job (path, the corridor's view path, --fault-si
           handed out, and checks every frame against a `rod render` of the same frame
           (bit-identical for path).
 
-Rows go to bench/results/farm.csv; farm.md has the tables. Usage (repository root):
+Rows go to bench/results/farm.csv; farm_scaling.md has the scaling table. `table --csv F`
+prints that table again from the scaling rows of a stored CSV. Usage (repository root):
   nice -n 5 bench/.venv/bin/python bench/farm_bench.py scaling
   nice -n 5 bench/.venv/bin/python bench/farm_bench.py fault
+  bench/.venv/bin/python bench/farm_bench.py table --csv bench/results/farm_scaling_busy_amd_epyc.csv
 """
 from __future__ import annotations
 
@@ -46,7 +52,8 @@ SERVER = BUILD / "server" / "rod-server"
 WORKER = BUILD / "worker" / "rod-worker"
 RESULTS = ROOT / "bench" / "results"
 CORRIDOR = ROOT / "scenes" / "corridor"
-COLUMNS = ["bench", "method", "workers", "run", "frame_seconds", "wall_seconds", "scheduler_seconds", "records_made",
+COLUMNS = ["bench", "method", "workers", "run", "frame_seconds", "wall_seconds", "scheduler_seconds", "tile_seconds",
+           "records_made",
            "cache_records", "tiles", "tiles_rendered_twice", "tiles_leased", "frames", "frames_lost", "worker_kills",
            "scheduler_kills", "leases_after_restart", "bit_identical_frames", "commit", "machine", "load1"]
 
@@ -78,6 +85,7 @@ def scaling(args) -> list[dict]:
                            "tiles_rendered_twice": s.get("tiles_rendered_twice", 0),
                            "scheduler_seconds": sum(x.get("seconds_planning", 0) + x.get("seconds_assembly", 0)
                                                     for x in s["frames"]),
+                           "tile_seconds": sum(x.get("seconds_rendering", 0) for x in s["frames"]),
                            "commit": bench_env.git_commit(ROOT), "machine": json.dumps(bench_env.machine()),
                            "load1": bench_env.load1()}
                     print(json.dumps(row), flush=True)
@@ -87,16 +95,35 @@ def scaling(args) -> list[dict]:
 
 def summarise_scaling(rows: list[dict]) -> str:
     out = ["| method | 1 worker: frame s | 2 workers: frame s | efficiency (frame) | 1 worker: wall s | "
-           "2 workers: wall s | efficiency (wall) | records made 1 / 2 | scheduler's planning + assembly s, 1 / 2 |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "2 workers: wall s | efficiency (wall) | records made 1 / 2 | scheduler's planning + assembly s, 1 / 2 | "
+           "busy 1 / 2 | slowdown | efficiency, median of the runs |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for method in ("path", "ic", "path-walk10"):
+        mine = [r for r in rows if r["method"] == method]
+
         def med(w, key):
-            return statistics.median(float(r[key]) for r in rows if r["method"] == method and int(r["workers"]) == w)
+            return statistics.median(float(r[key]) for r in mine if int(r["workers"]) == w)
         f1, f2, w1, w2 = med(1, "frame_seconds"), med(2, "frame_seconds"), med(1, "wall_seconds"), med(2, "wall_seconds")
         r1, r2 = med(1, "records_made"), med(2, "records_made")
         s1, s2 = med(1, "scheduler_seconds"), med(2, "scheduler_seconds")
+        # Each run's own 1 : 2 pair (run in turn), as well as the ratio of the medians.
+        by_run = {}
+        for r in mine:
+            by_run.setdefault(r["run"], {})[int(r["workers"])] = r
+        pairs = [p for p in by_run.values() if 1 in p and 2 in p]
+        runs = statistics.median(float(p[1]["frame_seconds"]) / (2 * float(p[2]["frame_seconds"])) for p in pairs)
+        # busy and slowdown: medians over the runs that kept the tiles' seconds (older rows did not).
+        timed = [p for p in pairs if all(p[w].get("tile_seconds") not in (None, "") for w in (1, 2))]
+        if timed:
+            def busy(w):
+                return statistics.median(float(p[w]["tile_seconds"]) / (w * float(p[w]["frame_seconds"])) for p in timed)
+            slowdown = statistics.median(float(p[2]["tile_seconds"]) / float(p[1]["tile_seconds"]) for p in timed)
+            split = f"{100 * busy(1):.1f} / {100 * busy(2):.1f} % | {slowdown:.3f}"
+        else:
+            split = "– | –"
         out.append(f"| {method} | {f1:.2f} | {f2:.2f} | {100 * f1 / (2 * f2):.1f} % | {w1:.2f} | {w2:.2f} | "
-                   f"{100 * w1 / (2 * w2):.1f} % | {r1:.0f} / {r2:.0f} | {s1:.2f} / {s2:.2f} |")
+                   f"{100 * w1 / (2 * w2):.1f} % | {r1:.0f} / {r2:.0f} | {s1:.2f} / {s2:.2f} | {split} | "
+                   f"{100 * runs:.1f} % |")
     return "\n".join(out)
 
 
@@ -215,7 +242,8 @@ def fault(args) -> list[dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["scaling", "fault"])
+    ap.add_argument("what", choices=["scaling", "fault", "table"])
+    ap.add_argument("--csv", type=Path, help="table: the CSV whose scaling rows to tabulate")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--size", type=int, default=500)
     ap.add_argument("--fault-frames", type=int, default=90)
@@ -223,6 +251,11 @@ def main() -> None:
     ap.add_argument("--fault-spp", type=int, default=16)
     ap.add_argument("--kill-every", type=float, default=30)
     args = ap.parse_args()
+    if args.what == "table":
+        if not args.csv:
+            ap.error("table needs --csv")
+        print(summarise_scaling([r for r in bench_env.read_csv(args.csv) if r.get("bench") == "scaling"]))
+        return
     rows = scaling(args) if args.what == "scaling" else fault(args)
     csv = RESULTS / "farm.csv"
     old = [r for r in bench_env.read_csv(csv) if r.get("bench") != args.what]

@@ -378,11 +378,14 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
         std::lock_guard lock(lease_mutex);
         held.insert(id);
       }
+      const auto loading = Clock::now();
       auto added = renderer.add_job(job);
       if (!added) {
         logger()->warn("job {}: cannot load it: {}", job.job_id(), added.error().message);
         return added;
       }
+      logger()->info("job {}: scene loaded in {:.3f} s", job.job_id(),
+                     std::chrono::duration<double>(Clock::now() - loading).count());
       renderer.trim(4);
       JobExchange& x = exchanges[job.job_id()];
       x.mode = job.spec().settings().method() == v1::METHOD_IC ? farm::effective_cache_mode(job.spec())
