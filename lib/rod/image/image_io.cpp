@@ -17,6 +17,7 @@
 
 #include <dlfcn.h>
 #include <png.h>
+#include <zlib.h>  // Z_RLE
 
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
@@ -376,13 +377,18 @@ bool write_png_rows(std::FILE* f, int width, int height, const std::uint8_t* rgb
                PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
   png_set_text(png, info, text, texts);
-  // zlib level 1, no row filter: on 500 x 500 renders (AMD EPYC guest, best of 3, through
-  // OpenImageIO, which filters none by default) a noisy path frame took 21 ms against 52
-  // at zlib's default (level 4: 31) and came out 4 % smaller; a smooth ic frame 11 ms
-  // against 29 (level 4: 18), 25 % larger. Rendered noise is what zlib cannot shrink, and
-  // the farm's scheduler writes one per frame.
+  // The "up" row filter and zlib's run-length strategy. Rendered noise is what zlib cannot
+  // shrink, and the farm's scheduler writes one per frame while its workers wait. On
+  // 500 x 500 renders (AMD EPYC guest, zlib alone, best of 3), against level 1 with no
+  // filter (what this wrote before, itself 2.5 x faster than zlib's default):
+  // - a noisy 1-5 rpp path frame: 7 ms against 16, 720 kB against 550;
+  // - a smooth ic frame: 6 ms against 6, 183 kB against 230;
+  // - the colonnade, mostly flat: 27 kB against 30 in 1.4 ms.
+  // The whole write of the path frame's preview at the farm's assembly (sRGB, zlib, file,
+  // sync): 18.5 ms against 27, medians of 4 frames.
   png_set_compression_level(png, 1);
-  png_set_filter(png, 0, PNG_FILTER_NONE);
+  png_set_compression_strategy(png, Z_RLE);
+  png_set_filter(png, 0, PNG_FILTER_UP);
   png_write_info(png, info);
   for (int y = 0; y < height; ++y)
     png_write_row(png, rgb + std::size_t(y) * std::size_t(width) * 3);
