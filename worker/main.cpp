@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -18,6 +19,18 @@ namespace {
 std::atomic<bool> g_stop{false};
 
 void on_signal(int) { g_stop = true; }
+
+/// HOST:PORT with a host and a port in 1..65535 (the host may be a bracketed IPv6 one).
+bool host_and_port(const std::string& address) {
+  const auto colon = address.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == address.size() || address.size() - colon > 6) return false;
+  int port = 0;
+  for (std::size_t i = colon + 1; i < address.size(); ++i) {
+    if (address[i] < '0' || address[i] > '9') return false;
+    port = port * 10 + (address[i] - '0');
+  }
+  return port >= 1 && port <= 65535;
+}
 
 }  // namespace
 
@@ -45,6 +58,9 @@ int main(int argc, char** argv) {
                  "distributed cache mode: where this worker's CachePeerService listens, host:port (port 0: any; "
                  "the host is what peers are told); empty: none")
       ->default_val(config.peer_listen);
+  app.add_option("--peer-advertise", config.peer_advertise,
+                 "distributed cache mode: the host:port peers are told instead of --peer-listen's (a port that "
+                 "NAT, a container or a proxy maps to --peer-listen)");
   app.add_option("--peer-tls-cert", config.peer_tls_cert,
                  "PEM certificate of this worker's CachePeerService (TLS; peers are checked against --tls-ca)");
   app.add_option("--peer-tls-key", config.peer_tls_key, "PEM private key of --peer-tls-cert");
@@ -56,6 +72,12 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", quiet, "log errors only");
   CLI11_PARSE(app, argc, argv);
   if (config.peer_tls_ca.empty()) config.peer_tls_ca = config.scheduler.tls_ca;
+  if (!config.peer_advertise.empty() && (config.peer_listen.empty() || !host_and_port(config.peer_advertise))) {
+    std::fprintf(stderr, "rod-worker: error: --peer-advertise %s: %s\n", config.peer_advertise.c_str(),
+                 config.peer_listen.empty() ? "there is no peer service (--peer-listen is empty)"
+                                            : "expected HOST:PORT with a port in 1..65535");
+    return 2;
+  }
   // The peer service carries the job's records: off loopback, as the scheduler, only with
   // a token and TLS (the peers' side of it: the farm's CA, to check each other).
   if (!config.peer_listen.empty() && !rod::farm::loopback_address(config.peer_listen) && !insecure &&

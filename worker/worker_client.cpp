@@ -270,7 +270,8 @@ int run_worker(const WorkerConfig& config, const std::atomic<bool>& stop) {
                                                                       : int(std::thread::hardware_concurrency())));
     hello.mutable_hello()->set_version(ROD_VERSION);
     hello.mutable_hello()->set_protocol(farm::kFarmProtocol);
-    if (peers) hello.mutable_hello()->set_peer_address(peers->address());
+    if (peers)
+      hello.mutable_hello()->set_peer_address(config.peer_advertise.empty() ? peers->address() : config.peer_advertise);
     session.start_reader();
     std::optional<v1::SchedulerMessage> welcome;
     if (session.write(hello)) welcome = session.next(stop, true);

@@ -31,6 +31,10 @@ struct WorkerConfig {
   /// Where this worker's CachePeerService listens for distributed jobs (host:port, port
   /// 0: a free one; the host is what peers are told). Empty: no peer service.
   std::string peer_listen = "127.0.0.1:0";
+  /// The host:port peers are told to send to instead of peer_listen's (a port mapped by
+  /// NAT, a container or a proxy in front of this worker). Empty: peer_listen's host with
+  /// the port bound.
+  std::string peer_advertise;
   /// TLS of the peer service: this worker's certificate and key (PEM), and the CA the
   /// peers' certificates are checked against (rod-worker: --tls-ca unless given). Empty:
   /// plain TCP (loopback only, unless told --insecure).

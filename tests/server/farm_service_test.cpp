@@ -1212,7 +1212,10 @@ TEST(FarmService, WorkerTilesReachByTheLeasesReachCounts) {
 
 /// Two real workers on an ic job: each one's records reach the other, through the
 /// scheduler (centralised) or directly (distributed), and the scheduler keeps them all.
-void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_tls = {}) {
+/// With `first_advertises`, the first worker tells its peers that address instead of its
+/// own: the second worker's batches go there, and none reaches the first directly.
+void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_tls = {},
+                          const std::string& first_advertises = {}) {
   const auto dir = test_dir();
   // No duplicates of slow tiles: a duplicate that loses makes records the job never
   // keeps (its batch arrives after the job ended), which would blur the count below.
@@ -1244,6 +1247,7 @@ void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_t
       config.peer_tls_key = peer_tls.peer_tls_key;
       config.peer_tls_ca = peer_tls.peer_tls_ca;
     }
+    if (k == 0) config.peer_advertise = first_advertises;
     workers.emplace_back([config, &stop] { worker::run_worker(config, stop); });
   }
   const bool done = eventually([&] { return farm.job(id).state() == v1::JOB_STATE_DONE; }, 120s);
@@ -1251,18 +1255,24 @@ void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_t
   for (auto& w : workers) w.join();
   ASSERT_TRUE(done);
   std::uint64_t made = 0, shared_in = 0;
+  nlohmann::json stats[2];
   for (int k = 0; k < 2; ++k) {
     std::ifstream in(dir / fmt::format("w{}.json", k));
-    const auto stats = nlohmann::json::parse(in);
-    made += stats["records_made"].get<std::uint64_t>();
-    shared_in += mode == v1::CACHE_MODE_DISTRIBUTED ? stats["peers"]["records_new"].get<std::uint64_t>()
-                                                    : stats["scheduler"]["records_new"].get<std::uint64_t>();
-    if (mode == v1::CACHE_MODE_DISTRIBUTED) {
-      EXPECT_EQ(stats["peers"]["send_failures"], 0);
-    }
+    stats[k] = nlohmann::json::parse(in);
+    made += stats[k]["records_made"].get<std::uint64_t>();
+    shared_in += mode == v1::CACHE_MODE_DISTRIBUTED ? stats[k]["peers"]["records_new"].get<std::uint64_t>()
+                                                    : stats[k]["scheduler"]["records_new"].get<std::uint64_t>();
   }
   EXPECT_GT(made, 0u);
   EXPECT_GT(shared_in, 0u) << "no record reached the other worker";
+  if (mode == v1::CACHE_MODE_DISTRIBUTED && first_advertises.empty()) {
+    EXPECT_EQ(stats[0]["peers"]["send_failures"], 0);
+    EXPECT_EQ(stats[1]["peers"]["send_failures"], 0);
+  } else if (mode == v1::CACHE_MODE_DISTRIBUTED) {
+    EXPECT_GT(stats[1]["peers"]["send_failures"].get<std::uint64_t>(), 0u) << "the second sent elsewhere";
+    EXPECT_EQ(stats[0]["peers"]["records_new"], 0) << "a batch reached the first at its own address";
+    EXPECT_GT(stats[1]["peers"]["records_new"].get<std::uint64_t>(), 0u);
+  }
   // The scheduler holds every record the workers made: the last buffers too (the lease of
   // a frame's last tile and an idle worker's FlushRecords say send them).
   EXPECT_TRUE(eventually([&] { return farm.job(id).cache_records() == made; }))
@@ -1275,6 +1285,13 @@ TEST(FarmService, CentralisedModeSharesRecordsBetweenRealWorkers) {
 
 TEST(FarmService, DistributedModeSharesRecordsDirectlyBetweenWorkers) {
   run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED);
+}
+
+// Peers send to the address a worker advertises, not to where it listens: here one where
+// nothing listens (port 1), so the second worker's batches fail and none of them reaches
+// the first; the job still ends with every record kept by the scheduler.
+TEST(FarmService, DistributedPeersSendToTheAdvertisedAddress) {
+  run_shared_cache_job(v1::CACHE_MODE_DISTRIBUTED, {}, "127.0.0.1:1");
 }
 
 // The peer links with TLS: each worker serves CachePeerService with a certificate for
