@@ -7,7 +7,11 @@ Each worker runs in its own network namespace, joined to the scheduler's by a ve
 on a bridge (10.77.0.0/24; the scheduler listens on 10.77.0.1). Both ends of every veth
 are shaped with `tc qdisc ... tbf` to --rates (100 Mbit/s like the paper's Fast Ethernet,
 and 1 Gbit/s); worker-to-worker traffic (distributed mode) crosses two shaped links.
-This kernel has tbf and htb but no netem: no latency is added. Each worker gets a fixed
+This kernel has tbf and htb but no netem: --delay-ms D adds latency with delay_proxy.py
+instead, D each way on every link: one proxy in front of the scheduler (the workers connect
+to it) and one in each worker's namespace in front of its CachePeerService (rod-worker
+--peer-listen 127.0.0.1:P --peer-advertise its address's proxy), so a round trip between
+any two parties takes 2 D more. Each worker gets a fixed
 CPU share (a cgroup-v1 cpu quota of 2 cores / --max-workers, one render thread), so that
 N workers have N shares and the 2 cores are never oversubscribed: N = --max-workers uses
 the whole machine.
@@ -46,7 +50,8 @@ CORRIDOR = ROOT / "scenes" / "corridor"
 CGROUP = Path("/sys/fs/cgroup/cpu")
 BRIDGE, HOST_IP = "rodbr0", "10.77.0.1"
 COLUMNS = ["mode", "rate", "workers", "run", "frame_seconds", "records_made", "cache_records", "duplicates",
-           "bytes_scheduler", "bytes_peers", "bytes_total", "tiles_rendered_twice", "cpu_share", "commit", "machine"]
+           "bytes_scheduler", "bytes_peers", "bytes_total", "tiles_rendered_twice", "cpu_share",
+           "delay_ms", "commit", "machine"]
 
 
 def sh(*cmd: str, check: bool = True) -> None:
@@ -94,6 +99,23 @@ def setup(n: int, rate: str, share: float) -> None:
         (cg / "cpu.cfs_quota_us").write_text(str(int(100000 * share)))
 
 
+PROXY = Path(__file__).resolve().parent / "delay_proxy.py"
+PEER_PORT, PEER_PROXY_PORT = 47000, 47001  # inside each worker's namespace (--delay-ms)
+
+
+def start_proxy(listen: str, target: str, delay_ms: float, netns: str | None = None) -> tuple[subprocess.Popen, int]:
+    """delay_proxy.py from `listen` to `target` (in `netns` when given) and the port it bound."""
+    cmd = [sys.executable, str(PROXY), listen, target, str(delay_ms)]
+    if netns:
+        cmd = ["nsenter", f"--net=/run/netns/{netns}", *cmd]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    if not line.startswith("listening on "):
+        proc.kill()
+        raise RuntimeError(f"delay_proxy.py {listen} -> {target} did not start")
+    return proc, int(line.split()[2])
+
+
 def run_one(mode: str, rate: str, n: int, args, work: Path) -> dict:
     store = work / f"store-{mode}-{rate}-{n}"
     log = work / "server.log"
@@ -107,12 +129,22 @@ def run_one(mode: str, rate: str, n: int, args, work: Path) -> dict:
             break
         time.sleep(0.05)
     addr = f"{HOST_IP}:{port}"
+    proxies = []
+    workers_addr = addr  # where the workers reach the scheduler
+    if args.delay_ms > 0:
+        proxy, proxy_port = start_proxy(f"{HOST_IP}:0", addr, args.delay_ms)
+        proxies.append(proxy)
+        workers_addr = f"{HOST_IP}:{proxy_port}"
     workers = []
     for i in range(1, n + 1):
-        ns, stats = f"rodw{i}", work / f"w{i}.json"
+        ns, stats, ip = f"rodw{i}", work / f"w{i}.json", f"10.77.0.{10 + i}"
         stats.unlink(missing_ok=True)
-        cmd = (f"echo $$ > {CGROUP / ns / 'cgroup.procs'}; exec {WORKER} --server {addr} --id w{i} --threads 1 "
-               f"--peer-listen 10.77.0.{10 + i}:0 --insecure --cache-dir {work / f'cache{i}'} --stats {stats} -q")
+        peer = f"--peer-listen {ip}:0"
+        if args.delay_ms > 0:
+            proxies.append(start_proxy(f"{ip}:{PEER_PROXY_PORT}", f"127.0.0.1:{PEER_PORT}", args.delay_ms, ns)[0])
+            peer = f"--peer-listen 127.0.0.1:{PEER_PORT} --peer-advertise {ip}:{PEER_PROXY_PORT}"
+        cmd = (f"echo $$ > {CGROUP / ns / 'cgroup.procs'}; exec {WORKER} --server {workers_addr} --id w{i} "
+               f"--threads 1 {peer} --insecure --cache-dir {work / f'cache{i}'} --stats {stats} -q")
         # nsenter, not `ip netns exec`: the latter mounts a fresh /sys, without the cgroups.
         workers.append(subprocess.Popen(["nsenter", f"--net=/run/netns/{ns}", "sh", "-c", cmd]))
     out = work / "results"
@@ -129,6 +161,9 @@ def run_one(mode: str, rate: str, n: int, args, work: Path) -> dict:
         w.wait(timeout=20)
     server.terminate()
     server.wait(timeout=20)
+    for proxy in proxies:
+        proxy.kill()
+        proxy.wait()
     stats = json.loads((out / "stats.json").read_text())
     frame = stats["frames"][0]
     b_sched = b_peers = 0
@@ -159,7 +194,9 @@ def chart(rows: list[dict], path: Path, ab: int) -> None:
         ax.set_xscale("log", base=2)
         ax.set_xlabel("workers (each 1/8 of this 2-core machine)")
         ax.set_ylabel("seconds to render the first frame (cold cache)")
-        ax.set_title(f"corridor 1st frame, ic -ab {ab}, links {rate}")
+        delays = {float(r.get("delay_ms") or 0) for r in rows if r["rate"] == rate}
+        latency = f", +{max(delays):g} ms each way" if max(delays, default=0) > 0 else ""
+        ax.set_title(f"corridor 1st frame, ic -ab {ab}, links {rate}{latency}")
         ax.grid(True, alpha=0.3)
         ax.legend()
     fig.tight_layout()
@@ -178,6 +215,8 @@ def main() -> None:
     ap.add_argument("--ic-buffer", type=int, default=64)
     ap.add_argument("--runs", type=int, default=1)
     ap.add_argument("--ab", type=int, default=1, help="ambient bounces of the job")
+    ap.add_argument("--delay-ms", type=float, default=0,
+                    help="one-way latency added to every link by delay_proxy.py (0: none)")
     ap.add_argument("--tag", default="", help="suffix of the CSV and chart names (e.g. _ab2)")
     ap.add_argument("--chart-only", action="store_true", help="redraw the chart from farm_network.csv")
     args = ap.parse_args()
@@ -195,7 +234,8 @@ def main() -> None:
                     setup(n, rate, share)
                     for mode in args.modes.split(","):
                         row = run_one(mode, rate, n, args, work)
-                        row.update({"run": run, "cpu_share": share, "commit": bench_env.git_commit(ROOT),
+                        row.update({"run": run, "cpu_share": share, "delay_ms": args.delay_ms,
+                                    "commit": bench_env.git_commit(ROOT),
                                     "machine": json.dumps(bench_env.machine())})
                         print(json.dumps(row), flush=True)
                         rows.append(row)
