@@ -96,10 +96,13 @@ def scaling(args) -> list[dict]:
 def summarise_scaling(rows: list[dict]) -> str:
     out = ["| method | 1 worker: frame s | 2 workers: frame s | efficiency (frame) | 1 worker: wall s | "
            "2 workers: wall s | efficiency (wall) | records made 1 / 2 | scheduler's planning + assembly s, 1 / 2 | "
-           "busy 1 / 2 | slowdown | efficiency, median of the runs |",
+           "busy 1 / 2 (runs with tile s) | slowdown (same runs) | efficiency, median of the runs |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for method in ("path", "ic", "path-walk10"):
         mine = [r for r in rows if r["method"] == method]
+        if not {1, 2} <= {int(r["workers"]) for r in mine}:
+            out.append(f"| {method} | (no run with both 1 and 2 workers) |" + " |" * 10)
+            continue
 
         def med(w, key):
             return statistics.median(float(r[key]) for r in mine if int(r["workers"]) == w)
@@ -111,7 +114,8 @@ def summarise_scaling(rows: list[dict]) -> str:
         for r in mine:
             by_run.setdefault(r["run"], {})[int(r["workers"])] = r
         pairs = [p for p in by_run.values() if 1 in p and 2 in p]
-        runs = statistics.median(float(p[1]["frame_seconds"]) / (2 * float(p[2]["frame_seconds"])) for p in pairs)
+        runs = (statistics.median(float(p[1]["frame_seconds"]) / (2 * float(p[2]["frame_seconds"])) for p in pairs)
+                if pairs else float("nan"))
         # busy and slowdown: medians over the runs that kept the tiles' seconds (older rows did not).
         timed = [p for p in pairs if all(p[w].get("tile_seconds") not in (None, "") for w in (1, 2))]
         if timed:

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include <CLI/CLI.hpp>
 
@@ -20,10 +21,18 @@ std::atomic<bool> g_stop{false};
 
 void on_signal(int) { g_stop = true; }
 
-/// HOST:PORT with a host and a port in 1..65535 (the host may be a bracketed IPv6 one).
+/// HOST:PORT: a host without spaces (a name, an IPv4 address, or an IPv6 one in brackets)
+/// and a port in 1..65535.
 bool host_and_port(const std::string& address) {
   const auto colon = address.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == address.size() || address.size() - colon > 6) return false;
+  const std::string host = address.substr(0, colon);
+  if (host.find_first_of(" \t\r\n") != std::string::npos) return false;
+  if (host.front() == '[') {
+    if (host.size() < 3 || host.back() != ']' || host.find_first_of("[]", 1) != host.size() - 1) return false;
+  } else if (host.find_first_of(":[]") != std::string::npos) {
+    return false;  // an IPv6 address needs its brackets
+  }
   int port = 0;
   for (std::size_t i = colon + 1; i < address.size(); ++i) {
     if (address[i] < '0' || address[i] > '9') return false;
@@ -66,7 +75,8 @@ int main(int argc, char** argv) {
   app.add_option("--peer-tls-key", config.peer_tls_key, "PEM private key of --peer-tls-cert");
   app.add_option("--peer-tls-ca", config.peer_tls_ca, "PEM file of the CA of the peers' certificates (default --tls-ca)");
   bool insecure = false;
-  app.add_flag("--insecure", insecure, "allow a non-loopback --peer-listen without --token and TLS");
+  app.add_flag("--insecure", insecure,
+               "allow a non-loopback --peer-listen or --peer-advertise without --token and TLS");
   std::string stats;
   app.add_option("--stats", stats, "at exit, write the worker's counters (tiles, records, bytes exchanged) as JSON");
   app.add_flag("-q,--quiet", quiet, "log errors only");
@@ -79,14 +89,19 @@ int main(int argc, char** argv) {
     return 2;
   }
   // The peer service carries the job's records: off loopback, as the scheduler, only with
-  // a token and TLS (the peers' side of it: the farm's CA, to check each other).
-  if (!config.peer_listen.empty() && !rod::farm::loopback_address(config.peer_listen) && !insecure &&
-      (config.scheduler.token.empty() || config.peer_tls_cert.empty() || config.peer_tls_ca.empty())) {
-    std::fprintf(stderr,
-                 "rod-worker: error: --peer-listen %s: not a loopback address; give --token, --tls-ca and "
-                 "--peer-tls-cert/--peer-tls-key (or --insecure)\n",
-                 config.peer_listen.c_str());
-    return 2;
+  // a token and TLS (the peers' side of it: the farm's CA, to check each other). An
+  // advertised address off loopback takes peers' records there (through NAT or a proxy):
+  // the same rule.
+  for (const auto& [option, address] : {std::pair{"--peer-listen", &config.peer_listen},
+                                        std::pair{"--peer-advertise", &config.peer_advertise}}) {
+    if (!address->empty() && !rod::farm::loopback_address(*address) && !insecure &&
+        (config.scheduler.token.empty() || config.peer_tls_cert.empty() || config.peer_tls_ca.empty())) {
+      std::fprintf(stderr,
+                   "rod-worker: error: %s %s: not a loopback address; give --token, --tls-ca and "
+                   "--peer-tls-cert/--peer-tls-key (or --insecure)\n",
+                   option, address->c_str());
+      return 2;
+    }
   }
   if (quiet) rod::logger()->set_level(spdlog::level::err);
   if (cache_dir.empty()) {

@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include "rod/core/check.h"
+
 namespace rod::farm {
 
 std::string pack_rect(std::span<const std::uint16_t> map, int width, const PixelRect& rect) {
@@ -31,7 +33,18 @@ Expected<void> unpack_rect(std::string_view packed, const PixelRect& rect, int w
   return {};
 }
 
+namespace {
+
+/// `rect` of a map of `width` pixels a row and `channels` floats a pixel fits in `floats`.
+bool rect_fits(const PixelRect& rect, int width, int channels, std::size_t floats) {
+  return rect.x0 >= 0 && rect.y0 >= 0 && rect.x0 <= rect.x1 && rect.y0 <= rect.y1 && rect.x1 <= width &&
+         std::size_t(rect.y1) * std::size_t(width) * std::size_t(channels) <= floats;
+}
+
+}  // namespace
+
 std::string pack_rect_floats(std::span<const float> map, int width, int channels, const PixelRect& rect) {
+  ROD_CHECK(rect_fits(rect, width, channels, map.size()));
   const std::size_t row = std::size_t(rect.width()) * std::size_t(channels);
   std::string bytes(row * std::size_t(rect.height()) * sizeof(float), '\0');
   for (int y = rect.y0; y < rect.y1; ++y)
@@ -41,12 +54,14 @@ std::string pack_rect_floats(std::span<const float> map, int width, int channels
   return bytes;
 }
 
-void paste_rect_floats(const std::uint8_t* packed, const PixelRect& rect, int width, int channels,
+void paste_rect_floats(std::span<const std::uint8_t> packed, const PixelRect& rect, int width, int channels,
                        std::span<float> map) {
+  ROD_CHECK(rect_fits(rect, width, channels, map.size()));
   const std::size_t row = std::size_t(rect.width()) * std::size_t(channels);
+  ROD_CHECK(packed.size() >= row * std::size_t(rect.height()) * sizeof(float));
   for (int y = rect.y0; y < rect.y1; ++y)
     std::memcpy(&map[(std::size_t(y) * std::size_t(width) + std::size_t(rect.x0)) * std::size_t(channels)],
-                packed + std::size_t(y - rect.y0) * row * sizeof(float), row * sizeof(float));
+                packed.data() + std::size_t(y - rect.y0) * row * sizeof(float), row * sizeof(float));
 }
 
 }  // namespace rod::farm

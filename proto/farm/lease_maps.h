@@ -26,12 +26,14 @@ std::string pack_rect(std::span<const std::uint16_t> map, int width, const Pixel
 [[nodiscard]] Expected<void> unpack_rect(std::string_view packed, const PixelRect& rect, int width, int height,
                                          std::vector<std::uint16_t>& map, std::string_view what);
 
-/// The `channels` floats of each pixel of `map` (`width` pixels per row) over `rect`.
+/// The `channels` floats of each pixel of `map` (`width` pixels per row) over `rect`,
+/// which must lie inside it.
 std::string pack_rect_floats(std::span<const float> map, int width, int channels, const PixelRect& rect);
 
-/// Writes the floats that pack_rect_floats made of `rect` (read from `packed`, which must
-/// hold rect.area() * channels of them) into the frame-sized `map`.
-void paste_rect_floats(const std::uint8_t* packed, const PixelRect& rect, int width, int channels,
+/// Writes the floats that pack_rect_floats made of `rect` into the frame-sized `map`
+/// (`width` pixels per row). `packed` must hold rect.area() * channels floats and `rect`
+/// lie inside `map`: the callers check their inputs, this checks it was done.
+void paste_rect_floats(std::span<const std::uint8_t> packed, const PixelRect& rect, int width, int channels,
                        std::span<float> map);
 
 }  // namespace rod::farm

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstring>
+#include <span>
 
 #include <fmt/format.h>
 #include <tbb/task_group.h>
@@ -34,14 +35,14 @@ Expected<void> paste_tiles(const std::string& job_id, const StoredFrame& frame, 
       return fail(ErrorCode::internal, fmt::format("job {} frame {} tile {}: {} bytes of pixels, expected {}{}", job_id,
                                                    frame.index, t.tile_index, t.rgb.size(), bytes,
                                                    second_pass && !second ? ", and no second pass yet" : ""));
-    const auto* packed = reinterpret_cast<const std::uint8_t*>(t.rgb.data());
+    const std::span<const std::uint8_t> packed = t.rgb;
+    const std::size_t map_bytes = std::size_t(r.area()) * sizeof(float);  // one float a pixel
     farm::paste_rect_floats(packed, r, frame.width, 3, (second_pass ? *second : image).rgb);
     if (frame.first_tiles > 0 && !second_pass) {
-      const auto* after_rgb = packed + std::size_t(r.area()) * 3 * sizeof(float);
-      if (variance) farm::paste_rect_floats(after_rgb, r, frame.width, 1, variance->values);
+      if (variance) farm::paste_rect_floats(packed.subspan(3 * map_bytes), r, frame.width, 1, variance->values);
       if (cost && without_cost) *cost = ScalarMap{};
       if (cost && !cost->empty())
-        farm::paste_rect_floats(after_rgb + std::size_t(r.area()) * sizeof(float), r, frame.width, 1, cost->values);
+        farm::paste_rect_floats(packed.subspan(4 * map_bytes), r, frame.width, 1, cost->values);
     }
   }
   return {};

@@ -1270,7 +1270,7 @@ void run_shared_cache_job(v1::CacheMode mode, const worker::WorkerConfig& peer_t
     EXPECT_EQ(stats[1]["peers"]["send_failures"], 0);
   } else if (mode == v1::CACHE_MODE_DISTRIBUTED) {
     EXPECT_GT(stats[1]["peers"]["send_failures"].get<std::uint64_t>(), 0u) << "the second sent elsewhere";
-    EXPECT_EQ(stats[0]["peers"]["records_new"], 0) << "a batch reached the first at its own address";
+    EXPECT_EQ(stats[0]["peers"]["batches_received"], 0) << "a batch reached the first at its own address";
     EXPECT_GT(stats[1]["peers"]["records_new"].get<std::uint64_t>(), 0u);
   }
   // The scheduler holds every record the workers made: the last buffers too (the lease of

@@ -402,5 +402,33 @@ TEST(FarmSystem, SubmitRefusesBadInputWithExitStatus2) {
   EXPECT_NE(r.err.find("not found"), std::string::npos) << r.err;
 }
 
+// --peer-advertise: a malformed address, one with no peer service, and one off loopback
+// without TLS (peers' records would cross the network in plain text) are each refused
+// with exit status 2 and one line naming the option, before the worker connects.
+TEST(FarmSystem, WorkerRefusesABadPeerAdvertiseWithExitStatus2) {
+  const fs::path dir = test_dir();
+  const struct {
+    std::vector<std::string> args;
+    std::string says;
+  } cases[] = {
+      {{"--peer-advertise", "::1"}, "--peer-advertise ::1: expected HOST:PORT"},
+      {{"--peer-advertise", "host:0"}, "--peer-advertise host:0: expected HOST:PORT with a port in 1..65535"},
+      {{"--peer-advertise", "[::1:80"}, "--peer-advertise [::1:80: expected HOST:PORT"},
+      {{"--peer-listen", "", "--peer-advertise", "127.0.0.1:9000"}, "there is no peer service"},
+      {{"--peer-advertise", "10.0.0.5:9000"}, "--peer-advertise 10.0.0.5:9000: not a loopback address"},
+  };
+  int k = 0;
+  for (const auto& c : cases) {
+    std::vector<std::string> argv = {ROD_WORKER_PATH, "--server", "127.0.0.1:1", "--give-up-seconds", "5"};
+    argv.insert(argv.end(), c.args.begin(), c.args.end());
+    const fs::path log = dir / fmt::format("worker{}", k++);
+    Process worker(argv, log);
+    EXPECT_EQ(worker.wait(), 2) << c.says;
+    const std::string err = slurp(fs::path(log.string() + ".err"));
+    EXPECT_NE(err.find(c.says), std::string::npos) << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  }
+}
+
 }  // namespace
 }  // namespace rod::test
