@@ -2,7 +2,9 @@
 """A TCP proxy that holds every byte for a fixed time in each direction: the link latency
 of the farm's network benchmark (farm_network.py --delay-ms), since this kernel has no
 `netem`. Written by hand because no Debian or PyPI package here does this without netem.
-Order is kept; bandwidth is whatever the links beneath allow (tbf shapes those).
+Order is kept; bandwidth is whatever the links beneath allow (tbf shapes those). The TCP
+handshake with the proxy itself is not delayed: a new connection pays the delay from its
+first bytes on.
 
   delay_proxy.py LISTEN_HOST:PORT TARGET_HOST:PORT DELAY_MS
 
@@ -15,10 +17,15 @@ import asyncio
 import sys
 
 
+# Chunks held at most (of up to 64 kB each): when the far side reads slower than this side
+# sends, reading stops, and TCP pushes back on the sender as a link would.
+HELD_CHUNKS = 64
+
+
 async def forward(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, delay: float) -> None:
     """Copies reader to writer, each chunk sent `delay` seconds after it arrived."""
     loop = asyncio.get_running_loop()
-    queue: asyncio.Queue = asyncio.Queue()
+    queue: asyncio.Queue = asyncio.Queue(maxsize=HELD_CHUNKS)
 
     async def send() -> None:
         while True:
@@ -34,12 +41,15 @@ async def forward(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, de
             await writer.drain()
 
     sender = asyncio.create_task(send())
-    while True:
-        data = await reader.read(1 << 16)
-        queue.put_nowait((loop.time() + delay, data))
-        if not data:
-            break
-    await sender
+    try:
+        while not sender.done():  # a sender that failed (the far side went away) ends this too
+            data = await reader.read(1 << 16)
+            await queue.put((loop.time() + delay, data))
+            if not data:
+                break
+        await sender
+    finally:
+        sender.cancel()
 
 
 async def serve(listen: str, target: str, delay: float) -> None:
@@ -51,11 +61,15 @@ async def serve(listen: str, target: str, delay: float) -> None:
         except OSError:
             c_writer.close()
             return
+        both = [asyncio.create_task(forward(c_reader, s_writer, delay)),
+                asyncio.create_task(forward(s_reader, c_writer, delay))]
         try:
-            await asyncio.gather(forward(c_reader, s_writer, delay), forward(s_reader, c_writer, delay))
+            await asyncio.gather(*both)
         except (ConnectionError, OSError):
             pass
         finally:
+            for task in both:
+                task.cancel()
             for w in (c_writer, s_writer):
                 w.close()
 
@@ -73,6 +87,10 @@ def main() -> None:
         delay = float(sys.argv[3]) / 1000
     except ValueError:
         sys.exit(f"delay_proxy.py: DELAY_MS: expected a number, found {sys.argv[3]!r}")
+    for what, address in (("LISTEN", sys.argv[1]), ("TARGET", sys.argv[2])):
+        host, _, port = address.rpartition(":")
+        if not host or not port.isdigit() or int(port) > 65535:
+            sys.exit(f"delay_proxy.py: {what}: expected HOST:PORT, found {address!r}")
     asyncio.run(serve(sys.argv[1], sys.argv[2], delay))
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import select
 import shutil
 import statistics
 import subprocess
@@ -103,16 +104,19 @@ PROXY = Path(__file__).resolve().parent / "delay_proxy.py"
 PEER_PORT, PEER_PROXY_PORT = 47000, 47001  # inside each worker's namespace (--delay-ms)
 
 
-def start_proxy(listen: str, target: str, delay_ms: float, netns: str | None = None) -> tuple[subprocess.Popen, int]:
-    """delay_proxy.py from `listen` to `target` (in `netns` when given) and the port it bound."""
+def start_proxy(listen: str, target: str, delay_ms: float, started: list, netns: str | None = None
+                ) -> tuple[subprocess.Popen, int]:
+    """delay_proxy.py from `listen` to `target` (in `netns` when given), added to `started`
+    at once (so the caller stops it whatever happens next), and the port it bound."""
     cmd = [sys.executable, str(PROXY), listen, target, str(delay_ms)]
     if netns:
         cmd = ["nsenter", f"--net=/run/netns/{netns}", *cmd]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
+    started.append(proc)
+    ready, _, _ = select.select([proc.stdout], [], [], 10)  # it binds in well under a second
+    line = proc.stdout.readline() if ready else ""
     if not line.startswith("listening on "):
-        proc.kill()
-        raise RuntimeError(f"delay_proxy.py {listen} -> {target} did not start")
+        raise RuntimeError(f"delay_proxy.py {listen} -> {target} did not start within 10 s")
     return proc, int(line.split()[2])
 
 
@@ -129,41 +133,44 @@ def run_one(mode: str, rate: str, n: int, args, work: Path) -> dict:
             break
         time.sleep(0.05)
     addr = f"{HOST_IP}:{port}"
-    proxies = []
-    workers_addr = addr  # where the workers reach the scheduler
-    if args.delay_ms > 0:
-        proxy, proxy_port = start_proxy(f"{HOST_IP}:0", addr, args.delay_ms)
-        proxies.append(proxy)
-        workers_addr = f"{HOST_IP}:{proxy_port}"
-    workers = []
-    for i in range(1, n + 1):
-        ns, stats, ip = f"rodw{i}", work / f"w{i}.json", f"10.77.0.{10 + i}"
-        stats.unlink(missing_ok=True)
-        peer = f"--peer-listen {ip}:0"
-        if args.delay_ms > 0:
-            proxies.append(start_proxy(f"{ip}:{PEER_PROXY_PORT}", f"127.0.0.1:{PEER_PORT}", args.delay_ms, ns)[0])
-            peer = f"--peer-listen 127.0.0.1:{PEER_PORT} --peer-advertise {ip}:{PEER_PROXY_PORT}"
-        cmd = (f"echo $$ > {CGROUP / ns / 'cgroup.procs'}; exec {WORKER} --server {workers_addr} --id w{i} "
-               f"--threads 1 {peer} --insecure --cache-dir {work / f'cache{i}'} --stats {stats} -q")
-        # nsenter, not `ip netns exec`: the latter mounts a fresh /sys, without the cgroups.
-        workers.append(subprocess.Popen(["nsenter", f"--net=/run/netns/{ns}", "sh", "-c", cmd]))
+    proxies, workers = [], []
     out = work / "results"
-    shutil.rmtree(out, ignore_errors=True)
-    submit = [str(ROD), "submit", "corridor.rad", "-vf", "corridor.vf", "-x", str(args.size), "-y", str(args.size),
-              "--spp", str(args.spp), "--method", "ic", "-ab", str(args.ab), "--cache", mode, "--ic-buffer", str(args.ic_buffer),
-              "--tiles", str(args.tiles), "-q", "--server", addr]
-    job = subprocess.run(submit, cwd=CORRIDOR, capture_output=True, text=True, check=True).stdout.strip()
-    subprocess.run([str(ROD), "watch", job, "-q", "--server", addr], cwd=CORRIDOR, check=True, stdout=subprocess.DEVNULL)
-    subprocess.run([str(ROD), "fetch", job, "-o", str(out), "--server", addr], check=True, stdout=subprocess.DEVNULL)
-    for w in workers:
-        w.terminate()
-    for w in workers:
-        w.wait(timeout=20)
-    server.terminate()
-    server.wait(timeout=20)
-    for proxy in proxies:
-        proxy.kill()
-        proxy.wait()
+    try:  # whatever fails, no proxy, worker or scheduler outlives the run
+        workers_addr = addr  # where the workers reach the scheduler
+        if args.delay_ms > 0:
+            proxy, proxy_port = start_proxy(f"{HOST_IP}:0", addr, args.delay_ms, proxies)
+            workers_addr = f"{HOST_IP}:{proxy_port}"
+        for i in range(1, n + 1):
+            ns, stats, ip = f"rodw{i}", work / f"w{i}.json", f"10.77.0.{10 + i}"
+            stats.unlink(missing_ok=True)
+            peer = f"--peer-listen {ip}:0"
+            if args.delay_ms > 0:
+                start_proxy(f"{ip}:{PEER_PROXY_PORT}", f"127.0.0.1:{PEER_PORT}", args.delay_ms, proxies, ns)
+                peer = f"--peer-listen 127.0.0.1:{PEER_PORT} --peer-advertise {ip}:{PEER_PROXY_PORT}"
+            cmd = (f"echo $$ > {CGROUP / ns / 'cgroup.procs'}; exec {WORKER} --server {workers_addr} --id w{i} "
+                   f"--threads 1 {peer} --insecure --cache-dir {work / f'cache{i}'} --stats {stats} -q")
+            # nsenter, not `ip netns exec`: the latter mounts a fresh /sys, without the cgroups.
+            workers.append(subprocess.Popen(["nsenter", f"--net=/run/netns/{ns}", "sh", "-c", cmd]))
+        shutil.rmtree(out, ignore_errors=True)
+        submit = [str(ROD), "submit", "corridor.rad", "-vf", "corridor.vf", "-x", str(args.size), "-y",
+                  str(args.size), "--spp", str(args.spp), "--method", "ic", "-ab", str(args.ab), "--cache", mode,
+                  "--ic-buffer", str(args.ic_buffer), "--tiles", str(args.tiles), "-q", "--server", addr]
+        job = subprocess.run(submit, cwd=CORRIDOR, capture_output=True, text=True, check=True).stdout.strip()
+        subprocess.run([str(ROD), "watch", job, "-q", "--server", addr], cwd=CORRIDOR, check=True,
+                       stdout=subprocess.DEVNULL)
+        subprocess.run([str(ROD), "fetch", job, "-o", str(out), "--server", addr], check=True,
+                       stdout=subprocess.DEVNULL)
+    finally:
+        # The workers first (they send what their buffers hold), then the scheduler, then
+        # the proxies between them.
+        for proc in (*workers, server, *proxies):
+            if proc.poll() is None:
+                proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
     stats = json.loads((out / "stats.json").read_text())
     frame = stats["frames"][0]
     b_sched = b_peers = 0
