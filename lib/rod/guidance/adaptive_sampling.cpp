@@ -29,9 +29,9 @@ RaysPerPixel adaptive_extra_rays(const Image& first, const ScalarMap& variance, 
   //
   // A ray's cost, like its noise, is its neighbourhood's: one sample's shadow and
   // specular rays vary from ray to ray. At least one ray (the camera's). A cost that is
-  // not finite, or below 0 (a worker's garbage), counts as none, and none counts as more
-  // than kMaxCost, before the box filter, whose running sums would carry one bad value
-  // along its row.
+  // not finite, or below 0 (a worker's garbage), counts as 0, and one above kMaxCost as
+  // kMaxCost; both are cleaned before the box filter, whose running sums would carry one
+  // bad value along its row.
   constexpr float kMaxCost = 1e6f;
   cv::Mat sigma2(h, w, CV_32F), value(h, w, CV_64F), ray_cost;
   if (!cost.empty()) ray_cost.create(h, w, CV_32F);
