@@ -1,6 +1,7 @@
 #include "rod/render/direct_lighting.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <initializer_list>
 #include <limits>
@@ -120,6 +121,130 @@ void split_parallelogram(const Surface& m, const SurfaceHit& hit, const Vec3f& w
     target = c + u * a + v * b;
   }
   add_target(m, hit, wo, scene, l, target, 4 * length(cross(u, v)), out);
+}
+
+/// A ring (or disc) light in parts of equal area: `bands` rings of equal area, each cut
+/// into `sectors`, so many that a part's side is within `ratio` of the light's distance
+/// twice over (as flt_partit() keeps a part's half side), with bands and sectors in the
+/// proportion that makes the parts about as wide as long, at most 64 (source.h's
+/// MAXSPART). A piece aims at each part's centroid, moved by up to -dj towards a random
+/// point of it. (Radiance aims at a square of the disc's area squeezed into the circle:
+/// srcsamp.c's "circular aiming".)
+void split_disc(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+                const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& out) {
+  const Frame f = Frame::from_normal(l.normal);
+  const Vec3f u = f.s, v = f.t;
+  const Vec3f su = u * l.radius, sv = v * l.radius;
+  if (!m.transmits && below(hit.position, m.n, {l.p0 - su - sv, l.p0 + su - sv, l.p0 + su + sv, l.p0 - su + sv})) return;
+  const float inner = l.inner_radius, outer = l.radius;
+  int bands = 1, sectors = 1;
+  if (ratio > 0) {
+    const float side = 2 * ratio * length(l.p0 - hit.position);
+    const float wanted = std::min(64.0f, std::ceil(l.area / std::max(side * side, 1e-20f)));
+    if (wanted > 1) {
+      // A part is (outer - inner) / bands deep and pi (inner + outer) / sectors wide.
+      const float aspect = kPi * (inner + outer) / (outer - inner);
+      bands = std::clamp(int(std::lround(std::sqrt(wanted / aspect))), 1, 8);
+      sectors = std::clamp(int(std::ceil(wanted / float(bands))), 1, 64 / bands);
+    }
+  }
+  const float inner2 = inner * inner, span2 = outer * outer - inner2;
+  const float part_area = l.area / float(bands * sectors);
+  const float width = 2 * kPi / float(sectors);
+  for (int band = 0; band < bands; ++band) {
+    const float a = std::sqrt(inner2 + span2 * float(band) / float(bands));
+    const float b = std::sqrt(inner2 + span2 * float(band + 1) / float(bands));
+    // The centroid of an annular sector of angle `width`: its radius, then the chord's pull.
+    const float centroid = 2.0f / 3.0f * (b * b * b - a * a * a) / (b * b - a * a) *
+                           (sectors == 1 ? 0.0f : std::sin(0.5f * width) / (0.5f * width));
+    for (int k = 0; k < sectors; ++k) {
+      const float mid = width * (float(k) + 0.5f);
+      Vec3f target = l.p0 + u * (centroid * std::cos(mid)) + v * (centroid * std::sin(mid));
+      if (ds.jitter > 0) {
+        const float r = std::sqrt(a * a + s.next() * (b * b - a * a)), phi = width * (float(k) + s.next());
+        const Vec3f random = l.p0 + u * (r * std::cos(phi)) + v * (r * std::sin(phi));
+        target = target + (random - target) * ds.jitter;
+      }
+      add_target(m, hit, wo, scene, l, target, part_area, out);
+    }
+  }
+}
+
+/// A cylinder light's side in segments along its axis, each as long as flt_partit()
+/// would keep a part (half its length within `ratio` of its distance; at most 64), each
+/// one piece: its solid angle the segment's angular width (2 asin(r / d), d its axis's
+/// distance) times its angular length (length x sin(angle to the axis) / d), aimed at the
+/// middle of its axis (moved along it by up to -dj) as Radiance aims inside a cylinder
+/// (cylsetsrc()), the shadow ray stopping where that line meets the side. The end
+/// segments also gain or lose half the ends' ellipses (below). Against a quadrature of
+/// the side: within 2 % where the tube is seen more than about 20 degrees off its axis,
+/// within 10 % nearer end-on, where it sends little light.
+void split_cylinder(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+                    const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& out) {
+  float across = 0;
+  cylinder_facing(l, hit.position, across);
+  if (!(across > l.radius)) return;  // inside the cylinder: its side faces away
+  const Vec3f axis = l.p1 - l.p0;
+  const float length_total = length(axis);
+  const Vec3f centre = (l.p0 + l.p1) * 0.5f;
+  int n = 1;
+  if (ratio > 0) {
+    const float limit = 2 * ratio * length(centre - hit.position);
+    n = std::clamp(int(std::ceil(length_total / std::max(limit, 1e-12f))), 1, 64);
+  }
+  const float r2 = l.radius * l.radius;
+  struct Segment {
+    Vec3f wi;
+    float dist = 0, omega = 0;
+  };
+  std::array<Segment, 64> segments;
+  for (int k = 0; k < n; ++k) {
+    Segment& seg = segments[std::size_t(k)];
+    float a = 0.5f;
+    if (ds.jitter > 0) a += ds.jitter * (s.next() - 0.5f);
+    const Vec3f to_axis = l.p0 + axis * ((float(k) + a) / float(n)) - hit.position;
+    const float d_axis = length(to_axis);
+    if (!(d_axis > l.radius)) continue;
+    seg.wi = to_axis / d_axis;
+    // Where wi meets the side: the nearer root of |o' + t w'|^2 = r^2, o' and w' the
+    // origin's and the direction's parts square to the axis.
+    const Vec3f o = -to_axis - l.normal * dot(-to_axis, l.normal);
+    const Vec3f w = seg.wi - l.normal * dot(seg.wi, l.normal);
+    const float ww = length_squared(w);
+    if (!(ww > 1e-12f)) continue;  // along the axis: it sees the open end only
+    const float half_b = dot(o, w) / ww, c = (length_squared(o) - r2) / ww;
+    seg.dist = -half_b - std::sqrt(std::max(0.0f, half_b * half_b - c));
+    if (!(seg.dist > 0)) continue;
+    const float sin_axis = length(cross(seg.wi, l.normal));
+    seg.omega = 2 * std::asin(std::min(1.0f, l.radius / d_axis)) * (length_total / float(n)) * sin_axis / d_axis;
+  }
+  // The open ends, seen from beyond one of them: the near one's opening hides half its
+  // ellipse of the side (taken from the segments nearest it, as far as it reaches), the
+  // far one's rim shows half of its own past the segments' rectangles.
+  const auto ellipse = [&](const Vec3f& end) {
+    const Vec3f to_end = end - hit.position;
+    const float d2 = length_squared(to_end);
+    return 0.5f * kPi * r2 * std::fabs(dot(to_end, l.normal)) / (d2 * std::sqrt(d2));
+  };
+  const bool p1_near = dot(hit.position - l.p1, l.normal) > 0;
+  const bool p0_near = dot(hit.position - l.p0, l.normal) < 0;
+  if (p1_near || p0_near) {
+    Segment& far_end = segments[p1_near ? 0 : std::size_t(n - 1)];
+    if (far_end.dist > 0) far_end.omega += ellipse(p1_near ? l.p0 : l.p1);
+    float hidden = ellipse(p1_near ? l.p1 : l.p0);
+    for (int i = 0; i < n && hidden > 0; ++i) {
+      Segment& seg = segments[std::size_t(p1_near ? n - 1 - i : i)];
+      const float taken = std::min(seg.omega, hidden);
+      seg.omega -= taken;
+      hidden -= taken;
+    }
+  }
+  for (int k = 0; k < n; ++k) {
+    const Segment& seg = segments[std::size_t(k)];
+    if (!(seg.omega > 0)) continue;
+    add_piece(m, hit, wo, seg.wi, seg.dist, seg.omega,
+              scene.emission(l, hit.position + seg.wi * seg.dist, seg.wi, seg.dist), out);
+  }
 }
 
 /// A cone of directions (a sphere seen from outside, or a distant source) in n x n
@@ -248,6 +373,15 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
                    ds, ratio, s, pieces);
         break;
       }
+      case LightShape::disc:
+        if (!is_direct_source(lm, length(l.p0 - hit.position))) break;
+        if (dot(hit.position - l.p0, l.normal) <= 0) break;  // behind its front
+        split_disc(m, hit, wo, scene, l, ds, ratio, s, pieces);
+        break;
+      case LightShape::cylinder:
+        if (!is_direct_source(lm, length((l.p0 + l.p1) * 0.5f - hit.position))) break;
+        split_cylinder(m, hit, wo, scene, l, ds, ratio, s, pieces);
+        break;
       case LightShape::distant:
         if (!is_direct_source(lm, std::numeric_limits<float>::infinity())) break;
         split_cone(m, hit, wo, l.direction, l.one_minus_cos, std::numeric_limits<float>::infinity(),

@@ -94,9 +94,14 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // Radiance's light and glow emit from the front and reflect nothing.
       if (front) {
         float w = 1;
-        if (!specular && hit.light >= 0)
+        if (!specular && hit.light >= 0) {
           w = power_heuristic(prev_pdf, scene.light_pdf(std::uint32_t(hit.light), prev_position,
                                                         ray.dir, hit.position));
+          // The spotlight's focus falls off as next-event estimation sees it (emission()),
+          // so that both strategies estimate the same light; a camera ray or a mirror's
+          // sees it unscaled, as Radiance's m_light() does.
+          w *= m.spot_focus_scale(source_distance(lights[std::size_t(hit.light)], prev_position, hit.position));
+        }
         radiance += beta * m.color * w;
       }
       break;

@@ -1,6 +1,7 @@
 #pragma once
 /// Materials as the renderer sees them: Radiance's material types with their argument
 /// meanings and units (Radiance reference manual, "Materials").
+#include <cmath>
 #include <cstdint>
 #include <string>
 
@@ -35,6 +36,14 @@ struct Material {
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction
   float glow_radius = 0;      ///< glow: Radiance's maximum radius (scene units)
+  /// spotlight: the cosine of half its cone's full angle (Radiance's makespot(): any
+  /// angle, so -1 and below let every direction out), the unit aim of its output and
+  /// the aim vector's length, the focus behind the source centre (reference manual): its
+  /// direct light at distance d falls as (d / (d + spot_focus))^2 (srcsupp.c). A light
+  /// that is no spotlight has spot_cos -1 and spot_focus 0.
+  float spot_cos = -1;
+  Vec3f spot_aim{0, 0, 1};
+  float spot_focus = 0;
   /// For the material that an `illum` (a secondary light source) renders as, its
   /// alternate material or `invisible`: the emitting material (kind `light`, the illum's
   /// radiance and patterns) that shadow rays aimed at it see; -1 for other materials.
@@ -47,6 +56,16 @@ struct Material {
   std::uint32_t object = 0;  ///< index into SceneDescription::objects: its name and file:line
 
   bool emits() const { return kind == MaterialKind::light || kind == MaterialKind::glow; }
+  bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
+  /// Radiance's spotout(): a spotlight sends nothing back along a ray of unit direction
+  /// `dir` (towards the source) from outside its cone.
+  bool outside_spot(const Vec3f& dir) const { return dot(spot_aim, dir) > -spot_cos; }
+  /// The spotlight's fall-off of direct light from `distance` away: 1 for other lights.
+  float spot_focus_scale(float distance) const {
+    if (!(spot_focus > 0)) return 1;
+    const float r = distance / (distance + spot_focus);
+    return std::isfinite(r) ? r * r : 1;
+  }
   bool is_delta() const {
     return kind == MaterialKind::mirror || kind == MaterialKind::glass ||
            kind == MaterialKind::dielectric || kind == MaterialKind::invisible;

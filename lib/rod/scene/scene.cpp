@@ -220,16 +220,24 @@ struct SceneBuilder {
       if (r[4] != 0)
         warn_once("dielectric-hartmann",
                   describe(o) + ": Hartmann dispersion constant ignored (no dispersion)");
-    } else if (t == "light" || t == "spotlight") {
-      if (t == "spotlight") {
-        if (r.size() != 7 && r.size() != 3)
-          return unexpected(object_error(o, ErrorCode::invalid_input, "expected 7 real arguments"));
-        warn_once("spotlight", describe(o) + ": spotlight cone is ignored; rendered as light");
-      } else if (auto ok = need(3); !ok) {
-        return unexpected(ok.error());
-      }
+    } else if (t == "light") {
+      if (auto ok = need(3); !ok) return unexpected(ok.error());
       m.kind = MaterialKind::light;
       m.color = rgb();
+    } else if (t == "spotlight") {
+      // red green blue angle xdir ydir zdir, as srcsupp.c's makespot() reads them.
+      if (auto ok = need(7); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::light;
+      m.color = rgb();
+      if (!(r[3] > 1e-6) || !std::isfinite(r[3]))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "spotlight angle must be > 0 degrees"));
+      const Vec3d aim{r[4], r[5], r[6]};
+      const double focus = length(aim);
+      if (!(focus > 0) || !std::isfinite(focus))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "spotlight direction must be non-zero"));
+      m.spot_cos = float(std::cos(r[3] * kPiD / 360.0));
+      m.spot_aim = Vec3f(aim / focus);
+      m.spot_focus = float(focus);
     } else if (t == "glow") {
       if (auto ok = need(4); !ok) return unexpected(ok.error());
       m.kind = MaterialKind::glow;
@@ -350,8 +358,8 @@ struct SceneBuilder {
     ++scene.m_stats.polygons;
     const auto base = std::uint32_t(geo.vertices.size());
     for (const auto& v : verts) geo.vertices.push_back(Vec3f(v));
-    const auto emitter = source_material(o, material);
     const Vec3f normal(tris.normal);
+    const auto emitter = flat_source(o, material, normal);
     std::int32_t parallelogram = -1;  // the light both triangles of a parallelogram stand for
     if (emitter && is_parallelogram(verts)) {
       Light l = make_light(LightShape::parallelogram, *emitter, material);
@@ -413,17 +421,35 @@ struct SceneBuilder {
     }
     q.material = material;
     q.object = object;
-    if (const auto emitter = source_material(o, material)) {
-      if (q.kind == Quadric::Kind::sphere && !q.inward) {
-        Light l = make_light(LightShape::sphere, *emitter, material);
-        l.p0 = Vec3f(q.p0);
-        l.radius = float(q.r0);
-        q.light = add_light(l);
-      } else {
-        // Emitting cones, rings and bubbles are found by BSDF sampling only.
-        warn_once("emitting-" + t, describe(o) + ": emitting " + t +
-                                       " is not sampled as a light source (found by bounces only)");
-      }
+    const bool cylinder = q.kind == Quadric::Kind::cone && !q.inward && q.r0 == q.r1;
+    const auto emitter = q.kind == Quadric::Kind::ring ? flat_source(o, material, Vec3f(q.axis))
+                                                       : source_material(o, material);
+    if (emitter && q.kind == Quadric::Kind::sphere && !q.inward) {
+      Light l = make_light(LightShape::sphere, *emitter, material);
+      l.p0 = Vec3f(q.p0);
+      l.radius = float(q.r0);
+      q.light = add_light(l);
+    } else if (emitter && q.kind == Quadric::Kind::ring) {
+      Light l = make_light(LightShape::disc, *emitter, material);
+      l.p0 = Vec3f(q.p0);
+      l.normal = Vec3f(q.axis);
+      l.radius = float(q.r1);
+      l.inner_radius = float(q.r0);
+      l.area = float(kPiD * (q.r1 * q.r1 - q.r0 * q.r0));
+      q.light = add_light(l);
+    } else if (emitter && cylinder) {
+      Light l = make_light(LightShape::cylinder, *emitter, material);
+      l.p0 = Vec3f(q.p0);
+      l.p1 = Vec3f(q.p1);
+      l.normal = Vec3f(q.axis);
+      l.radius = float(q.r0);
+      l.area = float(2 * kPiD * q.r0 * q.length);
+      q.light = add_light(l);
+    } else if (emitter) {
+      // Emitting cones, cups, tubes and bubbles are found by BSDF sampling only (Radiance
+      // refuses them as sources: "illegal material").
+      warn_once("emitting-" + t, describe(o) + ": emitting " + t +
+                                     " is not sampled as a light source (found by bounces only)");
     }
     geo.quadrics.push_back(q);
     return {};
@@ -440,6 +466,22 @@ struct SceneBuilder {
     warn_once("emitter-in-prototype", describe(o) + ": a light source inside an instanced octree or a mesh is "
                                                     "not sampled as a light (nor is it by Radiance); found by bounces only");
     return std::nullopt;
+  }
+
+  /// source_material() for a polygon or a ring of unit front normal `n`, but none for a
+  /// spotlight whose whole cone lies behind the front, where it emits nothing:
+  /// srcsupp.c's checkspot() as geometry says it (Radiance warns and skips that source too).
+  std::optional<std::uint32_t> flat_source(const RadObject& o, std::uint32_t material, const Vec3f& n) {
+    const auto emitter = source_material(o, material);
+    if (!emitter) return std::nullopt;
+    const Material& m = scene.m_materials[*emitter];
+    if (m.is_spot() && m.spot_cos > 0 &&
+        dot(m.spot_aim, n) <= -std::sqrt(std::max(0.0f, 1 - m.spot_cos * m.spot_cos))) {
+      warn_once("spotlight-behind", describe(o) + ": the spotlight's cone lies behind the surface's front, so it "
+                                                  "lights nothing (Radiance: invalid spotlight direction)");
+      return std::nullopt;
+    }
+    return emitter;
   }
 
   /// A light of `shape` whose emitter is `emitter`, for a surface of `material`.
@@ -556,6 +598,9 @@ struct SceneBuilder {
                 describe(o) + ": a source with a non-emitting material is invisible; ignored");
       return {};
     }
+    if (m.is_spot())
+      warn_once("distant-spotlight", describe(o) + ": a distant source is a spotlight (as Radiance, a warning); "
+                                                   "its cone and focus are ignored");
     Light l;
     l.shape = LightShape::distant;
     l.material = material;
@@ -692,10 +737,18 @@ struct SceneBuilder {
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const Light& l = lights[i];
       if (l.illum) continue;
-      const double b = std::max(1e-9f, brightness(scene.m_materials[l.material].color));
+      const Material& m = scene.m_materials[l.material];
+      double b = std::max(1e-9f, brightness(m.color));
+      // A spotlight sends out only its cone's share: for a flat source aimed along its
+      // normal, sin^2 of the half angle of its cosine-weighted hemisphere. An estimate
+      // for any other aim and shape, as the whole power is.
+      if (m.is_spot() && l.shape != LightShape::distant && m.spot_cos > 0)
+        b *= std::max(1e-3, 1.0 - double(m.spot_cos) * double(m.spot_cos));
       switch (l.shape) {
         case LightShape::triangle:
-        case LightShape::parallelogram: power[i] = b * l.area * kPiD; break;
+        case LightShape::parallelogram:
+        case LightShape::disc:
+        case LightShape::cylinder: power[i] = b * l.area * kPiD; break;
         case LightShape::sphere: power[i] = b * 4 * kPiD * kPiD * l.radius * l.radius; break;
         case LightShape::distant:
           power[i] = b * 2 * kPiD * l.one_minus_cos * kPiD * scene_radius * scene_radius;
@@ -848,7 +901,15 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
       hit.normal = n;
     }
   }
-  if (m.patterns < 0) return m;
+  if (m.is_spot()) {
+    // A ray from outside a spotlight's cone sees it black (source.c's m_light()); in a
+    // prototype the cone turns with its placement.
+    const Vec3f d = hit.frame < 0 ? dir
+                                  : Vec3f(normalize(m_impl->placements[std::size_t(hit.frame)].to_local.vector(Vec3d(dir))));
+    if (m.outside_spot(d)) tint = Rgb(0.0f);
+  } else if (m.patterns < 0) {
+    return m;
+  }
   scratch = m;
   scratch.color = m.color * tint;
   return scratch;
@@ -856,11 +917,18 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
 
 Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const {
   const Material& m = m_materials[l.material];
-  if (m.patterns < 0) return m.color;
+  float spot = 1;
+  if (m.is_spot() && l.shape != LightShape::distant) {  // a distant one was warned of: no cone
+    if (m.outside_spot(dir)) return {};
+    spot = m.spot_focus_scale(source_distance(l, p - dir * t, p));
+  }
+  if (m.patterns < 0) return m.color * spot;
   Vec3f n = -dir;  // a distant source faces the ray
-  if (l.shape == LightShape::triangle || l.shape == LightShape::parallelogram) n = l.normal;
+  if (l.shape == LightShape::triangle || l.shape == LightShape::parallelogram || l.shape == LightShape::disc)
+    n = l.normal;
   else if (l.shape == LightShape::sphere) n = normalize(p - l.p0);
-  return m.color * m_patterns.tint(m.patterns, p, n, dir, t);
+  else if (l.shape == LightShape::cylinder) n = cylinder_normal(l, p);
+  return m.color * (spot * m_patterns.tint(m.patterns, p, n, dir, t));
 }
 
 bool Scene::occluded(const Ray& ray) const {
@@ -889,6 +957,19 @@ float Scene::light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f
     case LightShape::distant:
       if (dot(direction, l.direction) < l.cos_half_angle) return 0;
       return l.select_probability / (2 * kPi * l.one_minus_cos);
+    case LightShape::disc: {
+      const float cos_l = -dot(direction, l.normal);
+      if (cos_l <= 0) return 0;
+      return l.select_probability * length_squared(hit_position - from) / (l.area * cos_l);
+    }
+    case LightShape::cylinder: {  // sample_light() draws from the half that faces `from`
+      float across = 0;
+      cylinder_facing(l, from, across);
+      if (!(across > l.radius)) return 0;
+      const float cos_l = -dot(direction, cylinder_normal(l, hit_position));
+      if (cos_l <= 0) return 0;
+      return l.select_probability * 2 * length_squared(hit_position - from) / (l.area * cos_l);
+    }
   }
   return 0;
 }

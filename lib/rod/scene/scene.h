@@ -54,7 +54,9 @@ struct SurfaceHit {
 /// A polygon source with four corners that form a parallelogram is one parallelogram
 /// (Radiance samples such a polygon as one source, srcsupp.c's fsetsrc()); other polygons
 /// are their triangles.
-enum class LightShape : std::uint8_t { triangle, parallelogram, sphere, distant };
+/// A ring is a disc (or an annulus: Radiance refuses one as a source, RoD samples its area)
+/// and a cylinder its outer side (srcsupp.c's rsetsrc(), cylsetsrc()).
+enum class LightShape : std::uint8_t { triangle, parallelogram, sphere, distant, disc, cylinder };
 
 /// A light source that next-event estimation samples.
 struct Light {
@@ -64,16 +66,45 @@ struct Light {
   /// never chosen by light_cdf() (`path` reaches its light through it by bounces).
   bool illum = false;
   /// Triangle: its vertices; parallelogram: a corner and its two neighbours (the fourth
-  /// corner is p1 + p2 - p0); sphere: p0 centre.
+  /// corner is p1 + p2 - p0); sphere, disc: p0 centre; cylinder: p0 and p1 its axis's ends.
   Vec3f p0, p1, p2;
-  Vec3f normal;                ///< triangle, parallelogram: unit front normal
-  float area = 0;              ///< triangle, parallelogram: area (m^2)
-  float radius = 0;            ///< sphere radius
+  Vec3f normal;                ///< triangle, parallelogram, disc: unit front normal; cylinder: unit axis
+  float area = 0;              ///< triangle, parallelogram, disc, cylinder: emitting area (m^2)
+  float radius = 0;            ///< sphere, cylinder radius; disc: outer radius
+  float inner_radius = 0;      ///< disc: the ring's inner radius (0 for a disc)
   Vec3f direction;             ///< distant: unit direction towards the source
   float cos_half_angle = 1;    ///< distant: cosine of half the cone's apex angle
   float one_minus_cos = 0;     ///< distant: 1 - cos_half_angle, computed in double
   float select_probability = 0;
 };
+
+/// The distance over which a spotlight's focus fall-off counts, from `from` to the point
+/// `on` of light l that a ray meets or aims at: to that point on a flat source, to the
+/// centre of a sphere (source.c's srcvalue() takes it to the sample point, which for a
+/// sphere lies on a disc through its centre).
+inline float source_distance(const Light& l, const Vec3f& from, const Vec3f& on) {
+  if (l.shape == LightShape::cylinder) {  // to the axis: Radiance's samples lie inside
+    const Vec3f d = on - l.p0;
+    return length(l.p0 + l.normal * dot(d, l.normal) - from);
+  }
+  return length((l.shape == LightShape::sphere ? l.p0 : on) - from);
+}
+
+/// A cylinder light's outward unit normal at its surface point `p`.
+inline Vec3f cylinder_normal(const Light& l, const Vec3f& p) {
+  const Vec3f d = p - l.p0;
+  return normalize(d - l.normal * dot(d, l.normal));
+}
+
+/// The unit direction, square to a cylinder light's axis, from the axis towards `from`,
+/// and the distance between them: the side of the cylinder that `from` can see lies
+/// within 90 degrees of it.
+inline Vec3f cylinder_facing(const Light& l, const Vec3f& from, float& distance) {
+  const Vec3f d = from - l.p0;
+  const Vec3f across = d - l.normal * dot(d, l.normal);
+  distance = length(across);
+  return distance > 0 ? across / distance : Vec3f{};
+}
 
 struct SceneStats {
   std::int64_t primitives = 0;  ///< surfaces that became geometry
@@ -119,10 +150,11 @@ class Scene {
   /// Material `m` as it is at `hit`, for a ray with unit direction `dir` (towards the point)
   /// that travelled `t`: `color` times its patterns' values there, and hit.normal moved by
   /// its textures and a mesh's vertex normals (then the shading normal, on the same side of
-  /// the ray as the surface's, as Radiance's raynormal() keeps it). Returns `m` itself when
-  /// it has no patterns, else `scratch` filled in.
+  /// the ray as the surface's, as Radiance's raynormal() keeps it); a spotlight met from
+  /// outside its cone is black. Returns `m` itself when it has no patterns and is no
+  /// spotlight, else `scratch` filled in.
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
-    if (m.patterns < 0 && !hit.smoothed) return m;
+    if (m.patterns < 0 && !hit.smoothed && !m.is_spot()) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
   /// The radiance that light `l` sends along unit direction `dir` from its point `p`
