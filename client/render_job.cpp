@@ -114,6 +114,8 @@ void add_render_options(CLI::App& app, RenderOptions& o, bool output_required) {
   auto* out = app.add_option("-o,--output", o.outputs,
                  "output image(s): .exr (linear), .hdr (Radiance RGBE), .png/.jpg (tone-mapped); "
                  "repeatable; with several frames a printf pattern such as out/frame_%04d.exr");
+  // One file per -o, so that `-o out.exr scene.rad` leaves the scene a scene.
+  out->allow_extra_args(false);
   if (output_required) out->required();
   app.add_option("--method", o.method,
                  "integrator: path (unbiased reference) or ic (Radiance's split with an irradiance cache)")

@@ -9,7 +9,8 @@ void add_selective_options(CLI::App& app, SelectiveOptions& o) {
   app.add_option("--importance", o.importance,
                  "selective rendering: none, saliency, task, combined or adaptive (rays per pixel from "
                  "--min-rpp to --max-rpp by importance; --spp is then not used)");
-  app.add_option("--task", o.tasks, "task objects: a glob on object or modifier names, e.g. 'task_*'; repeatable");
+  app.add_option("--task", o.tasks, "task objects: a glob on object or modifier names, e.g. 'task_*'; repeatable")
+      ->allow_extra_args(false);  // one glob per --task: the scenes that follow stay scenes
   app.add_option("--fovea-deg", o.fovea_deg, "task map: full weight within this visual angle")->default_val(2.0);
   app.add_option("--ppd", o.ppd, "task map: pixels per degree (default: from the view)");
   app.add_option("--task-weight", o.task_weight, "combined importance: weight of the task map")->default_val(0.5);

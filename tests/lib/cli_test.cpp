@@ -108,5 +108,20 @@ TEST(Cli, RendersAndWritesStats) {
     EXPECT_TRUE(j.contains(key)) << key;
 }
 
+// rpict's order, options first and the scene last: `-o` and `--task` take one value each,
+// and the files after them are scenes (a greedy -o once took the scene for an image).
+TEST(Cli, ScenesAfterOutputAndTaskOptionsStayScenes) {
+  const fs::path dir = test::temp_dir("scene_last");
+  write(dir / "a.rad", kMat + "void light lamp 0 0 3 5 5 5\n");
+  write(dir / "b.rad", "grey sphere s 0 0 4 0 0 1 0.5\nlamp polygon panel 0 0 12 -1 -1 3  -1 1 3  1 1 3  1 -1 3\n");
+  CliRun r = run_rod(std::string("render ") + kView + " -q -o out.exr a.rad b.rad", dir);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "out.exr"));
+  r = run_rod("render -vp 0 -3 1 -vd 0 1 0 -vh 40 -vv 40 -x 8 -y 8 -q --importance task --task 's*' -o task.exr a.rad b.rad",
+              dir);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "task.exr"));
+}
+
 }  // namespace
 }  // namespace rod
