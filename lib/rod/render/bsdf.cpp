@@ -174,6 +174,7 @@ Rgb straight_transmittance(const Material& m, float cos_incidence) {
       return l.pure ? l.specular_transmit : Rgb{};
     }
     case MaterialKind::invisible:
+    case MaterialKind::antimatter:  // Scene::intersect() passes it; never met here
       return Rgb(1.0f);
     default:
       return {};
@@ -302,6 +303,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       return true;
     }
     case MaterialKind::invisible:
+    case MaterialKind::antimatter:
       out.delta = true;
       out.wi = -wo;
       out.weight = Rgb(1.0f);

@@ -20,6 +20,9 @@ enum class MaterialKind : std::uint8_t {
   light,       ///< emitter of constant radiance (W/sr/m^2), black otherwise
   glow,        ///< as light; Radiance's maximum radius only matters to its source sampling
   invisible,   ///< passes rays straight through (an `illum` with no alternate material)
+  /// Radiance's antimatter: its closed surface cuts its modifiers' surfaces away inside
+  /// it (Scene::intersect() handles it; no integrator sees one)
+  antimatter,
 };
 
 const char* to_string(MaterialKind kind);
@@ -50,6 +53,8 @@ struct Material {
   /// `ic` samples an illum as a light source, as rpict does; `path` finds that light by
   /// bounces through the alternate material instead, and does not sample it.
   std::int32_t illum = -1;
+  /// antimatter: its entry in the scene's antimatter list; -1 for other materials.
+  std::int32_t antimatter = -1;
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
   /// (Scene::shade); -1 for none.
   std::int32_t patterns = -1;
@@ -68,7 +73,8 @@ struct Material {
   }
   bool is_delta() const {
     return kind == MaterialKind::mirror || kind == MaterialKind::glass ||
-           kind == MaterialKind::dielectric || kind == MaterialKind::invisible;
+           kind == MaterialKind::dielectric || kind == MaterialKind::invisible ||
+           kind == MaterialKind::antimatter;
   }
 };
 

@@ -826,8 +826,8 @@ Expected<SceneDescription> Loader::resolve(std::vector<RadObject> raw) {
     if (!warning.empty() && geometry_warnings++ < kMaxGeometryWarnings)
       logger()->warn("{}: {}", describe(o), warning);
     warning.clear();
-    if ((info->cls == ObjectClass::pattern || info->cls == ObjectClass::texture ||
-         info->cls == ObjectClass::mixture) &&
+    // (Mixtures are warned of where the scene is built, which says what stands for them.)
+    if ((info->cls == ObjectClass::pattern || info->cls == ObjectClass::texture) &&
         !is_evaluated_pattern(o.type) && warned_types.insert(o.type).second)
       logger()->warn("{}: {}s are not implemented; ignored, the material it modifies is used",
                      describe(o), to_string(info->cls));

@@ -31,6 +31,7 @@ const char* to_string(MaterialKind kind) {
     case MaterialKind::light: return "light";
     case MaterialKind::glow: return "glow";
     case MaterialKind::invisible: return "invisible";
+    case MaterialKind::antimatter: return "antimatter";
   }
   return "?";
 }
@@ -269,7 +270,11 @@ struct SceneBuilder {
       if (!emitter) return unexpected(emitter.error());
       seen.illum = std::int32_t(*emitter);
       return seen;
-    } else {
+    } else if (t == "antimatter") {
+      if (auto ok = make_antimatter(o, index, depth, m); !ok) return unexpected(ok.error());
+    } else if (auto approximated = approximate_material(o, m); !approximated) {
+      return unexpected(approximated.error());
+    } else if (!*approximated) {
       if (!options.lenient_materials)
         return unexpected(object_error(o, ErrorCode::unsupported,
                                        "material type not supported by RoD yet"));
@@ -279,6 +284,202 @@ struct SceneBuilder {
     }
     if (auto ok = finite(m); !ok) return unexpected(ok.error());
     return m;
+  }
+
+  /// `mod antimatter id N mod1 .. modN 0 0`, as m_clip.c reads it: the modifiers it cuts
+  /// (the most recent definitions of those names before it; unknown ones warned and left
+  /// out), and mod1's material to show where a ray leaves the antimatter inside a cut
+  /// object. In a prototype it is invisible, with a warning.
+  Expected<void> make_antimatter(const RadObject& o, std::int32_t index, int depth, Material& m) {
+    if (o.strings.empty())
+      return fail(ErrorCode::invalid_input, describe(o) + ": antimatter names no modifier to cut");
+    if (!world) {
+      warn_once("antimatter-prototype", describe(o) + ": antimatter inside an instanced octree is not "
+                                                      "implemented; invisible there");
+      m.kind = MaterialKind::invisible;
+      return {};
+    }
+    Scene::Antimatter a;
+    for (const std::string& name : o.strings) {
+      if (name == "void") continue;
+      const std::int32_t mod = find_named(name, index);
+      if (mod < 0) {
+        warn_once("antimatter-unknown-" + name, describe(o) + ": unknown modifier \"" + name + "\" (ignored)");
+        continue;
+      }
+      a.cut.push_back(mod);
+    }
+    std::sort(a.cut.begin(), a.cut.end());
+    a.cut.erase(std::unique(a.cut.begin(), a.cut.end()), a.cut.end());
+    if (o.strings[0] != "void") {
+      const std::int32_t first = find_named(o.strings[0], index);
+      if (first >= 0) {
+        auto shown = resolve_material_chain(first, depth + 1);
+        if (!shown) return unexpected(shown.error());
+        a.shown = std::int32_t(*shown);
+      }
+    }
+    if (scene.m_antimatter.size() >= Scene::kMaxAntimatter)
+      return fail(ErrorCode::unsupported, describe(o) + fmt::format(": more than {} antimatter materials",
+                                                                    Scene::kMaxAntimatter));
+    m.kind = MaterialKind::antimatter;
+    m.antimatter = std::int32_t(scene.m_antimatter.size());
+    scene.m_antimatter.push_back(std::move(a));
+    return {};
+  }
+
+  /// Radiance's material types that RoD renders as the nearest type it has, each with one
+  /// warning that says what is lost (docs/rendering.md, "Materials"): so that a scene
+  /// written for rpict renders, rather than being refused for one of its surfaces. Fills
+  /// in `m` and returns true for those types; false for any other.
+  Expected<bool> approximate_material(const RadObject& o, Material& m) {
+    const std::string& t = o.type;
+    const auto& r = o.reals;
+    const auto at_least = [&](std::size_t count) -> Expected<void> {
+      if (r.size() < count)
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("{} real arguments, expected at least {}", r.size(), count)));
+      return {};
+    };
+    const auto exactly = [&](std::size_t count) -> Expected<void> {
+      if (r.size() != count)
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("{} real arguments, expected {}", r.size(), count)));
+      return {};
+    };
+    const auto rgb = [&](std::size_t from) { return Rgb(float(r[from]), float(r[from + 1]), float(r[from + 2])); };
+    const auto warn = [&](const std::string& how) { warn_once("approximated-" + t, describe(o) + ": " + how); };
+    // Ward's roughness of an anisotropic pair: the geometric mean keeps the lobe's solid angle.
+    const auto mean_roughness = [](double u, double v) { return float(std::sqrt(std::fabs(u * v))); };
+    // A string argument that is a plain number (BRTDfunc's and WGMDfunc's coefficients
+    // often are); `fallback` when it is an expression, which RoD does not evaluate here.
+    const auto number = [&](std::size_t k, double fallback) {
+      if (k >= o.strings.size()) return fallback;
+      char* end = nullptr;
+      const double v = std::strtod(o.strings[k].c_str(), &end);
+      return end && *end == '\0' && end != o.strings[k].c_str() && std::isfinite(v) ? v : fallback;
+    };
+    // A diffuse reflectance `refl` and diffuse transmittance `trans` as Radiance's trans
+    // (colour c, transmissivity t): reflection c (1 - t), transmission c t.
+    const auto diffuse_trans = [&](const Rgb& refl, const Rgb& trans) {
+      m.kind = MaterialKind::trans;
+      m.color = refl + trans;
+      const float sum = m.color.average();
+      m.transmissivity = sum > 0 ? trans.average() / sum : 0;
+      m.transmitted_specular = 0;
+    };
+    if (t == "plastic2" || t == "metal2") {
+      if (auto ok = exactly(6); !ok) return unexpected(ok.error());
+      m.kind = t == "plastic2" ? MaterialKind::plastic : MaterialKind::metal;
+      m.color = rgb(0);
+      m.specularity = float(r[3]);
+      m.roughness = mean_roughness(r[4], r[5]);
+      warn("anisotropic roughness rendered isotropic, sqrt(urough vrough)");
+    } else if (t == "trans2") {
+      if (auto ok = exactly(8); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::trans;
+      m.color = rgb(0);
+      m.specularity = float(r[3]);
+      m.roughness = mean_roughness(r[4], r[5]);
+      m.transmissivity = float(r[6]);
+      m.transmitted_specular = float(r[7]);
+      warn("anisotropic roughness rendered isotropic, sqrt(urough vrough)");
+    } else if (t == "ashik2") {
+      // Diffuse d plus specular s (their sum the reflectance), Phong-like powers: as
+      // plastic, specular |s| and a Ward roughness of sqrt(2 / (n + 2)) per power.
+      if (auto ok = exactly(8); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::plastic;
+      const Rgb d = rgb(0), sp = rgb(3);
+      m.specularity = std::clamp(sp.average(), 0.0f, 0.999f);
+      m.color = d * (1 / (1 - m.specularity));
+      const auto alpha = [](double n) { return std::sqrt(2 / (std::max(n, 0.0) + 2)); };
+      m.roughness = mean_roughness(alpha(r[6]), alpha(r[7]));
+      warn("Ashikhmin-Shirley rendered as plastic: uncoloured isotropic specular, roughness from the powers");
+    } else if (t == "plasfunc" || t == "metfunc" || t == "plasdata" || t == "metdata") {
+      if (auto ok = at_least(4); !ok) return unexpected(ok.error());
+      m.kind = t == "plasfunc" || t == "plasdata" ? MaterialKind::plastic : MaterialKind::metal;
+      m.color = rgb(0);
+      m.specularity = float(r[3]);
+      m.roughness = 0.2f;
+      warn("its specular function or data is not evaluated: a Ward lobe of roughness 0.2 stands for it");
+    } else if (t == "transfunc" || t == "transdata") {
+      if (auto ok = at_least(6); !ok) return unexpected(ok.error());
+      m.kind = MaterialKind::trans;
+      m.color = rgb(0);
+      m.specularity = float(r[3]);
+      m.roughness = 0.2f;
+      m.transmissivity = float(r[4]);
+      m.transmitted_specular = float(r[5]);
+      warn("its distribution function or data is not evaluated: Ward lobes of roughness 0.2 stand for it");
+    } else if (t == "BRTDfunc") {
+      // Front diffuse, back diffuse, diffuse transmittance; the specular coefficients
+      // (strings 0..5) where they are numbers.
+      if (auto ok = at_least(9); !ok) return unexpected(ok.error());
+      diffuse_trans(rgb(0), rgb(6));
+      const float mirror = float((number(0, 0) + number(1, 0) + number(2, 0)) / 3);
+      const float through = float((number(3, 0) + number(4, 0) + number(5, 0)) / 3);
+      if (mirror > 0 || through > 0) {
+        // Specular reflection as a smooth lobe (its fraction of the incident light),
+        // specular transmission straight through.
+        m.specularity = std::clamp(mirror, 0.0f, 0.999f);
+        m.color = (rgb(0) + rgb(6) + Rgb(through)) * (1 / std::max(1 - m.specularity, 1e-3f));
+        const float passes = rgb(6).average() + through;
+        m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
+        m.transmitted_specular = passes > 0 ? through / passes : 0;
+      }
+      warn("rendered as trans from its diffuse arguments and its numeric specular coefficients; "
+           "its functions and its back side's diffuse are not evaluated");
+    } else if (t == "WGMDfunc") {
+      // Strings: rs_mod rs rs_urough rs_vrough ts_mod ts ts_urough ts_vrough td_mod ...
+      if (auto ok = at_least(9); !ok) return unexpected(ok.error());
+      diffuse_trans(rgb(0), rgb(6));
+      const float rs = float(number(1, 0)), ts = float(number(5, 0));
+      if (rs > 0 || ts > 0) {
+        m.specularity = std::clamp(rs, 0.0f, 0.999f);
+        m.roughness = mean_roughness(number(2, 0), number(3, 0));
+        const float passes = rgb(6).average() + ts;
+        m.color = (rgb(0) + rgb(6) + Rgb(ts)) * (1 / std::max(1 - m.specularity, 1e-3f));
+        m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
+        m.transmitted_specular = passes > 0 ? ts / passes : 0;
+      }
+      warn("rendered as trans from its diffuse arguments and its numeric specular values; "
+           "anisotropy, its modifiers and its back side's diffuse are not evaluated");
+    } else if (t == "interface") {
+      // Inside: transmission per unit length and index; outside the same.
+      if (auto ok = exactly(8); !ok) return unexpected(ok.error());
+      if (!(r[3] > 0) || !(r[7] > 0))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "refractive indices must be > 0"));
+      m.kind = MaterialKind::dielectric;
+      m.color = rgb(0);
+      m.ior = float(r[3] / r[7]);
+      warn("rendered as a dielectric of index n1 / n2 and the inside's absorption; the outside "
+           "medium's absorption is not applied");
+    } else if (t == "mist") {
+      m.kind = MaterialKind::invisible;
+      warn("mist is not implemented: its boundary is invisible and its medium does not scatter or absorb");
+    } else if (t == "prism1" || t == "prism2") {
+      // rpict's prism panes pass little but the light they redirect to sources: black is
+      // nearer its picture than a clear pane.
+      m.kind = MaterialKind::plastic;
+      m.color = Rgb(0.0f);
+      warn("prisms are not implemented: the pane is black, passing and redirecting no light");
+    } else if (t == "BSDF" || t == "aBSDF") {
+      // A proxy of some thickness hides geometry that is in the scene: seen through, as
+      // view and shadow rays see it in Radiance. Without, its extra diffuse or grey.
+      if (number(0, 0) != 0) {
+        m.kind = MaterialKind::invisible;
+      } else if (r.size() >= 3) {
+        diffuse_trans(rgb(0), r.size() >= 9 ? rgb(6) : Rgb(0.0f));
+      } else {
+        m.kind = MaterialKind::plastic;
+        m.color = Rgb(0.5f);
+      }
+      warn("BSDF data files are not read: a proxy with a thickness is seen through, one without is its "
+           "extra diffuse arguments (or grey plastic)");
+    } else {
+      return false;
+    }
+    return true;
   }
 
   /// Follows a modifier chain from object `index` to the material it ends in. Patterns
@@ -307,12 +508,24 @@ struct SceneBuilder {
       }
       id = resolve_material_chain(o.modifier, depth + 1, std::move(above));
     } else if (is_mixture(o.type)) {
-      warn_once(o.type, describe(o) + ": mixtures are not implemented; the first material it "
-                                      "mixes is used");
-      const std::int32_t first =
-          o.strings.empty() ? -1 : find_named(o.strings[0], index);
-      if (first < 0) return fail(ErrorCode::unsupported, describe(o) + ": cannot resolve mixture");
-      id = resolve_material_chain(first, depth + 1, std::move(above));
+      // One of the two stands for the mixture: a text's background (text covers little of
+      // its surface), else the foreground; the other where that one is void (Radiance's
+      // transparent part); invisible when both are.
+      const bool text = o.type == "mixtext";
+      warn_once(o.type, describe(o) + fmt::format(": mixtures are not implemented; its {} is used (the other "
+                                                  "where that is void)", text ? "background" : "foreground"));
+      if (o.strings.size() < 2) return fail(ErrorCode::invalid_input, describe(o) + ": cannot resolve mixture");
+      const std::string& chosen = o.strings[text ? 1 : 0];
+      const std::string& other = o.strings[text ? 0 : 1];
+      const std::string& name = chosen != "void" ? chosen : other;
+      if (name == "void") {
+        id = invisible_material();
+      } else {
+        const std::int32_t used = find_named(name, index);
+        if (used < 0)
+          return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
+        id = resolve_material_chain(used, depth + 1, std::move(above));
+      }
     } else {
       auto m = convert_material(index, depth, above);
       if (!m) return unexpected(m.error());
@@ -659,6 +872,7 @@ struct SceneBuilder {
     scene.m_stats.quadrics = std::int64_t(impl.world.quadrics.size());
     scene.m_stats.prototypes = std::int64_t(impl.prototypes.size());
     compute_bounds();
+    if (!scene.m_antimatter.empty()) locate_antimatter();
     assign_light_probabilities();
     // Shadow rays look through these (an invisible surface is kept only for an illum).
     for (const Material& m : scene.m_materials)
@@ -721,6 +935,38 @@ struct SceneBuilder {
     float s = 1;
     for (int k = 0; k < 3; ++k) s = std::max({s, std::fabs(lo[k]), std::fabs(hi[k])});
     scene.m_scale = s;
+  }
+
+  /// Each antimatter's surfaces' bounds (a little larger, for the origins of rays that
+  /// leave them), and every object's modifier, for Scene::intersect_clipped().
+  void locate_antimatter() {
+    auto& world_geo = scene.m_impl->world;
+    auto grow = [&](std::uint32_t material, const Vec3f& lo, const Vec3f& hi) {
+      const Material& m = scene.m_materials[material];
+      if (m.kind != MaterialKind::antimatter) return;
+      auto& a = scene.m_antimatter[std::size_t(m.antimatter)];
+      a.lo = Vec3f{std::min(a.lo.x, lo.x), std::min(a.lo.y, lo.y), std::min(a.lo.z, lo.z)};
+      a.hi = Vec3f{std::max(a.hi.x, hi.x), std::max(a.hi.y, hi.y), std::max(a.hi.z, hi.z)};
+    };
+    for (std::size_t i = 0; i < world_geo.triangles.size(); ++i) {
+      const auto& t = world_geo.triangles[i];
+      const Vec3f& a = world_geo.vertices[t[0]], & b = world_geo.vertices[t[1]], & c = world_geo.vertices[t[2]];
+      grow(world_geo.triangle_data[i].material,
+           Vec3f{std::min({a.x, b.x, c.x}), std::min({a.y, b.y, c.y}), std::min({a.z, b.z, c.z})},
+           Vec3f{std::max({a.x, b.x, c.x}), std::max({a.y, b.y, c.y}), std::max({a.z, b.z, c.z})});
+    }
+    for (const Quadric& q : world_geo.quadrics) {
+      Vec3d lo, hi;
+      quadric_bounds(q, lo, hi);
+      grow(q.material, Vec3f(lo), Vec3f(hi));
+    }
+    const float margin = 1e-4f * scene.m_scale;
+    for (auto& a : scene.m_antimatter) {
+      a.lo = a.lo - Vec3f{margin, margin, margin};
+      a.hi = a.hi + Vec3f{margin, margin, margin};
+    }
+    scene.m_surface_modifier.resize(objects.size());
+    for (std::size_t i = 0; i < objects.size(); ++i) scene.m_surface_modifier[i] = objects[i].modifier;
   }
 
   /// Lights are chosen in proportion to an estimate of their power: brightness x area
@@ -850,16 +1096,106 @@ void Scene::to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) c
   }
 }
 
-bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
+bool Scene::intersect_first(const Ray& ray, SurfaceHit& hit) const {
   RawHit raw;
   if (!m_impl->embree->intersect(ray.org, ray.dir, ray.tnear, ray.tfar, raw)) return false;
   to_surface_hit(ray, raw, hit);
   return true;
 }
 
+bool Scene::intersect(const Ray& ray, SurfaceHit& hit) const {
+  if (m_antimatter.empty()) return intersect_first(ray, hit);
+  return intersect_clipped(ray, hit);
+}
+
+namespace {
+
+/// The ray on past a surface it met at `hit`, along the same line (as pass_ray() moves
+/// off a surface).
+Ray past(const Ray& ray, const SurfaceHit& hit, float scale) {
+  Ray next = ray;
+  next.tnear = hit.t + 1e-5f * scale / std::max(std::fabs(dot(ray.dir, hit.normal)), 0.01f);
+  return next;
+}
+
+constexpr int kMaxPasses = 256;  // surfaces a ray may pass through antimatter
+
+}  // namespace
+
+std::uint64_t Scene::antimatter_at_origin(const Ray& ray) const {
+  // Only near an antimatter's surfaces can the origin be inside it; there the first of its
+  // surfaces along the ray, met from behind, says so (its volumes are closed and disjoint,
+  // as Radiance asks).
+  bool near = false;
+  for (const Antimatter& a : m_antimatter)
+    near = near || (ray.org.x >= a.lo.x && ray.org.y >= a.lo.y && ray.org.z >= a.lo.z && ray.org.x <= a.hi.x &&
+                    ray.org.y <= a.hi.y && ray.org.z <= a.hi.z);
+  if (!near) return 0;
+  Ray r = ray;
+  for (int pass = 0; pass < kMaxPasses; ++pass) {
+    SurfaceHit h;
+    if (!intersect_first(r, h)) return 0;
+    const Material& m = m_materials[h.material];
+    if (m.kind == MaterialKind::antimatter)
+      return dot(r.dir, h.normal) > 0 ? std::uint64_t(1) << m.antimatter : 0;
+    r = past(r, h, m_scale);
+    if (r.tnear >= r.tfar) return 0;
+  }
+  return 0;
+}
+
+bool Scene::intersect_clipped(const Ray& ray, SurfaceHit& hit) const {
+  std::uint64_t inside = antimatter_at_origin(ray);
+  // Per antimatter: the cut surfaces passed from the front less those from behind, as
+  // m_clip() counts them up the ray tree: above 0, the ray is inside a cut object.
+  std::array<int, kMaxAntimatter> depth{};
+  Ray r = ray;
+  for (int pass = 0; pass < kMaxPasses; ++pass) {
+    if (!intersect_first(r, hit)) return false;
+    const Material& m = m_materials[hit.material];
+    const bool front = dot(r.dir, hit.normal) < 0;
+    if (m.kind == MaterialKind::antimatter) {
+      const auto k = std::size_t(m.antimatter);
+      const Antimatter& a = m_antimatter[k];
+      if (depth[k] > 0 && a.shown >= 0) {  // the cut face of an object: shown as mod1
+        hit.material = std::uint32_t(a.shown);
+        hit.normal = -hit.normal;
+        hit.light = -1;
+        return true;
+      }
+      if (front) {
+        inside |= std::uint64_t(1) << k;
+      } else {
+        inside &= ~(std::uint64_t(1) << k);
+        depth[k] = 0;
+      }
+    } else {
+      bool cut = false;
+      if (inside != 0 && hit.frame < 0 && hit.object < m_surface_modifier.size()) {
+        const std::int32_t mod = m_surface_modifier[hit.object];
+        for (std::size_t k = 0; k < m_antimatter.size(); ++k) {
+          if (!(inside >> k & 1)) continue;
+          const auto& list = m_antimatter[k].cut;
+          if (!std::binary_search(list.begin(), list.end(), mod)) continue;
+          cut = true;
+          depth[k] += front ? 1 : -1;
+        }
+      }
+      if (!cut) return true;
+    }
+    r = past(r, hit, m_scale);
+    if (r.tnear >= r.tfar) return false;
+  }
+  return false;
+}
+
 void Scene::intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hits, std::span<bool> found) const {
   static_assert(kPacketSize == EmbreeScene::kPacketSize);
   ROD_CHECK(rays.size() <= kPacketSize && hits.size() == rays.size() && found.size() == rays.size());
+  if (!m_antimatter.empty()) {  // each ray passes antimatter on its own
+    for (std::size_t k = 0; k < rays.size(); ++k) found[k] = intersect_clipped(rays[k], hits[k]);
+    return;
+  }
   std::array<RawRay, kPacketSize> raw_rays;
   std::array<RawHit, kPacketSize> raw;
   for (std::size_t k = 0; k < rays.size(); ++k) raw_rays[k] = {rays[k].org, rays[k].dir, rays[k].tnear, rays[k].tfar};
@@ -932,6 +1268,10 @@ Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) c
 }
 
 bool Scene::occluded(const Ray& ray) const {
+  if (!m_antimatter.empty()) {
+    SurfaceHit hit;
+    return intersect_clipped(ray, hit);
+  }
   return m_impl->embree->occluded(ray.org, ray.dir, ray.tnear, ray.tfar);
 }
 

@@ -136,8 +136,19 @@ class Scene {
   Scene(const Scene&) = delete;
   Scene& operator=(const Scene&) = delete;
 
-  /// Closest hit in (tnear, tfar); false when the ray escapes.
+  /// Closest hit in (tnear, tfar); false when the ray escapes. With antimatter in the
+  /// scene, as Radiance's m_clip() sees it: a ray inside an antimatter volume passes the
+  /// surfaces of the modifiers it cuts, and meets the antimatter's surface itself, as its
+  /// first modifier's material with the normal turned over, where it leaves the volume
+  /// (or enters it) inside one of the cut objects.
   bool intersect(const Ray& ray, SurfaceHit& hit) const;
+  /// Radiance's antimatter: what it cuts and shows, and where its surfaces are.
+  struct Antimatter {
+    std::vector<std::int32_t> cut;  ///< modifier objects (SceneDescription::objects), sorted
+    std::int32_t shown = -1;        ///< the material of its first modifier; -1 for void
+    Vec3f lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};  ///< its surfaces' bounds
+  };
+  static constexpr std::size_t kMaxAntimatter = 64;  ///< one bit each in a ray's state
   /// The closest hits of up to kPacketSize rays traced together (coherent rays such as
   /// neighbouring primary rays are faster so); found[k] and hits[k] as intersect() gives
   /// them for rays[k].
@@ -188,6 +199,9 @@ class Scene {
   Scene();
   struct Impl;
   void to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const;
+  bool intersect_first(const Ray& ray, SurfaceHit& hit) const;
+  bool intersect_clipped(const Ray& ray, SurfaceHit& hit) const;
+  std::uint64_t antimatter_at_origin(const Ray& ray) const;
   const Material& shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                   Material& scratch) const;
   std::unique_ptr<Impl> m_impl;
@@ -200,6 +214,9 @@ class Scene {
   float m_scale = 1;
   bool m_straight_transmitters = false;
   PatternSet m_patterns;
+  std::vector<Antimatter> m_antimatter;
+  /// With antimatter: each description object's modifier (-1 void), to tell cut surfaces.
+  std::vector<std::int32_t> m_surface_modifier;
   friend struct SceneBuilder;
 };
 

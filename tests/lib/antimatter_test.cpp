@@ -1,0 +1,215 @@
+// Radiance's antimatter (m_clip.c) and the material types RoD renders as the nearest one
+// it has: geometry where the answer is known, and the mapping of each type's arguments.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "rod/render/path_integrator.h"
+#include "rod/scene/scene.h"
+#include "scene_builder.h"
+
+namespace rod {
+namespace {
+
+/// A wall 0.2 thick (x from -0.1 to 0.1, a closed box of `wall_mat`), a blue backdrop at
+/// x = -2, and an antimatter box (y, z within +-0.3 of 0, x from -0.2 to 0.2) that cuts a
+/// square hole through the wall; `shown` its first modifier ("void" or "wall_mat").
+SceneDescription wall_with_hole(const std::string& shown) {
+  test::SceneWriter w;
+  const int wall = w.add(-1, "plastic", "wall_mat", {0.5, 0.5, 0.5, 0, 0});
+  const int blue = w.add(-1, "plastic", "blue", {0.1, 0.1, 0.8, 0, 0});
+  std::vector<std::string> cut{shown};
+  if (shown != "wall_mat") cut.push_back("wall_mat");
+  const int eraser = w.add(-1, "antimatter", "eraser", {}, cut);
+  // An axis-aligned box of material m from lo to hi, faces outward (counter-clockwise
+  // seen from outside).
+  const auto box = [&](int m, const std::string& name, const Vec3d& lo, const Vec3d& hi) {
+    const double x0 = lo.x, y0 = lo.y, z0 = lo.z, x1 = hi.x, y1 = hi.y, z1 = hi.z;
+    w.add(m, "polygon", name + "_xm", {x0, y0, z0, x0, y0, z1, x0, y1, z1, x0, y1, z0});
+    w.add(m, "polygon", name + "_xp", {x1, y0, z0, x1, y1, z0, x1, y1, z1, x1, y0, z1});
+    w.add(m, "polygon", name + "_ym", {x0, y0, z0, x1, y0, z0, x1, y0, z1, x0, y0, z1});
+    w.add(m, "polygon", name + "_yp", {x0, y1, z0, x0, y1, z1, x1, y1, z1, x1, y1, z0});
+    w.add(m, "polygon", name + "_zm", {x0, y0, z0, x0, y1, z0, x1, y1, z0, x1, y0, z0});
+    w.add(m, "polygon", name + "_zp", {x0, y0, z1, x1, y0, z1, x1, y1, z1, x0, y1, z1});
+  };
+  box(wall, "wall", {-0.1, -3, -3}, {0.1, 3, 3});
+  box(eraser, "hole", {-0.2, -0.3, -0.3}, {0.2, 0.3, 0.3});
+  w.add(blue, "polygon", "backdrop", {-2, -5, -5, -2, 5, -5, -2, 5, 5, -2, -5, 5});  // facing +x
+  return w.description;
+}
+
+std::string hit_name(const Scene& scene, const SceneDescription& d, const Ray& ray) {
+  SurfaceHit hit;
+  if (!scene.intersect(ray, hit)) return "nothing";
+  return d.objects[hit.object].name + "/" + d.objects[scene.materials()[hit.material].object].name;
+}
+
+// Through the hole a ray meets the backdrop; beside it, the wall; shadow rays alike. A
+// ray that starts inside the antimatter box (in the wall's cut part) passes too.
+TEST(Antimatter, CutsAHoleThroughTheWallForEveryRay) {
+  const SceneDescription d = wall_with_hole("void");
+  auto scene = Scene::build(d);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Ray through{{2, 0.1f, -0.1f}, {-1, 0, 0}}, beside{{2, 1, 0}, {-1, 0, 0}};
+  EXPECT_EQ(hit_name(**scene, d, through), "backdrop/blue");
+  EXPECT_EQ(hit_name(**scene, d, beside), "wall_xp/wall_mat");
+  Ray shadow = through;
+  shadow.tfar = 3.9f;  // short of the backdrop
+  EXPECT_FALSE((*scene)->occluded(shadow));
+  shadow = beside;
+  shadow.tfar = 3.9f;
+  EXPECT_TRUE((*scene)->occluded(shadow));
+  const Ray from_inside{{0.15f, 0.2f, 0}, {-1, 0, 0}};  // in the eraser, outside the wall
+  EXPECT_EQ(hit_name(**scene, d, from_inside), "backdrop/blue");
+  const Ray in_the_cut{{0, 0.2f, 0}, {-1, 0, 0}};  // in the eraser and the wall's cut part
+  EXPECT_EQ(hit_name(**scene, d, in_the_cut), "backdrop/blue");
+  // Packets (the rapid estimate's) see the same.
+  std::vector<Ray> rays{through, beside};
+  std::vector<SurfaceHit> hits(2);
+  bool found[2] = {false, false};
+  (*scene)->intersect_packet(rays, hits, found);
+  ASSERT_TRUE(found[0] && found[1]);
+  EXPECT_EQ(d.objects[hits[0].object].name, "backdrop");
+  EXPECT_EQ(d.objects[hits[1].object].name, "wall_xp");
+}
+
+// With mod1 the wall's own material, a ray that leaves the antimatter inside the wall sees
+// the hole's side as wall, facing the ray (m_clip(): flipsurface()); with void it passes.
+TEST(Antimatter, ItsFirstModifierShowsTheCutFaces) {
+  const SceneDescription d = wall_with_hole("wall_mat");
+  auto scene = Scene::build(d);
+  ASSERT_TRUE(scene) << scene.error().message;
+  // Slanted up into the hole: enters the eraser's front (x = 0.2) at z = 0.26, passes the
+  // wall's front (x = 0.1, z = 0.28: cut), and meets the eraser's top (z = 0.3) from below
+  // at x = 0, inside the wall.
+  const Ray slant{{0.5f, 0, 0.2f}, normalize(Vec3f{-1, 0, 0.2f})};
+  SurfaceHit hit;
+  ASSERT_TRUE((*scene)->intersect(slant, hit));
+  EXPECT_EQ(d.objects[hit.object].name, "hole_zp");
+  EXPECT_EQ(d.objects[(*scene)->materials()[hit.material].object].name, "wall_mat");
+  EXPECT_LT(dot(hit.normal, slant.dir), 0) << "the cut face faces the ray";
+  EXPECT_NEAR(hit.position.z, 0.3f, 1e-4f);
+  EXPECT_LT(hit.position.x, 0.1f);
+  // Straight through the middle it leaves the eraser outside the wall: no cut face.
+  EXPECT_EQ(hit_name(**scene, d, Ray{{2, 0, 0}, {-1, 0, 0}}), "backdrop/blue");
+  // With void, the same slanted ray goes on to the wall's surface past the hole's edge.
+  const SceneDescription v = wall_with_hole("void");
+  auto open = Scene::build(v);
+  ASSERT_TRUE(open) << open.error().message;
+  ASSERT_TRUE((*open)->intersect(slant, hit));
+  EXPECT_NE(v.objects[hit.object].name, "hole_zp");
+}
+
+// A lamp behind the wall lights a screen in front of it through the hole only: path sees
+// the lamp's light at the screen's point in line with the hole, none at one beside it.
+TEST(Antimatter, LightPassesTheHoleOnly) {
+  SceneDescription d = wall_with_hole("void");
+  test::SceneWriter w;
+  w.description = d;
+  const int lamp = w.add(-1, "light", "lamp", {50, 50, 50});
+  w.add(lamp, "polygon", "panel", {-1, -0.1, -0.1, -1, 0.1, -0.1, -1, 0.1, 0.1, -1, -0.1, 0.1});  // facing +x
+  const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+  w.add(grey, "polygon", "screen", {1, -5, -5, 1, -5, 5, 1, 5, 5, 1, 5, -5});  // facing -x
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  PathSettings settings;
+  settings.max_reflections = 1;
+  const auto seen = [&](float y) {
+    RayCounters counters;
+    double sum = 0;
+    for (int k = 0; k < 200; ++k) {
+      Sampler s(9, 0, 1, std::uint32_t(k));
+      sum += trace_path(**scene, Ray{{0.5f, y, 0}, {1, 0, 0}}, s, settings, counters).g;
+    }
+    return sum / 200;
+  };
+  EXPECT_GT(seen(0), 0.01);      // the lamp through the hole
+  EXPECT_EQ(seen(2.0f), 0.0);    // behind the wall
+}
+
+// The types RoD approximates: each loads, as the kind and arguments its warning names.
+TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
+  struct Case {
+    std::string type;
+    std::vector<double> reals;
+    std::vector<std::string> strings;
+    MaterialKind kind;
+    float roughness;
+  };
+  const std::vector<Case> cases{
+      {"plastic2", {0.5, 0.5, 0.5, 0.05, 0.04, 0.16}, {"0", "0", "1", "."}, MaterialKind::plastic, 0.08f},
+      {"metal2", {0.5, 0.5, 0.5, 0.9, 0.01, 0.09}, {"0", "0", "1", "."}, MaterialKind::metal, 0.03f},
+      {"trans2", {0.5, 0.5, 0.5, 0.05, 0.09, 0.01, 0.5, 0.2}, {"0", "0", "1", "."}, MaterialKind::trans, 0.03f},
+      {"ashik2", {0.3, 0.3, 0.3, 0.2, 0.2, 0.2, 98, 98}, {"0", "0", "1", "."}, MaterialKind::plastic, 0.14142f},
+      {"plasfunc", {0.5, 0.5, 0.5, 0.1}, {"refl", "."}, MaterialKind::plastic, 0.2f},
+      {"metdata", {0.5, 0.5, 0.5, 0.1}, {"f", "d.dat", ".", "x"}, MaterialKind::metal, 0.2f},
+      {"transfunc", {0.5, 0.5, 0.5, 0.1, 0.5, 0.3}, {"brtd", "."}, MaterialKind::trans, 0.2f},
+      {"BRTDfunc", {0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2}, {"0", "0", "0", "0", "0", "0", "0", "0", "0", "."},
+       MaterialKind::trans, 0.0f},
+      {"interface", {0.9, 0.8, 0.7, 1.5, 1, 1, 1, 1.2}, {}, MaterialKind::dielectric, 0.0f},
+      {"prism1", {}, {"1", "0", "0", "-1", "."}, MaterialKind::plastic, 0.0f},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.type);
+    test::SceneWriter w;
+    const int m = w.add(-1, c.type, "m", c.reals, c.strings);
+    w.add(m, "sphere", "ball", {0, 0, 0, 1});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    SurfaceHit hit;
+    ASSERT_TRUE((*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit));
+    const Material& mat = (*scene)->materials()[hit.material];
+    EXPECT_EQ(mat.kind, c.kind);
+    EXPECT_NEAR(mat.roughness, c.roughness, 1e-4f);
+    if (c.type == "interface") {
+      EXPECT_NEAR(mat.ior, 1.25f, 1e-6f);  // n1 / n2
+    }
+    if (c.type == "BRTDfunc") {
+      // Diffuse reflectance 0.3 and transmittance 0.2 as trans: colour 0.5, 40 % through.
+      EXPECT_NEAR(mat.color.g, 0.5f, 1e-6f);
+      EXPECT_NEAR(mat.transmissivity, 0.4f, 1e-6f);
+    }
+    if (c.type == "prism1") {
+      EXPECT_EQ(mat.color.g, 0.0f);
+    }
+  }
+  // mist is seen through: the sphere is not there.
+  test::SceneWriter w;
+  const int mist = w.add(-1, "mist", "fog", {});
+  w.add(mist, "sphere", "cloud", {0, 0, 0, 1});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  SurfaceHit hit;
+  EXPECT_FALSE((*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit));
+}
+
+// A mixture stands as its foreground, a text mixture as its background, the other where
+// that one is void; invisible when both are.
+TEST(ApproximatedMaterials, AMixtureIsOneOfItsTwoAndVoidIsSeenThrough) {
+  for (const auto& [type, fore, back, expect] : std::vector<std::tuple<std::string, std::string, std::string, std::string>>{
+           {"mixfunc", "red", "green", "red"}, {"mixfunc", "void", "green", "green"},
+           {"mixtext", "red", "green", "green"}, {"mixtext", "red", "void", "red"},
+           {"mixfunc", "void", "void", "nothing"}}) {
+    SCOPED_TRACE(type + " " + fore + " " + back);
+    test::SceneWriter w;
+    w.add(-1, "plastic", "red", {0.8, 0.1, 0.1, 0, 0});
+    w.add(-1, "plastic", "green", {0.1, 0.8, 0.1, 0, 0});
+    const std::vector<std::string> strings =
+        type == "mixtext" ? std::vector<std::string>{fore, back, "helvet.fnt", "."}
+                          : std::vector<std::string>{fore, back, "coef", "."};
+    const int mix = w.add(-1, type, "mix", {}, strings);
+    w.add(mix, "sphere", "ball", {0, 0, 0, 1});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    SurfaceHit hit;
+    const bool found = (*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit);
+    const std::string seen =
+        found ? w.description.objects[(*scene)->materials()[hit.material].object].name : std::string("nothing");
+    EXPECT_EQ(seen, expect);
+  }
+}
+
+}  // namespace
+}  // namespace rod
