@@ -1,0 +1,218 @@
+#!/usr/bin/env python3
+"""Radiance's own render tests (test/renders of LBNL-ETA/Radiance) by rpict and by RoD `ic`.
+
+These are the scenes Radiance checks itself with, one material family each (antimatter,
+spotlights, BRTDfunc, anisotropic types, prisms, ...); the shared `women` scene is one of
+them. RoD renders each with the options rpict gets and is compared with rpict's picture:
+
+  rpict  oconv FILES > X.oct (not timed), then rpict -vf inside.vf -x N -y N OPTS -ps 1 X.oct
+  rod    rod render --method ic --allow-commands -vf inside.vf -x N -y N OPTS --threads 1 FILES
+
+OPTS (default "-ab 1 -aa .15 -ad 512 -as 128 -ar 64") go to both, one thread each. The
+files of a test are its .rif's `materials` and `scene` lines in order; quoted inline
+commands there (mesh.rif, prism1.rif's vase) are left out, and so is any test that needs a
+file this checkout lacks.
+
+Figures per test, medians over --runs interleaved runs (the machine is noisy):
+  seconds        wall clock of each process (RoD's includes parsing and the Embree build)
+  lum_ratio      RoD's mean luminance over rpict's (0.265 R + 0.670 G + 0.065 B)
+  relmse_box     relMSE of RoD's luminance against rpict's on 4 x 4 pixel boxes (both
+                 renderers' sampling noise tamed): how far the pictures differ, not which
+                 one is right; rpict is the peer here, not a reference
+  warnings       RoD's warning lines (what it approximates)
+
+Stand-ins: a checkout without Git LFS has pointer files for test/renders/sunset.hdr; the
+script then writes a smooth sky gradient there with pcomb (said in the table). The text
+tests need Radiance's helvet.fnt on RAYPATH, which pyradiance does not ship: --fonts DIR
+(a Radiance checkout's resources/fonts) adds it.
+
+Usage (bench/.venv with pyradiance; the release preset built):
+  git clone https://github.com/LBNL-ETA/Radiance /tmp/Radiance   # or any copy of it
+  bench/.venv/bin/python bench/radiance_tests.py --renders /tmp/Radiance/test/renders \
+      --fonts /tmp/Radiance/resources/fonts --runs 3
+Writes bench/results/radiance_tests.csv, .md and .png (rpict and RoD side by side).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_env  # noqa: E402
+import image_metrics as im  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+TESTS = ["glass", "inst", "mirror", "mist", "patterns", "prism1", "tfunc", "trans", "trans2", "wgmdf"]
+
+
+def radiance_bin() -> Path:
+    import pyradiance  # noqa: F401 (the bench venv's)
+
+    return Path(pyradiance.__file__).parent / "bin"
+
+
+def rif_files(rif: Path) -> list[str]:
+    files = []
+    for line in rif.read_text().splitlines():
+        m = re.match(r"\s*(materials|scene)\s*=\s*(.*)", line)
+        if not m:
+            continue
+        for word in m.group(2).split():
+            if '"' in word or word.startswith("!"):
+                break  # a quoted inline command: left out
+            files.append(word)
+    return files
+
+
+def is_picture(path: Path) -> bool:
+    try:
+        return path.read_bytes()[:10] == b"#?RADIANCE"
+    except OSError:
+        return False
+
+
+def box_luminance(image: np.ndarray, k: int = 4) -> np.ndarray:
+    lum = im.luminance(image)
+    h, w = (lum.shape[0] // k) * k, (lum.shape[1] // k) * k
+    return lum[:h, :w].reshape(h // k, k, w // k, k).mean(axis=(1, 3))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--renders", type=Path, required=True, help="Radiance's test/renders folder")
+    ap.add_argument("--fonts", type=Path, help="a folder with helvet.fnt (Radiance's resources/fonts)")
+    ap.add_argument("--tests", default=",".join(TESTS))
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--opts", default="-ab 1 -aa .15 -ad 512 -as 128 -ar 64")
+    ap.add_argument("--work", type=Path, default=Path("/tmp/rod_radiance_tests"))
+    ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
+    args = ap.parse_args()
+
+    bin_dir = radiance_bin()
+    work = args.work
+    if work.exists():
+        shutil.rmtree(work)
+    shutil.copytree(args.renders, work)
+    stand_ins = []
+    if not is_picture(work / "sunset.hdr"):
+        with open(work / "sunset.hdr", "wb") as f:
+            subprocess.run([str(bin_dir / "pcomb"), "-x", "256", "-y", "128", "-e",
+                            "ro=.9+.6*y/yres;go=.6+.5*y/yres;bo=.4+.8*y/yres"], stdout=f, check=True)
+        stand_ins.append("sunset.hdr (a gradient: the checkout had no LFS picture)")
+    if args.fonts and (args.fonts / "helvet.fnt").exists():
+        shutil.copy(args.fonts / "helvet.fnt", work / "helvet.fnt")
+    env = dict(os.environ, RAYPATH=f".:{bin_dir.parent / 'lib'}", PATH=f"{bin_dir}:{os.environ['PATH']}")
+    opts = args.opts.split()
+    size = ["-x", str(args.size), "-y", str(args.size)]
+
+    tests = []
+    for name in args.tests.split(","):
+        files = rif_files(work / f"{name}.rif")
+        oct_path = work / f"{name}.oct"
+        with open(oct_path, "wb") as f:
+            oc = subprocess.run([str(bin_dir / "oconv"), *files], cwd=work, env=env, stdout=f,
+                                stderr=subprocess.PIPE, text=True)
+        if oc.returncode != 0:
+            print(f"{name}: oconv failed, left out: {oc.stderr.strip().splitlines()[-1:]}")
+            continue
+        tests.append((name, files))
+
+    runs: dict[tuple[str, str], list[float]] = {}
+    warnings: dict[str, list[str]] = {}
+    failed: dict[str, str] = {}
+    for run in range(args.runs):  # round-robin: a change of load touches every test alike
+        for name, files in tests:
+            if name in failed:
+                continue
+            t0 = time.perf_counter()
+            with open(work / f"rp_{name}.hdr", "wb") as f:
+                rp = subprocess.run([str(bin_dir / "rpict"), "-vf", "inside.vf", *size, *opts, "-ps", "1",
+                                     f"{name}.oct"], cwd=work, env=env, stdout=f, stderr=subprocess.PIPE, text=True)
+            t1 = time.perf_counter()
+            rod = subprocess.run([str(args.rod), "render", "--method", "ic", "--allow-commands", "-vf", "inside.vf",
+                                  *size, *opts, "--threads", "1", "-o", f"rod_{name}.exr", *files],
+                                 cwd=work, env=env, capture_output=True, text=True)
+            t2 = time.perf_counter()
+            if rp.returncode != 0 or rod.returncode != 0:
+                failed[name] = (rp.stderr.strip().splitlines() or [""])[-1] if rp.returncode else \
+                               (rod.stderr.strip().splitlines() or [""])[-1]
+                continue
+            runs.setdefault((name, "rpict"), []).append(t1 - t0)
+            runs.setdefault((name, "rod"), []).append(t2 - t1)
+            warnings[name] = [l for l in rod.stderr.splitlines() if "warning" in l]
+            print(f"run {run} {name}: rpict {t1 - t0:.2f} s, rod {t2 - t1:.2f} s", flush=True)
+
+    machine = bench_env.machine()
+    commit = bench_env.git_commit(ROOT)
+    rows = []
+    for name, _ in tests:
+        if name in failed:
+            rows.append({"test": name, "failed": failed[name]})
+            continue
+        ref = im.read_image(work / f"rp_{name}.hdr")
+        ours = im.read_image(work / f"rod_{name}.exr")
+        a, b = box_luminance(ours), box_luminance(ref)
+        rows.append({
+            "test": name,
+            "rpict_s": statistics.median(runs[(name, "rpict")]),
+            "rod_s": statistics.median(runs[(name, "rod")]),
+            "lum_ratio": float(im.luminance(ours).mean() / im.luminance(ref).mean()),
+            "relmse_box": float(np.mean((a - b) ** 2 / (b * b + im.RELMSE_EPSILON))),
+            "warnings": len(warnings.get(name, [])),
+            "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
+                                              for w in warnings.get(name, [])})),
+            "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
+        })
+    out = ROOT / "bench/results"
+    bench_env.write_csv(out / "radiance_tests.csv", rows,
+                        ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "warnings", "approximated",
+                         "runs", "failed", "commit", "cpu"])
+
+    ok = [r for r in rows if "failed" not in r]
+    lines = [f"Radiance's test/renders, {args.size} x {args.size}, `{args.opts}`, one thread each, medians of "
+             f"{args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} ({machine['nproc']} cores).",
+             ""]
+    if stand_ins:
+        lines += ["Stand-ins: " + "; ".join(stand_ins) + ".", ""]
+    lines += ["| test | rpict s | RoD s | RoD / rpict time | mean luminance, RoD / rpict | relMSE (4 × 4 boxes) | "
+              "RoD warns of |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "failed" in r:
+            lines.append(f"| {r['test']} | failed: {r['failed']} | | | | | |")
+            continue
+        lines.append(f"| {r['test']} | {r['rpict_s']:.2f} | {r['rod_s']:.2f} | {r['rod_s'] / r['rpict_s']:.2f} | "
+                     f"{r['lum_ratio']:.3f} | {r['relmse_box']:.4f} | {r['approximated'] or '—'} |")
+    (out / "radiance_tests.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(ok), 2, figsize=(5, 2.5 * len(ok)))
+    for (left, right), r in zip(np.atleast_2d(axes), ok):
+        ref = im.read_image(work / f"rp_{r['test']}.hdr")
+        exposure = 0.18 / max(float(np.exp(np.mean(np.log(im.luminance(ref) + 1e-4)))), 1e-6)
+        left.imshow(im.to_srgb(ref, exposure))
+        left.set_title(f"{r['test']}: rpict", fontsize=8)
+        right.imshow(im.to_srgb(im.read_image(work / f"rod_{r['test']}.exr"), exposure))
+        right.set_title(f"RoD ic: luminance ×{r['lum_ratio']:.3f}", fontsize=8)
+        left.axis("off")
+        right.axis("off")
+    fig.tight_layout()
+    fig.savefig(out / "radiance_tests.png", dpi=90)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
