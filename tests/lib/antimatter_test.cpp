@@ -1,5 +1,6 @@
-// Radiance's antimatter (m_clip.c) and the material types RoD renders as the nearest one
-// it has: geometry where the answer is known, and the mapping of each type's arguments.
+// Radiance's antimatter (m_clip.c), mixtures (raymixture()) and the material types RoD
+// renders as the nearest one it has: geometry where the answer is known, and the mapping
+// of each type's arguments.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -185,30 +186,94 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
   EXPECT_FALSE((*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit));
 }
 
-// A mixture stands as its foreground, a text mixture as its background, the other where
-// that one is void; invisible when both are.
-TEST(ApproximatedMaterials, AMixtureIsOneOfItsTwoAndVoidIsSeenThrough) {
-  for (const auto& [type, fore, back, expect] : std::vector<std::tuple<std::string, std::string, std::string, std::string>>{
-           {"mixfunc", "red", "green", "red"}, {"mixfunc", "void", "green", "green"},
-           {"mixtext", "red", "green", "green"}, {"mixtext", "red", "void", "red"},
-           {"mixfunc", "void", "void", "nothing"}}) {
-    SCOPED_TRACE(type + " " + fore + " " + back);
-    test::SceneWriter w;
-    w.add(-1, "plastic", "red", {0.8, 0.1, 0.1, 0, 0});
-    w.add(-1, "plastic", "green", {0.1, 0.8, 0.1, 0, 0});
-    const std::vector<std::string> strings =
-        type == "mixtext" ? std::vector<std::string>{fore, back, "helvet.fnt", "."}
-                          : std::vector<std::string>{fore, back, "coef", "."};
-    const int mix = w.add(-1, type, "mix", {}, strings);
-    w.add(mix, "sphere", "ball", {0, 0, 0, 1});
-    auto scene = Scene::build(w.description);
-    ASSERT_TRUE(scene) << scene.error().message;
-    SurfaceHit hit;
-    const bool found = (*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit);
-    const std::string seen =
-        found ? w.description.objects[(*scene)->materials()[hit.material].object].name : std::string("nothing");
-    EXPECT_EQ(seen, expect);
-  }
+/// The material a ray from above shows at the top of a unit sphere whose modifier is a
+/// `type` mixture of `strings`; found false when the ray passes.
+struct Shown {
+  bool found = false;
+  Material material;
+  std::string name;
+};
+Shown shown_by(const std::string& type, const std::vector<std::string>& strings) {
+  test::SceneWriter w;
+  w.add(-1, "plastic", "red", {0.8, 0.1, 0.1, 0.02, 0.05});
+  w.add(-1, "plastic", "green", {0.1, 0.8, 0.1, 0.06, 0.15});
+  w.add(-1, "mirror", "silver", {0.9, 0.9, 0.9});
+  const int mix = w.add(-1, type, "mix", {}, strings);
+  w.add(mix, "sphere", "ball", {0, 0, 0, 1});
+  auto scene = Scene::build(w.description);
+  EXPECT_TRUE(scene) << scene.error().message;
+  Shown out;
+  if (!scene) return out;
+  SurfaceHit hit;
+  const Ray ray{{0, 0, 5}, {0, 0, -1}};
+  out.found = (*scene)->intersect(ray, hit);
+  if (!out.found) return out;
+  Material scratch;
+  out.material = (*scene)->shade((*scene)->materials()[hit.material], hit, ray.dir, hit.t, scratch);
+  out.found = out.material.kind != MaterialKind::invisible;  // the integrators pass those
+  out.name = w.description.objects[out.material.object].name;
+  return out;
+}
+
+// mixfunc as raymixture(): the foreground at a coefficient of 1 (and above), the
+// background at 0 (and below), two plastics mixed parameter by parameter between; a void
+// side is seen through; other pairs show the larger share.
+TEST(Mixture, TheCoefficientChoosesOrMixesTheTwoMaterials) {
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "1", "."}).name, "red");
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "3", "."}).name, "red");
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "0", "."}).name, "green");
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "-1", "."}).name, "green");
+  const Shown quarter = shown_by("mixfunc", {"red", "green", ".25", "."});
+  ASSERT_TRUE(quarter.found);
+  EXPECT_EQ(quarter.material.kind, MaterialKind::plastic);
+  EXPECT_NEAR(quarter.material.color.r, 0.25f * 0.8f + 0.75f * 0.1f, 1e-6f);
+  EXPECT_NEAR(quarter.material.color.g, 0.25f * 0.1f + 0.75f * 0.8f, 1e-6f);
+  EXPECT_NEAR(quarter.material.specularity, 0.25f * 0.02f + 0.75f * 0.06f, 1e-6f);
+  EXPECT_NEAR(quarter.material.roughness, 0.25f * 0.05f + 0.75f * 0.15f, 1e-6f);
+  // Where it varies: Pz is 1 at the sphere's top, so "if(Pz-.5, 1, 0)" shows red there.
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "if(Pz-.5,1,0)", "."}).name, "red");
+  EXPECT_EQ(shown_by("mixfunc", {"red", "green", "if(Pz-1.5,1,0)", "."}).name, "green");
+  // A void side: seen through where it shows.
+  EXPECT_FALSE(shown_by("mixfunc", {"void", "green", "1", "."}).found);
+  EXPECT_EQ(shown_by("mixfunc", {"void", "green", "0", "."}).name, "green");
+  // Mirror and plastic do not mix: the larger share stands for both.
+  EXPECT_EQ(shown_by("mixfunc", {"silver", "green", ".7", "."}).name, "silver");
+  EXPECT_EQ(shown_by("mixfunc", {"silver", "green", ".3", "."}).name, "green");
+}
+
+// A screen that is void where x > 0 (a cut-out) between a lamp and the floor: its shadow
+// falls on the floor where x < 0 only, for path's shadow rays and for ic's.
+TEST(Mixture, ShadowRaysPassItsVoidSide) {
+  test::SceneWriter w;
+  w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
+  const int cut = w.add(-1, "mixfunc", "cut", {}, {"void", "black", "if(Px,1,0)", "."});
+  const int lamp = w.add(-1, "light", "lamp", {100, 100, 100});
+  const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+  w.add(cut, "polygon", "screen", {-5, -5, 1, 5, -5, 1, 5, 5, 1, -5, 5, 1});
+  w.add(lamp, "polygon", "panel", {-0.1, -0.1, 2, -0.1, 0.1, 2, 0.1, 0.1, 2, 0.1, -0.1, 2});
+  w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const auto floor_at = [&](float x) {
+    RayCounters counters;
+    PathSettings settings;
+    settings.max_reflections = 1;
+    double sum = 0;
+    for (int k = 0; k < 64; ++k) {
+      Sampler s(2, 0, 3, std::uint32_t(k));
+      sum += trace_path(**scene, Ray{{x, -0.2f, 0.2f}, normalize(Vec3f{0, 0.2f, -0.2f})}, s, settings, counters).g;
+    }
+    return sum / 64;
+  };
+  EXPECT_GT(floor_at(1.0f), 0.05);   // under the cut-out: lit (about 0.5 / pi x 100 x 0.04 / 5)
+  EXPECT_EQ(floor_at(-1.0f), 0.0);   // under the black half
+}
+
+// Text mixtures are not drawn: the background stands, the foreground where that is void.
+TEST(Mixture, ATextMixtureIsItsBackground) {
+  EXPECT_EQ(shown_by("mixtext", {"red", "green", "helvet.fnt", "."}).name, "green");
+  EXPECT_EQ(shown_by("mixtext", {"red", "void", "helvet.fnt", "."}).name, "red");
+  EXPECT_FALSE(shown_by("mixtext", {"void", "void", "helvet.fnt", "."}).found);
 }
 
 }  // namespace

@@ -201,6 +201,48 @@ TEST(QuadricLight, IcCountsARingsLightOnceAsADirectSource) {
   EXPECT_NEAR(with_bounce, expected, 5e-3 * expected);
 }
 
+// A glow of negative radius "will never contribute to scene illumination" (reference
+// manual): the camera sees it, the floor under it stays black for both integrators, with
+// ambient bounces too; one of radius 0 lights the floor through bounces only in `ic`
+// (never shadow-tested), as much as the closed form says.
+TEST(Glow, ANegativeRadiusGlowIsSeenAndLightsNothing) {
+  for (const double radius : {-1.0, 0.0}) {
+    SCOPED_TRACE(testing::Message() << "radius " << radius);
+    test::SceneWriter w;
+    const int glow = w.add(-1, "glow", "bulb_glow", {kLe, kLe, kLe, radius});
+    w.add(glow, "sphere", "bulb", {0, 0, 1, 0.2});
+    const int grey = w.add(-1, "plastic", "grey", {kRho, kRho, kRho, 0, 0});
+    w.add(grey, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    EXPECT_EQ((*scene)->lights().size(), radius < 0 ? 0u : 1u);
+    PathSettings settings;
+    RayCounters counters;
+    Sampler s(1, 0, 0, 0);
+    EXPECT_FLOAT_EQ(trace_path(**scene, Ray{{0, 0, 3}, {0, 0, -1}}, s, settings, counters).g, float(kLe));
+    const auto [path_floor, err] = path_estimate(**scene, onto_floor(0.5), 4000);
+    IcSettings ic;
+    ic.ambient_bounces = 1;
+    ic.accuracy = 0;  // no cache: one fresh hemisphere of -ad rays
+    ic.divisions = 2048;
+    IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, ic));
+    IcCounters ic_counters;
+    const double ic_floor = trace_ic(IcContext{**scene, ic, cache, nullptr}, onto_floor(0.5), s, counters, ic_counters).g;
+    if (radius < 0) {
+      EXPECT_EQ(path_floor, 0.0);
+      EXPECT_EQ(ic_floor, 0.0);
+    } else {
+      // A sphere wholly above the floor: E = pi L (r / d)^2 cos(theta), d and theta of its
+      // centre, 0.5 m beside and 1 m above the point. path finds it by next-event
+      // estimation, ic by its ambient rays alone (a glow of radius 0 is no direct source).
+      const double d2 = 1.25, cos_theta = 1 / std::sqrt(d2);
+      const double expected = kRho / kPiD * kPiD * kLe * 0.04 / d2 * cos_theta;
+      EXPECT_NEAR(path_floor, expected, 4.5 * err + 1e-4 * expected) << "stderr " << err;
+      EXPECT_NEAR(ic_floor, expected, 0.1 * expected);  // 2048 ambient rays, about 3 % of them on the bulb
+    }
+  }
+}
+
 // rtrace -I -ab 0 against `ic` at floor points under a ring, an annulus's neighbour disc
 // and a cylinder: Radiance samples all three as sources.
 TEST(QuadricLightPeer, IrradianceMatchesRtrace) {

@@ -176,6 +176,8 @@ Rgb straight_transmittance(const Material& m, float cos_incidence) {
     case MaterialKind::invisible:
     case MaterialKind::antimatter:  // Scene::intersect() passes it; never met here
       return Rgb(1.0f);
+    case MaterialKind::mixture:  // Scene::shade() resolves it first; never met here
+      return {};
     default:
       return {};
   }
@@ -313,6 +315,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       return true;
     case MaterialKind::light:
     case MaterialKind::glow:
+    case MaterialKind::mixture:  // resolved by Scene::shade() before
       return false;
   }
   return false;

@@ -308,7 +308,8 @@ double SourceTally::rate(std::uint32_t light) const {
 bool is_direct_source(const Material& m, float distance) {
   if (m.kind == MaterialKind::light) return true;
   if (m.kind != MaterialKind::glow) return false;
-  if (m.glow_radius < 0) return true;
+  // A glow of radius 0 is never tested for shadow, and one of negative radius never lights
+  // anything (reference manual; marksources() takes neither as a source).
   return m.glow_radius > 0 && distance <= m.glow_radius;
 }
 

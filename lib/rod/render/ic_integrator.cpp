@@ -46,7 +46,12 @@ class Tracer {
         const Rgb& t = m_materials[std::size_t(medium)].color;
         attenuation = Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
       }
-      const Material& m = m_materials[hit.material];
+      // A mixture first becomes what it shows here: its void side is passed like an
+      // invisible surface.
+      Material mixed;
+      const Material& base = m_materials[hit.material];
+      const Material& m =
+          base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, ray.dir, travelled, mixed) : base;
       if (hides_sources(kind) && hit.light >= 0 && m_lights[std::size_t(hit.light)].illum &&
           dot(ray.dir, hit.normal) < 0) {
         // An illum met from its front by an ambient or rough-specular ray: its light is
@@ -68,10 +73,14 @@ class Tracer {
   /// trace() of a camera ray whose first intersection is known: `hit`, or none.
   Rgb trace_camera_from(const Ray& ray, const SurfaceHit* hit) {
     if (!hit) return escaped(ray, RayKind::camera);
-    const Material& m = m_materials[hit->material];
+    Material mixed;
+    SurfaceHit shown = *hit;
+    const Material& base = m_materials[hit->material];
+    const Material& m =
+        base.kind == MaterialKind::mixture ? m_c.scene.shade(base, shown, ray.dir, hit->t, mixed) : base;
     if (m.kind == MaterialKind::invisible)
-      return trace(pass_ray(m_c.scene, *hit, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
-    return shade(ray, *hit, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
+      return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
+    return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
 
  private:
@@ -81,13 +90,16 @@ class Tracer {
       const Light& l = m_lights[li];
       if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
       const Material& lm = m_materials[l.material];
-      if (hides_sources(kind) && is_direct_source(lm, std::numeric_limits<float>::infinity())) continue;
+      if (hides_sources(kind) && (is_direct_source(lm, std::numeric_limits<float>::infinity()) || lights_nothing(lm)))
+        continue;
       sum += m_c.scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity());
     }
     return sum;
   }
 
   static bool hides_sources(RayKind k) { return k == RayKind::ambient || k == RayKind::specular; }
+  /// A glow of negative radius: seen, but never lighting anything (reference manual).
+  static bool lights_nothing(const Material& m) { return m.kind == MaterialKind::glow && m.glow_radius < 0; }
   /// The kind of a pure specular child (roughness-0 plastic or metal, glass's reflection, a
   /// dielectric): one that descends from an ambient or rough-specular ray still sees no
   /// direct source, however many such bounces lie between, as in Radiance (source.c's
@@ -137,6 +149,7 @@ class Tracer {
         // source.c, m_light: both emit from the front only (black behind, with -bv+).
         if (!front) return {};
         if (hides_sources(kind) && hit.light >= 0 && is_direct_source(m, travelled)) return {};
+        if (hides_sources(kind) && lights_nothing(m)) return {};  // badcomponent(): distglow() fails
         return m.color;
       case MaterialKind::mirror:
         return child(hit, reflect(wo, front ? hit.normal : -hit.normal), m.color, RayKind::reflected,

@@ -23,6 +23,9 @@ enum class MaterialKind : std::uint8_t {
   /// Radiance's antimatter: its closed surface cuts its modifiers' surfaces away inside
   /// it (Scene::intersect() handles it; no integrator sees one)
   antimatter,
+  /// Radiance's mixfunc, mixdata, mixpict: `mix_fore` where its coefficient (the pattern
+  /// chain `patterns`) is 1, `mix_back` where 0; Scene::shade() gives the one a point shows
+  mixture,
 };
 
 const char* to_string(MaterialKind kind);
@@ -55,6 +58,8 @@ struct Material {
   std::int32_t illum = -1;
   /// antimatter: its entry in the scene's antimatter list; -1 for other materials.
   std::int32_t antimatter = -1;
+  /// mixture: the materials it mixes (an invisible one for void).
+  std::uint32_t mix_fore = 0, mix_back = 0;
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
   /// (Scene::shade); -1 for none.
   std::int32_t patterns = -1;

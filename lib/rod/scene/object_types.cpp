@@ -259,7 +259,9 @@ PatternFileSlots pattern_file_slots(std::string_view type) {
   if (type == "brightfunc") return {none, 1};
   if (type == "brightdata") return {1, 2};   // func datafile funcfile x1 .. xN
   if (type == "colorpict") return {3, 4};    // rfunc gfunc bfunc picture funcfile u v
-  return {none, 3};                          // colorfunc, texfunc
+  if (type == "mixdata") return {3, 4};      // foreground background func datafile funcfile x1 ..
+  if (type == "mixpict") return {3, 4};      // foreground background func picture funcfile u v
+  return {none, 3};                          // colorfunc, texfunc; mixfunc (fore back vname funcfile)
 }
 
 std::vector<std::string> pattern_file_names(const RadObject& o) {
@@ -274,7 +276,7 @@ Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
                                           const std::function<Expected<void>(const RadObject&)>& visit) {
   auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
     for (const RadObject& o : objects)
-      if (is_evaluated_pattern(o.type))
+      if (is_evaluated_pattern(o.type) || is_evaluated_mixture(o.type))
         if (auto ok = visit(o); !ok) return ok;
     return {};
   };

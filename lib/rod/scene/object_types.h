@@ -46,6 +46,12 @@ constexpr bool is_evaluated_pattern(std::string_view type) {
          type == "colorpict";
 }
 
+/// True for the mixtures whose coefficient RoD computes as a pattern's value (PatternSet):
+/// mixfunc, mixdata, mixpict (not mixtext).
+constexpr bool is_evaluated_mixture(std::string_view type) {
+  return type == "mixfunc" || type == "mixdata" || type == "mixpict";
+}
+
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
 /// just before it (`data`, npos for the others).
@@ -59,7 +65,7 @@ PatternFileSlots pattern_file_slots(std::string_view type);
 /// strings are cut short.
 std::vector<std::string> pattern_file_names(const RadObject& o);
 
-/// Calls `visit` for every pattern RoD evaluates in `desc`: the scene's objects in order,
+/// Calls `visit` for every pattern (and evaluated mixture) RoD evaluates in `desc`: the scene's objects in order,
 /// then each prototype's (octrees and meshes). Stops at the first error it returns.
 Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
                                           const std::function<Expected<void>(const RadObject&)>& visit);

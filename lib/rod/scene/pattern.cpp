@@ -111,32 +111,42 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   Pattern p;
   p.label = describe(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
-  // `file_at`, the transform words after them.
+  // `file_at`, the transform words after them. A mixture's coefficient is the pattern its
+  // arguments after the two modifiers make: mixfunc's a brightfunc, mixdata's a
+  // brightdata, mixpict's a colorpict whose three functions are its one.
   const PatternFileSlots slots = pattern_file_slots(o.type);
   const std::size_t file_at = slots.function;
-  std::size_t exprs = 0, first = 0;  // expression arguments: how many, from where
-  if (o.type == "brightfunc") {
+  const std::size_t shift = is_evaluated_mixture(o.type) ? 2 : 0;  // past foreground, background
+  if (o.strings.size() < shift)
+    return fail(ErrorCode::invalid_input, fmt::format("{}: {} string arguments, expected at least 2 modifiers",
+                                                      describe(o), o.strings.size()));
+  const std::string_view type = o.type == "mixfunc" ? "brightfunc"
+                                : o.type == "mixdata" ? "brightdata"
+                                : o.type == "mixpict" ? "colorpict"
+                                                      : std::string_view(o.type);
+  std::size_t exprs = 0, first = shift;  // expression arguments: how many, from where
+  if (type == "brightfunc") {
     p.kind = PatternKind::brightfunc;
     exprs = 1;
-  } else if (o.type == "colorfunc" || o.type == "texfunc") {
-    p.kind = o.type == "colorfunc" ? PatternKind::colorfunc : PatternKind::texfunc;
+  } else if (type == "colorfunc" || type == "texfunc") {
+    p.kind = type == "colorfunc" ? PatternKind::colorfunc : PatternKind::texfunc;
     exprs = 3;
-  } else if (o.type == "brightdata") {  // func datafile funcfile x1 .. xN
+  } else if (type == "brightdata") {  // func datafile funcfile x1 .. xN
     p.kind = PatternKind::brightdata;
     if (o.strings.size() <= file_at)
       return fail(ErrorCode::invalid_input,
-                  fmt::format("{}: {} string arguments, expected at least 3 (function, data file, function file)",
-                              describe(o), o.strings.size()));
+                  fmt::format("{}: {} string arguments, expected at least {} (function, data file, function file)",
+                              describe(o), o.strings.size(), file_at + 1));
     auto loaded = load_grid(files, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
     exprs = m_grids[std::size_t(p.grid)].second.dimensions(), first = file_at + 1;
-  } else if (o.type == "colorpict") {  // rfunc gfunc bfunc picture funcfile u v
+  } else if (type == "colorpict") {  // rfunc gfunc bfunc picture funcfile u v
     p.kind = PatternKind::colorpict;
     if (o.strings.size() < file_at + 3)
       return fail(ErrorCode::invalid_input,
-                  fmt::format("{}: {} string arguments, expected at least 7 (three functions, picture, function "
-                              "file, u, v)", describe(o), o.strings.size()));
+                  fmt::format("{}: {} string arguments, expected at least {} (functions, picture, function "
+                              "file, u, v)", describe(o), o.strings.size(), file_at + 3));
     auto loaded = load_picture(files, o, o.strings[slots.data]);
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
@@ -199,7 +209,7 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   }
   if (p.kind == PatternKind::brightdata) {  // the function of the table's value
     // Parameter names with a context mark: no function file can name them.
-    auto id = define(tag + ".f", "(rod`v)", o.strings[0] + "(rod`v)");
+    auto id = define(tag + ".f", "(rod`v)", o.strings[shift] + "(rod`v)");
     if (!id) return unexpected(id.error());
     p.functions[0] = *id;
   }
@@ -207,7 +217,7 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
     // Each function takes the picture's (r, g, b) when defined with three parameters or
     // more, else its own channel (Radiance's rule).
     for (std::size_t c = 0; c < 3; ++c) {
-      const std::string& f = o.strings[c];
+      const std::string& f = o.strings[shift == 0 ? c : shift];
       const std::int32_t known = m_program.find_visible(f, context);
       const bool three_args = known < 0 || m_program.arity(known) >= 3;
       const char* channel = c == 0 ? "rod`r" : c == 1 ? "rod`g" : "rod`b";

@@ -32,6 +32,7 @@ const char* to_string(MaterialKind kind) {
     case MaterialKind::glow: return "glow";
     case MaterialKind::invisible: return "invisible";
     case MaterialKind::antimatter: return "antimatter";
+    case MaterialKind::mixture: return "mixture";
   }
   return "?";
 }
@@ -507,13 +508,16 @@ struct SceneBuilder {
         above.push_back(*k);
       }
       id = resolve_material_chain(o.modifier, depth + 1, std::move(above));
+    } else if (is_evaluated_mixture(o.type) && o.modifier < 0) {
+      id = mixture_material(o, index, depth);
     } else if (is_mixture(o.type)) {
       // One of the two stands for the mixture: a text's background (text covers little of
       // its surface), else the foreground; the other where that one is void (Radiance's
       // transparent part); invisible when both are.
       const bool text = o.type == "mixtext";
-      warn_once(o.type, describe(o) + fmt::format(": mixtures are not implemented; its {} is used (the other "
-                                                  "where that is void)", text ? "background" : "foreground"));
+      warn_once(o.type, describe(o) + fmt::format(": {} not implemented; its {} is used (the other where that "
+                                                  "is void)", text ? "text mixtures are" : "mixtures of patterns are",
+                                                  text ? "background" : "foreground"));
       if (o.strings.size() < 2) return fail(ErrorCode::invalid_input, describe(o) + ": cannot resolve mixture");
       const std::string& chosen = o.strings[text ? 1 : 0];
       const std::string& other = o.strings[text ? 0 : 1];
@@ -533,6 +537,36 @@ struct SceneBuilder {
     }
     if (id && cached) material_of_object[index] = *id;
     return id;
+  }
+
+  /// A mixfunc, mixdata or mixpict of two materials (or void: invisible there): a
+  /// mixture material whose pattern chain computes the coefficient (Scene::shade_mixture()).
+  Expected<std::uint32_t> mixture_material(const RadObject& o, std::int32_t index, int depth) {
+    if (o.strings.size() < 2)
+      return fail(ErrorCode::invalid_input, describe(o) + ": a mixture names two modifiers");
+    Material mix;
+    mix.kind = MaterialKind::mixture;
+    mix.object = std::uint32_t(index);
+    for (int side = 0; side < 2; ++side) {
+      const std::string& name = o.strings[std::size_t(side)];
+      std::uint32_t id = 0;
+      if (name == "void") {
+        id = invisible_material();
+      } else {
+        const std::int32_t at = find_named(name, index);
+        if (at < 0)
+          return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
+        auto resolved = resolve_material_chain(at, depth + 1);
+        if (!resolved) return unexpected(resolved.error());
+        id = *resolved;
+      }
+      (side == 0 ? mix.mix_fore : mix.mix_back) = id;
+    }
+    auto coefficient = pattern_of(index);
+    if (!coefficient) return unexpected(coefficient.error());
+    mix.patterns = scene.m_patterns.add_chain({*coefficient});
+    scene.m_straight_transmitters = true;  // a void side lets shadow rays through
+    return add_material(std::move(mix));
   }
 
   Expected<std::uint32_t> surface_material(const RadObject& o) {
@@ -675,6 +709,7 @@ struct SceneBuilder {
     if (material == Scene::Impl::kVoid) return std::nullopt;
     const Material& m = scene.m_materials[material];
     if (!m.emits() && m.illum < 0) return std::nullopt;
+    if (m.kind == MaterialKind::glow && m.glow_radius < 0) return std::nullopt;  // lights nothing
     if (world) return m.illum >= 0 ? std::uint32_t(m.illum) : material;
     warn_once("emitter-in-prototype", describe(o) + ": a light source inside an instanced octree or a mesh is "
                                                     "not sampled as a light (nor is it by Radiance); found by bounces only");
@@ -983,6 +1018,9 @@ struct SceneBuilder {
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const Light& l = lights[i];
       if (l.illum) continue;
+      // A distant glow of negative radius (seen, lighting nothing) is never chosen either.
+      const Material& lm = scene.m_materials[l.material];
+      if (lm.kind == MaterialKind::glow && lm.glow_radius < 0) continue;
       const Material& m = scene.m_materials[l.material];
       double b = std::max(1e-9f, brightness(m.color));
       // A spotlight sends out only its cone's share: for a flat source aimed along its
@@ -1206,25 +1244,64 @@ void Scene::intersect_packet(std::span<const Ray> rays, std::span<SurfaceHit> hi
 
 const EmbreeScene& Scene::accel() const { return *m_impl->embree; }
 
+bool Scene::apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3f& dir, float t, Rgb& tint,
+                           Vec3f& perturbation) const {
+  if (hit.frame < 0) return m_patterns.apply(chain, hit.position, hit.normal, dir, t, tint, perturbation);
+  // Patterns of a prototype's own materials see its coordinates (Radiance's r->rox).
+  const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
+  const Vec3f p(pl.to_local.point(Vec3d(hit.position)));
+  const Vec3f n(normalize(pl.to_local.vector(Vec3d(hit.normal))));
+  const Vec3f d(normalize(pl.to_local.vector(Vec3d(dir))));
+  const bool textured = m_patterns.apply(chain, p, n, d, t / pl.scale, tint, perturbation);
+  if (textured) perturbation = Vec3f(pl.to_world.vector(Vec3d(perturbation))) / pl.scale;
+  return textured;
+}
+
+const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                     Material& scratch) const {
+  Rgb value(1.0f);
+  Vec3f unused;
+  if (m.patterns >= 0) apply_patterns(m.patterns, hit, dir, t, value, unused);
+  // raymixture(): the foreground alone at 1 and above, the background at 0 and below.
+  const float coef = std::isfinite(value.r) ? std::clamp(value.r, 0.0f, 1.0f) : 1.0f;
+  const Material& fore = m_materials[m.mix_fore];
+  const Material& back = m_materials[m.mix_back];
+  if (coef >= 1) return shade(fore, hit, dir, t, scratch);
+  if (coef <= 0) return shade(back, hit, dir, t, scratch);
+  // Radiance shades both and sums them by the coefficient. Two of plastic, metal or trans
+  // are mixed so, parameter by parameter: exact for their diffuse parts, which are linear
+  // in them, and near for the specular ones. Other pairs: the larger share stands for both
+  // (most mixtures are masks of 0 and 1, where that is exact).
+  const auto layered = [](MaterialKind k) {
+    return k == MaterialKind::plastic || k == MaterialKind::metal || k == MaterialKind::trans;
+  };
+  const bool same_family = fore.kind == back.kind || (fore.kind != MaterialKind::metal &&
+                                                      back.kind != MaterialKind::metal);
+  if (!layered(fore.kind) || !layered(back.kind) || !same_family)
+    return shade(coef >= 0.5f ? fore : back, hit, dir, t, scratch);
+  Material fore_scratch, back_scratch;
+  SurfaceHit back_hit = hit;
+  const Material& a = shade(fore, hit, dir, t, fore_scratch);
+  const Material& b = shade(back, back_hit, dir, t, back_scratch);
+  const float u = 1 - coef;
+  scratch = a;
+  if (a.kind != b.kind) scratch.kind = MaterialKind::trans;  // plastic with trans: a trans
+  scratch.color = a.color * coef + b.color * u;
+  scratch.specularity = a.specularity * coef + b.specularity * u;
+  scratch.roughness = a.roughness * coef + b.roughness * u;
+  scratch.transmissivity = a.transmissivity * coef + b.transmissivity * u;
+  scratch.transmitted_specular = a.transmitted_specular * coef + b.transmitted_specular * u;
+  scratch.patterns = -1;
+  return scratch;
+}
+
 const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                        Material& scratch) const {
   Vec3f perturbation = hit.smoothed ? hit.smooth_normal - hit.normal : Vec3f{};
   Rgb tint(1.0f);
   if (m.patterns >= 0) {
     Vec3f pattern_perturbation;
-    bool textured = false;
-    if (hit.frame < 0) {
-      textured = m_patterns.apply(m.patterns, hit.position, hit.normal, dir, t, tint, pattern_perturbation);
-    } else {
-      // Patterns of a prototype's own materials see its coordinates (Radiance's r->rox).
-      const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
-      const Vec3f p(pl.to_local.point(Vec3d(hit.position)));
-      const Vec3f n(normalize(pl.to_local.vector(Vec3d(hit.normal))));
-      const Vec3f d(normalize(pl.to_local.vector(Vec3d(dir))));
-      textured = m_patterns.apply(m.patterns, p, n, d, t / pl.scale, tint, pattern_perturbation);
-      if (textured) pattern_perturbation = Vec3f(pl.to_world.vector(Vec3d(pattern_perturbation))) / pl.scale;
-    }
-    if (textured) perturbation += pattern_perturbation;
+    if (apply_patterns(m.patterns, hit, dir, t, tint, pattern_perturbation)) perturbation += pattern_perturbation;
   }
   if (length_squared(perturbation) > 0) {
     // raynormal(): the normal plus the perturbation, kept on the ray's side of the surface.
@@ -1248,6 +1325,7 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
   }
   scratch = m;
   scratch.color = m.color * tint;
+  scratch.patterns = -1;  // applied: shading the result again changes nothing
   return scratch;
 }
 

@@ -162,9 +162,11 @@ class Scene {
   /// that travelled `t`: `color` times its patterns' values there, and hit.normal moved by
   /// its textures and a mesh's vertex normals (then the shading normal, on the same side of
   /// the ray as the surface's, as Radiance's raynormal() keeps it); a spotlight met from
-  /// outside its cone is black. Returns `m` itself when it has no patterns and is no
-  /// spotlight, else `scratch` filled in.
+  /// outside its cone is black; a mixture the material it shows there. Returns `m` itself
+  /// when it has no patterns and is no spotlight or mixture, else `scratch` filled in, its
+  /// patterns applied (shading it again changes nothing).
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
+    if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
     if (m.patterns < 0 && !hit.smoothed && !m.is_spot()) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
@@ -204,6 +206,12 @@ class Scene {
   std::uint64_t antimatter_at_origin(const Ray& ray) const;
   const Material& shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                   Material& scratch) const;
+  const Material& shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                Material& scratch) const;
+  /// Chain `chain`'s tint and texture perturbation at `hit`, in the frame its placement
+  /// gives (a prototype's patterns see its own coordinates); true when it has a texture.
+  bool apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3f& dir, float t, Rgb& tint,
+                      Vec3f& perturbation) const;
   std::unique_ptr<Impl> m_impl;
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
