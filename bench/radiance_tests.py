@@ -96,7 +96,12 @@ def main() -> int:
     ap.add_argument("--opts", default="-ab 1 -aa .15 -ad 512 -as 128 -ar 64")
     ap.add_argument("--work", type=Path, default=Path("/tmp/rod_radiance_tests"))
     ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
+    ap.add_argument("--chart-only", action="store_true", help="redraw the time-error chart from the CSV")
     args = ap.parse_args()
+    if args.chart_only:
+        rows = [r for r in bench_env.read_csv(ROOT / "bench/results/radiance_tests.csv") if not r.get("failed")]
+        chart(rows, ROOT / "bench/results/radiance_tests_time_error.png", "from the CSV")
+        return 0
 
     bin_dir = radiance_bin()
     work = args.work
@@ -211,7 +216,36 @@ def main() -> int:
         right.axis("off")
     fig.tight_layout()
     fig.savefig(out / "radiance_tests.png", dpi=90)
+    chart(ok, out / "radiance_tests_time_error.png", f"{args.size}², `{args.opts}`, {machine['cpu']}")
     return 0
+
+
+def chart(rows: list[dict], path: Path, subtitle: str) -> None:
+    """Time against difference: RoD's seconds over rpict's, and its mean-luminance ratio
+    and box relMSE against rpict's picture, a point per test."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for r in rows:
+        x = float(r["rod_s"]) / float(r["rpict_s"])
+        lum = max(float(r["lum_ratio"]), 1e-3)
+        a.scatter(x, lum, color="C0")
+        a.annotate(r["test"], (x, lum), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        b.scatter(x, float(r["relmse_box"]), color="C1")
+        b.annotate(r["test"], (x, float(r["relmse_box"])), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    a.axhline(1, color="grey", lw=0.5)
+    a.set_yscale("log")
+    a.set_xlabel("time, RoD ic / rpict (one thread each)")
+    a.set_ylabel("mean luminance, RoD / rpict")
+    b.set_xlabel("time, RoD ic / rpict")
+    b.set_ylabel("relMSE against rpict, 4 × 4 boxes")
+    b.set_yscale("log")
+    fig.suptitle(f"Radiance's test/renders: RoD against rpict ({subtitle})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
