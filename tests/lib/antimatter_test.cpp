@@ -93,6 +93,13 @@ TEST(Antimatter, ItsFirstModifierShowsTheCutFaces) {
   EXPECT_LT(dot(hit.normal, slant.dir), 0) << "the cut face faces the ray";
   EXPECT_NEAR(hit.position.z, 0.3f, 1e-4f);
   EXPECT_LT(hit.position.x, 0.1f);
+  // A ray that starts on a cut face (in the eraser and in the wall: a reflection off the
+  // hole's side) crosses to the opposite cut face and sees it, as Radiance's count up the
+  // ray tree does; it does not go on into the wall.
+  const Ray across{{0, 0, 0.29f}, {0, 0, -1}};
+  ASSERT_TRUE((*scene)->intersect(across, hit));
+  EXPECT_EQ(d.objects[hit.object].name, "hole_zm");
+  EXPECT_NEAR(hit.position.z, -0.3f, 1e-4f);
   // Straight through the middle it leaves the eraser outside the wall: no cut face.
   EXPECT_EQ(hit_name(**scene, d, Ray{{2, 0, 0}, {-1, 0, 0}}), "backdrop/blue");
   // With void, the same slanted ray goes on to the wall's surface past the hole's edge.
@@ -242,7 +249,7 @@ TEST(Mixture, TheCoefficientChoosesOrMixesTheTwoMaterials) {
 }
 
 // A screen that is void where x > 0 (a cut-out) between a lamp and the floor: its shadow
-// falls on the floor where x < 0 only, for path's shadow rays and for ic's.
+// falls on the floor where x < 0 only (path's shadow and bounce rays).
 TEST(Mixture, ShadowRaysPassItsVoidSide) {
   test::SceneWriter w;
   w.add(-1, "plastic", "black", {0, 0, 0, 0, 0});
@@ -267,6 +274,24 @@ TEST(Mixture, ShadowRaysPassItsVoidSide) {
   };
   EXPECT_GT(floor_at(1.0f), 0.05);   // under the cut-out: lit (about 0.5 / pi x 100 x 0.04 / 5)
   EXPECT_EQ(floor_at(-1.0f), 0.0);   // under the black half
+}
+
+// A mixture's dielectric side is the medium a ray travels inside: a clear dielectric of
+// index 1 (no reflection, no absorption) in front of a lamp passes its radiance whole.
+// (The mixture's own material once stood for the medium: 0.5 per metre was absorbed.)
+TEST(Mixture, ADielectricSideIsTheMediumInside) {
+  test::SceneWriter w;
+  w.add(-1, "dielectric", "clear", {1, 1, 1, 1, 0});
+  const int mix = w.add(-1, "mixfunc", "mix", {}, {"clear", "void", "1", "."});
+  const int lamp = w.add(-1, "light", "lamp", {7, 7, 7});
+  w.add(mix, "sphere", "ball", {0, 0, 0, 1});
+  w.add(lamp, "polygon", "panel", {-5, -5, -3, 5, -5, -3, 5, 5, -3, -5, 5, -3});  // facing +z
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  PathSettings settings;
+  RayCounters counters;
+  Sampler s(1, 0, 0, 0);
+  EXPECT_NEAR(trace_path(**scene, Ray{{0, 0, 5}, {0, 0, -1}}, s, settings, counters).g, 7.0f, 1e-4f);
 }
 
 // Text mixtures are not drawn: the background stands, the foreground where that is void.

@@ -61,6 +61,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"unknown_type", kMat + "grey blob b 0 0 1 1\n", "bad.rad:2"},
         BadCase{"nan", kMat + "grey sphere s 0 0 4 0 0 nan 1\n", "bad.rad:2"},
         BadCase{"inf", kMat + "grey sphere s 0 0 4 0 0 1e999 1\n", "bad.rad:2"},
+        // Finite as a double, infinite as RoD's float geometry (the fuzzer's find).
+        BadCase{"float_overflow", kMat + "grey cup c 0 0 8 0 0 4e59 0 0 1 .2 .3\n", "bad.rad:2: cup \"c\": number 4e+59 out of range"},
         BadCase{"truncated", kMat + "grey polygon p 0 0 9 0 0 0 1 0", "bad.rad:2"},
         BadCase{"garbage", std::string("\x7f" "ELF\x01\x02\x00\xff\xfe garbage", 18), "bad.rad:1"},
         BadCase{"huge_count", kMat + "grey polygon p 0 0 99999999999 0 0 0\n", "bad.rad:2"},
@@ -117,7 +119,7 @@ TEST(Cli, ScenesAfterOutputAndTaskOptionsStayScenes) {
   CliRun r = run_rod(std::string("render ") + kView + " -q -o out.exr a.rad b.rad", dir);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir / "out.exr"));
-  r = run_rod("render -vp 0 -3 1 -vd 0 1 0 -vh 40 -vv 40 -x 8 -y 8 -q --importance task --task 's*' -o task.exr a.rad b.rad",
+  r = run_rod("render -vp 0 -3 1 -vd 0 1 0 -vh 40 -vv 40 -x 8 -y 8 -q --importance task -o task.exr --task 's*' a.rad b.rad",
               dir);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir / "task.exr"));

@@ -161,8 +161,10 @@ TEST(Spotlight, TheLampIsSeenOnlyFromInsideItsCone) {
   EXPECT_FLOAT_EQ(ic_direct(**scene, outside).g, 0.0f);
 }
 
-// A cone wholly behind the lamp's front lights nothing: not sampled as a light (Radiance
-// warns "invalid spotlight direction" and skips it); one that straddles the front is.
+// A cone wholly behind the lamp's front lights nothing: not sampled as a light, with a
+// warning; one that straddles the front is. (Radiance's checkspot() warns "invalid
+// spotlight direction" by a test of its own that differs at the horizon: RoD decides by
+// the geometry, which gives no light behind the surface either way.)
 TEST(Spotlight, AConeBehindTheSourcesFrontIsNotALight) {
   auto behind = Scene::build(spot_over_floor({0, 0, 1}));
   ASSERT_TRUE(behind) << behind.error().message;

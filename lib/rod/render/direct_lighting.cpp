@@ -144,8 +144,8 @@ void split_disc(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
     if (wanted > 1) {
       // A part is (outer - inner) / bands deep and pi (inner + outer) / sectors wide.
       const float aspect = kPi * (inner + outer) / (outer - inner);
-      bands = std::clamp(int(std::lround(std::sqrt(wanted / aspect))), 1, 8);
-      sectors = std::clamp(int(std::ceil(wanted / float(bands))), 1, 64 / bands);
+      bands = int(std::clamp(std::round(std::sqrt(wanted / aspect)), 1.0f, 8.0f));
+      sectors = int(std::clamp(std::ceil(wanted / float(bands)), 1.0f, float(64 / bands)));
     }
   }
   const float inner2 = inner * inner, span2 = outer * outer - inner2;
@@ -190,7 +190,7 @@ void split_cylinder(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, co
   int n = 1;
   if (ratio > 0) {
     const float limit = 2 * ratio * length(centre - hit.position);
-    n = std::clamp(int(std::ceil(length_total / std::max(limit, 1e-12f))), 1, 64);
+    n = int(std::clamp(std::ceil(length_total / std::max(limit, 1e-12f)), 1.0f, 64.0f));  // clamped as a float
   }
   const float r2 = l.radius * l.radius;
   struct Segment {
@@ -262,7 +262,7 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
   const float cos_max = 1 - one_minus_cos_max;
   const float angle = 2 * std::acos(std::clamp(cos_max, -1.0f, 1.0f));
   int n = 1;
-  if (ratio > 0) n = std::clamp(int(std::ceil(angle / ratio)), 1, 8);  // at most 64, as above
+  if (ratio > 0) n = int(std::clamp(std::ceil(angle / ratio), 1.0f, 8.0f));  // at most 64, as above
   const float omega = 2 * kPi * one_minus_cos_max / float(n * n);
   const Frame f = Frame::from_normal(axis);
   if (n == 1 && !(ds.jitter > 0)) {

@@ -60,7 +60,9 @@ class Tracer {
         if (first) *first = SampleHit{travelled, hit.normal};
         return {};
       }
-      if (m.kind == MaterialKind::invisible) {
+      // (An antimatter reached as a mixture's side or a cut face's material passes too, as
+      // it does in path.)
+      if (m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter) {
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
@@ -78,7 +80,7 @@ class Tracer {
     const Material& base = m_materials[hit->material];
     const Material& m =
         base.kind == MaterialKind::mixture ? m_c.scene.shade(base, shown, ray.dir, hit->t, mixed) : base;
-    if (m.kind == MaterialKind::invisible)
+    if (m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter)
       return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
@@ -172,7 +174,7 @@ class Tracer {
         if (f < 1) {
           const Vec3f t = normalize(-wo / eta + n * (cos_o / eta - cos_t));
           sum += child(hit, t, Rgb(1 - f), pure_child(kind), weight, level, reflections,
-                       front ? std::int32_t(hit.material) : -1);
+                       front ? m_c.scene.medium_of(m, hit.material) : -1);
         }
         return sum;
       }

@@ -144,7 +144,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     beta *= bs.weight;
     if (!finite(beta) || beta.is_black()) break;
     if (m.kind == MaterialKind::dielectric && bs.transmitted)
-      medium = front ? std::int32_t(hit.material) : -1;
+      medium = front ? scene.medium_of(m, hit.material) : -1;
     if (!bs.straight) {
       // A straight pass (thin glass, invisible) is not a new vertex for MIS: next-event
       // estimation sees through it from the last real vertex, so a light found behind

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -300,6 +301,12 @@ struct SceneBuilder {
       m.kind = MaterialKind::invisible;
       return {};
     }
+    if (auto known = antimatter_of_object.find(index); known != antimatter_of_object.end()) {
+      // Reached again (through a pattern): the same volume, one entry.
+      m.kind = MaterialKind::antimatter;
+      m.antimatter = known->second;
+      return {};
+    }
     Scene::Antimatter a;
     for (const std::string& name : o.strings) {
       if (name == "void") continue;
@@ -308,6 +315,11 @@ struct SceneBuilder {
         warn_once("antimatter-unknown-" + name, describe(o) + ": unknown modifier \"" + name + "\" (ignored)");
         continue;
       }
+      const std::string& cut_type = objects[std::size_t(mod)].type;
+      if (cut_type == "light" || cut_type == "glow" || cut_type == "spotlight" || cut_type == "illum")
+        warn_once("antimatter-light-" + name,
+                  describe(o) + ": it cuts the light source material \"" + name +
+                      "\": the cut part is not seen, but its light is still sampled");
       a.cut.push_back(mod);
     }
     std::sort(a.cut.begin(), a.cut.end());
@@ -325,9 +337,11 @@ struct SceneBuilder {
                                                                     Scene::kMaxAntimatter));
     m.kind = MaterialKind::antimatter;
     m.antimatter = std::int32_t(scene.m_antimatter.size());
+    antimatter_of_object.emplace(index, m.antimatter);
     scene.m_antimatter.push_back(std::move(a));
     return {};
   }
+  std::unordered_map<std::int32_t, std::int32_t> antimatter_of_object;
 
   /// Radiance's material types that RoD renders as the nearest type it has, each with one
   /// warning that says what is lost (docs/rendering.md, "Materials"): so that a scene
@@ -509,7 +523,7 @@ struct SceneBuilder {
       }
       id = resolve_material_chain(o.modifier, depth + 1, std::move(above));
     } else if (is_evaluated_mixture(o.type) && o.modifier < 0) {
-      id = mixture_material(o, index, depth);
+      id = mixture_material(o, index, depth, above);
     } else if (is_mixture(o.type)) {
       // One of the two stands for the mixture: a text's background (text covers little of
       // its surface), else the foreground; the other where that one is void (Radiance's
@@ -541,7 +555,8 @@ struct SceneBuilder {
 
   /// A mixfunc, mixdata or mixpict of two materials (or void: invisible there): a
   /// mixture material whose pattern chain computes the coefficient (Scene::shade_mixture()).
-  Expected<std::uint32_t> mixture_material(const RadObject& o, std::int32_t index, int depth) {
+  Expected<std::uint32_t> mixture_material(const RadObject& o, std::int32_t index, int depth,
+                                           const std::vector<std::uint32_t>& above) {
     if (o.strings.size() < 2)
       return fail(ErrorCode::invalid_input, describe(o) + ": a mixture names two modifiers");
     Material mix;
@@ -556,7 +571,9 @@ struct SceneBuilder {
         const std::int32_t at = find_named(name, index);
         if (at < 0)
           return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
-        auto resolved = resolve_material_chain(at, depth + 1);
+        // Patterns between the surface and the mixture tint both sides (raymixture()
+        // shades each with the ray's pattern colour).
+        auto resolved = resolve_material_chain(at, depth + 1, above);
         if (!resolved) return unexpected(resolved.error());
         id = *resolved;
       }
@@ -879,7 +896,13 @@ struct SceneBuilder {
       }
       if (!polygon && !quadric && !source) continue;
       for (double v : o.reals)
-        if (!std::isfinite(v)) return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
+        if (!std::isfinite(v)) {
+          return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
+        } else if (std::fabs(v) > kMaxCoordinate) {
+          // RoD keeps geometry in floats: past this, positions and bounds overflow.
+          return fail(ErrorCode::invalid_input,
+                      describe(o) + fmt::format(": number {:g} out of range (at most {:g} in size)", v, kMaxCoordinate));
+        }
       auto material = surface_material(o);
       if (!material) return unexpected(material.error());
       // A prototype keeps its invisible surfaces: a placement's own material may replace
@@ -1003,6 +1026,8 @@ struct SceneBuilder {
     scene.m_surface_modifier.resize(objects.size());
     for (std::size_t i = 0; i < objects.size(); ++i) scene.m_surface_modifier[i] = objects[i].modifier;
   }
+
+  static constexpr double kMaxCoordinate = 1e30;  ///< a surface's numbers, in size
 
   /// Lights are chosen in proportion to an estimate of their power: brightness x area
   /// x pi for surfaces; for distant sources brightness x solid angle x the area of the
@@ -1160,33 +1185,47 @@ constexpr int kMaxPasses = 256;  // surfaces a ray may pass through antimatter
 
 }  // namespace
 
-std::uint64_t Scene::antimatter_at_origin(const Ray& ray) const {
+std::uint64_t Scene::antimatter_at_origin(const Ray& ray, std::span<int> depth) const {
   // Only near an antimatter's surfaces can the origin be inside it; there the first of its
-  // surfaces along the ray, met from behind, says so (its volumes are closed and disjoint,
-  // as Radiance asks).
+  // surfaces along the ray's line, met from behind, says so (its volumes are closed and
+  // disjoint, as Radiance asks). The ray's own end does not matter here.
   bool near = false;
   for (const Antimatter& a : m_antimatter)
     near = near || (ray.org.x >= a.lo.x && ray.org.y >= a.lo.y && ray.org.z >= a.lo.z && ray.org.x <= a.hi.x &&
                     ray.org.y <= a.hi.y && ray.org.z <= a.hi.z);
   if (!near) return 0;
   Ray r = ray;
+  r.tfar = std::numeric_limits<float>::infinity();
+  std::int32_t inside = -1;
   for (int pass = 0; pass < kMaxPasses; ++pass) {
     SurfaceHit h;
-    if (!intersect_first(r, h)) return 0;
+    if (!intersect_first(r, h)) return inside < 0 ? 0 : std::uint64_t(1) << inside;
     const Material& m = m_materials[h.material];
-    if (m.kind == MaterialKind::antimatter)
-      return dot(r.dir, h.normal) > 0 ? std::uint64_t(1) << m.antimatter : 0;
+    const bool behind = dot(r.dir, h.normal) > 0;
+    if (inside < 0) {
+      if (m.kind == MaterialKind::antimatter) {
+        if (!behind) return 0;
+        inside = m.antimatter;  // inside it: now, is the origin inside a cut object too?
+      }
+    } else if (m.kind != MaterialKind::antimatter && h.frame < 0 && h.object < m_surface_modifier.size()) {
+      // Past the antimatter, the first cut surface met from behind: the origin lies in
+      // that object, as m_clip()'s count up the ray tree would say.
+      const auto& list = m_antimatter[std::size_t(inside)].cut;
+      if (std::binary_search(list.begin(), list.end(), m_surface_modifier[h.object])) {
+        depth[std::size_t(inside)] = behind ? 1 : 0;
+        return std::uint64_t(1) << inside;
+      }
+    }
     r = past(r, h, m_scale);
-    if (r.tnear >= r.tfar) return 0;
   }
-  return 0;
+  return inside < 0 ? 0 : std::uint64_t(1) << inside;
 }
 
 bool Scene::intersect_clipped(const Ray& ray, SurfaceHit& hit) const {
-  std::uint64_t inside = antimatter_at_origin(ray);
   // Per antimatter: the cut surfaces passed from the front less those from behind, as
   // m_clip() counts them up the ray tree: above 0, the ray is inside a cut object.
   std::array<int, kMaxAntimatter> depth{};
+  std::uint64_t inside = antimatter_at_origin(ray, depth);
   Ray r = ray;
   for (int pass = 0; pass < kMaxPasses; ++pass) {
     if (!intersect_first(r, hit)) return false;
@@ -1269,8 +1308,8 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
   if (coef >= 1) return shade(fore, hit, dir, t, scratch);
   if (coef <= 0) return shade(back, hit, dir, t, scratch);
   // Radiance shades both and sums them by the coefficient. Two of plastic, metal or trans
-  // are mixed so, parameter by parameter: exact for their diffuse parts, which are linear
-  // in them, and near for the specular ones. Other pairs: the larger share stands for both
+  // are mixed parameter by parameter instead: exact for their diffuse parts where both
+  // have the same specularity and transmissivity, near otherwise and for the specular. Other pairs: the larger share stands for both
   // (most mixtures are masks of 0 and 1, where that is exact).
   const auto layered = [](MaterialKind k) {
     return k == MaterialKind::plastic || k == MaterialKind::metal || k == MaterialKind::trans;
@@ -1295,9 +1334,21 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
   return scratch;
 }
 
+std::int32_t Scene::medium_of(const Material& shaded, std::uint32_t hit_material) const {
+  if (&shaded >= m_materials.data() && &shaded < m_materials.data() + m_materials.size())
+    return std::int32_t(&shaded - m_materials.data());
+  const Material& base = m_materials[hit_material];
+  if (base.kind == MaterialKind::mixture) {  // its dielectric side, shaded into a copy
+    for (const std::uint32_t side : {base.mix_fore, base.mix_back})
+      if (m_materials[side].kind == MaterialKind::dielectric) return std::int32_t(side);
+  }
+  return std::int32_t(hit_material);
+}
+
 const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                        Material& scratch) const {
   Vec3f perturbation = hit.smoothed ? hit.smooth_normal - hit.normal : Vec3f{};
+  hit.smoothed = false;  // applied: shading again must not undo a texture's perturbation
   Rgb tint(1.0f);
   if (m.patterns >= 0) {
     Vec3f pattern_perturbation;

@@ -140,7 +140,7 @@ class Scene {
   /// scene, as Radiance's m_clip() sees it: a ray inside an antimatter volume passes the
   /// surfaces of the modifiers it cuts, and meets the antimatter's surface itself, as its
   /// first modifier's material with the normal turned over, where it leaves the volume
-  /// (or enters it) inside one of the cut objects.
+  /// inside one of the cut objects.
   bool intersect(const Ray& ray, SurfaceHit& hit) const;
   /// Radiance's antimatter: what it cuts and shows, and where its surfaces are.
   struct Antimatter {
@@ -170,6 +170,10 @@ class Scene {
     if (m.patterns < 0 && !hit.smoothed && !m.is_spot()) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
+  /// The material whose colour is the transmission per unit length inside the dielectric
+  /// that shade() gave as `shaded` for a hit on `hit_material` (a mixture's side, or the
+  /// material itself).
+  std::int32_t medium_of(const Material& shaded, std::uint32_t hit_material) const;
   /// The radiance that light `l` sends along unit direction `dir` from its point `p`
   /// (where a ray from the receiver meets it after `t`; a distant source: p = the
   /// receiver): its colour times its patterns' values.
@@ -203,7 +207,9 @@ class Scene {
   void to_surface_hit(const Ray& ray, const RawHit& raw, SurfaceHit& hit) const;
   bool intersect_first(const Ray& ray, SurfaceHit& hit) const;
   bool intersect_clipped(const Ray& ray, SurfaceHit& hit) const;
-  std::uint64_t antimatter_at_origin(const Ray& ray) const;
+  /// The antimatter volume (one bit) that holds the ray's origin, and in `depth` whether
+  /// the origin is inside one of its cut objects as well.
+  std::uint64_t antimatter_at_origin(const Ray& ray, std::span<int> depth) const;
   const Material& shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                   Material& scratch) const;
   const Material& shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
