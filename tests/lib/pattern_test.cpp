@@ -333,6 +333,60 @@ TEST(Pattern, BrightdataGivesALuminaireItsMeasuredDistribution) {
             "scene.rad:1: brightdata \"dist\": data file \"dist.dat\" not found on the search path (RAYPATH)");
 }
 
+// colordata: three tables over Px (0 at x = 0 to 2 at x = 1, and two others), each
+// channel its own, through one-parameter functions (its own channel) and through a
+// three-parameter one (all three channels' values).
+TEST(Pattern, ColordataGivesEachChannelItsTable) {
+  const fs::path dir = test::temp_dir("PatternColordata");
+  test::write_text(dir / "r.dat", "1\n0 1 2\n0 2\n");
+  test::write_text(dir / "g.dat", "1\n0 1 2\n1 1\n");
+  test::write_text(dir / "b.dat", "1\n0 1 2\n4 0\n");
+  test::write_text(dir / "f.cal", "one(v) = v;\nsum(r, g, b) = r + g + b;\n");
+  const std::string floor = "c glow g\n0\n0\n4 1 1 1 0\ng polygon floor\n0\n0\n12 0 0 0 1 0 0 1 1 0 0 1 0\n";
+  auto desc = load_in(dir, "void colordata c\n8 one one one r.dat g.dat b.dat f.cal Px\n0\n0\n" + floor);
+  ASSERT_TRUE(desc) << desc.error().message;
+  EXPECT_EQ(desc->pattern_files.count("g.dat"), 1u);
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Rgb at = seen(**scene, down_at(0.25f, 0.5f));
+  EXPECT_NEAR(at.r, 0.5, 1e-5);
+  EXPECT_NEAR(at.g, 1.0, 1e-5);
+  EXPECT_NEAR(at.b, 3.0, 1e-5);
+  desc = load_in(dir, "void colordata c\n8 sum one one r.dat g.dat b.dat f.cal Px\n0\n0\n" + floor);
+  ASSERT_TRUE(desc) << desc.error().message;
+  scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_NEAR(seen(**scene, down_at(0.25f, 0.5f)).r, 0.5 + 1 + 3, 1e-5);
+  // Tables of different dimensions: refused with the pattern's place.
+  test::write_text(dir / "b.dat", "2\n0 1 2\n0 1 2\n1 1 1 1\n");
+  desc = load_in(dir, "void colordata c\n8 one one one r.dat g.dat b.dat f.cal Px\n0\n0\n" + floor);
+  ASSERT_TRUE(desc) << desc.error().message;
+  scene = Scene::build(*desc);
+  ASSERT_FALSE(scene);
+  EXPECT_NE(scene.error().message.find("scene.rad:1: colordata \"c\": data files"), std::string::npos)
+      << scene.error().message;
+}
+
+// texdata: the tilt of texfunc's test, the perturbation's x read from a table (0.2 over
+// Px) and passed through a three-parameter function of the tables' values.
+TEST(Pattern, TexdataTiltsTheNormalByItsTables) {
+  const fs::path dir = test::temp_dir("PatternTexdata");
+  const double a = 0.2, dx = 2 * a / (1 + a * a);
+  test::write_text(dir / "x.dat", "1\n-10 10 2\n0.2 0.2\n");
+  test::write_text(dir / "z.dat", "1\n-10 10 2\n0 0\n");
+  test::write_text(dir / "t.cal", "fx(x, y, z) = x;\nfz(x, y, z) = z;\n");
+  auto desc = load_in(dir,
+                      "void brightfunc sky_ramp\n2 1+Dx .\n0\n0\n"
+                      "sky_ramp glow sky\n0\n0\n4 1 1 1 0\nsky source dome\n0\n0\n4 0 0 1 180\n"
+                      "void texdata tilt\n8 fx fz fz x.dat z.dat z.dat t.cal Px\n0\n0\n"
+                      "tilt mirror floor_mirror\n0\n0\n3 1 1 1\n"
+                      "floor_mirror polygon floor\n0\n0\n12 -10 -10 0 10 -10 0 10 10 0 -10 10 0\n");
+  ASSERT_TRUE(desc) << desc.error().message;
+  auto scene = Scene::build(*desc);
+  ASSERT_TRUE(scene) << scene.error().message;
+  EXPECT_NEAR(seen(**scene, down_at(0.5f, 0.5f)).g, 1 + dx, 1e-5);
+}
+
 /// An RGBE pixel as Radiance decodes it.
 double rgbe(int m, int e) { return (m + 0.5) * std::ldexp(1.0, e - 136); }
 

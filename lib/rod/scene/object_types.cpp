@@ -260,6 +260,7 @@ PatternFileSlots pattern_file_slots(std::string_view type) {
   if (type == "brightdata") return {1, 2};   // func datafile funcfile x1 .. xN
   if (type == "colorpict") return {3, 4};    // rfunc gfunc bfunc picture funcfile u v
   if (type == "mixdata") return {3, 4};      // foreground background func datafile funcfile x1 ..
+  if (type == "colordata" || type == "texdata") return {3, 6, 3};  // 3 functions, 3 data files, funcfile x1 ..
   if (type == "mixpict") return {3, 4};      // foreground background func picture funcfile u v
   return {none, 3};                          // colorfunc, texfunc; mixfunc (fore back vname funcfile)
 }
@@ -267,8 +268,9 @@ PatternFileSlots pattern_file_slots(std::string_view type) {
 std::vector<std::string> pattern_file_names(const RadObject& o) {
   const PatternFileSlots slots = pattern_file_slots(o.type);
   std::vector<std::string> names;
-  for (const std::size_t k : {slots.data, slots.function})
-    if (k < o.strings.size()) names.push_back(o.strings[k]);
+  for (std::size_t k = 0; k < slots.data_count && slots.data != std::string::npos; ++k)
+    if (slots.data + k < o.strings.size()) names.push_back(o.strings[slots.data + k]);
+  if (slots.function < o.strings.size()) names.push_back(o.strings[slots.function]);
   return names;
 }
 

@@ -40,10 +40,10 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
 /// True for the patterns and textures RoD computes (PatternSet): brightfunc, colorfunc,
-/// brightdata, colorpict, texfunc.
+/// brightdata, colordata, colorpict, texfunc, texdata.
 constexpr bool is_evaluated_pattern(std::string_view type) {
   return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata" ||
-         type == "colorpict";
+         type == "colorpict" || type == "colordata" || type == "texdata";
 }
 
 /// True for the mixtures whose coefficient RoD computes as a pattern's value (PatternSet):
@@ -58,6 +58,7 @@ constexpr bool is_evaluated_mixture(std::string_view type) {
 struct PatternFileSlots {
   std::size_t data;
   std::size_t function;
+  std::size_t data_count = 1;  ///< colordata, texdata: three data files from `data`
 };
 PatternFileSlots pattern_file_slots(std::string_view type);
 

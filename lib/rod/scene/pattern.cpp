@@ -141,6 +141,25 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
     if (!loaded) return unexpected(loaded.error());
     p.grid = *loaded;
     exprs = m_grids[std::size_t(p.grid)].second.dimensions(), first = file_at + 1;
+  } else if (type == "colordata" || type == "texdata") {  // 3 functions, 3 data files, funcfile x1 .. xN
+    p.kind = type == "colordata" ? PatternKind::colordata : PatternKind::texdata;
+    if (o.strings.size() <= file_at)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: {} string arguments, expected at least 7 (three functions, three data files, "
+                              "function file)", describe(o), o.strings.size()));
+    for (std::size_t c = 0; c < 3; ++c) {
+      auto loaded = load_grid(files, o, o.strings[slots.data + c]);
+      if (!loaded) return unexpected(loaded.error());
+      p.grids[c] = *loaded;
+    }
+    const std::size_t dims = m_grids[std::size_t(p.grids[0])].second.dimensions();
+    for (std::size_t c = 1; c < 3; ++c)
+      if (m_grids[std::size_t(p.grids[c])].second.dimensions() != dims)
+        return fail(ErrorCode::invalid_input,
+                    fmt::format("{}: data files \"{}\" and \"{}\" have {} and {} dimensions", describe(o),
+                                o.strings[slots.data], o.strings[slots.data + c], dims,
+                                m_grids[std::size_t(p.grids[c])].second.dimensions()));
+    exprs = dims, first = file_at + 1;
   } else if (type == "colorpict") {  // rfunc gfunc bfunc picture funcfile u v
     p.kind = PatternKind::colorpict;
     if (o.strings.size() < file_at + 3)
@@ -204,7 +223,9 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   for (std::size_t k = 0; k < exprs; ++k) {
     auto id = define(fmt::format("{}.{}", tag, k), "", o.strings[first + k]);
     if (!id) return unexpected(id.error());
-    if (p.kind == PatternKind::brightdata || p.kind == PatternKind::colorpict) p.coordinates.push_back(*id);
+    if (p.kind == PatternKind::brightdata || p.kind == PatternKind::colorpict || p.kind == PatternKind::colordata ||
+        p.kind == PatternKind::texdata)
+      p.coordinates.push_back(*id);
     else p.functions[k] = *id;
   }
   if (p.kind == PatternKind::brightdata) {  // the function of the table's value
@@ -213,13 +234,14 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
     if (!id) return unexpected(id.error());
     p.functions[0] = *id;
   }
-  if (p.kind == PatternKind::colorpict) {
-    // Each function takes the picture's (r, g, b) when defined with three parameters or
-    // more, else its own channel (Radiance's rule).
+  if (p.kind == PatternKind::colorpict || p.kind == PatternKind::colordata || p.kind == PatternKind::texdata) {
+    // Each function takes the picture's (r, g, b) (colordata: the three tables' values)
+    // when defined with three parameters or more, else its own channel (Radiance's rule);
+    // texdata's always take the three.
     for (std::size_t c = 0; c < 3; ++c) {
       const std::string& f = o.strings[shift == 0 ? c : shift];
       const std::int32_t known = m_program.find_visible(f, context);
-      const bool three_args = known < 0 || m_program.arity(known) >= 3;
+      const bool three_args = p.kind == PatternKind::texdata || known < 0 || m_program.arity(known) >= 3;
       const char* channel = c == 0 ? "rod`r" : c == 1 ? "rod`g" : "rod`b";
       auto id = define(fmt::format("{}.c{}", tag, c), "(rod`r, rod`g, rod`b)",
                        three_args ? f + "(rod`r, rod`g, rod`b)" : f + "(" + channel + ")");
@@ -349,6 +371,13 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
       if (!evaluate(pat.coordinates.data(), pat.coordinates.size(), {}, at)) continue;
       const double table = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(at, pat.coordinates.size()));
       if (!evaluate(pat.functions.data(), 1, std::span<const double>(&table, 1), v)) continue;
+    } else if (pat.kind == PatternKind::colordata || pat.kind == PatternKind::texdata) {
+      double at[8];  // a table has at most 6 dimensions
+      if (!evaluate(pat.coordinates.data(), pat.coordinates.size(), {}, at)) continue;
+      double values[3];
+      for (std::size_t c = 0; c < 3; ++c)
+        values[c] = m_grids[std::size_t(pat.grids[c])].second.value(std::span<const double>(at, pat.coordinates.size()));
+      if (!evaluate(pat.functions.data(), 3, values, v)) continue;
     } else if (pat.kind == PatternKind::colorpict) {
       double uv[2];
       if (!evaluate(pat.coordinates.data(), 2, {}, uv)) continue;
@@ -361,7 +390,7 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     }
     // Values past float's range count as a compute error too.
     if (!std::isfinite(float(v[0])) || !std::isfinite(float(v[1])) || !std::isfinite(float(v[2]))) continue;
-    if (pat.kind == PatternKind::texfunc) {
+    if (pat.kind == PatternKind::texfunc || pat.kind == PatternKind::texdata) {
       // Back by the transform's rotation (its scale divided out), then added up.
       const Vec3d w = pat.to_world.vector(Vec3d{v[0], v[1], v[2]});
       const double inv = pat.scale;  // 1 / the transform's scale

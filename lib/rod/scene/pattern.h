@@ -1,10 +1,10 @@
 #pragma once
-/// Patterns and textures: Radiance's `brightfunc`, `colorfunc`, `brightdata` and
-/// `colorpict` (reference manual, "Patterns"), which multiply the colour of the material
+/// Patterns and textures: Radiance's `brightfunc`, `colorfunc`, `brightdata`, `colordata`
+/// and `colorpict` (reference manual, "Patterns"), which multiply the colour of the material
 /// they modify, point by point, by values that function files compute from the ray
 /// (CalProgram), brightdata from a table (DataGrid: a luminaire's distribution),
-/// colorpict from a picture, and `texfunc`
-/// ("Textures"), which perturbs its normal. A material modified by a chain of them is
+/// colorpict from a picture, and `texfunc` and `texdata`
+/// ("Textures"), which perturb its normal. A material modified by a chain of them is
 /// multiplied by each pattern and perturbed by the sum of the textures; a light or glow's
 /// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
 /// skybright.cal) gets its brightness.
@@ -27,7 +27,7 @@
 
 namespace rod {
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict };
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
@@ -35,6 +35,7 @@ struct Pattern {
   /// of the table's value
   std::array<std::int32_t, 3> functions{-1, -1, -1};
   std::int32_t grid = -1;                ///< brightdata: its table; colorpict: the red one of three
+  std::array<std::int32_t, 3> grids{-1, -1, -1};  ///< colordata, texdata: a table per channel
   std::vector<std::int32_t> coordinates;  ///< brightdata, colorpict: where the table is read
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
