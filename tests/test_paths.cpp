@@ -83,6 +83,14 @@ std::string command_output(const std::string& shell_command) {
   return out;
 }
 
+std::string rtrace_direct_irradiance(const std::filesystem::path& bin, const std::filesystem::path& dir,
+                                     const std::string& scene, const std::string& points) {
+  write_text(dir / "points.txt", points);
+  const std::string b = bin.string(), lib = (bin.parent_path() / "lib").string();
+  return command_output("cd " + dir.string() + " && export RAYPATH=.:" + lib + " && " + b + "/oconv " + scene +
+                        " > scene.oct && " + b + "/rtrace -h -I -ab 0 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < points.txt");
+}
+
 namespace {
 
 /// The folder of the pyradiance package that `python` imports; empty when it imports none.

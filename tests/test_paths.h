@@ -18,6 +18,11 @@ std::filesystem::path temp_dir(const char* test_name);
 /// All that `shell_command` writes to stdout (popen, read to the end, pclose); empty when
 /// the shell cannot be started.
 std::string command_output(const std::string& shell_command);
+/// Radiance's direct irradiance at `points` (one "x y z nx ny nz" line each): oconv of
+/// `scene` in `dir`, then `rtrace -h -I -ab 0 -dj 0 -ds .02 -dt 0 -dc 1` with Radiance's
+/// binaries from `bin` and RAYPATH = .:bin/../lib (for rayinit.cal); its output text.
+std::string rtrace_direct_irradiance(const std::filesystem::path& bin, const std::filesystem::path& dir,
+                                     const std::string& scene, const std::string& points);
 /// The folder holding Radiance's executable `tool`: $ROD_RADIANCE_BIN, else pyradiance's
 /// bin folder as `import pyradiance` finds it in <source>/bench/.venv/bin/python3, else in
 /// the system python3; empty when none holds `tool`.

@@ -14,6 +14,7 @@
 #include "rod/render/path_integrator.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
+#include "light_probes.h"
 #include "scene_builder.h"
 #include "test_paths.h"
 
@@ -73,34 +74,10 @@ double cylinder_irradiance(const Vec3d& p, double x0, double x1, double h, doubl
   return irradiance(p, points, 2 * kPiD * r * (x1 - x0) / (double(nx) * na));
 }
 
-std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n) {
-  PathSettings settings;
-  settings.max_reflections = 1;  // the floor's direct light only
-  RayCounters counters;
-  double sum = 0, sum2 = 0;
-  for (int k = 0; k < n; ++k) {
-    Sampler s(5, 0, 4242, std::uint32_t(k));
-    const double v = trace_path(scene, ray, s, settings, counters).g;
-    sum += v;
-    sum2 += v * v;
-  }
-  const double mean = sum / n;
-  return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
-}
+using test::ic_direct;
 
-Rgb ic_direct(const Scene& scene, const Ray& ray, RayCounters* counted = nullptr) {
-  IcSettings s;
-  s.ambient_bounces = 0;
-  s.direct.sampling = 0.02f;  // small pieces
-  s.direct.threshold = 0;     // test every piece
-  s.direct.jitter = 0;
-  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
-  const Rgb v = trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
-  if (counted) *counted = rays;
-  return v;
+std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n) {
+  return test::path_estimate(scene, ray, n, 5);
 }
 
 Ray onto_floor(double x, double y = 0) {
@@ -259,19 +236,11 @@ TEST(QuadricLightPeer, IrradianceMatchesRtrace) {
   const std::vector<std::pair<double, double>> at{{0, 0}, {0.5, 0.2}, {1.2, 0}, {2, 0}, {2.5, 0.5}, {3.5, 1}};
   std::string points;
   for (const auto& [x, y] : at) points += fmt::format("{} {} 0 0 0 1\n", x, y);
-  test::write_text(dir / "points.txt", points);
-  const std::string lib = (fs::path(bin).parent_path() / "lib").string();
-  const std::string out =
-      test::command_output("cd " + dir.string() + " && export RAYPATH=.:" + lib + " && " + bin +
-                           "/oconv scene.rad > scene.oct && " + bin +
-                           "/rtrace -h -I -ab 0 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < points.txt");
+  const std::string out = test::rtrace_direct_irradiance(bin, dir, "scene.rad", points);
   std::istringstream in(out);
-  LoadOptions options;
-  options.working_dir = dir;
-  auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
-  ASSERT_TRUE(desc) << desc.error().message;
-  auto scene = Scene::build(*desc);
-  ASSERT_TRUE(scene) << scene.error().message;
+  const std::unique_ptr<Scene> loaded = test::scene_in(dir);
+  ASSERT_NE(loaded, nullptr);
+  const auto* scene = &loaded;  // used as the Expected<unique_ptr> the other tests hold
   for (const auto& [x, y] : at) {
     double r = 0, g = 0, b = 0;
     ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;

@@ -16,6 +16,7 @@
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
 #include "radiance_binary_writer.h"
+#include "light_probes.h"
 #include "scene_builder.h"
 #include "test_paths.h"
 
@@ -60,33 +61,10 @@ double spot_irradiance(const Vec3d& p, const Vec3d& aim, double angle = kAngle) 
   return sum * side * side / (double(n) * n);
 }
 
-/// Mean of n paths and its standard error.
-std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n) {
-  PathSettings settings;
-  settings.max_reflections = 1;  // the floor's direct light: the only light there is
-  RayCounters counters;
-  double sum = 0, sum2 = 0;
-  for (int k = 0; k < n; ++k) {
-    Sampler s(3, 0, 777, std::uint32_t(k));
-    const double v = trace_path(scene, ray, s, settings, counters).g;
-    sum += v;
-    sum2 += v * v;
-  }
-  const double mean = sum / n;
-  return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
-}
+using test::ic_direct;
 
-Rgb ic_direct(const Scene& scene, const Ray& ray) {
-  IcSettings s;
-  s.ambient_bounces = 0;
-  s.direct.sampling = 0.02f;  // small pieces: the centre rule's error is O(ds^2)
-  s.direct.threshold = 0;     // test every piece
-  s.direct.jitter = 0;
-  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
-  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n) {
+  return test::path_estimate(scene, ray, n, 3);
 }
 
 /// A camera ray down onto the floor at (x, 0, 0), from beside it.
@@ -210,12 +188,9 @@ TEST(Spotlight, InAnInstanceTheConeTurnsWithThePlacement) {
   v[1].reals = {-0.1, -0.1, 0, -0.1, 0.1, 0, 0.1, 0.1, 0, 0.1, -0.1, 0};  // facing -z
   std::ofstream(dir / "lamp.oct", std::ios::binary) << test::RadianceBinaryWriter::octree_file(v);
   test::write_text(dir / "scene.rad", "void instance it\n3 lamp.oct -ry 90\n0\n0\n");
-  LoadOptions options;
-  options.working_dir = dir;
-  auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
-  ASSERT_TRUE(desc) << desc.error().message;
-  auto scene = Scene::build(*desc);
-  ASSERT_TRUE(scene) << scene.error().message;
+  const std::unique_ptr<Scene> loaded = test::scene_in(dir);
+  ASSERT_NE(loaded, nullptr);
+  const auto* scene = &loaded;  // used as the Expected<unique_ptr> the other tests hold
   PathSettings settings;
   RayCounters counters;
   Sampler s(1, 0, 0, 0);
@@ -242,19 +217,11 @@ TEST(SpotlightPeer, IrradianceMatchesRtrace) {
   const std::vector<double> xs{-0.5, 0.0, 0.6, 1.2, 1.7, 2.2, 2.9, 3.5};
   std::string points;
   for (double x : xs) points += fmt::format("{} 0 0 0 0 1\n", x);
-  test::write_text(dir / "points.txt", points);
-  const std::string lib = (fs::path(bin).parent_path() / "lib").string();  // rayinit.cal
-  const std::string out =
-      test::command_output("cd " + dir.string() + " && export RAYPATH=.:" + lib + " && " + bin +
-                           "/oconv scene.rad > scene.oct && " + bin +
-                           "/rtrace -h -I -ab 0 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < points.txt");
+  const std::string out = test::rtrace_direct_irradiance(bin, dir, "scene.rad", points);
   std::istringstream in(out);
-  LoadOptions options;
-  options.working_dir = dir;
-  auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
-  ASSERT_TRUE(desc) << desc.error().message;
-  auto scene = Scene::build(*desc);
-  ASSERT_TRUE(scene) << scene.error().message;
+  const std::unique_ptr<Scene> loaded = test::scene_in(dir);
+  ASSERT_NE(loaded, nullptr);
+  const auto* scene = &loaded;  // used as the Expected<unique_ptr> the other tests hold
   int lit = 0;
   for (double x : xs) {
     double r = 0, g = 0, b = 0;

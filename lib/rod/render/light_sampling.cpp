@@ -18,39 +18,25 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
   // The radiance towards `from` (with the light's patterns where they apply).
   switch (l.shape) {
     case LightShape::triangle:
-    case LightShape::parallelogram: {
-      Vec3f p;
-      if (l.shape == LightShape::parallelogram) {
-        p = l.p0 + (l.p1 - l.p0) * u1 + (l.p2 - l.p0) * u2;
-      } else {
-        const float su = std::sqrt(u1);
-        p = l.p0 * (1 - su) + l.p1 * (su * (1 - u2)) + l.p2 * (su * u2);
-      }
-      const Vec3f d = p - from;
-      const float d2 = length_squared(d);
-      if (!(d2 > 0)) return false;
-      out.distance = std::sqrt(d2);
-      out.wi = d / out.distance;
-      out.point = p;
-      const float cos_l = -dot(out.wi, l.normal);
-      if (cos_l <= 0) return false;  // lights emit from their front side only
-      out.pdf = l.select_probability * d2 / (l.area * cos_l);
-      out.radiance = scene.emission(l, p, out.wi, out.distance);
-      return true;
-    }
+    case LightShape::parallelogram:
     case LightShape::disc:
     case LightShape::cylinder: {
-      Vec3f p, normal;
-      float area_pdf = 1 / l.area;
-      if (l.shape == LightShape::disc) {  // uniform over the ring's area
+      // A point drawn uniformly over `sampled` m^2 of the light's surface.
+      Vec3f p, normal = l.normal;
+      float sampled = l.area;
+      if (l.shape == LightShape::parallelogram) {
+        p = l.p0 + (l.p1 - l.p0) * u1 + (l.p2 - l.p0) * u2;
+      } else if (l.shape == LightShape::triangle) {
+        const float su = std::sqrt(u1);
+        p = l.p0 * (1 - su) + l.p1 * (su * (1 - u2)) + l.p2 * (su * u2);
+      } else if (l.shape == LightShape::disc) {  // over the ring's area
         const float r2 = l.inner_radius * l.inner_radius;
         const float r = std::sqrt(r2 + u1 * (l.radius * l.radius - r2)), phi = 2 * kPi * u2;
         const Frame f = Frame::from_normal(l.normal);
         p = l.p0 + f.to_world({r * std::cos(phi), r * std::sin(phi), 0});
-        normal = l.normal;
       } else {
-        // Uniform over the half of the side that faces `from`: every point it sees lies
-        // there (light_pdf() counts the same density).
+        // Over the half of the side that faces `from`: every point it sees lies there
+        // (light_pdf() counts the same density).
         float across = 0;
         const Vec3f e1 = cylinder_facing(l, from, across);
         if (!(across > l.radius)) return false;  // inside: the side faces away
@@ -58,7 +44,7 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
         const float phi = kPi * (u2 - 0.5f);
         normal = e1 * std::cos(phi) + e2 * std::sin(phi);
         p = l.p0 + (l.p1 - l.p0) * u1 + normal * l.radius;
-        area_pdf = 2 / l.area;
+        sampled = 0.5f * l.area;
       }
       const Vec3f d = p - from;
       const float d2 = length_squared(d);
@@ -67,8 +53,8 @@ bool sample_light(const Scene& scene, const Vec3f& from, Sampler& s, LightSample
       out.wi = d / out.distance;
       out.point = p;
       const float cos_l = -dot(out.wi, normal);
-      if (cos_l <= 0) return false;
-      out.pdf = l.select_probability * area_pdf * d2 / cos_l;
+      if (cos_l <= 0) return false;  // lights emit from their front side only
+      out.pdf = l.select_probability * d2 / (sampled * cos_l);
       out.radiance = scene.emission(l, p, out.wi, out.distance);
       return true;
     }

@@ -350,18 +350,14 @@ struct SceneBuilder {
   Expected<bool> approximate_material(const RadObject& o, Material& m) {
     const std::string& t = o.type;
     const auto& r = o.reals;
-    const auto at_least = [&](std::size_t count) -> Expected<void> {
-      if (r.size() < count)
-        return unexpected(object_error(o, ErrorCode::invalid_input,
-                                       fmt::format("{} real arguments, expected at least {}", r.size(), count)));
-      return {};
+    const auto counted = [&](std::size_t count, bool or_more) -> Expected<void> {
+      if (or_more ? r.size() >= count : r.size() == count) return {};
+      return unexpected(object_error(o, ErrorCode::invalid_input,
+                                     fmt::format("{} real arguments, expected {}{}", r.size(),
+                                                 or_more ? "at least " : "", count)));
     };
-    const auto exactly = [&](std::size_t count) -> Expected<void> {
-      if (r.size() != count)
-        return unexpected(object_error(o, ErrorCode::invalid_input,
-                                       fmt::format("{} real arguments, expected {}", r.size(), count)));
-      return {};
-    };
+    const auto at_least = [&](std::size_t count) { return counted(count, true); };
+    const auto exactly = [&](std::size_t count) { return counted(count, false); };
     const auto rgb = [&](std::size_t from) { return Rgb(float(r[from]), float(r[from + 1]), float(r[from + 2])); };
     const auto warn = [&](const std::string& how) { warn_once("approximated-" + t, describe(o) + ": " + how); };
     // Ward's roughness of an anisotropic pair: the geometric mean keeps the lobe's solid angle.
@@ -382,6 +378,16 @@ struct SceneBuilder {
       const float sum = m.color.average();
       m.transmissivity = sum > 0 ? trans.average() / sum : 0;
       m.transmitted_specular = 0;
+    };
+    // To the diffuse reflectance (reals 0..2) and transmittance (reals 6..8) of
+    // diffuse_trans(): a specular reflection `mirror` (its fraction of the incident light)
+    // and a specular transmission `through`, straight through (trans's tspec).
+    const auto add_specular = [&](float mirror, float through) {
+      m.specularity = std::clamp(mirror, 0.0f, 0.999f);
+      m.color = (rgb(0) + rgb(6) + Rgb(through)) * (1 / std::max(1 - m.specularity, 1e-3f));
+      const float passes = rgb(6).average() + through;
+      m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
+      m.transmitted_specular = passes > 0 ? through / passes : 0;
     };
     if (t == "plastic2" || t == "metal2") {
       if (auto ok = exactly(6); !ok) return unexpected(ok.error());
@@ -433,15 +439,7 @@ struct SceneBuilder {
       diffuse_trans(rgb(0), rgb(6));
       const float mirror = float((number(0, 0) + number(1, 0) + number(2, 0)) / 3);
       const float through = float((number(3, 0) + number(4, 0) + number(5, 0)) / 3);
-      if (mirror > 0 || through > 0) {
-        // Specular reflection as a smooth lobe (its fraction of the incident light),
-        // specular transmission straight through.
-        m.specularity = std::clamp(mirror, 0.0f, 0.999f);
-        m.color = (rgb(0) + rgb(6) + Rgb(through)) * (1 / std::max(1 - m.specularity, 1e-3f));
-        const float passes = rgb(6).average() + through;
-        m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
-        m.transmitted_specular = passes > 0 ? through / passes : 0;
-      }
+      if (mirror > 0 || through > 0) add_specular(mirror, through);
       warn("rendered as trans from its diffuse arguments and its numeric specular coefficients; "
            "its functions and its back side's diffuse are not evaluated");
     } else if (t == "WGMDfunc") {
@@ -450,12 +448,8 @@ struct SceneBuilder {
       diffuse_trans(rgb(0), rgb(6));
       const float rs = float(number(1, 0)), ts = float(number(5, 0));
       if (rs > 0 || ts > 0) {
-        m.specularity = std::clamp(rs, 0.0f, 0.999f);
+        add_specular(rs, ts);
         m.roughness = mean_roughness(number(2, 0), number(3, 0));
-        const float passes = rgb(6).average() + ts;
-        m.color = (rgb(0) + rgb(6) + Rgb(ts)) * (1 / std::max(1 - m.specularity, 1e-3f));
-        m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
-        m.transmitted_specular = passes > 0 ? ts / passes : 0;
       }
       warn("rendered as trans from its diffuse arguments and its numeric specular values; "
            "anisotropy, its modifiers and its back side's diffuse are not evaluated");
