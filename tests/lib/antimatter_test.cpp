@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
 #include "rod/scene/scene.h"
 #include "scene_builder.h"
@@ -157,7 +158,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
       {"BRTDfunc", {0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2}, {"0", "0", "0", "0", "0", "0", "0", "0", "0", "."},
        MaterialKind::trans, 0.0f},
       {"interface", {0.9, 0.8, 0.7, 1.5, 1, 1, 1, 1.2}, {}, MaterialKind::dielectric, 0.0f},
-      {"prism1", {}, {"1", "0", "0", "-1", "."}, MaterialKind::plastic, 0.0f},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.type);
@@ -178,9 +178,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
       // Diffuse reflectance 0.3 and transmittance 0.2 as trans: colour 0.5, 40 % through.
       EXPECT_NEAR(mat.color.g, 0.5f, 1e-6f);
       EXPECT_NEAR(mat.transmissivity, 0.4f, 1e-6f);
-    }
-    if (c.type == "prism1") {
-      EXPECT_EQ(mat.color.g, 0.0f);
     }
   }
   // mist is seen through: the sphere is not there.
@@ -292,6 +289,45 @@ TEST(Mixture, ADielectricSideIsTheMediumInside) {
   RayCounters counters;
   Sampler s(1, 0, 0, 0);
   EXPECT_NEAR(trace_path(**scene, Ray{{0, 0, 5}, {0, 0, -1}}, s, settings, counters).g, 7.0f, 1e-4f);
+}
+
+// prism1 and prism2 as m_prism.c traces them: a ray that meets the pane goes on in the
+// direction its functions give, times their coefficient. A pane at z = 1 between a glow
+// floor (2) below and a glow ceiling (4) above; prism1 sends every ray down at 0.5,
+// prism2 down at 0.25 and up at 0.5: 1 and 0.25 x 2 + 0.5 x 4 = 2.5, for ic exactly and
+// for path on the mean (it follows one of the two, chosen by their shares).
+TEST(Prism, ARayGoesOnWhereItsFunctionsSendIt) {
+  for (const bool two : {false, true}) {
+    SCOPED_TRACE(two ? "prism2" : "prism1");
+    test::SceneWriter w;
+    const std::vector<std::string> strings =
+        two ? std::vector<std::string>{".25", "0", "0", "-1", ".5", "Dx", "Dy", "-Dz", "."}
+            : std::vector<std::string>{".5", "0", "0", "-1", "."};
+    const int prism = w.add(-1, two ? "prism2" : "prism1", "pane_mat", {}, strings);
+    const int low = w.add(-1, "glow", "low", {2, 2, 2, 0});
+    const int high = w.add(-1, "glow", "high", {4, 4, 4, 0});
+    w.add(prism, "polygon", "pane", {-5, -5, 1, 5, -5, 1, 5, 5, 1, -5, 5, 1});
+    w.add(low, "polygon", "floor", {-50, -50, 0, 50, -50, 0, 50, 50, 0, -50, 50, 0});
+    w.add(high, "polygon", "ceiling", {-50, -50, 3, -50, 50, 3, 50, 50, 3, 50, -50, 3});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    // From above the pane, slanted down onto it: -Dz of a downward ray points up.
+    const Ray ray{{0, -1, 2}, normalize(Vec3f{0, 1, -1})};
+    const double expected = two ? 2.5 : 1.0;
+    IcSettings ic;
+    IrradianceCache cache((*scene)->bounds_min(), (*scene)->bounds_max(), cache_settings_for(**scene, ic));
+    RayCounters rays;
+    IcCounters counters;
+    Sampler sampler(1, 0, 0, 0);
+    EXPECT_NEAR(trace_ic(IcContext{**scene, ic, cache, nullptr}, ray, sampler, rays, counters).g, expected, 1e-5);
+    PathSettings settings;
+    double sum = 0;
+    for (int k = 0; k < 3000; ++k) {
+      Sampler s(4, 0, 2, std::uint32_t(k));
+      sum += trace_path(**scene, ray, s, settings, rays).g;
+    }
+    EXPECT_NEAR(sum / 3000, expected, two ? 0.06 : 1e-5);  // prism2: 4.5 standard errors (0.0129)
+  }
 }
 
 // Text mixtures are not drawn: the background stands, the foreground where that is void.

@@ -177,6 +177,7 @@ Rgb straight_transmittance(const Material& m, float cos_incidence) {
     case MaterialKind::antimatter:  // Scene::intersect() passes it; never met here
       return Rgb(1.0f);
     case MaterialKind::mixture:  // Scene::shade() resolves it first; never met here
+    case MaterialKind::prism:    // it redirects; shadow rays do not pass it
       return {};
     default:
       return {};
@@ -313,6 +314,18 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       out.transmitted = true;
       out.straight = true;
       return true;
+    case MaterialKind::prism: {
+      // One of its (at most two) redirections, chosen by its coefficient's share.
+      const float c0 = std::max(0.0f, m.redirect_coef[0]), c1 = std::max(0.0f, m.redirect_coef[1]);
+      if (!(c0 + c1 > 0)) return false;
+      const int k = s.next() * (c0 + c1) < c0 ? 0 : 1;
+      out.delta = true;
+      out.wi = m.redirect[std::size_t(k)];
+      out.weight = Rgb(c0 + c1);
+      out.pdf = 1;
+      out.transmitted = dot(out.wi, n) < 0;
+      return length_squared(out.wi) > 0;
+    }
     case MaterialKind::light:
     case MaterialKind::glow:
     case MaterialKind::mixture:  // resolved by Scene::shade() before

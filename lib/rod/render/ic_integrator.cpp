@@ -156,6 +156,14 @@ class Tracer {
       case MaterialKind::mirror:
         return child(hit, reflect(wo, front ? hit.normal : -hit.normal), m.color, RayKind::reflected,
                      weight, level, reflections, medium);
+      case MaterialKind::prism: {  // each redirection a child, as m_prism.c traces them
+        Rgb sum;
+        for (std::size_t b = 0; b < 2; ++b)
+          if (m.redirect_coef[b] > 0)
+            sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
+                         medium);
+        return sum;
+      }
       case MaterialKind::glass: {
         Rgb refl, trans;
         const Vec3f n = front ? hit.normal : -hit.normal;

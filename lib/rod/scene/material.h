@@ -1,6 +1,7 @@
 #pragma once
 /// Materials as the renderer sees them: Radiance's material types with their argument
 /// meanings and units (Radiance reference manual, "Materials").
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -26,6 +27,10 @@ enum class MaterialKind : std::uint8_t {
   /// Radiance's mixfunc, mixdata, mixpict: `mix_fore` where its coefficient (the pattern
   /// chain `patterns`) is 1, `mix_back` where 0; Scene::shade() gives the one a point shows
   mixture,
+  /// Radiance's prism1 and prism2: a ray goes on in the direction (dx, dy, dz) that its
+  /// functions give, times their coefficient (prism2: one of two such); Scene::shade()
+  /// computes them into `redirect`
+  prism,
 };
 
 const char* to_string(MaterialKind kind);
@@ -60,6 +65,12 @@ struct Material {
   std::int32_t antimatter = -1;
   /// mixture: the materials it mixes (an invisible one for void).
   std::uint32_t mix_fore = 0, mix_back = 0;
+  /// prism: `patterns` computes the first redirection (its coefficient as a tint, its
+  /// direction as a texture's perturbation), `prism_second` prism2's second (-1: none);
+  /// shaded, `redirect` holds the unit directions and `redirect_coef` their coefficients.
+  std::int32_t prism_second = -1;
+  std::array<Vec3f, 2> redirect{};
+  std::array<float, 2> redirect_coef{0, 0};
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
   /// (Scene::shade); -1 for none.
   std::int32_t patterns = -1;
@@ -79,7 +90,7 @@ struct Material {
   bool is_delta() const {
     return kind == MaterialKind::mirror || kind == MaterialKind::glass ||
            kind == MaterialKind::dielectric || kind == MaterialKind::invisible ||
-           kind == MaterialKind::antimatter;
+           kind == MaterialKind::antimatter || kind == MaterialKind::prism;
   }
 };
 

@@ -52,6 +52,9 @@ constexpr bool is_evaluated_mixture(std::string_view type) {
   return type == "mixfunc" || type == "mixdata" || type == "mixpict";
 }
 
+/// True for prism1 and prism2, whose redirections RoD computes as patterns.
+constexpr bool is_evaluated_prism(std::string_view type) { return type == "prism1" || type == "prism2"; }
+
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
 /// just before it (`data`, npos for the others).

@@ -34,6 +34,7 @@ const char* to_string(MaterialKind kind) {
     case MaterialKind::invisible: return "invisible";
     case MaterialKind::antimatter: return "antimatter";
     case MaterialKind::mixture: return "mixture";
+    case MaterialKind::prism: return "prism";
   }
   return "?";
 }
@@ -274,6 +275,8 @@ struct SceneBuilder {
       return seen;
     } else if (t == "antimatter") {
       if (auto ok = make_antimatter(o, index, depth, m); !ok) return unexpected(ok.error());
+    } else if (is_evaluated_prism(t)) {
+      if (auto ok = make_prism(o, m); !ok) return unexpected(ok.error());
     } else if (auto approximated = approximate_material(o, m); !approximated) {
       return unexpected(approximated.error());
     } else if (!*approximated) {
@@ -342,6 +345,40 @@ struct SceneBuilder {
     return {};
   }
   std::unordered_map<std::int32_t, std::int32_t> antimatter_of_object;
+
+  /// `prism1` (coef dx dy dz funcfile transform) and `prism2` (two of those, one function
+  /// file): each redirection as a chain of two patterns, a brightfunc for the coefficient
+  /// and a texfunc for the direction, so that they see the ray and the transform as
+  /// Radiance's functions do. RoD makes no virtual sources (-dr): light reaches through a
+  /// prism by the rays that meet it, not by shadow rays (warned).
+  Expected<void> make_prism(const RadObject& o, Material& m) {
+    const bool two = o.type == "prism2";
+    const std::size_t file_at = two ? 8 : 4;
+    if (o.strings.size() <= file_at)
+      return fail(ErrorCode::invalid_input,
+                  describe(o) + fmt::format(": {} string arguments, expected at least {} (coefficient and direction "
+                                            "{}, function file)", o.strings.size(), file_at + 1, two ? "twice" : ""));
+    const std::vector<std::string> words(o.strings.begin() + std::ptrdiff_t(file_at) + 1, o.strings.end());
+    for (std::size_t branch = 0; branch < (two ? 2u : 1u); ++branch) {
+      const std::size_t at = 4 * branch;
+      RadObject coefficient = o, direction = o;
+      coefficient.type = "brightfunc";
+      coefficient.strings = {o.strings[at], o.strings[file_at]};
+      direction.type = "texfunc";
+      direction.strings = {o.strings[at + 1], o.strings[at + 2], o.strings[at + 3], o.strings[file_at]};
+      coefficient.strings.insert(coefficient.strings.end(), words.begin(), words.end());
+      direction.strings.insert(direction.strings.end(), words.begin(), words.end());
+      auto c = scene.m_patterns.add(coefficient, desc.pattern_files);
+      if (!c) return unexpected(c.error());
+      auto d = scene.m_patterns.add(direction, desc.pattern_files);
+      if (!d) return unexpected(d.error());
+      (branch == 0 ? m.patterns : m.prism_second) = scene.m_patterns.add_chain({*c, *d});
+    }
+    m.kind = MaterialKind::prism;
+    warn_once("prism-virtual", describe(o) + ": RoD makes no virtual sources: the light a prism redirects "
+                                             "reaches only the rays that meet it, not direct light");
+    return {};
+  }
 
   /// Radiance's material types that RoD renders as the nearest type it has, each with one
   /// warning that says what is lost (docs/rendering.md, "Materials"): so that a scene
@@ -466,12 +503,7 @@ struct SceneBuilder {
     } else if (t == "mist") {
       m.kind = MaterialKind::invisible;
       warn("mist is not implemented: its boundary is invisible and its medium does not scatter or absorb");
-    } else if (t == "prism1" || t == "prism2") {
-      // rpict's prism panes pass little but the light they redirect to sources: black is
-      // nearer its picture than a clear pane.
-      m.kind = MaterialKind::plastic;
-      m.color = Rgb(0.0f);
-      warn("prisms are not implemented: the pane is black, passing and redirecting no light");
+
     } else if (t == "BSDF" || t == "aBSDF") {
       // A proxy of some thickness hides geometry that is in the scene: seen through, as
       // view and shadow rays see it in Radiance. Without, its extra diffuse or grey.
@@ -1288,6 +1320,26 @@ bool Scene::apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3
   const bool textured = m_patterns.apply(chain, p, n, d, t / pl.scale, tint, perturbation);
   if (textured) perturbation = Vec3f(pl.to_world.vector(Vec3d(perturbation))) / pl.scale;
   return textured;
+}
+
+const Material& Scene::shade_prism(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                   Material& scratch) const {
+  scratch = m;
+  for (std::size_t branch = 0; branch < 2; ++branch) {
+    const std::int32_t chain = branch == 0 ? m.patterns : m.prism_second;
+    scratch.redirect_coef[branch] = 0;
+    if (chain < 0) continue;
+    Rgb coefficient(1.0f);
+    Vec3f direction;
+    apply_patterns(chain, hit, dir, t, coefficient, direction);
+    const float len = length(direction);
+    if (!(len > 0) || !std::isfinite(len) || !std::isfinite(coefficient.r)) continue;
+    scratch.redirect[branch] = direction / len;
+    scratch.redirect_coef[branch] = std::max(0.0f, coefficient.r);
+  }
+  scratch.patterns = -1;
+  scratch.prism_second = -1;
+  return scratch;
 }
 
 const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,

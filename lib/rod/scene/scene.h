@@ -167,6 +167,7 @@ class Scene {
   /// patterns applied (shading it again changes nothing).
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
+    if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
     if (m.patterns < 0 && !hit.smoothed && !m.is_spot()) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
@@ -214,6 +215,8 @@ class Scene {
                                   Material& scratch) const;
   const Material& shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                 Material& scratch) const;
+  const Material& shade_prism(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                              Material& scratch) const;
   /// Chain `chain`'s tint and texture perturbation at `hit`, in the frame its placement
   /// gives (a prototype's patterns see its own coordinates); true when it has a texture.
   bool apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3f& dir, float t, Rgb& tint,
