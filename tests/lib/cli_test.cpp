@@ -63,6 +63,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"inf", kMat + "grey sphere s 0 0 4 0 0 1e999 1\n", "bad.rad:2"},
         // Finite as a double, infinite as RoD's float geometry (the fuzzer's find).
         BadCase{"float_overflow", kMat + "grey cup c 0 0 8 0 0 4e59 0 0 1 .2 .3\n", "bad.rad:2: cup \"c\": number 4e+59 out of range"},
+        // Finite as a float, beyond the origins Embree takes (1.8e18; the fuzzer's second find).
+        BadCase{"embree_range", kMat + "grey tube t 0 0 7 0 2.6e25 0 0 0 1 .5\n", "bad.rad:2: tube \"t\": number 2.6e+25 out of range"},
         BadCase{"truncated", kMat + "grey polygon p 0 0 9 0 0 0 1 0", "bad.rad:2"},
         BadCase{"garbage", std::string("\x7f" "ELF\x01\x02\x00\xff\xfe garbage", 18), "bad.rad:1"},
         BadCase{"huge_count", kMat + "grey polygon p 0 0 99999999999 0 0 0\n", "bad.rad:2"},

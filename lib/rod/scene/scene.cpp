@@ -925,7 +925,7 @@ struct SceneBuilder {
         if (!std::isfinite(v)) {
           return fail(ErrorCode::invalid_input, describe(o) + ": non-finite number");
         } else if (std::fabs(v) > kMaxCoordinate) {
-          // RoD keeps geometry in floats: past this, positions and bounds overflow.
+          // Past this, Embree refuses the rays (and RoD's floats lose the geometry).
           return fail(ErrorCode::invalid_input,
                       describe(o) + fmt::format(": number {:g} out of range (at most {:g} in size)", v, kMaxCoordinate));
         }
@@ -1053,7 +1053,9 @@ struct SceneBuilder {
     for (std::size_t i = 0; i < objects.size(); ++i) scene.m_surface_modifier[i] = objects[i].modifier;
   }
 
-  static constexpr double kMaxCoordinate = 1e30;  ///< a surface's numbers, in size
+  /// A surface's numbers, in size: Embree takes rays whose origins are within 1.8e18
+  /// (FLT_LARGE) and asserts otherwise; 1e15 leaves room for the offsets off a surface.
+  static constexpr double kMaxCoordinate = 1e15;
 
   /// Lights are chosen in proportion to an estimate of their power: brightness x area
   /// x pi for surfaces; for distant sources brightness x solid angle x the area of the
