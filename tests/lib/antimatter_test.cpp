@@ -330,6 +330,29 @@ TEST(Prism, ARayGoesOnWhereItsFunctionsSendIt) {
   }
 }
 
+// A pattern between a surface and its mixture tints whichever side shows, as
+// raymixture() shades both sides with the ray's pattern colour.
+TEST(Mixture, APatternAboveTheMixtureTintsBothSides) {
+  for (const char* coefficient : {"1", "0"}) {
+    SCOPED_TRACE(coefficient);
+    test::SceneWriter w;
+    w.add(-1, "plastic", "red", {0.8, 0.1, 0.1, 0, 0});
+    w.add(-1, "plastic", "green", {0.1, 0.8, 0.1, 0, 0});
+    const int mix = w.add(-1, "mixfunc", "mix", {}, {"red", "green", coefficient, "."});
+    const int half = w.add(mix, "brightfunc", "half", {}, {".5", "."});
+    w.add(half, "sphere", "ball", {0, 0, 0, 1});
+    auto scene = Scene::build(w.description);
+    ASSERT_TRUE(scene) << scene.error().message;
+    SurfaceHit hit;
+    const Ray ray{{0, 0, 5}, {0, 0, -1}};
+    ASSERT_TRUE((*scene)->intersect(ray, hit));
+    Material scratch;
+    const Material& m = (*scene)->shade((*scene)->materials()[hit.material], hit, ray.dir, hit.t, scratch);
+    EXPECT_NEAR(m.color.r, coefficient[0] == '1' ? 0.4f : 0.05f, 1e-6f);
+    EXPECT_NEAR(m.color.g, coefficient[0] == '1' ? 0.05f : 0.4f, 1e-6f);
+  }
+}
+
 // Text mixtures are not drawn: the background stands, the foreground where that is void.
 TEST(Mixture, ATextMixtureIsItsBackground) {
   EXPECT_EQ(shown_by("mixtext", {"red", "green", "helvet.fnt", "."}).name, "green");
