@@ -92,7 +92,7 @@ class Tracer {
       const Light& l = m_lights[li];
       if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
       const Material& lm = m_materials[l.material];
-      if (hides_sources(kind) && (is_direct_source(lm, std::numeric_limits<float>::infinity()) || lights_nothing(lm)))
+      if (hides_sources(kind) && (is_direct_source(lm, std::numeric_limits<float>::infinity()) || lm.lights_nothing()))
         continue;
       sum += m_c.scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity());
     }
@@ -100,8 +100,6 @@ class Tracer {
   }
 
   static bool hides_sources(RayKind k) { return k == RayKind::ambient || k == RayKind::specular; }
-  /// A glow of negative radius: seen, but never lighting anything (reference manual).
-  static bool lights_nothing(const Material& m) { return m.kind == MaterialKind::glow && m.glow_radius < 0; }
   /// The kind of a pure specular child (roughness-0 plastic or metal, glass's reflection, a
   /// dielectric): one that descends from an ambient or rough-specular ray still sees no
   /// direct source, however many such bounces lie between, as in Radiance (source.c's
@@ -151,7 +149,7 @@ class Tracer {
         // source.c, m_light: both emit from the front only (black behind, with -bv+).
         if (!front) return {};
         if (hides_sources(kind) && hit.light >= 0 && is_direct_source(m, travelled)) return {};
-        if (hides_sources(kind) && lights_nothing(m)) return {};  // badcomponent(): distglow() fails
+        if (hides_sources(kind) && m.lights_nothing()) return {};  // badcomponent(): distglow() fails
         return m.color;
       case MaterialKind::mirror:
         return child(hit, reflect(wo, front ? hit.normal : -hit.normal), m.color, RayKind::reflected,

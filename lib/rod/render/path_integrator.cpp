@@ -77,8 +77,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       for (const std::uint32_t li : scene.distant_lights()) {
         const Light& l = lights[li];
         if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
-        const Material& lm = materials[l.material];
-        if (!specular && lm.kind == MaterialKind::glow && lm.glow_radius < 0) continue;  // lights nothing
+        if (!specular && materials[l.material].lights_nothing()) continue;
         const float w = specular ? 1.0f : power_heuristic(prev_pdf, scene.light_pdf(li, ray.org, ray.dir, ray.org));
         radiance += beta * scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity()) * w;
       }
@@ -96,7 +95,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // Radiance's light and glow emit from the front and reflect nothing. A glow of
       // negative radius lights nothing (reference manual): only a camera's view, or a
       // mirror's of it, sees it.
-      if (front && (specular || !(m.kind == MaterialKind::glow && m.glow_radius < 0))) {
+      if (front && (specular || !m.lights_nothing())) {
         float w = 1;
         if (!specular && hit.light >= 0) {
           w = power_heuristic(prev_pdf, scene.light_pdf(std::uint32_t(hit.light), prev_position,

@@ -77,6 +77,9 @@ struct Material {
   std::uint32_t object = 0;  ///< index into SceneDescription::objects: its name and file:line
 
   bool emits() const { return kind == MaterialKind::light || kind == MaterialKind::glow; }
+  /// A glow of negative radius "will never contribute to scene illumination" (reference
+  /// manual): seen, but no light source, and black to every ray but a view's.
+  bool lights_nothing() const { return kind == MaterialKind::glow && glow_radius < 0; }
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   /// Radiance's spotout(): a spotlight sends nothing back along a ray of unit direction
   /// `dir` (towards the source) from outside its cone.

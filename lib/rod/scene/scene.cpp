@@ -752,7 +752,7 @@ struct SceneBuilder {
     if (material == Scene::Impl::kVoid) return std::nullopt;
     const Material& m = scene.m_materials[material];
     if (!m.emits() && m.illum < 0) return std::nullopt;
-    if (m.kind == MaterialKind::glow && m.glow_radius < 0) return std::nullopt;  // lights nothing
+    if (m.lights_nothing()) return std::nullopt;
     if (world) return m.illum >= 0 ? std::uint32_t(m.illum) : material;
     warn_once("emitter-in-prototype", describe(o) + ": a light source inside an instanced octree or a mesh is "
                                                     "not sampled as a light (nor is it by Radiance); found by bounces only");
@@ -1071,10 +1071,8 @@ struct SceneBuilder {
     for (std::size_t i = 0; i < lights.size(); ++i) {
       const Light& l = lights[i];
       if (l.illum) continue;
-      // A distant glow of negative radius (seen, lighting nothing) is never chosen either.
-      const Material& lm = scene.m_materials[l.material];
-      if (lm.kind == MaterialKind::glow && lm.glow_radius < 0) continue;
       const Material& m = scene.m_materials[l.material];
+      if (m.lights_nothing()) continue;  // a distant glow of negative radius is never chosen either
       double b = std::max(1e-9f, brightness(m.color));
       // A spotlight sends out only its cone's share: for a flat source aimed along its
       // normal, sin^2 of the half angle of its cosine-weighted hemisphere. An estimate
