@@ -1211,6 +1211,13 @@ constexpr int kMaxPasses = 256;  // surfaces a ray may pass through antimatter
 
 }  // namespace
 
+bool Scene::cut_by(std::size_t antimatter, const SurfaceHit& hit) const {
+  // Prototypes' surfaces are never cut (antimatter inside them is invisible).
+  if (hit.frame >= 0 || hit.object >= m_surface_modifier.size()) return false;
+  const auto& list = m_antimatter[antimatter].cut;
+  return std::binary_search(list.begin(), list.end(), m_surface_modifier[hit.object]);
+}
+
 std::uint64_t Scene::antimatter_at_origin(const Ray& ray, std::span<int> depth) const {
   // Only near an antimatter's surfaces can the origin be inside it; there the first of its
   // surfaces along the ray's line, met from behind, says so (its volumes are closed and
@@ -1233,14 +1240,11 @@ std::uint64_t Scene::antimatter_at_origin(const Ray& ray, std::span<int> depth) 
         if (!behind) return 0;
         inside = m.antimatter;  // inside it: now, is the origin inside a cut object too?
       }
-    } else if (m.kind != MaterialKind::antimatter && h.frame < 0 && h.object < m_surface_modifier.size()) {
+    } else if (m.kind != MaterialKind::antimatter && cut_by(std::size_t(inside), h)) {
       // Past the antimatter, the first cut surface met from behind: the origin lies in
       // that object, as m_clip()'s count up the ray tree would say.
-      const auto& list = m_antimatter[std::size_t(inside)].cut;
-      if (std::binary_search(list.begin(), list.end(), m_surface_modifier[h.object])) {
-        depth[std::size_t(inside)] = behind ? 1 : 0;
-        return std::uint64_t(1) << inside;
-      }
+      depth[std::size_t(inside)] = behind ? 1 : 0;
+      return std::uint64_t(1) << inside;
     }
     r = past(r, h, m_scale);
   }
@@ -1274,15 +1278,10 @@ bool Scene::intersect_clipped(const Ray& ray, SurfaceHit& hit) const {
       }
     } else {
       bool cut = false;
-      if (inside != 0 && hit.frame < 0 && hit.object < m_surface_modifier.size()) {
-        const std::int32_t mod = m_surface_modifier[hit.object];
-        for (std::size_t k = 0; k < m_antimatter.size(); ++k) {
-          if (!(inside >> k & 1)) continue;
-          const auto& list = m_antimatter[k].cut;
-          if (!std::binary_search(list.begin(), list.end(), mod)) continue;
-          cut = true;
-          depth[k] += front ? 1 : -1;
-        }
+      for (std::size_t k = 0; inside != 0 && k < m_antimatter.size(); ++k) {
+        if (!(inside >> k & 1) || !cut_by(k, hit)) continue;
+        cut = true;
+        depth[k] += front ? 1 : -1;
       }
       if (!cut) return true;
     }

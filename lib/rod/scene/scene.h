@@ -211,6 +211,8 @@ class Scene {
   /// The antimatter volume (one bit) that holds the ray's origin, and in `depth` whether
   /// the origin is inside one of its cut objects as well.
   std::uint64_t antimatter_at_origin(const Ray& ray, std::span<int> depth) const;
+  /// Whether antimatter `antimatter` cuts the surface met at `hit` (its modifier is one it names).
+  bool cut_by(std::size_t antimatter, const SurfaceHit& hit) const;
   const Material& shade_patterned(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                   Material& scratch) const;
   const Material& shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
