@@ -561,15 +561,7 @@ struct SceneBuilder {
       if (o.strings.size() < 2) return fail(ErrorCode::invalid_input, describe(o) + ": cannot resolve mixture");
       const std::string& chosen = o.strings[text ? 1 : 0];
       const std::string& other = o.strings[text ? 0 : 1];
-      const std::string& name = chosen != "void" ? chosen : other;
-      if (name == "void") {
-        id = invisible_material();
-      } else {
-        const std::int32_t used = find_named(name, index);
-        if (used < 0)
-          return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
-        id = resolve_material_chain(used, depth + 1, std::move(above));
-      }
+      id = mixture_side(o, chosen != "void" ? chosen : other, index, depth, above);
     } else {
       auto m = convert_material(index, depth, above);
       if (!m) return unexpected(m.error());
@@ -577,6 +569,18 @@ struct SceneBuilder {
     }
     if (id && cached) material_of_object[index] = *id;
     return id;
+  }
+
+  /// The material a mixture's modifier `name` stands for: an invisible one for void, else
+  /// its most recent definition's, with the patterns `above` (between the surface and the
+  /// mixture: raymixture() shades each side with the ray's pattern colour).
+  Expected<std::uint32_t> mixture_side(const RadObject& o, const std::string& name, std::int32_t index, int depth,
+                                       const std::vector<std::uint32_t>& above) {
+    if (name == "void") return invisible_material();
+    const std::int32_t at = find_named(name, index);
+    if (at < 0)
+      return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
+    return resolve_material_chain(at, depth + 1, above);
   }
 
   /// A mixfunc, mixdata or mixpict of two materials (or void: invisible there): a
@@ -589,21 +593,9 @@ struct SceneBuilder {
     mix.kind = MaterialKind::mixture;
     mix.object = std::uint32_t(index);
     for (int side = 0; side < 2; ++side) {
-      const std::string& name = o.strings[std::size_t(side)];
-      std::uint32_t id = 0;
-      if (name == "void") {
-        id = invisible_material();
-      } else {
-        const std::int32_t at = find_named(name, index);
-        if (at < 0)
-          return fail(ErrorCode::invalid_input, describe(o) + ": unknown modifier \"" + name + "\" in the mixture");
-        // Patterns between the surface and the mixture tint both sides (raymixture()
-        // shades each with the ray's pattern colour).
-        auto resolved = resolve_material_chain(at, depth + 1, above);
-        if (!resolved) return unexpected(resolved.error());
-        id = *resolved;
-      }
-      (side == 0 ? mix.mix_fore : mix.mix_back) = id;
+      auto id = mixture_side(o, o.strings[std::size_t(side)], index, depth, above);
+      if (!id) return unexpected(id.error());
+      (side == 0 ? mix.mix_fore : mix.mix_back) = *id;
     }
     auto coefficient = pattern_of(index);
     if (!coefficient) return unexpected(coefficient.error());
