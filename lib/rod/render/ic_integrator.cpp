@@ -46,12 +46,8 @@ class Tracer {
         const Rgb& t = m_materials[std::size_t(medium)].color;
         attenuation = Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
       }
-      // A mixture first becomes what it shows here: its void side is passed like an
-      // invisible surface.
       Material mixed;
-      const Material& base = m_materials[hit.material];
-      const Material& m =
-          base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, ray.dir, travelled, mixed) : base;
+      const Material& m = shown_material(hit, ray.dir, travelled, mixed);
       if (hides_sources(kind) && hit.light >= 0 && m_lights[std::size_t(hit.light)].illum &&
           dot(ray.dir, hit.normal) < 0) {
         // An illum met from its front by an ambient or rough-specular ray: its light is
@@ -60,9 +56,7 @@ class Tracer {
         if (first) *first = SampleHit{travelled, hit.normal};
         return {};
       }
-      // (An antimatter reached as a mixture's side or a cut face's material passes too, as
-      // it does in path.)
-      if (m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter) {
+      if (passes(m)) {
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
@@ -77,15 +71,25 @@ class Tracer {
     if (!hit) return escaped(ray, RayKind::camera);
     Material mixed;
     SurfaceHit shown = *hit;
-    const Material& base = m_materials[hit->material];
-    const Material& m =
-        base.kind == MaterialKind::mixture ? m_c.scene.shade(base, shown, ray.dir, hit->t, mixed) : base;
-    if (m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter)
+    const Material& m = shown_material(shown, ray.dir, hit->t, mixed);
+    if (passes(m))
       return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
 
  private:
+  /// The material at `hit` for a ray along `dir` that travelled `t`: a mixture becomes the
+  /// side it shows there (shaded into `scratch`), any other stays itself.
+  const Material& shown_material(SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
+    const Material& base = m_materials[hit.material];
+    return base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, dir, t, scratch) : base;
+  }
+  /// Passed straight through: an invisible surface (a mixture's void side among them), or
+  /// an antimatter met as a mixture's side or a cut face's material, as path passes it.
+  static bool passes(const Material& m) {
+    return m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter;
+  }
+
   Rgb escaped(const Ray& ray, RayKind kind) const {
     Rgb sum;
     for (const std::uint32_t li : m_c.scene.distant_lights()) {
