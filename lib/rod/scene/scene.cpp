@@ -1446,11 +1446,24 @@ float Scene::light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f
   const Light& l = m_lights[light_index];
   switch (l.shape) {
     case LightShape::triangle:
-    case LightShape::parallelogram: {
-      const float cos_l = -dot(direction, l.normal);
+    case LightShape::parallelogram:
+    case LightShape::disc:
+    case LightShape::cylinder: {
+      // sample_light()'s density: uniform over `sampled` m^2 (a cylinder's half that faces
+      // `from`), as a solid angle.
+      Vec3f normal = l.normal;
+      float sampled = l.area;
+      if (l.shape == LightShape::cylinder) {
+        float across = 0;
+        cylinder_facing(l, from, across);
+        if (!(across > l.radius)) return 0;
+        normal = cylinder_normal(l, hit_position);
+        sampled = 0.5f * l.area;
+      }
+      const float cos_l = -dot(direction, normal);
       if (cos_l <= 0) return 0;
       const float d2 = length_squared(hit_position - from);
-      return l.select_probability * d2 / (l.area * cos_l);
+      return l.select_probability * d2 / (sampled * cos_l);
     }
     case LightShape::sphere: {
       const float d2 = length_squared(l.p0 - from);
@@ -1463,19 +1476,6 @@ float Scene::light_pdf(std::uint32_t light_index, const Vec3f& from, const Vec3f
     case LightShape::distant:
       if (dot(direction, l.direction) < l.cos_half_angle) return 0;
       return l.select_probability / (2 * kPi * l.one_minus_cos);
-    case LightShape::disc: {
-      const float cos_l = -dot(direction, l.normal);
-      if (cos_l <= 0) return 0;
-      return l.select_probability * length_squared(hit_position - from) / (l.area * cos_l);
-    }
-    case LightShape::cylinder: {  // sample_light() draws from the half that faces `from`
-      float across = 0;
-      cylinder_facing(l, from, across);
-      if (!(across > l.radius)) return 0;
-      const float cos_l = -dot(direction, cylinder_normal(l, hit_position));
-      if (cos_l <= 0) return 0;
-      return l.select_probability * 2 * length_squared(hit_position - from) / (l.area * cos_l);
-    }
   }
   return 0;
 }
