@@ -134,7 +134,7 @@ class IcScene:
     note: str = ""
     raypath: str = "."  # RAYPATH before Radiance's lib, relative to workdir
     rod_options: list[str] = field(default_factory=list)  # more options for every rod run
-    # A scene of shared_scenes.py with patterns RoD does not evaluate yet (brighttext): rpict (points, reference, source mask) renders a copy in which those are
+    # A scene of shared_scenes.py with patterns RoD does not evaluate yet: rpict (points, reference, source mask) renders a copy in which those are
     # neutral (shared_scenes.UNEVALUATED_TYPES: the scene as RoD reads it), so that the two
     # differ by the cache only.
     neutral_of: str = ""
@@ -174,8 +174,9 @@ SCENES = {
     "office": IcScene("office", SHARED_SCENES / "office" / "obj" / "office",
                       ["model.b90", "desk", "misc", "window", "blinds", "lights", "lamp",
                        "picture"], "../../office.vf", raypath=".:../../lib",
-                      rod_options=["--allow-commands"], neutral_of="office_night",
-                      note="shared office, night; its two brighttext pages neutral for rpict"),
+                      rod_options=["--allow-commands"],
+                      note="shared office, night (until stop 28 its two brighttext pages were "
+                           "neutral for rpict: neutral_of=\"office_night\")"),
     "women": IcScene("women", SHARED_SCENES / "women" / "test" / "renders",
                      ["basic.mat", "chrome.mat", "diorama_walls.rad", "closed_end.rad", "front_cap.rad",
                       "!xform -n plainclothes -s 1.5 -rx 90 -rz -80 -t 1 0 0 -a 9 -rz 40 -i 1 -t -5 2.5 0 "

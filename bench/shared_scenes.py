@@ -222,8 +222,9 @@ MIXTURE_TYPES = {"mixfunc", "mixdata", "mixpict", "mixtext"}
 NEUTRAL_CAL = "{ shared_scenes.py: neutral pattern and texture }\none = 1;\nzero = 0;\n"
 # The patterns and textures RoD does not evaluate (it ignores them with a warning): what
 # ic_peers.py makes neutral for rpict. RoD evaluates brightfunc, colorfunc, brightdata,
-# colorpict and texfunc since 2026-12-24.
-UNEVALUATED_TYPES = {"colordata", "brighttext", "colortext", "texdata"}
+# colorpict and texfunc since 2026-12-24, colordata and texdata since 2026-12-25 (stop 27),
+# brighttext and colortext since stop 28: none of these types is left.
+UNEVALUATED_TYPES: set[str] = set()
 _TYPE_WORD = re.compile(r"(?<!\S)(" + "|".join(sorted(PATTERN_TYPES | TEXTURE_TYPES
                                                       | MIXTURE_TYPES)) + r")(?!\S)")
 

@@ -353,12 +353,5 @@ TEST(Mixture, APatternAboveTheMixtureTintsBothSides) {
   }
 }
 
-// Text mixtures are not drawn: the background stands, the foreground where that is void.
-TEST(Mixture, ATextMixtureIsItsBackground) {
-  EXPECT_EQ(shown_by("mixtext", {"red", "green", "helvet.fnt", "."}).name, "green");
-  EXPECT_EQ(shown_by("mixtext", {"red", "void", "helvet.fnt", "."}).name, "red");
-  EXPECT_FALSE(shown_by("mixtext", {"void", "void", "helvet.fnt", "."}).found);
-}
-
 }  // namespace
 }  // namespace rod

@@ -257,6 +257,8 @@ GeometryVerdict check_geometry(RadObject& obj, std::string& warning) {
 PatternFileSlots pattern_file_slots(std::string_view type) {
   constexpr std::size_t none = std::string::npos;
   if (type == "brightfunc") return {none, 1};
+  if (type == "brighttext" || type == "colortext") return {0, 1};  // fontfile textfile|. words..
+  if (type == "mixtext") return {2, 3};                            // foreground background fontfile ..
   if (type == "brightdata") return {1, 2};   // func datafile funcfile x1 .. xN
   if (type == "colorpict") return {3, 4};    // rfunc gfunc bfunc picture funcfile u v
   if (type == "mixdata") return {3, 4};      // foreground background func datafile funcfile x1 ..

@@ -40,16 +40,17 @@ Expected<ObjectClass> classify_object_type(std::string_view word);
 constexpr bool is_modifier(ObjectClass cls) { return cls != ObjectClass::surface; }
 
 /// True for the patterns and textures RoD computes (PatternSet): brightfunc, colorfunc,
-/// brightdata, colordata, colorpict, texfunc, texdata.
+/// brightdata, colordata, colorpict, brighttext, colortext, texfunc, texdata.
 constexpr bool is_evaluated_pattern(std::string_view type) {
   return type == "brightfunc" || type == "colorfunc" || type == "texfunc" || type == "brightdata" ||
-         type == "colorpict" || type == "colordata" || type == "texdata";
+         type == "colorpict" || type == "colordata" || type == "texdata" || type == "brighttext" ||
+         type == "colortext";
 }
 
 /// True for the mixtures whose coefficient RoD computes as a pattern's value (PatternSet):
-/// mixfunc, mixdata, mixpict (not mixtext).
+/// mixfunc, mixdata, mixpict, mixtext.
 constexpr bool is_evaluated_mixture(std::string_view type) {
-  return type == "mixfunc" || type == "mixdata" || type == "mixpict";
+  return type == "mixfunc" || type == "mixdata" || type == "mixpict" || type == "mixtext";
 }
 
 /// True for prism1 and prism2, whose redirections RoD computes as patterns.
@@ -57,7 +58,8 @@ constexpr bool is_evaluated_prism(std::string_view type) { return type == "prism
 
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
-/// just before it (`data`, npos for the others).
+/// just before it (`data`, npos for the others). The text types: the font file (`data`)
+/// and the text file (`function`; "." when words follow).
 struct PatternFileSlots {
   std::size_t data;
   std::size_t function;

@@ -75,6 +75,26 @@ Transform inverse_similarity(const Transform& t) {
   return inv;
 }
 
+/// Where the search path found the file `name` that pattern `o` names as its `what`
+/// ("function file", "picture", ...).
+Expected<std::string> found_file(const PatternSet::FileMap& files, const RadObject& o, const std::string& name,
+                                 std::string_view what) {
+  const auto found = files.find(name);
+  if (found == files.end())
+    return fail(ErrorCode::not_found,
+                fmt::format("{}: {} \"{}\" not found on the search path (RAYPATH)", describe(o), what, name));
+  return found->second;
+}
+
+/// All of a pattern's `what` file ("function", "data", "font", "text") at `path`.
+Expected<std::string> read_whole(const std::filesystem::path& path, std::string_view what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read {} file", path.string(), what));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) return fail(ErrorCode::io, fmt::format("{}: cannot read {} file", path.string(), what));
+  return text;
+}
+
 Vec3d unit(const Vec3d& v) {
   const double len = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
   return len > 0 ? Vec3d{v.x / len, v.y / len, v.z / len} : v;
@@ -88,16 +108,15 @@ Expected<void> PatternSet::load_file(const std::string& name, const std::filesys
   const std::string context = name == "rayinit.cal" ? "" : CalProgram::context_of(name);
   const std::string key = path.string() + '\n' + context;
   if (std::find(m_loaded.begin(), m_loaded.end(), key) != m_loaded.end()) return {};
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read function file", path.string()));
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (!in.good() && !in.eof()) return fail(ErrorCode::io, fmt::format("{}: cannot read function file", path.string()));
-  if (auto ok = m_program.load(text, name, context); !ok) return ok;
+  auto text = read_whole(path, "function");
+  if (!text) return unexpected(text.error());
+  if (auto ok = m_program.load(*text, name, context); !ok) return ok;
   m_loaded.push_back(key);
   return {};
 }
 
 Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files) {
+  if (o.type == "brighttext" || o.type == "colortext" || o.type == "mixtext") return add_text(o, files);
   if (!m_prelude_loaded) {
     // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
     // search path has none.
@@ -180,11 +199,9 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   const std::string& file = o.strings[file_at];
   const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
   if (file != ".") {
-    auto found = files.find(file);
-    if (found == files.end())
-      return fail(ErrorCode::not_found, fmt::format("{}: function file \"{}\" not found on the search path (RAYPATH)",
-                                                    describe(o), file));
-    if (auto ok = load_file(file, found->second); !ok) return unexpected(ok.error());
+    auto found = found_file(files, o, file, "function file");
+    if (!found) return unexpected(found.error());
+    if (auto ok = load_file(file, *found); !ok) return unexpected(ok.error());
   }
   const std::span<const std::string> words(o.strings.data() + words_at, o.strings.size() - words_at);
   XfTransform xf;
@@ -254,16 +271,81 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   return std::uint32_t(m_patterns.size() - 1);
 }
 
+Expected<std::uint32_t> PatternSet::add_text(const RadObject& o, const FileMap& files) {
+  // brighttext, colortext: font, text file (or "." and words); anchor, right, down, the
+  // two values (one each, or three each), [spacing]. mixtext: foreground and background
+  // modifiers first; no values (its coefficient is 1 inside a character, 0 outside).
+  const bool mixture = o.type == "mixtext";
+  const std::size_t font_at = mixture ? 2 : 0, text_at = font_at + 1;
+  const std::size_t values = o.type == "brighttext" ? 2 : o.type == "colortext" ? 6 : 0;
+  const std::size_t spacing_at = 9 + values;
+  if (o.strings.size() <= text_at)
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: {} string arguments, expected at least {} ({}font file, text file or . and words)",
+                            describe(o), o.strings.size(), text_at + 1, mixture ? "two modifiers, " : ""));
+  if (o.reals.size() < spacing_at)
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: {} real arguments, expected at least {} (anchor, right and down vectors{})",
+                            describe(o), o.reals.size(), spacing_at,
+                            values == 2 ? ", foreground and background" : values ? ", foreground and background colours" : ""));
+  const auto& r = o.reals;
+  for (std::size_t k = 0; k < std::min(r.size(), spacing_at + 1); ++k)
+    if (!std::isfinite(r[k]))
+      return fail(ErrorCode::invalid_input, fmt::format("{}: real argument {} is not finite", describe(o), k + 1));
+  auto font = load_font(files, o, o.strings[font_at]);
+  if (!font) return unexpected(font.error());
+  std::vector<std::string> lines;
+  if (o.strings.size() > text_at + 1) {  // one line: the words after the text file's place
+    std::string line;
+    for (std::size_t k = text_at + 1; k < o.strings.size(); ++k) line += (line.empty() ? "" : " ") + o.strings[k];
+    lines.push_back(std::move(line));
+  } else if (o.strings[text_at] != ".") {  // "." and no words: no text
+    const std::string& name = o.strings[text_at];
+    auto found = found_file(files, o, name, "text file");
+    if (!found) return unexpected(found.error());
+    auto text = read_whole(*found, "text");
+    if (!text) return unexpected(text.error());
+    lines = text_file_lines(*text);
+  }
+  const std::optional<double> spacing = r.size() > spacing_at ? std::optional<double>(r[spacing_at]) : std::nullopt;
+  auto block = TextBlock::make(std::move(*font), std::move(lines), Vec3d{r[0], r[1], r[2]}, Vec3d{r[3], r[4], r[5]},
+                               Vec3d{r[6], r[7], r[8]}, spacing);
+  if (!block) return fail(ErrorCode::invalid_input, describe(o) + ": " + block.error().message);
+  const auto rgb = [&](std::size_t at) {
+    return values == 2 ? Rgb(float(r[at])) : Rgb(float(r[at]), float(r[at + 1]), float(r[at + 2]));
+  };
+  m_texts.push_back(TextPattern{std::move(*block), mixture ? Rgb(1.0f) : rgb(9),
+                                mixture ? Rgb(0.0f) : rgb(values == 2 ? 10 : 12)});
+  Pattern p;
+  p.kind = PatternKind::text;
+  p.label = describe(o);
+  p.text = std::int32_t(m_texts.size() - 1);
+  m_patterns.push_back(std::move(p));
+  return std::uint32_t(m_patterns.size() - 1);
+}
+
+Expected<std::shared_ptr<const PolygonFont>> PatternSet::load_font(const FileMap& files, const RadObject& o,
+                                                                  const std::string& name) {
+  auto found = found_file(files, o, name, "font file");
+  if (!found) return unexpected(found.error());
+  for (const auto& [path, font] : m_fonts)
+    if (path == *found) return font;
+  auto text = read_whole(*found, "font");
+  if (!text) return unexpected(text.error());
+  auto font = PolygonFont::parse(*text, *found);
+  if (!font) return fail(font.error().code, describe(o) + ": " + font.error().message);
+  m_fonts.emplace_back(*found, std::make_shared<const PolygonFont>(std::move(*font)));
+  return m_fonts.back().second;
+}
+
 Expected<std::int32_t> PatternSet::load_picture(const FileMap& files, const RadObject& o,
                                                const std::string& name) {
-  auto found = files.find(name);
-  if (found == files.end())
-    return fail(ErrorCode::not_found,
-                fmt::format("{}: picture \"{}\" not found on the search path (RAYPATH)", describe(o), name));
-  const std::string key = "picture:" + found->second;  // a file may parse as a table too
+  auto found = found_file(files, o, name, "picture");
+  if (!found) return unexpected(found.error());
+  const std::string key = "picture:" + *found;  // a file may parse as a table too
   for (std::size_t k = 0; k < m_grids.size(); ++k)
     if (m_grids[k].first == key) return std::int32_t(k);
-  auto image = read_radiance_picture(found->second);
+  auto image = read_radiance_picture(*found);
   if (!image) return fail(image.error().code, describe(o) + ": " + image.error().message);
   if (image->width < 2 || image->height < 2)
     return fail(ErrorCode::invalid_input, fmt::format("{}: picture \"{}\" is {} x {}, expected at least 2 x 2",
@@ -286,17 +368,14 @@ Expected<std::int32_t> PatternSet::load_picture(const FileMap& files, const RadO
 }
 
 Expected<std::int32_t> PatternSet::load_grid(const FileMap& files, const RadObject& o, const std::string& name) {
-  auto found = files.find(name);
-  if (found == files.end())
-    return fail(ErrorCode::not_found,
-                fmt::format("{}: data file \"{}\" not found on the search path (RAYPATH)", describe(o), name));
-  const std::string key = "data:" + found->second;
+  auto found = found_file(files, o, name, "data file");
+  if (!found) return unexpected(found.error());
+  const std::string key = "data:" + *found;
   for (std::size_t k = 0; k < m_grids.size(); ++k)
     if (m_grids[k].first == key) return std::int32_t(k);
-  std::ifstream in(found->second, std::ios::binary);
-  if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read data file", found->second));
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  auto grid = DataGrid::parse(text, name);
+  auto text = read_whole(*found, "data");
+  if (!text) return unexpected(text.error());
+  auto grid = DataGrid::parse(*text, name);
   if (!grid) return unexpected(grid.error());
   m_grids.emplace_back(key, std::move(*grid));
   return std::int32_t(m_grids.size() - 1);
@@ -327,6 +406,11 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
   bool textured = false;
   for (const std::uint32_t k : m_chains[std::size_t(chain)]) {
     const Pattern& pat = m_patterns[k];
+    if (pat.kind == PatternKind::text) {  // in the frame of the surface (an instance's own)
+      const TextPattern& text = m_texts[std::size_t(pat.text)];
+      tint *= text.block.covers(Vec3d{p.x, p.y, p.z}) ? text.inside : text.outside;
+      continue;
+    }
     // A division by zero or a domain error skips the pattern, as Radiance's "compute
     // error" does; a pattern too costly to evaluate is skipped from then on.
     if (m_disabled[k].load(std::memory_order_relaxed)) continue;

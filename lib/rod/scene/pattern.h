@@ -7,7 +7,9 @@
 /// ("Textures"), which perturb its normal. A material modified by a chain of them is
 /// multiplied by each pattern and perturbed by the sum of the textures; a light or glow's
 /// radiance is multiplied too, which is how gensky's sky (`brightfunc skyfunc` with
-/// skybright.cal) gets its brightness.
+/// skybright.cal) gets its brightness. The text patterns `brighttext` and `colortext`
+/// multiply by their foreground inside a character of their text and by their background
+/// elsewhere (TextBlock); `mixtext`'s coefficient is 1 and 0 there.
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -23,11 +25,12 @@
 #include "rod/math/vec.h"
 #include "rod/scene/cal_program.h"
 #include "rod/scene/data_grid.h"
+#include "rod/scene/polygon_text.h"
 #include "rod/scene/scene_description.h"
 
 namespace rod {
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata };
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata, text };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
@@ -37,6 +40,7 @@ struct Pattern {
   std::int32_t grid = -1;                ///< brightdata: its table; colorpict: the red one of three
   std::array<std::int32_t, 3> grids{-1, -1, -1};  ///< colordata, texdata: a table per channel
   std::vector<std::int32_t> coordinates;  ///< brightdata, colorpict: where the table is read
+  std::int32_t text = -1;                 ///< text: its TextPattern
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
@@ -54,8 +58,9 @@ class PatternSet {
  public:
   /// Where the search path found each file that patterns name (SceneDescription::pattern_files).
   using FileMap = std::map<std::string, std::string>;
-  /// Compiles the pattern object `o` (brightfunc, colorfunc, texfunc, brightdata, colorpict),
-  /// loading its function file from `files` once per file.
+  /// Compiles the pattern object `o` (brightfunc, colorfunc, texfunc, brightdata, colorpict,
+  /// colordata, texdata, brighttext, colortext; a mixture's coefficient), loading its
+  /// function, data, font and text files from `files` once per file.
   /// Returns the pattern's index. Errors: invalid_input with the object's file:line.
   [[nodiscard]] Expected<std::uint32_t> add(const RadObject& o, const FileMap& files);
   /// A chain: the patterns that modify one material, outermost first. Returns its index.
@@ -78,10 +83,20 @@ class PatternSet {
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
   Expected<std::int32_t> load_grid(const FileMap& files, const RadObject& o, const std::string& name);
   Expected<std::int32_t> load_picture(const FileMap& files, const RadObject& o, const std::string& name);
+  Expected<std::uint32_t> add_text(const RadObject& o, const FileMap& files);
+  Expected<std::shared_ptr<const PolygonFont>> load_font(const FileMap& files, const RadObject& o,
+                                                         const std::string& name);
+  /// A text pattern's words and what it multiplies by inside a character and outside.
+  struct TextPattern {
+    TextBlock block;
+    Rgb inside, outside;
+  };
   CalProgram m_program;
   bool m_prelude_loaded = false;
   std::vector<std::string> m_loaded;  ///< "path\ncontext" of the function files in m_program
   std::vector<std::pair<std::string, DataGrid>> m_grids;  ///< data files by path
+  std::vector<std::pair<std::string, std::shared_ptr<const PolygonFont>>> m_fonts;  ///< by path
+  std::vector<TextPattern> m_texts;
   std::vector<Pattern> m_patterns;
   std::vector<std::vector<std::uint32_t>> m_chains;
   /// Per pattern: skipped after an evaluation ran out of its step or depth budget.

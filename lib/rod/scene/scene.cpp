@@ -551,16 +551,13 @@ struct SceneBuilder {
     } else if (is_evaluated_mixture(o.type) && o.modifier < 0) {
       id = mixture_material(o, index, depth, above);
     } else if (is_mixture(o.type)) {
-      // One of the two stands for the mixture: a text's background (text covers little of
-      // its surface), else the foreground; the other where that one is void (Radiance's
-      // transparent part); invisible when both are.
-      const bool text = o.type == "mixtext";
-      warn_once(o.type, describe(o) + fmt::format(": {} not implemented; its {} is used (the other where that "
-                                                  "is void)", text ? "text mixtures are" : "mixtures of patterns are",
-                                                  text ? "background" : "foreground"));
+      // A mixture of patterns (it modifies a material): its foreground stands, the
+      // background where that is void (Radiance's transparent part); invisible when both are.
+      warn_once(o.type, describe(o) + ": mixtures of patterns are not implemented; its foreground is used (the "
+                                      "background where that is void)");
       if (o.strings.size() < 2) return fail(ErrorCode::invalid_input, describe(o) + ": cannot resolve mixture");
-      const std::string& chosen = o.strings[text ? 1 : 0];
-      const std::string& other = o.strings[text ? 0 : 1];
+      const std::string& chosen = o.strings[0];
+      const std::string& other = o.strings[1];
       id = mixture_side(o, chosen != "void" ? chosen : other, index, depth, above);
     } else {
       auto m = convert_material(index, depth, above);
