@@ -148,9 +148,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
     float roughness;
   };
   const std::vector<Case> cases{
-      {"plastic2", {0.5, 0.5, 0.5, 0.05, 0.04, 0.16}, {"0", "0", "1", "."}, MaterialKind::plastic, 0.08f},
-      {"metal2", {0.5, 0.5, 0.5, 0.9, 0.01, 0.09}, {"0", "0", "1", "."}, MaterialKind::metal, 0.03f},
-      {"trans2", {0.5, 0.5, 0.5, 0.05, 0.09, 0.01, 0.5, 0.2}, {"0", "0", "1", "."}, MaterialKind::trans, 0.03f},
       {"ashik2", {0.3, 0.3, 0.3, 0.2, 0.2, 0.2, 98, 98}, {"0", "0", "1", "."}, MaterialKind::plastic, 0.14142f},
       {"plasfunc", {0.5, 0.5, 0.5, 0.1}, {"refl", "."}, MaterialKind::plastic, 0.2f},
       {"metdata", {0.5, 0.5, 0.5, 0.1}, {"f", "d.dat", ".", "x"}, MaterialKind::metal, 0.2f},

@@ -91,6 +91,57 @@ TEST(Bsdf, RoughPlasticSamplingMatchesEvaluation) {
   }
 }
 
+/// plastic2 / metal2 / trans2 as Scene::shade() leaves them: roughness `au` along
+/// u = (1, 1, 0) / sqrt 2 and `av` along v = n x u, n = +z.
+Material anisotropic(MaterialKind kind, float spec, float au, float av, float trans = 0, float tspec = 0) {
+  Material m = make(kind, Rgb(0.5f), spec, au, trans, tspec);
+  m.roughness_v = av;
+  m.aniso_u = normalize(Vec3f{1, 1, 0});
+  m.aniso_v = cross(Vec3f{0, 0, 1}, m.aniso_u);
+  return m;
+}
+
+// Ward's anisotropic lobes: the sampler's weights and the integral of eval agree, for
+// reflection (plastic, metal) and transmission (trans), viewed along u, along v and
+// between; the pdf integrates to one less what falls below the horizon.
+TEST(Bsdf, AnisotropicSamplingMatchesEvaluation) {
+  const std::pair<float, float> roughness[] = {{0.08f, 0.25f}, {0.3f, 0.1f}};
+  for (const auto& [au, av] : roughness) {
+    for (const Material& m : {anisotropic(MaterialKind::plastic, 0.1f, au, av),
+                              anisotropic(MaterialKind::metal, 0.6f, au, av),
+                              anisotropic(MaterialKind::trans, 0.05f, au, av, 0.6f, 0.7f)}) {
+      for (const float azimuth_deg : {45.0f, 135.0f, 0.0f}) {  // along u, along v, between
+        for (const float theta_deg : {0.0f, 50.0f}) {
+          const float t = theta_deg * kPi / 180, a = azimuth_deg * kPi / 180;
+          const Vec3f wo{std::sin(t) * std::cos(a), std::sin(t) * std::sin(a), std::cos(t)};
+          double albedo = 0, pdf = 0;
+          integrated(m, wo, albedo, pdf, 800000);
+          const double sampled = sampled_albedo(m, wo, 400000);
+          SCOPED_TRACE(testing::Message() << to_string(m.kind) << " au " << au << " av " << av << " azimuth "
+                                          << azimuth_deg << " theta " << theta_deg);
+          EXPECT_NEAR(sampled, albedo, 0.012);
+          EXPECT_LE(pdf, 1.015);
+          EXPECT_GT(pdf, 0.8);
+        }
+      }
+    }
+  }
+}
+
+// The highlight is wider along the rougher direction: light from 20 degrees off the
+// mirror direction, tilted towards u or towards v.
+TEST(Bsdf, AnisotropicHighlightStretchesAlongTheRougherAxis) {
+  const Material m = anisotropic(MaterialKind::plastic, 0.2f, 0.3f, 0.05f);
+  const Vec3f wo{0, 0, 1};
+  const float t = 20 * kPi / 180;
+  float pdf = 0;
+  const Rgb along_u = eval_bsdf(m, {0, 0, 1}, wo, m.aniso_u * std::sin(t) + Vec3f{0, 0, std::cos(t)}, pdf);
+  const Rgb along_v = eval_bsdf(m, {0, 0, 1}, wo, m.aniso_v * std::sin(t) + Vec3f{0, 0, std::cos(t)}, pdf);
+  const float diffuse = 0.5f * 0.8f * std::cos(t) / kPi;
+  EXPECT_GT(along_u.g - diffuse, 10 * (along_v.g - diffuse));
+  EXPECT_GT(along_v.g - diffuse, -1e-6f);
+}
+
 TEST(Bsdf, MetalSpecularIsColoured) {
   const Material m = make(MaterialKind::metal, Rgb(0.9f, 0.5f, 0.2f), 0.9f, 0);
   Sampler s(1, 0, 0, 0);

@@ -35,12 +35,46 @@ Vec3f sample_gaussian(const Vec3f& axis, float alpha2, Sampler& s) {
   return normalize(f.to_world({tan_delta * std::cos(phi), tan_delta * std::sin(phi), 1}));
 }
 
+/// Ward's anisotropic slope distribution about the unit axis `a`, with unit tangents `t`
+/// and `b` and mean square slopes a2t, a2b: the slopes (m.t, m.b) / (m.a) of the direction
+/// m are Gaussian, density exp(-(st^2 / a2t + sb^2 / a2b)) / (pi sqrt(a2t a2b)), so over
+/// the solid angle of m that divided by (m.a)^3. With a2t = a2b, gaussian_density().
+float aniso_density(const Vec3f& m, const Vec3f& a, const Vec3f& t, const Vec3f& b, float a2t, float a2b) {
+  const float c = dot(m, a);
+  if (c <= 0) return 0;
+  const float st = dot(m, t) / c, sb = dot(m, b) / c;
+  return std::exp(-(st * st / a2t + sb * sb / a2b)) / (kPi * std::sqrt(a2t * a2b) * c * c * c);
+}
+
+/// A direction drawn from aniso_density() (aniso.c's agaussamp(): the slopes as a 2-D
+/// Gaussian, r^2 = -ln u).
+Vec3f sample_aniso(const Vec3f& a, const Vec3f& t, const Vec3f& b, float a2t, float a2b, Sampler& s) {
+  const float phi = 2 * kPi * s.next();
+  const float r = std::sqrt(-std::log(1 - s.next()));  // 1 - next() in (0, 1]
+  return normalize(a + t * (std::sqrt(a2t) * r * std::cos(phi)) + b * (std::sqrt(a2b) * r * std::sin(phi)));
+}
+
+/// The frame of an anisotropic transmission lobe about a = -wo: u made perpendicular to
+/// it (the surface's v when u is along it).
+void transmit_frame(const NormalLobes& l, const Vec3f& a, Vec3f& t, Vec3f& b) {
+  t = l.u - a * dot(l.u, a);
+  if (length_squared(t) < 1e-8f) t = l.v - a * dot(l.v, a);
+  t = normalize(t);
+  b = cross(a, t);
+}
+
 }  // namespace
 
 NormalLobes normal_lobes(const Material& m, float cos_o) {
   NormalLobes l;
   l.alpha2 = m.roughness * m.roughness;
-  l.pure = l.alpha2 <= kTiny;
+  if (m.is_anisotropic()) {  // the build refuses roughness at or below Radiance's FTINY
+    l.aniso = true;
+    l.alpha_v2 = m.roughness_v * m.roughness_v;
+    l.u = m.aniso_u;
+    l.v = m.aniso_v;
+  }
+  l.pure = !l.aniso && l.alpha2 <= kTiny;
   float rspec = m.specularity, fest = 0;
   if (l.pure && rspec >= 0.01f) {
     fest = radiance_fresnel_estimate(cos_o);
@@ -83,7 +117,22 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
   if (cos_i > 0) {
     value += l.diffuse_reflect * (cos_i / kPi);
     pdf += l.p[0] * cos_i / kPi;
-    if (!l.pure && l.p[1] > 0) {
+    if (l.aniso && l.p[1] > 0) {
+      // aniso.c's diraniso(): with the unnormalised half vector h = wi + wo,
+      // f cos_i = rs exp(-((h.u)^2 / au^2 + (h.v)^2 / av^2) / (h.n)^2) (h.h) cos_i
+      //           / (pi au av (h.n)^4); a flat source's width widens both roughnesses.
+      const float widen = a2r - l.alpha2, a2u = l.alpha2 + widen, a2v = l.alpha_v2 + widen;
+      const Vec3f h = wi + wo;
+      const float hn = dot(h, n);
+      if (hn > 0) {
+        const float hu = dot(h, l.u), hv = dot(h, l.v), hn2 = hn * hn;
+        const float e = (hu * hu / a2u + hv * hv / a2v) / hn2;
+        value += l.specular_reflect * (std::exp(-e) * dot(h, h) * cos_i / (kPi * hn2 * hn2 * std::sqrt(a2u * a2v)));
+        const Vec3f hu_unit = normalize(h);
+        pdf += l.p[1] * aniso_density(hu_unit, n, l.u, l.v, l.alpha2, l.alpha_v2) /
+               (4 * std::max(dot(wo, hu_unit), kTiny));
+      }
+    } else if (!l.pure && l.p[1] > 0) {
       const Vec3f h = normalize(wi + wo);
       const float cos_d = dot(n, h);
       const float c2 = cos_d * cos_d;
@@ -96,7 +145,27 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
   } else if (cos_i < 0) {
     value += l.diffuse_transmit * (-cos_i / kPi);
     pdf += l.p[2] * (-cos_i) / kPi;
-    if (!l.pure && l.p[3] > 0) {
+    if (l.aniso && l.p[3] > 0) {
+      // aniso.c's diraniso(): h = wi + wo, how far wi is from straight through; the
+      // Gaussian's width along the direction of h's part in the surface's plane,
+      // f |cos_i| = ts exp(-|h|^2 (cos^2 psi / au^2 + sin^2 psi / av^2))
+      //             sqrt(|cos_i| / (cos_o au^2 av^2)) / pi; a source's width widens both.
+      const float widen = a2t - l.alpha2, a2u = l.alpha2 + widen, a2v = l.alpha_v2 + widen;
+      const Vec3f h = wi + wo;
+      const float hh = dot(h, h);
+      float e = 0;
+      if (hh > 1e-12f) {
+        const float hn = dot(h, n), in_plane = 1 - hn * hn / hh;
+        if (in_plane > 1e-12f) {
+          const float hu = dot(h, l.u), hv = dot(h, l.v);
+          e = (hu * hu / a2u + hv * hv / a2v) / in_plane;
+        }
+      }
+      value += l.specular_transmit * (std::exp(-e) * std::sqrt(-cos_i / (cos_o * a2u * a2v)) / kPi);
+      Vec3f t, b;
+      transmit_frame(l, -wo, t, b);
+      pdf += l.p[3] * aniso_density(wi, -wo, t, b, l.alpha2, l.alpha_v2);
+    } else if (!l.pure && l.p[3] > 0) {
       value += l.specular_transmit * gaussian_density(a2t, dot(wi, -wo));
       pdf += l.p[3] * gaussian_density(l.alpha2, dot(wi, -wo));
     }
@@ -121,6 +190,28 @@ bool sample_rough_specular(const NormalLobes& l, const Vec3f& n, const Vec3f& wo
                            Sampler& s, Vec3f& wi, Rgb& weight) {
   if (l.pure) return false;
   const float pdot = std::max(dot(n, wo), 0.001f);
+  if (l.aniso) {
+    if (!transmit) {
+      wi = reflect(wo, sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s));
+      if (dot(wi, n) <= 0) return false;
+    } else {
+      Vec3f t, b;
+      transmit_frame(l, -wo, t, b);
+      wi = sample_aniso(-wo, t, b, l.alpha2, l.alpha_v2, s);
+      if (dot(wi, n) >= 0) return false;
+    }
+    NormalLobes one = l;  // the one lobe drawn from, alone
+    one.diffuse_reflect = one.diffuse_transmit = Rgb{};
+    (transmit ? one.specular_reflect : one.specular_transmit) = Rgb{};
+    one.p[0] = one.p[2] = 0;
+    one.p[1] = transmit ? 0.0f : 1.0f;
+    one.p[3] = transmit ? 1.0f : 0.0f;
+    float pdf = 0;
+    const Rgb value = eval_normal(one, n, wo, wi, pdot, pdf);
+    if (!(pdf > 0)) return false;
+    weight = value / pdf;
+    return true;
+  }
   float pdf = 0;
   Rgb value;
   if (!transmit) {
@@ -241,14 +332,20 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       switch (lobe) {
         case 0: out.wi = cosine_hemisphere(n, s); break;
         case 1: {
-          const Vec3f h = sample_gaussian(n, l.alpha2, s);
+          const Vec3f h = l.aniso ? sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s) : sample_gaussian(n, l.alpha2, s);
           out.wi = reflect(wo, h);
           if (dot(out.wi, n) <= 0) return false;  // below the surface: absorbed
           break;
         }
         case 2: out.wi = cosine_hemisphere(-n, s); break;
         default:
-          out.wi = sample_gaussian(-wo, l.alpha2, s);
+          if (l.aniso) {
+            Vec3f t, b;
+            transmit_frame(l, -wo, t, b);
+            out.wi = sample_aniso(-wo, t, b, l.alpha2, l.alpha_v2, s);
+          } else {
+            out.wi = sample_gaussian(-wo, l.alpha2, s);
+          }
           if (dot(out.wi, n) >= 0) return false;
           break;
       }

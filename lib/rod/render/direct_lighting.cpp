@@ -334,7 +334,8 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   // relMSE 0.00137 (rpict 0.00182); with these, 0.00041, for 3 % more shadow rays on
   // the cabin.
   if (seen) ratio *= 0.5f;
-  if (seen && glossy && ratio > 0) ratio = std::min(ratio, std::sqrt(m.lobes.alpha2));
+  if (seen && glossy && ratio > 0)
+    ratio = std::min(ratio, std::sqrt(m.lobes.aniso ? std::min(m.lobes.alpha2, m.lobes.alpha_v2) : m.lobes.alpha2));
   const auto materials = scene.materials();
   const auto lights = scene.lights();
   for (std::size_t index = 0; index < lights.size(); ++index) {

@@ -42,7 +42,14 @@ struct Material {
   /// (per metre in scene units); light/glow: radiance in W/sr/m^2.
   Rgb color{0.5f};
   float specularity = 0;      ///< plastic/metal/trans: specular reflectance fraction
-  float roughness = 0;        ///< plastic/metal/trans: Ward's alpha (rms facet slope)
+  float roughness = 0;        ///< plastic/metal/trans: Ward's alpha (rms facet slope); anisotropic: along u
+  /// plastic2, metal2, trans2 (Ward's anisotropic Gaussian, aniso.c; kind plastic, metal,
+  /// trans): the roughness along v (-1 for the isotropic types), the pattern chain whose
+  /// texture perturbation is the orientation vector (ux, uy, uz), and, shaded, the unit u
+  /// and v in the plane of the shading normal (Scene::shade()).
+  float roughness_v = -1;
+  std::int32_t orientation = -1;
+  Vec3f aniso_u{1, 0, 0}, aniso_v{0, 1, 0};
   float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction
@@ -81,6 +88,7 @@ struct Material {
   /// manual): seen, but no light source, and black to every ray but a view's.
   bool lights_nothing() const { return kind == MaterialKind::glow && glow_radius < 0; }
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
+  bool is_anisotropic() const { return roughness_v >= 0; }
   /// Radiance's spotout(): a spotlight sends nothing back along a ray of unit direction
   /// `dir` (towards the source) from outside its cone.
   bool outside_spot(const Vec3f& dir) const { return dot(spot_aim, dir) > -spot_cos; }

@@ -85,11 +85,6 @@ constexpr std::array kCounts{
     NamedCounts{"instance", {1, -1, 0, 0, 1}},  NamedCounts{"mesh", {1, -1, 0, 0, 1}},
 };
 
-constexpr std::array<std::string_view, 20> kImplemented{
-    "polygon", "sphere", "bubble", "cone",   "cup",    "cylinder",   "tube",  "ring",  "source",
-    "plastic", "metal",  "trans",  "mirror", "glass",  "dielectric", "light", "glow",  "illum",
-    "instance", "mesh"};
-
 // Radiance's FTINY for double precision (src/common/fvect.h).
 constexpr double kTiny = 1e-6;
 
@@ -139,12 +134,6 @@ std::string_view to_string(ObjectClass cls) {
     case C::alias: return "alias";
   }
   return "surface";
-}
-
-bool is_implemented_type(std::string_view type) {
-  for (const auto t : kImplemented)
-    if (t == type) return true;
-  return false;
 }
 
 const ArgumentCounts* expected_arguments(std::string_view type) {

@@ -79,10 +79,6 @@ Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
 /// "surface", "material", "pattern", "texture", "mixture" or "alias".
 std::string_view to_string(ObjectClass cls);
 
-/// True for the types RoD renders: the quadrics, polygon and source, and the materials
-/// plastic, metal, trans, mirror, glass, dielectric, light, glow and illum.
-bool is_implemented_type(std::string_view type);
-
 /// Argument counts a type must have; the integer list is always empty (Radiance is built
 /// without integer arguments and refuses any).
 struct ArgumentCounts {

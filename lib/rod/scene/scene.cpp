@@ -277,6 +277,8 @@ struct SceneBuilder {
       if (auto ok = make_antimatter(o, index, depth, m); !ok) return unexpected(ok.error());
     } else if (is_evaluated_prism(t)) {
       if (auto ok = make_prism(o, m); !ok) return unexpected(ok.error());
+    } else if (t == "plastic2" || t == "metal2" || t == "trans2") {
+      if (auto ok = make_anisotropic(o, m); !ok) return unexpected(ok.error());
     } else if (auto approximated = approximate_material(o, m); !approximated) {
       return unexpected(approximated.error());
     } else if (!*approximated) {
@@ -345,6 +347,41 @@ struct SceneBuilder {
     return {};
   }
   std::unordered_map<std::int32_t, std::int32_t> antimatter_of_object;
+
+  /// `plastic2`, `metal2` (`ux uy uz funcfile transform`; red green blue spec urough
+  /// vrough) and `trans2` (the same and trans tspec), as aniso.c reads them: a plastic,
+  /// metal or trans whose specular lobes are Ward's anisotropic Gaussian, oriented by the
+  /// vector its three functions give (a texfunc's perturbation, so that it sees the ray and
+  /// the transform as Radiance's functions do).
+  Expected<void> make_anisotropic(const RadObject& o, Material& m) {
+    const bool trans = o.type == "trans2";
+    const auto& r = o.reals;
+    if (r.size() != (trans ? 8u : 6u))
+      return unexpected(object_error(o, ErrorCode::invalid_input,
+                                     fmt::format("{} real arguments, expected {}", r.size(), trans ? 8 : 6)));
+    if (o.strings.size() < 4)
+      return fail(ErrorCode::invalid_input,
+                  describe(o) + fmt::format(": {} string arguments, expected at least 4 (ux uy uz funcfile)",
+                                            o.strings.size()));
+    if (!(r[4] > 1e-6) || !(r[5] > 1e-6))  // aniso.c: FTINY
+      return unexpected(object_error(o, ErrorCode::invalid_input,
+                                     fmt::format("roughness {} {} too small (both must be over 1e-6)", r[4], r[5])));
+    m.kind = trans ? MaterialKind::trans : o.type == "plastic2" ? MaterialKind::plastic : MaterialKind::metal;
+    m.color = Rgb(float(r[0]), float(r[1]), float(r[2]));
+    m.specularity = float(r[3]);
+    m.roughness = float(r[4]);
+    m.roughness_v = float(r[5]);
+    if (trans) {
+      m.transmissivity = float(r[6]);
+      m.transmitted_specular = float(r[7]);
+    }
+    RadObject orientation = o;
+    orientation.type = "texfunc";
+    auto k = scene.m_patterns.add(orientation, desc.pattern_files);
+    if (!k) return unexpected(k.error());
+    m.orientation = scene.m_patterns.add_chain({*k});
+    return {};
+  }
 
   /// `prism1` (coef dx dy dz funcfile transform) and `prism2` (two of those, one function
   /// file): each redirection as a chain of two patterns, a brightfunc for the coefficient
@@ -426,23 +463,7 @@ struct SceneBuilder {
       m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
       m.transmitted_specular = passes > 0 ? through / passes : 0;
     };
-    if (t == "plastic2" || t == "metal2") {
-      if (auto ok = exactly(6); !ok) return unexpected(ok.error());
-      m.kind = t == "plastic2" ? MaterialKind::plastic : MaterialKind::metal;
-      m.color = rgb(0);
-      m.specularity = float(r[3]);
-      m.roughness = mean_roughness(r[4], r[5]);
-      warn("anisotropic roughness rendered isotropic, sqrt(urough vrough)");
-    } else if (t == "trans2") {
-      if (auto ok = exactly(8); !ok) return unexpected(ok.error());
-      m.kind = MaterialKind::trans;
-      m.color = rgb(0);
-      m.specularity = float(r[3]);
-      m.roughness = mean_roughness(r[4], r[5]);
-      m.transmissivity = float(r[6]);
-      m.transmitted_specular = float(r[7]);
-      warn("anisotropic roughness rendered isotropic, sqrt(urough vrough)");
-    } else if (t == "ashik2") {
+    if (t == "ashik2") {
       // Diffuse d plus specular s (their sum the reflectance), Phong-like powers: as
       // plastic, specular |s| and a Ward roughness of sqrt(2 / (n + 2)) per power.
       if (auto ok = exactly(8); !ok) return unexpected(ok.error());
@@ -1362,6 +1383,11 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
   scratch.color = a.color * coef + b.color * u;
   scratch.specularity = a.specularity * coef + b.specularity * u;
   scratch.roughness = a.roughness * coef + b.roughness * u;
+  if (a.is_anisotropic() || b.is_anisotropic()) {  // the other side's roughness along both
+    scratch.roughness_v = (a.is_anisotropic() ? a.roughness_v : a.roughness) * coef +
+                          (b.is_anisotropic() ? b.roughness_v : b.roughness) * u;
+    if (!a.is_anisotropic()) scratch.aniso_u = b.aniso_u, scratch.aniso_v = b.aniso_v;
+  }
   scratch.transmissivity = a.transmissivity * coef + b.transmissivity * u;
   scratch.transmitted_specular = a.transmitted_specular * coef + b.transmitted_specular * u;
   scratch.patterns = -1;
@@ -1405,12 +1431,36 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
     const Vec3f d = hit.frame < 0 ? dir
                                   : Vec3f(normalize(m_impl->placements[std::size_t(hit.frame)].to_local.vector(Vec3d(dir))));
     if (m.outside_spot(d)) tint = Rgb(0.0f);
-  } else if (m.patterns < 0) {
+  } else if (m.patterns < 0 && m.orientation < 0) {
     return m;
   }
   scratch = m;
   scratch.color = m.color * tint;
   scratch.patterns = -1;  // applied: shading the result again changes nothing
+  if (m.orientation >= 0) {
+    // aniso.c's getacoords(): v = n x u, then u = v x n, both unit; where the functions
+    // fail or give a vector along the normal, any perpendicular u and the two
+    // roughnesses' root mean square for both.
+    Rgb unused(1.0f);
+    Vec3f u;
+    apply_patterns(m.orientation, hit, dir, t, unused, u);
+    const Vec3f& n = hit.normal;
+    Vec3f v = cross(n, u);
+    const float len = length(v);
+    if (len > 1e-6f * length(u) && std::isfinite(len)) {
+      v = v / len;
+      u = cross(v, n);
+    } else {
+      const Frame f = Frame::from_normal(n);
+      u = f.s;
+      v = cross(n, u);
+      scratch.roughness = scratch.roughness_v =
+          std::sqrt(0.5f * (m.roughness * m.roughness + m.roughness_v * m.roughness_v));
+    }
+    scratch.aniso_u = u;
+    scratch.aniso_v = v;
+    scratch.orientation = -1;
+  }
   return scratch;
 }
 

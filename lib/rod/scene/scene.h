@@ -162,13 +162,14 @@ class Scene {
   /// that travelled `t`: `color` times its patterns' values there, and hit.normal moved by
   /// its textures and a mesh's vertex normals (then the shading normal, on the same side of
   /// the ray as the surface's, as Radiance's raynormal() keeps it); a spotlight met from
-  /// outside its cone is black; a mixture the material it shows there. Returns `m` itself
-  /// when it has no patterns and is no spotlight or mixture, else `scratch` filled in, its
-  /// patterns applied (shading it again changes nothing).
+  /// outside its cone is black; a mixture the material it shows there; an anisotropic
+  /// one's u and v in the shading normal's plane. Returns `m` itself when it has no
+  /// patterns and is no spotlight, mixture or anisotropic material, else `scratch` filled
+  /// in, its patterns applied (shading it again changes nothing).
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
     if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
-    if (m.patterns < 0 && !hit.smoothed && !m.is_spot()) return m;
+    if (m.patterns < 0 && !hit.smoothed && !m.is_spot() && m.orientation < 0) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
   /// The material whose colour is the transmission per unit length inside the dielectric
