@@ -1,4 +1,5 @@
-// plastic2, metal2 and trans2 (Ward's anisotropic Gaussian, aniso.c) in a scene: the
+// plastic2, metal2 and trans2 (Ward's anisotropic Gaussian, aniso.c) and ashik2
+// (Ashikhmin-Shirley, ashikhmin.c) in a scene: the
 // orientation their functions give, made perpendicular to the normal; malformed ones
 // refused with file:line; and their direct light against rtrace at floor points.
 #include <gtest/gtest.h>
@@ -54,10 +55,31 @@ TEST(Anisotropic, TheOrientationIsMadePerpendicularToTheNormal) {
   EXPECT_NEAR(dot(along.aniso_v, Vec3f{0, 0, 1}), 0, 1e-6);
   EXPECT_NEAR(along.roughness, std::sqrt(0.5 * (0.05 * 0.05 + 0.2 * 0.2)), 1e-6);
   EXPECT_FLOAT_EQ(along.roughness_v, along.roughness);
+  // ashik2: its powers' harmonic mean where the orientation fails (ashikhmin.c).
+  const Material as = shown_at_top("ashik2", {0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 100, 10}, {"0", "0", "1", "."});
+  EXPECT_TRUE(as.ashikhmin);
+  EXPECT_NEAR(as.roughness, 2 / (1 / (100 + 1e-5) + 1 / (10 + 1e-5)), 1e-3);
+  EXPECT_FLOAT_EQ(as.specular_color.g, 0.1f);
   const Material t = shown_at_top("trans2", {0.5, 0.5, 0.5, 0.05, 0.1, 0.2, 0.5, 0.3}, {"1", "0", "0", "."});
   EXPECT_EQ(t.kind, MaterialKind::trans);
   EXPECT_FLOAT_EQ(t.transmissivity, 0.5f);
   EXPECT_FLOAT_EQ(t.transmitted_specular, 0.3f);
+}
+
+// The function file is found on the search path like a pattern's: u along y from it.
+TEST(Anisotropic, TheOrientationComesFromItsFunctionFile) {
+  const fs::path dir = test::temp_dir("AnisoFile");
+  test::write_text(dir / "brush.cal", "ux = 0; uy = 1; uz = 0;\n");
+  test::write_text(dir / "scene.rad", "void plastic2 brushed\n4 ux uy uz brush.cal\n0\n6 .5 .5 .5 .1 .05 .2\n"
+                                      "brushed sphere ball\n0\n0\n4 0 0 0 1\n");
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  SurfaceHit hit;
+  const Ray ray{{0, 0, 5}, {0, 0, -1}};
+  ASSERT_TRUE(scene->intersect(ray, hit));
+  Material scratch;
+  const Material& m = scene->shade(scene->materials()[hit.material], hit, ray.dir, hit.t, scratch);
+  EXPECT_NEAR(std::fabs(m.aniso_u.y), 1, 1e-6);
 }
 
 TEST(Anisotropic, MalformedOnesAreRefusedWithFileAndLine) {
@@ -69,7 +91,9 @@ TEST(Anisotropic, MalformedOnesAreRefusedWithFileAndLine) {
       {"void metal2 b\n4 1 0 0 .\n0\n5 .5 .5 .5 .1 .2\n", "test.rad:1: metal2 \"b\": 5 real arguments, expected 6"},
       {"void trans2 b\n4 1 0 0 .\n0\n6 .5 .5 .5 .1 .1 .2\n", "test.rad:1: trans2 \"b\": 6 real arguments, expected 8"},
       {"void plastic2 b\n3 1 0 0\n0\n6 .5 .5 .5 .1 .1 .2\n", "test.rad:1: plastic2 \"b\": 3 string arguments"},
-      {"void plastic2 b\n4 1 0 0 none.cal\n0\n6 .5 .5 .5 .1 .1 .2\n", "function file \"none.cal\" not found"},
+      {"void plastic2 b\n4 1 0 0 none.cal\n0\n6 .5 .5 .5 .1 .1 .2\n", "test.rad:1: plastic2 \"b\": function file \"none.cal\" not found"},
+      {"void ashik2 b\n4 1 0 0 .\n0\n8 .3 .3 .3 .1 .1 .1 -1 10\n", "test.rad:1: ashik2 \"b\": powers -1 10 out of range"},
+      {"void ashik2 b\n4 1 0 0 .\n0\n6 .3 .3 .3 .1 .1 .1\n", "test.rad:1: ashik2 \"b\": 6 real arguments, expected 8"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.text);
@@ -84,7 +108,8 @@ TEST(Anisotropic, MalformedOnesAreRefusedWithFileAndLine) {
 // Direct light on an anisotropic floor, seen from a camera at (0, -3, 2) or, through
 // trans2, from below at (0, -3, -2): rtrace -ab 0 -st 1 (no specular rays: the lobes by
 // the direct computation alone) against ic's direct light at 49 floor points around the
-// highlight, u along x, along (1, 1, 0) and along y: all 196 within 0.3 % when written.
+// highlight, u along x, along (1, 1, 0) and along y; ashik2 along x and (1, 1, 0): all
+// 294 within 0.3 % when written.
 // The lamp is a small sphere (radius 0.015, 1.5 above): with one of 0.05 the peak through
 // trans2 differed by 3.4 %, as RoD splits such a sphere into pieces and Radiance takes its
 // centre with the lobe widened by its solid angle.
@@ -100,6 +125,8 @@ TEST(AnisotropicPeer, DirectLightMatchesRtrace) {
       {"metal2, u along (1, 1, 0)", "void metal2 floor_mat\n4 1 1 0 .\n0\n6 .8 .6 .4 .9 .25 .06\n", 2},
       {"plastic2, u along y", "void plastic2 floor_mat\n4 0 1 0 .\n0\n6 .5 .5 .5 .1 .04 .12\n", 2},
       {"trans2 from below", "void trans2 floor_mat\n4 1 0 0 .\n0\n8 .6 .6 .6 .04 .06 .2 .6 .8\n", -2},
+      {"ashik2, u along x", "void ashik2 floor_mat\n4 1 0 0 .\n0\n8 .3 .25 .2 .2 .15 .1 800 40\n", 2},
+      {"ashik2, u along (1, 1, 0)", "void ashik2 floor_mat\n4 1 1 0 .\n0\n8 .2 .2 .2 .05 .05 .05 30 300\n", 2},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);

@@ -148,7 +148,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
     float roughness;
   };
   const std::vector<Case> cases{
-      {"ashik2", {0.3, 0.3, 0.3, 0.2, 0.2, 0.2, 98, 98}, {"0", "0", "1", "."}, MaterialKind::plastic, 0.14142f},
       {"plasfunc", {0.5, 0.5, 0.5, 0.1}, {"refl", "."}, MaterialKind::plastic, 0.2f},
       {"metdata", {0.5, 0.5, 0.5, 0.1}, {"f", "d.dat", ".", "x"}, MaterialKind::metal, 0.2f},
       {"transfunc", {0.5, 0.5, 0.5, 0.1, 0.5, 0.3}, {"brtd", "."}, MaterialKind::trans, 0.2f},

@@ -101,15 +101,21 @@ Material anisotropic(MaterialKind kind, float spec, float au, float av, float tr
   return m;
 }
 
-// Ward's anisotropic lobes: the sampler's weights and the integral of eval agree, for
-// reflection (plastic, metal) and transmission (trans), viewed along u, along v and
-// between; the pdf integrates to one less what falls below the horizon.
+// Ward's anisotropic lobes and Ashikhmin-Shirley's: the sampler's weights and the
+// integral of eval agree, for reflection (plastic, metal, ashik2) and transmission
+// (trans), viewed along u, along v and between; the pdf integrates to one less what falls
+// below the horizon.
 TEST(Bsdf, AnisotropicSamplingMatchesEvaluation) {
   const std::pair<float, float> roughness[] = {{0.08f, 0.25f}, {0.3f, 0.1f}};
   for (const auto& [au, av] : roughness) {
+    // ashik2: powers of about the same widths, n = 2 / alpha^2 - 2.
+    Material ashik = anisotropic(MaterialKind::plastic, 0, 2 / (au * au) - 2, 2 / (av * av) - 2);
+    ashik.ashikhmin = true;
+    ashik.color = Rgb(0.4f);
+    ashik.specular_color = Rgb(0.1f, 0.15f, 0.2f);
     for (const Material& m : {anisotropic(MaterialKind::plastic, 0.1f, au, av),
                               anisotropic(MaterialKind::metal, 0.6f, au, av),
-                              anisotropic(MaterialKind::trans, 0.05f, au, av, 0.6f, 0.7f)}) {
+                              anisotropic(MaterialKind::trans, 0.05f, au, av, 0.6f, 0.7f), ashik}) {
       for (const float azimuth_deg : {45.0f, 135.0f, 0.0f}) {  // along u, along v, between
         for (const float theta_deg : {0.0f, 50.0f}) {
           const float t = theta_deg * kPi / 180, a = azimuth_deg * kPi / 180;
@@ -117,7 +123,7 @@ TEST(Bsdf, AnisotropicSamplingMatchesEvaluation) {
           double albedo = 0, pdf = 0;
           integrated(m, wo, albedo, pdf, 800000);
           const double sampled = sampled_albedo(m, wo, 400000);
-          SCOPED_TRACE(testing::Message() << to_string(m.kind) << " au " << au << " av " << av << " azimuth "
+          SCOPED_TRACE(testing::Message() << (m.ashikhmin ? "ashik2" : to_string(m.kind)) << " au " << au << " av " << av << " azimuth "
                                           << azimuth_deg << " theta " << theta_deg);
           EXPECT_NEAR(sampled, albedo, 0.012);
           EXPECT_LE(pdf, 1.015);

@@ -122,6 +122,12 @@ TEST(TextBlock, ProportionalSpacingGivesRunsTheMeanWidthAndKeepsColumns) {
   EXPECT_EQ(words.back(), -14 + 4 * 175);
 }
 
+// A line is cut at 511 bytes, as Radiance's buffer holds it.
+TEST(TextBlock, ALineIsCutAt511Bytes) {
+  EXPECT_EQ(block({std::string(600, 'A')}, std::nullopt).starts(0).size(), 512u);
+  EXPECT_EQ(block({std::string(600, 'A')}, std::nullopt).starts(0).back(), 511 * 255);
+}
+
 // A point's place: `across` in steps of the right vector, `below` in lines. Without a
 // spacing argument a step is one cell; with one, the mean width plus the spacing.
 TEST(TextBlock, APointIsInsideACharacterOfItsLine) {
@@ -152,7 +158,7 @@ TEST(TextBlock, ASlantedDownVectorShearsTheText) {
   EXPECT_FALSE(t->covers(Vec3d{0.5 + 0.25 + 0.4, -0.5, 0}));  // A ends at 192/255
 }
 
-TEST(TextBlock, ParallelOrZeroVectorsAndWildSpacingAreRefused) {
+TEST(TextBlock, ParallelZeroOrOverflowingVectorsAndWildSpacingAreRefused) {
   EXPECT_FALSE(TextBlock::make(test_font(), {"A"}, {0, 0, 0}, {1, 0, 0}, {2, 0, 0}, std::nullopt));
   EXPECT_FALSE(TextBlock::make(test_font(), {"A"}, {0, 0, 0}, {0, 0, 0}, {0, 1, 0}, std::nullopt));
   EXPECT_FALSE(TextBlock::make(test_font(), {"A"}, {0, 0, 0}, {1, 0, 0}, {0, 1e300, 1e300}, std::nullopt));

@@ -141,6 +141,8 @@ TEST(TextPattern, BadArgumentsAndFilesAreRefusedWithFileAndLine) {
       {"void brighttext words\n1 t.fnt\n0\n11 0 0 0 1 0 0 0 -1 0 3 .5",
        "scene.rad:1: brighttext \"words\": 1 string arguments, expected at least 2"},
       {"void brighttext words\n2 bad.fnt t.txt\n0\n11 0 0 0 1 0 0 0 -1 0 3 .5", "bad.fnt:2: duplicate character 65"},
+      {"void brighttext words\n2 t.fnt t.txt\n0\n11 0 0 0 1 0 0 0 -1 0 3e40 .5",
+       "scene.rad:1: brighttext \"words\": real argument 10 (3e+40) is not a finite number"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.pattern);

@@ -54,23 +54,67 @@ Vec3f sample_aniso(const Vec3f& a, const Vec3f& t, const Vec3f& b, float a2t, fl
   return normalize(a + t * (std::sqrt(a2t) * r * std::cos(phi)) + b * (std::sqrt(a2b) * r * std::sin(phi)));
 }
 
+/// Schlick's Fresnel factor (1 - cos)^5, as ashikhmin.c's schlick_fres().
+float schlick(float cos_theta) {
+  const float p = 1 - cos_theta;
+  return p * p * p * p * p;
+}
+
+/// A half vector drawn from Ashikhmin and Shirley's distribution, as ashikhmin.c's
+/// ashiksamp(): density sqrt((nu + 1)(nv + 1)) / (2 pi) (h.n)^(nu cos^2 phi + nv sin^2 phi)
+/// over the solid angle of h; false when it falls at the horizon.
+bool sample_ashikhmin(const Vec3f& n, const Vec3f& u, const Vec3f& v, float nu, float nv, Sampler& s, Vec3f& h) {
+  const float phi = 2 * kPi * s.next();
+  float c = std::sqrt(nv + 1) * std::cos(phi), sn = std::sqrt(nu + 1) * std::sin(phi);
+  const float norm = 1 / std::sqrt(c * c + sn * sn);
+  c *= norm;
+  sn *= norm;
+  const float cos_t = std::pow(1 - s.next(), 1 / (nu * c * c + nv * sn * sn + 1));
+  if (!(cos_t > kTiny)) return false;
+  const float sin_t = std::sqrt(std::max(0.0f, 1 - cos_t * cos_t));
+  h = u * (c * sin_t) + v * (sn * sin_t) + n * cos_t;
+  return true;
+}
+
 /// The frame of an anisotropic transmission lobe about a = -wo: u made perpendicular to
-/// it (the surface's v when u is along it).
+/// it (or, when u is along it, v made perpendicular and u's direction across that).
 void transmit_frame(const NormalLobes& l, const Vec3f& a, Vec3f& t, Vec3f& b) {
   t = l.u - a * dot(l.u, a);
-  if (length_squared(t) < 1e-8f) t = l.v - a * dot(l.v, a);
-  t = normalize(t);
-  b = cross(a, t);
+  if (length_squared(t) >= 1e-8f) {
+    t = normalize(t);
+    b = cross(a, t);
+  } else {  // u along the axis: v sets b, and t (u's roughness) is across it
+    b = normalize(l.v - a * dot(l.v, a));
+    t = cross(b, a);
+  }
 }
 
 }  // namespace
 
 NormalLobes normal_lobes(const Material& m, float cos_o) {
   NormalLobes l;
+  if (m.ashikhmin) {  // ashikhmin.c: the diffuse colour as it is, the specular's Fresnel by Schlick
+    l.aniso = l.ashikhmin = true;
+    l.power_u = m.roughness;
+    l.power_v = m.roughness_v;
+    l.alpha2 = 2 / (l.power_u + 2);
+    l.alpha_v2 = 2 / (l.power_v + 2);
+    l.u = m.aniso_u;
+    l.v = m.aniso_v;
+    l.diffuse_reflect = m.color;
+    if (m.specular_color.max_component() > kTiny)
+      l.specular_reflect = m.specular_color + (Rgb(1.0f) - m.specular_color) * schlick(cos_o);
+    const float d = std::max(0.0f, brightness(l.diffuse_reflect)), sp = std::max(0.0f, brightness(l.specular_reflect));
+    if (d + sp > 0) l.p[0] = d / (d + sp), l.p[1] = sp / (d + sp);
+    return l;
+  }
   l.alpha2 = m.roughness * m.roughness;
-  if (m.is_anisotropic()) {  // the build refuses roughness at or below Radiance's FTINY
+  if (m.is_anisotropic()) {
+    // The build refuses roughness at or below Radiance's FTINY; a mixture with a pure
+    // material may come closer to 0, kept off it.
     l.aniso = true;
-    l.alpha_v2 = m.roughness_v * m.roughness_v;
+    l.alpha2 = std::max(l.alpha2, 1e-12f);
+    l.alpha_v2 = std::max(m.roughness_v * m.roughness_v, 1e-12f);
     l.u = m.aniso_u;
     l.v = m.aniso_v;
   }
@@ -115,9 +159,23 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
   Rgb value;
   pdf = 0;
   if (cos_i > 0) {
-    value += l.diffuse_reflect * (cos_i / kPi);
+    value += l.diffuse_reflect * (cos_i / kPi * (l.ashikhmin ? 1 - schlick(cos_i) : 1.0f));
     pdf += l.p[0] * cos_i / kPi;
-    if (l.aniso && l.p[1] > 0) {
+    if (l.ashikhmin && l.p[1] > 0) {
+      // ashikhmin.c's dirashik(): with the unit half vector h,
+      // f cos_i = s sqrt((nu + 1)(nv + 1)) (h.n)^((nu (h.u)^2 + nv (h.v)^2) / (1 - (h.n)^2))
+      //           cos_i / (8 pi (wi.h) max(cos_i, cos_o)).
+      const Vec3f h = normalize(wi + wo);
+      const float hn = dot(h, n);
+      if (hn > 0) {
+        const float hu = dot(h, l.u), hv = dot(h, l.v), sin2 = 1 - hn * hn;
+        const float exponent = sin2 > 1e-12f ? (l.power_u * hu * hu + l.power_v * hv * hv) / sin2 : 0.0f;
+        const float lobe = std::pow(hn, exponent) * std::sqrt((l.power_u + 1) * (l.power_v + 1));
+        const float hw = std::max(dot(wi, h), kTiny);
+        value += l.specular_reflect * (lobe * cos_i / (8 * kPi * hw * std::max(cos_i, cos_o)));
+        pdf += l.p[1] * lobe / (2 * kPi) / (4 * hw);
+      }
+    } else if (l.aniso && l.p[1] > 0) {
       // aniso.c's diraniso(): with the unnormalised half vector h = wi + wo,
       // f cos_i = rs exp(-((h.u)^2 / au^2 + (h.v)^2 / av^2) / (h.n)^2) (h.h) cos_i
       //           / (pi au av (h.n)^4); a flat source's width widens both roughnesses.
@@ -192,7 +250,10 @@ bool sample_rough_specular(const NormalLobes& l, const Vec3f& n, const Vec3f& wo
   const float pdot = std::max(dot(n, wo), 0.001f);
   if (l.aniso) {
     if (!transmit) {
-      wi = reflect(wo, sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s));
+      Vec3f h;
+      if (!l.ashikhmin) h = sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s);
+      else if (!sample_ashikhmin(n, l.u, l.v, l.power_u, l.power_v, s, h)) return false;
+      wi = reflect(wo, h);
       if (dot(wi, n) <= 0) return false;
     } else {
       Vec3f t, b;
@@ -332,7 +393,12 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       switch (lobe) {
         case 0: out.wi = cosine_hemisphere(n, s); break;
         case 1: {
-          const Vec3f h = l.aniso ? sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s) : sample_gaussian(n, l.alpha2, s);
+          Vec3f h;
+          if (l.ashikhmin) {
+            if (!sample_ashikhmin(n, l.u, l.v, l.power_u, l.power_v, s, h)) return false;
+          } else {
+            h = l.aniso ? sample_aniso(n, l.u, l.v, l.alpha2, l.alpha_v2, s) : sample_gaussian(n, l.alpha2, s);
+          }
           out.wi = reflect(wo, h);
           if (dot(out.wi, n) <= 0) return false;  // below the surface: absorbed
           break;

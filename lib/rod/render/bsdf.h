@@ -35,6 +35,11 @@ struct NormalLobes {
   bool aniso = false;
   float alpha_v2 = 0;
   Vec3f u{1, 0, 0}, v{0, 1, 0};
+  /// ashik2 (with `aniso`): Ashikhmin and Shirley's lobes as ashikhmin.c computes them, the
+  /// powers `power_u`, `power_v` along u and v (alpha2 and alpha_v2 then hold a Ward
+  /// roughness of about the same width, 2 / (power + 2), for sizing light pieces only).
+  bool ashikhmin = false;
+  float power_u = 0, power_v = 0;
   float p[4] = {0, 0, 0, 0};  ///< selection probabilities: diffuse R, specular R, diffuse T, specular T
 };
 

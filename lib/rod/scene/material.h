@@ -50,6 +50,10 @@ struct Material {
   float roughness_v = -1;
   std::int32_t orientation = -1;
   Vec3f aniso_u{1, 0, 0}, aniso_v{0, 1, 0};
+  /// ashik2 (Ashikhmin and Shirley 2000 as ashikhmin.c computes it; kind plastic): its
+  /// specular colour; `roughness` and `roughness_v` hold its u and v powers.
+  bool ashikhmin = false;
+  Rgb specular_color{0.0f};
   float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction

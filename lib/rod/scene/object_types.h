@@ -56,6 +56,12 @@ constexpr bool is_evaluated_mixture(std::string_view type) {
 /// True for prism1 and prism2, whose redirections RoD computes as patterns.
 constexpr bool is_evaluated_prism(std::string_view type) { return type == "prism1" || type == "prism2"; }
 
+/// True for plastic2, metal2, trans2 and ashik2, whose orientation vector RoD computes as
+/// a texture's (their function file after the three functions).
+constexpr bool is_oriented_material(std::string_view type) {
+  return type == "plastic2" || type == "metal2" || type == "trans2" || type == "ashik2";
+}
+
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
 /// just before it (`data`, npos for the others). The text types: the font file (`data`)
@@ -71,7 +77,8 @@ PatternFileSlots pattern_file_slots(std::string_view type);
 /// strings are cut short.
 std::vector<std::string> pattern_file_names(const RadObject& o);
 
-/// Calls `visit` for every pattern (and evaluated mixture) RoD evaluates in `desc`: the scene's objects in order,
+/// Calls `visit` for every pattern (and evaluated mixture, prism and oriented material) RoD
+/// evaluates in `desc`: the scene's objects in order,
 /// then each prototype's (octrees and meshes). Stops at the first error it returns.
 Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
                                           const std::function<Expected<void>(const RadObject&)>& visit);

@@ -289,15 +289,19 @@ Expected<std::uint32_t> PatternSet::add_text(const RadObject& o, const FileMap& 
                             describe(o), o.reals.size(), spacing_at,
                             values == 2 ? ", foreground and background" : values ? ", foreground and background colours" : ""));
   const auto& r = o.reals;
+  // Finite as floats too: the values multiply colours.
   for (std::size_t k = 0; k < std::min(r.size(), spacing_at + 1); ++k)
-    if (!std::isfinite(r[k]))
-      return fail(ErrorCode::invalid_input, fmt::format("{}: real argument {} is not finite", describe(o), k + 1));
+    if (!std::isfinite(float(r[k])))
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("{}: real argument {} ({}) is not a finite number", describe(o), k + 1, r[k]));
   auto font = load_font(files, o, o.strings[font_at]);
   if (!font) return unexpected(font.error());
   std::vector<std::string> lines;
   if (o.strings.size() > text_at + 1) {  // one line: the words after the text file's place
+    // TextBlock cuts it at 511 bytes (text.c joins the words into a buffer of 512).
     std::string line;
-    for (std::size_t k = text_at + 1; k < o.strings.size(); ++k) line += (line.empty() ? "" : " ") + o.strings[k];
+    for (std::size_t k = text_at + 1; k < o.strings.size() && line.size() <= kTextLineBytes; ++k)
+      line += (line.empty() ? "" : " ") + o.strings[k];
     lines.push_back(std::move(line));
   } else if (o.strings[text_at] != ".") {  // "." and no words: no text
     const std::string& name = o.strings[text_at];

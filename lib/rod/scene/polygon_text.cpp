@@ -225,6 +225,8 @@ Expected<TextBlock> TextBlock::make(std::shared_ptr<const PolygonFont> font, std
   for (std::string& s : lines) {
     Line line;
     line.text = std::move(s);
+    // As Radiance's buffer: so that a line's width in grid units stays well inside an int.
+    if (line.text.size() > kTextLineBytes) line.text.resize(kTextLineBytes);
     line.width = between < 0   ? squeezed_gaps(line.text, *t.m_font, -between, line.gaps)
                  : between > 0 ? proportional_gaps(line.text, *t.m_font, between, 3, line.gaps)
                                : uniform_gaps(line.text, *t.m_font, line.gaps);
@@ -272,7 +274,7 @@ std::vector<int> TextBlock::starts(std::size_t line) const {
 std::vector<std::string> text_file_lines(std::string_view text) {
   // As fgets() into 512 bytes: at most 511 at a time, up to and with a newline, which is
   // then dropped; a line stops at a NUL byte (strlen).
-  constexpr std::size_t kPiece = 511;
+  constexpr std::size_t kPiece = kTextLineBytes;
   std::vector<std::string> lines;
   std::size_t at = 0;
   while (at < text.size()) {

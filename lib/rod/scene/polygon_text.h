@@ -58,7 +58,7 @@ class PolygonFont {
 /// anchor, characters advance along the right vector and lines along the down vector.
 class TextBlock {
  public:
-  /// `lines` in `font`, anchored at `origin` (upper left), `right` one character's step,
+  /// `lines` in `font` (each cut at kTextLineBytes), anchored at `origin` (upper left), `right` one character's step,
   /// `down` one line's. `spacing`, the pattern's optional last argument: absent, every
   /// character takes one step; 0, the same spacing but a step of the font's mean width;
   /// positive, proportional spacing of that fraction of a character between glyphs (runs
@@ -95,8 +95,12 @@ class TextBlock {
   double m_step = 255;  ///< grid units per step along `right`
 };
 
+/// The longest line of text: Radiance reads them into a buffer of 512 bytes.
+inline constexpr std::size_t kTextLineBytes = 511;
+
 /// A text file's lines as Radiance reads them (fgets into 512 bytes): split at newlines,
-/// the newline dropped, a line longer than 511 bytes split into pieces of 511.
+/// the newline dropped, a line longer than 511 bytes split into pieces of 511, a line
+/// ending at a NUL byte.
 std::vector<std::string> text_file_lines(std::string_view text);
 
 }  // namespace rod

@@ -277,7 +277,7 @@ struct SceneBuilder {
       if (auto ok = make_antimatter(o, index, depth, m); !ok) return unexpected(ok.error());
     } else if (is_evaluated_prism(t)) {
       if (auto ok = make_prism(o, m); !ok) return unexpected(ok.error());
-    } else if (t == "plastic2" || t == "metal2" || t == "trans2") {
+    } else if (is_oriented_material(t)) {
       if (auto ok = make_anisotropic(o, m); !ok) return unexpected(ok.error());
     } else if (auto approximated = approximate_material(o, m); !approximated) {
       return unexpected(approximated.error());
@@ -348,36 +348,64 @@ struct SceneBuilder {
   }
   std::unordered_map<std::int32_t, std::int32_t> antimatter_of_object;
 
+  /// The pattern `stand_in` (a brightfunc or texfunc made from material `o`'s arguments),
+  /// its errors naming `o` as it is written.
+  Expected<std::uint32_t> add_pattern_for(const RadObject& stand_in, const RadObject& o) {
+    auto k = scene.m_patterns.add(stand_in, desc.pattern_files);
+    if (k) return k;
+    Error e = k.error();
+    const std::string as_written = describe(stand_in);
+    if (const auto at = e.message.find(as_written); at != std::string::npos)
+      e.message.replace(at, as_written.size(), describe(o));
+    return unexpected(std::move(e));
+  }
+
   /// `plastic2`, `metal2` (`ux uy uz funcfile transform`; red green blue spec urough
   /// vrough) and `trans2` (the same and trans tspec), as aniso.c reads them: a plastic,
-  /// metal or trans whose specular lobes are Ward's anisotropic Gaussian, oriented by the
-  /// vector its three functions give (a texfunc's perturbation, so that it sees the ray and
-  /// the transform as Radiance's functions do).
+  /// metal or trans whose specular lobes are Ward's anisotropic Gaussian; `ashik2` (the
+  /// same strings; diffuse and specular colours, u and v powers), as ashikhmin.c reads it:
+  /// a plastic whose lobes are Ashikhmin and Shirley's. Each is oriented by the vector
+  /// its three functions give (a texfunc's perturbation: the functions see the ray and
+  /// the transform as Radiance's do). One difference: in an instance the vector turns
+  /// with the instance, as a texture's does; aniso.c leaves it in the octree's frame.
   Expected<void> make_anisotropic(const RadObject& o, Material& m) {
-    const bool trans = o.type == "trans2";
+    const bool trans = o.type == "trans2", ashikhmin = o.type == "ashik2";
     const auto& r = o.reals;
-    if (r.size() != (trans ? 8u : 6u))
+    const std::size_t count = trans || ashikhmin ? 8 : 6;
+    if (r.size() != count)
       return unexpected(object_error(o, ErrorCode::invalid_input,
-                                     fmt::format("{} real arguments, expected {}", r.size(), trans ? 8 : 6)));
+                                     fmt::format("{} real arguments, expected {}", r.size(), count)));
     if (o.strings.size() < 4)
       return fail(ErrorCode::invalid_input,
                   describe(o) + fmt::format(": {} string arguments, expected at least 4 (ux uy uz funcfile)",
                                             o.strings.size()));
-    if (!(r[4] > 1e-6) || !(r[5] > 1e-6))  // aniso.c: FTINY
-      return unexpected(object_error(o, ErrorCode::invalid_input,
-                                     fmt::format("roughness {} {} too small (both must be over 1e-6)", r[4], r[5])));
-    m.kind = trans ? MaterialKind::trans : o.type == "plastic2" ? MaterialKind::plastic : MaterialKind::metal;
-    m.color = Rgb(float(r[0]), float(r[1]), float(r[2]));
-    m.specularity = float(r[3]);
-    m.roughness = float(r[4]);
-    m.roughness_v = float(r[5]);
-    if (trans) {
-      m.transmissivity = float(r[6]);
-      m.transmitted_specular = float(r[7]);
+    if (ashikhmin) {
+      m.kind = MaterialKind::plastic;
+      m.ashikhmin = true;
+      m.color = Rgb(float(r[0]), float(r[1]), float(r[2]));
+      m.specular_color = Rgb(float(r[3]), float(r[4]), float(r[5]));
+      if (!(r[6] >= 0) || !(r[7] >= 0) || !(r[6] <= 1e6) || !(r[7] <= 1e6))
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("powers {} {} out of range (0 to 1e6)", r[6], r[7])));
+      m.roughness = float(r[6]);  // the u and v powers
+      m.roughness_v = float(r[7]);
+    } else {
+      if (!(r[4] > 1e-6) || !(r[5] > 1e-6))  // aniso.c: FTINY
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("roughness {} {} too small (both must be over 1e-6)", r[4], r[5])));
+      m.kind = trans ? MaterialKind::trans : o.type == "plastic2" ? MaterialKind::plastic : MaterialKind::metal;
+      m.color = Rgb(float(r[0]), float(r[1]), float(r[2]));
+      m.specularity = float(r[3]);
+      m.roughness = float(r[4]);
+      m.roughness_v = float(r[5]);
+      if (trans) {
+        m.transmissivity = float(r[6]);
+        m.transmitted_specular = float(r[7]);
+      }
     }
     RadObject orientation = o;
     orientation.type = "texfunc";
-    auto k = scene.m_patterns.add(orientation, desc.pattern_files);
+    auto k = add_pattern_for(orientation, o);
     if (!k) return unexpected(k.error());
     m.orientation = scene.m_patterns.add_chain({*k});
     return {};
@@ -405,9 +433,9 @@ struct SceneBuilder {
       direction.strings = {o.strings[at + 1], o.strings[at + 2], o.strings[at + 3], o.strings[file_at]};
       coefficient.strings.insert(coefficient.strings.end(), words.begin(), words.end());
       direction.strings.insert(direction.strings.end(), words.begin(), words.end());
-      auto c = scene.m_patterns.add(coefficient, desc.pattern_files);
+      auto c = add_pattern_for(coefficient, o);
       if (!c) return unexpected(c.error());
-      auto d = scene.m_patterns.add(direction, desc.pattern_files);
+      auto d = add_pattern_for(direction, o);
       if (!d) return unexpected(d.error());
       (branch == 0 ? m.patterns : m.prism_second) = scene.m_patterns.add_chain({*c, *d});
     }
@@ -463,18 +491,7 @@ struct SceneBuilder {
       m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
       m.transmitted_specular = passes > 0 ? through / passes : 0;
     };
-    if (t == "ashik2") {
-      // Diffuse d plus specular s (their sum the reflectance), Phong-like powers: as
-      // plastic, specular |s| and a Ward roughness of sqrt(2 / (n + 2)) per power.
-      if (auto ok = exactly(8); !ok) return unexpected(ok.error());
-      m.kind = MaterialKind::plastic;
-      const Rgb d = rgb(0), sp = rgb(3);
-      m.specularity = std::clamp(sp.average(), 0.0f, 0.999f);
-      m.color = d * (1 / (1 - m.specularity));
-      const auto alpha = [](double n) { return std::sqrt(2 / (std::max(n, 0.0) + 2)); };
-      m.roughness = mean_roughness(alpha(r[6]), alpha(r[7]));
-      warn("Ashikhmin-Shirley rendered as plastic: uncoloured isotropic specular, roughness from the powers");
-    } else if (t == "plasfunc" || t == "metfunc" || t == "plasdata" || t == "metdata") {
+    if (t == "plasfunc" || t == "metfunc" || t == "plasdata" || t == "metdata") {
       if (auto ok = at_least(4); !ok) return unexpected(ok.error());
       m.kind = t == "plasfunc" || t == "plasdata" ? MaterialKind::plastic : MaterialKind::metal;
       m.color = rgb(0);
@@ -1366,12 +1383,13 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
   // are mixed parameter by parameter instead: exact for their diffuse parts where both
   // have the same specularity and transmissivity, near otherwise and for the specular. Other pairs: the larger share stands for both
   // (most mixtures are masks of 0 and 1, where that is exact).
-  const auto layered = [](MaterialKind k) {
-    return k == MaterialKind::plastic || k == MaterialKind::metal || k == MaterialKind::trans;
+  const auto layered = [](const Material& x) {
+    return !x.ashikhmin &&
+           (x.kind == MaterialKind::plastic || x.kind == MaterialKind::metal || x.kind == MaterialKind::trans);
   };
   const bool same_family = fore.kind == back.kind || (fore.kind != MaterialKind::metal &&
                                                       back.kind != MaterialKind::metal);
-  if (!layered(fore.kind) || !layered(back.kind) || !same_family)
+  if (!layered(fore) || !layered(back) || !same_family)
     return shade(coef >= 0.5f ? fore : back, hit, dir, t, scratch);
   Material fore_scratch, back_scratch;
   SurfaceHit back_hit = hit;
@@ -1387,6 +1405,12 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
     scratch.roughness_v = (a.is_anisotropic() ? a.roughness_v : a.roughness) * coef +
                           (b.is_anisotropic() ? b.roughness_v : b.roughness) * u;
     if (!a.is_anisotropic()) scratch.aniso_u = b.aniso_u, scratch.aniso_v = b.aniso_v;
+    // The background was shaded on a copy of the hit, whose normal a texture may have
+    // moved otherwise: u and v again in the plane of the normal the mixture is used with.
+    const Vec3f& n = hit.normal;
+    const Vec3f u = scratch.aniso_u - n * dot(n, scratch.aniso_u);
+    scratch.aniso_u = length_squared(u) > 1e-12f ? normalize(u) : Frame::from_normal(n).s;
+    scratch.aniso_v = cross(n, scratch.aniso_u);
   }
   scratch.transmissivity = a.transmissivity * coef + b.transmissivity * u;
   scratch.transmitted_specular = a.transmitted_specular * coef + b.transmitted_specular * u;
@@ -1454,8 +1478,10 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
       const Frame f = Frame::from_normal(n);
       u = f.s;
       v = cross(n, u);
+      // ashikhmin.c: the powers' harmonic mean.
       scratch.roughness = scratch.roughness_v =
-          std::sqrt(0.5f * (m.roughness * m.roughness + m.roughness_v * m.roughness_v));
+          m.ashikhmin ? 2 / (1 / (m.roughness + 1e-5f) + 1 / (m.roughness_v + 1e-5f))
+                      : std::sqrt(0.5f * (m.roughness * m.roughness + m.roughness_v * m.roughness_v));
     }
     scratch.aniso_u = u;
     scratch.aniso_v = v;
