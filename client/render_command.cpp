@@ -193,6 +193,7 @@ int run_render(const std::vector<std::string>& raw_args) {
     nlohmann::json j;
     j["version"] = ROD_VERSION;
     j["method"] = method;
+    j["irradiance"] = settings.path.irradiance;  // -i: values are W/m^2
     j["width"] = size.x;
     j["height"] = size.y;
     j["spp"] = spp;

@@ -215,6 +215,7 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   settings.pixel_jitter = float(rp.pj);
   settings.path.max_reflections = rp.lr;
   settings.path.min_weight = float(rp.lw);
+  settings.path.irradiance = rp.irradiance;
   settings.deterministic = o.deterministic;
   IcSettings& is = settings.ic;
   is.ambient_bounces = rp.ab;

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <map>
 #include <span>
+#include <string_view>
 
 #include <fmt/format.h>
 
@@ -27,7 +28,7 @@ const std::map<std::string, int>& rpict_value_options() {
 }
 
 bool is_toggle(const std::string& word) {
-  static const char* toggles[] = {"-bv", "-dv", "-i", "-u", "-w", "-I", "-co"};
+  static const char* toggles[] = {"-bv", "-dv", "-u", "-w", "-I", "-co"};
   for (const char* t : toggles) {
     const std::string s = t;
     if (word == s || word == s + "+" || word == s + "-") return true;
@@ -163,6 +164,14 @@ Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::str
       i += 2;
       continue;
     }
+    constexpr std::string_view kOn = "yYtT+1", kOff = "nNfF-0";
+    if (a == "-i" || (a.size() == 3 && a[0] == '-' && a[1] == 'i' &&
+                      (kOn.find(a[2]) != kOn.npos || kOff.find(a[2]) != kOff.npos))) {
+      // rpict's check_bool(): bare toggles; y, t, + or 1 sets; n, f, - or 0 clears.
+      out.irradiance = a == "-i" ? !out.irradiance : kOn.find(a[2]) != kOn.npos;
+      ++i;
+      continue;
+    }
     if (auto used = take_ambient_option(args, i, out)) {
       if (!*used) return unexpected(used->error());
       i += std::size_t(**used);
@@ -203,9 +212,12 @@ std::string rpict_options_help() {
   -dt F -dc F -dj F -ds F -st F
                direct threshold/certainty/jitter/sampling and specular threshold of
                --method ic (defaults -dt 0.05 -dc 0.5 -dj 0 -ds 0.25 -st 0.15)
+  -i[+|-]      irradiance (W/m^2) at the first surface instead of radiance, as rpict -i:
+               that surface a Lambertian white, transparent materials passed, light
+               sources as they are (both methods)
   -pj F        pixel jitter: 1 (RoD's default) spreads samples over the whole pixel, as a
                one-pixel box filter does; 0 puts them at the centre (rpict's default is 0.67)
-  -dr -dp -ps -pt -i -u ...
+  -dr -dp -ps -pt -u ...
                accepted and ignored with a warning (every pixel is traced))";
 }
 

@@ -33,6 +33,7 @@ struct RpictOptions {
   double ds = 0.25;            ///< -ds direct sampling
   double st = 0.15;            ///< -st specular threshold
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
+  bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance
   /// The ambient/direct options given, as written (a `path` render warns about them).
   std::vector<std::string> ambient_given;
   /// rpict options that are accepted but change no RoD render, as written, for a warning.

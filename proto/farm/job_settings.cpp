@@ -51,6 +51,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   r.path.max_reflections = m.has_max_reflections() ? m.max_reflections() : 7;
   ROD_TRY(in_range("settings.min_weight", m.min_weight(), 0.0f, 1.0f));
   r.path.min_weight = m.min_weight();
+  r.path.irradiance = m.irradiance();
   ROD_TRY(in_range("settings.pixel_jitter", m.pixel_jitter(), 0.0f, 1.0f));
   r.pixel_jitter = m.has_pixel_jitter() ? m.pixel_jitter() : 1.0f;
   switch (m.filter()) {
@@ -186,6 +187,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   m.set_pixel_aspect(s.pixel_aspect);
   m.set_max_reflections(std::clamp(r.path.max_reflections, -1000, 1000));
   m.set_min_weight(r.path.min_weight);
+  m.set_irradiance(r.path.irradiance);
   m.set_pixel_jitter(r.pixel_jitter);
   m.set_filter(r.filter == PixelFilter::gaussian   ? v1::PIXEL_FILTER_GAUSSIAN
                : r.filter == PixelFilter::mitchell ? v1::PIXEL_FILTER_MITCHELL

@@ -86,5 +86,20 @@ TEST(JobSettings, AdaptiveFloorCrossesTheProtoAndIsRefusedOutsideZeroToOne) {
   }
 }
 
+// rpict's -i crosses the proto, to both integrators' settings; a job without it renders
+// radiance.
+TEST(JobSettings, IrradianceCrossesTheProto) {
+  farm::JobSettings sent = selective_ic(ImportanceMode::none, SelectiveAccuracy::fallback);
+  sent.render.path.irradiance = true;
+  auto got = farm::settings_from_proto(farm::settings_to_proto(sent));
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_TRUE(got->render.path.irradiance);
+  EXPECT_TRUE(got->render.ic.limits.irradiance);
+  sent.render.path.irradiance = false;
+  got = farm::settings_from_proto(farm::settings_to_proto(sent));
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_FALSE(got->render.ic.limits.irradiance);
+}
+
 }  // namespace
 }  // namespace rod

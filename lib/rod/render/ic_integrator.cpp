@@ -56,7 +56,7 @@ class Tracer {
         if (first) *first = SampleHit{travelled, hit.normal};
         return {};
       }
-      if (passes(m)) {
+      if (passes(m) || passes_for_irradiance(m, kind)) {
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
@@ -72,7 +72,7 @@ class Tracer {
     Material mixed;
     SurfaceHit shown = *hit;
     const Material& m = shown_material(shown, ray.dir, hit->t, mixed);
-    if (passes(m))
+    if (passes(m) || passes_for_irradiance(m, RayKind::camera))
       return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
@@ -88,6 +88,12 @@ class Tracer {
   /// an antimatter met as a mixture's side or a cut face's material, as path passes it.
   static bool passes(const Material& m) {
     return m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter;
+  }
+  /// -i: a camera ray (or one that went on straight through from it) passes what
+  /// Radiance calls transparent, and sees the first other surface as a Lambertian.
+  bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
+  bool passes_for_irradiance(const Material& m, RayKind kind) const {
+    return m.passes_for_irradiance && irradiance_ray(kind);
   }
 
   Rgb escaped(const Ray& ray, RayKind kind) const {
@@ -144,7 +150,9 @@ class Tracer {
             int level, int reflections, std::int32_t medium, float travelled) {
     SurfaceHit hit = geometric;  // its normal becomes the shading normal where a texture moves it
     Material scratch;
-    const Material& m = m_c.scene.shade(base, hit, ray.dir, travelled, scratch);
+    const Material lambertian = Material::lambertian_for_irradiance(base.object);
+    const bool irradiance = irradiance_ray(kind) && !base.emits();
+    const Material& m = m_c.scene.shade(irradiance ? lambertian : base, hit, ray.dir, travelled, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     switch (m.kind) {

@@ -88,7 +88,21 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       beta *= Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
     }
     Material scratch;
-    const Material& m = scene.shade(materials[hit.material], hit, ray.dir, hit.t, scratch);
+    const Material* base = &materials[hit.material];
+    // -i: until the path first scatters (straight passes aside), the materials Radiance
+    // calls transparent are passed and any other but an emitter is a Lambertian.
+    const bool irradiance = settings.irradiance && reflections == 0 && specular;
+    Material shown_base;
+    if (irradiance && base->kind == MaterialKind::mixture) {
+      shown_base = scene.shade(*base, hit, ray.dir, hit.t, scratch);  // the side shown here
+      base = &shown_base;
+    }
+    if (irradiance && base->passes_for_irradiance) {
+      ray = pass_ray(scene, hit, ray.dir);
+      continue;
+    }
+    const Material lambertian = Material::lambertian_for_irradiance(base->object);
+    const Material& m = scene.shade(irradiance && !base->emits() ? lambertian : *base, hit, ray.dir, hit.t, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     if (m.emits()) {

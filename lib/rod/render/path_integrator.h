@@ -17,6 +17,12 @@ struct PathSettings {
   /// Radiance's -lw: a path whose weight (largest throughput component) falls below it
   /// continues with probability weight / lw, its throughput divided by that probability.
   float min_weight = 1e-4f;
+  /// rpict's -i: the irradiance (W/m^2) at the first surface a camera ray meets, instead
+  /// of its radiance, as raytrace.c's raytirrad() computes it: that surface shaded as a
+  /// Lambertian reflector of reflectance pi, its patterns and textures left out; the
+  /// materials Radiance calls transparent (Material::passes_for_irradiance) passed straight
+  /// through; light sources seen as they are.
+  bool irradiance = false;
   static constexpr int kMaxDepth = 1000;
 };
 

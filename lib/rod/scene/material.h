@@ -54,6 +54,10 @@ struct Material {
   /// specular colour; `roughness` and `roughness_v` hold its u and v powers.
   bool ashikhmin = false;
   Rgb specular_color{0.0f};
+  /// Radiance's "nominally transparent" types (otspecial.h's istransp(): trans, trans2,
+  /// dielectric, interface, mist, glass, aBSDF, and BRTDfunc and WGMDfunc with a
+  /// transmission): an irradiance render (-i) passes them straight through.
+  bool passes_for_irradiance = false;
   float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction
@@ -93,6 +97,15 @@ struct Material {
   bool lights_nothing() const { return kind == MaterialKind::glow && glow_radius < 0; }
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   bool is_anisotropic() const { return roughness_v >= 0; }
+  /// The reflector that an irradiance render (-i) puts in place of this material:
+  /// raytrace.c's Lamb, a plastic of colour pi (white, 1 times pi), no specular.
+  static Material lambertian_for_irradiance(std::uint32_t object) {
+    Material m;
+    m.kind = MaterialKind::plastic;
+    m.color = Rgb(3.14159265358979f);
+    m.object = object;
+    return m;
+  }
   /// Radiance's spotout(): a spotlight sends nothing back along a ray of unit direction
   /// `dir` (towards the source) from outside its cone.
   bool outside_spot(const Vec3f& dir) const { return dot(spot_aim, dir) > -spot_cos; }

@@ -290,6 +290,12 @@ struct SceneBuilder {
       m.color = Rgb(0.5f);
     }
     if (auto ok = finite(m); !ok) return unexpected(ok.error());
+    // otspecial.h's istransp(): BRTDfunc with a transmission string, WGMDfunc with one.
+    const auto given = [&](std::size_t k) { return k < o.strings.size() && o.strings[k] != "0"; };
+    m.passes_for_irradiance = t == "trans" || t == "trans2" || t == "dielectric" || t == "interface" ||
+                              t == "mist" || t == "glass" || t == "aBSDF" ||
+                              (t == "BRTDfunc" && o.strings.size() > 5 && (given(3) || given(4) || given(5))) ||
+                              (t == "WGMDfunc" && o.strings.size() > 5 && given(5));
     return m;
   }
 
