@@ -28,7 +28,7 @@ const std::map<std::string, int>& rpict_value_options() {
 }
 
 bool is_toggle(const std::string& word) {
-  static const char* toggles[] = {"-bv", "-dv", "-u", "-w", "-I", "-co"};
+  static const char* toggles[] = {"-bv", "-u", "-w", "-I", "-co"};
   for (const char* t : toggles) {
     const std::string s = t;
     if (word == s || word == s + "+" || word == s + "-") return true;
@@ -164,13 +164,20 @@ Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::str
       i += 2;
       continue;
     }
-    constexpr std::string_view kOn = "yYtT+1", kOff = "nNfF-0";
-    if (a == "-i" || (a.size() == 3 && a[0] == '-' && a[1] == 'i' &&
-                      (kOn.find(a[2]) != kOn.npos || kOff.find(a[2]) != kOff.npos))) {
+    if (bool* flag = a.rfind("-dv", 0) == 0 ? &out.sources_visible : a.rfind("-i", 0) == 0 ? &out.irradiance : nullptr) {
       // rpict's check_bool(): bare toggles; y, t, + or 1 sets; n, f, - or 0 clears.
-      out.irradiance = a == "-i" ? !out.irradiance : kOn.find(a[2]) != kOn.npos;
-      ++i;
-      continue;
+      constexpr std::string_view kOn = "yYtT+1", kOff = "nNfF-0";
+      const std::size_t name = a[1] == 'd' ? 3 : 2;
+      if (a.size() == name) {
+        *flag = !*flag;
+        ++i;
+        continue;
+      }
+      if (a.size() == name + 1 && (kOn.find(a[name]) != kOn.npos || kOff.find(a[name]) != kOff.npos)) {
+        *flag = kOn.find(a[name]) != kOn.npos;
+        ++i;
+        continue;
+      }
     }
     if (auto used = take_ambient_option(args, i, out)) {
       if (!*used) return unexpected(used->error());
@@ -215,6 +222,8 @@ std::string rpict_options_help() {
   -i[+|-]      irradiance (W/m^2) at the first surface instead of radiance, as rpict -i:
                that surface a Lambertian white, transparent materials passed, light
                sources as they are (both methods)
+  -dv[+|-]     light sources visible (default); -dv-: black to every ray but a shadow
+               ray, so that they light the scene through the direct calculation alone
   -pj F        pixel jitter: 1 (RoD's default) spreads samples over the whole pixel, as a
                one-pixel box filter does; 0 puts them at the centre (rpict's default is 0.67)
   -dr -dp -ps -pt -u ...

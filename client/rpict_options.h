@@ -34,6 +34,7 @@ struct RpictOptions {
   double st = 0.15;            ///< -st specular threshold
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
   bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance
+  bool sources_visible = true; ///< -dv light source visibility
   /// The ambient/direct options given, as written (a `path` render warns about them).
   std::vector<std::string> ambient_given;
   /// rpict options that are accepted but change no RoD render, as written, for a warning.

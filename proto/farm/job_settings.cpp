@@ -52,6 +52,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   ROD_TRY(in_range("settings.min_weight", m.min_weight(), 0.0f, 1.0f));
   r.path.min_weight = m.min_weight();
   r.path.irradiance = m.irradiance();
+  r.path.sources_visible = !m.sources_hidden();
   ROD_TRY(in_range("settings.pixel_jitter", m.pixel_jitter(), 0.0f, 1.0f));
   r.pixel_jitter = m.has_pixel_jitter() ? m.pixel_jitter() : 1.0f;
   switch (m.filter()) {
@@ -188,6 +189,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   m.set_max_reflections(std::clamp(r.path.max_reflections, -1000, 1000));
   m.set_min_weight(r.path.min_weight);
   m.set_irradiance(r.path.irradiance);
+  m.set_sources_hidden(!r.path.sources_visible);
   m.set_pixel_jitter(r.pixel_jitter);
   m.set_filter(r.filter == PixelFilter::gaussian   ? v1::PIXEL_FILTER_GAUSSIAN
                : r.filter == PixelFilter::mitchell ? v1::PIXEL_FILTER_MITCHELL

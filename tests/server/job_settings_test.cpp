@@ -86,19 +86,22 @@ TEST(JobSettings, AdaptiveFloorCrossesTheProtoAndIsRefusedOutsideZeroToOne) {
   }
 }
 
-// rpict's -i crosses the proto, to both integrators' settings; a job without it renders
-// radiance.
-TEST(JobSettings, IrradianceCrossesTheProto) {
+// rpict's -i and -dv cross the proto, to both integrators' settings; a job without them
+// renders radiance with its sources visible.
+TEST(JobSettings, IrradianceAndSourceVisibilityCrossTheProto) {
   farm::JobSettings sent = selective_ic(ImportanceMode::none, SelectiveAccuracy::fallback);
   sent.render.path.irradiance = true;
   auto got = farm::settings_from_proto(farm::settings_to_proto(sent));
   ASSERT_TRUE(got) << got.error().message;
   EXPECT_TRUE(got->render.path.irradiance);
   EXPECT_TRUE(got->render.ic.limits.irradiance);
+  EXPECT_TRUE(got->render.ic.limits.sources_visible);  // -dv+ unless told
   sent.render.path.irradiance = false;
+  sent.render.path.sources_visible = false;
   got = farm::settings_from_proto(farm::settings_to_proto(sent));
   ASSERT_TRUE(got) << got.error().message;
   EXPECT_FALSE(got->render.ic.limits.irradiance);
+  EXPECT_FALSE(got->render.ic.limits.sources_visible);
 }
 
 }  // namespace

@@ -104,6 +104,7 @@ class Tracer {
       const Material& lm = m_materials[l.material];
       if (hides_sources(kind) && (is_direct_source(lm, std::numeric_limits<float>::infinity()) || lm.lights_nothing()))
         continue;
+      if (source_hidden(m_c.settings.limits, lm, std::numeric_limits<float>::infinity())) continue;  // -dv-
       sum += m_c.scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity());
     }
     return sum;
@@ -162,6 +163,7 @@ class Tracer {
         if (!front) return {};
         if (hides_sources(kind) && hit.light >= 0 && is_direct_source(m, travelled)) return {};
         if (hides_sources(kind) && m.lights_nothing()) return {};  // badcomponent(): distglow() fails
+        if (source_hidden(m_c.settings.limits, m, travelled)) return {};  // -dv-
         return m.color;
       case MaterialKind::mirror:
         return child(hit, reflect(wo, front ? hit.normal : -hit.normal), m.color, RayKind::reflected,

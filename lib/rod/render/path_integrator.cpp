@@ -78,6 +78,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         const Light& l = lights[li];
         if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
         if (!specular && materials[l.material].lights_nothing()) continue;
+        if (source_hidden(settings, materials[l.material], std::numeric_limits<float>::infinity())) continue;
         const float w = specular ? 1.0f : power_heuristic(prev_pdf, scene.light_pdf(li, ray.org, ray.dir, ray.org));
         radiance += beta * scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity()) * w;
       }
@@ -109,7 +110,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // Radiance's light and glow emit from the front and reflect nothing. A glow of
       // negative radius lights nothing (reference manual): only a camera's view, or a
       // mirror's of it, sees it.
-      if (front && (specular || !m.lights_nothing())) {
+      if (front && (specular || !m.lights_nothing()) && !source_hidden(settings, m, hit.t)) {
         float w = 1;
         if (!specular && hit.light >= 0) {
           w = power_heuristic(prev_pdf, scene.light_pdf(std::uint32_t(hit.light), prev_position,
@@ -145,7 +146,9 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
           if (shadow.tfar > 0) {
             const Rgb through = shadow_transmittance(scene, shadow, counters);
             if (!through.is_black()) {
-              const float w = last ? 1.0f : power_heuristic(ls.pdf, bsdf_pdf);
+              // A source the BSDF's ray would not see (-dv-) is all next-event estimation's.
+              const bool hidden = source_hidden(settings, materials[lights[ls.light].material], ls.distance);
+              const float w = last || hidden ? 1.0f : power_heuristic(ls.pdf, bsdf_pdf);
               radiance += beta * f * through * ls.radiance * (w / ls.pdf);
             }
           }

@@ -23,8 +23,19 @@ struct PathSettings {
   /// materials Radiance calls transparent (Material::passes_for_irradiance) passed straight
   /// through; light sources seen as they are.
   bool irradiance = false;
+  /// rpict's -dv: light sources seen by every ray (true, the default); with -dv- they are
+  /// black to every ray but a shadow ray (source.c's srcignore()), so that they light the
+  /// scene through the direct calculation only. A glow stays visible where it is no
+  /// source: a radius >= 0 and farther than it.
+  bool sources_visible = true;
   static constexpr int kMaxDepth = 1000;
 };
+
+/// source.c's srcignore() for -dv-: true when a ray that is no shadow ray, having come
+/// `distance`, must see the emitter `m` black.
+inline bool source_hidden(const PathSettings& s, const Material& m, float distance) {
+  return !s.sources_visible && !(m.kind == MaterialKind::glow && m.glow_radius >= -1e-6f && distance > m.glow_radius);
+}
 
 struct RayCounters {
   std::int64_t camera = 0;
