@@ -195,6 +195,7 @@ int run_render(const std::vector<std::string>& raw_args) {
     j["method"] = method;
     j["irradiance"] = settings.path.irradiance;  // -i: values are W/m^2
     j["sources_visible"] = settings.path.sources_visible;  // -dv
+    j["back_faces_visible"] = settings.path.back_faces_visible;  // -bv
     j["width"] = size.x;
     j["height"] = size.y;
     j["spp"] = spp;

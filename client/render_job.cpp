@@ -217,6 +217,7 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   settings.path.min_weight = float(rp.lw);
   settings.path.irradiance = rp.irradiance;
   settings.path.sources_visible = rp.sources_visible;
+  settings.path.back_faces_visible = rp.back_faces_visible;
   settings.deterministic = o.deterministic;
   IcSettings& is = settings.ic;
   is.ambient_bounces = rp.ab;

@@ -28,7 +28,7 @@ const std::map<std::string, int>& rpict_value_options() {
 }
 
 bool is_toggle(const std::string& word) {
-  static const char* toggles[] = {"-bv", "-u", "-w", "-I", "-co"};
+  static const char* toggles[] = {"-u", "-w", "-I", "-co"};
   for (const char* t : toggles) {
     const std::string s = t;
     if (word == s || word == s + "+" || word == s + "-") return true;
@@ -164,10 +164,14 @@ Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::str
       i += 2;
       continue;
     }
-    if (bool* flag = a.rfind("-dv", 0) == 0 ? &out.sources_visible : a.rfind("-i", 0) == 0 ? &out.irradiance : nullptr) {
+    bool* flag = a.rfind("-dv", 0) == 0   ? &out.sources_visible
+                 : a.rfind("-bv", 0) == 0 ? &out.back_faces_visible
+                 : a.rfind("-i", 0) == 0  ? &out.irradiance
+                                          : nullptr;
+    if (flag) {
       // rpict's check_bool(): bare toggles; y, t, + or 1 sets; n, f, - or 0 clears.
       constexpr std::string_view kOn = "yYtT+1", kOff = "nNfF-0";
-      const std::size_t name = a[1] == 'd' ? 3 : 2;
+      const std::size_t name = a[1] == 'i' ? 2 : 3;
       if (a.size() == name) {
         *flag = !*flag;
         ++i;
@@ -224,6 +228,8 @@ std::string rpict_options_help() {
                sources as they are (both methods)
   -dv[+|-]     light sources visible (default); -dv-: black to every ray but a shadow
                ray, so that they light the scene through the direct calculation alone
+  -bv[+|-]     back faces visible (default); -bv-: rays but shadow rays pass through
+               the back of plastic, metal, trans, mirror, glass and light sources
   -pj F        pixel jitter: 1 (RoD's default) spreads samples over the whole pixel, as a
                one-pixel box filter does; 0 puts them at the centre (rpict's default is 0.67)
   -dr -dp -ps -pt -u ...

@@ -35,6 +35,7 @@ struct RpictOptions {
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
   bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance
   bool sources_visible = true; ///< -dv light source visibility
+  bool back_faces_visible = true;  ///< -bv back face visibility
   /// The ambient/direct options given, as written (a `path` render warns about them).
   std::vector<std::string> ambient_given;
   /// rpict options that are accepted but change no RoD render, as written, for a warning.

@@ -53,6 +53,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   r.path.min_weight = m.min_weight();
   r.path.irradiance = m.irradiance();
   r.path.sources_visible = !m.sources_hidden();
+  r.path.back_faces_visible = !m.back_faces_hidden();
   ROD_TRY(in_range("settings.pixel_jitter", m.pixel_jitter(), 0.0f, 1.0f));
   r.pixel_jitter = m.has_pixel_jitter() ? m.pixel_jitter() : 1.0f;
   switch (m.filter()) {
@@ -190,6 +191,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   m.set_min_weight(r.path.min_weight);
   m.set_irradiance(r.path.irradiance);
   m.set_sources_hidden(!r.path.sources_visible);
+  m.set_back_faces_hidden(!r.path.back_faces_visible);
   m.set_pixel_jitter(r.pixel_jitter);
   m.set_filter(r.filter == PixelFilter::gaussian   ? v1::PIXEL_FILTER_GAUSSIAN
                : r.filter == PixelFilter::mitchell ? v1::PIXEL_FILTER_MITCHELL

@@ -86,7 +86,7 @@ TEST(JobSettings, AdaptiveFloorCrossesTheProtoAndIsRefusedOutsideZeroToOne) {
   }
 }
 
-// rpict's -i and -dv cross the proto, to both integrators' settings; a job without them
+// rpict's -i, -dv and -bv cross the proto, to both integrators' settings; a job without them
 // renders radiance with its sources visible.
 TEST(JobSettings, IrradianceAndSourceVisibilityCrossTheProto) {
   farm::JobSettings sent = selective_ic(ImportanceMode::none, SelectiveAccuracy::fallback);
@@ -95,13 +95,16 @@ TEST(JobSettings, IrradianceAndSourceVisibilityCrossTheProto) {
   ASSERT_TRUE(got) << got.error().message;
   EXPECT_TRUE(got->render.path.irradiance);
   EXPECT_TRUE(got->render.ic.limits.irradiance);
-  EXPECT_TRUE(got->render.ic.limits.sources_visible);  // -dv+ unless told
+  EXPECT_TRUE(got->render.ic.limits.sources_visible);  // -dv+ and -bv+ unless told
+  EXPECT_TRUE(got->render.ic.limits.back_faces_visible);
   sent.render.path.irradiance = false;
   sent.render.path.sources_visible = false;
+  sent.render.path.back_faces_visible = false;
   got = farm::settings_from_proto(farm::settings_to_proto(sent));
   ASSERT_TRUE(got) << got.error().message;
   EXPECT_FALSE(got->render.ic.limits.irradiance);
   EXPECT_FALSE(got->render.ic.limits.sources_visible);
+  EXPECT_FALSE(got->render.ic.limits.back_faces_visible);
 }
 
 }  // namespace

@@ -56,7 +56,8 @@ class Tracer {
         if (first) *first = SampleHit{travelled, hit.normal};
         return {};
       }
-      if (passes(m) || passes_for_irradiance(m, kind)) {
+      if (passes(m) || passes_for_irradiance(m, kind) ||
+          back_face_passed(m_c.settings.limits, m, ray.dir, hit.normal)) {
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
@@ -72,7 +73,8 @@ class Tracer {
     Material mixed;
     SurfaceHit shown = *hit;
     const Material& m = shown_material(shown, ray.dir, hit->t, mixed);
-    if (passes(m) || passes_for_irradiance(m, RayKind::camera))
+    if (passes(m) || passes_for_irradiance(m, RayKind::camera) ||
+        back_face_passed(m_c.settings.limits, m, ray.dir, shown.normal))
       return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }

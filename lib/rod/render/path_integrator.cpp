@@ -94,11 +94,11 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     // calls transparent are passed and any other but an emitter is a Lambertian.
     const bool irradiance = settings.irradiance && reflections == 0 && specular;
     Material shown_base;
-    if (irradiance && base->kind == MaterialKind::mixture) {
+    if ((irradiance || !settings.back_faces_visible) && base->kind == MaterialKind::mixture) {
       shown_base = scene.shade(*base, hit, ray.dir, hit.t, scratch);  // the side shown here
       base = &shown_base;
     }
-    if (irradiance && base->passes_for_irradiance) {
+    if ((irradiance && base->passes_for_irradiance) || back_face_passed(settings, *base, ray.dir, hit.normal)) {
       ray = pass_ray(scene, hit, ray.dir);
       continue;
     }

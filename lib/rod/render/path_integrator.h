@@ -28,6 +28,11 @@ struct PathSettings {
   /// scene through the direct calculation only. A glow stays visible where it is no
   /// source: a radius >= 0 and farther than it.
   bool sources_visible = true;
+  /// rpict's -bv: back faces seen (true, the default: shaded two-sided, a light's back
+  /// black); with -bv- every ray but a shadow ray passes through the back face of the
+  /// kinds Material::back_passes_when_hidden() names, as Radiance's material routines do.
+  /// Shadow rays are stopped by back faces either way, as in Radiance.
+  bool back_faces_visible = true;
   static constexpr int kMaxDepth = 1000;
 };
 
@@ -35,6 +40,12 @@ struct PathSettings {
 /// `distance`, must see the emitter `m` black.
 inline bool source_hidden(const PathSettings& s, const Material& m, float distance) {
   return !s.sources_visible && !(m.kind == MaterialKind::glow && m.glow_radius >= -1e-6f && distance > m.glow_radius);
+}
+
+/// -bv-: true when a ray (no shadow ray) along `dir` passes the surface of material `m`
+/// whose geometric normal is `n`, being behind it.
+inline bool back_face_passed(const PathSettings& s, const Material& m, const Vec3f& dir, const Vec3f& n) {
+  return !s.back_faces_visible && m.back_passes_when_hidden() && dot(dir, n) > 0;
 }
 
 struct RayCounters {

@@ -97,6 +97,14 @@ struct Material {
   bool lights_nothing() const { return kind == MaterialKind::glow && glow_radius < 0; }
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   bool is_anisotropic() const { return roughness_v >= 0; }
+  /// rpict -bv-: the kinds whose back face a ray passes through, as normal.c, aniso.c,
+  /// ashikhmin.c, m_brdf.c, m_mirror.c, glass.c and source.c's m_light() let it; not a
+  /// dielectric, a prism or the kinds that pass every ray anyway.
+  bool back_passes_when_hidden() const {
+    return kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
+           kind == MaterialKind::mirror || kind == MaterialKind::glass || kind == MaterialKind::light ||
+           kind == MaterialKind::glow;
+  }
   /// The reflector that an irradiance render (-i) puts in place of this material:
   /// raytrace.c's Lamb, a plastic of colour pi (white, 1 times pi), no specular.
   static Material lambertian_for_irradiance(std::uint32_t object) {

@@ -1,0 +1,95 @@
+// rpict's -bv- (rays but shadow rays pass back faces) in both integrators: a room of
+// single-sided walls seen from outside shows what a camera inside sees; back faces still
+// cast shadows; the CLI's switch.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "rod/render/ic_integrator.h"
+#include "rod/render/path_integrator.h"
+#include "light_probes.h"
+#include "test_paths.h"
+
+namespace rod {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A floor and a wall at y = 2 facing the room (-y), a lamp inside, and a shelf at z = 1
+/// over x 0.5..2.5 whose front faces down (the lamp sees its back).
+constexpr const char* kRoom =
+    "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+    "grey polygon floor\n0\n0\n12 -3 -3 0 3 -3 0 3 3 0 -3 3 0\n"
+    "grey polygon wall\n0\n0\n12 3 2 0 3 2 3 -3 2 3 -3 2 0\n"
+    "grey polygon shelf\n0\n0\n12 .5 -1 1 .5 1 1 2.5 1 1 2.5 -1 1\n"
+    "void light lamp\n0\n0\n3 50 50 50\n"
+    "lamp sphere bulb\n0\n0\n4 0 0 2.5 .1\n";
+
+Rgb ic_seen(const Scene& scene, const Ray& ray, bool back_visible) {
+  IcSettings s;
+  s.limits.back_faces_visible = back_visible;
+  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
+  RayCounters rays;
+  IcCounters counters;
+  Sampler sampler(1, 0, 0, 0);
+  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+}
+
+double path_seen(const Scene& scene, const Ray& ray, bool back_visible) {
+  PathSettings settings;
+  settings.back_faces_visible = back_visible;
+  settings.max_reflections = 1;
+  RayCounters counters;
+  double sum = 0;
+  for (int k = 0; k < 256; ++k) {
+    Sampler s(9, 0, 1, std::uint32_t(k));
+    sum += trace_path(scene, ray, s, settings, counters).g;
+  }
+  return sum / 256;
+}
+
+TEST(BackFaces, HiddenBackFacesAreSeenThroughButStillCastShadows) {
+  const fs::path dir = test::temp_dir("BackFaces");
+  test::write_text(dir / "scene.rad", kRoom);
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  // From outside, through the wall's back, to the floor point (0, 0.5, 0); and from inside.
+  const Vec3f point{0, 0.5f, 0};
+  const Vec3f from_outside{0, 5, 1.5f}, from_inside{0, 1.5f, 0.5f};
+  const Ray outside{from_outside, normalize(point - from_outside)}, inside{from_inside, normalize(point - from_inside)};
+  const float seen_inside = ic_seen(*scene, inside, true).g;
+  EXPECT_GT(seen_inside, 0.01f);
+  EXPECT_NEAR(ic_seen(*scene, outside, false).g, seen_inside, 1e-3f * seen_inside);
+  EXPECT_LT(ic_seen(*scene, outside, true).g, 0.5f * seen_inside);  // -bv+: the wall's dim back
+  EXPECT_NEAR(path_seen(*scene, outside, false), path_seen(*scene, inside, false), 1e-3 * seen_inside);
+  // Under the shelf, whose back faces the lamp: in its shadow either way.
+  const Ray under{{1.5f, 0, 0.5f}, {0, 0, -1}};
+  EXPECT_FLOAT_EQ(ic_seen(*scene, under, false).g, 0.0f);
+  // path (one bounce): the same as with -bv+, every ray in the room meeting front faces.
+  EXPECT_FLOAT_EQ(float(path_seen(*scene, under, false)), float(path_seen(*scene, under, true)));
+}
+
+TEST(BackFaces, TheCliSwitchesItAsRpictDoes) {
+  const fs::path dir = test::temp_dir("BackFacesCli");
+  test::write_text(dir / "scene.rad", kRoom);
+  const struct {
+    const char* flags;
+    bool visible;
+  } cases[] = {{"", true}, {"-bv-", false}, {"-bv", false}, {"-bv -bv", true}, {"-bvf", false}, {"-bv- -bvt", true}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.flags);
+    const test::CliRun run = test::run_cli(
+        std::string("render ") + c.flags +
+            " -vtv -vp 0 5 1.5 -vd 0 -1 0 -vh 5 -vv 5 -x 4 -y 4 --spp 1 -o out.exr --stats s.json scene.rad",
+        dir);
+    ASSERT_EQ(run.status, 0) << run.err;
+    EXPECT_EQ(run.err.find("not used"), std::string::npos) << run.err;
+    const std::string stats = test::command_output("cat " + (dir / "s.json").string());
+    EXPECT_NE(stats.find(c.visible ? "\"back_faces_visible\": true" : "\"back_faces_visible\": false"),
+              std::string::npos)
+        << stats;
+  }
+}
+
+}  // namespace
+}  // namespace rod
