@@ -1,11 +1,13 @@
 #pragma once
 /// What the light-source tests measure: path's estimate of a floor point's radiance and
 /// ic's direct light there, and a scene read from files, shared by their test files.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -16,15 +18,14 @@
 
 namespace rod::test {
 
-/// Mean and standard error of n paths along `ray` with -lr 1 (direct light and one
-/// bounce; the floors of these tests have only direct light), seeded by `seed`.
-inline std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n, std::uint32_t seed) {
-  PathSettings settings;
-  settings.max_reflections = 1;
+/// Mean and standard error of path's estimate (green) along `ray` from n paths with
+/// `settings`, path k seeded (seed, 0, stream, k).
+inline std::pair<double, double> path_mean(const Scene& scene, const Ray& ray, const PathSettings& settings, int n,
+                                           std::uint32_t seed, std::uint32_t stream = 4242) {
   RayCounters counters;
   double sum = 0, sum2 = 0;
   for (int k = 0; k < n; ++k) {
-    Sampler s(seed, 0, 4242, std::uint32_t(k));
+    Sampler s(seed, 0, stream, std::uint32_t(k));
     const double v = trace_path(scene, ray, s, settings, counters).g;
     sum += v;
     sum2 += v * v;
@@ -33,14 +34,16 @@ inline std::pair<double, double> path_estimate(const Scene& scene, const Ray& ra
   return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
 }
 
-/// ic's radiance along `ray` with -ab 0 and fine pieces, all tested, unjittered: its
-/// direct light, the centre rule's error O(ds^2).
-inline Rgb ic_direct(const Scene& scene, const Ray& ray) {
-  IcSettings s;
-  s.ambient_bounces = 0;
-  s.direct.sampling = 0.02f;
-  s.direct.threshold = 0;
-  s.direct.jitter = 0;
+/// Mean and standard error of n paths along `ray` with -lr 1 (direct light and one
+/// bounce; the floors of these tests have only direct light), seeded by `seed`.
+inline std::pair<double, double> path_estimate(const Scene& scene, const Ray& ray, int n, std::uint32_t seed) {
+  PathSettings settings;
+  settings.max_reflections = 1;
+  return path_mean(scene, ray, settings, n, seed);
+}
+
+/// ic's radiance along `ray` with settings `s`, a fresh cache, sampler (1, 0, 0, 0).
+inline Rgb ic_trace(const Scene& scene, const Ray& ray, const IcSettings& s) {
   IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
   RayCounters rays;
   IcCounters counters;
@@ -48,7 +51,31 @@ inline Rgb ic_direct(const Scene& scene, const Ray& ray) {
   return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
 }
 
-/// `file` of `dir` loaded and built; null (and a failed expectation) when either fails.
+/// The settings of ic_direct(): -ab 0, fine pieces, all tested, unjittered.
+inline IcSettings ic_direct_settings() {
+  IcSettings s;
+  s.ambient_bounces = 0;
+  s.direct.sampling = 0.02f;
+  s.direct.threshold = 0;
+  s.direct.jitter = 0;
+  return s;
+}
+
+/// ic's radiance along `ray` with -ab 0 and fine pieces, all tested, unjittered: its
+/// direct light, the centre rule's error O(ds^2).
+inline Rgb ic_direct(const Scene& scene, const Ray& ray) { return ic_trace(scene, ray, ic_direct_settings()); }
+
+/// Rays from `eye` towards each of `targets`, and the same as rtrace's input lines.
+inline std::vector<Ray> rays_towards(const Vec3f& eye, const std::vector<Vec3f>& targets, std::string& text) {
+  std::vector<Ray> rays;
+  for (const Vec3f& t : targets) {
+    const Vec3f d = normalize(t - eye);
+    rays.push_back(Ray{eye, d});
+    text += fmt::format("{} {} {} {:.9g} {:.9g} {:.9g}\n", eye.x, eye.y, eye.z, d.x, d.y, d.z);
+  }
+  return rays;
+}
+
 inline std::unique_ptr<Scene> scene_in(const std::filesystem::path& dir, const char* file = "scene.rad") {
   LoadOptions options;
   options.working_dir = dir;

@@ -91,6 +91,14 @@ std::string rtrace_direct_irradiance(const std::filesystem::path& bin, const std
                         " > scene.oct && " + b + "/rtrace -h -I -ab 0 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < points.txt");
 }
 
+std::string rtrace_rays(const std::filesystem::path& bin, const std::filesystem::path& dir, const std::string& scene,
+                        const std::string& rays, const std::string& options) {
+  write_text(dir / "rays.txt", rays);
+  const std::string b = bin.string(), lib = (bin.parent_path() / "lib").string();
+  return command_output("cd " + dir.string() + " && export RAYPATH=.:" + lib + " && " + b + "/oconv " + scene +
+                        " > scene.oct && " + b + "/rtrace -w -h -ov " + options + " scene.oct < rays.txt");
+}
+
 namespace {
 
 /// The folder of the pyradiance package that `python` imports; empty when it imports none.

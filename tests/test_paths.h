@@ -23,6 +23,11 @@ std::string command_output(const std::string& shell_command);
 /// binaries from `bin` and RAYPATH = .:bin/../lib (for rayinit.cal); its output text.
 std::string rtrace_direct_irradiance(const std::filesystem::path& bin, const std::filesystem::path& dir,
                                      const std::string& scene, const std::string& points);
+/// What rtrace gives for the rays in `rays` (one "x y z dx dy dz" line each): oconv of
+/// `scene` in `dir`, then `rtrace -w -h -ov OPTIONS` with Radiance's binaries from `bin`
+/// and RAYPATH = .:bin/../lib; its output text.
+std::string rtrace_rays(const std::filesystem::path& bin, const std::filesystem::path& dir, const std::string& scene,
+                        const std::string& rays, const std::string& options);
 /// The folder holding Radiance's executable `tool`: $ROD_RADIANCE_BIN, else pyradiance's
 /// bin folder as `import pyradiance` finds it in <source>/bench/.venv/bin/python3, else in
 /// the system python3; empty when none holds `tool`.

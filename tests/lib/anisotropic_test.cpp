@@ -134,20 +134,12 @@ TEST(AnisotropicPeer, DirectLightMatchesRtrace) {
     test::write_text(dir / "scene.rad", std::string("void light lamp\n0\n0\n3 10000 10000 10000\n"
                                                     "lamp sphere bulb\n0\n0\n4 0 0 1.5 .015\n") +
                                             c.material + "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
-    std::vector<Ray> rays;
-    std::string text;
-    const Vec3f eye{0, -3, float(c.eye_z)};
+    std::vector<Vec3f> targets;
     for (int j = 0; j < 7; ++j)
-      for (int i = 0; i < 7; ++i) {
-        const Vec3f target{-0.9f + 0.3f * i, -2.2f + 0.3f * j, 0};
-        const Vec3f d = normalize(target - eye);
-        rays.push_back(Ray{eye, d});
-        text += fmt::format("{} {} {} {:.9g} {:.9g} {:.9g}\n", eye.x, eye.y, eye.z, d.x, d.y, d.z);
-      }
-    test::write_text(dir / "rays.txt", text);
-    const std::string out = test::command_output(
-        "cd " + dir.string() + " && export RAYPATH=.:" + bin + "/../lib && " + bin + "/oconv scene.rad > scene.oct && " +
-        bin + "/rtrace -w -h -ov -ab 0 -st 1 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < rays.txt");
+      for (int i = 0; i < 7; ++i) targets.push_back(Vec3f{-0.9f + 0.3f * i, -2.2f + 0.3f * j, 0});
+    std::string text;
+    const std::vector<Ray> rays = test::rays_towards({0, -3, float(c.eye_z)}, targets, text);
+    const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 0 -st 1 -dj 0 -ds .02 -dt 0 -dc 1");
     const auto scene = test::scene_in(dir);
     ASSERT_NE(scene, nullptr);
     std::istringstream in(out);
@@ -156,17 +148,9 @@ TEST(AnisotropicPeer, DirectLightMatchesRtrace) {
     for (const Ray& ray : rays) {
       double r = 0, g = 0, b = 0;
       ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;
-      IcSettings s;
-      s.ambient_bounces = 0;
-      s.specular_threshold = 1;
-      s.direct.sampling = 0.02f;
-      s.direct.threshold = 0;
-      s.direct.jitter = 0;
-      IrradianceCache cache((*scene).bounds_min(), (*scene).bounds_max(), cache_settings_for(*scene, s));
-      RayCounters counters;
-      IcCounters ic;
-      Sampler sampler(1, 0, 0, 0);
-      const double ours = trace_ic(IcContext{*scene, s, cache, nullptr}, ray, sampler, counters, ic).g;
+      IcSettings s = test::ic_direct_settings();
+      s.specular_threshold = 1;  // no specular rays: the lobes by the direct computation alone
+      const double ours = test::ic_trace(*scene, ray, s).g;
       pairs.emplace_back(ours, g);
       peak = std::max(peak, g);
     }

@@ -28,24 +28,14 @@ constexpr const char* kRoom =
 Rgb ic_seen(const Scene& scene, const Ray& ray, bool back_visible) {
   IcSettings s;
   s.limits.back_faces_visible = back_visible;
-  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
-  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+  return test::ic_trace(scene, ray, s);
 }
 
 double path_seen(const Scene& scene, const Ray& ray, bool back_visible) {
   PathSettings settings;
   settings.back_faces_visible = back_visible;
   settings.max_reflections = 1;
-  RayCounters counters;
-  double sum = 0;
-  for (int k = 0; k < 256; ++k) {
-    Sampler s(9, 0, 1, std::uint32_t(k));
-    sum += trace_path(scene, ray, s, settings, counters).g;
-  }
-  return sum / 256;
+  return test::path_mean(scene, ray, settings, 256, 9, 1).first;
 }
 
 TEST(BackFaces, HiddenBackFacesAreSeenThroughButStillCastShadows) {

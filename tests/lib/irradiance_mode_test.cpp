@@ -45,11 +45,7 @@ Rgb ic_value(const Scene& scene, const Ray& ray, bool irradiance, int bounces) {
   IcSettings s;
   s.ambient_bounces = bounces;
   s.limits.irradiance = irradiance;
-  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
-  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+  return test::ic_trace(scene, ray, s);
 }
 
 /// path's -i estimate along `ray` (-lr 1) from n paths: mean and standard error.
@@ -57,16 +53,7 @@ std::pair<double, double> path_value(const Scene& scene, const Ray& ray, bool ir
   PathSettings settings;
   settings.irradiance = irradiance;
   settings.max_reflections = 1;
-  RayCounters counters;
-  double sum = 0, sum2 = 0;
-  for (int k = 0; k < n; ++k) {
-    Sampler s(3, 0, 7, std::uint32_t(k));
-    const double v = trace_path(scene, ray, s, settings, counters).g;
-    sum += v;
-    sum2 += v * v;
-  }
-  const double mean = sum / n;
-  return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
+  return test::path_mean(scene, ray, settings, n, 3, 7);
 }
 
 // Under a uniform sky of radiance 1 a point of an open floor receives E = pi, whatever
@@ -125,19 +112,11 @@ TEST(IrradianceModePeer, MatchesRtraceI) {
                    "void glass pane_mat\n0\n0\n3 .9 .9 .9\n"
                    "pane_mat polygon pane\n0\n0\n12 -3 -3 1 3 -3 1 3 3 1 -3 3 1\n"
                    "shiny polygon block\n0\n0\n12 .5 -.5 .5 1 -.5 .5 1 .5 .5 .5 .5 .5\n");
-  std::vector<Ray> rays;
+  std::vector<Vec3f> targets;
+  for (int i = 0; i < 9; ++i) targets.push_back(Vec3f{-1.6f + 0.4f * i, 0.1f, 0});
   std::string text;
-  const Vec3f eye{0, -4, 3};
-  for (int i = 0; i < 9; ++i) {
-    const Vec3f target{-1.6f + 0.4f * i, 0.1f, 0};
-    const Vec3f d = normalize(target - eye);
-    rays.push_back(Ray{eye, d});
-    text += fmt::format("{} {} {} {:.9g} {:.9g} {:.9g}\n", eye.x, eye.y, eye.z, d.x, d.y, d.z);
-  }
-  test::write_text(dir / "rays.txt", text);
-  const std::string out = test::command_output(
-      "cd " + dir.string() + " && export RAYPATH=.:" + bin + "/../lib && " + bin + "/oconv scene.rad > scene.oct && " +
-      bin + "/rtrace -w -h -i -ov -ab 0 -dj 0 -ds .02 -dt 0 -dc 1 scene.oct < rays.txt");
+  const std::vector<Ray> rays = test::rays_towards({0, -4, 3}, targets, text);
+  const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-i -ab 0 -dj 0 -ds .02 -dt 0 -dc 1");
   const auto scene = test::scene_in(dir);
   ASSERT_NE(scene, nullptr);
   std::istringstream in(out);
@@ -145,17 +124,9 @@ TEST(IrradianceModePeer, MatchesRtraceI) {
   for (const Ray& ray : rays) {
     double r = 0, g = 0, b = 0;
     ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;
-    IcSettings s;
-    s.ambient_bounces = 0;
+    IcSettings s = test::ic_direct_settings();
     s.limits.irradiance = true;
-    s.direct.sampling = 0.02f;
-    s.direct.threshold = 0;
-    s.direct.jitter = 0;
-    IrradianceCache cache(scene->bounds_min(), scene->bounds_max(), cache_settings_for(*scene, s));
-    RayCounters counters;
-    IcCounters ic;
-    Sampler sampler(1, 0, 0, 0);
-    const double ours = trace_ic(IcContext{*scene, s, cache, nullptr}, ray, sampler, counters, ic).g;
+    const double ours = test::ic_trace(*scene, ray, s).g;
     EXPECT_NEAR(ours, g, 0.01 * g + 1e-3);
     shadowed += g < 1e-3;
   }

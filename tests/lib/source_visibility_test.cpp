@@ -32,27 +32,14 @@ constexpr const char* kRoom =
 Rgb ic_seen(const Scene& scene, const Ray& ray, bool visible) {
   IcSettings s;
   s.limits.sources_visible = visible;
-  IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
-  IcCounters counters;
-  Sampler sampler(1, 0, 0, 0);
-  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+  return test::ic_trace(scene, ray, s);
 }
 
 std::pair<double, double> path_seen(const Scene& scene, const Ray& ray, bool visible, int n) {
   PathSettings settings;
   settings.sources_visible = visible;
   settings.max_reflections = 1;
-  RayCounters counters;
-  double sum = 0, sum2 = 0;
-  for (int k = 0; k < n; ++k) {
-    Sampler s(5, 0, 3, std::uint32_t(k));
-    const double v = trace_path(scene, ray, s, settings, counters).g;
-    sum += v;
-    sum2 += v * v;
-  }
-  const double mean = sum / n;
-  return {mean, std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n)};
+  return test::path_mean(scene, ray, settings, n, 5, 3);
 }
 
 TEST(SourceVisibility, HiddenSourcesStillLightTheScene) {
