@@ -24,11 +24,14 @@ Expected<float> parse_exposure(const std::string& s) {
 std::string ambient_settings_text_impl(const IcSettings& ic) {
   return fmt::format(
       "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -st {} "
-      "-lr {} -lw {} guards {}{}{}{}{}{} records {}",
+      "-lr {} -lw {}{}{} guards {}{}{}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling,
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
+      // What ambient rays see: written only when not rpict's default, so that the files
+      // made before they were read keep their settings.
+      ic.limits.sources_visible ? "" : " -dv-", ic.limits.back_faces_visible ? "" : " -bv-",
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
       ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
       ic.guards.occlusion_gradient ? "e0" : "",  // "c", "c0": earlier rules of the guard

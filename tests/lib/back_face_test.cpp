@@ -59,6 +59,25 @@ TEST(BackFaces, HiddenBackFacesAreSeenThroughButStillCastShadows) {
   EXPECT_FLOAT_EQ(float(path_seen(*scene, under, false)), float(path_seen(*scene, under, true)));
 }
 
+// A shelf whose back faces the floor and whose front faces the lamp: path's BSDF rays from
+// the floor pass its back, but the lamp they then meet is one whose shadow rays the shelf
+// stops, so it is not counted (Radiance counts it neither way): nothing else lights the
+// floor there, so both methods give 0.
+TEST(BackFaces, ALightPastABackFaceIsNotCountedByTheRayThatPassedIt) {
+  const fs::path dir = test::temp_dir("BackFacesLamp");
+  test::write_text(dir / "scene.rad",
+                   "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+                   "grey polygon floor\n0\n0\n12 -3 -3 0 3 -3 0 3 3 0 -3 3 0\n"
+                   "grey polygon shelf\n0\n0\n12 -2 -2 1 2 -2 1 2 2 1 -2 2 1\n"
+                   "void light lamp\n0\n0\n3 50 50 50\n"
+                   "lamp sphere bulb\n0\n0\n4 0 0 2 .5\n");
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  const Ray down{{0.2f, 0.1f, 0.5f}, {0, 0, -1}};
+  EXPECT_FLOAT_EQ(ic_seen(*scene, down, false).g, 0.0f);
+  EXPECT_FLOAT_EQ(float(path_seen(*scene, down, false)), 0.0f);
+}
+
 TEST(BackFaces, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("BackFacesCli");
   test::write_text(dir / "scene.rad", kRoom);

@@ -28,8 +28,9 @@ constexpr const char* kSky =
     "stripes plastic grey\n0\n0\n5 .2 .2 .2 .05 .1\n"
     "grey polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n";
 
-/// The same floor lit by a lamp, under a glass pane (x 1..3) and a trans sheet (x -3..-1)
-/// that lets half its transmission straight through (shadow rays pass it).
+/// The same floor lit by a lamp, under a glass pane (x 1..3), a trans sheet (x -3..-1)
+/// that lets half its transmission straight through (shadow rays pass it), and an illum
+/// with a void alternate (x -.5 .. .5).
 constexpr const char* kCovered =
     "void brightfunc stripes\n2 if(sin(Px*10),1,.1) .\n0\n0\n"
     "stripes plastic grey\n0\n0\n5 .2 .2 .2 .05 .1\n"
@@ -39,7 +40,9 @@ constexpr const char* kCovered =
     "void trans sheet_mat\n0\n0\n7 .8 .8 .8 0 0 .5 .5\n"
     "sheet_mat polygon sheet\n0\n0\n12 -3 -1 .5 -1 -1 .5 -1 1 .5 -3 1 .5\n"
     "void light lamp\n0\n0\n3 50 50 50\n"
-    "lamp sphere bulb\n0\n0\n4 0 3 2 .1\n";
+    "lamp sphere bulb\n0\n0\n4 0 3 2 .1\n"
+    "void illum window\n0\n0\n3 1 1 1\n"
+    "window polygon opening\n0\n0\n12 -.5 -1 .5 .5 -1 .5 .5 1 .5 -.5 1 .5\n";
 
 Rgb ic_value(const Scene& scene, const Ray& ray, bool irradiance, int bounces) {
   IcSettings s;
@@ -93,6 +96,14 @@ TEST(IrradianceMode, TransparentMaterialsArePassedAndSourcesSeenAsTheyAre) {
     // Without -i: the cover's and the floor's own shading, not the irradiance.
     EXPECT_GT(std::fabs(ic_value(*scene, above, false, 0).g - under), 0.2f * under);
   }
+  // Through the illum (invisible to camera rays) in both methods: path's -i passes it, as
+  // any invisible surface, before it would make it a Lambertian.
+  const Vec3f point{0.1f, 0.3f, 0};
+  const Ray above{point + Vec3f{0, 0, 3}, {0, 0, -1}}, below{point + Vec3f{0, 0, 0.25f}, {0, 0, -1}};
+  EXPECT_NEAR(ic_value(*scene, above, true, 0).g, ic_value(*scene, below, true, 0).g, 1e-3f);
+  const double through = path_value(*scene, above, true, 256).first, under = path_value(*scene, below, true, 256).first;
+  EXPECT_GT(under, 0.01);
+  EXPECT_NEAR(through, under, 1e-3 * under);
   const Ray at_lamp{{0, 0, 2}, {0, 1, 0}};
   EXPECT_FLOAT_EQ(ic_value(*scene, at_lamp, true, 0).g, 50.0f);
   EXPECT_FLOAT_EQ(float(path_value(*scene, at_lamp, true, 16).first), 50.0f);
@@ -135,7 +146,7 @@ TEST(IrradianceModePeer, MatchesRtraceI) {
 }
 
 // The CLI: -i, -i+ and -iy set it, -i- and -in clear it, a bare -i toggles; the stats say
-// which, and the image is the floor's irradiance (pi under the unit sky, within the noise).
+// which.
 TEST(IrradianceMode, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("IrradianceCli");
   test::write_text(dir / "scene.rad", kSky);

@@ -29,8 +29,9 @@ constexpr const char* kRoom =
     "void mirror silver\n0\n0\n3 .9 .9 .9\n"
     "silver polygon glass\n0\n0\n12 -4.5 -1 0 -4.5 1 0 -4.5 1 4 -4.5 -1 4\n";
 
-Rgb ic_seen(const Scene& scene, const Ray& ray, bool visible) {
+Rgb ic_seen(const Scene& scene, const Ray& ray, bool visible, int bounces = 0) {
   IcSettings s;
+  s.ambient_bounces = bounces;
   s.limits.sources_visible = visible;
   return test::ic_trace(scene, ray, s);
 }
@@ -59,13 +60,15 @@ TEST(SourceVisibility, HiddenSourcesStillLightTheScene) {
   const Ray up{{0, -3, 1}, normalize(Vec3f{0, -1, 1})};
   EXPECT_FLOAT_EQ(ic_seen(*scene, up, false).g, 0.5f);
   EXPECT_FLOAT_EQ(float(path_seen(*scene, up, false, 4).first), 0.5f);
-  // The floor's light from the lamps: ic's direct calculation unchanged; path's estimate
+  // The floor's light from the lamps: ic's direct and ambient calculation unchanged (the
+  // mirror faces away from these points); path's estimate
   // the same within its noise (next-event estimation carries the lamps alone; kept at its
   // MIS weight it lost 10 % at x = 0.3, 0.371 against 0.414).
   for (const float x : {0.3f, 2.5f, -2.0f}) {
     SCOPED_TRACE(x);
     const Ray down{{x, 0.2f, 0.9f}, {0, 0, -1}};  // below the panel (at z = 1)
-    EXPECT_FLOAT_EQ(ic_seen(*scene, down, false).g, ic_seen(*scene, down, true).g);
+    // (-ab 1: ambient rays never count sources, so hiding them changes nothing there.)
+    EXPECT_FLOAT_EQ(ic_seen(*scene, down, false, 1).g, ic_seen(*scene, down, true, 1).g);
     const auto [seen, seen_error] = path_seen(*scene, down, true, 20000);
     const auto [hidden, hidden_error] = path_seen(*scene, down, false, 20000);
     EXPECT_NEAR(hidden, seen, 4 * std::hypot(seen_error, hidden_error));

@@ -70,6 +70,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
   Vec3f prev_position = ray.org;
   std::int32_t medium = -1;  // dielectric the ray travels inside, or -1
   int reflections = 0;
+  bool passed_back_face = false;  // -bv-: since the last vertex that scattered
   ++counters.camera;
   for (int depth = 0; depth < PathSettings::kMaxDepth; ++depth) {
     SurfaceHit hit;
@@ -79,6 +80,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         if (dot(ray.dir, l.direction) < l.cos_half_angle) continue;
         if (!specular && materials[l.material].lights_nothing()) continue;
         if (source_hidden(settings, materials[l.material], std::numeric_limits<float>::infinity())) continue;
+        if (passed_back_face && !specular) continue;  // -bv-: as for a light met past a back face
         const float w = specular ? 1.0f : power_heuristic(prev_pdf, scene.light_pdf(li, ray.org, ray.dir, ray.org));
         radiance += beta * scene.emission(l, ray.org, ray.dir, std::numeric_limits<float>::infinity()) * w;
       }
@@ -98,7 +100,15 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       shown_base = scene.shade(*base, hit, ray.dir, hit.t, scratch);  // the side shown here
       base = &shown_base;
     }
-    if ((irradiance && base->passes_for_irradiance) || back_face_passed(settings, *base, ray.dir, hit.normal)) {
+    const bool back_passed = back_face_passed(settings, *base, ray.dir, hit.normal);
+    // What passes every ray (an illum's void alternate, a mixture's void side) passes
+    // here too, before -i would make it a Lambertian.
+    const bool invisible = base->kind == MaterialKind::invisible || base->kind == MaterialKind::antimatter;
+    if ((irradiance && (base->passes_for_irradiance || invisible)) || back_passed) {
+      // -bv-: a light found past the back face by this BSDF ray is one whose shadow ray
+      // that face stops: Radiance counts it neither way (its shadow ray is blocked, its
+      // ambient and specular rays never count sources), so neither does path.
+      passed_back_face = passed_back_face || back_passed;
       ray = pass_ray(scene, hit, ray.dir);
       continue;
     }
@@ -110,7 +120,8 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // Radiance's light and glow emit from the front and reflect nothing. A glow of
       // negative radius lights nothing (reference manual): only a camera's view, or a
       // mirror's of it, sees it.
-      if (front && (specular || !m.lights_nothing()) && !source_hidden(settings, m, hit.t)) {
+      if (front && (specular || !m.lights_nothing()) && !source_hidden(settings, m, hit.t) &&
+          !(passed_back_face && !specular)) {
         float w = 1;
         if (!specular && hit.light >= 0) {
           w = power_heuristic(prev_pdf, scene.light_pdf(std::uint32_t(hit.light), prev_position,
@@ -166,6 +177,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // estimation sees through it from the last real vertex, so a light found behind
       // it is weighted against that vertex's BSDF pdf.
       specular = bs.delta;
+      passed_back_face = false;
       prev_pdf = bs.pdf;
       prev_position = hit.position;
       ++reflections;

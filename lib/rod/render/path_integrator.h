@@ -45,6 +45,9 @@ inline bool source_hidden(const PathSettings& s, const Material& m, float distan
 /// -bv-: true when a ray (no shadow ray) along `dir` passes the surface of material `m`
 /// whose geometric normal is `n`, being behind it.
 inline bool back_face_passed(const PathSettings& s, const Material& m, const Vec3f& dir, const Vec3f& n) {
+  // With -dv- too a light is black from either side: m_light() ignores it before it
+  // looks at the side.
+  if (!s.sources_visible && m.kind == MaterialKind::light) return false;
   return !s.back_faces_visible && m.back_passes_when_hidden() && dot(dir, n) > 0;
 }
 

@@ -58,6 +58,9 @@ struct Material {
   /// dielectric, interface, mist, glass, aBSDF, and BRTDfunc and WGMDfunc with a
   /// transmission): an irradiance render (-i) passes them straight through.
   bool passes_for_irradiance = false;
+  /// A type whose Radiance routine has no -bv test (BRTDfunc's m_brdf()): its back face
+  /// is seen whatever -bv says.
+  bool back_face_kept = false;
   float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular
   float ior = 1.52f;          ///< glass/dielectric: index of refraction
@@ -101,9 +104,10 @@ struct Material {
   /// ashikhmin.c, m_brdf.c, m_mirror.c, glass.c and source.c's m_light() let it; not a
   /// dielectric, a prism or the kinds that pass every ray anyway.
   bool back_passes_when_hidden() const {
-    return kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
-           kind == MaterialKind::mirror || kind == MaterialKind::glass || kind == MaterialKind::light ||
-           kind == MaterialKind::glow;
+    return !back_face_kept &&
+           (kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
+            kind == MaterialKind::mirror || kind == MaterialKind::glass || kind == MaterialKind::light ||
+            kind == MaterialKind::glow);
   }
   /// The reflector that an irradiance render (-i) puts in place of this material:
   /// raytrace.c's Lamb, a plastic of colour pi (white, 1 times pi), no specular.

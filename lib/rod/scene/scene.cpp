@@ -296,6 +296,7 @@ struct SceneBuilder {
                               t == "mist" || t == "glass" || t == "aBSDF" ||
                               (t == "BRTDfunc" && o.strings.size() > 5 && (given(3) || given(4) || given(5))) ||
                               (t == "WGMDfunc" && o.strings.size() > 5 && given(5));
+    m.back_face_kept = t == "BRTDfunc";
     return m;
   }
 
