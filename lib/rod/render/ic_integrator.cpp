@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "rod/cache/record_io.h"
 #include "rod/render/bsdf.h"
@@ -153,9 +154,9 @@ class Tracer {
             int level, int reflections, std::int32_t medium, float travelled) {
     SurfaceHit hit = geometric;  // its normal becomes the shading normal where a texture moves it
     Material scratch;
-    const Material lambertian = Material::lambertian_for_irradiance(base.object);
-    const bool irradiance = irradiance_ray(kind) && !base.emits();
-    const Material& m = m_c.scene.shade(irradiance ? lambertian : base, hit, ray.dir, travelled, scratch);
+    std::optional<Material> lambertian;  // -i: made only then (a Material is not small)
+    if (irradiance_ray(kind) && !base.emits()) lambertian = Material::lambertian_for_irradiance(base.object);
+    const Material& m = m_c.scene.shade(lambertian ? *lambertian : base, hit, ray.dir, travelled, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     switch (m.kind) {

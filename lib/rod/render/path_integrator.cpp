@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "rod/render/bsdf.h"
 #include "rod/render/light_sampling.h"
@@ -95,10 +96,10 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     // -i: until the path first scatters (straight passes aside), the materials Radiance
     // calls transparent are passed and any other but an emitter is a Lambertian.
     const bool irradiance = settings.irradiance && reflections == 0 && specular;
-    Material shown_base;
+    std::optional<Material> shown_base;
     if ((irradiance || !settings.back_faces_visible) && base->kind == MaterialKind::mixture) {
       shown_base = scene.shade(*base, hit, ray.dir, hit.t, scratch);  // the side shown here
-      base = &shown_base;
+      base = &*shown_base;
     }
     const bool back_passed = back_face_passed(settings, *base, ray.dir, hit.normal);
     // What passes every ray (an illum's void alternate, a mixture's void side) passes
@@ -112,8 +113,9 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       ray = pass_ray(scene, hit, ray.dir);
       continue;
     }
-    const Material lambertian = Material::lambertian_for_irradiance(base->object);
-    const Material& m = scene.shade(irradiance && !base->emits() ? lambertian : *base, hit, ray.dir, hit.t, scratch);
+    std::optional<Material> lambertian;  // -i: made only then (a Material is not small)
+    if (irradiance && !base->emits()) lambertian = Material::lambertian_for_irradiance(base->object);
+    const Material& m = scene.shade(lambertian ? *lambertian : *base, hit, ray.dir, hit.t, scratch);
     const Vec3f wo = -ray.dir;
     const bool front = dot(wo, hit.normal) > 0;
     if (m.emits()) {

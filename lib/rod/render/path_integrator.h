@@ -31,7 +31,8 @@ struct PathSettings {
   /// rpict's -bv: back faces seen (true, the default: shaded two-sided, a light's back
   /// black); with -bv- every ray but a shadow ray passes through the back face of the
   /// kinds Material::back_passes_when_hidden() names, as Radiance's material routines do.
-  /// Shadow rays are stopped by back faces either way, as in Radiance.
+  /// Shadow rays are stopped by back faces either way (Radiance's pass the back of glass
+  /// and trans: docs/rendering.md).
   bool back_faces_visible = true;
   static constexpr int kMaxDepth = 1000;
 };

@@ -101,8 +101,9 @@ struct Material {
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   bool is_anisotropic() const { return roughness_v >= 0; }
   /// rpict -bv-: the kinds whose back face a ray passes through, as normal.c, aniso.c,
-  /// ashikhmin.c, m_brdf.c, m_mirror.c, glass.c and source.c's m_light() let it; not a
-  /// dielectric, a prism or the kinds that pass every ray anyway.
+  /// ashikhmin.c, m_brdf.c's m_brdf2(), m_mirror.c, glass.c and source.c's m_light() let
+  /// it; not a dielectric, a prism, BRTDfunc (back_face_kept) or the kinds that pass every
+  /// ray anyway.
   bool back_passes_when_hidden() const {
     return !back_face_kept &&
            (kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
