@@ -78,6 +78,50 @@ TEST(BackFaces, ALightPastABackFaceIsNotCountedByTheRayThatPassedIt) {
   EXPECT_FLOAT_EQ(float(path_seen(*scene, down, false)), 0.0f);
 }
 
+// With -bv- a shadow ray passes the back of glass and trans whole (glass.c and normal.c
+// test -bv before the ray's kind), not trans2's (aniso.c answers a shadow ray first): a
+// pane at z = 1 facing the lamp above it, the floor below seeing its back.
+TEST(BackFaces, ShadowRaysPassTheBackOfGlassAndTransWhole) {
+  const std::string room =
+      "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+      "grey polygon floor\n0\n0\n12 -3 -3 0 3 -3 0 3 3 0 -3 3 0\n"
+      "void light lamp\n0\n0\n3 50 50 50\n"
+      "lamp sphere bulb\n0\n0\n4 0 0 2 .1\n";
+  const std::string pane = "cover polygon pane\n0\n0\n12 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n";
+  const auto build = [&](const char* name, const std::string& text) {
+    const fs::path dir = test::temp_dir(name);
+    test::write_text(dir / "scene.rad", text);
+    return test::scene_in(dir);
+  };
+  const auto open = build("BackFacesOpen", room);
+  ASSERT_NE(open, nullptr);
+  const Ray down{{0.1f, 0.05f, 0.5f}, {0, 0, -1}};
+  const float unshaded = test::ic_trace(*open, down, test::ic_direct_settings()).g;
+  ASSERT_GT(unshaded, 0.01f);
+  const struct {
+    const char* name;
+    const char* cover;
+    bool passes;  // with -bv-
+  } covers[] = {{"glass", "void glass cover\n0\n0\n3 .6 .6 .6\n", true},
+                {"rough trans", "void trans cover\n0\n0\n7 .8 .8 .8 0 .1 .5 .2\n", true},
+                {"trans2", "void trans2 cover\n4 1 0 0 .\n0\n8 .8 .8 .8 0 .1 .1 .5 .2\n", false}};
+  for (const auto& c : covers) {
+    SCOPED_TRACE(c.name);
+    const auto covered = build("BackFacesCover", room + c.cover + pane);
+    ASSERT_NE(covered, nullptr);
+    IcSettings hidden = test::ic_direct_settings();
+    hidden.limits.back_faces_visible = false;
+    const float with_hidden = test::ic_trace(*covered, down, hidden).g;
+    const float with_shown = test::ic_trace(*covered, down, test::ic_direct_settings()).g;
+    if (c.passes) {
+      EXPECT_NEAR(with_hidden, unshaded, 1e-4f * unshaded);
+    } else {
+      EXPECT_FLOAT_EQ(with_hidden, 0.0f);
+    }
+    EXPECT_LT(with_shown, 0.95f * unshaded);  // -bv+: attenuated (glass) or blocked
+  }
+}
+
 TEST(BackFaces, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("BackFacesCli");
   test::write_text(dir / "scene.rad", kRoom);

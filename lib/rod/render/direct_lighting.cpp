@@ -424,7 +424,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
       shadow.tfar = len * (1 - 1e-4f);
     }
     ++counters.shadow;
-    const Rgb through = shadow.tfar > 0 ? shadow_transmittance(scene, shadow, counters) : Rgb{};
+    const Rgb through = shadow.tfar > 0 ? shadow_transmittance(scene, shadow, counters, ds.back_faces_pass) : Rgb{};
     const bool hit = !through.is_black();
     if (tally) tally->count(p.light, hit);
     expected_hits += rate(p.light);

@@ -21,6 +21,7 @@ struct DirectSettings {
   float certainty = 0.5f;   ///< -dc
   float jitter = 0;         ///< -dj, 0..1
   float sampling = 0.25f;   ///< -ds, size/distance ratio of a piece; 0: one per light
+  bool back_faces_pass = false;  ///< -bv-: shadow rays pass the back of glass and trans (ic sets it from -bv)
 };
 
 /// How often shadow rays to each light got through (source.c's ntests and nhits, which

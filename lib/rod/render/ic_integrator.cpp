@@ -235,9 +235,12 @@ class Tracer {
     };
     specular(l.specular_reflect, false, reflect(wo, n), ambient_front);
     specular(l.specular_transmit, true, -wo, ambient_back);
-    if (!m_lights.empty())
-      sum += direct_light(m_c.scene, m, hit, wo, weight, sum, m_c.settings.direct, m_s, m_rays,
+    if (!m_lights.empty()) {
+      DirectSettings ds = m_c.settings.direct;
+      ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
+      sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays,
                           kind == RayKind::camera || kind == RayKind::reflected, m_c.sources);
+    }
     const float camera_distance = kind == RayKind::camera ? travelled : -1.0f;
     if (ambient_front.max_component() > 1e-6f)
       sum += ambient_front * ambient(hit, n, weight, level, reflections, camera_distance);

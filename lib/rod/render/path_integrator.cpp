@@ -24,9 +24,9 @@ bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && s
 /// straight-through transmittances when only thin glass (or pure specular `trans`) is,
 /// 0 when anything opaque is. As Radiance lets source rays through glass; exact, since
 /// such surfaces do not deflect light.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass) {
   if (!scene.occluded(ray)) return Rgb(1.0f);
-  if (!scene.has_straight_transmitters()) return {};
+  if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
   Rgb t(1.0f);
   const auto materials = scene.materials();
   for (int crossings = 0; crossings < 16; ++crossings) {
@@ -37,7 +37,8 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters) {
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
-    t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
+    if (!(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
+      t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
     if (t.is_black()) return t;
     // On along the same line, to the same end: a new origin moved off the surface would
     // move the end too, for a slanted ray past a light just behind a pane.
@@ -157,7 +158,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
           }
           ++counters.shadow;
           if (shadow.tfar > 0) {
-            const Rgb through = shadow_transmittance(scene, shadow, counters);
+            const Rgb through = shadow_transmittance(scene, shadow, counters, !settings.back_faces_visible);
             if (!through.is_black()) {
               // A source the BSDF's ray would not see (-dv-) is all next-event estimation's.
               const bool hidden = source_hidden(settings, materials[lights[ls.light].material], ls.distance);

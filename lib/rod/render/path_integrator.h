@@ -31,8 +31,8 @@ struct PathSettings {
   /// rpict's -bv: back faces seen (true, the default: shaded two-sided, a light's back
   /// black); with -bv- every ray but a shadow ray passes through the back face of the
   /// kinds Material::back_passes_when_hidden() names, as Radiance's material routines do.
-  /// Shadow rays are stopped by back faces either way (Radiance's pass the back of glass
-  /// and trans: docs/rendering.md).
+  /// Shadow rays are stopped by back faces either way, but for the back of glass and trans,
+  /// which they pass whole (glass.c and normal.c test -bv before the ray's kind).
   bool back_faces_visible = true;
   static constexpr int kMaxDepth = 1000;
 };
@@ -83,7 +83,8 @@ Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float 
 
 /// What reaches the end of shadow ray `ray`: 1 when nothing is in the way, the product
 /// of straight-through transmittances when only thin glass (or pure specular `trans`)
-/// is, 0 when anything opaque is.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters);
+/// is, 0 when anything opaque is. `back_faces_pass` (-bv-): the back of `glass` and
+/// `trans` lets it through whole, as glass.c and normal.c do.
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass = false);
 
 }  // namespace rod

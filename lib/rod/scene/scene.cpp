@@ -297,6 +297,7 @@ struct SceneBuilder {
                               (t == "BRTDfunc" && o.strings.size() > 5 && (given(3) || given(4) || given(5))) ||
                               (t == "WGMDfunc" && o.strings.size() > 5 && given(5));
     m.back_face_kept = t == "BRTDfunc";
+    m.shadow_passes_back_face = t == "glass" || t == "trans";
     return m;
   }
 
