@@ -1376,6 +1376,26 @@ const Material& Scene::shade_prism(const Material& m, SurfaceHit& hit, const Vec
   return scratch;
 }
 
+namespace {
+
+/// aniso.c's getacoords(): the orientation `u` in the plane of the unit normal `n`
+/// (v = n x u, then u = v x n, both unit) into `out_u`, `out_v`; false, and any
+/// perpendicular pair, where u is along n, zero or not finite.
+bool anisotropy_axes(const Vec3f& n, const Vec3f& u, Vec3f& out_u, Vec3f& out_v) {
+  const Vec3f v = cross(n, u);
+  const float len = length(v);
+  if (len > 1e-6f * length(u) && std::isfinite(len)) {
+    out_v = v / len;
+    out_u = cross(out_v, n);
+    return true;
+  }
+  out_u = Frame::from_normal(n).s;
+  out_v = cross(n, out_u);
+  return false;
+}
+
+}  // namespace
+
 const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                      Material& scratch) const {
   Rgb value(1.0f);
@@ -1415,10 +1435,8 @@ const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const V
     if (!a.is_anisotropic()) scratch.aniso_u = b.aniso_u, scratch.aniso_v = b.aniso_v;
     // The background was shaded on a copy of the hit, whose normal a texture may have
     // moved otherwise: u and v again in the plane of the normal the mixture is used with.
-    const Vec3f& n = hit.normal;
-    const Vec3f u = scratch.aniso_u - n * dot(n, scratch.aniso_u);
-    scratch.aniso_u = length_squared(u) > 1e-12f ? normalize(u) : Frame::from_normal(n).s;
-    scratch.aniso_v = cross(n, scratch.aniso_u);
+    const Vec3f u = scratch.aniso_u;
+    anisotropy_axes(hit.normal, u, scratch.aniso_u, scratch.aniso_v);
   }
   scratch.transmissivity = a.transmissivity * coef + b.transmissivity * u;
   scratch.transmitted_specular = a.transmitted_specular * coef + b.transmitted_specular * u;
@@ -1470,29 +1488,17 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
   scratch.color = m.color * tint;
   scratch.patterns = -1;  // applied: shading the result again changes nothing
   if (m.orientation >= 0) {
-    // aniso.c's getacoords(): v = n x u, then u = v x n, both unit; where the functions
-    // fail or give a vector along the normal, any perpendicular u and the two
-    // roughnesses' root mean square for both.
+    // Where the functions fail or give a vector along the normal: any perpendicular u
+    // and, for both, the two roughnesses' root mean square (aniso.c).
     Rgb unused(1.0f);
     Vec3f u;
     apply_patterns(m.orientation, hit, dir, t, unused, u);
-    const Vec3f& n = hit.normal;
-    Vec3f v = cross(n, u);
-    const float len = length(v);
-    if (len > 1e-6f * length(u) && std::isfinite(len)) {
-      v = v / len;
-      u = cross(v, n);
-    } else {
-      const Frame f = Frame::from_normal(n);
-      u = f.s;
-      v = cross(n, u);
+    if (!anisotropy_axes(hit.normal, u, scratch.aniso_u, scratch.aniso_v)) {
       // ashikhmin.c: the powers' harmonic mean.
       scratch.roughness = scratch.roughness_v =
           m.ashikhmin ? 2 / (1 / (m.roughness + 1e-5f) + 1 / (m.roughness_v + 1e-5f))
                       : std::sqrt(0.5f * (m.roughness * m.roughness + m.roughness_v * m.roughness_v));
     }
-    scratch.aniso_u = u;
-    scratch.aniso_v = v;
     scratch.orientation = -1;
   }
   return scratch;
