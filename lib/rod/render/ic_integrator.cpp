@@ -57,8 +57,7 @@ class Tracer {
         if (first) *first = SampleHit{travelled, hit.normal};
         return {};
       }
-      if (passes(m) || passes_for_irradiance(m, kind) ||
-          back_face_passed(m_c.settings.limits, m, ray.dir, hit.normal)) {
+      if (passes(m, kind, ray.dir, hit.normal)) {
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
@@ -74,8 +73,7 @@ class Tracer {
     Material mixed;
     SurfaceHit shown = *hit;
     const Material& m = shown_material(shown, ray.dir, hit->t, mixed);
-    if (passes(m) || passes_for_irradiance(m, RayKind::camera) ||
-        back_face_passed(m_c.settings.limits, m, ray.dir, shown.normal))
+    if (passes(m, RayKind::camera, ray.dir, shown.normal))
       return trace(pass_ray(m_c.scene, shown, ray.dir), RayKind::camera, 1.0f, 0, 0, -1, nullptr);
     return shade(ray, shown, m, RayKind::camera, 1.0f, 0, 0, -1, hit->t);
   }
@@ -87,17 +85,21 @@ class Tracer {
     const Material& base = m_materials[hit.material];
     return base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, dir, t, scratch) : base;
   }
-  /// Passed straight through: an invisible surface (a mixture's void side among them), or
-  /// an antimatter met as a mixture's side or a cut face's material, as path passes it.
+  /// Passed straight through by every ray: an invisible surface (a mixture's void side
+  /// among them), or an antimatter met as a mixture's side or a cut face's material, as
+  /// path passes it.
   static bool passes(const Material& m) {
     return m.kind == MaterialKind::invisible || m.kind == MaterialKind::antimatter;
   }
-  /// -i: a camera ray (or one that went on straight through from it) passes what
-  /// Radiance calls transparent, and sees the first other surface as a Lambertian.
-  bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
-  bool passes_for_irradiance(const Material& m, RayKind kind) const {
-    return m.passes_for_irradiance && irradiance_ray(kind);
+  /// Passed by a ray of `kind` along `dir` meeting a surface of geometric normal `n`: as
+  /// above, and with -i what Radiance calls transparent (by a camera ray, or one that went
+  /// on straight through from it), with -bv- a back face.
+  bool passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) const {
+    return passes(m) || (m.passes_for_irradiance && irradiance_ray(kind)) ||
+           back_face_passed(m_c.settings.limits, m, dir, n);
   }
+  /// -i: a camera ray sees the first surface it does not pass as a Lambertian.
+  bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
 
   Rgb escaped(const Ray& ray, RayKind kind) const {
     Rgb sum;
