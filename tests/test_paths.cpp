@@ -145,6 +145,19 @@ CliRun run_cli(const std::string& args, const std::filesystem::path& dir) {
   return r;
 }
 
+void expect_switch_in_stats(const std::filesystem::path& dir, const std::string& args, const std::string& key,
+                            const std::vector<std::pair<std::string, bool>>& cases) {
+  for (const auto& [flags, value] : cases) {
+    SCOPED_TRACE(flags);
+    const CliRun run = run_cli("render " + flags + " " + args + " --stats s.json", dir);
+    ASSERT_EQ(run.status, 0) << run.err;
+    EXPECT_EQ(run.err.find("not used"), std::string::npos) << run.err;
+    const std::string stats = command_output("cat " + (dir / "s.json").string());
+    const std::string expected = "\"" + key + "\": " + (value ? "true" : "false");
+    EXPECT_NE(stats.find(expected), std::string::npos) << stats;
+  }
+}
+
 void write_text(const std::filesystem::path& file, const std::string& text) {
   std::ofstream out(file, std::ios::binary);
   out << text;

@@ -2,6 +2,8 @@
 /// Where the tests find their inputs on any checkout.
 #include <filesystem>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace rod::test {
 
@@ -44,6 +46,12 @@ struct CliRun {
 /// Runs `rod ARGS` (ARGS as shell words) in folder `dir`; its outputs go through files in
 /// `dir` (stdout.txt, stderr.txt).
 CliRun run_cli(const std::string& args, const std::filesystem::path& dir);
+
+/// For each (flags, value) of `cases`: `rod render FLAGS ARGS --stats s.json` in `dir`
+/// exits 0 without an "options not used" warning, and its stats hold `"key": value`
+/// (an rpict switch such as -i, -dv, -bv).
+void expect_switch_in_stats(const std::filesystem::path& dir, const std::string& args, const std::string& key,
+                            const std::vector<std::pair<std::string, bool>>& cases);
 
 /// Writes `text` to `file` as it is (no newline added).
 void write_text(const std::filesystem::path& file, const std::string& text);

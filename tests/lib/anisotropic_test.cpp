@@ -4,7 +4,6 @@
 // refused with file:line; and their direct light against rtrace at floor points.
 #include <gtest/gtest.h>
 
-#include <fmt/format.h>
 
 #include <filesystem>
 #include <sstream>

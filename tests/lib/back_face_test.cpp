@@ -125,23 +125,10 @@ TEST(BackFaces, ShadowRaysPassTheBackOfGlassAndTransWhole) {
 TEST(BackFaces, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("BackFacesCli");
   test::write_text(dir / "scene.rad", kRoom);
-  const struct {
-    const char* flags;
-    bool visible;
-  } cases[] = {{"", true}, {"-bv-", false}, {"-bv", false}, {"-bv -bv", true}, {"-bvf", false}, {"-bv- -bvt", true}};
-  for (const auto& c : cases) {
-    SCOPED_TRACE(c.flags);
-    const test::CliRun run = test::run_cli(
-        std::string("render ") + c.flags +
-            " -vtv -vp 0 5 1.5 -vd 0 -1 0 -vh 5 -vv 5 -x 4 -y 4 --spp 1 -o out.exr --stats s.json scene.rad",
-        dir);
-    ASSERT_EQ(run.status, 0) << run.err;
-    EXPECT_EQ(run.err.find("not used"), std::string::npos) << run.err;
-    const std::string stats = test::command_output("cat " + (dir / "s.json").string());
-    EXPECT_NE(stats.find(c.visible ? "\"back_faces_visible\": true" : "\"back_faces_visible\": false"),
-              std::string::npos)
-        << stats;
-  }
+  test::expect_switch_in_stats(dir, "-vtv -vp 0 5 1.5 -vd 0 -1 0 -vh 5 -vv 5 -x 4 -y 4 --spp 1 -o out.exr scene.rad",
+                               "back_faces_visible",
+                               {{"", true}, {"-bv-", false}, {"-bv", false}, {"-bv -bv", true}, {"-bvf", false},
+                                {"-bv- -bvt", true}});
 }
 
 }  // namespace

@@ -4,7 +4,6 @@
 // the rod CLI's -i switches.
 #include <gtest/gtest.h>
 
-#include <fmt/format.h>
 
 #include <filesystem>
 #include <sstream>
@@ -150,22 +149,9 @@ TEST(IrradianceModePeer, MatchesRtraceI) {
 TEST(IrradianceMode, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("IrradianceCli");
   test::write_text(dir / "scene.rad", kSky);
-  const std::string view = "-vtv -vp -4 0 3 -vd 0 0 -1 -vu 0 1 0 -vh 10 -vv 10 -x 8 -y 8";
-  const struct {
-    const char* flags;
-    bool on;
-  } cases[] = {{"-i", true}, {"-i+", true}, {"-iy", true}, {"-i -i", false}, {"-i-", false}, {"-i+ -in", false}};
-  for (const auto& c : cases) {
-    SCOPED_TRACE(c.flags);
-    const test::CliRun run =
-        test::run_cli(fmt::format("render {} {} --method path --spp 4 -lr 1 -o out.exr --stats s.json scene.rad",
-                                  c.flags, view),
-                      dir);
-    ASSERT_EQ(run.status, 0) << run.err;
-    EXPECT_EQ(run.err.find("not used"), std::string::npos) << run.err;
-    const std::string stats = test::command_output("cat " + (dir / "s.json").string());
-    EXPECT_NE(stats.find(c.on ? "\"irradiance\": true" : "\"irradiance\": false"), std::string::npos) << stats;
-  }
+  test::expect_switch_in_stats(
+      dir, "-vtv -vp -4 0 3 -vd 0 0 -1 -vu 0 1 0 -vh 10 -vv 10 -x 8 -y 8 --method path --spp 4 -lr 1 -o out.exr scene.rad",
+      "irradiance", {{"-i", true}, {"-i+", true}, {"-iy", true}, {"-i -i", false}, {"-i-", false}, {"-i+ -in", false}});
 }
 
 }  // namespace

@@ -80,22 +80,10 @@ TEST(SourceVisibility, HiddenSourcesStillLightTheScene) {
 TEST(SourceVisibility, TheCliSwitchesItAsRpictDoes) {
   const fs::path dir = test::temp_dir("SourceVisibilityCli");
   test::write_text(dir / "scene.rad", kRoom);
-  const struct {
-    const char* flags;
-    bool visible;
-  } cases[] = {{"", true}, {"-dv-", false}, {"-dv", false}, {"-dv -dv", true}, {"-dv- -dv+", true}, {"-dvn", false}};
-  for (const auto& c : cases) {
-    SCOPED_TRACE(c.flags);
-    const test::CliRun run = test::run_cli(
-        std::string("render ") + c.flags +
-            " -vtv -vp 0 -3 2 -vd 0 1 0 -vh 5 -vv 5 -x 4 -y 4 --spp 1 -o out.exr --stats s.json scene.rad",
-        dir);
-    ASSERT_EQ(run.status, 0) << run.err;
-    EXPECT_EQ(run.err.find("not used"), std::string::npos) << run.err;
-    const std::string stats = test::command_output("cat " + (dir / "s.json").string());
-    EXPECT_NE(stats.find(c.visible ? "\"sources_visible\": true" : "\"sources_visible\": false"), std::string::npos)
-        << stats;
-  }
+  test::expect_switch_in_stats(dir, "-vtv -vp 0 -3 2 -vd 0 1 0 -vh 5 -vv 5 -x 4 -y 4 --spp 1 -o out.exr scene.rad",
+                               "sources_visible",
+                               {{"", true}, {"-dv-", false}, {"-dv", false}, {"-dv -dv", true}, {"-dv- -dv+", true},
+                                {"-dvn", false}});
 }
 
 }  // namespace
