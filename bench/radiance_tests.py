@@ -5,9 +5,15 @@ These are the scenes Radiance checks itself with, one material family each (anti
 spotlights, BRTDfunc, anisotropic types, prisms, ...); the shared `women` scene is one of
 them. RoD renders each with the options rpict gets and is compared with rpict's picture:
 
-  rpict  oconv FILES > X.oct (not timed), then rpict -vf inside.vf -x N -y N OPTS -ps 1 X.oct
-  rod    rod render --method ic --allow-commands -vf inside.vf -x N -y N OPTS --threads 1 FILES
+  rpict  oconv FILES > X.oct (not timed), then rpict -vf inside.vf -x kN -y kN OPTS -ps 1 X.oct,
+         averaged over k x k boxes down to N x N (a box filter, as pfilt -x /k -y /k)
+  rod    rod render --method ic --allow-commands -vf inside.vf -x N -y N OPTS --spp k*k
+         --threads 1 FILES
 
+Both trace the same primary rays per pixel (--spp, a square k*k, default 16: RoD's
+default), so their times compare and neither picture is aliased where the other is not.
+(rpict traces one ray per pixel: compared with it at N x N, a light seen in a car's
+window over a pixel or two made inst 8 % brighter in RoD, and RoD's 16 rays looked slow.)
 OPTS (default "-ab 1 -aa .15 -ad 512 -as 128 -ar 64") go to both, one thread each. The
 files of a test are its .rif's `materials` and `scene` lines in order; quoted inline
 commands there (mesh.rif, prism1.rif's vase) are left out, and so is any test that needs a
@@ -93,6 +99,8 @@ def main() -> int:
     ap.add_argument("--tests", default=",".join(TESTS))
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--spp", type=int, default=16, help="primary rays per pixel of both, a square (rpict's by "
+                    "rendering sqrt(spp) times larger)")
     ap.add_argument("--opts", default="-ab 1 -aa .15 -ad 512 -as 128 -ar 64")
     ap.add_argument("--work", type=Path, default=Path("/tmp/rod_radiance_tests"))
     ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
@@ -118,7 +126,11 @@ def main() -> int:
         shutil.copy(args.fonts / "helvet.fnt", work / "helvet.fnt")
     env = dict(os.environ, RAYPATH=f".:{bin_dir.parent / 'lib'}", PATH=f"{bin_dir}:{os.environ['PATH']}")
     opts = args.opts.split()
+    k = round(args.spp ** 0.5)
+    if k < 1 or k * k != args.spp:
+        ap.error(f"--spp {args.spp}: must be a square (1, 4, 9, 16, ...)")
     size = ["-x", str(args.size), "-y", str(args.size)]
+    rp_size = ["-x", str(args.size * k), "-y", str(args.size * k)]
 
     tests = []
     for name in args.tests.split(","):
@@ -140,18 +152,21 @@ def main() -> int:
             if name in failed:
                 continue
             t0 = time.perf_counter()
-            with open(work / f"rp_{name}.hdr", "wb") as f:
-                rp = subprocess.run([str(bin_dir / "rpict"), "-vf", "inside.vf", *size, *opts, "-ps", "1",
+            with open(work / f"rp_{name}_big.hdr", "wb") as f:
+                rp = subprocess.run([str(bin_dir / "rpict"), "-vf", "inside.vf", *rp_size, *opts, "-ps", "1",
                                      f"{name}.oct"], cwd=work, env=env, stdout=f, stderr=subprocess.PIPE, text=True)
             t1 = time.perf_counter()
             rod = subprocess.run([str(args.rod), "render", "--method", "ic", "--allow-commands", "-vf", "inside.vf",
-                                  *size, *opts, "--threads", "1", "-o", f"rod_{name}.exr", *files],
+                                  *size, *opts, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{name}.exr",
+                                  *files],
                                  cwd=work, env=env, capture_output=True, text=True)
             t2 = time.perf_counter()
             if rp.returncode != 0 or rod.returncode != 0:
                 failed[name] = (rp.stderr.strip().splitlines() or [""])[-1] if rp.returncode else \
                                (rod.stderr.strip().splitlines() or [""])[-1]
                 continue
+            big = im.read_image(work / f"rp_{name}_big.hdr")
+            im.write_exr(work / f"rp_{name}.exr", big.reshape(args.size, k, args.size, k, 3).mean(axis=(1, 3)))
             runs.setdefault((name, "rpict"), []).append(t1 - t0)
             runs.setdefault((name, "rod"), []).append(t2 - t1)
             warnings[name] = [l for l in rod.stderr.splitlines() if "warning" in l]
@@ -164,7 +179,7 @@ def main() -> int:
         if name in failed:
             rows.append({"test": name, "failed": failed[name]})
             continue
-        ref = im.read_image(work / f"rp_{name}.hdr")
+        ref = im.read_image(work / f"rp_{name}.exr")
         ours = im.read_image(work / f"rod_{name}.exr")
         a, b = box_luminance(ours), box_luminance(ref)
         rows.append({
@@ -184,7 +199,8 @@ def main() -> int:
                          "runs", "failed", "commit", "cpu"])
 
     ok = [r for r in rows if "failed" not in r]
-    lines = [f"Radiance's test/renders, {args.size} x {args.size}, `{args.opts}`, one thread each, medians of "
+    lines = [f"Radiance's test/renders, {args.size} x {args.size}, `{args.opts}`, {args.spp} primary rays per "
+             f"pixel (rpict at {args.size * k} x {args.size * k}, box-averaged), one thread each, medians of "
              f"{args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} ({machine['nproc']} cores).",
              ""]
     if stand_ins:
@@ -206,7 +222,7 @@ def main() -> int:
 
     fig, axes = plt.subplots(len(ok), 2, figsize=(5, 2.5 * len(ok)))
     for (left, right), r in zip(np.atleast_2d(axes), ok):
-        ref = im.read_image(work / f"rp_{r['test']}.hdr")
+        ref = im.read_image(work / f"rp_{r['test']}.exr")
         exposure = 0.18 / max(float(np.exp(np.mean(np.log(im.luminance(ref) + 1e-4)))), 1e-6)
         left.imshow(im.to_srgb(ref, exposure))
         left.set_title(f"{r['test']}: rpict", fontsize=8)

@@ -9,7 +9,7 @@ packages=(
   libopenimageio-dev openimageio-tools libopenexr-dev libpng-dev
   libopencv-dev
   libspdlog-dev libfmt-dev libexpected-dev
-  libcli11-dev nlohmann-json3-dev libtinyobjloader-dev
+  libcli11-dev nlohmann-json3-dev libtinyobjloader-dev libxml2-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc libsqlite3-dev
   python3-grpcio python3-protobuf

@@ -1,6 +1,8 @@
 # librod: the renderer. No network code (DESIGN.md). One concept per header under rod/.
 # zlib: CRC-32 of cache batches and files (rod/cache/record_io.cpp).
 find_package(ZLIB REQUIRED)
+# libxml2: Radiance's BSDF data files (LBNL WINDOW XML, rod/scene/klems_bsdf.cpp).
+find_package(LibXml2 REQUIRED)
 file(GLOB_RECURSE ROD_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/rod/*.cpp)
 # Image files live in a library of their own (rod-worker writes none), and OpenImageIO in
 # a module loaded only for the files that need it (reading anything but EXR, writing
@@ -16,7 +18,7 @@ target_include_directories(rod_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(rod_lib PUBLIC ROD_VERSION="${PROJECT_VERSION}")
 target_link_libraries(rod_lib
   PUBLIC tl::expected spdlog::spdlog fmt::fmt TBB::tbb
-  PRIVATE rod_warnings ZLIB::ZLIB embree ${OpenCV_LIBS}
+  PRIVATE rod_warnings ZLIB::ZLIB LibXml2::LibXml2 embree ${OpenCV_LIBS}
           nlohmann_json::nlohmann_json tinyobjloader::tinyobjloader_double Threads::Threads)
 target_include_directories(rod_lib SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 

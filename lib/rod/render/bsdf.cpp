@@ -149,12 +149,77 @@ NormalLobes normal_lobes(const Material& m, float cos_o) {
   return l;
 }
 
+NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
+  const float d = dot(n_front, wo);
+  if (m.kind != MaterialKind::bsdf_data || m.klems == nullptr) return normal_lobes(m, std::max(std::fabs(d), 0.001f));
+  // m_bsdf.c: seen from the front, rf, tf and the front's Lambertian parts; from the
+  // back, rb, tb and the back's. The matrices are looked up with wo as their incident
+  // direction and wi as the outgoing one, as m_bsdf.c does.
+  NormalLobes l;
+  const KlemsBsdf& k = *m.klems;
+  const bool front = d >= 0;
+  l.klems = &k;
+  l.kz = n_front;
+  l.ky = m.aniso_u;
+  l.kx = cross(l.ky, n_front);
+  l.klems_reflect = front ? KlemsPart::rf : KlemsPart::rb;
+  l.klems_transmit = front ? KlemsPart::tf : KlemsPart::tb;
+  l.tint = m.color;
+  const Vec3f lo{dot(wo, l.kx), dot(wo, l.ky), dot(wo, l.kz)};
+  l.diffuse_reflect = (k.lambertian(l.klems_reflect) + (front ? m.extra_front : m.extra_back)) * m.color;
+  l.diffuse_transmit = (k.lambertian(l.klems_transmit) + m.extra_transmit) * m.color;
+  l.specular_reflect = k.albedo(l.klems_reflect, lo);
+  l.specular_transmit = k.albedo(l.klems_transmit, lo) * m.color;
+  const float w[4] = {brightness(l.diffuse_reflect), brightness(l.specular_reflect),
+                      brightness(l.diffuse_transmit), brightness(l.specular_transmit)};
+  const float total = w[0] + w[1] + w[2] + w[3];
+  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[i]) / total : 0;
+  return l;
+}
+
 namespace {
+
+Vec3f to_klems(const NormalLobes& l, const Vec3f& d) { return {dot(d, l.kx), dot(d, l.ky), dot(d, l.kz)}; }
+
+/// Draws wi from the reflected (or transmitted) rest of the BSDF data; `weight` its
+/// f |cos| / pdf.
+bool sample_klems(const NormalLobes& l, bool transmit, const Vec3f& wo, Sampler& s, Vec3f& wi, Rgb& weight) {
+  const KlemsPart part = transmit ? l.klems_transmit : l.klems_reflect;
+  const Vec3f lo = to_klems(l, wo);
+  Vec3f lw;
+  float pdf = 0;
+  const float u0 = s.next(), u1 = s.next(), u2 = s.next();
+  if (!l.klems->sample(part, lo, u0, u1, u2, lw, pdf)) return false;
+  wi = l.kx * lw.x + l.ky * lw.y + l.kz * lw.z;
+  weight = l.klems->value(part, lo, lw) * (std::fabs(lw.z) / pdf);
+  if (transmit) weight *= l.tint;
+  return true;
+}
+
+/// eval_normal() for BSDF data: its diffuse lobes and the rest of the side wi is on.
+Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf) {
+  const float cos_i = dot(n, wi);
+  Rgb value;
+  pdf = 0;
+  if (cos_i == 0) return value;
+  const bool reflected = cos_i > 0;
+  value += (reflected ? l.diffuse_reflect : l.diffuse_transmit) * (std::fabs(cos_i) / kPi);
+  pdf += l.p[reflected ? 0 : 2] * std::fabs(cos_i) / kPi;
+  const float chosen = l.p[reflected ? 1 : 3];
+  const KlemsPart part = reflected ? l.klems_reflect : l.klems_transmit;
+  const Vec3f lo = to_klems(l, wo), li = to_klems(l, wi);
+  Rgb rest = l.klems->smoothed_value(part, lo, li) * std::fabs(li.z);
+  if (!reflected) rest *= l.tint;
+  value += rest;
+  if (chosen > 0) pdf += chosen * l.klems->pdf(part, lo, li);
+  return value;
+}
 
 /// f |cos| of the lobes and the pdf of sample_bsdf(); the specular values with roughness
 /// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
                 float cos_o, float& pdf, float a2r, float a2t) {
+  if (l.klems) return eval_klems(l, n, wo, wi, pdf);
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
@@ -246,6 +311,7 @@ Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const 
 
 bool sample_rough_specular(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, bool transmit,
                            Sampler& s, Vec3f& wi, Rgb& weight) {
+  if (l.klems) return sample_klems(l, transmit, wo, s, wi, weight);
   if (l.pure) return false;
   const float pdot = std::max(dot(n, wo), 0.001f);
   if (l.aniso) {
@@ -354,10 +420,11 @@ Rgb eval_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, const Ve
   switch (m.kind) {
     case MaterialKind::plastic:
     case MaterialKind::metal:
-    case MaterialKind::trans: {
+    case MaterialKind::trans:
+    case MaterialKind::bsdf_data: {
       const Vec3f n = dot(n_front, wo) < 0 ? -n_front : n_front;  // two-sided, as Radiance
       const float cos_o = std::max(dot(n, wo), 0.001f);            // normal.c's pdot floor
-      return eval_normal(normal_lobes(m, cos_o), n, wo, wi, cos_o, pdf);
+      return eval_normal(lobes_at(m, n_front, wo), n, wo, wi, cos_o, pdf);
     }
     default:
       return {};
@@ -373,9 +440,10 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
   switch (m.kind) {
     case MaterialKind::plastic:
     case MaterialKind::metal:
-    case MaterialKind::trans: {
+    case MaterialKind::trans:
+    case MaterialKind::bsdf_data: {
       const float pdot = std::max(cos_o, 0.001f);
-      const NormalLobes l = normal_lobes(m, pdot);
+      const NormalLobes l = lobes_at(m, n_front, wo);
       const float u = s.next();
       int lobe = 0;
       float acc = l.p[0];
@@ -393,6 +461,11 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       switch (lobe) {
         case 0: out.wi = cosine_hemisphere(n, s); break;
         case 1: {
+          Rgb unused;
+          if (l.klems) {
+            if (!sample_klems(l, false, wo, s, out.wi, unused)) return false;
+            break;
+          }
           Vec3f h;
           if (l.ashikhmin) {
             if (!sample_ashikhmin(n, l.u, l.v, l.power_u, l.power_v, s, h)) return false;
@@ -405,7 +478,10 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
         }
         case 2: out.wi = cosine_hemisphere(-n, s); break;
         default:
-          if (l.aniso) {
+          if (l.klems) {
+            Rgb unused;
+            if (!sample_klems(l, true, wo, s, out.wi, unused)) return false;
+          } else if (l.aniso) {
             Vec3f t, b;
             transmit_frame(l, -wo, t, b);
             out.wi = sample_aniso(-wo, t, b, l.alpha2, l.alpha_v2, s);

@@ -41,10 +41,24 @@ struct NormalLobes {
   bool ashikhmin = false;
   float power_u = 0, power_v = 0;
   float p[4] = {0, 0, 0, 0};  ///< selection probabilities: diffuse R, specular R, diffuse T, specular T
+  /// BSDF data (kind bsdf_data): the specular lobes are the rests of its matrices, seen
+  /// from wo (their albedos in specular_reflect and specular_transmit); the diffuse lobes
+  /// its Lambertian parts and the extra diffuse arguments. The local frame: z the front
+  /// normal, y the up vector. The pattern's colour (`tint`) applies to all but the
+  /// reflected rest, as in m_bsdf.c.
+  const KlemsBsdf* klems = nullptr;
+  KlemsPart klems_reflect = KlemsPart::rf, klems_transmit = KlemsPart::tf;
+  Vec3f kx{1, 0, 0}, ky{0, 1, 0}, kz{0, 0, 1};
+  Rgb tint{1.0f};
 };
 
 /// The lobes of a plastic/metal/trans material seen at cos(n, wo) = `cos_o` (> 0).
 NormalLobes normal_lobes(const Material& m, float cos_o);
+
+/// The lobes of any material that shade_normal-style shading handles (plastic, metal,
+/// trans and their anisotropic kinds, BSDF data), seen from wo; `n_front` the front
+/// (shading) normal, either side of wo.
+NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo);
 
 /// f |cos| of the lobes for light from a source of solid angle `source_omega` towards
 /// wi, with `n` facing wo and cos_o = max(n . wo, 0.001), for the direct component:

@@ -321,7 +321,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   Surface m;
   m.n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;  // two-sided, as Radiance
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
-  m.lobes = normal_lobes(material, m.cos_o);
+  m.lobes = lobes_at(material, hit.normal, wo);
   m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
   // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while a
   // part's half side / distance exceeds ds / (2 weight), so that its side is at most

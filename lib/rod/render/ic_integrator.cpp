@@ -214,8 +214,7 @@ class Tracer {
   Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
                    int level, int reflections, std::int32_t medium, float travelled) {
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
-    const float cos_o = std::max(dot(n, wo), 0.001f);
-    const NormalLobes l = normal_lobes(m, cos_o);
+    const NormalLobes l = lobes_at(m, hit.normal, wo);
     Rgb sum;
     Rgb ambient_front = l.diffuse_reflect, ambient_back = l.diffuse_transmit;
     const float st = m_c.settings.specular_threshold;

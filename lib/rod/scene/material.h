@@ -7,6 +7,7 @@
 #include <string>
 
 #include "rod/math/vec.h"
+#include "rod/scene/klems_bsdf.h"
 #include "rod/scene/scene_description.h"
 
 namespace rod {
@@ -31,6 +32,10 @@ enum class MaterialKind : std::uint8_t {
   /// functions give, times their coefficient (prism2: one of two such); Scene::shade()
   /// computes them into `redirect`
   prism,
+  /// Radiance's BSDF (thickness 0) and aBSDF with a Klems data file (m_bsdf.c): the
+  /// file's matrices less their Lambertian parts (`klems`), those parts and the extra
+  /// diffuse arguments as diffuse lobes; `color` holds the pattern's colour (1 without)
+  bsdf_data,
 };
 
 const char* to_string(MaterialKind kind);
@@ -90,6 +95,11 @@ struct Material {
   /// direction as a texture's perturbation), `prism_second` prism2's second (-1: none);
   /// shaded, `redirect` holds the unit directions and `redirect_coef` their coefficients.
   std::int32_t prism_second = -1;
+  /// bsdf_data: the data (owned by the Scene), the diffuse reflectances that the real
+  /// arguments add on the front and the back, and the diffuse transmittance they add.
+  /// Its up vector is `orientation`'s, shaded into aniso_u (the local y; x = y x n).
+  const KlemsBsdf* klems = nullptr;
+  Rgb extra_front{0.0f}, extra_back{0.0f}, extra_transmit{0.0f};
   std::array<Vec3f, 2> redirect{};
   std::array<float, 2> redirect_coef{0, 0};
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point
@@ -104,14 +114,14 @@ struct Material {
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   bool is_anisotropic() const { return roughness_v >= 0; }
   /// rpict -bv-: the kinds whose back face a ray passes through, as normal.c, aniso.c,
-  /// ashikhmin.c, m_brdf.c's m_brdf2(), m_mirror.c, glass.c and source.c's m_light() let
+  /// ashikhmin.c, m_brdf.c's m_brdf2(), m_mirror.c, glass.c, m_bsdf.c and source.c's m_light() let
   /// it; not a dielectric, a prism, BRTDfunc (back_face_kept) or the kinds that pass every
   /// ray anyway.
   bool back_passes_when_hidden() const {
     return !back_face_kept &&
            (kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
             kind == MaterialKind::mirror || kind == MaterialKind::glass || kind == MaterialKind::light ||
-            kind == MaterialKind::glow);
+            kind == MaterialKind::glow || kind == MaterialKind::bsdf_data);
   }
   /// The reflector that an irradiance render (-i) puts in place of this material:
   /// raytrace.c's Lamb, a plastic of colour pi (white, 1 times pi), no specular.

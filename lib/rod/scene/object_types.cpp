@@ -255,6 +255,8 @@ PatternFileSlots pattern_file_slots(std::string_view type) {
   if (type == "prism1") return {none, 4};    // coef dx dy dz funcfile
   if (type == "prism2") return {none, 8};    // coef1 dx1 dy1 dz1 coef2 dx2 dy2 dz2 funcfile
   if (type == "mixpict") return {3, 4};      // foreground background func picture funcfile u v
+  if (type == "BSDF") return {1, 5};         // thickness xmlfile ux uy uz funcfile
+  if (type == "aBSDF") return {0, 4};        // xmlfile ux uy uz funcfile
   return {none, 3};  // colorfunc, texfunc; mixfunc (fore back vname funcfile); plastic2 .. ashik2 (ux uy uz funcfile)
 }
 
@@ -272,7 +274,7 @@ Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
   auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
     for (const RadObject& o : objects)
       if (is_evaluated_pattern(o.type) || is_evaluated_mixture(o.type) || is_evaluated_prism(o.type) ||
-          is_oriented_material(o.type))
+          is_oriented_material(o.type) || is_bsdf_material(o.type))
         if (auto ok = visit(o); !ok) return ok;
     return {};
   };

@@ -62,6 +62,10 @@ constexpr bool is_oriented_material(std::string_view type) {
   return type == "plastic2" || type == "metal2" || type == "trans2" || type == "ashik2";
 }
 
+/// True for BSDF and aBSDF, whose data file RoD reads and whose up vector it computes as a
+/// texture's (their function file after the three functions).
+constexpr bool is_bsdf_material(std::string_view type) { return type == "BSDF" || type == "aBSDF"; }
+
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
 /// just before it (`data`, npos for the others). The text types: the font file (`data`)

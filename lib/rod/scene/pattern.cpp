@@ -75,8 +75,13 @@ Transform inverse_similarity(const Transform& t) {
   return inv;
 }
 
-/// Where the search path found the file `name` that pattern `o` names as its `what`
-/// ("function file", "picture", ...).
+Vec3d unit(const Vec3d& v) {
+  const double len = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+  return len > 0 ? Vec3d{v.x / len, v.y / len, v.z / len} : v;
+}
+
+}  // namespace
+
 Expected<std::string> found_file(const PatternSet::FileMap& files, const RadObject& o, const std::string& name,
                                  std::string_view what) {
   const auto found = files.find(name);
@@ -86,7 +91,6 @@ Expected<std::string> found_file(const PatternSet::FileMap& files, const RadObje
   return found->second;
 }
 
-/// All of a pattern's `what` file ("function", "data", "font", "text") at `path`.
 Expected<std::string> read_whole(const std::filesystem::path& path, std::string_view what) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return fail(ErrorCode::not_found, fmt::format("{}: cannot read {} file", path.string(), what));
@@ -94,13 +98,6 @@ Expected<std::string> read_whole(const std::filesystem::path& path, std::string_
   if (in.bad()) return fail(ErrorCode::io, fmt::format("{}: cannot read {} file", path.string(), what));
   return text;
 }
-
-Vec3d unit(const Vec3d& v) {
-  const double len = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
-  return len > 0 ? Vec3d{v.x / len, v.y / len, v.z / len} : v;
-}
-
-}  // namespace
 
 Expected<void> PatternSet::load_file(const std::string& name, const std::filesystem::path& path) {
   // rayinit.cal is global; every other file has a context of its own, named after the

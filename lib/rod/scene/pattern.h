@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <map>
 #include <utility>
 #include <vector>
@@ -29,6 +30,7 @@
 #include "rod/scene/scene_description.h"
 
 namespace rod {
+
 
 enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata, text };
 
@@ -102,6 +104,15 @@ class PatternSet {
   /// Per pattern: skipped after an evaluation ran out of its step or depth budget.
   std::unique_ptr<std::atomic<bool>[]> m_disabled;
 };
+
+/// Where the search path found the file `name` that pattern (or material) `o` names as
+/// its `what` ("function file", "picture", "BSDF file", ...).
+Expected<std::string> found_file(const PatternSet::FileMap& files, const RadObject& o, const std::string& name,
+                                 std::string_view what);
+
+/// All of a pattern's or material's `what` file ("function", "data", "font", "BSDF") at
+/// `path`.
+Expected<std::string> read_whole(const std::filesystem::path& path, std::string_view what);
 
 /// The definitions Radiance's rayinit.cal gives every function file that RoD's patterns
 /// need when no rayinit.cal is on the search path (A1..A10, PI, DEGREE, and(), abs(),

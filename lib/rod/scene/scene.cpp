@@ -35,6 +35,7 @@ const char* to_string(MaterialKind kind) {
     case MaterialKind::antimatter: return "antimatter";
     case MaterialKind::mixture: return "mixture";
     case MaterialKind::prism: return "prism";
+    case MaterialKind::bsdf_data: return "bsdf_data";
   }
   return "?";
 }
@@ -279,6 +280,8 @@ struct SceneBuilder {
       if (auto ok = make_prism(o, m); !ok) return unexpected(ok.error());
     } else if (is_oriented_material(t)) {
       if (auto ok = make_anisotropic(o, m); !ok) return unexpected(ok.error());
+    } else if (is_bsdf_material(t)) {
+      if (auto ok = make_bsdf(o, m); !ok) return unexpected(ok.error());
     } else if (auto approximated = approximate_material(o, m); !approximated) {
       return unexpected(approximated.error());
     } else if (!*approximated) {
@@ -419,6 +422,73 @@ struct SceneBuilder {
     return {};
   }
 
+  /// `BSDF` (thickness xmlfile ux uy uz funcfile transform) and `aBSDF` (the same without
+  /// the thickness), real arguments 0, 3, 6 or 9 (diffuse front and back reflectance and
+  /// diffuse transmittance, added to the file's), as m_bsdf.c reads them. The data file is
+  /// read once per scene however many materials name it. A BSDF with a thickness is a
+  /// proxy for the geometry behind it, which is in the scene: RoD shows that geometry to
+  /// every ray (Radiance to view and shadow rays; its other rays scatter by the data from
+  /// a point offset by the thickness), warned. aBSDF's strong "through" component is not
+  /// split off: shadow rays do not pass it, and light comes through it by the rays that
+  /// sample its transmission (warned).
+  Expected<void> make_bsdf(const RadObject& o, Material& m) {
+    const bool thick = o.type == "BSDF";
+    const std::size_t file_at = thick ? 1 : 0;
+    if (o.strings.size() < file_at + 5)
+      return fail(ErrorCode::invalid_input,
+                  describe(o) + fmt::format(": {} string arguments, expected at least {} ({}xmlfile ux uy uz funcfile)",
+                                            o.strings.size(), file_at + 5, thick ? "thickness " : ""));
+    const auto& r = o.reals;
+    if (r.size() > 9 || r.size() % 3 != 0)
+      return unexpected(object_error(o, ErrorCode::invalid_input,
+                                     fmt::format("{} real arguments, expected 0, 3, 6 or 9", r.size())));
+    if (thick) {
+      char* end = nullptr;
+      const double t = std::strtod(o.strings[0].c_str(), &end);
+      const bool plain = end && *end == '\0' && end != o.strings[0].c_str() && std::isfinite(t);
+      if (!plain) {
+        warn_once("bsdf-thickness-expression", describe(o) + ": a thickness given by a function (\"" + o.strings[0] +
+                                                   "\") is not evaluated: taken as 0");
+      } else if (std::fabs(t) > 1e-6) {  // m_bsdf.c: FTINY
+        warn_once("bsdf-proxy", describe(o) + ": a BSDF proxy (thickness " + o.strings[0] +
+                                    ") shows the geometry behind it to every ray; Radiance's rays other than view "
+                                    "and shadow rays scatter by its data");
+        m.kind = MaterialKind::invisible;
+        return {};
+      }
+    } else {
+      warn_once("absdf-through", describe(o) + ": aBSDF's \"through\" component is not split off: shadow rays "
+                                               "do not pass it, light comes through it by sampled rays");
+    }
+    auto path = found_file(desc.pattern_files, o, o.strings[file_at], "BSDF file");
+    if (!path) return unexpected(path.error());
+    auto& data = scene.m_bsdf_data[*path];
+    if (!data) {
+      auto bytes = read_whole(*path, "BSDF");
+      if (!bytes) return unexpected(bytes.error());
+      auto parsed = KlemsBsdf::parse(*bytes, *path);
+      if (!parsed) {
+        scene.m_bsdf_data.erase(*path);
+        return unexpected(parsed.error());
+      }
+      data = std::move(*parsed);
+    }
+    m.kind = MaterialKind::bsdf_data;
+    m.klems = data.get();
+    m.color = Rgb(1.0f);
+    const auto rgb = [&](std::size_t k) { return Rgb(float(r[k]), float(r[k + 1]), float(r[k + 2])); };
+    if (r.size() >= 3) m.extra_front = rgb(0);
+    if (r.size() >= 6) m.extra_back = rgb(3);
+    if (r.size() >= 9) m.extra_transmit = rgb(6);
+    RadObject up = o;
+    up.type = "texfunc";
+    up.strings.assign(o.strings.begin() + std::ptrdiff_t(file_at) + 1, o.strings.end());
+    auto k = add_pattern_for(up, o);
+    if (!k) return unexpected(k.error());
+    m.orientation = scene.m_patterns.add_chain({*k});
+    return {};
+  }
+
   /// `prism1` (coef dx dy dz funcfile transform) and `prism2` (two of those, one function
   /// file): each redirection as a chain of two patterns, a brightfunc for the coefficient
   /// and a texfunc for the direction, so that they see the ray and the transform as
@@ -549,20 +619,6 @@ struct SceneBuilder {
     } else if (t == "mist") {
       m.kind = MaterialKind::invisible;
       warn("mist is not implemented: its boundary is invisible and its medium does not scatter or absorb");
-
-    } else if (t == "BSDF" || t == "aBSDF") {
-      // A proxy of some thickness hides geometry that is in the scene: seen through, as
-      // view and shadow rays see it in Radiance. Without, its extra diffuse or grey.
-      if (number(0, 0) != 0) {
-        m.kind = MaterialKind::invisible;
-      } else if (r.size() >= 3) {
-        diffuse_trans(rgb(0), r.size() >= 9 ? rgb(6) : Rgb(0.0f));
-      } else {
-        m.kind = MaterialKind::plastic;
-        m.color = Rgb(0.5f);
-      }
-      warn("BSDF data files are not read: a proxy with a thickness is seen through, one without is its "
-           "extra diffuse arguments (or grey plastic)");
     } else {
       return false;
     }

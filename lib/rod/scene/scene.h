@@ -237,6 +237,8 @@ class Scene {
   std::vector<Antimatter> m_antimatter;
   /// With antimatter: each description object's modifier (-1 void), to tell cut surfaces.
   std::vector<std::int32_t> m_surface_modifier;
+  /// The BSDF data files that bsdf_data materials point into, by where they were found.
+  std::map<std::string, std::shared_ptr<const KlemsBsdf>> m_bsdf_data;
   friend struct SceneBuilder;
 };
 
