@@ -8,6 +8,8 @@
 #       (seeds: the shared scenes' .cal files)
 #   build/fuzz/fuzz/scene_build_fuzz -max_total_time=600 -dict=fuzz/radiance_parser.dict DIR
 #       (seeds: radiance_parser's corpus and scenes/*/*.rad; builds the Scene, traces rays)
+#   build/fuzz/fuzz/bsdf_xml_fuzz -max_total_time=600 -dict=fuzz/bsdf_xml.dict DIR
+#       (seeds: BSDF XML files, e.g. Radiance's test/renders/sawtooth.xml)
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "ROD_BUILD_FUZZ needs clang (cmake --preset fuzz)")
 endif()

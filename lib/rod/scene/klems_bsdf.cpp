@@ -228,13 +228,17 @@ Rgb KlemsBsdf::smoothed_value(KlemsPart p, const Vec3f& in, const Vec3f& out) co
   // SDsizeBSDF(SDqueryMin): the smaller projected solid angle; bsdf_jitter() moves x and
   // y of the view vector by up to half its square root either way.
   const float side = std::sqrt(std::min(m_basis.projected_solid_angle(i), m_basis.projected_solid_angle(o)));
+  // The mean over that square, by the midpoints of a 4 x 4 grid: a 2 x 2 one left the
+  // lobed test file's direct light up to 15 % off rtrace's at single points.
+  constexpr int kGrid = 4;
   Rgb sum;
-  for (const float dx : {-0.25f, 0.25f})
-    for (const float dy : {-0.25f, 0.25f}) {
+  for (int a = 0; a < kGrid; ++a)
+    for (int b = 0; b < kGrid; ++b) {
+      const float dx = (float(a) + 0.5f) / kGrid - 0.5f, dy = (float(b) + 0.5f) / kGrid - 0.5f;
       const Vec3f moved = normalize(Vec3f{in.x + dx * side, in.y + dy * side, in.z});
       sum += value(p, moved, out);
     }
-  return sum * 0.25f;
+  return sum * (1.0f / (kGrid * kGrid));
 }
 
 Rgb KlemsBsdf::albedo(KlemsPart p, const Vec3f& in) const {
@@ -446,8 +450,9 @@ class KlemsReader {
   /// directions; "Rows": transposed).
   Expected<std::vector<float>> scattering_data(const xmlNode* block, std::size_t n, bool rows) const {
     const xmlNode* data = child(block, "ScatteringData");
-    const std::string t = text(data);
-    if (t.empty()) return bad(data != nullptr ? data : block, "missing ScatteringData");
+    if (text(data).empty()) return bad(data != nullptr ? data : block, "missing ScatteringData");
+    std::unique_ptr<xmlChar, XmlFree> content(xmlNodeGetContent(data));  // as written: its newlines give lines
+    const std::string t(reinterpret_cast<const char*>(content.get()));
     std::vector<float> out(n * n);
     const char* p = t.data();
     const char* end = t.data() + t.size();

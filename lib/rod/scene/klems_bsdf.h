@@ -67,8 +67,8 @@ class KlemsBsdf {
   Rgb value(KlemsPart p, const Vec3f& in, const Vec3f& out) const;
   /// value() averaged over `in` moved across a square of side sqrt(projected solid angle)
   /// of the smaller of the two patches, as m_bsdf.c's direct_specular_OK() jitters the
-  /// view direction over four random points to "fuzz BSDF cells"; here at the four
-  /// centres of the square's quarters, so that the value is a smooth function.
+  /// view direction over four random points to "fuzz BSDF cells"; here the mean over the
+  /// square by a fixed 4 x 4 grid, so that the value is a smooth function.
   Rgb smoothed_value(KlemsPart p, const Vec3f& in, const Vec3f& out) const;
   /// The rest's directional albedo for `in`: the integral of value · |cos(out)| over out.
   Rgb albedo(KlemsPart p, const Vec3f& in) const;
