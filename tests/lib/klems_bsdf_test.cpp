@@ -249,6 +249,67 @@ TEST(KlemsBsdf, MalformedFilesAreRefusedWithFileAndLine) {
   EXPECT_NE(message(nir).find("no Visible"), std::string::npos);
 }
 
+/// A Quarter file like clear glazing: front-to-back transmission (tf) `t` straight
+/// through (the diagonal: the view's patch and the straight line's are the same one, by
+/// fi's and bo's turns) over a floor of 0.02 (its Lambertian part), no reflection.
+std::string glazing_xml(double t) {
+  auto basis = KlemsBasis::make({0, 9, 27, 45, 63, 90}, {1, 8, 12, 12, 8});
+  std::vector<double> v(kQuarter * kQuarter, 0.02);
+  for (int i = 0; i < kQuarter; ++i) v[std::size_t(i * kQuarter + i)] += t / basis->projected_solid_angle(i);
+  return window_xml({{"Transmission Back", v}});
+}
+
+// compute_through(): the diagonal's peak is split off whole (its value times its patch's
+// projected solid angle), the floor is the Lambertian part and nothing is left around
+// it; a matrix without a peak has no through component.
+TEST(KlemsBsdf, ThroughComponentIsThePeak) {
+  auto b = parsed(glazing_xml(0.8));
+  ASSERT_TRUE(b);
+  EXPECT_NEAR(b->lambertian(KlemsPart::tf).g, 0.02 * M_PI, 1e-5);
+  for (const Vec3f view : {from_angles(0, 0), from_angles(18, 45), from_angles(40, 200), from_angles(57, 310)}) {
+    const KlemsThrough t = b->through(KlemsPart::tf, view);
+    EXPECT_NEAR(t.peak.g, 0.8, 1e-4) << view.z;
+    EXPECT_NEAR(t.surround.g, 0, 1e-6);
+    // The same from the back: tb is tf's reciprocal.
+    EXPECT_NEAR(b->through(KlemsPart::tb, -view).peak.g, 0.8, 1e-4);
+  }
+  auto flat = parsed(window_xml({{"Transmission Back", std::vector<double>(kQuarter * kQuarter, 0.1)}}));
+  ASSERT_TRUE(flat);
+  EXPECT_TRUE(flat->through(KlemsPart::tf, from_angles(20, 0)).peak.is_black());
+}
+
+// In a scene, an aBSDF of that glazing: a view ray through it sees the glow behind times
+// the peak (the rest's samples in its cone left out, -ab 0: nothing else), shadow rays
+// pass with the peak, and a BSDF of the same file (which stops shadow rays, as m_bsdf.c)
+// leaves the floor under it in its shadow.
+TEST(KlemsBsdf, AbsdfPassesViewAndShadowRaysWithItsPeak) {
+  const std::filesystem::path dir = test::temp_dir("KlemsThrough");
+  test::write_text(dir / "glazing.xml", glazing_xml(0.7));
+  for (const char* type : {"aBSDF", "BSDF"}) {
+    SCOPED_TRACE(type);
+    const bool through = std::string(type) == "aBSDF";
+    test::write_text(dir / "scene.rad",
+                     std::string("void light sun\n0\n0\n3 1000 1000 1000\nsun source disc\n0\n0\n4 0 0 1 1\n"
+                                 "void glow wall\n0\n0\n4 2 2 2 0\nwall polygon back\n0\n0\n12 -9 -9 -3 9 -9 -3 9 9 -3 "
+                                 "-9 9 -3\nvoid plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+                                 "grey polygon floor\n0\n0\n12 -9 -9 0 9 -9 0 9 9 0 -9 9 0\n") +
+                         "void " + type + " pane\n" + (through ? "5 glazing.xml 0 1 0 .\n" : "6 0 glazing.xml 0 1 0 .\n") +
+                         "0\n0\npane polygon glazing\n0\n0\n12 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n");
+    const auto scene = test::scene_in(dir);
+    ASSERT_NE(scene, nullptr);
+    IcSettings s = test::ic_direct_settings();
+    const Rgb under = test::ic_trace(*scene, Ray{{0, 0, 3}, normalize(Vec3f{0.05f, 0.02f, -1})}, s);
+    const Rgb open = test::ic_trace(*scene, Ray{{5, 0, 3}, normalize(Vec3f{0.05f, 0.02f, -1})}, s);
+    // The floor under the pane, seen through it: through the peak twice (the view ray
+    // down, the shadow ray up), or (BSDF) in shadow and seen through nothing.
+    if (through) {
+      EXPECT_NEAR(under.g / open.g, 0.7 * 0.7, 0.01 * 0.49);
+    } else {
+      EXPECT_LT(under.g, 0.01 * open.g);
+    }
+  }
+}
+
 /// A Klems Full file whose front reflection (rf) and front-to-back transmission (tf)
 /// are smooth lobes that are neither reciprocal nor symmetric in azimuth: a wrong turn
 /// of an index, a swapped role or a mirrored side changes the values.
@@ -333,6 +394,42 @@ TEST(KlemsBsdfPeer, DirectLightMatchesRtrace) {
                                               [](const auto& a, const auto& b) { return a.second < b.second; });
     EXPECT_GT(hi->second, 3 * lo->second);  // the points span the lobe and its tails
   }
+}
+
+// The glazing as an aBSDF pane over a floor in sunlight (a distant source of 1 degree),
+// seen through and past its edges from above: against rtrace at 81 points, within 1 %
+// (the view through it and its shadow, both by its through component).
+TEST(KlemsBsdfPeer, AbsdfGlazingMatchesRtrace) {
+  const std::string bin = test::radiance_bin_dir("rtrace").string();
+  if (bin.empty()) GTEST_SKIP() << "Radiance's rtrace not found (pip install pyradiance, or set ROD_RADIANCE_BIN)";
+  const std::filesystem::path dir = test::temp_dir("KlemsGlazingPeer");
+  test::write_text(dir / "glazing.xml", glazing_xml(0.7));
+  test::write_text(dir / "scene.rad", "void light sun\n0\n0\n3 1000 1000 1000\nsun source disc\n0\n0\n4 0.3 0.2 1 1\n"
+                                      "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+                                      "grey polygon floor\n0\n0\n12 -9 -9 0 9 -9 0 9 9 0 -9 9 0\n"
+                                      "void aBSDF pane\n5 glazing.xml 0 1 0 .\n0\n0\n"
+                                      "pane polygon glazing\n0\n0\n12 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n");
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  std::vector<Vec3f> targets;
+  for (int j = 0; j < 9; ++j)
+    for (int i = 0; i < 9; ++i) targets.push_back(Vec3f{-2.0f + 0.5f * i, -2.0f + 0.5f * j, 0});
+  std::string text;
+  const std::vector<Ray> rays = test::rays_towards({0.1f, -0.3f, 4}, targets, text);
+  const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 0");
+  std::istringstream in(out);
+  double peak = 0;
+  std::vector<std::pair<double, double>> pairs;
+  for (const Ray& ray : rays) {
+    double r = 0, g = 0, b = 0;
+    ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out.substr(0, 400);
+    pairs.emplace_back(test::ic_trace(*scene, ray, test::ic_direct_settings()).g, g);
+    peak = std::max(peak, g);
+  }
+  for (const auto& [ours, theirs] : pairs) EXPECT_NEAR(ours, theirs, 0.01 * theirs + 0.001 * peak);
+  const auto [lo, hi] = std::minmax_element(pairs.begin(), pairs.end(),
+                                            [](const auto& a, const auto& b) { return a.second < b.second; });
+  EXPECT_GT(hi->second, 1.8 * lo->second);  // through the pane (0.49 of the open floor) and past it
 }
 
 }  // namespace

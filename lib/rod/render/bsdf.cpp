@@ -149,7 +149,36 @@ NormalLobes normal_lobes(const Material& m, float cos_o) {
   return l;
 }
 
-NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
+namespace {
+
+/// The local frame of BSDF data (z the front normal, y the up vector, x = y x z) and the
+/// parts seen from wo.
+void klems_frame(const Material& m, const Vec3f& n_front, const Vec3f& wo, NormalLobes& l) {
+  const bool front = dot(n_front, wo) >= 0;
+  l.klems = m.klems;
+  l.kz = n_front;
+  l.ky = m.aniso_u;
+  l.kx = cross(l.ky, n_front);
+  l.klems_reflect = front ? KlemsPart::rf : KlemsPart::rb;
+  l.klems_transmit = front ? KlemsPart::tf : KlemsPart::tb;
+  l.tint = m.color;
+}
+
+Vec3f to_klems(const NormalLobes& l, const Vec3f& d) { return {dot(d, l.kx), dot(d, l.ky), dot(d, l.kz)}; }
+
+}  // namespace
+
+KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
+  if (!m.through || m.klems == nullptr || m.kind != MaterialKind::bsdf_data) return {};
+  NormalLobes l;
+  klems_frame(m, n_front, wo, l);
+  KlemsThrough t = m.klems->through(l.klems_transmit, to_klems(l, wo));
+  t.peak *= m.color;
+  t.surround *= m.color;
+  return t;
+}
+
+NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, bool through_apart) {
   const float d = dot(n_front, wo);
   if (m.kind != MaterialKind::bsdf_data || m.klems == nullptr) return normal_lobes(m, std::max(std::fabs(d), 0.001f));
   // m_bsdf.c: seen from the front, rf, tf and the front's Lambertian parts; from the
@@ -158,28 +187,42 @@ NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
   NormalLobes l;
   const KlemsBsdf& k = *m.klems;
   const bool front = d >= 0;
-  l.klems = &k;
-  l.kz = n_front;
-  l.ky = m.aniso_u;
-  l.kx = cross(l.ky, n_front);
-  l.klems_reflect = front ? KlemsPart::rf : KlemsPart::rb;
-  l.klems_transmit = front ? KlemsPart::tf : KlemsPart::tb;
-  l.tint = m.color;
-  const Vec3f lo{dot(wo, l.kx), dot(wo, l.ky), dot(wo, l.kz)};
+  klems_frame(m, n_front, wo, l);
+  const Vec3f lo = to_klems(l, wo);
   l.diffuse_reflect = (k.lambertian(l.klems_reflect) + (front ? m.extra_front : m.extra_back)) * m.color;
   l.diffuse_transmit = (k.lambertian(l.klems_transmit) + m.extra_transmit) * m.color;
   l.specular_reflect = k.albedo(l.klems_reflect, lo);
   l.specular_transmit = k.albedo(l.klems_transmit, lo) * m.color;
+  if (m.through) {
+    l.through = k.through(l.klems_transmit, lo);
+    l.through.peak *= m.color;
+    l.through.surround *= m.color;
+    l.through_apart = through_apart && !l.through.peak.is_black();
+    // Traced apart, the peak leaves the sampled rest what is left of its albedo
+    // (sample_sdf(): SDdirectHemi() less the through component's brightness).
+    if (l.through_apart) {
+      const Rgb& a = l.specular_transmit;
+      const Rgb& t = l.through.peak;
+      l.specular_transmit = Rgb(std::max(0.0f, a.r - t.r), std::max(0.0f, a.g - t.g), std::max(0.0f, a.b - t.b));
+    }
+  }
   const float w[4] = {brightness(l.diffuse_reflect), brightness(l.specular_reflect),
                       brightness(l.diffuse_transmit), brightness(l.specular_transmit)};
-  const float total = w[0] + w[1] + w[2] + w[3];
+  const float through = l.through_apart ? std::max(0.0f, brightness(l.through.peak)) : 0.0f;
+  const float total = w[0] + w[1] + w[2] + w[3] + through;
   for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[i]) / total : 0;
+  l.through_p = total > 0 ? through / total : 0;
   return l;
 }
 
 namespace {
 
-Vec3f to_klems(const NormalLobes& l, const Vec3f& d) { return {dot(d, l.kx), dot(d, l.ky), dot(d, l.kz)}; }
+/// Whether wi lies in the cone about the through direction of wo (m_bsdf.c compares the
+/// sum of the two local vectors' x and y with a squared radius).
+bool in_through_cone(const Vec3f& lo, const Vec3f& li, float radius2) {
+  const float dx = lo.x + li.x, dy = lo.y + li.y;
+  return dx * dx + dy * dy <= radius2;
+}
 
 /// Draws wi from the reflected (or transmitted) rest of the BSDF data; `weight` its
 /// f |cos| / pdf.
@@ -190,14 +233,19 @@ bool sample_klems(const NormalLobes& l, bool transmit, const Vec3f& wo, Sampler&
   float pdf = 0;
   const float u0 = s.next(), u1 = s.next(), u2 = s.next();
   if (!l.klems->sample(part, lo, u0, u1, u2, lw, pdf)) return false;
+  // The view's through component traced apart: samples in its cone are left out
+  // (sample_sdcomp()'s "exclude view sample").
+  if (transmit && l.through_apart && in_through_cone(lo, lw, l.through.exclude2)) return false;
   wi = l.kx * lw.x + l.ky * lw.y + l.kz * lw.z;
   weight = l.klems->value(part, lo, lw) * (std::fabs(lw.z) / pdf);
   if (transmit) weight *= l.tint;
   return true;
 }
 
-/// eval_normal() for BSDF data: its diffuse lobes and the rest of the side wi is on.
-Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf) {
+/// eval_normal() for BSDF data: its diffuse lobes and the rest of the side wi is on; for
+/// light of solid angle `omega` near an aBSDF's through direction the surround instead of
+/// the rest (direct_specular_OK()'s "check indirect over-counting").
+Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf, float omega) {
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
@@ -208,6 +256,15 @@ Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3
   const float chosen = l.p[reflected ? 1 : 3];
   const KlemsPart part = reflected ? l.klems_reflect : l.klems_transmit;
   const Vec3f lo = to_klems(l, wo), li = to_klems(l, wi);
+  if (!reflected && !l.through.peak.is_black()) {
+    const float t = omega * std::fabs(li.z), a = l.through.reach_psa;
+    if (in_through_cone(lo, li, (2.5f * 4 / kPi) * (t + a + 2 * std::sqrt(t * a)))) {
+      value += l.through.surround * std::fabs(li.z);
+      if (chosen > 0 && !(l.through_apart && in_through_cone(lo, li, l.through.exclude2)))
+        pdf += chosen * l.klems->pdf(part, lo, li);
+      return value;
+    }
+  }
   Rgb rest = l.klems->smoothed_value(part, lo, li) * std::fabs(li.z);
   if (!reflected) rest *= l.tint;
   value += rest;
@@ -219,7 +276,7 @@ Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3
 /// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
                 float cos_o, float& pdf, float a2r, float a2t) {
-  if (l.klems) return eval_klems(l, n, wo, wi, pdf);
+  if (l.klems) return eval_klems(l, n, wo, wi, pdf, (a2t - l.alpha2) * kPi);
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
@@ -424,7 +481,7 @@ Rgb eval_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, const Ve
     case MaterialKind::bsdf_data: {
       const Vec3f n = dot(n_front, wo) < 0 ? -n_front : n_front;  // two-sided, as Radiance
       const float cos_o = std::max(dot(n, wo), 0.001f);            // normal.c's pdot floor
-      return eval_normal(lobes_at(m, n_front, wo), n, wo, wi, cos_o, pdf);
+      return eval_normal(lobes_at(m, n_front, wo, true), n, wo, wi, cos_o, pdf);
     }
     default:
       return {};
@@ -443,10 +500,17 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
     case MaterialKind::trans:
     case MaterialKind::bsdf_data: {
       const float pdot = std::max(cos_o, 0.001f);
-      const NormalLobes l = lobes_at(m, n_front, wo);
+      const NormalLobes l = lobes_at(m, n_front, wo, true);
       const float u = s.next();
+      if (u < l.through_p) {  // an aBSDF's through component: straight on, a delta lobe
+        out.delta = out.transmitted = out.straight = true;
+        out.wi = -wo;
+        out.weight = l.through.peak / l.through_p;
+        out.pdf = l.through_p;
+        return true;
+      }
       int lobe = 0;
-      float acc = l.p[0];
+      float acc = l.through_p + l.p[0];
       while (lobe < 3 && u >= acc) acc += l.p[++lobe];
       if (l.p[lobe] <= 0) return false;
       if (l.pure && (lobe == 1 || lobe == 3)) {

@@ -50,6 +50,12 @@ struct NormalLobes {
   KlemsPart klems_reflect = KlemsPart::rf, klems_transmit = KlemsPart::tf;
   Vec3f kx{1, 0, 0}, ky{0, 1, 0}, kz{0, 0, 1};
   Rgb tint{1.0f};
+  /// aBSDF: its through component seen from wo (tinted), and with `through_p` > 0 the
+  /// probability with which sample_bsdf() takes it as a straight, delta transmission
+  /// (the rest's sampling then leaves its cone out, as m_bsdf.c's for view rays).
+  KlemsThrough through;
+  float through_p = 0;
+  bool through_apart = false;
 };
 
 /// The lobes of a plastic/metal/trans material seen at cos(n, wo) = `cos_o` (> 0).
@@ -58,7 +64,13 @@ NormalLobes normal_lobes(const Material& m, float cos_o);
 /// The lobes of any material that shade_normal-style shading handles (plastic, metal,
 /// trans and their anisotropic kinds, BSDF data), seen from wo; `n_front` the front
 /// (shading) normal, either side of wo.
-NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo);
+/// `through_apart`: an aBSDF's through component is traced apart (a view ray's straight
+/// child in ic; always in path), so the sampled rest leaves its cone out.
+NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, bool through_apart = false);
+
+/// An aBSDF's through component seen from wo (black for other materials): what a shadow
+/// ray passes with, and what a view ray goes on straight with.
+KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& wo);
 
 /// f |cos| of the lobes for light from a source of solid angle `source_omega` towards
 /// wi, with `n` facing wo and cos_o = max(n . wo, 0.001), for the direct component:

@@ -214,7 +214,7 @@ class Tracer {
   Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
                    int level, int reflections, std::int32_t medium, float travelled) {
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
-    const NormalLobes l = lobes_at(m, hit.normal, wo);
+    const NormalLobes l = lobes_at(m, hit.normal, wo, !hides_sources(kind));
     Rgb sum;
     Rgb ambient_front = l.diffuse_reflect, ambient_back = l.diffuse_transmit;
     const float st = m_c.settings.specular_threshold;
@@ -236,6 +236,9 @@ class Tracer {
     };
     specular(l.specular_reflect, false, reflect(wo, n), ambient_front);
     specular(l.specular_transmit, true, -wo, ambient_back);
+    // An aBSDF's through component, for a view ray (not one descended from an ambient or
+    // rough-specular ray): on straight, keeping its kind (sample_sdf()'s view sample).
+    if (l.through_apart) sum += child(hit, -wo, l.through.peak, kind, weight, level, reflections, medium, true);
     if (!m_lights.empty()) {
       DirectSettings ds = m_c.settings.direct;
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)

@@ -37,7 +37,9 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
-    if (!(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
+    if (m.through)  // an aBSDF: its through component (m_bsdf.c passes shadow rays with it)
+      t *= bsdf_through(m, shaded.normal, -ray.dir).peak;
+    else if (!(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
       t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
     if (t.is_black()) return t;
     // On along the same line, to the same end: a new origin moved off the surface would

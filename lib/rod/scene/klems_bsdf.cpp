@@ -276,6 +276,64 @@ bool KlemsBsdf::sample(KlemsPart p, const Vec3f& in, float u0, float u1, float u
   return pdf > 0;
 }
 
+KlemsThrough KlemsBsdf::through(KlemsPart p, const Vec3f& in) const {
+  KlemsThrough t;
+  const Part& part = m_parts[index(p)];
+  if (part.value.empty()) return t;
+  const int i = in_patch(p, in);
+  if (i < 0) return t;
+  // m_bsdf.c's dir2check: the straight line and rings of offsets around it, in units of
+  // the smallest patch's side.
+  static constexpr float kOffsets[29][2] = {
+      {0, 0},       {-0.6f, 0},    {0, 0.6f},    {0, -0.6f},   {0.6f, 0},    {-0.6f, 0.6f}, {-0.6f, -0.6f},
+      {0.6f, 0.6f}, {0.6f, -0.6f}, {-1.2f, 0},   {0, 1.2f},    {0, -1.2f},   {1.2f, 0},     {-1.2f, 1.2f},
+      {-1.2f, -1.2f}, {1.2f, 1.2f}, {1.2f, -1.2f}, {-1.8f, 0}, {0, 1.8f},    {0, -1.8f},    {1.8f, 0},
+      {-1.8f, 1.8f}, {-1.8f, -1.8f}, {1.8f, 1.8f}, {1.8f, -1.8f}, {-2.4f, 0}, {0, 2.4f},   {0, -2.4f},
+      {2.4f, 0}};
+  const float min_psa = m_basis.smallest_projected_solid_angle();
+  const float radius = std::sqrt(min_psa);
+  const Rgb diffuse = part.lambertian / kPi;
+  struct Sample {
+    float y;  // brightness with the Lambertian part, as SDevalBSDF() gives it
+    Rgb rest;
+    float psa;
+  };
+  std::array<Sample, 29> s{};
+  for (std::size_t k = 0; k < 29; ++k) {
+    const Vec3f d = normalize(Vec3f{-in.x + kOffsets[k][0] * radius, -in.y + kOffsets[k][1] * radius, -in.z});
+    const int o = out_patch(p, d);
+    s[k].rest = o < 0 ? Rgb{} : part.value[std::size_t(o) * std::size_t(m_basis.size()) + std::size_t(i)];
+    s[k].y = brightness(s[k].rest + diffuse);
+    // SDsizeBSDF(SDqueryMin): the smaller of the two patches'.
+    s[k].psa = o < 0 ? kPi : std::min(m_basis.projected_solid_angle(i), m_basis.projected_solid_angle(o));
+  }
+  std::stable_sort(s.begin(), s.end(), [](const Sample& a, const Sample& b) { return a.y > b.y; });
+  if (!(s[0].y > 1e-6f)) return t;
+  Rgb peak, surround;
+  float peak_psa = 0, surround_psa = 0, peak_y = 0;
+  int n = 0;
+  for (std::size_t k = 0; k < 29; ++k) {
+    if (k > 0 && s[k].y == s[k - 1].y) continue;  // the same patch again
+    if (s[k].psa > 1.5f * min_psa || peak_y > 8 * s[k].y * float(n)) {
+      if (k == 0) return t;  // the brightest is no peak
+      surround += s[k].rest * s[k].psa;
+      surround_psa += s[k].psa;
+      continue;
+    }
+    peak += s[k].rest * s[k].psa;
+    peak_psa += s[k].psa;
+    peak_y += s[k].y;
+    ++n;
+  }
+  if (surround_psa < 0.2f * peak_psa) return t;
+  if (brightness(peak) < 0.0005f) return t;
+  t.peak = peak;
+  t.surround = surround / surround_psa;
+  t.exclude2 = m_basis.projected_solid_angle(i);
+  t.reach_psa = min_psa;
+  return t;
+}
+
 /// Reads the XML into a KlemsBsdf (bsdf.c's SDloadFile() and bsdf_m.c's SDloadMtx()).
 class KlemsReader {
  public:

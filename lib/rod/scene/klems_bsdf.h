@@ -10,6 +10,7 @@
 /// `out` (its "reverse ray-tracing", the same for a reciprocal BSDF), and so does RoD.
 /// Radiance's front and back are WINDOW's reversed (bsdf_m.c): "Transmission Front" in
 /// the file is Radiance's tb, and so on.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -36,6 +37,7 @@ class KlemsBasis {
   int patch(const Vec3f& d) const;
   /// pi (cos^2 of the ring's lower bound - cos^2 of its upper) / phis.
   float projected_solid_angle(int patch) const { return m_psa[std::size_t(m_ring_of[std::size_t(patch)])]; }
+  float smallest_projected_solid_angle() const { return *std::min_element(m_psa.begin(), m_psa.end()); }
   /// A direction in `patch` (z >= 0), uniform in projected solid angle for uniform u1, u2.
   Vec3f sample(int patch, float u1, float u2) const;
   /// The middle of a patch (in projected solid angle and azimuth).
@@ -47,6 +49,19 @@ class KlemsBasis {
   std::vector<int> m_phis, m_first, m_ring_of;
   std::vector<float> m_psa;  ///< per ring
   int m_size = 0;
+};
+
+/// aBSDF's "through" component for a view direction (m_bsdf.c's compute_through()): the
+/// transmittance of the peak straight through (`peak`, the view continues unscattered
+/// with it) and the mean BTDF around it (`surround`, 1/sr), both without the Lambertian
+/// part; black where the transmission has no peak there. `exclude2`: the squared radius,
+/// in the plane of the surface, of the cone about the through direction that sampled
+/// transmission leaves out when the peak is traced apart; `reach_psa` the smallest
+/// patch's projected solid angle, which sizes the cone of direct light that takes the
+/// surround instead of the rest.
+struct KlemsThrough {
+  Rgb peak, surround;
+  float exclude2 = 0, reach_psa = 0;
 };
 
 /// One of the four scattering matrices; Radiance's names: rf (in and out on the front),
@@ -78,6 +93,12 @@ class KlemsBsdf {
   bool sample(KlemsPart p, const Vec3f& in, float u0, float u1, float u2, Vec3f& out, float& pdf) const;
   /// The solid-angle pdf with which sample() draws `out` for `in`.
   float pdf(KlemsPart p, const Vec3f& in, const Vec3f& out) const;
+  /// compute_through() for the view `in` through part p (tf from the front, tb from the
+  /// back): the rest and Lambertian part at 29 directions about the straight line, the
+  /// peak those that lie in patches as small as the smallest and within 8 times the
+  /// brightest's mean, the rest the surround; none without a surround of at least a fifth
+  /// of the peak's solid angle or with a peak under 0.05 %.
+  KlemsThrough through(KlemsPart p, const Vec3f& in) const;
   const KlemsBasis& basis() const { return m_basis; }
 
  private:

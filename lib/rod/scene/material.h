@@ -100,6 +100,9 @@ struct Material {
   /// Its up vector is `orientation`'s, shaded into aniso_u (the local y; x = y x n).
   const KlemsBsdf* klems = nullptr;
   Rgb extra_front{0.0f}, extra_back{0.0f}, extra_transmit{0.0f};
+  /// aBSDF: a strong "through" component is split off (m_bsdf.c's compute_through()):
+  /// view rays go on straight with it, shadow rays pass with it.
+  bool through = false;
   std::array<Vec3f, 2> redirect{};
   std::array<float, 2> redirect_coef{0, 0};
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point

@@ -428,9 +428,8 @@ struct SceneBuilder {
   /// read once per scene however many materials name it. A BSDF with a thickness is a
   /// proxy for the geometry behind it, which is in the scene: RoD shows that geometry to
   /// every ray (Radiance to view and shadow rays; its other rays scatter by the data from
-  /// a point offset by the thickness), warned. aBSDF's strong "through" component is not
-  /// split off: shadow rays do not pass it, and light comes through it by the rays that
-  /// sample its transmission (warned).
+  /// a point offset by the thickness), warned. aBSDF splits off a strong "through"
+  /// component (Material::through).
   Expected<void> make_bsdf(const RadObject& o, Material& m) {
     const bool thick = o.type == "BSDF";
     const std::size_t file_at = thick ? 1 : 0;
@@ -457,8 +456,7 @@ struct SceneBuilder {
         return {};
       }
     } else {
-      warn_once("absdf-through", describe(o) + ": aBSDF's \"through\" component is not split off: shadow rays "
-                                               "do not pass it, light comes through it by sampled rays");
+      m.through = true;
     }
     auto path = found_file(desc.pattern_files, o, o.strings[file_at], "BSDF file");
     if (!path) return unexpected(path.error());
@@ -1051,7 +1049,7 @@ struct SceneBuilder {
     assign_light_probabilities();
     // Shadow rays look through these (an invisible surface is kept only for an illum).
     for (const Material& m : scene.m_materials)
-      if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) ||
+      if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) || m.through ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
