@@ -4,6 +4,8 @@
 // conventions, and malformed files refused with file:line.
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -430,6 +432,57 @@ TEST(KlemsBsdfPeer, AbsdfGlazingMatchesRtrace) {
   const auto [lo, hi] = std::minmax_element(pairs.begin(), pairs.end(),
                                             [](const auto& a, const auto& b) { return a.second < b.second; });
   EXPECT_GT(hi->second, 1.8 * lo->second);  // through the pane (0.49 of the open floor) and past it
+}
+
+// A BSDF proxy (thickness 0.2 over slats that block half of what is below them, as
+// pkgBSDF wraps detail geometry): rays that scatter and meet its front go through by its
+// data from 0.2 below, past the slats; views and the side it hides see the slats. A plate
+// above it, lit from below by a glow floor through the proxy and (around it) directly:
+// its underside against rtrace -ab 1 at 9 points, within 5 % each and 2 % on the mean.
+// Were the proxy seen through by every ray (RoD before), the plate would be 8-10 % darker
+// (the slats in the way), and the test fails.
+TEST(KlemsBsdfPeer, ProxyMatchesRtrace) {
+  const std::string bin = test::radiance_bin_dir("rtrace").string();
+  if (bin.empty()) GTEST_SKIP() << "Radiance's rtrace not found (pip install pyradiance, or set ROD_RADIANCE_BIN)";
+  const std::filesystem::path dir = test::temp_dir("KlemsProxyPeer");
+  test::write_text(dir / "glazing.xml", glazing_xml(0.7));
+  std::string slats;
+  for (int k = 0; k < 8; ++k) {
+    const double y0 = -1 + 0.25 * k;
+    slats += fmt::format("black polygon slat{}\n0\n0\n12 -1 {} 0.9 1 {} 0.9 1 {} 0.9 -1 {} 0.9\n", k, y0, y0,
+                         y0 + 0.125, y0 + 0.125);
+  }
+  test::write_text(dir / "scene.rad",
+                   "void glow ground\n0\n0\n4 1 1 1 0\nground polygon below\n0\n0\n12 -20 -20 0 20 -20 0 20 20 0 "
+                   "-20 20 0\nvoid plastic black\n0\n0\n5 0 0 0 0 0\n" + slats +
+                   "void BSDF proxy\n6 0.2 glazing.xml 0 1 0 .\n0\n0\n"
+                   "proxy polygon pane\n0\n0\n12 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n"
+                   "void plastic white\n0\n0\n5 .8 .8 .8 0 0\n"
+                   "white polygon plate\n0\n0\n12 -3 -3 2 -3 3 2 3 3 2 3 -3 2\n");
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  std::vector<Vec3f> targets;
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) targets.push_back(Vec3f{-0.6f + 0.6f * i, -0.6f + 0.6f * j, 2});
+  std::string text;
+  const std::vector<Ray> rays = test::rays_towards({0.05f, -0.1f, 1.5f}, targets, text);
+  const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 1 -aa 0 -ad 4096 -as 0 -lw 1e-5");
+  std::istringstream in(out);
+  IcSettings s;
+  s.ambient_bounces = 1;
+  s.accuracy = 0;
+  s.divisions = 4096;
+  s.super_samples = 0;
+  double sum_ours = 0, sum_theirs = 0;
+  for (const Ray& ray : rays) {
+    double r = 0, g = 0, b = 0;
+    ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out.substr(0, 400);
+    const double ours = test::ic_trace(*scene, ray, s).g;
+    EXPECT_NEAR(ours, g, 0.05 * g);
+    sum_ours += ours;
+    sum_theirs += g;
+  }
+  EXPECT_NEAR(sum_ours / sum_theirs, 1, 0.02);
 }
 
 }  // namespace

@@ -315,13 +315,13 @@ bool is_direct_source(const Material& m, float distance) {
 
 Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& ds, Sampler& s,
-                 RayCounters& counters, bool seen, SourceTally* tally) {
+                 RayCounters& counters, bool seen, SourceTally* tally, const NormalLobes* lobes) {
   thread_local std::vector<Piece> pieces;
   pieces.clear();
   Surface m;
   m.n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;  // two-sided, as Radiance
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
-  m.lobes = lobes_at(material, hit.normal, wo);
+  m.lobes = lobes != nullptr ? *lobes : lobes_at(material, hit.normal, wo);
   m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
   // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while a
   // part's half side / distance exceeds ds / (2 weight), so that its side is at most

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "rod/render/bsdf.h"
 #include "rod/render/path_integrator.h"
 #include "rod/render/sampler.h"
 #include "rod/scene/scene.h"
@@ -53,10 +54,12 @@ bool is_direct_source(const Material& m, float distance);
 /// a wide piece's centre, a narrow lobe's highlight is all or nothing across the piece
 /// (the shared cabin's wood floor reflects its windows 9 % too brightly at -ds .25).
 /// `tally` (when given) gets this call's shadow rays and weighs its untested pieces;
-/// without one every light's rate counts as 1.
+/// without one every light's rate counts as 1. `lobes` (when given) replaces the lobes
+/// the material has at `hit` (a BSDF proxy's reflection alone at its surface, its
+/// transmission alone from the point behind).
 Rgb direct_light(const Scene& scene, const Material& m, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& settings,
                  Sampler& sampler, RayCounters& counters, bool seen = false,
-                 SourceTally* tally = nullptr);
+                 SourceTally* tally = nullptr, const NormalLobes* lobes = nullptr);
 
 }  // namespace rod

@@ -96,7 +96,16 @@ class Tracer {
   /// on straight through from it), with -bv- a back face.
   bool passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) const {
     return passes(m) || (m.passes_for_irradiance && irradiance_ray(kind)) ||
-           back_face_passed(m_c.settings.limits, m, dir, n);
+           back_face_passed(m_c.settings.limits, m, dir, n) || proxy_passes(m, kind, dir, n);
+  }
+  /// A BSDF proxy (m_bsdf.c): passed by a ray not descended from an ambient or
+  /// rough-specular one (a view: it sees the geometry the proxy stands for), and by any
+  /// ray from the side the proxy hides (behind a positive thickness, in front of a
+  /// negative one).
+  static bool proxy_passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) {
+    if (m.kind != MaterialKind::bsdf_data || m.thickness == 0) return false;
+    const bool front = dot(dir, n) < 0;
+    return !hides_sources(kind) || (m.thickness > 0) != front;
   }
   /// -i: a camera ray sees the first surface it does not pass as a Lambertian.
   bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
@@ -203,16 +212,28 @@ class Tracer {
         }
         return sum;
       }
-      default:
+      default: {
+        if (m.kind == MaterialKind::bsdf_data && m.thickness != 0) {
+          // A BSDF proxy met by a ray that scatters: its transmission from the point the
+          // thickness beyond it (past the geometry it stands for), along the unperturbed
+          // normal (m_bsdf.c's offsets of r->ron).
+          SurfaceHit beyond = hit;
+          beyond.position = geometric.position - geometric.normal * m.thickness;
+          return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, &beyond);
+        }
         return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled);
+      }
     }
   }
 
   static Vec3f reflect(const Vec3f& wo, const Vec3f& n) { return n * (2 * dot(wo, n)) - wo; }
 
   /// `travelled`: the ray's length to `hit` (a camera ray's sets the pixel's footprint).
+  /// `beyond` (a BSDF proxy): where its transmission is computed from.
   Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
-                   int level, int reflections, std::int32_t medium, float travelled) {
+                   int level, int reflections, std::int32_t medium, float travelled,
+                   const SurfaceHit* beyond = nullptr) {
+    const SurfaceHit& far = beyond != nullptr ? *beyond : hit;
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
     const NormalLobes l = lobes_at(m, hit.normal, wo, !hides_sources(kind));
     Rgb sum;
@@ -229,7 +250,7 @@ class Tracer {
         Vec3f wi;
         Rgb w;
         if (sample_rough_specular(l, n, wo, transmit, m_s, wi, w))
-          sum += child(hit, wi, w, RayKind::specular, weight, level, reflections, medium);
+          sum += child(transmit ? far : hit, wi, w, RayKind::specular, weight, level, reflections, medium);
       } else {
         ambient_side += lobe;
       }
@@ -242,14 +263,23 @@ class Tracer {
     if (!m_lights.empty()) {
       DirectSettings ds = m_c.settings.direct;
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
-      sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays,
-                          kind == RayKind::camera || kind == RayKind::reflected, m_c.sources);
+      const bool seen = kind == RayKind::camera || kind == RayKind::reflected;
+      if (beyond == nullptr) {
+        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources);
+      } else {  // a proxy: reflection at its surface, transmission from beyond it
+        NormalLobes side = l;
+        side.diffuse_transmit = side.specular_transmit = Rgb{};
+        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &side);
+        side = l;
+        side.diffuse_reflect = side.specular_reflect = Rgb{};
+        sum += direct_light(m_c.scene, m, far, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &side);
+      }
     }
     const float camera_distance = kind == RayKind::camera ? travelled : -1.0f;
     if (ambient_front.max_component() > 1e-6f)
       sum += ambient_front * ambient(hit, n, weight, level, reflections, camera_distance);
     if (ambient_back.max_component() > 1e-6f)
-      sum += ambient_back * ambient(hit, -n, weight, level, reflections, camera_distance);
+      sum += ambient_back * ambient(far, -n, weight, level, reflections, camera_distance);
     return sum;
   }
 

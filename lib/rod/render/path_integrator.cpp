@@ -37,9 +37,10 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
+    const bool proxy = m.kind == MaterialKind::bsdf_data && m.thickness != 0;  // a BSDF proxy: passed whole
     if (m.through)  // an aBSDF: its through component (m_bsdf.c passes shadow rays with it)
       t *= bsdf_through(m, shaded.normal, -ray.dir).peak;
-    else if (!(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
+    else if (!proxy && !(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
       t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
     if (t.is_black()) return t;
     // On along the same line, to the same end: a new origin moved off the surface would
@@ -75,6 +76,7 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
   std::int32_t medium = -1;  // dielectric the ray travels inside, or -1
   int reflections = 0;
   bool passed_back_face = false;  // -bv-: since the last vertex that scattered
+  bool scattered = false;         // a vertex scattered the path other than as a mirror does
   ++counters.camera;
   for (int depth = 0; depth < PathSettings::kMaxDepth; ++depth) {
     SurfaceHit hit;
@@ -105,9 +107,21 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       base = &*shown_base;
     }
     const bool back_passed = back_face_passed(settings, *base, ray.dir, hit.normal);
+    // A BSDF proxy (m_bsdf.c): a view (a path that has not scattered yet) sees the
+    // geometry it stands for, and every path passes it from the side it hides.
+    const bool proxy = base->kind == MaterialKind::bsdf_data && base->thickness != 0;
+    const bool proxy_passed =
+        proxy && (!scattered || (base->thickness > 0) != (dot(ray.dir, hit.normal) < 0));
+    // Transmission through a proxy goes on from the point the thickness beyond it, along
+    // the unperturbed normal.
+    const Vec3f beyond = proxy ? hit.position - hit.normal * base->thickness : hit.position;
     // What passes every ray (an illum's void alternate, a mixture's void side) passes
     // here too, before -i would make it a Lambertian.
     const bool invisible = base->kind == MaterialKind::invisible || base->kind == MaterialKind::antimatter;
+    if (proxy_passed) {
+      ray = pass_ray(scene, hit, ray.dir);
+      continue;
+    }
     if ((irradiance && (base->passes_for_irradiance || invisible)) || back_passed) {
       // -bv-: a light found past the back face by this BSDF ray is one whose shadow ray
       // that face stops: Radiance counts it neither way (its shadow ray is blocked, its
@@ -143,13 +157,17 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     // The last vertex that -lr lets scatter: its BSDF-sampled ray will not be traced, so
     // next-event estimation must carry the whole direct light there, not its MIS share.
     const bool last = settings.max_reflections > 0 && reflections >= settings.max_reflections;
-    if (!m.is_delta() && !lights.empty()) {
+    // Next-event estimation from `origin`; `side` (a proxy's): +1 only light on the side
+    // wo is on, -1 only light from the other side, 0 both.
+    const auto next_event = [&](const Vec3f& origin, int side) {
       LightSample ls;
-      if (sample_light(scene, hit.position, s, ls)) {
+      if (sample_light(scene, origin, s, ls)) {
+        const float facing = dot(ls.wi, hit.normal) * dot(wo, hit.normal);
+        if ((side > 0 && facing <= 0) || (side < 0 && facing >= 0)) return;
         float bsdf_pdf = 0;
         const Rgb f = eval_bsdf(m, hit.normal, wo, ls.wi, bsdf_pdf);
         if (!f.is_black()) {
-          Ray shadow = spawn_ray(scene, hit.position, hit.normal, ls.wi);
+          Ray shadow = spawn_ray(scene, origin, hit.normal, ls.wi);
           if (!std::isinf(ls.distance)) {
             // Aim from the offset origin at the sampled point itself and stop just short
             // of it, so that the light's own surface does not shadow it.
@@ -170,6 +188,14 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
           }
         }
       }
+    };
+    if (!m.is_delta() && !lights.empty()) {
+      if (proxy) {  // reflection at the surface, transmission from beyond it
+        next_event(hit.position, 1);
+        next_event(beyond, -1);
+      } else {
+        next_event(hit.position, 0);
+      }
     }
     BsdfSample bs;
     if (!sample_bsdf(m, hit.normal, wo, s, bs)) break;
@@ -182,9 +208,10 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // estimation sees through it from the last real vertex, so a light found behind
       // it is weighted against that vertex's BSDF pdf.
       specular = bs.delta;
+      scattered = scattered || !bs.delta;
       passed_back_face = false;
       prev_pdf = bs.pdf;
-      prev_position = hit.position;
+      prev_position = proxy && bs.transmitted ? beyond : hit.position;
       ++reflections;
       if (settings.max_reflections > 0 && reflections > settings.max_reflections) break;
       const float weight = beta.max_component();
@@ -194,7 +221,8 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         beta = beta / q;
       }
     }
-    ray = bs.straight ? pass_ray(scene, hit, bs.wi) : spawn_ray(scene, hit.position, hit.normal, bs.wi);
+    ray = bs.straight ? pass_ray(scene, hit, bs.wi)
+                      : spawn_ray(scene, proxy && bs.transmitted ? beyond : hit.position, hit.normal, bs.wi);
     ++counters.bounce;
   }
   return finite(radiance) ? radiance : Rgb{};

@@ -103,6 +103,11 @@ struct Material {
   /// aBSDF: a strong "through" component is split off (m_bsdf.c's compute_through()):
   /// view rays go on straight with it, shadow rays pass with it.
   bool through = false;
+  /// BSDF: a proxy's thickness (m_bsdf.c; 0: none). Positive, it stands for geometry
+  /// behind its front; negative, in front of it (then seen from behind). View and shadow
+  /// rays pass it, and so does any ray from the side it hides; the others scatter by its
+  /// data, the transmitted ones from a point the thickness beyond it.
+  float thickness = 0;
   std::array<Vec3f, 2> redirect{};
   std::array<float, 2> redirect_coef{0, 0};
   /// The chain of patterns (brightfunc, colorfunc) that multiply `color` point by point

@@ -426,10 +426,8 @@ struct SceneBuilder {
   /// the thickness), real arguments 0, 3, 6 or 9 (diffuse front and back reflectance and
   /// diffuse transmittance, added to the file's), as m_bsdf.c reads them. The data file is
   /// read once per scene however many materials name it. A BSDF with a thickness is a
-  /// proxy for the geometry behind it, which is in the scene: RoD shows that geometry to
-  /// every ray (Radiance to view and shadow rays; its other rays scatter by the data from
-  /// a point offset by the thickness), warned. aBSDF splits off a strong "through"
-  /// component (Material::through).
+  /// proxy for the geometry behind it, which is in the scene (Material::thickness). aBSDF
+  /// splits off a strong "through" component (Material::through).
   Expected<void> make_bsdf(const RadObject& o, Material& m) {
     const bool thick = o.type == "BSDF";
     const std::size_t file_at = thick ? 1 : 0;
@@ -449,11 +447,7 @@ struct SceneBuilder {
         warn_once("bsdf-thickness-expression", describe(o) + ": a thickness given by a function (\"" + o.strings[0] +
                                                    "\") is not evaluated: taken as 0");
       } else if (std::fabs(t) > 1e-6) {  // m_bsdf.c: FTINY
-        warn_once("bsdf-proxy", describe(o) + ": a BSDF proxy (thickness " + o.strings[0] +
-                                    ") shows the geometry behind it to every ray; Radiance's rays other than view "
-                                    "and shadow rays scatter by its data");
-        m.kind = MaterialKind::invisible;
-        return {};
+        m.thickness = float(t);
       }
     } else {
       m.through = true;
@@ -1050,6 +1044,7 @@ struct SceneBuilder {
     // Shadow rays look through these (an invisible surface is kept only for an illum).
     for (const Material& m : scene.m_materials)
       if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) || m.through ||
+          m.thickness != 0 ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
