@@ -241,6 +241,13 @@ Rgb KlemsBsdf::smoothed_value(KlemsPart p, const Vec3f& in, const Vec3f& out) co
   return sum * (1.0f / (kGrid * kGrid));
 }
 
+float KlemsBsdf::max_scattering(KlemsPart p) const {
+  const Part& part = m_parts[index(p)];
+  float most = 0;
+  for (const Rgb& a : part.albedo) most = std::max(most, brightness(a));
+  return brightness(part.lambertian) + most;
+}
+
 Rgb KlemsBsdf::albedo(KlemsPart p, const Vec3f& in) const {
   const Part& part = m_parts[index(p)];
   if (part.value.empty()) return {};

@@ -75,6 +75,9 @@ class KlemsBsdf {
 
   bool has(KlemsPart p) const { return !m_parts[index(p)].value.empty(); }
   bool transmits() const { return has(KlemsPart::tf) || has(KlemsPart::tb); }
+  /// The most a direction scatters into part p: its Lambertian part plus the largest
+  /// albedo of the rest (loadbsdf.c's checkDF() warns above 1.01), by brightness.
+  float max_scattering(KlemsPart p) const;
   /// The Lambertian part that bsdf_m.c's extract_diffuse() takes out of a matrix (its
   /// minimum times pi, if over .01): reflectance or transmittance.
   Rgb lambertian(KlemsPart p) const { return m_parts[index(p)].lambertian; }

@@ -464,6 +464,14 @@ struct SceneBuilder {
         return unexpected(parsed.error());
       }
       data = std::move(*parsed);
+      // loadbsdf.c's checkDF(): a warning, the data kept as they are.
+      const std::pair<KlemsPart, const char*> parts[] = {{KlemsPart::rf, "front reflection"},
+                                                         {KlemsPart::rb, "rear reflection"},
+                                                         {KlemsPart::tf, "front transmission"},
+                                                         {KlemsPart::tb, "back transmission"}};
+      for (const auto& [part, name] : parts)
+        if (const float most = data->max_scattering(part); most > 1.01f)
+          logger()->warn("{}: BSDF file {} has {:.1f}% {}", describe(o), *path, most * 100, name);
     }
     m.kind = MaterialKind::bsdf_data;
     m.klems = data.get();

@@ -1,0 +1,268 @@
+#!/usr/bin/env python3
+"""Daylight through BSDF data files (Klems XML), RoD `ic` next to rpict.
+
+A room of 6 x 4 x 3 m with a window of 2 x 1.5 m in one wall, under a uniform sky
+(a glow of radiance 1 seen through the window) and a sun (a `source` of 0.5 degrees),
+seen from inside towards the floor's sun patch and the window. Three windows, each a
+material over the same opening, the files written by this script:
+
+  glazing  aBSDF, Klems Quarter, 0.7 straight through (clear glazing: its through
+           component lets the view and the sun through), 0.02 / sr besides
+  lobed    BSDF (thickness 0), Klems Full, a transmission lobe about the straight line
+           that is neither reciprocal nor symmetric, and a front reflection lobe
+  proxy    BSDF of thickness 0.05 over real slats (20 mm deep, 40 mm apart, tilted
+           45 degrees down to the room): views and the sun meet the slats, the rays
+           that scatter go through the lobed file's data
+
+Both renderers trace the same primary rays per pixel (--spp, a square: rpict at
+sqrt(spp) times the size, box-averaged) on one thread, with OPTS (default
+"-ab 2 -aa .1 -ad 1024 -as 256 -ar 64"). rpict is the peer, not a reference.
+Figures, medians of --runs interleaved runs: seconds, mean luminance ratio, relMSE of
+4 x 4 boxes. Writes bench/results/bsdf_peer.{csv,md,png} and bsdf_peer_time_error.png.
+
+Usage: bench/.venv/bin/python bench/bsdf_peer.py --runs 3
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_env  # noqa: E402
+import image_metrics as im  # noqa: E402
+from radiance_tests import box_luminance, chart, radiance_bin  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+FULL = ([0, 5, 15, 25, 35, 45, 55, 65, 75, 90], [1, 8, 16, 20, 24, 24, 24, 16, 12])
+QUARTER = ([0, 9, 27, 45, 63, 90], [1, 8, 12, 12, 8])
+
+
+def patches(basis):
+    """Centres (unit vectors, z up) and projected solid angles of a Klems basis."""
+    bounds, phis = basis
+    centres, psa = [], []
+    for k, n in enumerate(phis):
+        c0, c1 = math.cos(math.radians(bounds[k])) ** 2, math.cos(math.radians(bounds[k + 1])) ** 2
+        z = math.sqrt((c0 + c1) / 2)
+        s = math.sqrt(1 - z * z)
+        for j in range(n):
+            a = 2 * math.pi * j / n
+            centres.append((s * math.cos(a), s * math.sin(a), z))
+            psa.append(math.pi * (c0 - c1) / n)
+    return centres, psa
+
+
+def window_xml(name: str, blocks: list[tuple[str, list[list[float]]]]) -> str:
+    out = ['<?xml version="1.0"?>', '<WindowElement xmlns="http://windows.lbl.gov"><Optical><Layer>',
+           "<DataDefinition><IncidentDataStructure>Columns</IncidentDataStructure>",
+           f"<AngleBasis><AngleBasisName>{name}</AngleBasisName></AngleBasis></DataDefinition>",
+           "<WavelengthData><Wavelength>Visible</Wavelength>"]
+    for direction, m in blocks:
+        out.append(f"<WavelengthDataBlock><WavelengthDataDirection>{direction}</WavelengthDataDirection>"
+                   f"<ColumnAngleBasis>{name}</ColumnAngleBasis><RowAngleBasis>{name}</RowAngleBasis><ScatteringData>")
+        out += [" ".join(f"{v:.6g}" for v in row) for row in m]
+        out.append("</ScatteringData></WavelengthDataBlock>")
+    out.append("</WavelengthData></Layer></Optical></WindowElement>")
+    return "\n".join(out) + "\n"
+
+
+def glazing() -> str:
+    _, psa = patches(QUARTER)
+    n = len(psa)
+    return window_xml("LBNL/Klems Quarter", [("Transmission Back", [[0.02 + (0.7 / psa[i] if o == i else 0)
+                                                                      for i in range(n)] for o in range(n)])])
+
+
+def lobed() -> str:
+    c, _ = patches(FULL)
+    n = len(c)
+    def lobe(o, i):
+        d = sum(a * b for a, b in zip(c[o], c[i]))
+        return max(0.0, d) ** 6
+    t = [[0.02 + 0.6 * lobe(o, i) * (1.2 + c[o][1]) for i in range(n)] for o in range(n)]
+    r = [[0.03 + 0.3 * lobe(o, i) * (1.5 + c[o][0]) for i in range(n)] for o in range(n)]
+    return window_xml("LBNL/Klems Full", [("Transmission Back", t), ("Reflection Back", r)])
+
+
+def room(window: str) -> str:
+    """The room (inward faces), the sky and sun outside, and the window's material over
+    the opening x = 0, 2 < y < 4 (of 0..6), 1 < z < 2.5; its front faces the room (+x)."""
+    walls = """void plastic wall_mat
+0
+0
+5 .6 .6 .6 0 0
+void plastic floor_mat
+0
+0
+5 .4 .35 .3 0 0
+floor_mat polygon floor
+0
+0
+12 0 0 0 0 6 0 4 6 0 4 0 0
+wall_mat polygon ceiling
+0
+0
+12 0 0 3 4 0 3 4 6 3 0 6 3
+wall_mat polygon east
+0
+0
+12 4 0 0 4 6 0 4 6 3 4 0 3
+wall_mat polygon south
+0
+0
+12 0 0 0 4 0 0 4 0 3 0 0 3
+wall_mat polygon north
+0
+0
+12 0 6 0 0 6 3 4 6 3 4 6 0
+wall_mat polygon west_low
+0
+0
+12 0 0 0 0 0 1 0 6 1 0 6 0
+wall_mat polygon west_high
+0
+0
+12 0 0 2.5 0 0 3 0 6 3 0 6 2.5
+wall_mat polygon west_left
+0
+0
+12 0 0 1 0 0 2.5 0 2 2.5 0 2 1
+wall_mat polygon west_right
+0
+0
+12 0 4 1 0 4 2.5 0 6 2.5 0 6 1
+void glow sky_mat
+0
+0
+4 1 1 1 0
+sky_mat source sky
+0
+0
+4 0 0 1 180
+void light sun_mat
+0
+0
+3 5e5 5e5 5e5
+sun_mat source sun
+0
+0
+4 -0.7 0.2 0.6 0.5
+"""
+    pane = "window polygon pane\n0\n0\n12 0.001 2 1 0.001 4 1 0.001 4 2.5 0.001 2 2.5\n"
+    if window == "glazing":
+        return walls + "void aBSDF window\n5 glazing.xml 0 0 1 .\n0\n0\n" + pane
+    if window == "lobed":
+        return walls + "void BSDF window\n6 0 lobed.xml 0 0 1 .\n0\n0\n" + pane
+    slats = "void plastic slat_mat\n0\n0\n5 .7 .7 .7 0 0\n"
+    for k in range(37):  # 20 mm deep, tilted 45 degrees, every 40 mm from z = 1.02
+        z = 1.02 + 0.04 * k
+        d = 0.02 / math.sqrt(2)
+        slats += (f"slat_mat polygon slat{k}\n0\n0\n12 -0.005 2 {z:.4f} -0.005 4 {z:.4f} "
+                  f"{-0.005 - d:.4f} 4 {z - d:.4f} {-0.005 - d:.4f} 2 {z - d:.4f}\n")
+    # The proxy 0.05 in front of the slats (its front, +x, to the room), hiding them.
+    return (walls + slats + "void BSDF window\n6 0.05 lobed.xml 0 0 1 .\n0\n0\n" +
+            "window polygon pane\n0\n0\n12 0.03 2 1 0.03 4 1 0.03 4 2.5 0.03 2 2.5\n")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--size", type=int, default=96)
+    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--opts", default="-ab 2 -aa .1 -ad 1024 -as 256 -ar 64")
+    ap.add_argument("--work", type=Path, default=Path("/tmp/rod_bsdf_peer"))
+    ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
+    args = ap.parse_args()
+    k = round(args.spp ** 0.5)
+    if k * k != args.spp:
+        ap.error("--spp must be a square")
+    bin_dir = radiance_bin()
+    env = dict(os.environ, RAYPATH=f".:{bin_dir.parent / 'lib'}", PATH=f"{bin_dir}:{os.environ['PATH']}")
+    work = args.work
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    (work / "glazing.xml").write_text(glazing())
+    (work / "lobed.xml").write_text(lobed())
+    view = ["-vp", "3.6", "1", "1.6", "-vd", "-1", "0.75", "-0.45", "-vu", "0", "0", "1", "-vh", "75", "-vv", "60"]
+    cases = ["glazing", "lobed", "proxy"]
+    for c in cases:
+        (work / f"{c}.rad").write_text(room(c))
+        with open(work / f"{c}.oct", "wb") as f:
+            subprocess.run([str(bin_dir / "oconv"), f"{c}.rad"], cwd=work, env=env, stdout=f, check=True)
+    opts = args.opts.split()
+    runs: dict[tuple[str, str], list[float]] = {}
+    for run in range(args.runs):
+        for c in cases:
+            t0 = time.perf_counter()
+            with open(work / f"rp_{c}_big.hdr", "wb") as f:
+                subprocess.run([str(bin_dir / "rpict"), *view, "-x", str(args.size * k), "-y", str(args.size * k),
+                                *opts, "-ps", "1", f"{c}.oct"], cwd=work, env=env, stdout=f, check=True)
+            t1 = time.perf_counter()
+            subprocess.run([str(args.rod), "render", "--method", "ic", *view, "-x", str(args.size), "-y",
+                            str(args.size), *opts, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{c}.exr",
+                            f"{c}.rad"], cwd=work, env=env, check=True, capture_output=True)
+            t2 = time.perf_counter()
+            runs.setdefault((c, "rpict"), []).append(t1 - t0)
+            runs.setdefault((c, "rod"), []).append(t2 - t1)
+            print(f"run {run} {c}: rpict {t1 - t0:.2f} s, rod {t2 - t1:.2f} s", flush=True)
+    machine = bench_env.machine()
+    commit = bench_env.git_commit(ROOT)
+    rows = []
+    for c in cases:
+        big = im.read_image(work / f"rp_{c}_big.hdr")
+        h, w = big.shape[0] // k, big.shape[1] // k
+        ref = big[:h * k, :w * k].reshape(h, k, w, k, 3).mean(axis=(1, 3))
+        im.write_exr(work / f"rp_{c}.exr", ref)
+        ours = im.read_image(work / f"rod_{c}.exr")
+        a, b = box_luminance(ours), box_luminance(ref)
+        rows.append({"test": c, "rpict_s": statistics.median(runs[(c, "rpict")]),
+                     "rod_s": statistics.median(runs[(c, "rod")]),
+                     "lum_ratio": float(im.luminance(ours).mean() / im.luminance(ref).mean()),
+                     "relmse_box": float(np.mean((a - b) ** 2 / (b * b + im.RELMSE_EPSILON))),
+                     "runs": args.runs, "commit": commit, "cpu": machine["cpu"]})
+    out = ROOT / "bench/results"
+    bench_env.write_csv(out / "bsdf_peer.csv", rows,
+                        ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "runs", "commit", "cpu"])
+    lines = [f"BSDF windows, {args.size} x {args.size}, `{args.opts}`, {args.spp} primary rays per pixel each, one "
+             f"thread, medians of {args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} "
+             f"({machine['nproc']} cores).", "",
+             "| window | rpict s | RoD s | RoD / rpict time | mean luminance, RoD / rpict | relMSE (4 × 4 boxes) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['test']} | {r['rpict_s']:.2f} | {r['rod_s']:.2f} | {r['rod_s'] / r['rpict_s']:.2f} | "
+                     f"{r['lum_ratio']:.3f} | {r['relmse_box']:.4f} |")
+    (out / "bsdf_peer.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(rows), 2, figsize=(6, 2.6 * len(rows)))
+    for (left, right), r in zip(axes, rows):
+        ref = im.read_image(work / f"rp_{r['test']}.exr")
+        exposure = 0.18 / max(float(np.exp(np.mean(np.log(im.luminance(ref) + 1e-4)))), 1e-6)
+        left.imshow(im.to_srgb(ref, exposure))
+        left.set_title(f"{r['test']}: rpict", fontsize=8)
+        right.imshow(im.to_srgb(im.read_image(work / f"rod_{r['test']}.exr"), exposure))
+        right.set_title(f"RoD ic: luminance ×{r['lum_ratio']:.3f}", fontsize=8)
+        left.axis("off")
+        right.axis("off")
+    fig.tight_layout()
+    fig.savefig(out / "bsdf_peer.png", dpi=90)
+    chart(rows, out / "bsdf_peer_time_error.png", f"BSDF windows, {args.size}², {machine['cpu']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
