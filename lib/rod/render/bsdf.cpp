@@ -233,9 +233,10 @@ bool sample_klems(const NormalLobes& l, bool transmit, const Vec3f& wo, Sampler&
   float pdf = 0;
   const float u0 = s.next(), u1 = s.next(), u2 = s.next();
   if (!l.klems->sample(part, lo, u0, u1, u2, lw, pdf)) return false;
-  // The view's through component traced apart: samples in its cone are left out
-  // (sample_sdcomp()'s "exclude view sample").
-  if (transmit && l.through_apart && in_through_cone(lo, lw, l.through.exclude2)) return false;
+  // The view's through component traced apart: samples in its patches are left out
+  // (sample_sdcomp() leaves out a cone about the through direction; a large patch
+  // reaches past it, and its part of the peak would count twice).
+  if (transmit && l.through_apart && l.through.in_peak(l.klems->out_patch(part, lw))) return false;
   wi = l.kx * lw.x + l.ky * lw.y + l.kz * lw.z;
   weight = l.klems->value(part, lo, lw) * (std::fabs(lw.z) / pdf);
   if (transmit) weight *= l.tint;
@@ -244,28 +245,34 @@ bool sample_klems(const NormalLobes& l, bool transmit, const Vec3f& wo, Sampler&
 
 /// eval_normal() for BSDF data: its diffuse lobes and the rest of the side wi is on; for
 /// light of solid angle `omega` near an aBSDF's through direction the surround instead of
-/// the rest (direct_specular_OK()'s "check indirect over-counting").
-Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf, float omega) {
+/// the rest (direct_specular_OK()'s "check indirect over-counting"). `smooth`: the rest
+/// fuzzed over the view's patch as direct_specular_OK() does (ic's direct light); path
+/// evaluates the table itself, whose pdf sample_klems() follows.
+Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float& pdf, float omega,
+               bool smooth) {
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
   if (cos_i == 0) return value;
   const bool reflected = cos_i > 0;
+  if (reflected ? l.only_transmit : l.only_reflect) return value;
   value += (reflected ? l.diffuse_reflect : l.diffuse_transmit) * (std::fabs(cos_i) / kPi);
   pdf += l.p[reflected ? 0 : 2] * std::fabs(cos_i) / kPi;
   const float chosen = l.p[reflected ? 1 : 3];
   const KlemsPart part = reflected ? l.klems_reflect : l.klems_transmit;
   const Vec3f lo = to_klems(l, wo), li = to_klems(l, wi);
+  // Traced apart, the peak's patches carry no rest (sample_klems() leaves them out).
+  const bool peak_patch = !reflected && l.through_apart && l.through.in_peak(l.klems->out_patch(part, li));
   if (!reflected && !l.through.peak.is_black()) {
     const float t = omega * std::fabs(li.z), a = l.through.reach_psa;
     if (in_through_cone(lo, li, (2.5f * 4 / kPi) * (t + a + 2 * std::sqrt(t * a)))) {
       value += l.through.surround * std::fabs(li.z);
-      if (chosen > 0 && !(l.through_apart && in_through_cone(lo, li, l.through.exclude2)))
-        pdf += chosen * l.klems->pdf(part, lo, li);
+      if (chosen > 0 && !peak_patch) pdf += chosen * l.klems->pdf(part, lo, li);
       return value;
     }
   }
-  Rgb rest = l.klems->smoothed_value(part, lo, li) * std::fabs(li.z);
+  if (peak_patch) return value;
+  Rgb rest = (smooth ? l.klems->smoothed_value(part, lo, li) : l.klems->value(part, lo, li)) * std::fabs(li.z);
   if (!reflected) rest *= l.tint;
   value += rest;
   if (chosen > 0) pdf += chosen * l.klems->pdf(part, lo, li);
@@ -276,7 +283,7 @@ Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3
 /// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
                 float cos_o, float& pdf, float a2r, float a2t) {
-  if (l.klems) return eval_klems(l, n, wo, wi, pdf, (a2t - l.alpha2) * kPi);
+  if (l.klems) return eval_klems(l, n, wo, wi, pdf, (a2t - l.alpha2) * kPi, false);
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
@@ -362,6 +369,7 @@ Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec
 Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const Vec3f& wi, float cos_o,
                float source_omega, bool flat) {
   float pdf = 0;
+  if (lobes.klems) return eval_klems(lobes, n, wo, wi, pdf, source_omega, true);
   const float a2r = lobes.alpha2 + (flat ? source_omega / (4 * kPi) : 0.0f);
   return eval_normal(lobes, n, wo, wi, cos_o, pdf, a2r, lobes.alpha2 + source_omega / kPi);
 }

@@ -56,6 +56,10 @@ struct NormalLobes {
   KlemsThrough through;
   float through_p = 0;
   bool through_apart = false;
+  /// BSDF data: only light on wo's side (reflection) or only from the other side
+  /// (transmission) counts: a proxy's direct light, computed in two halves (m_bsdf.c's
+  /// dir_brdf() and dir_btdf()).
+  bool only_reflect = false, only_transmit = false;
 };
 
 /// The lobes of a plastic/metal/trans material seen at cos(n, wo) = `cos_o` (> 0).

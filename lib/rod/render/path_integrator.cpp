@@ -24,7 +24,8 @@ bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && s
 /// straight-through transmittances when only thin glass (or pure specular `trans`) is,
 /// 0 when anything opaque is. As Radiance lets source rays through glass; exact, since
 /// such surfaces do not deflect light.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass) {
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass,
+                         bool* passed_proxy) {
   if (!scene.occluded(ray)) return Rgb(1.0f);
   if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
   Rgb t(1.0f);
@@ -38,10 +39,15 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
     const bool proxy = m.kind == MaterialKind::bsdf_data && m.thickness != 0;  // a BSDF proxy: passed whole
-    if (m.through)  // an aBSDF: its through component (m_bsdf.c passes shadow rays with it)
+    if (proxy && passed_proxy && (m.thickness > 0) == (dot(ray.dir, hit.normal) < 0)) *passed_proxy = true;
+    const bool back_passed = back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0;
+    if (proxy || back_passed) {
+      // passed whole
+    } else if (m.through) {  // an aBSDF: its through component (m_bsdf.c passes shadow rays with it)
       t *= bsdf_through(m, shaded.normal, -ray.dir).peak;
-    else if (!proxy && !(back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0))
+    } else {
       t *= straight_transmittance(m, std::fabs(dot(ray.dir, hit.normal)));
+    }
     if (t.is_black()) return t;
     // On along the same line, to the same end: a new origin moved off the surface would
     // move the end too, for a slanted ray past a light just behind a pane.
@@ -102,7 +108,9 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     // calls transparent are passed and any other but an emitter is a Lambertian.
     const bool irradiance = settings.irradiance && reflections == 0 && specular;
     std::optional<Material> shown_base;
-    if ((irradiance || !settings.back_faces_visible) && base->kind == MaterialKind::mixture) {
+    // The side a mixture shows decides -i, -bv- and whether a BSDF proxy is passed.
+    if ((irradiance || !settings.back_faces_visible || scene.has_straight_transmitters()) &&
+        base->kind == MaterialKind::mixture) {
       shown_base = scene.shade(*base, hit, ray.dir, hit.t, scratch);  // the side shown here
       base = &*shown_base;
     }
@@ -178,10 +186,13 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
           }
           ++counters.shadow;
           if (shadow.tfar > 0) {
-            const Rgb through = shadow_transmittance(scene, shadow, counters, !settings.back_faces_visible);
+            bool past_proxy = false;
+            const Rgb through = shadow_transmittance(scene, shadow, counters, !settings.back_faces_visible, &past_proxy);
             if (!through.is_black()) {
-              // A source the BSDF's ray would not see (-dv-) is all next-event estimation's.
-              const bool hidden = source_hidden(settings, materials[lights[ls.light].material], ls.distance);
+              // A source the BSDF's ray would not see (-dv-, or behind a proxy that such a
+              // ray would scatter at) is all next-event estimation's.
+              const bool hidden =
+                  past_proxy || source_hidden(settings, materials[lights[ls.light].material], ls.distance);
               const float w = last || hidden ? 1.0f : power_heuristic(ls.pdf, bsdf_pdf);
               radiance += beta * f * through * ls.radiance * (w / ls.pdf);
             }

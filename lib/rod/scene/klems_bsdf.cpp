@@ -304,11 +304,13 @@ KlemsThrough KlemsBsdf::through(KlemsPart p, const Vec3f& in) const {
     float y;  // brightness with the Lambertian part, as SDevalBSDF() gives it
     Rgb rest;
     float psa;
+    int out;  // its outgoing patch
   };
   std::array<Sample, 29> s{};
   for (std::size_t k = 0; k < 29; ++k) {
     const Vec3f d = normalize(Vec3f{-in.x + kOffsets[k][0] * radius, -in.y + kOffsets[k][1] * radius, -in.z});
     const int o = out_patch(p, d);
+    s[k].out = o;
     s[k].rest = o < 0 ? Rgb{} : part.value[std::size_t(o) * std::size_t(m_basis.size()) + std::size_t(i)];
     s[k].y = brightness(s[k].rest + diffuse);
     // SDsizeBSDF(SDqueryMin): the smaller of the two patches'.
@@ -320,7 +322,9 @@ KlemsThrough KlemsBsdf::through(KlemsPart p, const Vec3f& in) const {
   float peak_psa = 0, surround_psa = 0, peak_y = 0;
   int n = 0;
   for (std::size_t k = 0; k < 29; ++k) {
-    if (k > 0 && s[k].y == s[k - 1].y) continue;  // the same patch again
+    // The same patch again. m_bsdf.c compares the values, which bsdf_m.c's mBSDF_color()
+    // makes differ from patch to patch by a tiny perturbation; here the patches.
+    if (k > 0 && s[k].out == s[k - 1].out) continue;
     if (s[k].psa > 1.5f * min_psa || peak_y > 8 * s[k].y * float(n)) {
       if (k == 0) return t;  // the brightest is no peak
       surround += s[k].rest * s[k].psa;
@@ -331,12 +335,11 @@ KlemsThrough KlemsBsdf::through(KlemsPart p, const Vec3f& in) const {
     peak_psa += s[k].psa;
     peak_y += s[k].y;
     ++n;
+    if (s[k].out >= 0 && !t.in_peak(s[k].out)) t.patches[std::size_t(t.count++)] = std::int16_t(s[k].out);
   }
-  if (surround_psa < 0.2f * peak_psa) return t;
-  if (brightness(peak) < 0.0005f) return t;
+  if (surround_psa < 0.2f * peak_psa || brightness(peak) < 0.0005f) return KlemsThrough{};
   t.peak = peak;
   t.surround = surround / surround_psa;
-  t.exclude2 = m_basis.projected_solid_angle(i);
   t.reach_psa = min_psa;
   return t;
 }
@@ -356,7 +359,8 @@ class KlemsReader {
     std::call_once(init, [] { xmlInitParser(); });
     if (bytes.size() > std::size_t(INT_MAX)) return fail(ErrorCode::limit_exceeded, m_shown + ": BSDF file too large");
     std::unique_ptr<xmlDoc, XmlDocFree> doc(xmlReadMemory(bytes.data(), int(bytes.size()), nullptr, nullptr,
-                                                          XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING));
+                                                          XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING |
+                                                              XML_PARSE_BIG_LINES));
     if (!doc) {
       const xmlError* e = xmlGetLastError();
       std::string message = e != nullptr && e->message != nullptr ? e->message : "not XML";
@@ -428,7 +432,8 @@ class KlemsReader {
         channels[std::size_t(part)][std::size_t(channel)] = std::move(*values);
       }
     }
-    if (basis == nullptr) return bad(layer, "no Visible (CIE-Y) scattering data");
+    const bool visible = std::any_of(channels.begin(), channels.end(), [](const auto& c) { return !c[1].empty(); });
+    if (basis == nullptr || !visible) return bad(layer, "no Visible (CIE-Y) scattering data");
     bsdf->m_basis = *basis;
     const auto to_rgb = xyz_to_rgb();
     const std::size_t n = std::size_t(basis->size());
@@ -533,7 +538,8 @@ class KlemsReader {
       double v = 0;
       const char* start = *p == '+' ? p + 1 : p;
       const auto r = std::from_chars(start, end, v);
-      if (r.ec != std::errc() || !std::isfinite(v) || std::fabs(v) > 3e38)
+      // Over 1e9 per steradian a basis's sums could pass a float's range.
+      if (r.ec != std::errc() || !std::isfinite(v) || std::fabs(v) > 1e9)
         return fail(ErrorCode::invalid_input,
                     fmt::format("{}:{}: ScatteringData value {} (\"{}\") is not a number", m_shown, line_at(p), k + 1,
                                 std::string(p, std::min<std::size_t>(std::size_t(end - p), 16))));

@@ -54,14 +54,20 @@ class KlemsBasis {
 /// aBSDF's "through" component for a view direction (m_bsdf.c's compute_through()): the
 /// transmittance of the peak straight through (`peak`, the view continues unscattered
 /// with it) and the mean BTDF around it (`surround`, 1/sr), both without the Lambertian
-/// part; black where the transmission has no peak there. `exclude2`: the squared radius,
-/// in the plane of the surface, of the cone about the through direction that sampled
-/// transmission leaves out when the peak is traced apart; `reach_psa` the smallest
-/// patch's projected solid angle, which sizes the cone of direct light that takes the
-/// surround instead of the rest.
+/// part; black where the transmission has no peak there. `patches`: the outgoing patches
+/// whose rest makes the peak (traced apart, the rest leaves them out, so that they are
+/// not counted twice); `reach_psa` the smallest patch's projected solid angle, which
+/// sizes the cone of direct light that takes the surround instead of the rest.
 struct KlemsThrough {
   Rgb peak, surround;
-  float exclude2 = 0, reach_psa = 0;
+  float reach_psa = 0;
+  std::array<std::int16_t, 29> patches{};
+  int count = 0;
+  bool in_peak(int out_patch) const {
+    for (int k = 0; k < count; ++k)
+      if (patches[std::size_t(k)] == out_patch) return true;
+    return false;
+  }
 };
 
 /// One of the four scattering matrices; Radiance's names: rf (in and out on the front),
@@ -103,6 +109,10 @@ class KlemsBsdf {
   /// of the peak's solid angle or with a peak under 0.05 %.
   KlemsThrough through(KlemsPart p, const Vec3f& in) const;
   const KlemsBasis& basis() const { return m_basis; }
+  /// The patches of in and out for part p (bsdf_m.c's fi/bi/fo/bo_getndx()); -1 on the
+  /// wrong side.
+  int in_patch(KlemsPart p, const Vec3f& in) const;
+  int out_patch(KlemsPart p, const Vec3f& out) const;
 
  private:
   struct Part {
@@ -113,10 +123,6 @@ class KlemsBsdf {
     Rgb lambertian;
   };
   static std::size_t index(KlemsPart p) { return std::size_t(p); }
-  /// The patches of in and out for part p (bsdf_m.c's fi/bi/fo/bo_getndx()); -1 on the
-  /// wrong side.
-  int in_patch(KlemsPart p, const Vec3f& in) const;
-  int out_patch(KlemsPart p, const Vec3f& out) const;
   void finish(Part& part);
 
   KlemsBasis m_basis;

@@ -66,8 +66,8 @@ struct Material {
   /// A type whose Radiance routine has no -bv test (BRTDfunc's m_brdf()): its back face
   /// is seen whatever -bv says.
   bool back_face_kept = false;
-  /// glass and trans (glass.c, normal.c): with -bv- a shadow ray passes their back face
-  /// whole.
+  /// glass, trans, BSDF and aBSDF (glass.c, normal.c, m_bsdf.c): with -bv- a shadow ray
+  /// passes their back face whole.
   bool shadow_passes_back_face = false;
   float transmissivity = 0;   ///< trans: fraction of the non-specular light transmitted
   float transmitted_specular = 0;  ///< trans: fraction of the transmission that is specular

@@ -300,7 +300,7 @@ struct SceneBuilder {
                               (t == "BRTDfunc" && o.strings.size() > 5 && (given(3) || given(4) || given(5))) ||
                               (t == "WGMDfunc" && o.strings.size() > 5 && given(5));
     m.back_face_kept = t == "BRTDfunc";
-    m.shadow_passes_back_face = t == "glass" || t == "trans";
+    m.shadow_passes_back_face = t == "glass" || t == "trans" || t == "BSDF" || t == "aBSDF";
     return m;
   }
 
@@ -444,8 +444,8 @@ struct SceneBuilder {
       const double t = std::strtod(o.strings[0].c_str(), &end);
       const bool plain = end && *end == '\0' && end != o.strings[0].c_str() && std::isfinite(t);
       if (!plain) {
-        warn_once("bsdf-thickness-expression", describe(o) + ": a thickness given by a function (\"" + o.strings[0] +
-                                                   "\") is not evaluated: taken as 0");
+        logger()->warn("{}: a thickness given by a function (\"{}\") is not evaluated: taken as 0, no proxy",
+                       describe(o), o.strings[0]);
       } else if (std::fabs(t) > 1e-6) {  // m_bsdf.c: FTINY
         m.thickness = float(t);
       }
