@@ -24,8 +24,7 @@ bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && s
 /// straight-through transmittances when only thin glass (or pure specular `trans`) is,
 /// 0 when anything opaque is. As Radiance lets source rays through glass; exact, since
 /// such surfaces do not deflect light.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass,
-                         bool* passed_proxy) {
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass) {
   if (!scene.occluded(ray)) return Rgb(1.0f);
   if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
   Rgb t(1.0f);
@@ -39,7 +38,6 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
     const bool proxy = m.kind == MaterialKind::bsdf_data && m.thickness != 0;  // a BSDF proxy: passed whole
-    if (proxy && passed_proxy && (m.thickness > 0) == (dot(ray.dir, hit.normal) < 0)) *passed_proxy = true;
     const bool back_passed = back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0;
     if (proxy || back_passed) {
       // passed whole
@@ -186,13 +184,15 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
           }
           ++counters.shadow;
           if (shadow.tfar > 0) {
-            bool past_proxy = false;
-            const Rgb through = shadow_transmittance(scene, shadow, counters, !settings.back_faces_visible, &past_proxy);
+            // Past a BSDF proxy the shadow ray meets its detail geometry while a BSDF ray
+            // scatters by its data and goes on: the two stand-ins for the same light, one
+            // weight each. (Weighting the shadow ray whole, as if the BSDF ray could not
+            // reach the light, made a plate lit through a proxy 1.36 x rpict's, against
+            // 1.04 with the power heuristic.)
+            const Rgb through = shadow_transmittance(scene, shadow, counters, !settings.back_faces_visible);
             if (!through.is_black()) {
-              // A source the BSDF's ray would not see (-dv-, or behind a proxy that such a
-              // ray would scatter at) is all next-event estimation's.
-              const bool hidden =
-                  past_proxy || source_hidden(settings, materials[lights[ls.light].material], ls.distance);
+              // A source the BSDF's ray would not see (-dv-) is all next-event estimation's.
+              const bool hidden = source_hidden(settings, materials[lights[ls.light].material], ls.distance);
               const float w = last || hidden ? 1.0f : power_heuristic(ls.pdf, bsdf_pdf);
               radiance += beta * f * through * ls.radiance * (w / ls.pdf);
             }

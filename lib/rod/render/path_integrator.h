@@ -85,10 +85,6 @@ Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float 
 /// of straight-through transmittances when only thin glass (or pure specular `trans`)
 /// is, 0 when anything opaque is. `back_faces_pass` (-bv-): the back of `glass` and
 /// `trans` lets it through whole, as glass.c and normal.c do.
-/// `passed_proxy` (when given) is set when the ray passed a BSDF proxy from the side that
-/// scatters: a BSDF ray along it would not have passed, so next-event estimation carries
-/// that light whole.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass = false,
-                         bool* passed_proxy = nullptr);
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass = false);
 
 }  // namespace rod
