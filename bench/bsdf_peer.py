@@ -39,7 +39,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_env  # noqa: E402
 import image_metrics as im  # noqa: E402
-from radiance_tests import box_luminance, chart, radiance_bin  # noqa: E402
+from radiance_tests import box_luminance, chart, radiance_bin, side_by_side  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 FULL = ([0, 5, 15, 25, 35, 45, 55, 65, 75, 90], [1, 8, 16, 20, 24, 24, 24, 16, 12])
@@ -244,22 +244,7 @@ def main() -> int:
     (out / "bsdf_peer.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(rows), 2, figsize=(6, 2.6 * len(rows)))
-    for (left, right), r in zip(axes, rows):
-        ref = im.read_image(work / f"rp_{r['test']}.exr")
-        exposure = 0.18 / max(float(np.exp(np.mean(np.log(im.luminance(ref) + 1e-4)))), 1e-6)
-        left.imshow(im.to_srgb(ref, exposure))
-        left.set_title(f"{r['test']}: rpict", fontsize=8)
-        right.imshow(im.to_srgb(im.read_image(work / f"rod_{r['test']}.exr"), exposure))
-        right.set_title(f"RoD ic: luminance ×{r['lum_ratio']:.3f}", fontsize=8)
-        left.axis("off")
-        right.axis("off")
-    fig.tight_layout()
-    fig.savefig(out / "bsdf_peer.png", dpi=90)
+    side_by_side(rows, work, out / "bsdf_peer.png", (6, 2.6))
     chart(rows, out / "bsdf_peer_time_error.png", f"BSDF windows, {args.size}², {machine['cpu']}")
     return 0
 

@@ -216,12 +216,20 @@ def main() -> int:
     (out / "radiance_tests.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
+    side_by_side(ok, work, out / "radiance_tests.png", (5, 2.5))
+    chart(ok, out / "radiance_tests_time_error.png", f"{args.size}², `{args.opts}`, {machine['cpu']}")
+    return 0
+
+
+def side_by_side(rows: list[dict], work: Path, path: Path, size: tuple[float, float]) -> None:
+    """rpict's picture (work/rp_TEST.exr) and RoD's (work/rod_TEST.exr) of each row, at
+    one exposure (from rpict's log mean), a row per test."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(ok), 2, figsize=(5, 2.5 * len(ok)))
-    for (left, right), r in zip(np.atleast_2d(axes), ok):
+    fig, axes = plt.subplots(len(rows), 2, figsize=(size[0], size[1] * len(rows)))
+    for (left, right), r in zip(np.atleast_2d(axes), rows):
         ref = im.read_image(work / f"rp_{r['test']}.exr")
         exposure = 0.18 / max(float(np.exp(np.mean(np.log(im.luminance(ref) + 1e-4)))), 1e-6)
         left.imshow(im.to_srgb(ref, exposure))
@@ -231,9 +239,8 @@ def main() -> int:
         left.axis("off")
         right.axis("off")
     fig.tight_layout()
-    fig.savefig(out / "radiance_tests.png", dpi=90)
-    chart(ok, out / "radiance_tests_time_error.png", f"{args.size}², `{args.opts}`, {machine['cpu']}")
-    return 0
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def chart(rows: list[dict], path: Path, subtitle: str) -> None:
