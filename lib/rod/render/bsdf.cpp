@@ -283,7 +283,7 @@ Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3
 /// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
                 float cos_o, float& pdf, float a2r, float a2t) {
-  if (l.klems) return eval_klems(l, n, wo, wi, pdf, (a2t - l.alpha2) * kPi, false);
+  if (l.klems) return eval_klems(l, n, wo, wi, pdf, 0.0f, false);  // path: no source size
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
