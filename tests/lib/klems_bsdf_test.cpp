@@ -191,6 +191,9 @@ TEST(KlemsBsdf, TheMaterialReadsItsFileAndAddsItsDiffuse) {
   w.description.pattern_files["lamb.xml"] = (dir / "lamb.xml").string();
   const int a = w.add(-1, "BSDF", "a", {0.1, 0.1, 0.1}, {"0", "lamb.xml", "0", "1", "0", "."});
   const int b = w.add(-1, "aBSDF", "b", {0, 0, 0, 0.2, 0.2, 0.2, 0.05, 0.05, 0.05}, {"lamb.xml", "1", "0", "0", "."});
+  // A proxy whose function file's transform scales it: its thickness grows with it.
+  const int c = w.add(-1, "BSDF", "c", {}, {"0.1", "lamb.xml", "0", "1", "0", ".", "-s", "2"});
+  w.add(c, "polygon", "pc", {0, 0, 2, 1, 0, 2, 1, 1, 2, 0, 1, 2});
   w.add(a, "polygon", "pa", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0});
   w.add(b, "polygon", "pb", {0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1});
   auto scene = Scene::build(w.description);
@@ -198,8 +201,14 @@ TEST(KlemsBsdf, TheMaterialReadsItsFileAndAddsItsDiffuse) {
   const auto mats = (*scene)->materials();
   const Material* ma = nullptr;
   const Material* mb = nullptr;
-  for (const Material& m : mats)
-    if (m.kind == MaterialKind::bsdf_data) (ma == nullptr ? ma : mb) = &m;
+  const Material* mc = nullptr;
+  for (const Material& m : mats) {
+    if (m.kind != MaterialKind::bsdf_data) continue;
+    if (m.thickness != 0) mc = &m;
+    else (ma == nullptr ? ma : mb) = &m;
+  }
+  ASSERT_NE(mc, nullptr);
+  EXPECT_NEAR(mc->thickness, 0.2, 1e-6);
   ASSERT_NE(ma, nullptr);
   ASSERT_NE(mb, nullptr);
   EXPECT_EQ(ma->klems, mb->klems);

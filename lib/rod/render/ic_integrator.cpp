@@ -218,7 +218,8 @@ class Tracer {
           // thickness beyond it (past the geometry it stands for), along the unperturbed
           // normal (m_bsdf.c's offsets of r->ron).
           SurfaceHit beyond = hit;
-          beyond.position = geometric.position - geometric.normal * m.thickness;
+          beyond.position =
+              geometric.position - geometric.normal * (m.thickness * m_c.scene.frame_scale(geometric.frame));
           return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, &beyond);
         }
         return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled);

@@ -120,7 +120,8 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
         proxy && (!scattered || (base->thickness > 0) != (dot(ray.dir, hit.normal) < 0));
     // Transmission through a proxy goes on from the point the thickness beyond it, along
     // the unperturbed normal.
-    const Vec3f beyond = proxy ? hit.position - hit.normal * base->thickness : hit.position;
+    const Vec3f beyond =
+        proxy ? hit.position - hit.normal * (base->thickness * scene.frame_scale(hit.frame)) : hit.position;
     // What passes every ray (an illum's void alternate, a mixture's void side) passes
     // here too, before -i would make it a Lambertian.
     const bool invisible = base->kind == MaterialKind::invisible || base->kind == MaterialKind::antimatter;

@@ -72,6 +72,8 @@ class PatternSet {
   [[nodiscard]] Expected<void> link();
 
   bool empty() const { return m_patterns.empty(); }
+  /// The uniform scale of pattern `k`'s transform words (-s 2 gives 2).
+  double transform_scale(std::uint32_t k) const { return 1 / m_patterns[k].scale; }
   /// The factor that chain `chain` multiplies a colour by at world point `p` with unit
   /// normal `n` (the surface's front side), for a ray with unit direction `dir` (towards
   /// the point) that travelled `t`. A value that is not finite counts as 0.

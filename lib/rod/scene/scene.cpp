@@ -486,6 +486,9 @@ struct SceneBuilder {
     auto k = add_pattern_for(up, o);
     if (!k) return unexpected(k.error());
     m.orientation = scene.m_patterns.add_chain({*k});
+    // m_bsdf.c: the thickness grows with the function file's transform (and, where the
+    // surface is placed by an instance, with its scale: Scene::frame_scale()).
+    m.thickness *= float(scene.m_patterns.transform_scale(*k));
     return {};
   }
 
@@ -1575,6 +1578,10 @@ Rgb Scene::emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) c
   else if (l.shape == LightShape::sphere) n = normalize(p - l.p0);
   else if (l.shape == LightShape::cylinder) n = cylinder_normal(l, p);
   return m.color * (spot * m_patterns.tint(m.patterns, p, n, dir, t));
+}
+
+float Scene::frame_scale(std::int32_t frame) const {
+  return frame < 0 ? 1.0f : m_impl->placements[std::size_t(frame)].scale;
 }
 
 bool Scene::occluded(const Ray& ray) const {
