@@ -133,7 +133,9 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       // -bv-: a light found past the back face by this BSDF ray is one whose shadow ray
       // that face stops: Radiance counts it neither way (its shadow ray is blocked, its
       // ambient and specular rays never count sources), so neither does path.
-      passed_back_face = passed_back_face || back_passed;
+      // A back face that shadow rays pass too (glass, trans, BSDF, aBSDF) hides nothing
+      // from next-event estimation: the light beyond it is both strategies'.
+      passed_back_face = passed_back_face || (back_passed && !base->shadow_passes_back_face);
       ray = pass_ray(scene, hit, ray.dir);
       continue;
     }

@@ -316,7 +316,10 @@ KlemsThrough KlemsBsdf::through(KlemsPart p, const Vec3f& in) const {
     // SDsizeBSDF(SDqueryMin): the smaller of the two patches'.
     s[k].psa = o < 0 ? kPi : std::min(m_basis.projected_solid_angle(i), m_basis.projected_solid_angle(o));
   }
-  std::stable_sort(s.begin(), s.end(), [](const Sample& a, const Sample& b) { return a.y > b.y; });
+  // Brightest first; ties by patch, so that a patch's samples lie together (the test
+  // for the same patch below looks at the one before).
+  std::stable_sort(s.begin(), s.end(),
+                   [](const Sample& a, const Sample& b) { return a.y > b.y || (a.y == b.y && a.out < b.out); });
   if (!(s[0].y > 1e-6f)) return t;
   Rgb peak, surround;
   float peak_psa = 0, surround_psa = 0, peak_y = 0;
@@ -538,11 +541,15 @@ class KlemsReader {
       double v = 0;
       const char* start = *p == '+' ? p + 1 : p;
       const auto r = std::from_chars(start, end, v);
-      // Over 1e9 per steradian a basis's sums could pass a float's range.
-      if (r.ec != std::errc() || !std::isfinite(v) || std::fabs(v) > 1e9)
+      if (r.ec != std::errc() || !std::isfinite(v))
         return fail(ErrorCode::invalid_input,
                     fmt::format("{}:{}: ScatteringData value {} (\"{}\") is not a number", m_shown, line_at(p), k + 1,
                                 std::string(p, std::min<std::size_t>(std::size_t(end - p), 16))));
+      // Over 1e9 per steradian a basis's sums could pass a float's range.
+      if (std::fabs(v) > 1e9)
+        return fail(ErrorCode::invalid_input, fmt::format("{}:{}: ScatteringData value {} ({:g}) is out of range "
+                                                          "(at most 1e9 per steradian)",
+                                                          m_shown, line_at(p), k + 1, v));
       p = r.ptr;
       const std::size_t at = rows ? (k % n) * n + k / n : k;
       out[at] = float(std::max(0.0, v));

@@ -191,11 +191,11 @@ class Scene {
   Vec3f bounds_max() const { return m_bounds_max; }
   /// A length that scales ray offsets: the larger of 1 and the largest coordinate.
   float scale() const { return m_scale; }
-  /// True when some surface passes light straight through (glass, pure specular trans):
-  /// only then must a blocked shadow ray look at what blocks it.
   /// The uniform scale with which placement `frame` (SurfaceHit::frame) puts its
   /// prototype in the scene; 1 for the scene's own surfaces (frame -1).
   float frame_scale(std::int32_t frame) const;
+  /// True when some surface passes light straight through (glass, pure specular trans):
+  /// only then must a blocked shadow ray look at what blocks it.
   bool has_straight_transmitters() const { return m_straight_transmitters; }
 
   /// Pdf in solid angle with which next-event estimation would choose `direction`
