@@ -96,16 +96,8 @@ class Tracer {
   /// on straight through from it), with -bv- a back face.
   bool passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) const {
     return passes(m) || (m.passes_for_irradiance && irradiance_ray(kind)) ||
-           back_face_passed(m_c.settings.limits, m, dir, n) || proxy_passes(m, kind, dir, n);
-  }
-  /// A BSDF proxy (m_bsdf.c): passed by a ray not descended from an ambient or
-  /// rough-specular one (a view: it sees the geometry the proxy stands for), and by any
-  /// ray from the side the proxy hides (behind a positive thickness, in front of a
-  /// negative one).
-  static bool proxy_passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) {
-    if (m.kind != MaterialKind::bsdf_data || m.thickness == 0) return false;
-    const bool front = dot(dir, n) < 0;
-    return !hides_sources(kind) || (m.thickness > 0) != front;
+           back_face_passed(m_c.settings.limits, m, dir, n) ||
+           m.proxy_passes(hides_sources(kind), dir, n);  // scattered: descended from an ambient or rough-specular ray
   }
   /// -i: a camera ray sees the first surface it does not pass as a Lambertian.
   bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
@@ -213,13 +205,10 @@ class Tracer {
         return sum;
       }
       default: {
-        if (m.kind == MaterialKind::bsdf_data && m.thickness != 0) {
-          // A BSDF proxy met by a ray that scatters: its transmission from the point the
-          // thickness beyond it (past the geometry it stands for), along the unperturbed
-          // normal (m_bsdf.c's offsets of r->ron).
+        if (m.is_proxy()) {
+          // A BSDF proxy met by a ray that scatters: its transmission from beyond it.
           SurfaceHit beyond = hit;
-          beyond.position =
-              geometric.position - geometric.normal * (m.thickness * m_c.scene.frame_scale(geometric.frame));
+          beyond.position = m_c.scene.proxy_beyond(geometric, m);
           return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, &beyond);
         }
         return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled);

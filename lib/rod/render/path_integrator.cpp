@@ -37,7 +37,7 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     SurfaceHit shaded = hit;
     Material scratch;
     const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
-    const bool proxy = m.kind == MaterialKind::bsdf_data && m.thickness != 0;  // a BSDF proxy: passed whole
+    const bool proxy = m.is_proxy();  // a BSDF proxy: passed whole
     const bool back_passed = back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0;
     if (proxy || back_passed) {
       // passed whole
@@ -113,15 +113,11 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
       base = &*shown_base;
     }
     const bool back_passed = back_face_passed(settings, *base, ray.dir, hit.normal);
-    // A BSDF proxy (m_bsdf.c): a view (a path that has not scattered yet) sees the
-    // geometry it stands for, and every path passes it from the side it hides.
-    const bool proxy = base->kind == MaterialKind::bsdf_data && base->thickness != 0;
-    const bool proxy_passed =
-        proxy && (!scattered || (base->thickness > 0) != (dot(ray.dir, hit.normal) < 0));
-    // Transmission through a proxy goes on from the point the thickness beyond it, along
-    // the unperturbed normal.
-    const Vec3f beyond =
-        proxy ? hit.position - hit.normal * (base->thickness * scene.frame_scale(hit.frame)) : hit.position;
+    // A BSDF proxy: passed by a view (a path that has not scattered yet) and from the
+    // side it hides; transmission through it goes on from beyond it.
+    const bool proxy = base->is_proxy();
+    const bool proxy_passed = base->proxy_passes(scattered, ray.dir, hit.normal);
+    const Vec3f beyond = proxy ? scene.proxy_beyond(hit, *base) : hit.position;
     // What passes every ray (an illum's void alternate, a mixture's void side) passes
     // here too, before -i would make it a Lambertian.
     const bool invisible = base->kind == MaterialKind::invisible || base->kind == MaterialKind::antimatter;

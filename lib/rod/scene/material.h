@@ -121,6 +121,14 @@ struct Material {
   bool lights_nothing() const { return kind == MaterialKind::glow && glow_radius < 0; }
   bool is_spot() const { return spot_cos > -1 || spot_focus > 0; }
   bool is_anisotropic() const { return roughness_v >= 0; }
+  /// A BSDF proxy (m_bsdf.c): a BSDF with a thickness.
+  bool is_proxy() const { return kind == MaterialKind::bsdf_data && thickness != 0; }
+  /// A proxy is passed by a ray that has not `scattered` (a view: it sees the geometry the
+  /// proxy stands for), and by any ray along `dir` from the side it hides (behind a
+  /// positive thickness, in front of a negative one; `n` the geometric normal).
+  bool proxy_passes(bool scattered, const Vec3f& dir, const Vec3f& n) const {
+    return is_proxy() && (!scattered || (thickness > 0) != (dot(dir, n) < 0));
+  }
   /// rpict -bv-: the kinds whose back face a ray passes through, as normal.c, aniso.c,
   /// ashikhmin.c, m_brdf.c's m_brdf2(), m_mirror.c, glass.c, m_bsdf.c and source.c's m_light() let
   /// it; not a dielectric, a prism, BRTDfunc (back_face_kept) or the kinds that pass every

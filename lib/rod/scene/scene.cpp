@@ -91,6 +91,15 @@ bool is_mixture(const std::string& type) {
   return c && *c == ObjectClass::mixture;
 }
 
+/// A string argument that is a plain finite number; nullopt for an expression (a
+/// function file's variable), which RoD does not evaluate at build time.
+std::optional<double> plain_number(const std::string& s) {
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (end == nullptr || *end != '\0' || end == s.c_str() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
 Error object_error(const RadObject& o, ErrorCode code, const std::string& what) {
   return Error{code, describe(o) + ": " + what};
 }
@@ -440,14 +449,12 @@ struct SceneBuilder {
       return unexpected(object_error(o, ErrorCode::invalid_input,
                                      fmt::format("{} real arguments, expected 0, 3, 6 or 9", r.size())));
     if (thick) {
-      char* end = nullptr;
-      const double t = std::strtod(o.strings[0].c_str(), &end);
-      const bool plain = end && *end == '\0' && end != o.strings[0].c_str() && std::isfinite(t);
-      if (!plain) {
+      const auto t = plain_number(o.strings[0]);
+      if (!t) {
         logger()->warn("{}: a thickness given by a function (\"{}\") is not evaluated: taken as 0, no proxy",
                        describe(o), o.strings[0]);
-      } else if (std::fabs(t) > 1e-6) {  // m_bsdf.c: FTINY
-        m.thickness = float(t);
+      } else if (std::fabs(*t) > 1e-6) {  // m_bsdf.c: FTINY
+        m.thickness = float(*t);
       }
     } else {
       m.through = true;
@@ -548,10 +555,7 @@ struct SceneBuilder {
     // A string argument that is a plain number (BRTDfunc's and WGMDfunc's coefficients
     // often are); `fallback` when it is an expression, which RoD does not evaluate here.
     const auto number = [&](std::size_t k, double fallback) {
-      if (k >= o.strings.size()) return fallback;
-      char* end = nullptr;
-      const double v = std::strtod(o.strings[k].c_str(), &end);
-      return end && *end == '\0' && end != o.strings[k].c_str() && std::isfinite(v) ? v : fallback;
+      return k < o.strings.size() ? plain_number(o.strings[k]).value_or(fallback) : fallback;
     };
     // A diffuse reflectance `refl` and diffuse transmittance `trans` as Radiance's trans
     // (colour c, transmissivity t): reflection c (1 - t), transmission c t.
@@ -1055,7 +1059,7 @@ struct SceneBuilder {
     // Shadow rays look through these (an invisible surface is kept only for an illum).
     for (const Material& m : scene.m_materials)
       if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) || m.through ||
-          m.thickness != 0 ||
+          m.is_proxy() ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;

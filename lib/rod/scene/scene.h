@@ -194,6 +194,11 @@ class Scene {
   /// The uniform scale with which placement `frame` (SurfaceHit::frame) puts its
   /// prototype in the scene; 1 for the scene's own surfaces (frame -1).
   float frame_scale(std::int32_t frame) const;
+  /// Where a proxy's transmission goes on from (m_bsdf.c): the thickness beyond the
+  /// unshaded hit along its unperturbed normal, scaled as its placement scales it.
+  Vec3f proxy_beyond(const SurfaceHit& geometric, const Material& proxy) const {
+    return geometric.position - geometric.normal * (proxy.thickness * frame_scale(geometric.frame));
+  }
   /// True when some surface passes light straight through (glass, pure specular trans):
   /// only then must a blocked shadow ray look at what blocks it.
   bool has_straight_transmitters() const { return m_straight_transmitters; }
