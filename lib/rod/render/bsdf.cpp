@@ -166,16 +166,21 @@ void klems_frame(const Material& m, const Vec3f& n_front, const Vec3f& wo, Norma
 
 Vec3f to_klems(const NormalLobes& l, const Vec3f& d) { return {dot(d, l.kx), dot(d, l.ky), dot(d, l.kz)}; }
 
+/// The through component for the local view `lo` in `l`'s frame, tinted by the pattern.
+KlemsThrough tinted_through(const Material& m, const NormalLobes& l, const Vec3f& lo) {
+  KlemsThrough t = m.klems->through(l.klems_transmit, lo);
+  t.peak *= m.color;
+  t.surround *= m.color;
+  return t;
+}
+
 }  // namespace
 
 KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
   if (!m.through || m.klems == nullptr || m.kind != MaterialKind::bsdf_data) return {};
   NormalLobes l;
   klems_frame(m, n_front, wo, l);
-  KlemsThrough t = m.klems->through(l.klems_transmit, to_klems(l, wo));
-  t.peak *= m.color;
-  t.surround *= m.color;
-  return t;
+  return tinted_through(m, l, to_klems(l, wo));
 }
 
 NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, bool through_apart) {
@@ -194,9 +199,7 @@ NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, b
   l.specular_reflect = k.albedo(l.klems_reflect, lo);
   l.specular_transmit = k.albedo(l.klems_transmit, lo) * m.color;
   if (m.through) {
-    l.through = k.through(l.klems_transmit, lo);
-    l.through.peak *= m.color;
-    l.through.surround *= m.color;
+    l.through = tinted_through(m, l, lo);
     l.through_apart = through_apart && !l.through.peak.is_black();
     // Traced apart, the peak leaves the sampled rest what is left of its albedo
     // (sample_sdf(): SDdirectHemi() less the through component's brightness).

@@ -230,13 +230,15 @@ Rgb KlemsBsdf::smoothed_value(KlemsPart p, const Vec3f& in, const Vec3f& out) co
   const float side = std::sqrt(std::min(m_basis.projected_solid_angle(i), m_basis.projected_solid_angle(o)));
   // The mean over that square, by the midpoints of a 4 x 4 grid: a 2 x 2 one left the
   // lobed test file's direct light up to 15 % off rtrace's at single points.
+  // Only `in` moves: the outgoing patch's row is looked up once.
   constexpr int kGrid = 4;
+  const Rgb* row = part.value.data() + std::size_t(o) * std::size_t(m_basis.size());
   Rgb sum;
   for (int a = 0; a < kGrid; ++a)
     for (int b = 0; b < kGrid; ++b) {
       const float dx = (float(a) + 0.5f) / kGrid - 0.5f, dy = (float(b) + 0.5f) / kGrid - 0.5f;
-      const Vec3f moved = normalize(Vec3f{in.x + dx * side, in.y + dy * side, in.z});
-      sum += value(p, moved, out);
+      const int moved = in_patch(p, normalize(Vec3f{in.x + dx * side, in.y + dy * side, in.z}));
+      if (moved >= 0) sum += row[moved];
     }
   return sum * (1.0f / (kGrid * kGrid));
 }
