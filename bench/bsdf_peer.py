@@ -34,12 +34,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_env  # noqa: E402
 import image_metrics as im  # noqa: E402
-from radiance_tests import box_luminance, chart, radiance_bin, side_by_side  # noqa: E402
+from radiance_tests import box_mean, chart, peer_figures, radiance_bin, side_by_side  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 FULL = ([0, 5, 15, 25, 35, 45, 55, 65, 75, 90], [1, 8, 16, 20, 24, 24, 24, 16, 12])
@@ -219,16 +217,11 @@ def main() -> int:
     commit = bench_env.git_commit(ROOT)
     rows = []
     for c in cases:
-        big = im.read_image(work / f"rp_{c}_big.hdr")
-        h, w = big.shape[0] // k, big.shape[1] // k
-        ref = big[:h * k, :w * k].reshape(h, k, w, k, 3).mean(axis=(1, 3))
+        ref = box_mean(im.read_image(work / f"rp_{c}_big.hdr"), k)
         im.write_exr(work / f"rp_{c}.exr", ref)
         ours = im.read_image(work / f"rod_{c}.exr")
-        a, b = box_luminance(ours), box_luminance(ref)
         rows.append({"test": c, "rpict_s": statistics.median(runs[(c, "rpict")]),
-                     "rod_s": statistics.median(runs[(c, "rod")]),
-                     "lum_ratio": float(im.luminance(ours).mean() / im.luminance(ref).mean()),
-                     "relmse_box": float(np.mean((a - b) ** 2 / (b * b + im.RELMSE_EPSILON))),
+                     "rod_s": statistics.median(runs[(c, "rod")]), **peer_figures(ours, ref),
                      "runs": args.runs, "commit": commit, "cpu": machine["cpu"]})
     out = ROOT / "bench/results"
     bench_env.write_csv(out / "bsdf_peer.csv", rows,

@@ -86,10 +86,22 @@ def is_picture(path: Path) -> bool:
         return False
 
 
+def box_mean(image: np.ndarray, k: int) -> np.ndarray:
+    """Means over k x k boxes (a box filter, as pfilt -x /k -y /k), the last rows and
+    columns that fill no box left out; any channels after the first two axes kept."""
+    h, w = image.shape[0] // k, image.shape[1] // k
+    return image[:h * k, :w * k].reshape(h, k, w, k, *image.shape[2:]).mean(axis=(1, 3))
+
+
 def box_luminance(image: np.ndarray, k: int = 4) -> np.ndarray:
-    lum = im.luminance(image)
-    h, w = (lum.shape[0] // k) * k, (lum.shape[1] // k) * k
-    return lum[:h, :w].reshape(h // k, k, w // k, k).mean(axis=(1, 3))
+    return box_mean(im.luminance(image), k)
+
+
+def peer_figures(ours: np.ndarray, ref: np.ndarray) -> dict:
+    """RoD's picture against rpict's: the mean-luminance ratio and the relMSE of 4 x 4 boxes."""
+    a, b = box_luminance(ours), box_luminance(ref)
+    return {"lum_ratio": float(im.luminance(ours).mean() / im.luminance(ref).mean()),
+            "relmse_box": float(np.mean((a - b) ** 2 / (b * b + im.RELMSE_EPSILON)))}
 
 
 def main() -> int:
@@ -166,7 +178,7 @@ def main() -> int:
                                (rod.stderr.strip().splitlines() or [""])[-1]
                 continue
             big = im.read_image(work / f"rp_{name}_big.hdr")
-            im.write_exr(work / f"rp_{name}.exr", big.reshape(args.size, k, args.size, k, 3).mean(axis=(1, 3)))
+            im.write_exr(work / f"rp_{name}.exr", box_mean(big, k))
             runs.setdefault((name, "rpict"), []).append(t1 - t0)
             runs.setdefault((name, "rod"), []).append(t2 - t1)
             warnings[name] = [l for l in rod.stderr.splitlines() if "warning" in l]
@@ -181,13 +193,11 @@ def main() -> int:
             continue
         ref = im.read_image(work / f"rp_{name}.exr")
         ours = im.read_image(work / f"rod_{name}.exr")
-        a, b = box_luminance(ours), box_luminance(ref)
         rows.append({
             "test": name,
             "rpict_s": statistics.median(runs[(name, "rpict")]),
             "rod_s": statistics.median(runs[(name, "rod")]),
-            "lum_ratio": float(im.luminance(ours).mean() / im.luminance(ref).mean()),
-            "relmse_box": float(np.mean((a - b) ** 2 / (b * b + im.RELMSE_EPSILON))),
+            **peer_figures(ours, ref),
             "warnings": len(warnings.get(name, [])),
             "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
                                               for w in warnings.get(name, [])})),
