@@ -176,6 +176,18 @@ KlemsThrough tinted_through(const Material& m, const NormalLobes& l, const Vec3f
 
 }  // namespace
 
+NormalLobes one_side(const NormalLobes& lobes, bool reflection) {
+  NormalLobes l = lobes;
+  if (reflection) {
+    l.diffuse_transmit = l.specular_transmit = Rgb{};
+    l.only_reflect = true;
+  } else {
+    l.diffuse_reflect = l.specular_reflect = Rgb{};
+    l.only_transmit = true;
+  }
+  return l;
+}
+
 KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& wo) {
   if (!m.through || m.klems == nullptr || m.kind != MaterialKind::bsdf_data) return {};
   NormalLobes l;

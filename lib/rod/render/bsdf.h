@@ -72,6 +72,10 @@ NormalLobes normal_lobes(const Material& m, float cos_o);
 /// child in ic; always in path), so the sampled rest leaves its cone out.
 NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, bool through_apart = false);
 
+/// The lobes of one side only: `reflection` keeps light on wo's side, else only light from
+/// the other side (a BSDF proxy's direct light in two halves, dir_brdf() and dir_btdf()).
+NormalLobes one_side(const NormalLobes& lobes, bool reflection);
+
 /// An aBSDF's through component seen from wo (black for other materials): what a shadow
 /// ray passes with, and what a view ray goes on straight with.
 KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& wo);

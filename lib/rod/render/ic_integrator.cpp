@@ -257,14 +257,9 @@ class Tracer {
       if (beyond == nullptr) {
         sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources);
       } else {  // a proxy: reflection at its surface, transmission from beyond it
-        NormalLobes side = l;
-        side.diffuse_transmit = side.specular_transmit = Rgb{};
-        side.only_reflect = true;
-        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &side);
-        side = l;
-        side.diffuse_reflect = side.specular_reflect = Rgb{};
-        side.only_transmit = true;
-        sum += direct_light(m_c.scene, m, far, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &side);
+        const NormalLobes reflected = one_side(l, true), transmitted = one_side(l, false);
+        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &reflected);
+        sum += direct_light(m_c.scene, m, far, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &transmitted);
       }
     }
     const float camera_distance = kind == RayKind::camera ? travelled : -1.0f;
