@@ -255,7 +255,10 @@ class Tracer {
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
       const bool seen = kind == RayKind::camera || kind == RayKind::reflected;
       if (beyond == nullptr) {
-        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources);
+        // The lobes direct_light() would make again, unless an aBSDF's peak is traced
+        // apart here (its direct light keeps the rest in the peak's patches, as Radiance).
+        sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources,
+                            l.through_apart ? nullptr : &l);
       } else {  // a proxy: reflection at its surface, transmission from beyond it
         const NormalLobes reflected = one_side(l, true), transmitted = one_side(l, false);
         sum += direct_light(m_c.scene, m, hit, wo, weight, sum, ds, m_s, m_rays, seen, m_c.sources, &reflected);
