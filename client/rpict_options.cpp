@@ -9,6 +9,8 @@
 
 #include <fmt/format.h>
 
+#include "rod/render/virtual_sources.h"
+
 namespace rod::cli {
 namespace {
 
@@ -88,6 +90,7 @@ std::optional<Expected<int>> take_ambient_option(const std::vector<std::string>&
   if (a == "-dc") return real(out.dc, 0, 1);
   if (a == "-dj") return real(out.dj, 0, 1);
   if (a == "-ds") return real(out.ds, 0, 1e6);
+  if (a == "-dr") return whole(out.dr, 0, kMaxRelays);
   if (a == "-st") return real(out.st, 0, 1);
   if (a == "-pj") {  // used by every method: not an ambient option for the warning
     auto used = real(out.pj, 0, 1);
@@ -232,8 +235,11 @@ std::string rpict_options_help() {
                the back of plastic, metal, trans, mirror, glass and light sources
   -pj F        pixel jitter: 1 (RoD's default) spreads samples over the whole pixel, as a
                one-pixel box filter does; 0 puts them at the centre (rpict's default is 0.67)
-  -dr -dp -ps -pt -u ...
-               accepted and ignored with a warning (every pixel is traced))";
+  -dr N        virtual light sources through planar mirrors, N relays deep, 0..8 (default
+               1, as rpict's; 0: none) for --method ic
+  -dp -ps -pt -u ...
+               accepted and ignored with a warning (no virtual-source pretest: every
+               piece is shadow-tested; every pixel is traced))";
 }
 
 }  // namespace rod::cli

@@ -31,6 +31,7 @@ struct RpictOptions {
   double dc = 0.5;             ///< -dc direct certainty
   double dj = 0;               ///< -dj direct jitter
   double ds = 0.25;            ///< -ds direct sampling
+  int dr = 1;                  ///< -dr direct relays (virtual sources through mirrors)
   double st = 0.15;            ///< -st specular threshold
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
   bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance

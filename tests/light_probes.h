@@ -42,13 +42,17 @@ inline std::pair<double, double> path_estimate(const Scene& scene, const Ray& ra
   return path_mean(scene, ray, settings, n, seed);
 }
 
-/// ic's radiance along `ray` with settings `s`, a fresh cache, sampler (1, 0, 0, 0).
+/// ic's radiance along `ray` with settings `s` (its -dr's virtual sources), a fresh
+/// cache, sampler (1, 0, 0, 0).
 inline Rgb ic_trace(const Scene& scene, const Ray& ray, const IcSettings& s) {
   IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
   RayCounters rays;
   IcCounters counters;
   Sampler sampler(1, 0, 0, 0);
-  return trace_ic(IcContext{scene, s, cache, nullptr}, ray, sampler, rays, counters);
+  const VirtualSources virtuals = VirtualSources::make(scene, s.relays);
+  IcContext context{scene, s, cache, nullptr};
+  context.virtual_sources = &virtuals;
+  return trace_ic(context, ray, sampler, rays, counters);
 }
 
 /// The settings of ic_direct(): -ab 0, fine pieces, all tested, unjittered.

@@ -177,7 +177,10 @@ TEST(PathIntegrator, MirrorReflectsEmitter) {
   const int lamp = w.add(-1, "light", "wall_light", {3, 3, 3});
   w.add(lamp, "polygon", "glowing_wall", {-5, -1, -5, -5, -1, 5, 5, -1, 5, 5, -1, -5});
   const int silver = w.add(-1, "mirror", "silver", {0.8, 0.7, 0.6});
-  w.add(silver, "polygon", "mirror_plane", {-5, 1, -5, -5, 1, 5, 5, 1, 5, 5, 1, -5});
+  // Its front (counter-clockwise) faces the camera, -y; the same plane turned over is
+  // black from here, as m_mirror() makes a mirror's back.
+  w.add(silver, "polygon", "mirror_plane", {-5, 1, -5, 5, 1, -5, 5, 1, 5, -5, 1, 5});
+  w.add(silver, "polygon", "mirror_back", {-5, 2, -5, -5, 2, 5, 5, 2, 5, 5, 2, -5});
   auto scene = Scene::build(w.description);
   ASSERT_TRUE(scene) << scene.error().message;
   RayCounters counters;
@@ -186,6 +189,8 @@ TEST(PathIntegrator, MirrorReflectsEmitter) {
   EXPECT_NEAR(c.r, 3 * 0.8, 1e-5);
   EXPECT_NEAR(c.g, 3 * 0.7, 1e-5);
   EXPECT_NEAR(c.b, 3 * 0.6, 1e-5);
+  const Rgb back = trace_path(**scene, Ray{{0, 1.5f, 0}, {0, 1, 0}}, s, {}, counters);
+  EXPECT_EQ(back.max_component(), 0.0f);
 }
 
 // A small distant source (a sun of 2 degrees) straight above a diffuse floor, seen through

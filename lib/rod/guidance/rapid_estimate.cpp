@@ -128,7 +128,10 @@ Expected<RapidEstimate> rapid_estimate(const Scene& scene, const View& view, Ima
   ic.direct.threshold = 1;
   ic.direct.jitter = 0;
   IrradianceCache unused(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, ic));
-  const IcContext shading{scene, ic, unused, nullptr};
+  // The lights seen in mirrors too (-dr), as the render lights its pixels.
+  const VirtualSources virtuals = VirtualSources::make(scene, ic.relays);
+  IcContext shading{scene, ic, unused, nullptr};
+  shading.virtual_sources = &virtuals;
   const ImageSize small{(size.x + settings.scale - 1) / settings.scale,
                         (size.y + settings.scale - 1) / settings.scale};
   estimate.image = Image(small.x, small.y);

@@ -589,6 +589,7 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
       return true;
     }
     case MaterialKind::mirror:
+      if (!front) return false;  // m_mirror(): its back is black (with -bv-, passed before here)
       out.delta = true;
       out.wi = reflect(wo, n);
       out.weight = m.color;

@@ -18,26 +18,35 @@ struct Piece {
   float distance = 0;  ///< to the aimed point; infinity for distant sources
   Rgb contribution;    ///< f |cos| L omega, unshadowed
   float brightness = 0;
-  std::uint32_t light = 0;  ///< index in Scene::lights()
+  std::uint32_t light = 0;  ///< index in Scene::lights(), or past them a virtual source's
+  std::int32_t relay = -1;  ///< the virtual source (VirtualSources::sources()) it is seen in
 };
 
 // 4^3 = 64 pieces per triangle at most: Radiance partitions a source into at most 64
 // (source.h, MAXSPART).
 constexpr int kMaxSplits = 3;
 
-/// The shading point's material, its lobes computed once for all the pieces.
+/// The shading point's material, its lobes computed once for all the pieces. For the
+/// pieces of a virtual source, the point stands mirrored through the source's chain
+/// (SurfaceHit::position and `n` there), and a piece's direction is folded back to the
+/// real point's before the lobes see it.
 struct Surface {
   NormalLobes lobes;
-  Vec3f n;      ///< facing wo
-  float cos_o;  ///< max(n . wo, 0.001), normal.c's floor
+  Vec3f n;        ///< facing wo, where the pieces are found (mirrored for a virtual source)
+  Vec3f shade_n;  ///< facing wo, at the real point
+  float cos_o;    ///< max(n . wo, 0.001), normal.c's floor
   bool transmits = false;  ///< any light through the surface (transmission lobes)
+  const VirtualSources* virtuals = nullptr;  ///< with `relay`: whose source the pieces are seen in
+  const VirtualSource* relay = nullptr;
 };
 
 void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& wi,
                float distance, float omega, const Rgb& radiance, std::vector<Piece>& out) {
-  const Rgb f = eval_lobes(m.lobes, m.n, wo, wi, m.cos_o, omega, hit.flat);
+  const Vec3f real = m.relay ? m.virtuals->fold_direction(*m.relay, wi) : wi;
+  Rgb f = eval_lobes(m.lobes, m.shade_n, wo, real, m.cos_o, omega, hit.flat);
+  if (m.relay) f = f * m.relay->tint;
   if (f.is_black() || !(omega > 0)) return;
-  Piece p{wi, distance, f * radiance * omega, 0};
+  Piece p{real, distance, f * radiance * omega, 0};
   p.brightness = brightness(p.contribution);
   if (p.brightness > 0) out.push_back(p);
 }
@@ -289,6 +298,59 @@ void split_cone(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const 
   }
 }
 
+/// The pieces of light l (of material lm) seen from `hit`, each shadow-tested later.
+void add_light(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Scene& scene, const Light& l,
+               const Material& lm, const DirectSettings& ds, float ratio, Sampler& s, std::vector<Piece>& pieces) {
+  switch (l.shape) {
+    case LightShape::triangle: {
+      if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
+          !is_direct_source(lm, length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position)))
+        break;
+      // A point with no corner of the triangle in front of the light (its polygon's
+      // normal) has no piece in front either: every piece aims at a convex combination
+      // of the corners. Tested once here, not at each of up to 64 pieces (on the
+      // corridor, the hemisphere samples that hit the ceiling above its lights).
+      if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2})) break;
+      split_triangle(m, hit, wo, scene, l, l.p0, l.p1, l.p2, l.area, 0, ds, ratio, s, pieces);
+      break;
+    }
+    case LightShape::parallelogram: {
+      const Vec3f u = (l.p1 - l.p0) * 0.5f, v = (l.p2 - l.p0) * 0.5f, c = l.p0 + u + v;
+      if (lm.kind != MaterialKind::light && !is_direct_source(lm, length(c - hit.position))) break;
+      if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2, l.p1 + l.p2 - l.p0})) break;
+      constexpr int kMaxParts = 64;  // source.h's MAXSPART
+      split_parallelogram(m, hit, wo, scene, l, c, u, v, kMaxParts, ds, ratio, s, pieces);
+      break;
+    }
+    case LightShape::sphere: {
+      const Vec3f to_centre = l.p0 - hit.position;
+      const float d2 = length_squared(to_centre);
+      const float r2 = l.radius * l.radius;
+      if (d2 <= r2) break;
+      const float d = std::sqrt(d2);
+      if (!is_direct_source(lm, d)) break;
+      const float sin2 = r2 / d2;
+      split_cone(m, hit, wo, to_centre / d, sin2 / (1 + std::sqrt(1 - sin2)), d - l.radius, scene, l,
+                 ds, ratio, s, pieces);
+      break;
+    }
+    case LightShape::disc:
+      if (!is_direct_source(lm, length(l.p0 - hit.position))) break;
+      if (dot(hit.position - l.p0, l.normal) <= 0) break;  // behind its front
+      split_disc(m, hit, wo, scene, l, ds, ratio, s, pieces);
+      break;
+    case LightShape::cylinder:
+      if (!is_direct_source(lm, length((l.p0 + l.p1) * 0.5f - hit.position))) break;
+      split_cylinder(m, hit, wo, scene, l, ds, ratio, s, pieces);
+      break;
+    case LightShape::distant:
+      if (!is_direct_source(lm, std::numeric_limits<float>::infinity())) break;
+      split_cone(m, hit, wo, l.direction, l.one_minus_cos, std::numeric_limits<float>::infinity(),
+                 scene, l, ds, ratio, s, pieces);
+      break;
+  }
+}
+
 }  // namespace
 
 void SourceTally::count(std::uint32_t light, bool hit) {
@@ -320,6 +382,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   pieces.clear();
   Surface m;
   m.n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;  // two-sided, as Radiance
+  m.shade_n = m.n;
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
   m.lobes = lobes != nullptr ? *lobes : lobes_at(material, hit.normal, wo);
   m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
@@ -339,58 +402,30 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   const auto materials = scene.materials();
   const auto lights = scene.lights();
   for (std::size_t index = 0; index < lights.size(); ++index) {
-    const Light& l = lights[index];
-    const Material& lm = materials[l.material];
     const std::size_t first_piece = pieces.size();
-    switch (l.shape) {
-      case LightShape::triangle: {
-        if (lm.kind != MaterialKind::light &&  // a light is a source at any distance
-            !is_direct_source(lm, length((l.p0 + l.p1 + l.p2) / 3.0f - hit.position)))
-          break;
-        // A point with no corner of the triangle in front of the light (its polygon's
-        // normal) has no piece in front either: every piece aims at a convex combination
-        // of the corners. Tested once here, not at each of up to 64 pieces (on the
-        // corridor, the hemisphere samples that hit the ceiling above its lights).
-        if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2})) break;
-        split_triangle(m, hit, wo, scene, l, l.p0, l.p1, l.p2, l.area, 0, ds, ratio, s, pieces);
-        break;
-      }
-      case LightShape::parallelogram: {
-        const Vec3f u = (l.p1 - l.p0) * 0.5f, v = (l.p2 - l.p0) * 0.5f, c = l.p0 + u + v;
-        if (lm.kind != MaterialKind::light && !is_direct_source(lm, length(c - hit.position))) break;
-        if (below(hit.position, -l.normal, {l.p0, l.p1, l.p2, l.p1 + l.p2 - l.p0})) break;
-        constexpr int kMaxParts = 64;  // source.h's MAXSPART
-        split_parallelogram(m, hit, wo, scene, l, c, u, v, kMaxParts, ds, ratio, s, pieces);
-        break;
-      }
-      case LightShape::sphere: {
-        const Vec3f to_centre = l.p0 - hit.position;
-        const float d2 = length_squared(to_centre);
-        const float r2 = l.radius * l.radius;
-        if (d2 <= r2) break;
-        const float d = std::sqrt(d2);
-        if (!is_direct_source(lm, d)) break;
-        const float sin2 = r2 / d2;
-        split_cone(m, hit, wo, to_centre / d, sin2 / (1 + std::sqrt(1 - sin2)), d - l.radius, scene, l,
-                   ds, ratio, s, pieces);
-        break;
-      }
-      case LightShape::disc:
-        if (!is_direct_source(lm, length(l.p0 - hit.position))) break;
-        if (dot(hit.position - l.p0, l.normal) <= 0) break;  // behind its front
-        split_disc(m, hit, wo, scene, l, ds, ratio, s, pieces);
-        break;
-      case LightShape::cylinder:
-        if (!is_direct_source(lm, length((l.p0 + l.p1) * 0.5f - hit.position))) break;
-        split_cylinder(m, hit, wo, scene, l, ds, ratio, s, pieces);
-        break;
-      case LightShape::distant:
-        if (!is_direct_source(lm, std::numeric_limits<float>::infinity())) break;
-        split_cone(m, hit, wo, l.direction, l.one_minus_cos, std::numeric_limits<float>::infinity(),
-                   scene, l, ds, ratio, s, pieces);
-        break;
-    }
+    add_light(m, hit, wo, scene, lights[index], materials[lights[index].material], ds, ratio, s, pieces);
     for (std::size_t k = first_piece; k < pieces.size(); ++k) pieces[k].light = std::uint32_t(index);
+  }
+  // The lights seen in mirrors: found from the point mirrored through each chain.
+  if (ds.virtual_sources != nullptr) {
+    const auto relayed = ds.virtual_sources->sources();
+    for (std::size_t index = 0; index < relayed.size(); ++index) {
+      const VirtualSource& v = relayed[index];
+      SurfaceHit mirrored = hit;
+      if (!ds.virtual_sources->unfold(v, hit.position, mirrored.position)) continue;
+      mirrored.normal = ds.virtual_sources->unfold_direction(v, hit.normal);
+      Surface seen_in = m;
+      seen_in.n = ds.virtual_sources->unfold_direction(v, m.n);
+      seen_in.virtuals = ds.virtual_sources;
+      seen_in.relay = &v;
+      const std::size_t first_piece = pieces.size();
+      add_light(seen_in, mirrored, wo, scene, lights[v.light], materials[lights[v.light].material], ds, ratio, s,
+                pieces);
+      for (std::size_t k = first_piece; k < pieces.size(); ++k) {
+        pieces[k].light = std::uint32_t(lights.size() + index);
+        pieces[k].relay = std::int32_t(index);
+      }
+    }
   }
   if (pieces.empty()) return {};
   std::sort(pieces.begin(), pieces.end(),
@@ -413,6 +448,18 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
     const float rest = i + check >= count ? tail[i] : tail[i] - tail[i + check];
     if (i >= kMinTested && rest < threshold * brightness(so_far + sum)) break;
     const Piece& p = pieces[i];
+    if (p.relay >= 0) {  // seen in a mirror: the shadow ray follows the chain
+      const VirtualSource& v = ds.virtual_sources->sources()[std::size_t(p.relay)];
+      const Rgb through = ds.virtual_sources->transmittance(scene, v, hit.position, hit.normal, p.wi, p.distance,
+                                                            counters, ds.back_faces_pass);
+      const bool hit_light = !through.is_black();
+      if (tally) tally->count(p.light, hit_light);
+      expected_hits += rate(p.light);
+      if (!hit_light) continue;
+      ++hits;
+      sum += p.contribution * through;
+      continue;
+    }
     Ray shadow = spawn_ray(scene, hit.position, hit.normal, p.wi);
     if (std::isfinite(p.distance)) {
       // Aim from the offset origin at the piece's point and stop just short of it: the

@@ -13,6 +13,7 @@
 #include "rod/render/bsdf.h"
 #include "rod/render/path_integrator.h"
 #include "rod/render/sampler.h"
+#include "rod/render/virtual_sources.h"
 #include "rod/scene/scene.h"
 
 namespace rod {
@@ -23,6 +24,8 @@ struct DirectSettings {
   float jitter = 0;         ///< -dj, 0..1
   float sampling = 0.25f;   ///< -ds, size/distance ratio of a piece; 0: one per light
   bool back_faces_pass = false;  ///< -bv-: shadow rays pass the back of glass and trans (ic sets it from -bv)
+  /// The lights seen in planar mirrors (-dr), lit from as the lights are; none when null.
+  const VirtualSources* virtual_sources = nullptr;
 };
 
 /// How often shadow rays to each light got through (source.c's ntests and nhits, which
@@ -54,7 +57,8 @@ bool is_direct_source(const Material& m, float distance);
 /// a wide piece's centre, a narrow lobe's highlight is all or nothing across the piece
 /// (the shared cabin's wood floor reflects its windows 9 % too brightly at -ds .25).
 /// `tally` (when given) gets this call's shadow rays and weighs its untested pieces;
-/// without one every light's rate counts as 1. `lobes` (when given) replaces the lobes
+/// without one every light's rate counts as 1 (a virtual source has its own entry, after
+/// the lights'). `lobes` (when given) replaces the lobes
 /// the material has at `hit` (a BSDF proxy's reflection alone at its surface, its
 /// transmission alone from the point behind).
 Rgb direct_light(const Scene& scene, const Material& m, const SurfaceHit& hit, const Vec3f& wo,

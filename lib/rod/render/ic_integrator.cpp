@@ -120,8 +120,8 @@ class Tracer {
   /// The kind of a pure specular child (roughness-0 plastic or metal, glass's reflection, a
   /// dielectric): one that descends from an ambient or rough-specular ray still sees no
   /// direct source, however many such bounces lie between, as in Radiance (source.c's
-  /// badcomponent: ray kinds accumulate). `mirror` keeps showing them: Radiance recovers
-  /// that light through its virtual sources (-dr), which RoD does not make.
+  /// badcomponent: ray kinds accumulate). A `mirror` that makes no virtual sources keeps
+  /// showing them (shade()).
   static RayKind pure_child(RayKind parent) { return hides_sources(parent) ? RayKind::specular : RayKind::reflected; }
 
   /// Whether a new ray of weight `w` is traced (rpict's -lr/-lw); `w` may grow by
@@ -171,9 +171,15 @@ class Tracer {
         if (hides_sources(kind) && m.lights_nothing()) return {};  // badcomponent(): distglow() fails
         if (source_hidden(m_c.settings.limits, m, travelled)) return {};  // -dv-
         return m.color;
-      case MaterialKind::mirror:
-        return child(hit, reflect(wo, front ? hit.normal : -hit.normal), m.color, RayKind::reflected,
-                     weight, level, reflections, medium);
+      case MaterialKind::mirror: {
+        if (!front) return {};  // m_mirror(): its back is black (with -bv-, passed before here)
+        // A mirror that relays lights (virtual sources, -dr) keeps an ambient ray's kind:
+        // the lights it shows that ray are direct_light()'s (badcomponent()). Any other
+        // shows them to every ray, RoD's stand-in for the virtual sources it lacks.
+        const bool relays = m_c.virtual_sources != nullptr && m_c.virtual_sources->relays(hit);
+        return child(hit, reflect(wo, hit.normal), m.color, relays ? pure_child(kind) : RayKind::reflected, weight,
+                     level, reflections, medium);
+      }
       case MaterialKind::prism: {  // each redirection a child, as m_prism.c traces them
         Rgb sum;
         for (std::size_t b = 0; b < 2; ++b)
@@ -253,6 +259,7 @@ class Tracer {
     if (!m_lights.empty()) {
       DirectSettings ds = m_c.settings.direct;
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
+      ds.virtual_sources = m_c.virtual_sources;
       const bool seen = kind == RayKind::camera || kind == RayKind::reflected;
       if (beyond == nullptr) {
         // The lobes direct_light() would make again, unless an aBSDF's peak is traced

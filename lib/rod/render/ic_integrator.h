@@ -25,6 +25,7 @@ struct IcSettings {
   int ambient_value_weight = 0;   ///< -aw
   float specular_threshold = 0.15f;  ///< -st: rough specular below it is not traced
   DirectSettings direct;          ///< -dt -dc -dj -ds
+  int relays = 1;                 ///< -dr: mirrors a light's virtual sources pass, 0..kMaxRelays
   PathSettings limits;            ///< -lr -lw
   CacheGuards guards;
   RecordModel records = RecordModel::hessian;  ///< --ic-records
@@ -73,6 +74,8 @@ struct IcContext {
   /// The shadow-ray statistics that weigh untested source pieces (direct_light()); the
   /// caller's thread's own, never shared between threads.
   SourceTally* sources = nullptr;
+  /// The lights seen in planar mirrors (made once for the render from -dr); none when null.
+  const VirtualSources* virtual_sources = nullptr;
   /// The camera ray's pixel (x, y) of an image of `footprint_size` seen by
   /// `footprint_view`: its footprint at distance t is width + t * angle (pixel_footprint),
   /// world units across the ray, and the near guard does not shrink a record made at the

@@ -12,6 +12,7 @@
 #include <tbb/task_arena.h>
 
 #include "rod/core/check.h"
+#include "rod/core/log.h"
 
 namespace rod {
 namespace {
@@ -88,7 +89,8 @@ float reach_scale(const RenderSettings& settings, std::size_t pixel) {
 /// The pixels of `r` into `image` (when given), with `cache` and `sources` for ic.
 void render_block(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
                   const FilterSampler& filter, const PixelRect& r, IrradianceCache* cache,
-                  SourceTally& sources, AmbientAverage* average, Image* image, ThreadCounters& local) {
+                  SourceTally& sources, AmbientAverage* average, const VirtualSources* virtuals, Image* image,
+                  ThreadCounters& local) {
   for (int j = r.y0; j < r.y1; ++j) {
     for (int i = r.x0; i < r.x1; ++i) {
       const std::size_t pixel = std::size_t(j) * std::size_t(size.x) + std::size_t(i);
@@ -111,6 +113,7 @@ void render_block(const Scene& scene, const View& view, ImageSize size, const Re
       } else {
         IcContext context{scene, settings.ic, *cache, average};
         context.sources = &sources;
+        context.virtual_sources = virtuals;
         context.reach_scale = reach_scale(settings, pixel);
         context.reach_on_miss = settings.reach_on_miss;
         // The footprint is the near guard's floor (HemisphereSettings::min_reach), four
@@ -156,7 +159,8 @@ std::vector<PixelRect> schedule_tiles(const RenderSettings& settings, const Pixe
 void render_tiles(const Scene& scene, const View& view, ImageSize size, const RenderSettings& settings,
                   const std::vector<PixelRect>& tiles, bool tile_local_caches, const SourceTally& sources,
                   Image* image, tbb::enumerable_thread_specific<ThreadCounters>& counters, AmbientAverage* average,
-                  const std::function<void(std::int64_t)>& on_done, std::vector<double>* seconds) {
+                  const VirtualSources* virtuals, const std::function<void(std::int64_t)>& on_done,
+                  std::vector<double>* seconds) {
   const FilterSampler filter(settings.filter);
   const int count = int(tiles.size());
   std::vector<std::unique_ptr<IrradianceCache>> locals(tile_local_caches ? tiles.size() : 0);
@@ -175,7 +179,7 @@ void render_tiles(const Scene& scene, const View& view, ImageSize size, const Re
         cache = locals[std::size_t(t)].get();
       }
       const auto start = std::chrono::steady_clock::now();
-      render_block(scene, view, size, settings, filter, tile, cache, *tally, average, image, local);
+      render_block(scene, view, size, settings, filter, tile, cache, *tally, average, virtuals, image, local);
       if (seconds)
         (*seconds)[std::size_t(t)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       if (on_done) on_done(tile.area());
@@ -200,6 +204,14 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   // Several passes into one RenderStats (adaptive sampling) count from the first.
   if (ic && stats.samples == 0) stats.records_before = std::int64_t(settings.cache->size());
   AmbientAverage average;
+  // The lights seen in planar mirrors: geometry only (no pretest), made for each call.
+  const VirtualSources virtuals = ic ? VirtualSources::make(scene, settings.ic.relays) : VirtualSources{};
+  if (virtuals.truncated()) {
+    static std::atomic<bool> warned{false};
+    if (!warned.exchange(true))
+      logger()->warn("-dr {}: more than {} virtual light sources; the rest are left out (lower -dr)",
+                     settings.ic.relays, kMaxVirtualSources);
+  }
   auto report = [&](std::int64_t n) {
     const std::int64_t now = done.fetch_add(n) + n;
     if (progress) progress(now, total);
@@ -223,7 +235,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
       ThreadCounters& local = counters.local();
       const std::int64_t image_samples = local.samples;  // the overture's are not the image's
       render_block(scene, view, small, overture, filter, PixelRect{0, 0, small.x, small.y},
-                   settings.cache, overture_sources, &average, nullptr, local);
+                   settings.cache, overture_sources, &average, &virtuals, nullptr, local);
       local.samples = image_samples;
       stats.seconds_overture +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() - overture_start).count();
@@ -232,7 +244,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
     const std::vector<PixelRect> tiles = schedule_tiles(settings, rect, grid);
     std::vector<double> tile_seconds(settings.tiles.empty() ? 0 : tiles.size(), 0.0);
     render_tiles(scene, view, size, settings, tiles, deterministic, overture_sources, &image, counters, &average,
-                 report,
+                 &virtuals, report,
                  settings.tiles.empty() ? nullptr : &tile_seconds);
     if (stats.tile_seconds.size() < tile_seconds.size()) stats.tile_seconds.resize(tile_seconds.size(), 0.0);
     for (std::size_t t = 0; t < tile_seconds.size(); ++t) stats.tile_seconds[t] += tile_seconds[t];

@@ -758,6 +758,18 @@ struct SceneBuilder {
       l.area = float(length(cross(verts[1] - verts[0], verts[3] - verts[0])));
       parallelogram = add_light(l);
     }
+    if (world && scene.m_materials[material].kind == MaterialKind::mirror) {
+      FlatMirror mirror{object, material, normal, 0, {}, 0};
+      Vec3d centre;
+      for (const auto& v : verts) centre = centre + v;
+      centre = centre / double(verts.size());
+      double radius = 0;
+      for (const auto& v : verts) radius = std::max(radius, length(v - centre));
+      mirror.centre = Vec3f(centre);
+      mirror.radius = float(radius);
+      mirror.offset = float(dot(tris.normal, centre));
+      scene.m_mirrors.push_back(mirror);
+    }
     for (const auto& t : tris.triangles) {
       std::int32_t light = parallelogram;
       if (emitter && parallelogram < 0) {
@@ -809,6 +821,15 @@ struct SceneBuilder {
     }
     q.material = material;
     q.object = object;
+    if (world && scene.m_materials[material].kind == MaterialKind::mirror) {
+      if (q.kind == Quadric::Kind::ring) {
+        const Vec3f n(q.axis);
+        scene.m_mirrors.push_back(FlatMirror{object, material, n, dot(n, Vec3f(q.p0)), Vec3f(q.p0), float(q.r1)});
+      } else {
+        warn_once("mirror-" + t, describe(o) + ": a mirror " + t + " makes no virtual light sources (Radiance: "
+                                  "secondary sources not supported); ambient rays see the lights in it instead");
+      }
+    }
     const bool cylinder = q.kind == Quadric::Kind::cone && !q.inward && q.r0 == q.r1;
     const auto emitter = q.kind == Quadric::Kind::ring ? flat_source(o, material, Vec3f(q.axis))
                                                        : source_material(o, material);

@@ -106,6 +106,18 @@ inline Vec3f cylinder_facing(const Light& l, const Vec3f& from, float& distance)
   return distance > 0 ? across / distance : Vec3f{};
 }
 
+/// A planar mirror of the scene's own: a polygon or a ring whose material is `mirror`,
+/// the surfaces of which Radiance makes virtual light sources (virtuals.c's
+/// markvirtuals(): objects with a plane equation, not inside instances).
+struct FlatMirror {
+  std::uint32_t object = 0;    ///< SurfaceHit::object of its surface (frame -1)
+  std::uint32_t material = 0;  ///< its `mirror` (Scene::materials())
+  Vec3f normal;                ///< unit, its front (the side that reflects)
+  float offset = 0;            ///< the plane: dot(normal, p) = offset
+  Vec3f centre;                ///< with `radius`, a disc in the plane that holds it
+  float radius = 0;            ///< (getmaxdisk())
+};
+
 struct SceneStats {
   std::int64_t primitives = 0;  ///< surfaces that became geometry
   std::int64_t triangles = 0;
@@ -181,6 +193,8 @@ class Scene {
   /// receiver): its colour times its patterns' values.
   Rgb emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const;
   std::span<const Light> lights() const { return m_lights; }
+  /// The planar mirrors that can relay light sources (virtual sources, -dr).
+  std::span<const FlatMirror> mirrors() const { return m_mirrors; }
   /// Cumulative select_probability over lights(), last entry 1: for choosing a light.
   /// `illum` entries have probability 0; empty when every light is one.
   std::span<const float> light_cdf() const { return m_light_cdf; }
@@ -235,6 +249,7 @@ class Scene {
   std::unique_ptr<Impl> m_impl;
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
+  std::vector<FlatMirror> m_mirrors;
   std::vector<float> m_light_cdf;
   std::vector<std::uint32_t> m_distant;
   SceneStats m_stats;

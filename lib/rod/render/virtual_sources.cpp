@@ -1,0 +1,208 @@
+#include "rod/render/virtual_sources.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace rod {
+namespace {
+
+/// A light's bounding sphere (VirtualSource::centre, radius, distant).
+struct Bound {
+  Vec3f centre;
+  float radius = 0;
+  bool distant = false;
+};
+
+Bound bound_of(const Light& l) {
+  switch (l.shape) {
+    case LightShape::triangle: {
+      const Vec3f c = (l.p0 + l.p1 + l.p2) / 3.0f;
+      return {c, std::max({length(l.p0 - c), length(l.p1 - c), length(l.p2 - c)})};
+    }
+    case LightShape::parallelogram: {
+      const Vec3f c = (l.p1 + l.p2) * 0.5f;  // the middle of the diagonal p1..p2
+      return {c, std::max(length(l.p1 - c), length(l.p0 - c))};
+    }
+    case LightShape::sphere:
+    case LightShape::disc: return {l.p0, l.radius};
+    case LightShape::cylinder: return {(l.p0 + l.p1) * 0.5f, 0.5f * length(l.p1 - l.p0) + l.radius};
+    case LightShape::distant: {
+      const float sin_half = std::sqrt(std::max(0.0f, 1 - l.cos_half_angle * l.cos_half_angle));
+      return {l.direction, sin_half, true};
+    }
+  }
+  return {};
+}
+
+/// Some of the light lies in front of the mirror (mir_proj(): an extreme point of the
+/// source in front of its plane; here a point of its bounding sphere, or of its cone of
+/// directions above the plane's horizon).
+bool in_front(const Bound& b, const FlatMirror& m) {
+  if (b.distant) return dot(m.normal, b.centre) > -b.radius;
+  return dot(m.normal, b.centre) - m.offset > -b.radius;
+}
+
+Bound mirrored(const Bound& b, const FlatMirror& m) {
+  return {b.distant ? mirrored_direction(m, b.centre) : mirrored_point(m, b.centre), b.radius, b.distant};
+}
+
+/// Some of mirror `a`'s disc lies in front of mirror `b`'s plane, so that light can pass
+/// from one to the other (virtuals.c's getdisk() asks it of the next relay).
+bool disc_in_front(const FlatMirror& a, const FlatMirror& b) {
+  const float d = dot(b.normal, a.centre) - b.offset;
+  if (d > 0) return true;
+  const float c = dot(a.normal, b.normal);
+  return d * d < a.radius * a.radius * std::max(0.0f, 1 - c * c);
+}
+
+}  // namespace
+
+VirtualSources VirtualSources::make(const Scene& scene, int relays) {
+  VirtualSources out;
+  out.m_mirrors = scene.mirrors();
+  if (relays <= 0 || out.m_mirrors.empty()) return out;
+  relays = std::min(relays, kMaxRelays);
+  const auto lights = scene.lights();
+  const auto materials = scene.materials();
+  const auto mirrors = out.m_mirrors;
+  // The chain from the light outwards while it grows (VirtualSource::chain is the other
+  // way round).
+  std::array<std::uint32_t, kMaxRelays> path{};
+  const auto project = [&](auto&& self, std::uint32_t light, const Bound& b, int depth, const Rgb& tint) -> void {
+    for (std::uint32_t k = 0; k < mirrors.size(); ++k) {
+      const FlatMirror& m = mirrors[k];
+      if (depth > 0) {
+        const FlatMirror& last = mirrors[path[std::size_t(depth - 1)]];
+        if (k == path[std::size_t(depth - 1)]) continue;  // objects cannot project themselves
+        if (!disc_in_front(m, last) || !disc_in_front(last, m)) continue;
+      }
+      if (!in_front(b, m)) continue;
+      if (out.m_sources.size() >= kMaxVirtualSources) {
+        out.m_truncated = true;
+        return;
+      }
+      path[std::size_t(depth)] = k;
+      VirtualSource v;
+      v.light = light;
+      v.relays = depth + 1;
+      for (int i = 0; i <= depth; ++i) v.chain[std::size_t(i)] = path[std::size_t(depth - i)];
+      const Bound seen = mirrored(b, m);
+      v.centre = seen.centre;
+      v.radius = seen.radius;
+      v.distant = seen.distant;
+      v.tint = tint * materials[m.material].color;
+      out.m_sources.push_back(v);
+      if (depth + 1 < relays) self(self, light, seen, depth + 1, v.tint);
+    }
+  };
+  for (std::uint32_t i = 0; i < lights.size(); ++i) project(project, i, bound_of(lights[i]), 0, Rgb(1.0f));
+  for (const VirtualSource& v : out.m_sources)
+    for (int i = 0; i < v.relays; ++i) out.m_relaying.push_back(mirrors[v.chain[std::size_t(i)]].object);
+  std::sort(out.m_relaying.begin(), out.m_relaying.end());
+  out.m_relaying.erase(std::unique(out.m_relaying.begin(), out.m_relaying.end()), out.m_relaying.end());
+  return out;
+}
+
+bool VirtualSources::relays(const SurfaceHit& hit) const {
+  return hit.frame < 0 && std::binary_search(m_relaying.begin(), m_relaying.end(), hit.object);
+}
+
+bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfolded) const {
+  Vec3f x = p;
+  Bound light{v.centre, v.radius, v.distant};
+  for (int i = 0; i < v.relays; ++i) {
+    const FlatMirror& m = m_mirrors[v.chain[std::size_t(i)]];
+    const float h = dot(m.normal, x) - m.offset;
+    if (!(h > 0)) return false;  // behind the mirror: it cannot meet its front
+    // Where the line towards the light's centre meets the plane, and how far the lines
+    // towards the rest of the light may stray from it there.
+    Vec3f q;
+    float spread = 0;
+    if (light.distant) {
+      const float towards = -dot(m.normal, light.centre);
+      if (!(towards > 0)) return false;  // the light lies above the plane's horizon
+      const float t = h / towards;
+      q = x + light.centre * t;
+      spread = t * light.radius / std::max(std::sqrt(std::max(0.0f, 1 - light.radius * light.radius)), 0.1f);
+    } else {
+      const float hl = dot(m.normal, light.centre) - m.offset;
+      if (hl + light.radius >= 0) {
+        // Part of the light lies in front of this plane: lines towards it need not meet
+        // the plane at all. Let the shadow rays decide.
+        x = mirrored_point(m, x);
+        light = mirrored(light, m);
+        continue;
+      }
+      const float s = h / (h - hl);
+      q = x + (light.centre - x) * s;
+      spread = light.radius * s;
+    }
+    const float reach = m.radius + spread;
+    if (length_squared(q - m.centre) > reach * reach * (1 + 1e-4f)) return false;
+    x = mirrored_point(m, x);
+    light = mirrored(light, m);
+  }
+  unfolded = x;
+  return true;
+}
+
+Vec3f VirtualSources::unfold_direction(const VirtualSource& v, Vec3f d) const {
+  for (int i = 0; i < v.relays; ++i) d = mirrored_direction(m_mirrors[v.chain[std::size_t(i)]], d);
+  return d;
+}
+
+Vec3f VirtualSources::fold_direction(const VirtualSource& v, Vec3f d) const {
+  for (int i = v.relays; i-- > 0;) d = mirrored_direction(m_mirrors[v.chain[std::size_t(i)]], d);
+  return d;
+}
+
+Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n,
+                                  const Vec3f& wi, float distance, RayCounters& counters,
+                                  bool back_faces_pass) const {
+  const auto materials = scene.materials();
+  const float eps = 1e-5f * scene.scale();  // spawn_ray()'s offset
+  Ray ray = spawn_ray(scene, p, n, wi);
+  float left = distance;  // along the unfolded line, from the origin
+  Rgb t(1.0f);
+  for (int i = 0; i < v.relays; ++i) {
+    const FlatMirror& m = m_mirrors[v.chain[std::size_t(i)]];
+    const float towards = -dot(ray.dir, m.normal);
+    if (!(towards > 0)) return {};  // the mirror's back, or along its plane
+    const float at = (dot(m.normal, ray.org) - m.offset) / towards;
+    if (!(at > ray.tnear) || !(at < left)) return {};
+    // The mirror must be there: a short ray across its plane meets its own surface.
+    const float margin = eps + 1e-4f * at;
+    ++counters.shadow;
+    SurfaceHit hit;
+    if (!scene.intersect(Ray{ray.org, ray.dir, std::max(ray.tnear, at - margin), at + margin}, hit) ||
+        hit.frame >= 0 || hit.object != m.object)
+      return {};
+    // Nothing opaque before it.
+    if (at - margin > ray.tnear) {
+      ++counters.shadow;
+      t *= shadow_transmittance(scene, Ray{ray.org, ray.dir, ray.tnear, at - margin}, counters, back_faces_pass);
+      if (t.is_black()) return t;
+    }
+    const Material& base = materials[hit.material];
+    if (base.patterns >= 0) {  // a pattern's tint over the colour v.tint has already
+      Material scratch;
+      SurfaceHit shaded = hit;
+      const Rgb c = scene.shade(base, shaded, ray.dir, hit.t, scratch).color;
+      const auto ratio = [](float shown, float plain) { return plain > 0 ? shown / plain : 0.0f; };
+      t *= Rgb(ratio(c.r, base.color.r), ratio(c.g, base.color.g), ratio(c.b, base.color.b));
+    }
+    // On from the mirror, reflected, as a new ray off its plane.
+    left -= hit.t;
+    const Vec3f dir = mirrored_direction(m, ray.dir);
+    ray = Ray{hit.position + m.normal * eps, dir, 0.0f, std::numeric_limits<float>::infinity()};
+  }
+  if (std::isfinite(left)) {
+    ray.tfar = left * (1 - 1e-4f);
+    if (!(ray.tfar > 0)) return {};
+  }
+  ++counters.shadow;
+  return t * shadow_transmittance(scene, ray, counters, back_faces_pass);
+}
+
+}  // namespace rod
