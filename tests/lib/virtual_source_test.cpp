@@ -185,6 +185,45 @@ TEST(VirtualSources, ALampInARingMirrorLightsTheCeilingFromItsImage) {
   EXPECT_EQ(lit, 3);
 }
 
+/// Radiance's mirror with an alternate material (m_mirror()'s string argument): views and
+/// shadow rays see the alternate, the lights it relays light the ceiling as a mirror's.
+/// With plastic: the mirror looks like that plastic (the same radiance as a plastic
+/// floor, -ab 0). With void: views and the sun pass it to a grey floor below, which is
+/// then lit as if the mirror were not there.
+TEST(VirtualSources, AMirrorsAlternateMaterialIsSeenWhileItRelaysTheSun) {
+  const float tan30 = std::tan(float(M_PI) / 6) * 3;
+  const double relayed = kWhite / M_PI * kMirror * kSunRadiance * sun_omega() * std::cos(M_PI / 6);
+  const std::string grey = "void plastic grey\n0\n0\n5 .4 .4 .4 0 0\n"
+                           "grey polygon floor\n0\n0\n12 -6 -6 -0.5 6 -6 -0.5 6 6 -0.5 -6 6 -0.5\n";
+  // The sun's light on a horizontal plastic of reflectance rho: rho / pi L omega sin(60).
+  const double on_floor = kSunRadiance * sun_omega() * std::sin(M_PI / 3) / M_PI;
+  IcSettings s = test::ic_direct_settings();
+  const Vec3f eye{0.3f, -0.2f, 1};
+  const Ray down{eye, normalize(Vec3f{0.1f, 0.2f, 0} - eye)};  // at the mirror's surface
+  for (const bool void_alt : {false, true}) {
+    SCOPED_TRACE(void_alt ? "void" : "pink plastic");
+    const auto dir = test::temp_dir("VirtualAlternate");
+    std::string scene_text = sun_mirror_scene(grey);
+    const std::string plain = "void mirror silver\n0\n0\n";
+    ASSERT_NE(scene_text.find(plain), std::string::npos);
+    scene_text.replace(scene_text.find(plain), plain.size(),
+                       void_alt ? "void mirror silver\n1 void\n0\n"
+                                : "void plastic pink\n0\n0\n5 .9 .5 .6 0 0\nvoid mirror silver\n1 pink\n0\n");
+    test::write_text(dir / "scene.rad", scene_text);
+    const auto scene = test::scene_in(dir);
+    ASSERT_NE(scene, nullptr);
+    for (const float x : {-0.5f, 0.4f})
+      EXPECT_NEAR(ceiling_radiance(*scene, x, 0.2f + tan30, 1), relayed, 0.01 * relayed);
+    const Rgb seen = test::ic_trace(*scene, down, s);
+    if (void_alt) {
+      EXPECT_NEAR(seen.g, 0.4 * on_floor, 0.01 * 0.4 * on_floor);  // the floor below, sunlit
+    } else {
+      EXPECT_NEAR(seen.r, 0.9 * on_floor, 0.01 * 0.9 * on_floor);  // the pink plastic, sunlit
+      EXPECT_NEAR(seen.g, 0.5 * on_floor, 0.01 * 0.5 * on_floor);
+    }
+  }
+}
+
 /// ic at -ab 1 against rtrace at rays from `eye` towards `targets`: each within 3 %, the
 /// mean within 1.5 %.
 void expect_ambient_matches_rtrace(const std::filesystem::path& dir, const std::string& bin, const Vec3f& eye,
@@ -231,6 +270,22 @@ TEST(VirtualSourcesPeer, AmbientLightThroughMirrorsMatchesRtrace) {
     std::vector<Vec3f> targets;
     for (const float x : {-0.5f, 0.3f})
       for (const float y : {1.0f, 1.8f, 2.6f}) targets.push_back(Vec3f{x, y, 3});
+    expect_ambient_matches_rtrace(dir, bin, {0.1f, 1.5f, 1.5f}, targets);
+  }
+  {
+    // Views see the pink plastic, its ambient rays the room; the ceiling's ambient rays
+    // meet the mirror (m_mirror()'s alternate is for views and shadow rays).
+    SCOPED_TRACE("the sun in a floor mirror with an alternate plastic");
+    const auto dir = test::temp_dir("VirtualAlternatePeer");
+    std::string scene_text = sun_mirror_scene(floor);
+    const std::string plain = "void mirror silver\n0\n0\n";
+    scene_text.replace(scene_text.find(plain), plain.size(),
+                       "void plastic pink\n0\n0\n5 .9 .5 .6 0 0\nvoid mirror silver\n1 pink\n0\n");
+    test::write_text(dir / "scene.rad", scene_text);
+    std::vector<Vec3f> targets;
+    for (const float x : {-0.5f, 0.3f})
+      for (const float y : {1.0f, 2.6f}) targets.push_back(Vec3f{x, y, 3});
+    for (const float x : {-0.6f, 0.5f}) targets.push_back(Vec3f{x, 0.2f, 0});
     expect_ambient_matches_rtrace(dir, bin, {0.1f, 1.5f, 1.5f}, targets);
   }
   {

@@ -172,6 +172,18 @@ class Tracer {
         if (source_hidden(m_c.settings.limits, m, travelled)) return {};  // -dv-
         return m.color;
       case MaterialKind::mirror: {
+        if (m.alternate >= 0) {
+          // m_mirror(): every ray but an ambient or rough-specular one from the front sees
+          // the alternate material (a void one passes it), and those too when it is
+          // transparent; the others meet the mirror, and shadow rays relaying a light
+          // (VirtualSources::transmittance()) the mirror always.
+          const Material& alt = m_materials[std::size_t(m.alternate)];
+          const bool void_alt = alt.kind == MaterialKind::invisible;
+          if (!front || !hides_sources(kind) || (!void_alt && alt.passes_for_irradiance)) {
+            if (void_alt) return trace(pass_ray(m_c.scene, geometric, ray.dir), kind, weight, level, reflections, medium, nullptr);
+            return shade(ray, geometric, alt, kind, weight, level, reflections, medium, travelled);
+          }
+        }
         if (!front) return {};  // m_mirror(): its back is black (with -bv-, passed before here)
         // A mirror that relays lights (virtual sources, -dr) keeps an ambient ray's kind:
         // the lights it shows that ray are direct_light()'s (badcomponent()). Any other

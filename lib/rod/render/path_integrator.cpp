@@ -36,7 +36,10 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     // A pattern tints what passes (a coloured pane), as for camera rays.
     SurfaceHit shaded = hit;
     Material scratch;
-    const Material& m = scene.shade(materials[hit.material], shaded, ray.dir, hit.t, scratch);
+    const Material* met = &materials[hit.material];
+    // A shadow ray sees a mirror's alternate material (m_mirror()).
+    if (met->kind == MaterialKind::mirror && met->alternate >= 0) met = &materials[std::size_t(met->alternate)];
+    const Material& m = scene.shade(*met, shaded, ray.dir, hit.t, scratch);
     const bool proxy = m.is_proxy();  // a BSDF proxy: passed whole
     const bool back_passed = back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0;
     if (proxy || back_passed) {
@@ -102,6 +105,8 @@ Rgb trace_path(const Scene& scene, const Ray& camera_ray, Sampler& s, const Path
     }
     Material scratch;
     const Material* base = &materials[hit.material];
+    // A mirror with an alternate material is that material here (Material::alternate).
+    if (base->kind == MaterialKind::mirror && base->alternate >= 0) base = &materials[std::size_t(base->alternate)];
     // -i: until the path first scatters (straight passes aside), the materials Radiance
     // calls transparent are passed and any other but an emitter is a Lambertian.
     const bool irradiance = settings.irradiance && reflections == 0 && specular;

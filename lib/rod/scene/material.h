@@ -87,6 +87,12 @@ struct Material {
   /// `ic` samples an illum as a light source, as rpict does; `path` finds that light by
   /// bounces through the alternate material instead, and does not sample it.
   std::int32_t illum = -1;
+  /// mirror: its alternate material (m_mirror()'s string argument; an invisible one for
+  /// void), -1 for none. `ic` shows it to every ray but one that relays a light to it
+  /// and, from the front, an ambient or rough-specular one (for which the mirror reflects
+  /// unless the alternate is transparent), as Radiance does to use a mirror's virtual
+  /// sources on a surface that is no mirror; `path` renders the alternate alone.
+  std::int32_t alternate = -1;
   /// antimatter: its entry in the scene's antimatter list; -1 for other materials.
   std::int32_t antimatter = -1;
   /// mixture: the materials it mixes (an invisible one for void).

@@ -219,6 +219,22 @@ struct SceneBuilder {
       if (auto ok = need(3); !ok) return unexpected(ok.error());
       m.kind = MaterialKind::mirror;
       m.color = rgb();
+      if (!o.strings.empty()) {
+        if (o.strings[0] == "void") {
+          m.alternate = std::int32_t(invisible_material());
+        } else {
+          const std::int32_t alt = find_named(o.strings[0], index);
+          if (alt < 0)
+            return unexpected(object_error(o, ErrorCode::invalid_input,
+                                           "unknown alternate material \"" + o.strings[0] + "\""));
+          auto resolved = resolve_material_chain(alt, depth + 1, above);
+          if (!resolved) return unexpected(resolved.error());
+          m.alternate = std::int32_t(*resolved);
+        }
+        // Shadow rays see the alternate: a void or transparent one lets them through.
+        const Material& a = scene.m_materials[std::size_t(m.alternate)];
+        if (a.kind == MaterialKind::invisible || a.passes_for_irradiance) scene.m_straight_transmitters = true;
+      }
     } else if (t == "glass") {
       if (r.size() != 3 && r.size() != 4)
         return unexpected(object_error(o, ErrorCode::invalid_input,
