@@ -60,6 +60,43 @@ TEST(IcIntegrator, AnAmbientRayDoesNotSeeASourceInAMirrorLikeWall) {
   EXPECT_GT(trace_once(**scene, s, at_image, *cache).g, 50.0f);
 }
 
+// rpict's -lr counts reflections (ray.h's RAYREFL), not passes through a surface: a
+// ground under a uniform sky, seen through three small panes of glass with -lr 2, is
+// T^3 rho L as with -lr 7 (the panes' reflections of the sky add a little to both), where
+// counting each pass cut the view off at the third pane (black). The ground's records
+// are made behind the panes, from rays that passed them three times: their own ambient
+// rays must not be cut either.
+TEST(IcIntegrator, MinusLrCountsReflectionsNotPassesThroughGlass) {
+  test::SceneWriter w;
+  const double sky_l = 1.5, rho = 0.6, ior = 1.52;
+  const int sky = w.add(-1, "glow", "sky", {sky_l, sky_l, sky_l, 0});
+  w.add(sky, "source", "dome", {0, 0, 1, 180});
+  const int grey = w.add(-1, "plastic", "grey", {rho, rho, rho, 0, 0});
+  w.add(grey, "polygon", "ground", {-10, -10, 0, 10, -10, 0, 10, 10, 0, -10, 10, 0});
+  const int clear = w.add(-1, "glass", "clear", {1, 1, 1, ior});
+  for (const double z : {2.0, 2.1, 2.2})
+    w.add(clear, "polygon", "pane", {-0.1, -0.1, z, 0.1, -0.1, z, 0.1, 0.1, z, -0.1, 0.1, z});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  Rgb refl, trans;
+  thin_glass(Rgb(1.0f), float(ior), 1.0f, refl, trans);
+  const double through = std::pow(double(trans.g), 3) * rho * sky_l;
+  const Ray down{{0, 0, 3}, {0, 0, -1}};
+  double seen[2] = {0, 0};
+  for (const int lr : {2, 7}) {
+    IcSettings s;
+    s.ambient_bounces = 1;
+    s.limits.max_reflections = lr;
+    auto cache = cache_for(**scene, s);
+    seen[lr == 7] = trace_once(**scene, s, down, *cache).g;
+  }
+  EXPECT_NEAR(seen[0], seen[1], 0.005 * seen[1]);
+  // At least the light through the panes, and no more than that and their reflections
+  // of the sky (R L each, a bound).
+  EXPECT_GT(seen[0], 0.99 * through);
+  EXPECT_LT(seen[0], through + 3 * refl.g * sky_l);
+}
+
 // A diffuse plane under a uniform sky of radiance L (a `glow` source of radius 0, which
 // Radiance does not treat as a light source, so only the ambient sees it): rho L.
 TEST(IcIntegrator, PlaneUnderUniformSkyReflectsRhoL) {

@@ -124,6 +124,15 @@ class Tracer {
   /// showing them (shade()).
   static RayKind pure_child(RayKind parent) { return hides_sources(parent) ? RayKind::specular : RayKind::reflected; }
 
+  /// Whether a ray of weight `w` would surely not be traced (continue_ray() without its
+  /// Russian roulette).
+  bool cut_off(float w, int reflections) const {
+    const auto& limits = m_c.settings.limits;
+    if (limits.max_reflections > 0 && reflections > limits.max_reflections) return true;
+    if (reflections > PathSettings::kMaxDepth) return true;
+    return limits.min_weight > 0 && w < limits.min_weight && limits.max_reflections > 0;
+  }
+
   /// Whether a new ray of weight `w` is traced (rpict's -lr/-lw); `w` may grow by
   /// Russian roulette, `scale` gets the factor to apply.
   bool continue_ray(float& w, int reflections, float& scale) {
@@ -142,15 +151,24 @@ class Tracer {
   }
 
   /// A reflected or transmitted ray; `straight`: through the surface along the parent's
-  /// line (pass_ray()).
+  /// line (pass_ray()); `transmitted` (implied by `straight`): to the other side. As
+  /// Radiance's rlvl, -lr counts reflections only (ray.h's RAYREFL: reflected, reflected
+  /// ambient and specular rays), not rays that pass or refract through a surface: with
+  /// each counted, camera rays through a dielectric cube and its bubble had made records
+  /// whose own rays -lr cut short, too dark by 70 times, black patches on the floor of
+  /// Radiance's mirror.rif. The depth of the recursion keeps its own cap.
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
-            int level, int reflections, std::int32_t medium, bool straight = false) {
+            int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false) {
     float w = weight * coef.max_component();
     float scale = 1;
-    if (!(w > 0) || !continue_ray(w, reflections + 1, scale)) return {};
+    const int bounced = reflections + (straight || transmitted ? 0 : 1);
+    if (!(w > 0) || m_depth >= PathSettings::kMaxDepth || !continue_ray(w, bounced, scale)) return {};
     ++m_rays.bounce;
     const Ray r = straight ? pass_ray(m_c.scene, hit, dir) : spawn_ray(m_c.scene, hit.position, hit.normal, dir);
-    return coef * scale * trace(r, kind, w, level, reflections + 1, medium, nullptr);
+    ++m_depth;
+    const Rgb got = trace(r, kind, w, level, bounced, medium, nullptr);
+    --m_depth;
+    return coef * scale * got;
   }
 
   Rgb shade(const Ray& ray, const SurfaceHit& geometric, const Material& base, RayKind kind, float weight,
@@ -197,7 +215,7 @@ class Tracer {
         for (std::size_t b = 0; b < 2; ++b)
           if (m.redirect_coef[b] > 0)
             sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
-                         medium);
+                         medium, false, dot(m.redirect[b], hit.normal) * dot(wo, hit.normal) < 0);
         return sum;
       }
       case MaterialKind::glass: {
@@ -218,7 +236,7 @@ class Tracer {
         if (f < 1) {
           const Vec3f t = normalize(-wo / eta + n * (cos_o / eta - cos_t));
           sum += child(hit, t, Rgb(1 - f), pure_child(kind), weight, level, reflections,
-                       front ? m_c.scene.medium_of(m, hit.material) : -1);
+                       front ? m_c.scene.medium_of(m, hit.material) : -1, false, true);
         }
         return sum;
       }
@@ -258,7 +276,8 @@ class Tracer {
         Vec3f wi;
         Rgb w;
         if (sample_rough_specular(l, n, wo, transmit, m_s, wi, w))
-          sum += child(transmit ? far : hit, wi, w, RayKind::specular, weight, level, reflections, medium);
+          sum += child(transmit ? far : hit, wi, w, RayKind::specular, weight, level, reflections, medium, false,
+                       transmit);
       } else {
         ambient_side += lobe;
       }
@@ -288,7 +307,7 @@ class Tracer {
     if (ambient_front.max_component() > 1e-6f)
       sum += ambient_front * ambient(hit, n, weight, level, reflections, camera_distance);
     if (ambient_back.max_component() > 1e-6f)
-      sum += ambient_back * ambient(far, -n, weight, level, reflections, camera_distance);
+      sum += ambient_back * ambient(far, -n, weight, level, reflections, camera_distance, true);
     return sum;
   }
 
@@ -303,7 +322,7 @@ class Tracer {
   /// `camera_distance`: a camera ray's length to `hit`, for its pixel's footprint there
   /// (negative for any other ray: no footprint).
   Rgb ambient(const SurfaceHit& hit, const Vec3f& n, float weight, int level,
-              int reflections, float camera_distance) {
+              int reflections, float camera_distance, bool through = false) {
     const IcSettings& st = m_c.settings;
     if (level >= st.ambient_bounces || st.divisions <= 0) return ambient_value();
     const Vec3f p = hit.position;
@@ -342,6 +361,12 @@ class Tracer {
         return value;
       }
     }
+    // Past -lr (or below -lw with a fixed -lr) every sample would be cut: Radiance uses
+    // -av and makes no record (ambcomp.c finds no sample, multambient()'s dumbamb). A
+    // record of those cut samples would be black with the largest reach, and darkened
+    // its neighbours too (camera rays that glass had bounced 7 times: black patches on
+    // the floor of Radiance's mirror.rif in its fisheye view).
+    if (cut_off(weight * kAverageReflectance, reflections + (through ? 0 : 1))) return ambient_value();
     // A new record, with Radiance's weight (ambient.c, makeambient): 0.5^level, less
     // for rays that matter little. Radiance's test takes the ray's weight, not times the
     // surface's reflectance: with the reflectance, more records were coarse, and the lookup's
@@ -355,16 +380,20 @@ class Tracer {
     hs.min_reach = camera_distance >= 0 ? footprint(camera_distance) : 0.0f;
     const float sample_weight = weight * kAverageReflectance;
     const Vec3f origin_normal = n;
+    const int bounced = reflections + (through ? 0 : 1);  // a TAMBIENT ray is no reflection
     auto trace_sample = [&](const Vec3f& dir, SampleHit& first) {
       ++m_counters.ambient_rays;
       ++m_rays.bounce;
       const Ray r = spawn_ray(m_c.scene, p, origin_normal, dir);
       float w = sample_weight, scale = 1;
-      if (!continue_ray(w, reflections + 1, scale)) {
+      if (m_depth >= PathSettings::kMaxDepth || !continue_ray(w, bounced, scale)) {
         first = SampleHit{};
         return Rgb{};
       }
-      return trace(r, RayKind::ambient, w, level + 1, reflections + 1, -1, &first) * scale;
+      ++m_depth;
+      const Rgb got = trace(r, RayKind::ambient, w, level + 1, bounced, -1, &first) * scale;
+      --m_depth;
+      return got;
     };
     const std::int64_t rays_before = m_rays.total();
     const HemisphereResult made = sample_hemisphere(p, n, level, record_weight, hs,
@@ -410,6 +439,7 @@ class Tracer {
   Sampler& m_s;
   RayCounters& m_rays;
   IcCounters& m_counters;
+  int m_depth = 0;  ///< rays traced within rays: the recursion's depth (capped at kMaxDepth)
   std::span<const Material> m_materials;
   std::span<const Light> m_lights;
 };
