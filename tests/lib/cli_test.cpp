@@ -83,7 +83,8 @@ TEST(Cli, MissingSceneFileExitTwo) {
 TEST(Cli, BadOptionValuesExitTwo) {
   const fs::path dir = test::temp_dir("bad_options");
   write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
-  for (const std::string args : {"-vp 0 x 1", "--spp 0", "-x -5", "-vh 0", "-o out.tiff", "--filter lanczos"}) {
+  for (const std::string args : {"-vp 0 x 1", "--spp 0", "-x -5", "-vh 0", "-o out.tiff", "--filter lanczos",
+                                 "--method ic -dr 9", "--method ic -dr -1", "--method ic -dr x"}) {
     const CliRun r = run_rod("render ok.rad -x 8 -y 8 " + args + " -o out.exr", dir);
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << args;

@@ -13,7 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "rod/render/renderer.h"
 #include "rod/render/virtual_sources.h"
+#include "rod/view/view.h"
 #include "rod/scene/scene.h"
 #include "light_probes.h"
 #include "test_paths.h"
@@ -183,6 +185,138 @@ TEST(VirtualSources, ALampInARingMirrorLightsTheCeilingFromItsImage) {
     }
   }
   EXPECT_EQ(lit, 3);
+}
+
+/// A small light panel facing down 0.3 above a floor mirror, in a scene 30 across (ray
+/// offsets of 3e-4): its image lights the ceiling, E = rho L A cos_l cos_q / D^2 (the
+/// panel 5 cm across, D about 3.4). The shadow ray's last segment aims at the panel from
+/// the mirror: reckoned along the unfolded line, the offsets had carried it onto the
+/// panel's own surface, and every relayed piece of a flat light near a mirror was lost.
+TEST(VirtualSources, APanelNearAMirrorLightsTheCeilingInALargeScene) {
+  const auto dir = test::temp_dir("VirtualPanel");
+  constexpr double L = 2000, a = 0.05, h = 0.3;
+  test::write_text(dir / "scene.rad",
+                   fmt::format("void light panel_light\n0\n0\n3 {0} {0} {0}\n"
+                               "panel_light polygon panel\n0\n0\n12 2 0 {1} 2 {2} {1} {3} {2} {1} {3} 0 {1}\n"
+                               "void mirror silver\n0\n0\n3 {4} {4} {4}\n"
+                               "silver polygon floor_mirror\n0\n0\n12 -1 -1 0 3 -1 0 3 1 0 -1 1 0\n"
+                               "void plastic white\n0\n0\n5 {5} {5} {5} 0 0\n"
+                               "white polygon ceiling\n0\n0\n12 -2 -2 3 -2 2 3 4 2 3 4 -2 3\n"
+                               "void plastic black\n0\n0\n5 0 0 0 0 0\n"
+                               "black polygon far_ground\n0\n0\n12 -30 -30 -1 30 -30 -1 30 30 -1 -30 30 -1\n",
+                               L, h, a, 2 + a, kMirror, kWhite));
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  ASSERT_EQ(scene->scale(), 30.0f);
+  // The panel's corners go clockwise seen from above: it faces down, onto the mirror.
+  const Vec3f image{2 + float(a) / 2, float(a) / 2, -float(h)};
+  IcSettings s = test::ic_direct_settings();
+  // (Points the panel itself does not shade: above it, its back hides part of the image.)
+  for (const float x : {1.2f, 1.5f, 2.6f}) {
+    const Vec3f q{x, 0.2f, 3};
+    const double d = length(q - image), dz = 3 + h;
+    const double expected = kWhite / M_PI * kMirror * L * a * a * (dz / d) * (dz / d) / (d * d);
+    const Vec3f eye{x, -0.3f, 2};
+    EXPECT_NEAR(test::ic_trace(*scene, Ray{eye, normalize(q - eye)}, s).g, expected, 0.01 * expected) << x;
+  }
+}
+
+/// Two mirrors at right angles (a floor and a wall) and a small lamp: with -dr 2 the
+/// ceiling also sees the lamp's image in both, at the lamp mirrored through the two planes:
+/// the difference from -dr 1 is rho^2 L pi r^2 cos / D^2 (the lamp's direct light kept off
+/// the ceiling by a shade, which also hides its image in the wall from that point).
+TEST(VirtualSources, TwoMirrorsAtRightAnglesShowALampsDoubleImageWithMinusDr2) {
+  const auto dir = test::temp_dir("VirtualCorner");
+  constexpr double L = 5000, r = 0.02;
+  test::write_text(dir / "scene.rad",
+                   fmt::format("void light lamp\n0\n0\n3 {0} {0} {0}\n"
+                               "lamp sphere bulb\n0\n0\n4 1 0 1 {1}\n"
+                               "void plastic black\n0\n0\n5 0 0 0 0 0\n"
+                               "black ring shade\n0\n0\n8 1 0 1.05 0 0 -1 0 0.3\n"
+                               "void mirror silver\n0\n0\n3 {2} {2} {2}\n"
+                               "silver polygon floor_mirror\n0\n0\n12 0 -1 0 4 -1 0 4 1 0 0 1 0\n"
+                               "silver polygon wall_mirror\n0\n0\n12 0 -1 0 0 1 0 0 1 3 0 -1 3\n"
+                               "void plastic white\n0\n0\n5 {3} {3} {3} 0 0\n"
+                               "white polygon ceiling\n0\n0\n12 0.5 -2 3 0.5 2 3 4 2 3 4 -2 3\n",
+                               L, r, kMirror, kWhite));
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  ASSERT_EQ(scene->mirrors().size(), 2u);
+  const Vec3f q{2, 0.1f, 3}, twice{-1, 0, -1};
+  const double d = length(q - twice);
+  const double expected = kWhite / M_PI * kMirror * kMirror * L * M_PI * r * r * (4 / d) / (d * d);
+  const Vec3f eye{2.3f, 0.3f, 2};
+  const Ray ray{eye, normalize(q - eye)};
+  IcSettings s = test::ic_direct_settings();
+  s.relays = 1;
+  const double one = test::ic_trace(*scene, ray, s).g;
+  s.relays = 2;
+  const double two = test::ic_trace(*scene, ray, s).g;
+  EXPECT_GT(one, 0.0);  // the floor's image (the wall's is behind the shade from here)
+  EXPECT_NEAR(two - one, expected, 0.01 * expected);
+}
+
+/// No light counted twice, without a peer: a dark ceiling (reflectance 0.05) lit by a
+/// lamp's image in a ring mirror, in a black world. At -ab 1 its ambient rays add only the
+/// ceiling seen in the mirror (at most rho_m rho_c of the direct light: 4.5 %), not the
+/// lamp's image again; seeing it, as RoD's ambient rays did, doubled the value.
+TEST(VirtualSources, AmbientRaysDoNotCountTheLightARelayingMirrorBrings) {
+  const auto dir = test::temp_dir("VirtualNoTwice");
+  test::write_text(dir / "scene.rad",
+                   "void light lamp\n0\n0\n3 50 50 50\nlamp sphere bulb\n0\n0\n4 1.5 0 1 0.15\n"
+                   "void plastic black\n0\n0\n5 0 0 0 0 0\nblack ring shade\n0\n0\n8 1.5 0 1.2 0 0 -1 0 1.2\n"
+                   "void mirror silver\n0\n0\n3 .9 .9 .9\nsilver ring disc_mirror\n0\n0\n8 0 0 0 0 0 1 0 1\n"
+                   "void plastic dark\n0\n0\n5 .05 .05 .05 0 0\n"
+                   "dark polygon ceiling\n0\n0\n12 -4 -2 3 -4 2 3 0 2 3 0 -2 3\n");
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  for (const float x : {-3.0f, -2.2f, -1.5f}) {
+    const Vec3f eye{x + 0.2f, 0.2f, 2};
+    const Ray ray{eye, normalize(Vec3f{x, 0, 3} - eye)};
+    IcSettings s = test::ic_direct_settings();
+    const double direct = test::ic_trace(*scene, ray, s).g;
+    s.ambient_bounces = 1;
+    s.accuracy = 0;
+    s.divisions = 4096;
+    s.super_samples = 0;
+    const double with_ambient = test::ic_trace(*scene, ray, s).g;
+    ASSERT_GT(direct, 0.0) << x;
+    EXPECT_GE(with_ambient, direct) << x;
+    EXPECT_LE(with_ambient, 1.05 * direct) << x;
+  }
+}
+
+/// The renderer makes the virtual sources itself (render_image with -dr 1 against -dr 0):
+/// a parallel view of the ceiling's patch that the sun in the floor mirror lights.
+TEST(VirtualSources, TheRendererLightsFromThem) {
+  const auto dir = test::temp_dir("VirtualRender");
+  test::write_text(dir / "scene.rad", sun_mirror_scene());
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  View v;
+  v.type = 'l';
+  v.vp = {0, 1.73, 1};
+  v.vd = {0, 0, 1};
+  v.vu = {0, 1, 0};
+  v.vh = v.vv = 0.5;
+  auto view = setup_view(v);
+  ASSERT_TRUE(view);
+  const double expected = kWhite / M_PI * kMirror * kSunRadiance * sun_omega() * std::cos(M_PI / 6);
+  for (const int relays : {0, 1}) {
+    RenderSettings r;
+    r.method = Method::ic;
+    r.ic = test::ic_direct_settings();
+    r.ic.relays = relays;
+    r.threads = 1;
+    IrradianceCache cache(scene->bounds_min(), scene->bounds_max(), cache_settings_for(*scene, r.ic));
+    r.cache = &cache;
+    RenderStats stats;
+    auto image = render_image(*scene, *view, {4, 4}, r, stats);
+    ASSERT_TRUE(image);
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i)
+        EXPECT_NEAR(image->at(i, j).g, relays ? expected : 0.0, 0.01 * expected) << i << " " << j;
+  }
 }
 
 /// Radiance's mirror with an alternate material (m_mirror()'s string argument): views and

@@ -20,6 +20,9 @@ enum class RayKind : std::uint8_t {
 };
 
 constexpr float kAverageReflectance = 0.5f;  // Radiance's AVGREFL
+/// The deepest rays within rays: -lr counts reflections only (child()), and each level
+/// keeps a few Materials on the stack (some kB), so the recursion has a cap of its own.
+constexpr int kMaxRecursion = 256;
 
 bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && std::isfinite(c.b); }
 
@@ -96,8 +99,15 @@ class Tracer {
   /// on straight through from it), with -bv- a back face.
   bool passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) const {
     return passes(m) || (m.passes_for_irradiance && irradiance_ray(kind)) ||
-           back_face_passed(m_c.settings.limits, m, dir, n) ||
+           back_face_passed(m_c.settings.limits, m, dir, n) || void_alternate_passes(m, kind, dir, n) ||
            m.proxy_passes(hides_sources(kind), dir, n);  // scattered: descended from an ambient or rough-specular ray
+  }
+  /// A mirror whose alternate material is void, met by a ray that sees the alternate
+  /// (m_mirror()'s passOK: from behind, or not an ambient or rough-specular ray).
+  bool void_alternate_passes(const Material& m, RayKind kind, const Vec3f& dir, const Vec3f& n) const {
+    return m.kind == MaterialKind::mirror && m.alternate >= 0 &&
+           m_materials[std::size_t(m.alternate)].kind == MaterialKind::invisible &&
+           (dot(dir, n) > 0 || !hides_sources(kind));
   }
   /// -i: a camera ray sees the first surface it does not pass as a Lambertian.
   bool irradiance_ray(RayKind kind) const { return m_c.settings.limits.irradiance && kind == RayKind::camera; }
@@ -162,7 +172,7 @@ class Tracer {
     float w = weight * coef.max_component();
     float scale = 1;
     const int bounced = reflections + (straight || transmitted ? 0 : 1);
-    if (!(w > 0) || m_depth >= PathSettings::kMaxDepth || !continue_ray(w, bounced, scale)) return {};
+    if (!(w > 0) || m_depth >= kMaxRecursion || !continue_ray(w, bounced, scale)) return {};
     ++m_rays.bounce;
     const Ray r = straight ? pass_ray(m_c.scene, hit, dir) : spawn_ray(m_c.scene, hit.position, hit.normal, dir);
     ++m_depth;
@@ -192,15 +202,12 @@ class Tracer {
       case MaterialKind::mirror: {
         if (m.alternate >= 0) {
           // m_mirror(): every ray but an ambient or rough-specular one from the front sees
-          // the alternate material (a void one passes it), and those too when it is
-          // transparent; the others meet the mirror, and shadow rays relaying a light
-          // (VirtualSources::transmittance()) the mirror always.
+          // the alternate material (a void one passes it: passes() above), and those too
+          // when it is transparent; the others meet the mirror, and shadow rays relaying a
+          // light (VirtualSources::transmittance()) the mirror always.
           const Material& alt = m_materials[std::size_t(m.alternate)];
-          const bool void_alt = alt.kind == MaterialKind::invisible;
-          if (!front || !hides_sources(kind) || (!void_alt && alt.passes_for_irradiance)) {
-            if (void_alt) return trace(pass_ray(m_c.scene, geometric, ray.dir), kind, weight, level, reflections, medium, nullptr);
+          if (alt.kind != MaterialKind::invisible && (!front || !hides_sources(kind) || alt.passes_for_irradiance))
             return shade(ray, geometric, alt, kind, weight, level, reflections, medium, travelled);
-          }
         }
         if (!front) return {};  // m_mirror(): its back is black (with -bv-, passed before here)
         // A mirror that relays lights (virtual sources, -dr) keeps an ambient ray's kind:
@@ -386,7 +393,7 @@ class Tracer {
       ++m_rays.bounce;
       const Ray r = spawn_ray(m_c.scene, p, origin_normal, dir);
       float w = sample_weight, scale = 1;
-      if (m_depth >= PathSettings::kMaxDepth || !continue_ray(w, bounced, scale)) {
+      if (m_depth >= kMaxRecursion || !continue_ray(w, bounced, scale)) {
         first = SampleHit{};
         return Rgb{};
       }
@@ -439,7 +446,7 @@ class Tracer {
   Sampler& m_s;
   RayCounters& m_rays;
   IcCounters& m_counters;
-  int m_depth = 0;  ///< rays traced within rays: the recursion's depth (capped at kMaxDepth)
+  int m_depth = 0;  ///< rays traced within rays: the recursion's depth (capped at kMaxRecursion)
   std::span<const Material> m_materials;
   std::span<const Light> m_lights;
 };

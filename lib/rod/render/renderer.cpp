@@ -209,7 +209,8 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   if (virtuals.truncated()) {
     static std::atomic<bool> warned{false};
     if (!warned.exchange(true))
-      logger()->warn("-dr {}: more than {} virtual light sources; the rest are left out (lower -dr)",
+      logger()->warn("-dr {}: more than {} virtual light sources, so none are made (ambient rays see the lights "
+                     "in mirrors instead, as with -dr 0); lower -dr",
                      settings.ic.relays, kMaxVirtualSources);
   }
   auto report = [&](std::int64_t n) {

@@ -96,7 +96,14 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays) {
       if (depth + 1 < relays) self(self, light, seen, depth + 1, v.tint);
     }
   };
-  for (std::uint32_t i = 0; i < lights.size(); ++i) project(project, i, bound_of(lights[i]), 0, Rgb(1.0f));
+  for (std::uint32_t i = 0; i < lights.size() && !out.m_truncated; ++i)
+    project(project, i, bound_of(lights[i]), 0, Rgb(1.0f));
+  if (out.m_truncated) {
+    // Some lights would be relayed by a mirror and others not, and ambient rays cannot
+    // tell them apart there: none at all, so that no light is lost both ways.
+    out.m_sources.clear();
+    return out;
+  }
   for (const VirtualSource& v : out.m_sources)
     for (int i = 0; i < v.relays; ++i) out.m_relaying.push_back(mirrors[v.chain[std::size_t(i)]].object);
   std::sort(out.m_relaying.begin(), out.m_relaying.end());
@@ -116,30 +123,37 @@ bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfol
     const float h = dot(m.normal, x) - m.offset;
     if (!(h > 0)) return false;  // behind the mirror: it cannot meet its front
     // Where the line towards the light's centre meets the plane, and how far the lines
-    // towards the rest of the light may stray from it there.
-    Vec3f q;
-    float spread = 0;
+    // towards the rest of the light (a cone of half angle `half` about it) may stray from
+    // it there: at most h (tan(theta + half) - tan(theta)) for a line at theta to the
+    // normal, the cone's long side on the plane.
+    Vec3f towards_light;  // unit
+    float sin_half = 0;
     if (light.distant) {
-      const float towards = -dot(m.normal, light.centre);
-      if (!(towards > 0)) return false;  // the light lies above the plane's horizon
-      const float t = h / towards;
-      q = x + light.centre * t;
-      spread = t * light.radius / std::max(std::sqrt(std::max(0.0f, 1 - light.radius * light.radius)), 0.1f);
+      towards_light = light.centre;
+      sin_half = light.radius;
     } else {
       const float hl = dot(m.normal, light.centre) - m.offset;
-      if (hl + light.radius >= 0) {
-        // Part of the light lies in front of this plane: lines towards it need not meet
-        // the plane at all. Let the shadow rays decide.
+      const Vec3f to = light.centre - x;
+      const float d = length(to);
+      if (hl + light.radius >= 0 || !(d > light.radius)) {
+        // Part of the light lies in front of this plane (or around the point): lines
+        // towards it need not meet the plane at all. Let the shadow rays decide.
         x = mirrored_point(m, x);
         light = mirrored(light, m);
         continue;
       }
-      const float s = h / (h - hl);
-      q = x + (light.centre - x) * s;
-      spread = light.radius * s;
+      towards_light = to / d;
+      sin_half = light.radius / d;
     }
-    const float reach = m.radius + spread;
-    if (length_squared(q - m.centre) > reach * reach * (1 + 1e-4f)) return false;
+    const float cos_t = -dot(m.normal, towards_light);
+    if (!(cos_t > 0)) return false;  // away from the plane (beyond its horizon)
+    const float theta = std::acos(std::min(cos_t, 1.0f));
+    const float half = std::asin(std::min(sin_half, 1.0f));
+    if (theta + half < 0.5f * kPi * 0.999f) {
+      const Vec3f q = x + towards_light * (h / cos_t);
+      const float reach = m.radius + h * (std::tan(theta + half) - std::tan(theta));
+      if (length_squared(q - m.centre) > reach * reach * (1 + 1e-4f)) return false;
+    }  // else some lines run nearly along the plane: no bound
     x = mirrored_point(m, x);
     light = mirrored(light, m);
   }
@@ -162,6 +176,13 @@ Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, co
                                   bool back_faces_pass) const {
   const auto materials = scene.materials();
   const float eps = 1e-5f * scene.scale();  // spawn_ray()'s offset
+  // The point of the light the piece aims at: where the light stands, seen from the
+  // receiver mirrored through the chain. The last segment aims at it from its own origin,
+  // as direct_light()'s shadow rays do: the origins' offsets would carry an end reckoned
+  // along the unfolded line onto the light's surface.
+  Vec3f unfolded_p = p;
+  for (int i = 0; i < v.relays; ++i) unfolded_p = mirrored_point(m_mirrors[v.chain[std::size_t(i)]], unfolded_p);
+  const Vec3f target = unfolded_p + unfold_direction(v, wi) * distance;
   Ray ray = spawn_ray(scene, p, n, wi);
   float left = distance;  // along the unfolded line, from the origin
   Rgb t(1.0f);
@@ -197,9 +218,12 @@ Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, co
     const Vec3f dir = mirrored_direction(m, ray.dir);
     ray = Ray{hit.position + m.normal * eps, dir, 0.0f, std::numeric_limits<float>::infinity()};
   }
-  if (std::isfinite(left)) {
-    ray.tfar = left * (1 - 1e-4f);
-    if (!(ray.tfar > 0)) return {};
+  if (std::isfinite(distance)) {
+    const Vec3f to = target - ray.org;
+    const float len = length(to);
+    if (!(len > 0) || !(dot(to, ray.dir) > 0)) return {};
+    ray.dir = to / len;
+    ray.tfar = len * (1 - 1e-4f);
   }
   ++counters.shadow;
   return t * shadow_transmittance(scene, ray, counters, back_faces_pass);

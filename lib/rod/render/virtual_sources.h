@@ -57,7 +57,8 @@ class VirtualSources {
 
   std::span<const VirtualSource> sources() const { return m_sources; }
   bool empty() const { return m_sources.empty(); }
-  /// True when more virtual sources were possible than kMaxVirtualSources.
+  /// True when more virtual sources were possible than kMaxVirtualSources: then none
+  /// are made (and ambient rays see lights in mirrors, as with -dr 0).
   bool truncated() const { return m_truncated; }
   /// True when the surface met at `hit` is a mirror that relays a light: an ambient ray
   /// it reflects must then see none (their light through it is direct_light()'s).
