@@ -26,20 +26,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import shutil
-import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_env  # noqa: E402
-import image_metrics as im  # noqa: E402
-from radiance_tests import box_mean, chart, peer_figures, radiance_bin, side_by_side  # noqa: E402
+from rpict_peer import Case, run_cases  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Inside the room, towards the floor's sun patch and the window.
+VIEW = ["-vp", "3.6", "1", "1.6", "-vd", "-1", "0.75", "-0.45", "-vu", "0", "0", "1", "-vh", "75", "-vv", "60"]
 FULL = ([0, 5, 15, 25, 35, 45, 55, 65, 75, 90], [1, 8, 16, 20, 24, 24, 24, 16, 12])
 QUARTER = ([0, 9, 27, 45, 63, 90], [1, 8, 12, 12, 8])
 
@@ -91,10 +86,10 @@ def lobed() -> str:
     return window_xml("LBNL/Klems Full", [("Transmission Back", t), ("Reflection Back", r)])
 
 
-def room(window: str) -> str:
-    """The room (inward faces), the sky and sun outside, and the window's material over
-    the opening x = 0, 2 < y < 4 (of 0..6), 1 < z < 2.5; its front faces the room (+x)."""
-    walls = """void plastic wall_mat
+def room_shell() -> str:
+    """The room (inward faces) with its opening x = 0, 2 < y < 4 (of 0..6), 1 < z < 2.5,
+    and the sky and sun outside."""
+    return """void plastic wall_mat
 0
 0
 5 .6 .6 .6 0 0
@@ -155,6 +150,12 @@ sun_mat source sun
 0
 4 -0.7 0.2 0.6 0.5
 """
+
+
+def room(window: str) -> str:
+    """The room and the window's material over its opening; the pane's front faces the
+    room (+x)."""
+    walls = room_shell()
     pane = "window polygon pane\n0\n0\n12 0.001 2 1 0.001 4 1 0.001 4 2.5 0.001 2 2.5\n"
     if window == "glazing":
         return walls + "void aBSDF window\n5 glazing.xml 0 0 1 .\n0\n0\n" + pane
@@ -180,65 +181,10 @@ def main() -> int:
     ap.add_argument("--work", type=Path, default=Path("/tmp/rod_bsdf_peer"))
     ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
     args = ap.parse_args()
-    k = round(args.spp ** 0.5)
-    if k * k != args.spp:
-        ap.error("--spp must be a square")
-    bin_dir = radiance_bin()
-    env = dict(os.environ, RAYPATH=f".:{bin_dir.parent / 'lib'}", PATH=f"{bin_dir}:{os.environ['PATH']}")
-    work = args.work
-    if work.exists():
-        shutil.rmtree(work)
-    work.mkdir(parents=True)
-    (work / "glazing.xml").write_text(glazing())
-    (work / "lobed.xml").write_text(lobed())
-    view = ["-vp", "3.6", "1", "1.6", "-vd", "-1", "0.75", "-0.45", "-vu", "0", "0", "1", "-vh", "75", "-vv", "60"]
     cases = ["glazing", "lobed", "proxy"]
-    for c in cases:
-        (work / f"{c}.rad").write_text(room(c))
-        with open(work / f"{c}.oct", "wb") as f:
-            subprocess.run([str(bin_dir / "oconv"), f"{c}.rad"], cwd=work, env=env, stdout=f, check=True)
-    opts = args.opts.split()
-    runs: dict[tuple[str, str], list[float]] = {}
-    for run in range(args.runs):
-        for c in cases:
-            t0 = time.perf_counter()
-            with open(work / f"rp_{c}_big.hdr", "wb") as f:
-                subprocess.run([str(bin_dir / "rpict"), *view, "-x", str(args.size * k), "-y", str(args.size * k),
-                                *opts, "-ps", "1", f"{c}.oct"], cwd=work, env=env, stdout=f, check=True)
-            t1 = time.perf_counter()
-            subprocess.run([str(args.rod), "render", "--method", "ic", *view, "-x", str(args.size), "-y",
-                            str(args.size), *opts, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{c}.exr",
-                            f"{c}.rad"], cwd=work, env=env, check=True, capture_output=True)
-            t2 = time.perf_counter()
-            runs.setdefault((c, "rpict"), []).append(t1 - t0)
-            runs.setdefault((c, "rod"), []).append(t2 - t1)
-            print(f"run {run} {c}: rpict {t1 - t0:.2f} s, rod {t2 - t1:.2f} s", flush=True)
-    machine = bench_env.machine()
-    commit = bench_env.git_commit(ROOT)
-    rows = []
-    for c in cases:
-        ref = box_mean(im.read_image(work / f"rp_{c}_big.hdr"), k)
-        im.write_exr(work / f"rp_{c}.exr", ref)
-        ours = im.read_image(work / f"rod_{c}.exr")
-        rows.append({"test": c, "rpict_s": statistics.median(runs[(c, "rpict")]),
-                     "rod_s": statistics.median(runs[(c, "rod")]), **peer_figures(ours, ref),
-                     "runs": args.runs, "commit": commit, "cpu": machine["cpu"]})
-    out = ROOT / "bench/results"
-    bench_env.write_csv(out / "bsdf_peer.csv", rows,
-                        ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "runs", "commit", "cpu"])
-    lines = [f"BSDF windows, {args.size} x {args.size}, `{args.opts}`, {args.spp} primary rays per pixel each, one "
-             f"thread, medians of {args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} "
-             f"({machine['nproc']} cores).", "",
-             "| window | rpict s | RoD s | RoD / rpict time | mean luminance, RoD / rpict | relMSE (4 × 4 boxes) |",
-             "|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['test']} | {r['rpict_s']:.2f} | {r['rod_s']:.2f} | {r['rod_s'] / r['rpict_s']:.2f} | "
-                     f"{r['lum_ratio']:.3f} | {r['relmse_box']:.4f} |")
-    (out / "bsdf_peer.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-
-    side_by_side(rows, work, out / "bsdf_peer.png", (6, 2.6))
-    chart(rows, out / "bsdf_peer_time_error.png", f"BSDF windows, {args.size}², {machine['cpu']}")
+    files = {"glazing.xml": glazing(), "lobed.xml": lobed(), **{f"{c}.rad": room(c) for c in cases}}
+    run_cases([Case(c, f"{c}.rad") for c in cases], VIEW, args.opts, size=args.size, spp=args.spp, runs=args.runs,
+              work=args.work, rod=args.rod, stem="bsdf_peer", label="window", title="BSDF windows", files=files)
     return 0
 
 

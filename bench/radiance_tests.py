@@ -5,10 +5,14 @@ These are the scenes Radiance checks itself with, one material family each (anti
 spotlights, BRTDfunc, anisotropic types, prisms, ...); the shared `women` scene is one of
 them. RoD renders each with the options rpict gets and is compared with rpict's picture:
 
-  rpict  oconv FILES > X.oct (not timed), then rpict -vf inside.vf -x kN -y kN OPTS -ps 1 X.oct,
+  rpict  oconv FILES > X.oct (not timed), then rpict VIEW -x kN -y kN OPTS -ps 1 X.oct,
          averaged over k x k boxes down to N x N (a box filter, as pfilt -x /k -y /k)
-  rod    rod render --method ic --allow-commands -vf inside.vf -x N -y N OPTS --spp k*k
+  rod    rod render --method ic --allow-commands VIEW -x N -y N OPTS --spp k*k
          --threads 1 FILES
+
+VIEW is the .rif's first `view` (mirror.rif's fisheye, prism1.rif's, ...: what the test
+was made to show), or with --view FILE that view file for every test (inside.vf before
+2026-12-25).
 
 Both trace the same primary rays per pixel (--spp, a square k*k, default 16: RoD's
 default), so their times compare and neither picture is aliased where the other is not.
@@ -79,6 +83,18 @@ def rif_files(rif: Path) -> list[str]:
     return files
 
 
+def rif_view(rif: Path) -> list[str]:
+    """The view options of the .rif's first `view` line (its name word left out; lines
+    ending in a backslash continued), as rad would give them to rpict."""
+    text = re.sub(r"\\\n", " ", rif.read_text())
+    for line in text.splitlines():
+        m = re.match(r"\s*view\s*=\s*(.*)", line)
+        if m:
+            words = m.group(1).split()
+            return words[1:] if words and not words[0].startswith("-") else words
+    return ["-vf", "inside.vf"]
+
+
 def is_picture(path: Path) -> bool:
     try:
         return path.read_bytes()[:10] == b"#?RADIANCE"
@@ -114,6 +130,7 @@ def main() -> int:
     ap.add_argument("--spp", type=int, default=16, help="primary rays per pixel of both, a square (rpict's by "
                     "rendering sqrt(spp) times larger)")
     ap.add_argument("--opts", default="-ab 1 -aa .15 -ad 512 -as 128 -ar 64")
+    ap.add_argument("--view", help="a view file for every test (default: each .rif's first view)")
     ap.add_argument("--work", type=Path, default=Path("/tmp/rod_radiance_tests"))
     ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
     ap.add_argument("--chart-only", action="store_true", help="redraw the time-error chart from the CSV")
@@ -154,21 +171,21 @@ def main() -> int:
         if oc.returncode != 0:
             print(f"{name}: oconv failed, left out: {oc.stderr.strip().splitlines()[-1:]}")
             continue
-        tests.append((name, files))
+        tests.append((name, files, ["-vf", args.view] if args.view else rif_view(work / f"{name}.rif")))
 
     runs: dict[tuple[str, str], list[float]] = {}
     warnings: dict[str, list[str]] = {}
     failed: dict[str, str] = {}
     for run in range(args.runs):  # round-robin: a change of load touches every test alike
-        for name, files in tests:
+        for name, files, view in tests:
             if name in failed:
                 continue
             t0 = time.perf_counter()
             with open(work / f"rp_{name}_big.hdr", "wb") as f:
-                rp = subprocess.run([str(bin_dir / "rpict"), "-vf", "inside.vf", *rp_size, *opts, "-ps", "1",
+                rp = subprocess.run([str(bin_dir / "rpict"), *view, *rp_size, *opts, "-ps", "1",
                                      f"{name}.oct"], cwd=work, env=env, stdout=f, stderr=subprocess.PIPE, text=True)
             t1 = time.perf_counter()
-            rod = subprocess.run([str(args.rod), "render", "--method", "ic", "--allow-commands", "-vf", "inside.vf",
+            rod = subprocess.run([str(args.rod), "render", "--method", "ic", "--allow-commands", *view,
                                   *size, *opts, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{name}.exr",
                                   *files],
                                  cwd=work, env=env, capture_output=True, text=True)
@@ -187,7 +204,7 @@ def main() -> int:
     machine = bench_env.machine()
     commit = bench_env.git_commit(ROOT)
     rows = []
-    for name, _ in tests:
+    for name, _, view in tests:
         if name in failed:
             rows.append({"test": name, "failed": failed[name]})
             continue
@@ -201,17 +218,18 @@ def main() -> int:
             "warnings": len(warnings.get(name, [])),
             "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
                                               for w in warnings.get(name, [])})),
-            "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
+            "view": " ".join(view), "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
         })
     out = ROOT / "bench/results"
     bench_env.write_csv(out / "radiance_tests.csv", rows,
                         ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "warnings", "approximated",
-                         "runs", "failed", "commit", "cpu"])
+                         "view", "runs", "failed", "commit", "cpu"])
 
     ok = [r for r in rows if "failed" not in r]
     lines = [f"Radiance's test/renders, {args.size} x {args.size}, `{args.opts}`, {args.spp} primary rays per "
              f"pixel (rpict at {args.size * k} x {args.size * k}, box-averaged), one thread each, medians of "
-             f"{args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} ({machine['nproc']} cores).",
+             f"{args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} ({machine['nproc']} cores); "
+             f"views: {'-vf ' + args.view if args.view else 'each .rif' + chr(39) + 's first'}.",
              ""]
     if stand_ins:
         lines += ["Stand-ins: " + "; ".join(stand_ins) + ".", ""]
