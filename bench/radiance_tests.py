@@ -12,7 +12,8 @@ them. RoD renders each with the options rpict gets and is compared with rpict's 
 
 VIEW is the .rif's first `view` (mirror.rif's fisheye, prism1.rif's, ...: what the test
 was made to show), or with --view FILE that view file for every test (inside.vf before
-2026-12-25).
+2026-12-25); the .rif's `render` options (render.opt's -st .02, mist's -bv-, wgmdf's -lr
+-8 -ad 3000 ...) follow OPTS for both, as rad gives them.
 
 Both trace the same primary rays per pixel (--spp, a square k*k, default 16: RoD's
 default), so their times compare and neither picture is aliased where the other is not.
@@ -95,6 +96,19 @@ def rif_view(rif: Path) -> list[str]:
     return ["-vf", "inside.vf"]
 
 
+def rif_render(rif: Path) -> list[str]:
+    """The options of the .rif's `render` lines in order (`@FILE` read from beside it), which
+    rad gives every renderer after its own: -st, -bv-, wgmdf's -lr and -ad, ..."""
+    words = []
+    for line in rif.read_text().splitlines():
+        m = re.match(r"\s*render\s*=\s*(.*)", line)
+        if not m:
+            continue
+        for word in m.group(1).split():
+            words += (rif.parent / word[1:]).read_text().split() if word.startswith("@") else [word]
+    return words
+
+
 def is_picture(path: Path) -> bool:
     try:
         return path.read_bytes()[:10] == b"#?RADIANCE"
@@ -171,7 +185,9 @@ def main() -> int:
         if oc.returncode != 0:
             print(f"{name}: oconv failed, left out: {oc.stderr.strip().splitlines()[-1:]}")
             continue
-        tests.append((name, files, ["-vf", args.view] if args.view else rif_view(work / f"{name}.rif")))
+        # The view, then the .rif's own `render` options after OPTS (rad's order).
+        view = ["-vf", args.view] if args.view else rif_view(work / f"{name}.rif")
+        tests.append((name, files, view + opts + rif_render(work / f"{name}.rif")))
 
     runs: dict[tuple[str, str], list[float]] = {}
     warnings: dict[str, list[str]] = {}
@@ -182,11 +198,11 @@ def main() -> int:
                 continue
             t0 = time.perf_counter()
             with open(work / f"rp_{name}_big.hdr", "wb") as f:
-                rp = subprocess.run([str(bin_dir / "rpict"), *view, *rp_size, *opts, "-ps", "1",
+                rp = subprocess.run([str(bin_dir / "rpict"), *view, *rp_size, "-ps", "1",
                                      f"{name}.oct"], cwd=work, env=env, stdout=f, stderr=subprocess.PIPE, text=True)
             t1 = time.perf_counter()
             rod = subprocess.run([str(args.rod), "render", "--method", "ic", "--allow-commands", *view,
-                                  *size, *opts, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{name}.exr",
+                                  *size, "--spp", str(args.spp), "--threads", "1", "-o", f"rod_{name}.exr",
                                   *files],
                                  cwd=work, env=env, capture_output=True, text=True)
             t2 = time.perf_counter()
@@ -218,18 +234,19 @@ def main() -> int:
             "warnings": len(warnings.get(name, [])),
             "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
                                               for w in warnings.get(name, [])})),
-            "view": " ".join(view), "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
+            "options": " ".join(view), "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
         })
     out = ROOT / "bench/results"
     bench_env.write_csv(out / "radiance_tests.csv", rows,
                         ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "warnings", "approximated",
-                         "view", "runs", "failed", "commit", "cpu"])
+                         "options", "runs", "failed", "commit", "cpu"])
 
     ok = [r for r in rows if "failed" not in r]
     lines = [f"Radiance's test/renders, {args.size} x {args.size}, `{args.opts}`, {args.spp} primary rays per "
              f"pixel (rpict at {args.size * k} x {args.size * k}, box-averaged), one thread each, medians of "
              f"{args.runs} interleaved runs; RoD `{commit}`; {machine['cpu']} ({machine['nproc']} cores); "
-             f"views: {'-vf ' + args.view if args.view else 'each .rif' + chr(39) + 's first'}.",
+             f"views: {'-vf ' + args.view if args.view else 'each .rif' + chr(39) + 's first'}, then the .rif's render "
+             f"options.",
              ""]
     if stand_ins:
         lines += ["Stand-ins: " + "; ".join(stand_ins) + ".", ""]
