@@ -369,10 +369,9 @@ class Tracer {
       }
     }
     // Past -lr (or below -lw with a fixed -lr) every sample would be cut: Radiance uses
-    // -av and makes no record (ambcomp.c finds no sample, multambient()'s dumbamb). A
-    // record of those cut samples would be black with the largest reach, and darkened
-    // its neighbours too (camera rays that glass had bounced 7 times: black patches on
-    // the floor of Radiance's mirror.rif in its fisheye view).
+    // -av and makes no record (samp_hemi()'s "utter failure", multambient()'s dumbamb).
+    // A record of those cut samples would be black with the largest reach, served to
+    // every ray of its weight around it.
     if (cut_off(weight * kAverageReflectance, reflections + (through ? 0 : 1))) return ambient_value();
     // A new record, with Radiance's weight (ambient.c, makeambient): 0.5^level, less
     // for rays that matter little. Radiance's test takes the ray's weight, not times the

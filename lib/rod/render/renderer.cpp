@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include <fmt/format.h>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/info.h>
@@ -206,6 +207,14 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   AmbientAverage average;
   // The lights seen in planar mirrors: geometry only (no pretest), made for each call.
   const VirtualSources virtuals = ic ? VirtualSources::make(scene, settings.ic.relays) : VirtualSources{};
+  if (ic && settings.ic.relays > 0 && scene.unrelayed_mirrors() > 0) {
+    static std::atomic<bool> warned{false};
+    if (!warned.exchange(true))
+      logger()->warn("{}{}: a curved mirror makes no virtual light sources (Radiance: secondary sources not "
+                     "supported); ambient rays see the lights in it instead",
+                     scene.unrelayed_mirror(),
+                     scene.unrelayed_mirrors() > 1 ? fmt::format(" and {} more", scene.unrelayed_mirrors() - 1) : "");
+  }
   if (virtuals.truncated()) {
     static std::atomic<bool> warned{false};
     if (!warned.exchange(true))

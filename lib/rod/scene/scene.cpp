@@ -841,9 +841,8 @@ struct SceneBuilder {
       if (q.kind == Quadric::Kind::ring) {
         const Vec3f n(q.axis);
         scene.m_mirrors.push_back(FlatMirror{object, material, n, dot(n, Vec3f(q.p0)), Vec3f(q.p0), float(q.r1)});
-      } else {
-        warn_once("mirror-" + t, describe(o) + ": a mirror " + t + " makes no virtual light sources (Radiance: "
-                                  "secondary sources not supported); ambient rays see the lights in it instead");
+      } else if (scene.m_unrelayed_mirrors++ == 0) {
+        scene.m_unrelayed_mirror = describe(o);  // warned by an ic render that makes virtual sources
       }
     }
     const bool cylinder = q.kind == Quadric::Kind::cone && !q.inward && q.r0 == q.r1;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "rod/core/expected.h"
@@ -195,6 +196,10 @@ class Scene {
   std::span<const Light> lights() const { return m_lights; }
   /// The planar mirrors that can relay light sources (virtual sources, -dr).
   std::span<const FlatMirror> mirrors() const { return m_mirrors; }
+  /// The scene's own mirrors that cannot (spheres, cones, cylinders: Radiance's
+  /// "secondary sources not supported"), and the first of them as file:line: type "name".
+  int unrelayed_mirrors() const { return m_unrelayed_mirrors; }
+  const std::string& unrelayed_mirror() const { return m_unrelayed_mirror; }
   /// Cumulative select_probability over lights(), last entry 1: for choosing a light.
   /// `illum` entries have probability 0; empty when every light is one.
   std::span<const float> light_cdf() const { return m_light_cdf; }
@@ -250,6 +255,8 @@ class Scene {
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
   std::vector<FlatMirror> m_mirrors;
+  int m_unrelayed_mirrors = 0;
+  std::string m_unrelayed_mirror;
   std::vector<float> m_light_cdf;
   std::vector<std::uint32_t> m_distant;
   SceneStats m_stats;
