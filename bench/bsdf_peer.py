@@ -24,15 +24,13 @@ Usage: bench/.venv/bin/python bench/bsdf_peer.py --runs 3
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rpict_peer import Case, run_cases  # noqa: E402
+from rpict_peer import Case, arguments, run_cases  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 #: Inside the room, towards the floor's sun patch and the window.
 VIEW = ["-vp", "3.6", "1", "1.6", "-vd", "-1", "0.75", "-0.45", "-vu", "0", "0", "1", "-vh", "75", "-vv", "60"]
 FULL = ([0, 5, 15, 25, 35, 45, 55, 65, 75, 90], [1, 8, 16, 20, 24, 24, 24, 16, 12])
@@ -173,14 +171,7 @@ def room(window: str) -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--size", type=int, default=96)
-    ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--opts", default="-ab 2 -aa .1 -ad 1024 -as 256 -ar 64")
-    ap.add_argument("--work", type=Path, default=Path("/tmp/rod_bsdf_peer"))
-    ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
-    args = ap.parse_args()
+    args = arguments(__doc__, "/tmp/rod_bsdf_peer")
     cases = ["glazing", "lobed", "proxy"]
     files = {"glazing.xml": glazing(), "lobed.xml": lobed(), **{f"{c}.rad": room(c) for c in cases}}
     run_cases([Case(c, f"{c}.rad") for c in cases], VIEW, args.opts, size=args.size, spp=args.spp, runs=args.runs,

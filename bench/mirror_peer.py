@@ -22,15 +22,13 @@ Usage: bench/.venv/bin/python bench/mirror_peer.py --runs 3
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bsdf_peer import room_shell  # noqa: E402
-from rpict_peer import Case, run_cases  # noqa: E402
+from rpict_peer import Case, arguments, run_cases  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 #: From the room's far corner towards the window wall and the ceiling by it.
 VIEW = ["-vp", "3.6", "4.6", "1.3", "-vd", "-1", "-0.4", "0.35", "-vu", "0", "0", "1", "-vh", "80", "-vv", "65"]
 
@@ -45,14 +43,7 @@ def shelves(material: str) -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--size", type=int, default=96)
-    ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--opts", default="-ab 2 -aa .1 -ad 1024 -as 256 -ar 64")
-    ap.add_argument("--work", type=Path, default=Path("/tmp/rod_mirror_peer"))
-    ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
-    args = ap.parse_args()
+    args = arguments(__doc__, "/tmp/rod_mirror_peer")
     mirror = "void mirror shelf_mat\n0\n0\n3 .9 .9 .9\n"
     alternate = "void metal alu\n0\n0\n5 .8 .8 .8 .9 .05\nvoid mirror shelf_mat\n1 alu\n0\n3 .8 .8 .8\n"
     files = {"shelf.rad": room_shell() + mirror + shelves("shelf_mat"),

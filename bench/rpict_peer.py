@@ -8,6 +8,7 @@ bench/results/STEM.{csv,md,png} and STEM_time_error.png.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import statistics
@@ -21,6 +22,18 @@ import image_metrics as im
 from radiance_tests import box_mean, chart, peer_figures, radiance_bin, side_by_side
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def arguments(description: str, work: str) -> argparse.Namespace:
+    """The command line both scripts take: --runs --size --spp --opts --work --rod."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--size", type=int, default=96)
+    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--opts", default="-ab 2 -aa .1 -ad 1024 -as 256 -ar 64")
+    ap.add_argument("--work", type=Path, default=Path(work))
+    ap.add_argument("--rod", type=Path, default=ROOT / "build/release/client/rod")
+    return ap.parse_args()
 
 
 @dataclass

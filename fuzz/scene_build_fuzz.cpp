@@ -10,6 +10,7 @@
 #include "rod/cache/irradiance_cache.h"
 #include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
+#include "rod/render/virtual_sources.h"
 #include "rod/scene/radiance_parser.h"
 #include "rod/scene/scene.h"
 #include "fuzz_load_options.h"
@@ -37,7 +38,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   ic.divisions = 16;
   ic.super_samples = 0;
   rod::IrradianceCache cache(s.bounds_min(), s.bounds_max(), rod::cache_settings_for(s, ic));
-  const rod::IcContext context{s, ic, cache, nullptr};
+  // Virtual sources two relays deep, so that what the parser accepts as mirrors reaches
+  // them too.
+  const rod::VirtualSources virtuals = rod::VirtualSources::make(s, 2);
+  rod::IcContext context{s, ic, cache, nullptr};
+  context.virtual_sources = &virtuals;
   rod::PathSettings path;
   path.max_reflections = 3;
   std::uint32_t k = 0;

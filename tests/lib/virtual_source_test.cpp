@@ -46,6 +46,15 @@ std::string sun_mirror_scene(const std::string& extra = "") {
 /// The sun's solid angle (sr).
 double sun_omega() { return 2 * M_PI * (1 - std::cos(kSunHalfAngleDeg * M_PI / 180)); }
 
+/// A small sphere lamp of radiance L and radius r at (1, 0, 1), and a black shade over it
+/// (a ring of radius 0.3 at z = 1.05, facing down) that keeps its light off a ceiling.
+std::string shaded_lamp(double L, double r) {
+  return fmt::format("void light lamp\n0\n0\n3 {0} {0} {0}\nlamp sphere bulb\n0\n0\n4 1 0 1 {1}\n"
+                     "void plastic black\n0\n0\n5 0 0 0 0 0\n"
+                     "black ring shade\n0\n0\n8 1 0 1.05 0 0 -1 0 0.3\n",
+                     L, r);
+}
+
 /// ic's radiance (green) of the ceiling's underside at (x, y) seen from below, -ab 0.
 double ceiling_radiance(const Scene& scene, float x, float y, int relays) {
   IcSettings s = test::ic_direct_settings();
@@ -149,15 +158,12 @@ TEST(VirtualSources, ALampInARingMirrorLightsTheCeilingFromItsImage) {
   // The lamp at (1, 0, 1) shines on the ring (radius 0.5 at the origin); a black shade
   // over it keeps its direct light off the ceiling (and off the test rays).
   test::write_text(dir / "scene.rad",
-                   fmt::format("void light lamp\n0\n0\n3 {0} {0} {0}\n"
-                               "lamp sphere bulb\n0\n0\n4 1 0 1 {1}\n"
-                               "void plastic black\n0\n0\n5 0 0 0 0 0\n"
-                               "black ring shade\n0\n0\n8 1 0 1.05 0 0 -1 0 0.3\n"
-                               "void mirror silver\n0\n0\n3 {2} {2} {2}\n"
+                   shaded_lamp(L, r) +
+                       fmt::format("void mirror silver\n0\n0\n3 {0} {0} {0}\n"
                                "silver ring disc_mirror\n0\n0\n8 0 0 0 0 0 1 0 0.5\n"
-                               "void plastic white\n0\n0\n5 {3} {3} {3} 0 0\n"
+                               "void plastic white\n0\n0\n5 {1} {1} {1} 0 0\n"
                                "white polygon ceiling\n0\n0\n12 -4 -2 3 -4 2 3 0 2 3 0 -2 3\n",
-                               L, r, kMirror, kWhite));
+                               kMirror, kWhite));
   const auto scene = test::scene_in(dir);
   ASSERT_NE(scene, nullptr);
   ASSERT_EQ(scene->mirrors().size(), 1u);
@@ -229,16 +235,13 @@ TEST(VirtualSources, TwoMirrorsAtRightAnglesShowALampsDoubleImageWithMinusDr2) {
   const auto dir = test::temp_dir("VirtualCorner");
   constexpr double L = 5000, r = 0.02;
   test::write_text(dir / "scene.rad",
-                   fmt::format("void light lamp\n0\n0\n3 {0} {0} {0}\n"
-                               "lamp sphere bulb\n0\n0\n4 1 0 1 {1}\n"
-                               "void plastic black\n0\n0\n5 0 0 0 0 0\n"
-                               "black ring shade\n0\n0\n8 1 0 1.05 0 0 -1 0 0.3\n"
-                               "void mirror silver\n0\n0\n3 {2} {2} {2}\n"
+                   shaded_lamp(L, r) +
+                       fmt::format("void mirror silver\n0\n0\n3 {0} {0} {0}\n"
                                "silver polygon floor_mirror\n0\n0\n12 0 -1 0 4 -1 0 4 1 0 0 1 0\n"
                                "silver polygon wall_mirror\n0\n0\n12 0 -1 0 0 1 0 0 1 3 0 -1 3\n"
-                               "void plastic white\n0\n0\n5 {3} {3} {3} 0 0\n"
+                               "void plastic white\n0\n0\n5 {1} {1} {1} 0 0\n"
                                "white polygon ceiling\n0\n0\n12 0.5 -2 3 0.5 2 3 4 2 3 4 -2 3\n",
-                               L, r, kMirror, kWhite));
+                               kMirror, kWhite));
   const auto scene = test::scene_in(dir);
   ASSERT_NE(scene, nullptr);
   ASSERT_EQ(scene->mirrors().size(), 2u);

@@ -448,30 +448,25 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
     const float rest = i + check >= count ? tail[i] : tail[i] - tail[i + check];
     if (i >= kMinTested && rest < threshold * brightness(so_far + sum)) break;
     const Piece& p = pieces[i];
+    Rgb through;
     if (p.relay >= 0) {  // seen in a mirror: the shadow ray follows the chain
       const VirtualSource& v = ds.virtual_sources->sources()[std::size_t(p.relay)];
-      const Rgb through = ds.virtual_sources->transmittance(scene, v, hit.position, hit.normal, p.wi, p.distance,
-                                                            counters, ds.back_faces_pass);
-      const bool hit_light = !through.is_black();
-      if (tally) tally->count(p.light, hit_light);
-      expected_hits += rate(p.light);
-      if (!hit_light) continue;
-      ++hits;
-      sum += p.contribution * through;
-      continue;
+      through = ds.virtual_sources->transmittance(scene, v, hit.position, hit.normal, p.wi, p.distance, counters,
+                                                  ds.back_faces_pass);
+    } else {
+      Ray shadow = spawn_ray(scene, hit.position, hit.normal, p.wi);
+      if (std::isfinite(p.distance)) {
+        // Aim from the offset origin at the piece's point and stop just short of it: the
+        // offset (1e-5 of the scene's size) can exceed 1e-4 of a short distance, and a ray
+        // aimed from the surface point would then reach the light's own surface.
+        const Vec3f to = hit.position + p.wi * p.distance - shadow.org;
+        const float len = length(to);
+        shadow.dir = to / len;
+        shadow.tfar = len * (1 - 1e-4f);
+      }
+      ++counters.shadow;
+      if (shadow.tfar > 0) through = shadow_transmittance(scene, shadow, counters, ds.back_faces_pass);
     }
-    Ray shadow = spawn_ray(scene, hit.position, hit.normal, p.wi);
-    if (std::isfinite(p.distance)) {
-      // Aim from the offset origin at the piece's point and stop just short of it: the
-      // offset (1e-5 of the scene's size) can exceed 1e-4 of a short distance, and a ray
-      // aimed from the surface point would then reach the light's own surface.
-      const Vec3f to = hit.position + p.wi * p.distance - shadow.org;
-      const float len = length(to);
-      shadow.dir = to / len;
-      shadow.tfar = len * (1 - 1e-4f);
-    }
-    ++counters.shadow;
-    const Rgb through = shadow.tfar > 0 ? shadow_transmittance(scene, shadow, counters, ds.back_faces_pass) : Rgb{};
     const bool hit = !through.is_black();
     if (tally) tally->count(p.light, hit);
     expected_hits += rate(p.light);

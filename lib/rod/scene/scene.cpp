@@ -180,6 +180,19 @@ struct SceneBuilder {
     return id;
   }
 
+  /// The material an illum's or a mirror's first string argument names, resolved; none
+  /// for no argument or "void".
+  Expected<std::optional<std::uint32_t>> alternate_material(const RadObject& o, std::int32_t index, int depth,
+                                                            const std::vector<std::uint32_t>& above) {
+    if (o.strings.empty() || o.strings[0] == "void") return std::optional<std::uint32_t>{};
+    const std::int32_t alt = find_named(o.strings[0], index);
+    if (alt < 0)
+      return unexpected(object_error(o, ErrorCode::invalid_input, "unknown alternate material \"" + o.strings[0] + "\""));
+    auto resolved = resolve_material_chain(alt, depth + 1, above);
+    if (!resolved) return unexpected(resolved.error());
+    return std::optional<std::uint32_t>{*resolved};
+  }
+
   Expected<Material> convert_material(std::int32_t index, int depth, const std::vector<std::uint32_t>& above) {
     const RadObject& o = objects[std::size_t(index)];
     const auto& r = o.reals;
@@ -220,17 +233,9 @@ struct SceneBuilder {
       m.kind = MaterialKind::mirror;
       m.color = rgb();
       if (!o.strings.empty()) {
-        if (o.strings[0] == "void") {
-          m.alternate = std::int32_t(invisible_material());
-        } else {
-          const std::int32_t alt = find_named(o.strings[0], index);
-          if (alt < 0)
-            return unexpected(object_error(o, ErrorCode::invalid_input,
-                                           "unknown alternate material \"" + o.strings[0] + "\""));
-          auto resolved = resolve_material_chain(alt, depth + 1, above);
-          if (!resolved) return unexpected(resolved.error());
-          m.alternate = std::int32_t(*resolved);
-        }
+        auto alt = alternate_material(o, index, depth, above);
+        if (!alt) return unexpected(alt.error());
+        m.alternate = std::int32_t(*alt ? **alt : invisible_material());
         // Shadow rays see the alternate: a void or transparent one lets them through.
         const Material& a = scene.m_materials[std::size_t(m.alternate)];
         if (a.kind == MaterialKind::invisible || a.passes_for_irradiance) scene.m_straight_transmitters = true;
@@ -285,14 +290,10 @@ struct SceneBuilder {
       Material seen;
       seen.kind = MaterialKind::invisible;
       seen.object = std::uint32_t(index);
-      if (!o.strings.empty() && o.strings[0] != "void") {
-        const std::int32_t alt = find_named(o.strings[0], index);
-        if (alt < 0)
-          return unexpected(object_error(o, ErrorCode::invalid_input,
-                                         "unknown alternate material \"" + o.strings[0] + "\""));
-        auto resolved = resolve_material_chain(alt, depth + 1, above);
-        if (!resolved) return unexpected(resolved.error());
-        seen = scene.m_materials[*resolved];
+      auto alt = alternate_material(o, index, depth, above);
+      if (!alt) return unexpected(alt.error());
+      if (*alt) {
+        seen = scene.m_materials[**alt];
         seen.object = std::uint32_t(index);
       }
       auto emitter = add_material(std::move(m));
