@@ -23,13 +23,13 @@ Expected<float> parse_exposure(const std::string& s) {
 
 std::string ambient_settings_text_impl(const IcSettings& ic) {
   return fmt::format(
-      "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -dr {} -st {} "
+      "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -dr {} -dp {} -st {} "
       "-lr {} -lw {}{}{} guards {}{}{}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       // -dr always: a file made before RoD made virtual sources had ambient rays that saw
       // lights in mirrors, which are direct light now.
-      ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling, ic.relays,
+      ic.direct.threshold, ic.direct.certainty, ic.direct.jitter, ic.direct.sampling, ic.relays, ic.pretest,
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       // What ambient rays see: written only when not rpict's default, so that the files
       // made before they were read keep their settings.
@@ -235,6 +235,7 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   is.direct = DirectSettings{float(rp.dt), float(rp.dc), float(rp.dj), float(rp.ds)};
   is.specular_threshold = float(rp.st);
   is.relays = rp.dr;
+  is.pretest = rp.dp;
   is.limits = settings.path;
   is.guards = *guards;
   is.records = o.records_text == "ward" ? RecordModel::ward : RecordModel::hessian;

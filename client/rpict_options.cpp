@@ -91,6 +91,7 @@ std::optional<Expected<int>> take_ambient_option(const std::vector<std::string>&
   if (a == "-dj") return real(out.dj, 0, 1);
   if (a == "-ds") return real(out.ds, 0, 1e6);
   if (a == "-dr") return whole(out.dr, 0, kMaxRelays);
+  if (a == "-dp") return whole(out.dp, 0, 1 << 20);
   if (a == "-st") return real(out.st, 0, 1);
   if (a == "-pj") {  // used by every method: not an ambient option for the warning
     auto used = real(out.pj, 0, 1);
@@ -237,9 +238,10 @@ std::string rpict_options_help() {
                one-pixel box filter does; 0 puts them at the centre (rpict's default is 0.67)
   -dr N        virtual light sources through planar mirrors, N relays deep, 0..8 (default
                1, as rpict's; 0: none) for --method ic
-  -dp -ps -pt -u ...
-               accepted and ignored with a warning (no virtual-source pretest: every
-               piece is shadow-tested; every pixel is traced))";
+  -dp D        their pretest density (default 512; 0: none): a virtual source whose light
+               no pretest ray from its mirror reaches is not made
+  -ps -pt -u ...
+               accepted and ignored with a warning (every pixel is traced))";
 }
 
 }  // namespace rod::cli

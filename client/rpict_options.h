@@ -32,6 +32,7 @@ struct RpictOptions {
   double dj = 0;               ///< -dj direct jitter
   double ds = 0.25;            ///< -ds direct sampling
   int dr = 1;                  ///< -dr direct relays (virtual sources through mirrors)
+  int dp = 512;                ///< -dp virtual sources' pretest density
   double st = 0.15;            ///< -st specular threshold
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
   bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance

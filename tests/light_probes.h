@@ -49,7 +49,7 @@ inline Rgb ic_trace(const Scene& scene, const Ray& ray, const IcSettings& s) {
   RayCounters rays;
   IcCounters counters;
   Sampler sampler(1, 0, 0, 0);
-  const VirtualSources virtuals = VirtualSources::make(scene, s.relays);
+  const VirtualSources virtuals = VirtualSources::make(scene, s.relays, s.pretest);
   IcContext context{scene, s, cache, nullptr};
   context.virtual_sources = &virtuals;
   return trace_ic(context, ray, sampler, rays, counters);

@@ -19,8 +19,8 @@ namespace rod::farm {
 /// GuidanceSettings.selective_accuracy and TileLease.records_follow. 4:
 /// selective_accuracy an enum with fallback (field 15; 14 keeps protocol 3's bool). 5:
 /// TileLease.reach_counts (adaptive passes reach by importance). 6: TileResult.cost
-/// (the second pass weighs noise by what a ray costs). 7: IcSettings.direct_relays (-dr,
-/// virtual light sources; an older worker would render without them).
+/// (the second pass weighs noise by what a ray costs). 7: IcSettings.direct_relays and
+/// direct_pretest (-dr -dp, virtual light sources; an older worker would render without them).
 inline constexpr std::uint32_t kFarmProtocol = 7;
 
 /// INVALID_ARGUMENT bad input, NOT_FOUND, UNIMPLEMENTED unsupported, RESOURCE_EXHAUSTED

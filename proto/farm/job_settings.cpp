@@ -78,6 +78,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   ROD_TRY(in_range("settings.ic.direct_sampling", a.direct_sampling(), 0.0f, 1e6f));
   ROD_TRY(in_range("settings.ic.specular_threshold", a.specular_threshold(), 0.0f, 1.0f));
   ROD_TRY(in_range("settings.ic.direct_relays", a.direct_relays(), 0u, std::uint32_t(kMaxRelays)));
+  ROD_TRY(in_range("settings.ic.direct_pretest", a.direct_pretest(), 0u, 1u << 20));
   if (a.ambient_value_size() != 0 && a.ambient_value_size() != 3)
     return fail(ErrorCode::invalid_input,
                 fmt::format("settings.ic.ambient_value: {} values, expected none or 3", a.ambient_value_size()));
@@ -93,6 +94,7 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   ic.direct = DirectSettings{a.direct_threshold(), a.direct_certainty(), a.direct_jitter(), a.direct_sampling()};
   ic.specular_threshold = a.specular_threshold();
   ic.relays = a.has_direct_relays() ? int(a.direct_relays()) : 1;
+  ic.pretest = a.has_direct_pretest() ? int(a.direct_pretest()) : 512;
   ic.limits = r.path;
   ic.guards = CacheGuards{a.guard_behind(), a.guard_neighbour(), a.guard_gradient(), a.guard_leak(), a.guard_near(),
                           a.guard_occlusion()};
@@ -216,6 +218,7 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   a->set_direct_jitter(ic.direct.jitter);
   a->set_direct_sampling(ic.direct.sampling);
   a->set_direct_relays(std::uint32_t(std::clamp(ic.relays, 0, kMaxRelays)));
+  a->set_direct_pretest(std::uint32_t(std::clamp(ic.pretest, 0, 1 << 20)));
   a->set_specular_threshold(ic.specular_threshold);
   a->set_guard_behind(ic.guards.behind);
   a->set_guard_neighbour(ic.guards.neighbour_clamp);

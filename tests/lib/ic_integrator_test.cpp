@@ -97,6 +97,31 @@ TEST(IcIntegrator, MinusLrCountsReflectionsNotPassesThroughGlass) {
   EXPECT_LT(seen[0], through + 3 * refl.g * sky_l);
 }
 
+// ...and -lr still cuts reflections: a periscope of two mirrors shows a glow wall (no
+// light source: every ray sees it) to a camera ray with -lr 2, as rho1 rho2 L, and with
+// -lr 1 nothing.
+TEST(IcIntegrator, MinusLrCutsTheSecondReflectionOfAPeriscopeAtOne) {
+  test::SceneWriter w;
+  const double glow_l = 2, rho1 = 0.9, rho2 = 0.8;
+  const int glow = w.add(-1, "glow", "wall_glow", {glow_l, glow_l, glow_l, 0});
+  w.add(glow, "polygon", "wall", {5, -1, -1, 5, -1, 3, 5, 3, 3, 5, 3, -1});
+  // Mirror 1 at x = 1 turns +x into +y (normal (-1, 1, 0)), mirror 2 at y = 1 turns +y
+  // into +x (normal (1, -1, 0)); their fronts face the ray.
+  const int m1 = w.add(-1, "mirror", "m1", {rho1, rho1, rho1});
+  w.add(m1, "polygon", "first", {0.8, -0.2, 0.2, 1.2, 0.2, 0.2, 1.2, 0.2, -0.2, 0.8, -0.2, -0.2});
+  const int m2 = w.add(-1, "mirror", "m2", {rho2, rho2, rho2});
+  w.add(m2, "polygon", "second", {1.2, 1.2, 0.2, 0.8, 0.8, 0.2, 0.8, 0.8, -0.2, 1.2, 1.2, -0.2});
+  auto scene = Scene::build(w.description);
+  ASSERT_TRUE(scene) << scene.error().message;
+  const Ray ray{{0, 0, 0}, {1, 0, 0}};
+  for (const int lr : {1, 2}) {
+    IcSettings s;
+    s.limits.max_reflections = lr;
+    auto cache = cache_for(**scene, s);
+    EXPECT_NEAR(trace_once(**scene, s, ray, *cache).g, lr == 2 ? rho1 * rho2 * glow_l : 0.0, 1e-4) << lr;
+  }
+}
+
 // A diffuse plane under a uniform sky of radiance L (a `glow` source of radius 0, which
 // Radiance does not treat as a light source, so only the ambient sees it): rho L.
 TEST(IcIntegrator, PlaneUnderUniformSkyReflectsRhoL) {

@@ -322,6 +322,22 @@ TEST(VirtualSources, TheRendererLightsFromThem) {
   }
 }
 
+/// -dp's pretest (vstestvis()): a mirror under a black roof that no sun ray reaches makes
+/// no virtual source with the pretest and one without; the open mirror makes one either
+/// way, and under the roof the ceiling is as dark with the pretest as without.
+TEST(VirtualSources, ThePretestDropsAMirrorTheSunNeverReaches) {
+  const std::string roof = "void plastic black\n0\n0\n5 0 0 0 0 0\n"
+                           "black polygon roof\n0\n0\n12 -6 -6 3.5 6 -6 3.5 6 6 3.5 -6 6 3.5\n";
+  for (const bool roofed : {false, true}) {
+    const auto dir = test::temp_dir("VirtualPretest");
+    test::write_text(dir / "scene.rad", sun_mirror_scene(roofed ? roof : ""));
+    const auto scene = test::scene_in(dir);
+    ASSERT_NE(scene, nullptr);
+    EXPECT_EQ(VirtualSources::make(*scene, 1, 0).sources().size(), 1u);
+    EXPECT_EQ(VirtualSources::make(*scene, 1, 512).sources().size(), roofed ? 0u : 1u);
+  }
+}
+
 /// Radiance's mirror with an alternate material (m_mirror()'s string argument): views and
 /// shadow rays see the alternate, the lights it relays light the ceiling as a mirror's.
 /// With plastic: the mirror looks like that plastic (the same radiance as a plastic

@@ -35,6 +35,7 @@ _IC_DEFAULTS = dict(
     direct_jitter=0.0,        # -dj
     direct_sampling=0.25,     # -ds
     direct_relays=1,          # -dr
+    direct_pretest=512,       # -dp
     specular_threshold=0.15,  # -st
     guard_behind=True,
     guard_neighbour=False,

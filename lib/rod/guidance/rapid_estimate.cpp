@@ -129,7 +129,7 @@ Expected<RapidEstimate> rapid_estimate(const Scene& scene, const View& view, Ima
   ic.direct.jitter = 0;
   IrradianceCache unused(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, ic));
   // The lights seen in mirrors too (-dr), as the render lights its pixels.
-  const VirtualSources virtuals = VirtualSources::make(scene, ic.relays);
+  const VirtualSources virtuals = VirtualSources::make(scene, ic.relays, ic.pretest);
   IcContext shading{scene, ic, unused, nullptr};
   shading.virtual_sources = &virtuals;
   const ImageSize small{(size.x + settings.scale - 1) / settings.scale,

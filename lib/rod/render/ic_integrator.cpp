@@ -138,6 +138,7 @@ class Tracer {
   /// Russian roulette).
   bool cut_off(float w, int reflections) const {
     const auto& limits = m_c.settings.limits;
+    if (m_depth >= kMaxRecursion) return true;
     if (limits.max_reflections > 0 && reflections > limits.max_reflections) return true;
     if (reflections > PathSettings::kMaxDepth) return true;
     return limits.min_weight > 0 && w < limits.min_weight && limits.max_reflections > 0;
@@ -222,7 +223,7 @@ class Tracer {
         for (std::size_t b = 0; b < 2; ++b)
           if (m.redirect_coef[b] > 0)
             sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
-                         medium, false, dot(m.redirect[b], hit.normal) * dot(wo, hit.normal) < 0);
+                         medium, false, true);  // m_direct.c's redirect(): a TRANS ray either way
         return sum;
       }
       case MaterialKind::glass: {

@@ -26,6 +26,7 @@ struct IcSettings {
   float specular_threshold = 0.15f;  ///< -st: rough specular below it is not traced
   DirectSettings direct;          ///< -dt -dc -dj -ds
   int relays = 1;                 ///< -dr: mirrors a light's virtual sources pass, 0..kMaxRelays
+  int pretest = 512;              ///< -dp: virtual sources' pretest density (0: none)
   PathSettings limits;            ///< -lr -lw
   CacheGuards guards;
   RecordModel records = RecordModel::hessian;  ///< --ic-records

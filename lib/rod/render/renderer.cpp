@@ -206,7 +206,7 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   if (ic && stats.samples == 0) stats.records_before = std::int64_t(settings.cache->size());
   AmbientAverage average;
   // The lights seen in planar mirrors: geometry only (no pretest), made for each call.
-  const VirtualSources virtuals = ic ? VirtualSources::make(scene, settings.ic.relays) : VirtualSources{};
+  const VirtualSources virtuals = ic ? VirtualSources::make(scene, settings.ic.relays, settings.ic.pretest) : VirtualSources{};
   if (ic && settings.ic.relays > 0 && scene.unrelayed_mirrors() > 0) {
     static std::atomic<bool> warned{false};
     if (!warned.exchange(true))

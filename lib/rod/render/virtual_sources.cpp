@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "rod/render/sampler.h"
+
 namespace rod {
 namespace {
 
@@ -58,7 +60,41 @@ bool disc_in_front(const FlatMirror& a, const FlatMirror& b) {
 
 }  // namespace
 
-VirtualSources VirtualSources::make(const Scene& scene, int relays) {
+bool light_reaches_mirror(const Scene& scene, const FlatMirror& m, const Light& l, int samples) {
+  const Bound b = bound_of(l);
+  const float eps = 1e-5f * scene.scale();
+  const Frame f = Frame::from_normal(m.normal);
+  Sampler s(0x5eed, 0, std::uint64_t(m.object) << 32 | l.material, 0);
+  constexpr int kTries = 32;  // virtuals.c's STESTMAX
+  for (int tried = 0, k = 0; k < samples && tried < samples * kTries; ++tried) {
+    // A point of the mirror's disc (uniform in area), on its surface.
+    const float r = m.radius * std::sqrt(s.next()), phi = 2 * kPi * s.next();
+    const Vec3f q = m.centre + f.s * (r * std::cos(phi)) + f.t * (r * std::sin(phi));
+    SurfaceHit hit;
+    const float across = eps + 1e-4f * m.radius;
+    if (!scene.intersect(Ray{q + m.normal * across, -m.normal, 0.0f, 2 * across}, hit) || hit.frame >= 0 ||
+        hit.object != m.object)
+      continue;
+    ++k;
+    // Towards the light's centre (a distant light's direction), stopping short of its
+    // bounding sphere: an occluder nearer the light than that is not seen, so a source is
+    // kept rather than lost.
+    Ray ray{hit.position + m.normal * eps, b.centre, 0.0f, std::numeric_limits<float>::infinity()};
+    if (!b.distant) {
+      const Vec3f to = b.centre - ray.org;
+      const float d = length(to);
+      if (!(d > b.radius)) return true;
+      ray.dir = to / d;
+      ray.tfar = d - b.radius * 1.001f;
+    }
+    if (dot(ray.dir, m.normal) <= 0) continue;  // the light is behind the mirror from here
+    RayCounters unused;
+    if (!shadow_transmittance(scene, ray, unused).is_black()) return true;
+  }
+  return false;
+}
+
+VirtualSources VirtualSources::make(const Scene& scene, int relays, int pretest) {
   VirtualSources out;
   out.m_mirrors = scene.mirrors();
   if (relays <= 0 || out.m_mirrors.empty()) return out;
@@ -66,6 +102,24 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays) {
   const auto lights = scene.lights();
   const auto materials = scene.materials();
   const auto mirrors = out.m_mirrors;
+  // -dp: how many pretest rays for light `light` and the mirror it meets first, 0 for
+  // none (vstestvis(): 32 r^2 / size^2 of the density for a distant light, the mirror's
+  // solid angle seen from the light over 2 pi of it for a local one; at least 16).
+  const Vec3f extent = scene.bounds_max() - scene.bounds_min();
+  const float size = std::max({extent.x, extent.y, extent.z, 1e-6f});
+  const auto pretest_rays = [&](const Bound& b, const FlatMirror& m) {
+    if (pretest <= 0) return 0;
+    double n = 0;
+    if (b.distant) {
+      n = 32.0 * m.radius * m.radius / (double(size) * size) * pretest;
+    } else {
+      const double d2 = length_squared(b.centre - m.centre), r2 = double(m.radius) * m.radius;
+      n = d2 <= 1e-12 ? 2 * kPiD * pretest : 2 * kPiD * (1 - std::sqrt(1 / (1 + r2 / d2))) * pretest;
+    }
+    return int(std::clamp(n + 0.5, 16.0, 4096.0));
+  };
+  // Whether light i reaches mirror k at all (pretested once per pair; -1 unknown).
+  std::vector<std::int8_t> reaches(lights.size() * mirrors.size(), -1);
   // The chain from the light outwards while it grows (VirtualSource::chain is the other
   // way round).
   std::array<std::uint32_t, kMaxRelays> path{};
@@ -78,6 +132,11 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays) {
         if (!disc_in_front(m, last) || !disc_in_front(last, m)) continue;
       }
       if (!in_front(b, m)) continue;
+      if (depth == 0 && pretest > 0) {
+        std::int8_t& known = reaches[std::size_t(light) * mirrors.size() + k];
+        if (known < 0) known = light_reaches_mirror(scene, m, lights[light], pretest_rays(b, m)) ? 1 : 0;
+        if (!known) continue;  // nor its chains: the light never meets this mirror
+      }
       if (out.m_sources.size() >= kMaxVirtualSources) {
         out.m_truncated = true;
         return;
@@ -146,7 +205,12 @@ bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfol
       sin_half = light.radius / d;
     }
     const float cos_t = -dot(m.normal, towards_light);
-    if (!(cos_t > 0)) return false;  // away from the plane (beyond its horizon)
+    if (!(cos_t > -sin_half)) return false;  // all of it beyond the plane's horizon
+    if (!(cos_t > 0)) {  // a distant light astride the horizon: no bound
+      x = mirrored_point(m, x);
+      light = mirrored(light, m);
+      continue;
+    }
     const float theta = std::acos(std::min(cos_t, 1.0f));
     const float half = std::asin(std::min(sin_half, 1.0f));
     if (theta + half < 0.5f * kPi * 0.999f) {

@@ -51,9 +51,11 @@ class VirtualSources {
   VirtualSources() = default;
   /// Every light made into virtual sources by the mirrors that it (or a virtual source
   /// of it) lies partly in front of, `relays` generations deep (-dr; 0: none), as
-  /// virtuals.c's addvirtuals() makes them. Radiance also pretests each one's visibility
-  /// (-dp) to skip those wholly shadowed; RoD shadow-tests every piece instead.
-  static VirtualSources make(const Scene& scene, int relays);
+  /// virtuals.c's addvirtuals() makes them. With `pretest` (-dp) > 0, as vstestvis():
+  /// shadow rays from points of the mirror that the light meets first towards the light,
+  /// as many as the density and the mirror's size (or solid angle) give, at least 16; a
+  /// source none of them reaches is not made (a mirror in a room the sun never enters).
+  static VirtualSources make(const Scene& scene, int relays, int pretest = 512);
 
   std::span<const VirtualSource> sources() const { return m_sources; }
   bool empty() const { return m_sources.empty(); }
@@ -89,5 +91,10 @@ class VirtualSources {
   std::vector<std::uint32_t> m_relaying;  ///< objects of the mirrors in some chain, sorted
   bool m_truncated = false;
 };
+
+/// True when a shadow ray from some point of mirror `m` reaches light `l`, of `samples`
+/// tried (vstestvis()'s pretest); points of m's disc off its surface are tried again, up
+/// to 32 times a sample.
+bool light_reaches_mirror(const Scene& scene, const FlatMirror& m, const Light& l, int samples);
 
 }  // namespace rod
