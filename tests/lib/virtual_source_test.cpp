@@ -338,6 +338,35 @@ TEST(VirtualSources, ThePretestDropsAMirrorTheSunNeverReaches) {
   }
 }
 
+/// A prism1 pane that turns the sun's light over in x (dx = -Dx: the same turn brings a
+/// floor's shadow ray back to the sun) and passes 0.8 of it: the floor under it is lit by
+/// the sun where the prism shows it (m_direct.c's dir_proj()), E = 0.8 L omega cos, the
+/// real sun being shut out by the pane; with -dr 0, not at all.
+TEST(VirtualSources, ASunlitPrismPaneLightsTheFloorFromWhereItShowsTheSun) {
+  const auto dir = test::temp_dir("VirtualPrism");
+  test::write_text(dir / "scene.rad",
+                   fmt::format("void light sunlum\n0\n0\n3 {0} {0} {0}\n"
+                               "sunlum source sun\n0\n0\n4 -0.5 0 0.8660254 {1}\n"
+                               "void prism1 turn\n5 .8 -Dx Dy Dz .\n0\n0\n"
+                               "turn polygon pane\n0\n0\n12 -1 -1 1 1 -1 1 1 1 1 -1 1 1\n"
+                               "void plastic white\n0\n0\n5 {2} {2} {2} 0 0\n"
+                               "white polygon floor\n0\n0\n12 -4 -4 0 4 -4 0 4 4 0 -4 4 0\n",
+                               kSunRadiance, 2 * kSunHalfAngleDeg, kWhite));
+  const auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  ASSERT_EQ(scene->mirrors().size(), 1u);
+  const double expected = kWhite / M_PI * 0.8 * kSunRadiance * sun_omega() * std::cos(M_PI / 6);
+  IcSettings s = test::ic_direct_settings();
+  for (const float x : {-0.3f, 0.0f, 0.3f}) {
+    const Vec3f q{x, 0.1f, 0}, eye{x + 0.2f, -1.5f, 0.5f};
+    const Ray ray{eye, normalize(q - eye)};
+    s.relays = 1;
+    EXPECT_NEAR(test::ic_trace(*scene, ray, s).g, expected, 0.01 * expected) << x;
+    s.relays = 0;
+    EXPECT_EQ(test::ic_trace(*scene, ray, s).g, 0.0) << x;
+  }
+}
+
 /// Radiance's mirror with an alternate material (m_mirror()'s string argument): views and
 /// shadow rays see the alternate, the lights it relays light the ceiling as a mirror's.
 /// With plastic: the mirror looks like that plastic (the same radiance as a plastic

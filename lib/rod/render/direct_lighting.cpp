@@ -419,8 +419,9 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
       seen_in.virtuals = ds.virtual_sources;
       seen_in.relay = &v;
       const std::size_t first_piece = pieces.size();
-      add_light(seen_in, mirrored, wo, scene, lights[v.light], materials[lights[v.light].material], ds, ratio, s,
-                pieces);
+      Light light = lights[v.light];
+      if (v.prism) light.direction = v.centre;  // the sun where the prism shows it
+      add_light(seen_in, mirrored, wo, scene, light, materials[light.material], ds, ratio, s, pieces);
       for (std::size_t k = first_piece; k < pieces.size(); ++k) {
         pieces[k].light = std::uint32_t(lights.size() + index);
         pieces[k].relay = std::int32_t(index);

@@ -126,6 +126,7 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays, int pretest)
   const auto project = [&](auto&& self, std::uint32_t light, const Bound& b, int depth, const Rgb& tint) -> void {
     for (std::uint32_t k = 0; k < mirrors.size(); ++k) {
       const FlatMirror& m = mirrors[k];
+      if (m.prism) continue;  // prism_sources() below
       if (depth > 0) {
         const FlatMirror& last = mirrors[path[std::size_t(depth - 1)]];
         if (k == path[std::size_t(depth - 1)]) continue;  // objects cannot project themselves
@@ -157,6 +158,57 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays, int pretest)
   };
   for (std::uint32_t i = 0; i < lights.size() && !out.m_truncated; ++i)
     project(project, i, bound_of(lights[i]), 0, Rgb(1.0f));
+  // Distant lights through prism panes (m_direct.c's dir_proj(): the redirection at the
+  // pane's centre of a ray from the light makes the virtual source's direction). Not
+  // local lights, and no chains through prisms.
+  for (std::uint32_t i = 0; i < lights.size() && !out.m_truncated; ++i) {
+    const Light& l = lights[i];
+    if (l.shape != LightShape::distant) continue;
+    for (std::uint32_t k = 0; k < mirrors.size(); ++k) {
+      const FlatMirror& m = mirrors[k];
+      if (!m.prism) continue;
+      const Vec3f from_light = -l.direction;
+      const float old_dot = dot(from_light, m.normal);
+      if (std::fabs(old_dot) <= 1e-6f) continue;  // along the pane
+      const float across = 1e-5f * scene.scale() + 1e-3f * m.radius;
+      SurfaceHit hit;
+      if (!scene.intersect(Ray{m.centre - from_light * across, from_light, 0.0f, 2 * across}, hit) ||
+          hit.frame >= 0 || hit.object != m.object)
+        continue;  // the centre of its disc is off the pane
+      Material scratch;
+      const Material& shaded = scene.shade(materials[hit.material], hit, from_light, hit.t, scratch);
+      for (int b = 0; b < 2; ++b) {
+        const float coef = shaded.redirect_coef[std::size_t(b)];
+        if (!(coef > 1e-6f)) continue;
+        const Vec3f out_dir = shaded.redirect[std::size_t(b)];
+        const float new_dot = dot(out_dir, m.normal);
+        if (std::fabs(new_dot) <= 1e-6f) continue;
+        // pm = I + n h^T (a shear), h = out / (out . n) - in / (in . n), and a mirroring
+        // where the light leaves on its own side; applied to the light's direction.
+        const Vec3f h = out_dir / new_dot - from_light / old_dot;
+        const float vn = dot(l.direction, m.normal);
+        Vec3f seen = l.direction + h * vn;
+        if ((new_dot > 0) != (old_dot > 0)) seen = seen - m.normal * (2 * vn);
+        const float len = length(seen);
+        if (!(len > 0) || !std::isfinite(len)) continue;
+        if (out.m_sources.size() >= kMaxVirtualSources) {
+          out.m_truncated = true;
+          break;
+        }
+        VirtualSource v;
+        v.light = i;
+        v.relays = 1;
+        v.chain[0] = k;
+        v.centre = seen / len;
+        v.radius = bound_of(l).radius;
+        v.distant = true;
+        v.tint = Rgb(coef);
+        v.prism = true;
+        v.branch = b;
+        out.m_sources.push_back(v);
+      }
+    }
+  }
   if (out.m_truncated) {
     // Some lights would be relayed by a mirror and others not, and ambient rays cannot
     // tell them apart there: none at all, so that no light is lost both ways.
@@ -164,7 +216,8 @@ VirtualSources VirtualSources::make(const Scene& scene, int relays, int pretest)
     return out;
   }
   for (const VirtualSource& v : out.m_sources)
-    for (int i = 0; i < v.relays; ++i) out.m_relaying.push_back(mirrors[v.chain[std::size_t(i)]].object);
+    if (!v.prism)
+      for (int i = 0; i < v.relays; ++i) out.m_relaying.push_back(mirrors[v.chain[std::size_t(i)]].object);
   std::sort(out.m_relaying.begin(), out.m_relaying.end());
   out.m_relaying.erase(std::unique(out.m_relaying.begin(), out.m_relaying.end()), out.m_relaying.end());
   return out;
@@ -175,6 +228,23 @@ bool VirtualSources::relays(const SurfaceHit& hit) const {
 }
 
 bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfolded) const {
+  if (v.prism) {
+    // The receiver stays where it is; the line towards the virtual light must meet the
+    // pane within its disc, widened by the light's cone there.
+    const FlatMirror& m = m_mirrors[v.chain[0]];
+    const float h = dot(m.normal, p) - m.offset;
+    const float towards = dot(m.normal, v.centre);
+    if (!(h * towards < 0)) return false;  // away from the pane
+    const float cos_t = std::fabs(towards), dist = std::fabs(h);
+    const float theta = std::acos(std::min(cos_t, 1.0f)), half = std::asin(std::min(v.radius, 1.0f));
+    if (theta + half < 0.5f * kPi * 0.999f) {
+      const Vec3f q = p + v.centre * (dist / cos_t);
+      const float reach = m.radius + dist * (std::tan(theta + half) - std::tan(theta));
+      if (length_squared(q - m.centre) > reach * reach * (1 + 1e-4f)) return false;
+    }
+    unfolded = p;
+    return true;
+  }
   Vec3f x = p;
   Bound light{v.centre, v.radius, v.distant};
   for (int i = 0; i < v.relays; ++i) {
@@ -225,12 +295,53 @@ bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfol
   return true;
 }
 
+Rgb VirtualSources::through_prism(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n,
+                                  const Vec3f& wi, RayCounters& counters, bool back_faces_pass) const {
+  const FlatMirror& m = m_mirrors[v.chain[0]];
+  const float eps = 1e-5f * scene.scale();
+  const Ray ray = spawn_ray(scene, p, n, wi);
+  const float towards = dot(ray.dir, m.normal);
+  if (!(std::fabs(towards) > 1e-6f)) return {};
+  const float at = (m.offset - dot(m.normal, ray.org)) / towards;
+  if (!(at > 0)) return {};
+  const float margin = eps + 1e-4f * at;
+  ++counters.shadow;
+  SurfaceHit hit;
+  if (!scene.intersect(Ray{ray.org, ray.dir, std::max(0.0f, at - margin), at + margin}, hit) || hit.frame >= 0 ||
+      hit.object != m.object)
+    return {};
+  Rgb t(1.0f);
+  if (at - margin > 0) {
+    ++counters.shadow;
+    t = shadow_transmittance(scene, Ray{ray.org, ray.dir, 0.0f, at - margin}, counters, back_faces_pass);
+    if (t.is_black()) return t;
+  }
+  // m_direct.c's redirect() of the shadow ray: on along the pane's redirection, which
+  // must reach the light (a distant one: within its cone), times its coefficient over
+  // the centre's (v.tint, in the piece's value already).
+  Material scratch;
+  const Material& shaded = scene.shade(scene.materials()[hit.material], hit, ray.dir, hit.t, scratch);
+  const float coef = shaded.redirect_coef[std::size_t(v.branch)];
+  if (!(coef > 0) || !(v.tint.g > 0)) return {};
+  const Vec3f out_dir = shaded.redirect[std::size_t(v.branch)];
+  const Light& l = scene.lights()[v.light];
+  if (dot(out_dir, l.direction) < l.cos_half_angle) return {};
+  const Vec3f side = dot(out_dir, m.normal) >= 0 ? m.normal : -m.normal;
+  ++counters.shadow;
+  t *= shadow_transmittance(scene, Ray{hit.position + side * eps, out_dir, 0.0f,
+                                       std::numeric_limits<float>::infinity()},
+                            counters, back_faces_pass);
+  return t * (coef / v.tint.g);
+}
+
 Vec3f VirtualSources::unfold_direction(const VirtualSource& v, Vec3f d) const {
+  if (v.prism) return d;
   for (int i = 0; i < v.relays; ++i) d = mirrored_direction(m_mirrors[v.chain[std::size_t(i)]], d);
   return d;
 }
 
 Vec3f VirtualSources::fold_direction(const VirtualSource& v, Vec3f d) const {
+  if (v.prism) return d;
   for (int i = v.relays; i-- > 0;) d = mirrored_direction(m_mirrors[v.chain[std::size_t(i)]], d);
   return d;
 }
@@ -240,6 +351,7 @@ Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, co
                                   bool back_faces_pass) const {
   const auto materials = scene.materials();
   const float eps = 1e-5f * scene.scale();  // spawn_ray()'s offset
+  if (v.prism) return through_prism(scene, v, p, n, wi, counters, back_faces_pass);
   // The point of the light the piece aims at: where the light stands, seen from the
   // receiver mirrored through the chain. The last segment aims at it from its own origin,
   // as direct_light()'s shadow rays do: the origins' offsets would carry an end reckoned

@@ -38,6 +38,11 @@ struct VirtualSource {
   float radius = 0;
   bool distant = false;
   Rgb tint{1.0f};  ///< the product of the chain's mirror colours (before patterns)
+  /// A distant light seen through a prism pane (chain[0], one relay): `centre` is the
+  /// direction its redirection `branch` sends the light along, turned back towards the
+  /// receiver (m_direct.c's dir_proj() at the pane's centre); `tint` that coefficient.
+  bool prism = false;
+  int branch = 0;
 };
 
 /// The mirror image of a point, and of a direction, in a mirror's plane.
@@ -86,6 +91,9 @@ class VirtualSources {
                     float distance, RayCounters& counters, bool back_faces_pass) const;
 
  private:
+  /// transmittance() of a prism's source: to the pane, redirected there, to the light.
+  Rgb through_prism(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n, const Vec3f& wi,
+                    RayCounters& counters, bool back_faces_pass) const;
   std::span<const FlatMirror> m_mirrors;
   std::vector<VirtualSource> m_sources;
   std::vector<std::uint32_t> m_relaying;  ///< objects of the mirrors in some chain, sorted

@@ -519,8 +519,9 @@ struct SceneBuilder {
   /// `prism1` (coef dx dy dz funcfile transform) and `prism2` (two of those, one function
   /// file): each redirection as a chain of two patterns, a brightfunc for the coefficient
   /// and a texfunc for the direction, so that they see the ray and the transform as
-  /// Radiance's functions do. RoD makes no virtual sources (-dr): light reaches through a
-  /// prism by the rays that meet it, not by shadow rays (warned).
+  /// Radiance's functions do. Shadow rays do not pass a prism: a distant light reaches
+  /// through it as a virtual source (virtual_sources.h), a local one by the rays that meet
+  /// it (warned).
   Expected<void> make_prism(const RadObject& o, Material& m) {
     const bool two = o.type == "prism2";
     const std::size_t file_at = two ? 8 : 4;
@@ -545,8 +546,9 @@ struct SceneBuilder {
       (branch == 0 ? m.patterns : m.prism_second) = scene.m_patterns.add_chain({*c, *d});
     }
     m.kind = MaterialKind::prism;
-    warn_once("prism-virtual", describe(o) + ": RoD makes no virtual sources: the light a prism redirects "
-                                             "reaches only the rays that meet it, not direct light");
+    warn_once("prism-virtual", describe(o) + ": RoD makes a prism's virtual sources for distant lights only (on "
+                                             "a polygon or ring, with -dr > 0); a local light it redirects reaches "
+                                             "only the rays that meet it, not direct light");
     return {};
   }
 
@@ -775,8 +777,9 @@ struct SceneBuilder {
       l.area = float(length(cross(verts[1] - verts[0], verts[3] - verts[0])));
       parallelogram = add_light(l);
     }
-    if (world && scene.m_materials[material].kind == MaterialKind::mirror) {
-      FlatMirror mirror{object, material, normal, 0, {}, 0};
+    const MaterialKind kind = scene.m_materials[material].kind;
+    if (world && (kind == MaterialKind::mirror || kind == MaterialKind::prism)) {
+      FlatMirror mirror{object, material, normal, 0, {}, 0, kind == MaterialKind::prism};
       Vec3d centre;
       for (const auto& v : verts) centre = centre + v;
       centre = centre / double(verts.size());
@@ -845,6 +848,9 @@ struct SceneBuilder {
       } else if (scene.m_unrelayed_mirrors++ == 0) {
         scene.m_unrelayed_mirror = describe(o);  // warned by an ic render that makes virtual sources
       }
+    } else if (world && scene.m_materials[material].kind == MaterialKind::prism && q.kind == Quadric::Kind::ring) {
+      const Vec3f n(q.axis);
+      scene.m_mirrors.push_back(FlatMirror{object, material, n, dot(n, Vec3f(q.p0)), Vec3f(q.p0), float(q.r1), true});
     }
     const bool cylinder = q.kind == Quadric::Kind::cone && !q.inward && q.r0 == q.r1;
     const auto emitter = q.kind == Quadric::Kind::ring ? flat_source(o, material, Vec3f(q.axis))

@@ -107,9 +107,10 @@ inline Vec3f cylinder_facing(const Light& l, const Vec3f& from, float& distance)
   return distance > 0 ? across / distance : Vec3f{};
 }
 
-/// A planar mirror of the scene's own: a polygon or a ring whose material is `mirror`,
-/// the surfaces of which Radiance makes virtual light sources (virtuals.c's
-/// markvirtuals(): objects with a plane equation, not inside instances).
+/// A planar mirror of the scene's own: a polygon or a ring whose material is `mirror`
+/// (or `prism1`/`prism2`: `prism`), the surfaces of which Radiance makes virtual light
+/// sources (virtuals.c's markvirtuals(): objects with a plane equation, not inside
+/// instances).
 struct FlatMirror {
   std::uint32_t object = 0;    ///< SurfaceHit::object of its surface (frame -1)
   std::uint32_t material = 0;  ///< its `mirror` (Scene::materials())
@@ -117,6 +118,7 @@ struct FlatMirror {
   float offset = 0;            ///< the plane: dot(normal, p) = offset
   Vec3f centre;                ///< with `radius`, a disc in the plane that holds it
   float radius = 0;            ///< (getmaxdisk())
+  bool prism = false;          ///< a prism1/prism2 pane: it redirects by its functions
 };
 
 struct SceneStats {
@@ -194,7 +196,8 @@ class Scene {
   /// receiver): its colour times its patterns' values.
   Rgb emission(const Light& l, const Vec3f& p, const Vec3f& dir, float t) const;
   std::span<const Light> lights() const { return m_lights; }
-  /// The planar mirrors that can relay light sources (virtual sources, -dr).
+  /// The planar mirrors (and prism panes) that can relay light sources (virtual
+  /// sources, -dr).
   std::span<const FlatMirror> mirrors() const { return m_mirrors; }
   /// The scene's own mirrors that cannot (spheres, cones, cylinders: Radiance's
   /// "secondary sources not supported"), and the first of them as file:line: type "name".
