@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -78,6 +79,24 @@ inline std::vector<Ray> rays_towards(const Vec3f& eye, const std::vector<Vec3f>&
     text += fmt::format("{} {} {} {:.9g} {:.9g} {:.9g}\n", eye.x, eye.y, eye.z, d.x, d.y, d.z);
   }
   return rays;
+}
+
+/// ic's radiance (green, settings `s`) along each of `rays` against rtrace's output `out`
+/// for them (rtrace_rays(), one "r g b" line each): each within `each` of rtrace's value
+/// (relative), the sums' ratio within `mean` of 1.
+inline void expect_ic_matches_rtrace(const Scene& scene, const std::vector<Ray>& rays, const std::string& out,
+                                     const IcSettings& s, double each, double mean) {
+  std::istringstream in(out);
+  double sum_ours = 0, sum_theirs = 0;
+  for (const Ray& ray : rays) {
+    double r = 0, g = 0, b = 0;
+    ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out.substr(0, 400);
+    const double ours = ic_trace(scene, ray, s).g;
+    EXPECT_NEAR(ours, g, each * g);
+    sum_ours += ours;
+    sum_theirs += g;
+  }
+  EXPECT_NEAR(sum_ours / sum_theirs, 1, mean);
 }
 
 inline std::unique_ptr<Scene> scene_in(const std::filesystem::path& dir, const char* file = "scene.rad") {

@@ -476,22 +476,12 @@ TEST(KlemsBsdfPeer, ProxyMatchesRtrace) {
   std::string text;
   const std::vector<Ray> rays = test::rays_towards({0.05f, -0.1f, 1.5f}, targets, text);
   const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 1 -aa 0 -ad 4096 -as 0 -lw 1e-5");
-  std::istringstream in(out);
   IcSettings s;
   s.ambient_bounces = 1;
   s.accuracy = 0;
   s.divisions = 4096;
   s.super_samples = 0;
-  double sum_ours = 0, sum_theirs = 0;
-  for (const Ray& ray : rays) {
-    double r = 0, g = 0, b = 0;
-    ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out.substr(0, 400);
-    const double ours = test::ic_trace(*scene, ray, s).g;
-    EXPECT_NEAR(ours, g, 0.05 * g);
-    sum_ours += ours;
-    sum_theirs += g;
-  }
-  EXPECT_NEAR(sum_ours / sum_theirs, 1, 0.02);
+  test::expect_ic_matches_rtrace(*scene, rays, out, s, 0.05, 0.02);
 }
 
 }  // namespace

@@ -416,23 +416,13 @@ void expect_ambient_matches_rtrace(const std::filesystem::path& dir, const std::
   const std::vector<Ray> rays = test::rays_towards(eye, targets, text);
   const std::string out =
       test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 1 -aa 0 -ad 8192 -as 0 -lw 1e-5 -dr 1 -dj 0 -ds .02 -dt 0 -dc 1");
-  std::istringstream in(out);
   IcSettings s = test::ic_direct_settings();
   s.ambient_bounces = 1;
   s.accuracy = 0;
   s.divisions = 8192;
   s.super_samples = 0;
   s.relays = 1;
-  double sum_ours = 0, sum_theirs = 0;
-  for (const Ray& ray : rays) {
-    double cr = 0, cg = 0, cb = 0;
-    ASSERT_TRUE(in >> cr >> cg >> cb) << "rtrace gave: " << out.substr(0, 400);
-    const double ours = test::ic_trace(*scene, ray, s).g;
-    EXPECT_NEAR(ours, cg, 0.03 * cg);
-    sum_ours += ours;
-    sum_theirs += cg;
-  }
-  EXPECT_NEAR(sum_ours / sum_theirs, 1, 0.015);
+  test::expect_ic_matches_rtrace(*scene, rays, out, s, 0.03, 0.015);
 }
 
 /// At -ab 1 against rtrace: an ambient ray that a relaying mirror reflects sees what the
