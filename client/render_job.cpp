@@ -21,10 +21,19 @@ Expected<float> parse_exposure(const std::string& s) {
   return float(v);
 }
 
+/// A medium's options as an -af file records them: none when there is none, as before
+/// RoD had media. The albedo, eccentricity and sampling matter only with an extinction
+/// or a mist, but a mist is the scene's, not the settings'.
+std::string medium_text(const MediumSettings& m) {
+  if (m.extinction.is_black() && m.albedo.is_black() && m.eccentricity == 0 && m.sample_distance == 0) return "";
+  return fmt::format(" -me {} {} {} -ma {} {} {} -mg {} -ms {}", m.extinction.r, m.extinction.g, m.extinction.b,
+                     m.albedo.r, m.albedo.g, m.albedo.b, m.eccentricity, m.sample_distance);
+}
+
 std::string ambient_settings_text_impl(const IcSettings& ic) {
   return fmt::format(
       "ic -ab {} -aa {} -ar {} -ad {} -as {} -av {} {} {} -aw {} -dt {} -dc {} -dj {} -ds {} -dr {} -dp {} -st {} "
-      "-lr {} -lw {}{}{} guards {}{}{}{}{}{} records {}",
+      "-lr {} -lw {}{}{}{} guards {}{}{}{}{}{} records {}",
       ic.ambient_bounces, ic.accuracy, ic.resolution, ic.divisions, ic.super_samples,
       ic.ambient_value.r, ic.ambient_value.g, ic.ambient_value.b, ic.ambient_value_weight,
       // -dr always: a file made before RoD made virtual sources had ambient rays that saw
@@ -33,7 +42,7 @@ std::string ambient_settings_text_impl(const IcSettings& ic) {
       ic.specular_threshold, ic.limits.max_reflections, ic.limits.min_weight,
       // What ambient rays see: written only when not rpict's default, so that the files
       // made before they were read keep their settings.
-      ic.limits.sources_visible ? "" : " -dv-", ic.limits.back_faces_visible ? "" : " -bv-",
+      ic.limits.sources_visible ? "" : " -dv-", ic.limits.back_faces_visible ? "" : " -bv-", medium_text(ic.medium),
       ic.guards.behind ? "b" : "-", ic.guards.neighbour_clamp ? "n" : "-",
       ic.guards.gradient_limit ? "g" : "-", ic.guards.leak ? "l" : "-", ic.guards.near_occluder ? "o" : "",
       ic.guards.occlusion_gradient ? "e0" : "",  // "c", "c0": earlier rules of the guard
@@ -236,6 +245,10 @@ Expected<RenderJob> make_render_job(const RenderOptions& o, bool spp_given) {
   is.specular_threshold = float(rp.st);
   is.relays = rp.dr;
   is.pretest = rp.dp;
+  is.medium.extinction = Rgb(float(rp.me[0]), float(rp.me[1]), float(rp.me[2]));
+  is.medium.albedo = Rgb(float(rp.ma[0]), float(rp.ma[1]), float(rp.ma[2]));
+  is.medium.eccentricity = float(rp.mg);
+  is.medium.sample_distance = float(rp.ms);
   is.limits = settings.path;
   is.guards = *guards;
   is.records = o.records_text == "ward" ? RecordModel::ward : RecordModel::hessian;

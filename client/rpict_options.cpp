@@ -22,8 +22,8 @@ const std::map<std::string, int>& rpict_value_options() {
       {"-ab", 1}, {"-aa", 1}, {"-ar", 1}, {"-ad", 1}, {"-as", 1}, {"-av", 3}, {"-aw", 1},
       {"-af", 1}, {"-ae", 1}, {"-ai", 1}, {"-aE", 1}, {"-aI", 1}, {"-ap", 1}, {"-am", 1},
       {"-dj", 1}, {"-ds", 1}, {"-dt", 1}, {"-dc", 1}, {"-dr", 1}, {"-dp", 1}, {"-ss", 1},
-      {"-st", 1}, {"-ps", 1}, {"-pt", 1}, {"-pj", 1}, {"-pm", 1}, {"-pd", 1}, {"-ms", 1},
-      {"-me", 3}, {"-ma", 3}, {"-mg", 1}, {"-t", 1},  {"-e", 1},  {"-n", 1},  {"-r", 1},
+      {"-st", 1}, {"-ps", 1}, {"-pt", 1}, {"-pj", 1}, {"-pm", 1}, {"-pd", 1},
+      {"-t", 1},  {"-e", 1},  {"-n", 1},  {"-r", 1},
       {"-z", 1},  {"-S", 1},  {"-ro", 1}, {"-P", 1},  {"-PP", 1}, {"-cs", 1}, {"-cw", 2},
       {"-pc", 8}, {"-pr", 1}, {"-lr", 1}, {"-lw", 1}};
   return options;
@@ -93,21 +93,28 @@ std::optional<Expected<int>> take_ambient_option(const std::vector<std::string>&
   if (a == "-dr") return whole(out.dr, 0, kMaxRelays);
   if (a == "-dp") return whole(out.dp, 0, 1 << 20);
   if (a == "-st") return real(out.st, 0, 1);
+  if (a == "-mg") return real(out.mg, -1, 1);
+  if (a == "-ms") return real(out.ms, 0, 1e30);
   if (a == "-pj") {  // used by every method: not an ambient option for the warning
     auto used = real(out.pj, 0, 1);
     if (used) out.ambient_given.pop_back();
     return used;
   }
-  if (a == "-av") {
+  // Three values each, at least 0 (and an albedo at most 1).
+  auto colour = [&](double (&field)[3], double hi) -> Expected<int> {
     for (int k = 0; k < 3; ++k) {
       auto v = number(args, i + 1 + std::size_t(k), a);
       if (!v) return unexpected(v.error());
-      if (*v < 0) return fail(ErrorCode::invalid_input, "-av: values must be >= 0");
-      out.av[k] = *v;
+      if (*v < 0 || *v > hi)
+        return fail(ErrorCode::invalid_input, fmt::format("{}: {} not in [0, {}]", a, args[i + 1 + std::size_t(k)], hi));
+      field[k] = *v;
     }
-    out.ambient_given.push_back(fmt::format("-av {} {} {}", args[i + 1], args[i + 2], args[i + 3]));
+    out.ambient_given.push_back(fmt::format("{} {} {} {}", a, args[i + 1], args[i + 2], args[i + 3]));
     return 4;
-  }
+  };
+  if (a == "-av") return colour(out.av, 1e30);
+  if (a == "-me") return colour(out.me, 1e30);
+  if (a == "-ma") return colour(out.ma, 1);
   if (a == "-af") {
     if (i + 1 >= args.size() || args[i + 1].empty())
       return fail(ErrorCode::invalid_input, "-af: missing file name");
@@ -240,6 +247,11 @@ std::string rpict_options_help() {
                1, as rpict's; 0: none) for --method ic
   -dp D        their pretest density (default 512; 0: none): a virtual source whose light
                no pretest ray from its mirror reaches is not made
+  -me R G B -ma R G B -mg G -ms D
+               the medium that fills the scene (extinction per unit length, scattering
+               albedo, Henyey-Greenstein eccentricity, in-scattering sample distance;
+               default none), and with `mist` volumes single scattering of the lights
+               they name, as rpict's, for --method ic
   -ps -pt -u ...
                accepted and ignored with a warning (every pixel is traced))";
 }

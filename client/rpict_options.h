@@ -34,6 +34,10 @@ struct RpictOptions {
   int dr = 1;                  ///< -dr direct relays (virtual sources through mirrors)
   int dp = 512;                ///< -dp virtual sources' pretest density
   double st = 0.15;            ///< -st specular threshold
+  double me[3] = {0, 0, 0};    ///< -me mist extinction (the scene's medium, per unit length)
+  double ma[3] = {0, 0, 0};    ///< -ma mist scattering albedo
+  double mg = 0;               ///< -mg mist scattering eccentricity
+  double ms = 0;               ///< -ms mist sampling distance
   double pj = 1.0;             ///< -pj pixel jitter (RoD's default 1: the whole pixel)
   bool irradiance = false;     ///< -i irradiance (W/m^2) instead of radiance
   bool sources_visible = true; ///< -dv light source visibility

@@ -21,7 +21,8 @@ namespace rod::farm {
 /// TileLease.reach_counts (adaptive passes reach by importance). 6: TileResult.cost
 /// (the second pass weighs noise by what a ray costs). 7: IcSettings.direct_relays and
 /// direct_pretest (-dr -dp, virtual light sources; an older worker would render without them).
-inline constexpr std::uint32_t kFarmProtocol = 7;
+/// 8: IcSettings.medium_* (-me -ma -mg -ms, participating media; likewise).
+inline constexpr std::uint32_t kFarmProtocol = 8;
 
 /// INVALID_ARGUMENT bad input, NOT_FOUND, UNIMPLEMENTED unsupported, RESOURCE_EXHAUSTED
 /// over a limit, UNAVAILABLE the environment (retry), INTERNAL bugs.

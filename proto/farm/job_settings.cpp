@@ -79,17 +79,28 @@ Expected<JobSettings> settings_from_proto(const v1::RenderSettings& m) {
   ROD_TRY(in_range("settings.ic.specular_threshold", a.specular_threshold(), 0.0f, 1.0f));
   ROD_TRY(in_range("settings.ic.direct_relays", a.direct_relays(), 0u, std::uint32_t(kMaxRelays)));
   ROD_TRY(in_range("settings.ic.direct_pretest", a.direct_pretest(), 0u, 1u << 20));
-  if (a.ambient_value_size() != 0 && a.ambient_value_size() != 3)
-    return fail(ErrorCode::invalid_input,
-                fmt::format("settings.ic.ambient_value: {} values, expected none or 3", a.ambient_value_size()));
-  for (int k = 0; k < a.ambient_value_size(); ++k)
-    ROD_TRY(in_range(fmt::format("settings.ic.ambient_value[{}]", k), a.ambient_value(k), 0.0f, 1e9f));
+  // A colour: none (black) or exactly 3 values in [0, hi].
+  const auto colour = [](const char* name, const auto& values, float hi, Rgb& out) -> Expected<void> {
+    if (values.size() != 0 && values.size() != 3)
+      return fail(ErrorCode::invalid_input,
+                  fmt::format("settings.ic.{}: {} values, expected none or 3", name, values.size()));
+    for (int k = 0; k < values.size(); ++k)
+      ROD_TRY(in_range(fmt::format("settings.ic.{}[{}]", name, k), values.Get(k), 0.0f, hi));
+    if (values.size() == 3) out = Rgb(values.Get(0), values.Get(1), values.Get(2));
+    return {};
+  };
+  ROD_TRY(colour("ambient_value", a.ambient_value(), 1e9f, ic.ambient_value));
+  ROD_TRY(colour("medium_extinction", a.medium_extinction(), 1e30f, ic.medium.extinction));
+  ROD_TRY(colour("medium_albedo", a.medium_albedo(), 1.0f, ic.medium.albedo));
+  ROD_TRY(in_range("settings.ic.medium_eccentricity", a.medium_eccentricity(), -1.0f, 1.0f));
+  ROD_TRY(in_range("settings.ic.medium_sample_distance", a.medium_sample_distance(), 0.0f, 1e30f));
+  ic.medium.eccentricity = a.medium_eccentricity();
+  ic.medium.sample_distance = a.medium_sample_distance();
   ic.ambient_bounces = int(a.ambient_bounces());
   ic.accuracy = a.accuracy();
   ic.resolution = int(a.resolution());
   ic.divisions = int(a.divisions());
   ic.super_samples = int(a.super_samples());
-  if (a.ambient_value_size() == 3) ic.ambient_value = Rgb(a.ambient_value(0), a.ambient_value(1), a.ambient_value(2));
   ic.ambient_value_weight = int(a.ambient_value_weight());
   ic.direct = DirectSettings{a.direct_threshold(), a.direct_certainty(), a.direct_jitter(), a.direct_sampling()};
   ic.specular_threshold = a.specular_threshold();
@@ -207,11 +218,15 @@ v1::RenderSettings settings_to_proto(const JobSettings& s) {
   a->set_resolution(std::uint32_t(ic.resolution));
   a->set_divisions(std::uint32_t(ic.divisions));
   a->set_super_samples(std::uint32_t(ic.super_samples));
-  if (ic.ambient_value.r != 0 || ic.ambient_value.g != 0 || ic.ambient_value.b != 0) {
-    a->add_ambient_value(ic.ambient_value.r);
-    a->add_ambient_value(ic.ambient_value.g);
-    a->add_ambient_value(ic.ambient_value.b);
-  }
+  const auto colour = [](const Rgb& c, auto* values) {
+    if (c.is_black()) return;
+    for (const float v : {c.r, c.g, c.b}) values->Add(v);
+  };
+  colour(ic.ambient_value, a->mutable_ambient_value());
+  colour(ic.medium.extinction, a->mutable_medium_extinction());
+  colour(ic.medium.albedo, a->mutable_medium_albedo());
+  a->set_medium_eccentricity(ic.medium.eccentricity);
+  a->set_medium_sample_distance(ic.medium.sample_distance);
   a->set_ambient_value_weight(std::uint32_t(ic.ambient_value_weight));
   a->set_direct_threshold(ic.direct.threshold);
   a->set_direct_certainty(ic.direct.certainty);

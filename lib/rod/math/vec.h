@@ -92,6 +92,7 @@ struct Rgb {
   constexpr bool operator==(const Rgb& o) const = default;
 
   constexpr float max_component() const { return std::max(r, std::max(g, b)); }
+  constexpr float min_component() const { return std::min(r, std::min(g, b)); }
   constexpr float average() const { return (r + g + b) / 3.0f; }
   constexpr bool is_black() const { return r == 0 && g == 0 && b == 0; }
 };

@@ -38,12 +38,14 @@ struct Surface {
   bool transmits = false;  ///< any light through the surface (transmission lobes)
   const VirtualSources* virtuals = nullptr;  ///< with `relay`: whose source the pieces are seen in
   const VirtualSource* relay = nullptr;
+  /// A point in a medium, no surface (whole_light_piece()): a piece carries L omega alone.
+  bool radiance_only = false;
 };
 
 void add_piece(const Surface& m, const SurfaceHit& hit, const Vec3f& wo, const Vec3f& wi,
                float distance, float omega, const Rgb& radiance, std::vector<Piece>& out) {
   const Vec3f real = m.relay ? m.virtuals->fold_direction(*m.relay, wi) : wi;
-  Rgb f = eval_lobes(m.lobes, m.shade_n, wo, real, m.cos_o, omega, hit.flat);
+  Rgb f = m.radiance_only ? Rgb(1.0f) : eval_lobes(m.lobes, m.shade_n, wo, real, m.cos_o, omega, hit.flat);
   if (m.relay) f = f * m.relay->tint;
   if (f.is_black() || !(omega > 0)) return;
   Piece p{real, distance, f * radiance * omega, 0};
@@ -375,6 +377,29 @@ bool is_direct_source(const Material& m, float distance) {
   return m.glow_radius > 0 && distance <= m.glow_radius;
 }
 
+bool whole_light_piece(const Scene& scene, std::uint32_t light, const Vec3f& point, float jitter, Sampler& s,
+                       Vec3f& wi, float& distance, Rgb& light_times_omega) {
+  thread_local std::vector<Piece> pieces;
+  pieces.clear();
+  Surface m;
+  m.radiance_only = true;
+  m.transmits = true;  // light from every side
+  m.n = m.shade_n = Vec3f{0, 0, 1};
+  m.cos_o = 1;
+  SurfaceHit at;
+  at.position = point;
+  at.normal = m.n;
+  DirectSettings ds;
+  ds.jitter = jitter;
+  const Light& l = scene.lights()[light];
+  add_light(m, at, m.n, scene, l, scene.materials()[l.material], ds, 0.0f, s, pieces);  // ratio 0: one piece
+  if (pieces.empty()) return false;
+  wi = pieces.front().wi;
+  distance = pieces.front().distance;
+  light_times_omega = pieces.front().contribution;
+  return true;
+}
+
 Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit& hit, const Vec3f& wo,
                  float ray_weight, const Rgb& so_far, const DirectSettings& ds, Sampler& s,
                  RayCounters& counters, bool seen, SourceTally* tally, const NormalLobes* lobes) {
@@ -453,7 +478,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
     if (p.relay >= 0) {  // seen in a mirror: the shadow ray follows the chain
       const VirtualSource& v = ds.virtual_sources->sources()[std::size_t(p.relay)];
       through = ds.virtual_sources->transmittance(scene, v, hit.position, hit.normal, p.wi, p.distance, counters,
-                                                  ds.back_faces_pass);
+                                                  ds.back_faces_pass, ds.medium);
     } else {
       Ray shadow = spawn_ray(scene, hit.position, hit.normal, p.wi);
       if (std::isfinite(p.distance)) {
@@ -466,7 +491,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
         shadow.tfar = len * (1 - 1e-4f);
       }
       ++counters.shadow;
-      if (shadow.tfar > 0) through = shadow_transmittance(scene, shadow, counters, ds.back_faces_pass);
+      if (shadow.tfar > 0) through = shadow_transmittance(scene, shadow, counters, ds.back_faces_pass, ds.medium);
     }
     const bool hit = !through.is_black();
     if (tally) tally->count(p.light, hit);

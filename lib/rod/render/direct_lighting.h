@@ -18,6 +18,8 @@
 
 namespace rod {
 
+class Medium;
+
 struct DirectSettings {
   float threshold = 0.05f;  ///< -dt
   float certainty = 0.5f;   ///< -dc
@@ -26,6 +28,9 @@ struct DirectSettings {
   bool back_faces_pass = false;  ///< -bv-: shadow rays pass the back of glass and trans (ic sets it from -bv)
   /// The lights seen in planar mirrors (-dr), lit from as the lights are; none when null.
   const VirtualSources* virtual_sources = nullptr;
+  /// The medium at the shading point (participating_medium.h), which shadow rays cross;
+  /// none when null.
+  const Medium* medium = nullptr;
 };
 
 /// How often shadow rays to each light got through (source.c's ntests and nhits, which
@@ -65,5 +70,13 @@ Rgb direct_light(const Scene& scene, const Material& m, const SurfaceHit& hit, c
                  float ray_weight, const Rgb& so_far, const DirectSettings& settings,
                  Sampler& sampler, RayCounters& counters, bool seen = false,
                  SourceTally* tally = nullptr, const NormalLobes* lobes = nullptr);
+
+/// The whole of light `light` seen from `point` in a medium (no surface there) as one
+/// piece, aimed as srcscatter() aims at a source it does not split (nopart(): its centre,
+/// moved by up to `jitter` of its size, -dj): the unit direction `wi` to it, the
+/// `distance` there (infinity for a distant source) and its radiance times its solid
+/// angle. False when `point` gets none of its light (behind it; a glow beyond its radius).
+bool whole_light_piece(const Scene& scene, std::uint32_t light, const Vec3f& point, float jitter, Sampler& sampler,
+                       Vec3f& wi, float& distance, Rgb& light_times_omega);
 
 }  // namespace rod

@@ -30,19 +30,37 @@ class Tracer {
  public:
   Tracer(const IcContext& c, Sampler& s, RayCounters& rays, IcCounters& counters)
       : m_c(c), m_s(s), m_rays(rays), m_counters(counters),
-        m_materials(c.scene.materials()), m_lights(c.scene.lights()) {}
+        m_materials(c.scene.materials()), m_lights(c.scene.lights()), m_scene_medium(c.settings.medium),
+        m_media(!m_scene_medium.absent() || !c.scene.mists().empty()) {
+    m_scatter.jitter = c.settings.direct.jitter;
+    m_scatter.back_faces_pass = !c.settings.limits.back_faces_visible;
+  }
 
   /// Radiance along `ray`; `first` (when given) gets the distance to the first hit and
   /// its normal (infinity if none). `weight`: the ray's weight in the image; `level`:
   /// ambient bounces so far.
+  /// The ray starts in the medium of the point it leaves (m_volume).
   Rgb trace(Ray ray, RayKind kind, float weight, int level, int reflections, std::int32_t medium,
             SampleHit* first) {
     float travelled = 0;
+    // A participating medium (-me, mists): each stretch of the ray loses and gains light
+    // there (rayparticipate()), and a mist's boundary changes the medium beyond it.
+    std::optional<Medium> here;
+    if (m_media) here = *m_volume;
+    Rgb gain(1.0f), gained;
+    const auto stretch = [&](const Ray& r, float length) {
+      if (!here) return;
+      const Participation p = participate(m_c.scene, *here, r, length, m_c.settings.ambient_value, m_scatter, m_s, m_rays);
+      gained += gain * p.gained;
+      gain *= p.transmittance;
+    };
+    const auto result = [&](const Rgb& value) { return here ? gained + gain * value : value; };
     for (int guard = 0; guard < 64; ++guard) {  // invisible surfaces passed straight
       SurfaceHit hit;
       if (!m_c.scene.intersect(ray, hit)) {
         if (first) *first = SampleHit{};
-        return escaped(ray, kind);
+        stretch(ray, std::numeric_limits<float>::infinity());
+        return result(escaped(ray, kind));
       }
       travelled += hit.t;
       Rgb attenuation(1.0f);
@@ -58,20 +76,38 @@ class Tracer {
         // direct_light()'s (source.c's badcomponent()); from behind, or by any other ray,
         // the illum is its alternate material (passillum()).
         if (first) *first = SampleHit{travelled, hit.normal};
-        return {};
+        stretch(ray, hit.t);
+        return result({});
       }
       if (passes(m, kind, ray.dir, hit.normal)) {
+        if (here && m.mist >= 0) {  // m_mist.c: the medium changes here; it counted up to here first
+          Material scratch;
+          SurfaceHit at = hit;
+          const Rgb extinction = m_c.scene.shade(m, at, ray.dir, travelled, scratch).color;
+          const Medium next = here->crossed(m_c.scene.mists()[std::size_t(m.mist)], extinction,
+                                            dot(ray.dir, hit.normal) < 0);
+          stretch(ray, hit.t);
+          *here = next;
+        } else {
+          stretch(ray, hit.t);
+        }
         ray = pass_ray(m_c.scene, hit, ray.dir);
         continue;
       }
       if (first) *first = SampleHit{travelled, hit.normal};
-      return attenuation * shade(ray, hit, m, kind, weight, level, reflections, medium, travelled);
+      stretch(ray, hit.t);
+      const Medium* outer = m_volume;
+      if (here) m_volume = &*here;  // the medium of this hit, for the rays it spawns
+      const Rgb value = attenuation * shade(ray, hit, m, kind, weight, level, reflections, medium, travelled);
+      m_volume = outer;
+      return result(value);
     }
     return {};
   }
 
   /// trace() of a camera ray whose first intersection is known: `hit`, or none.
   Rgb trace_camera_from(const Ray& ray, const SurfaceHit* hit) {
+    if (m_media) return trace(ray, RayKind::camera, 1.0f, 0, 0, -1, nullptr);  // the medium on the way to `hit`
     if (!hit) return escaped(ray, RayKind::camera);
     Material mixed;
     SurfaceHit shown = *hit;
@@ -299,6 +335,7 @@ class Tracer {
       DirectSettings ds = m_c.settings.direct;
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
       ds.virtual_sources = m_c.virtual_sources;
+      if (m_media) ds.medium = m_volume;
       const bool seen = kind == RayKind::camera || kind == RayKind::reflected;
       if (beyond == nullptr) {
         // The lobes direct_light() would make again, unless an aBSDF's peak is traced
@@ -449,6 +486,11 @@ class Tracer {
   int m_depth = 0;  ///< rays traced within rays: the recursion's depth (capped at kMaxRecursion)
   std::span<const Material> m_materials;
   std::span<const Light> m_lights;
+  const Medium m_scene_medium;  ///< -me -ma -mg: where camera rays start
+  const bool m_media;           ///< a medium anywhere (-me, or a mist): rays look at it
+  /// The medium at the point being shaded, which the rays it spawns start in.
+  const Medium* m_volume = &m_scene_medium;
+  DirectSettings m_scatter;     ///< the in-scattering samples' shadow rays (-dj, -bv)
 };
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include "rod/cache/hemisphere_sampler.h"
 #include "rod/cache/irradiance_cache.h"
 #include "rod/render/direct_lighting.h"
+#include "rod/render/participating_medium.h"
 #include "rod/render/path_integrator.h"
 #include "rod/view/view.h"
 
@@ -27,6 +28,7 @@ struct IcSettings {
   DirectSettings direct;          ///< -dt -dc -dj -ds
   int relays = 1;                 ///< -dr: mirrors a light's virtual sources pass, 0..kMaxRelays
   int pretest = 512;              ///< -dp: virtual sources' pretest density (0: none)
+  MediumSettings medium;          ///< -me -ma -mg -ms: the medium that fills the scene
   PathSettings limits;            ///< -lr -lw
   CacheGuards guards;
   RecordModel records = RecordModel::hessian;  ///< --ic-records

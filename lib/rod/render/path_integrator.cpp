@@ -7,6 +7,7 @@
 
 #include "rod/render/bsdf.h"
 #include "rod/render/light_sampling.h"
+#include "rod/render/participating_medium.h"
 
 namespace rod {
 namespace {
@@ -24,14 +25,21 @@ bool finite(const Rgb& c) { return std::isfinite(c.r) && std::isfinite(c.g) && s
 /// straight-through transmittances when only thin glass (or pure specular `trans`) is,
 /// 0 when anything opaque is. As Radiance lets source rays through glass; exact, since
 /// such surfaces do not deflect light.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass) {
-  if (!scene.occluded(ray)) return Rgb(1.0f);
-  if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass,
+                         const Medium* medium) {
+  // In a medium, or where a mist may change it, every stretch of the ray loses what the
+  // medium absorbs there (rayparticipate() for a shadow ray).
+  std::optional<Medium> here;
+  if (medium != nullptr && (!medium->absent() || !scene.mists().empty())) here = *medium;
+  if (!here) {
+    if (!scene.occluded(ray)) return Rgb(1.0f);
+    if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
+  }
   Rgb t(1.0f);
   const auto materials = scene.materials();
-  for (int crossings = 0; crossings < 16; ++crossings) {
+  for (int crossings = 0; crossings < 64; ++crossings) {
     SurfaceHit hit;
-    if (!scene.intersect(ray, hit)) return t;
+    if (!scene.intersect(ray, hit)) return here ? t * here->transmittance(ray.tfar, true) : t;
     ++counters.shadow;
     // A pattern tints what passes (a coloured pane), as for camera rays.
     SurfaceHit shaded = hit;
@@ -42,7 +50,16 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     const Material& m = scene.shade(*met, shaded, ray.dir, hit.t, scratch);
     const bool proxy = m.is_proxy();  // a BSDF proxy: passed whole
     const bool back_passed = back_faces_pass && m.shadow_passes_back_face && dot(ray.dir, hit.normal) > 0;
-    if (proxy || back_passed) {
+    if (here) {
+      if (m.mist >= 0) {  // m_mist.c: the medium changes here; it counted up to here first
+        const Medium next = here->crossed(scene.mists()[std::size_t(m.mist)], m.color, dot(ray.dir, hit.normal) < 0);
+        t *= here->transmittance(hit.t, true);
+        here = next;
+      } else {
+        t *= here->transmittance(hit.t, true);
+      }
+    }
+    if (proxy || back_passed || m.mist >= 0) {
       // passed whole
     } else if (m.through) {  // an aBSDF: its through component (m_bsdf.c passes shadow rays with it)
       t *= bsdf_through(m, shaded.normal, -ray.dir).peak;
@@ -55,7 +72,7 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     ray = pass_ray(scene, hit, ray.dir, ray.tfar - hit.t);
     if (ray.tnear >= ray.tfar) return t;
   }
-  return {};
+  return {};  // more surfaces than a shadow ray passes
 }
 
 Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float tfar) {

@@ -9,6 +9,8 @@
 
 namespace rod {
 
+class Medium;
+
 struct PathSettings {
   /// Radiance's -lr: > 0 limits reflections to that many; <= 0 means no fixed limit and
   /// Russian roulette ends paths (rpict's meaning); a hard cap of kMaxDepth remains as a
@@ -84,7 +86,10 @@ Ray pass_ray(const Scene& scene, const SurfaceHit& hit, const Vec3f& dir, float 
 /// What reaches the end of shadow ray `ray`: 1 when nothing is in the way, the product
 /// of straight-through transmittances when only thin glass (or pure specular `trans`)
 /// is, 0 when anything opaque is. `back_faces_pass` (-bv-): the back of `glass` and
-/// `trans` lets it through whole, as glass.c and normal.c do.
-Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass = false);
+/// `trans` lets it through whole, as glass.c and normal.c do. `medium` (when given): the
+/// medium at the ray's origin, whose absorption (and that of the mists it crosses) the
+/// ray loses on its way (participating_medium.h).
+Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, bool back_faces_pass = false,
+                         const Medium* medium = nullptr);
 
 }  // namespace rod

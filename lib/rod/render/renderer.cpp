@@ -215,6 +215,12 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
                      scene.unrelayed_mirror(),
                      scene.unrelayed_mirrors() > 1 ? fmt::format(" and {} more", scene.unrelayed_mirrors() - 1) : "");
   }
+  if (!ic && !scene.mists().empty()) {
+    static std::atomic<bool> warned{false};
+    if (!warned.exchange(true))
+      logger()->warn("--method path: the scene's mist volumes neither absorb nor scatter (participating media "
+                     "are --method ic's); their boundaries are invisible");
+  }
   if (virtuals.truncated()) {
     static std::atomic<bool> warned{false};
     if (!warned.exchange(true))

@@ -296,7 +296,8 @@ bool VirtualSources::unfold(const VirtualSource& v, const Vec3f& p, Vec3f& unfol
 }
 
 Rgb VirtualSources::through_prism(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n,
-                                  const Vec3f& wi, RayCounters& counters, bool back_faces_pass) const {
+                                  const Vec3f& wi, RayCounters& counters, bool back_faces_pass,
+                                  const Medium* medium) const {
   const FlatMirror& m = m_mirrors[v.chain[0]];
   const float eps = 1e-5f * scene.scale();
   const Ray ray = spawn_ray(scene, p, n, wi);
@@ -313,7 +314,7 @@ Rgb VirtualSources::through_prism(const Scene& scene, const VirtualSource& v, co
   Rgb t(1.0f);
   if (at - margin > 0) {
     ++counters.shadow;
-    t = shadow_transmittance(scene, Ray{ray.org, ray.dir, 0.0f, at - margin}, counters, back_faces_pass);
+    t = shadow_transmittance(scene, Ray{ray.org, ray.dir, 0.0f, at - margin}, counters, back_faces_pass, medium);
     if (t.is_black()) return t;
   }
   // m_direct.c's redirect() of the shadow ray: on along the pane's redirection, which
@@ -330,7 +331,7 @@ Rgb VirtualSources::through_prism(const Scene& scene, const VirtualSource& v, co
   ++counters.shadow;
   t *= shadow_transmittance(scene, Ray{hit.position + side * eps, out_dir, 0.0f,
                                        std::numeric_limits<float>::infinity()},
-                            counters, back_faces_pass);
+                            counters, back_faces_pass, medium);
   return t * (coef / v.tint.g);
 }
 
@@ -348,10 +349,10 @@ Vec3f VirtualSources::fold_direction(const VirtualSource& v, Vec3f d) const {
 
 Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n,
                                   const Vec3f& wi, float distance, RayCounters& counters,
-                                  bool back_faces_pass) const {
+                                  bool back_faces_pass, const Medium* medium) const {
   const auto materials = scene.materials();
   const float eps = 1e-5f * scene.scale();  // spawn_ray()'s offset
-  if (v.prism) return through_prism(scene, v, p, n, wi, counters, back_faces_pass);
+  if (v.prism) return through_prism(scene, v, p, n, wi, counters, back_faces_pass, medium);
   // The point of the light the piece aims at: where the light stands, seen from the
   // receiver mirrored through the chain. The last segment aims at it from its own origin,
   // as direct_light()'s shadow rays do: the origins' offsets would carry an end reckoned
@@ -378,7 +379,7 @@ Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, co
     // Nothing opaque before it.
     if (at - margin > ray.tnear) {
       ++counters.shadow;
-      t *= shadow_transmittance(scene, Ray{ray.org, ray.dir, ray.tnear, at - margin}, counters, back_faces_pass);
+      t *= shadow_transmittance(scene, Ray{ray.org, ray.dir, ray.tnear, at - margin}, counters, back_faces_pass, medium);
       if (t.is_black()) return t;
     }
     const Material& base = materials[hit.material];
@@ -402,7 +403,7 @@ Rgb VirtualSources::transmittance(const Scene& scene, const VirtualSource& v, co
     ray.tfar = len * (1 - 1e-4f);
   }
   ++counters.shadow;
-  return t * shadow_transmittance(scene, ray, counters, back_faces_pass);
+  return t * shadow_transmittance(scene, ray, counters, back_faces_pass, medium);
 }
 
 }  // namespace rod

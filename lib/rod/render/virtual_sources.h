@@ -86,14 +86,17 @@ class VirtualSources {
   /// away (infinity for a distant one) along the chain: it must meet each mirror's front
   /// in turn, nothing opaque between, and reach the light; the mirrors' colours as their
   /// patterns make them, over v.tint (which the piece's unshadowed value holds), times
-  /// what passes through transparent surfaces on the way. Black when blocked.
+  /// what passes through transparent surfaces on the way. Black when blocked. `medium`
+  /// (when given): the medium at `p`, whose absorption each segment loses (a mist crossed
+  /// on one segment does not carry to the next).
   Rgb transmittance(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n, const Vec3f& wi,
-                    float distance, RayCounters& counters, bool back_faces_pass) const;
+                    float distance, RayCounters& counters, bool back_faces_pass,
+                    const Medium* medium = nullptr) const;
 
  private:
   /// transmittance() of a prism's source: to the pane, redirected there, to the light.
   Rgb through_prism(const Scene& scene, const VirtualSource& v, const Vec3f& p, const Vec3f& n, const Vec3f& wi,
-                    RayCounters& counters, bool back_faces_pass) const;
+                    RayCounters& counters, bool back_faces_pass, const Medium* medium) const;
   std::span<const FlatMirror> m_mirrors;
   std::vector<VirtualSource> m_sources;
   std::vector<std::uint32_t> m_relaying;  ///< objects of the mirrors in some chain, sorted

@@ -93,6 +93,9 @@ struct Material {
   /// unless the alternate is transparent), as Radiance does to use a mirror's virtual
   /// sources on a surface that is no mirror; `path` renders the alternate alone.
   std::int32_t alternate = -1;
+  /// mist (kind invisible): its entry in Scene::mists(); -1 for other materials. `color`
+  /// holds its extinction, so that its patterns multiply it (m_mist.c's raytexture()).
+  std::int32_t mist = -1;
   /// antimatter: its entry in the scene's antimatter list; -1 for other materials.
   std::int32_t antimatter = -1;
   /// mixture: the materials it mixes (an invisible one for void).

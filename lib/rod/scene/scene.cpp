@@ -127,6 +127,14 @@ struct SceneBuilder {
   std::unordered_map<std::int32_t, std::uint32_t> pattern_of_object;
   std::map<std::vector<std::uint32_t>, std::int32_t> chain_of_patterns;
   std::unordered_map<std::string, std::vector<std::int32_t>> objects_by_name;
+  /// Each mist's (Scene::mists()) object and the source names it lists, looked up once the
+  /// lights are made.
+  struct MistNames {
+    std::int32_t mist;
+    std::size_t object;
+    std::vector<std::string> names;
+  };
+  std::vector<MistNames> mist_names;
   std::set<std::string> warned_types;
 
   void warn_once(const std::string& type, const std::string& message) {
@@ -643,8 +651,31 @@ struct SceneBuilder {
       warn("rendered as a dielectric of index n1 / n2 and the inside's absorption; the outside "
            "medium's absorption is not applied");
     } else if (t == "mist") {
+      // m_mist.c: [extinction rgb [albedo rgb [eccentricity]]], the sources by name.
+      Mist mist;
+      if (r.size() > 2) mist.extinction = rgb(0);
+      if (r.size() > 5) {
+        mist.sets_albedo = true;
+        mist.albedo = rgb(3);
+      }
+      if (r.size() > 6) {
+        mist.sets_eccentricity = true;
+        mist.eccentricity = float(r[6]);
+      }
+      for (const double v : r)
+        if (!std::isfinite(v)) return unexpected(object_error(o, ErrorCode::invalid_input, "non-finite argument"));
+      if (mist.extinction.min_component() < 0 || mist.albedo.min_component() < 0)
+        return unexpected(object_error(o, ErrorCode::invalid_input, "extinction and albedo must be >= 0"));
+      if (!(std::fabs(mist.eccentricity) <= 1))
+        return unexpected(object_error(o, ErrorCode::invalid_input, "eccentricity must lie in [-1, 1]"));
       m.kind = MaterialKind::invisible;
-      warn("mist is not implemented: its boundary is invisible and its medium does not scatter or absorb");
+      m.color = mist.extinction;
+      m.mist = std::int32_t(scene.m_mists.size());
+      scene.m_mists.push_back(std::move(mist));
+      if (world) mist_names.push_back({m.mist, std::size_t(&o - objects.data()), o.strings});
+      else if (!o.strings.empty())
+        warn_once("mist-in-prototype", describe(o) + ": a mist inside an instanced octree scatters no source's "
+                                                     "light in RoD (its extinction counts)");
     } else {
       return false;
     }
@@ -736,6 +767,47 @@ struct SceneBuilder {
     return resolve_material_chain(o.modifier, 0);
   }
 
+  /// m_mist.c's source lists: each name is a light source's surface (the last one of that
+  /// name, as Radiance takes the last source found). A name RoD finds no source for is
+  /// warned of and left out, as Radiance does; so is a relayed source ("mirror>name"),
+  /// which RoD does not scatter.
+  void resolve_mist_sources() {
+    std::unordered_map<std::uint32_t, std::uint32_t> by_object;  // source object -> scatter source
+    for (const auto& [mist, object, names] : mist_names) {
+      const RadObject& o = objects[object];
+      for (const std::string& name : names) {
+        if (name.find('>') != std::string::npos) {
+          warn_once("mist-relay", describe(o) + ": relayed source \"" + name +
+                                      "\" is not scattered by RoD (a virtual source's light); left out");
+          continue;
+        }
+        std::int64_t last = -1;
+        for (const Light& l : scene.m_lights)
+          if (objects[l.object].name == name) last = std::max<std::int64_t>(last, l.object);
+        if (last < 0) {
+          logger()->warn("{}: unknown source \"{}\"", describe(o), name);
+          continue;
+        }
+        auto [it, added] = by_object.try_emplace(std::uint32_t(last), std::uint32_t(scene.m_scatter_sources.size()));
+        if (added) {
+          ScatterSource src;
+          for (std::size_t i = 0; i < scene.m_lights.size(); ++i) {
+            if (scene.m_lights[i].object != std::uint32_t(last)) continue;
+            if (src.count == 0) src.first = std::uint32_t(i);
+            src.count = std::uint32_t(i + 1) - src.first;  // a surface's lights are made together
+          }
+          scene.m_scatter_sources.push_back(src);
+        }
+        auto& list = scene.m_mists[std::size_t(mist)].sources;
+        if (std::find(list.begin(), list.end(), it->second) != list.end()) {
+          logger()->warn("{}: duplicate source \"{}\"", describe(o), name);
+          continue;
+        }
+        list.push_back(it->second);
+      }
+    }
+  }
+
   std::int32_t add_light(const Light& light) {
     scene.m_lights.push_back(light);
     return std::int32_t(scene.m_lights.size() - 1);
@@ -769,7 +841,7 @@ struct SceneBuilder {
     const auto emitter = flat_source(o, material, normal);
     std::int32_t parallelogram = -1;  // the light both triangles of a parallelogram stand for
     if (emitter && is_parallelogram(verts)) {
-      Light l = make_light(LightShape::parallelogram, *emitter, material);
+      Light l = make_light(LightShape::parallelogram, *emitter, material, object);
       l.p0 = Vec3f(verts[0]);
       l.p1 = Vec3f(verts[1]);
       l.p2 = Vec3f(verts[3]);
@@ -793,7 +865,7 @@ struct SceneBuilder {
     for (const auto& t : tris.triangles) {
       std::int32_t light = parallelogram;
       if (emitter && parallelogram < 0) {
-        Light l = make_light(LightShape::triangle, *emitter, material);
+        Light l = make_light(LightShape::triangle, *emitter, material, object);
         l.p0 = Vec3f(verts[t[0]]);
         l.p1 = Vec3f(verts[t[1]]);
         l.p2 = Vec3f(verts[t[2]]);
@@ -856,12 +928,12 @@ struct SceneBuilder {
     const auto emitter = q.kind == Quadric::Kind::ring ? flat_source(o, material, Vec3f(q.axis))
                                                        : source_material(o, material);
     if (emitter && q.kind == Quadric::Kind::sphere && !q.inward) {
-      Light l = make_light(LightShape::sphere, *emitter, material);
+      Light l = make_light(LightShape::sphere, *emitter, material, object);
       l.p0 = Vec3f(q.p0);
       l.radius = float(q.r0);
       q.light = add_light(l);
     } else if (emitter && q.kind == Quadric::Kind::ring) {
-      Light l = make_light(LightShape::disc, *emitter, material);
+      Light l = make_light(LightShape::disc, *emitter, material, object);
       l.p0 = Vec3f(q.p0);
       l.normal = Vec3f(q.axis);
       l.radius = float(q.r1);
@@ -869,7 +941,7 @@ struct SceneBuilder {
       l.area = float(kPiD * (q.r1 * q.r1 - q.r0 * q.r0));
       q.light = add_light(l);
     } else if (emitter && cylinder) {
-      Light l = make_light(LightShape::cylinder, *emitter, material);
+      Light l = make_light(LightShape::cylinder, *emitter, material, object);
       l.p0 = Vec3f(q.p0);
       l.p1 = Vec3f(q.p1);
       l.normal = Vec3f(q.axis);
@@ -917,9 +989,10 @@ struct SceneBuilder {
   }
 
   /// A light of `shape` whose emitter is `emitter`, for a surface of `material`.
-  Light make_light(LightShape shape, std::uint32_t emitter, std::uint32_t material) const {
+  Light make_light(LightShape shape, std::uint32_t emitter, std::uint32_t material, std::uint32_t object) const {
     Light l;
     l.shape = shape;
+    l.object = object;
     l.material = emitter;
     l.illum = emitter != material;
     return l;
@@ -1006,7 +1079,7 @@ struct SceneBuilder {
     return {};
   }
 
-  Expected<void> add_source(const RadObject& o, std::uint32_t material) {
+  Expected<void> add_source(const RadObject& o, std::uint32_t object, std::uint32_t material) {
     if (!world) {
       warn_once("source-in-prototype", describe(o) + ": a source inside an instanced octree is ignored, as Radiance "
                                                      "ignores it");
@@ -1036,6 +1109,7 @@ struct SceneBuilder {
     Light l;
     l.shape = LightShape::distant;
     l.material = material;
+    l.object = object;
     l.direction = Vec3f(normalize(dir));
     const double half = 0.5 * r[3] * kPiD / 180.0;
     l.cos_half_angle = float(std::cos(half));
@@ -1073,14 +1147,14 @@ struct SceneBuilder {
       auto material = surface_material(o);
       if (!material) return unexpected(material.error());
       // A prototype keeps its invisible surfaces: a placement's own material may replace
-      // it; the scene keeps those of an illum, a light source.
+      // it; the scene keeps those of an illum, a light source, and a mist's boundaries.
       const Material& m = scene.m_materials[*material];
-      if (world && m.kind == MaterialKind::invisible && m.illum < 0) continue;
+      if (world && m.kind == MaterialKind::invisible && m.illum < 0 && m.mist < 0) continue;
       if (world) ++scene.m_stats.primitives;
       Expected<void> ok;
       if (polygon) ok = add_polygon(o, std::uint32_t(i), *material);
       else if (quadric) ok = add_quadric(o, std::uint32_t(i), *material);
-      else ok = add_source(o, *material);
+      else ok = add_source(o, std::uint32_t(i), *material);
       if (!ok) return ok;
     }
     return {};
@@ -1093,15 +1167,18 @@ struct SceneBuilder {
     // Sub-builders append to impl.prototypes while it is referenced: no reallocation.
     impl.prototypes.reserve(desc.prototypes.size());
     if (auto ok = add_objects(); !ok) return ok;
+    resolve_mist_sources();
     scene.m_stats.triangles = std::int64_t(impl.world.triangles.size());
     scene.m_stats.quadrics = std::int64_t(impl.world.quadrics.size());
     scene.m_stats.prototypes = std::int64_t(impl.prototypes.size());
     compute_bounds();
     if (!scene.m_antimatter.empty()) locate_antimatter();
     assign_light_probabilities();
-    // Shadow rays look through these (an invisible surface is kept only for an illum).
+    // Shadow rays look through these (an invisible surface is kept only for an illum or a
+    // mist).
     for (const Material& m : scene.m_materials)
-      if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && m.illum >= 0) || m.through ||
+      if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && (m.illum >= 0 || m.mist >= 0)) ||
+          m.through ||
           m.is_proxy() ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))

@@ -73,6 +73,7 @@ struct Light {
   float area = 0;              ///< triangle, parallelogram, disc, cylinder: emitting area (m^2)
   float radius = 0;            ///< sphere, cylinder radius; disc: outer radius
   float inner_radius = 0;      ///< disc: the ring's inner radius (0 for a disc)
+  std::uint32_t object = 0;    ///< index into SceneDescription::objects: the source's surface
   Vec3f direction;             ///< distant: unit direction towards the source
   float cos_half_angle = 1;    ///< distant: cosine of half the cone's apex angle
   float one_minus_cos = 0;     ///< distant: 1 - cos_half_angle, computed in double
@@ -119,6 +120,25 @@ struct FlatMirror {
   Vec3f centre;                ///< with `radius`, a disc in the plane that holds it
   float radius = 0;            ///< (getmaxdisk())
   bool prism = false;          ///< a prism1/prism2 pane: it redirects by its functions
+};
+
+/// A `mist` (m_mist.c): a closed surface whose inside adds `extinction` per unit length
+/// to the medium (-me), may set its albedo (-ma) and eccentricity (-mg), and lets the
+/// light of the `sources` it names scatter there. Its surfaces are invisible to every ray
+/// (Material::mist points here); `ic` changes a ray's medium where it crosses one.
+struct Mist {
+  Rgb extinction;                      ///< its first three reals (0 without)
+  bool sets_albedo = false;            ///< six reals or more
+  Rgb albedo;
+  bool sets_eccentricity = false;      ///< seven reals
+  float eccentricity = 0;
+  std::vector<std::uint32_t> sources;  ///< indices into Scene::scatter_sources()
+};
+
+/// A light source that a mist names: the lights (Scene::lights()) that its surface became,
+/// `count` of them from `first` (a polygon's triangles).
+struct ScatterSource {
+  std::uint32_t first = 0, count = 0;
 };
 
 struct SceneStats {
@@ -199,6 +219,9 @@ class Scene {
   /// The planar mirrors (and prism panes) that can relay light sources (virtual
   /// sources, -dr).
   std::span<const FlatMirror> mirrors() const { return m_mirrors; }
+  /// The scene's mists and the light sources they name (participating media, `ic`).
+  std::span<const Mist> mists() const { return m_mists; }
+  std::span<const ScatterSource> scatter_sources() const { return m_scatter_sources; }
   /// The scene's own mirrors that cannot (spheres, cones, cylinders: Radiance's
   /// "secondary sources not supported"), and the first of them as file:line: type "name".
   int unrelayed_mirrors() const { return m_unrelayed_mirrors; }
@@ -258,6 +281,8 @@ class Scene {
   std::vector<Material> m_materials;
   std::vector<Light> m_lights;
   std::vector<FlatMirror> m_mirrors;
+  std::vector<Mist> m_mists;
+  std::vector<ScatterSource> m_scatter_sources;
   int m_unrelayed_mirrors = 0;
   std::string m_unrelayed_mirror;
   std::vector<float> m_light_cdf;
