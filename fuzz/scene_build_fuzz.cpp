@@ -37,6 +37,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   ic.ambient_bounces = 1;
   ic.divisions = 16;
   ic.super_samples = 0;
+  // A medium everywhere, so that mists the parser accepts change one; scattering sampled.
+  ic.medium = rod::MediumSettings{rod::Rgb(0.05f), rod::Rgb(0.5f), 0.3f, 0.5f};
   rod::IrradianceCache cache(s.bounds_min(), s.bounds_max(), rod::cache_settings_for(s, ic));
   // Virtual sources two relays deep, so that what the parser accepts as mirrors reaches
   // them too.

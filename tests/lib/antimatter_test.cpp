@@ -176,14 +176,20 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
       EXPECT_NEAR(mat.transmissivity, 0.4f, 1e-6f);
     }
   }
-  // mist is seen through: the sphere is not there.
+  // A mist's surface is kept, invisible, where rays change medium (participating_medium_test.cpp).
   test::SceneWriter w;
-  const int mist = w.add(-1, "mist", "fog", {});
+  const int mist = w.add(-1, "mist", "fog", {0.1, 0.2, 0.3});
   w.add(mist, "sphere", "cloud", {0, 0, 0, 1});
   auto scene = Scene::build(w.description);
   ASSERT_TRUE(scene) << scene.error().message;
+  ASSERT_EQ((*scene)->mists().size(), 1u);
   SurfaceHit hit;
-  EXPECT_FALSE((*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit));
+  ASSERT_TRUE((*scene)->intersect(Ray{{0, 0, 5}, {0, 0, -1}}, hit));
+  EXPECT_NEAR(hit.t, 4, 1e-4);
+  const Material& m = (*scene)->materials()[hit.material];
+  EXPECT_EQ(m.kind, MaterialKind::invisible);
+  EXPECT_EQ(m.mist, 0);
+  EXPECT_NEAR(m.color.b, 0.3f, 1e-6f);  // its extinction, which patterns tint
 }
 
 /// The material a ray from above shows at the top of a unit sphere whose modifier is a

@@ -65,6 +65,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"float_overflow", kMat + "grey cup c 0 0 8 0 0 4e59 0 0 1 .2 .3\n", "bad.rad:2: cup \"c\": number 4e+59 out of range"},
         // Finite as a float, beyond the origins Embree takes (1.8e18; the fuzzer's second find).
         BadCase{"embree_range", kMat + "grey tube t 0 0 7 0 2.6e25 0 0 0 1 .5\n", "bad.rad:2: tube \"t\": number 2.6e+25 out of range"},
+        BadCase{"mist_negative", "void mist fog 0 0 3 .1 -1 .1\nfog sphere s 0 0 4 0 0 0 1\n",
+                "bad.rad:1: mist \"fog\": extinction and albedo must be >= 0"},
+        BadCase{"mist_eccentricity", "void mist fog 0 0 7 .1 .1 .1 .5 .5 .5 2\nfog sphere s 0 0 4 0 0 0 1\n",
+                "bad.rad:1: mist \"fog\": eccentricity must lie in [-1, 1]"},
         BadCase{"truncated", kMat + "grey polygon p 0 0 9 0 0 0 1 0", "bad.rad:2"},
         BadCase{"garbage", std::string("\x7f" "ELF\x01\x02\x00\xff\xfe garbage", 18), "bad.rad:1"},
         BadCase{"huge_count", kMat + "grey polygon p 0 0 99999999999 0 0 0\n", "bad.rad:2"},
@@ -84,7 +88,9 @@ TEST(Cli, BadOptionValuesExitTwo) {
   const fs::path dir = test::temp_dir("bad_options");
   write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
   for (const std::string args : {"-vp 0 x 1", "--spp 0", "-x -5", "-vh 0", "-o out.tiff", "--filter lanczos",
-                                 "--method ic -dr 9", "--method ic -dr -1", "--method ic -dr x"}) {
+                                 "--method ic -dr 9", "--method ic -dr -1", "--method ic -dr x",
+                                 "--method ic -me 0.1 -1 0", "--method ic -me 0.1 0.1", "--method ic -ma 0.5 1.5 0",
+                                 "--method ic -mg 2", "--method ic -ms -1", "--method ic -ms x"}) {
     const CliRun r = run_rod("render ok.rad -x 8 -y 8 " + args + " -o out.exr", dir);
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
     EXPECT_FALSE(r.err.empty()) << args;

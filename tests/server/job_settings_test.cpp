@@ -107,5 +107,46 @@ TEST(JobSettings, IrradianceAndSourceVisibilityCrossTheProto) {
   EXPECT_FALSE(got->render.ic.limits.back_faces_visible);
 }
 
+// The medium (-me -ma -mg -ms) crosses the proto as given, none when none was given (an
+// older job's message has no such fields); a bad value is refused, naming the field.
+TEST(JobSettings, MediumCrossesTheProtoAndBadValuesAreRefused) {
+  farm::JobSettings sent;
+  sent.render.method = Method::ic;
+  auto got = farm::settings_from_proto(farm::settings_to_proto(sent));
+  ASSERT_TRUE(got) << got.error().message;
+  EXPECT_TRUE(got->render.ic.medium.extinction.is_black());
+  EXPECT_TRUE(got->render.ic.medium.albedo.is_black());
+  EXPECT_EQ(farm::settings_to_proto(sent).ic().medium_extinction_size(), 0);
+  sent.render.ic.medium = MediumSettings{Rgb(0.1f, 0.2f, 0.4f), Rgb(0.9f, 0.8f, 0.7f), 0.3f, 0.25f};
+  got = farm::settings_from_proto(farm::settings_to_proto(sent));
+  ASSERT_TRUE(got) << got.error().message;
+  const MediumSettings& m = got->render.ic.medium;
+  EXPECT_EQ(m.extinction, Rgb(0.1f, 0.2f, 0.4f));
+  EXPECT_EQ(m.albedo, Rgb(0.9f, 0.8f, 0.7f));
+  EXPECT_EQ(m.eccentricity, 0.3f);
+  EXPECT_EQ(m.sample_distance, 0.25f);
+  const v1::RenderSettings good = farm::settings_to_proto(sent);
+  const auto refused = [](const v1::RenderSettings& message, const std::string& field) {
+    auto r = farm::settings_from_proto(message);
+    ASSERT_FALSE(r) << field;
+    EXPECT_NE(r.error().message.find(field), std::string::npos) << r.error().message;
+  };
+  v1::RenderSettings bad = good;
+  bad.mutable_ic()->add_medium_extinction(1);  // four values
+  refused(bad, "settings.ic.medium_extinction");
+  bad = good;
+  bad.mutable_ic()->set_medium_albedo(1, 1.5f);
+  refused(bad, "settings.ic.medium_albedo");
+  bad = good;
+  bad.mutable_ic()->set_medium_extinction(0, -1);
+  refused(bad, "settings.ic.medium_extinction");
+  bad = good;
+  bad.mutable_ic()->set_medium_eccentricity(std::numeric_limits<float>::quiet_NaN());
+  refused(bad, "settings.ic.medium_eccentricity");
+  bad = good;
+  bad.mutable_ic()->set_medium_sample_distance(-2);
+  refused(bad, "settings.ic.medium_sample_distance");
+}
+
 }  // namespace
 }  // namespace rod
