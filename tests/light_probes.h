@@ -44,10 +44,12 @@ inline std::pair<double, double> path_estimate(const Scene& scene, const Ray& ra
 }
 
 /// ic's radiance along `ray` with settings `s` (its -dr's virtual sources), a fresh
-/// cache, sampler (1, 0, 0, `sample`).
-inline Rgb ic_trace(const Scene& scene, const Ray& ray, const IcSettings& s, std::uint32_t sample = 0) {
+/// cache, sampler (1, 0, 0, `sample`); the rays it traced added to `counted`.
+inline Rgb ic_trace(const Scene& scene, const Ray& ray, const IcSettings& s, std::uint32_t sample = 0,
+                    RayCounters* counted = nullptr) {
   IrradianceCache cache(scene.bounds_min(), scene.bounds_max(), cache_settings_for(scene, s));
-  RayCounters rays;
+  RayCounters own;
+  RayCounters& rays = counted != nullptr ? *counted : own;
   IcCounters counters;
   Sampler sampler(1, 0, 0, sample);
   const VirtualSources virtuals = VirtualSources::make(scene, s.relays, s.pretest);

@@ -69,6 +69,12 @@ INSTANTIATE_TEST_SUITE_P(
                 "bad.rad:1: mist \"fog\": extinction and albedo must be >= 0"},
         BadCase{"mist_eccentricity", "void mist fog 0 0 7 .1 .1 .1 .5 .5 .5 2\nfog sphere s 0 0 4 0 0 0 1\n",
                 "bad.rad:1: mist \"fog\": eccentricity must lie in [-1, 1]"},
+        BadCase{"mist_eight_reals", "void mist fog 0 0 8 .1 .1 .1 .5 .5 .5 .2 1\nfog sphere s 0 0 4 0 0 0 1\n",
+                "bad.rad:1: mist \"fog\": 8 real arguments, expected 0 to 7"},
+        BadCase{"mist_too_many_sources",
+                "void mist fog 33 l0 l1 l2 l3 l4 l5 l6 l7 l8 l9 l10 l11 l12 l13 l14 l15 l16 "
+                "l17 l18 l19 l20 l21 l22 l23 l24 l25 l26 l27 l28 l29 l30 l31 l32 0 3 .1 .1 .1\nfog sphere s 0 0 4 0 0 0 1\n",
+                "bad.rad:1: mist \"fog\": too many sources in list: at most 32"},
         BadCase{"truncated", kMat + "grey polygon p 0 0 9 0 0 0 1 0", "bad.rad:2"},
         BadCase{"garbage", std::string("\x7f" "ELF\x01\x02\x00\xff\xfe garbage", 18), "bad.rad:1"},
         BadCase{"huge_count", kMat + "grey polygon p 0 0 99999999999 0 0 0\n", "bad.rad:2"},

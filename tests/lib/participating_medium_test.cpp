@@ -152,18 +152,57 @@ TEST(ParticipatingMedium, MistsAddExtinctionWhereRaysCrossThemAndNestedOnesAddUp
 TEST(ParticipatingMedium, ARayStartingInAMistWithSourcesCountsItFromWhereItLeaves) {
   // m_mist.c's "fix old": leaving a mist whose sources it did not have, the ray learns it
   // was inside. A mist without sources gives no sign, so such a ray misses it (as
-  // Radiance's do: its manual asks for -me when the view starts in one).
+  // Radiance's do: its manual asks for -me when the view starts in one). Leaving, the
+  // extinction falls back to -me's.
   const std::string lamp = "void light lamp\n0\n0\n3 10 10 10\nlamp sphere bulb\n0\n0\n4 0 -8 0 0.1\n";
   for (const bool sources : {true, false}) {
-    SCOPED_TRACE(sources ? "with a source" : "without sources");
     const auto scene = scene_of(sources ? "MistInsideSources" : "MistInside",
                                 lamp + "void mist fog\n" + (sources ? "1 bulb" : "0") +
                                     "\n0\n3 .3 .3 .3\nfog sphere ball\n0\n0\n4 0 0 0 2\n" + glow_wall(5));
     ASSERT_NE(scene, nullptr);
-    // Albedo 0: no scattering, only the mist's absorption over its radius.
-    const Rgb got = test::ic_trace(*scene, Ray{{0, 0, 0}, {0, 1, 0}}, medium_settings(Rgb{}, Rgb{}));
-    expect_rgb_near(got, sources ? Rgb{1, 2, 4} * exp_rgb(Rgb(0.3f), 2) : Rgb{1, 2, 4}, 1e-4);
+    for (const float me : {0.0f, 0.1f}) {
+      SCOPED_TRACE(fmt::format("{}, -me {}", sources ? "with a source" : "without sources", me));
+      // Albedo 0: no scattering, only absorption: the mist's over its radius, -me's all the way.
+      const Rgb got = test::ic_trace(*scene, Ray{{0, 0, 0}, {0, 1, 0}}, medium_settings(Rgb(me), Rgb{}));
+      const Rgb mist = sources ? exp_rgb(Rgb(0.3f), 2) : Rgb(1.0f);
+      expect_rgb_near(got, Rgb{1, 2, 4} * mist * exp_rgb(Rgb(me), 5), 1e-4);
+    }
   }
+}
+
+TEST(ParticipatingMedium, LeavingAMistRestoresTheScenesAlbedo) {
+  // -me .1 -ma .2 -av 1; a mist sphere of radius 2 at y = 10 adds .3 and sets albedo .9;
+  // a glow wall at y = 20. Stretches of 8, 4 and 8 m: what each gains, dimmed by those
+  // before it.
+  const auto scene = scene_of("MistAlbedo", "void mist fog\n0\n0\n6 .3 .3 .3 .9 .9 .9\n"
+                                            "fog sphere ball\n0\n0\n4 0 10 0 2\n" +
+                                                glow_wall(20));
+  ASSERT_NE(scene, nullptr);
+  const Rgb got = test::ic_trace(*scene, Ray{{0, 0, 0}, {0, 1, 0}}, medium_settings(Rgb(0.1f), Rgb(0.2f), Rgb(1.0f)));
+  const double t1 = std::exp(-0.1 * 8), t2 = std::exp(-0.4 * 4), t3 = t1;
+  const double glow = 0.2 * (1 - t1) + t1 * (0.9 * (1 - t2) + t2 * 0.2 * (1 - t3));
+  expect_rgb_near(got, Rgb{1, 2, 4} * float(t1 * t2 * t3) + Rgb(float(glow)), 1e-4);
+}
+
+TEST(ParticipatingMedium, InScatteringTakesOneSampleEveryMsUpTo16) {
+  // A 4 m chord through a mist that scatters the sun: each sample's shadow ray (which
+  // crosses the mist's boundary once) -ms 0: 1 sample; -ms 1: 4; -ms .05: 80, taken 16.
+  const auto scene = scene_of("MistSamples", "void light sunlum\n0\n0\n3 1000 1000 1000\n"
+                                             "sunlum source sun\n0\n0\n4 0 .6 .8 0.5\n"
+                                             "void mist shaft\n1 sun\n0\n6 .3 .3 .3 .8 .8 .8\n"
+                                             "shaft sphere ball\n0\n0\n4 0 0 0 2\n");
+  ASSERT_NE(scene, nullptr);
+  const auto shadow_rays = [&](float ms) {
+    IcSettings s = medium_settings(Rgb{}, Rgb{});
+    s.medium.sample_distance = ms;
+    RayCounters counted;
+    test::ic_trace(*scene, Ray{{0, -5, 0}, {0, 1, 0}}, s, 0, &counted);
+    return counted.shadow;
+  };
+  const auto one = shadow_rays(0);
+  ASSERT_GT(one, 0u);
+  EXPECT_EQ(shadow_rays(1), 4 * one);
+  EXPECT_EQ(shadow_rays(0.05f), 16 * one);
 }
 
 /// Single scattering of the sun (direction `sun`, radiance L, solid angle omega) along a

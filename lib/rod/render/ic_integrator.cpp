@@ -81,11 +81,7 @@ class Tracer {
       }
       if (passes(m, kind, ray.dir, hit.normal)) {
         if (here && m.mist >= 0) {  // m_mist.c: the medium changes here; it counted up to here first
-          Material scratch;
-          SurfaceHit at = hit;
-          const Rgb extinction = m_c.scene.shade(m, at, ray.dir, travelled, scratch).color;
-          const Medium next = here->crossed(m_c.scene.mists()[std::size_t(m.mist)], extinction,
-                                            dot(ray.dir, hit.normal) < 0);
+          const Medium next = crossed_mist(*here, hit, m, ray.dir, travelled);
           stretch(ray, hit.t);
           *here = next;
         } else {
@@ -103,6 +99,17 @@ class Tracer {
       return result(value);
     }
     return {};
+  }
+
+  /// The medium past mist `m`'s boundary at `hit`, met along `dir` by a ray in `here`: its
+  /// extinction with the mist's patterns applied. Out of line, so that trace()'s frame,
+  /// which every ray of every scene has, stays as small as it was without media.
+  [[gnu::noinline]] Medium crossed_mist(Medium& here, const SurfaceHit& hit, const Material& m, const Vec3f& dir,
+                                        float travelled) const {
+    Material scratch;
+    SurfaceHit at = hit;
+    const Rgb extinction = m_c.scene.shade(m, at, dir, travelled, scratch).color;
+    return here.crossed(m_c.scene.mists()[std::size_t(m.mist)], extinction, dot(dir, hit.normal) < 0);
   }
 
   /// trace() of a camera ray whose first intersection is known: `hit`, or none.

@@ -1,6 +1,7 @@
 #include "rod/render/participating_medium.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -10,6 +11,7 @@ namespace rod {
 namespace {
 
 constexpr int kMaxScatterSamples = 16;  // source.c's MAXSSAMP
+constexpr float kHuge = 1e10f;          // Radiance's FHUGE: the length of a ray that escaped
 
 /// exp(-x) as rayparticipate() takes it: 1 below FTINY, 0 past 92 (and for an endless ray
 /// through any extinction at all).
@@ -19,8 +21,10 @@ float extinguished(float x) {
   return std::exp(-x);
 }
 
-/// exp(-e t) per channel, a channel with no extinction kept whole however long `t` is.
+/// exp(-e t) per channel, a channel with no extinction kept whole however long `t` is; an
+/// endless `t` is FHUGE long, as rayparticipate() takes an escaped ray's.
 Rgb attenuation(const Rgb& e, float t) {
+  t = std::min(t, kHuge);
   const auto one = [&](float k) { return k > 0 ? extinguished(k * t) : 1.0f; };
   return {one(e.r), one(e.g), one(e.b)};
 }
@@ -29,8 +33,10 @@ Rgb attenuation(const Rgb& e, float t) {
 /// computes it; `cos_angle` between the ray's direction and the direction to the light.
 float phase(float g, float cos_angle) {
   if (!(g > 1e-6f)) return 1;
-  const float d = 1 + g * g - 2 * g * cos_angle;
-  return (1 - g * g) / (d * std::sqrt(d));
+  // In double, as srcscatter(), and never below its least, (1 - g)^2: float rounding near
+  // g = 1 and cos = 1 would make it 0 or negative.
+  const double gd = g, d = std::max(1 + gd * gd - 2 * gd * double(cos_angle), (1 - gd) * (1 - gd));
+  return float((1 - gd * gd) / (d * std::sqrt(d)));
 }
 
 }  // namespace
@@ -41,9 +47,9 @@ void Medium::add(std::span<const std::uint32_t> sources) {
         m_sources.begin() + std::ptrdiff_t(m_count))
       continue;
     if (m_count == kMaxSources) {  // m_mist.c stops the render ("scattering source list overflow")
-      static bool warned = false;
-      if (!warned) {
-        warned = true;
+      m_overflowed = true;
+      static std::atomic<bool> warned{false};
+      if (!warned.exchange(true)) {
         logger()->warn("more than {} light sources scatter at one place: the rest are left out", kMaxSources);
       }
       return;
@@ -72,7 +78,7 @@ Medium Medium::crossed(const Mist& mist, const Rgb& extinction, bool entering) {
   }
   std::size_t removed = 0;
   for (const std::uint32_t s : mist.sources) removed += next.remove(s) ? 1 : 0;
-  if (removed < mist.sources.size()) {  // leaving a mist it did not know it was in
+  if (removed < mist.sources.size() && !m_overflowed) {  // leaving a mist it did not know it was in
     m_extinction += extinction;
     if (mist.sets_albedo) m_albedo = mist.albedo;
     if (mist.sets_eccentricity) m_eccentricity = mist.eccentricity;
@@ -102,10 +108,10 @@ Participation participate(const Scene& scene, const Medium& medium, const Ray& r
   if (!(albedo.max_component() > 1e-6f)) return out;
   out.gained = albedo * ambient_value * (Rgb(1.0f) - out.transmittance);
   // srcscatter(): nothing for an endless ray, nor for scattering wholly forward.
-  if (!std::isfinite(length) || medium.eccentricity() >= 1 - 1e-6f || medium.sources().empty()) return out;
+  if (!(length < kHuge * 0.99f) || medium.eccentricity() >= 1 - 1e-6f || medium.sources().empty()) return out;
   const float step = medium.scene_medium().sample_distance;
   int n = 1;
-  if (step > 0) n = int(std::clamp(std::floor(length / step + 0.5f), 1.0f, float(kMaxScatterSamples)));
+  if (step > 1e-6f) n = int(std::clamp(std::floor(length / step + 0.5f), 1.0f, float(kMaxScatterSamples)));
   const Rgb scattering = medium.extinction() * albedo;
   const auto lights = scene.lights();
   const auto sources = scene.scatter_sources();

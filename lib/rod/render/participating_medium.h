@@ -27,7 +27,7 @@ struct MediumSettings {
 /// scene's (-me -ma -mg) and changes where the ray crosses a mist's boundary (crossed()).
 class Medium {
  public:
-  static constexpr std::size_t kMaxSources = 32;  // m_mist.c's MAXSLIST
+  static constexpr std::size_t kMaxSources = Mist::kMaxSources;
 
   explicit Medium(const MediumSettings& scene_medium)
       : m_scene(&scene_medium), m_extinction(scene_medium.extinction), m_albedo(scene_medium.albedo),
@@ -39,8 +39,9 @@ class Medium {
   /// The light sources scattered here (indices into Scene::scatter_sources()).
   std::span<const std::uint32_t> sources() const { return {m_sources.data(), m_count}; }
   const MediumSettings& scene_medium() const { return *m_scene; }
-  /// No extinction: a ray here neither loses nor gains light (rayparticipate()'s test).
-  bool absent() const { return !(m_extinction.max_component() > 1e-30f); }
+  /// No extinction: a ray here neither loses nor gains light (rayparticipate()'s test,
+  /// intens(cext) <= 1 / FHUGE).
+  bool absent() const { return !(m_extinction.max_component() > 1e-10f); }
 
   /// The medium past a boundary of `mist` met from its front (`entering`) or from
   /// behind, its extinction there `extinction` (its patterns applied). A ray that leaves
@@ -50,8 +51,9 @@ class Medium {
   /// that the mist set return to the scene's.
   Medium crossed(const Mist& mist, const Rgb& extinction, bool entering);
 
-  /// The fraction of light left after `length` (infinity: a ray that escaped), per channel:
-  /// exp(-extinction length); for a shadow ray, exp(-extinction (1 - albedo) length).
+  /// The fraction of light left after `length` (infinity: a ray that escaped, taken as
+  /// Radiance's FHUGE, 1e10), per channel: exp(-extinction length); for a shadow ray,
+  /// exp(-extinction (1 - albedo) length).
   Rgb transmittance(float length, bool shadow) const;
 
  private:
@@ -62,6 +64,7 @@ class Medium {
   Rgb m_extinction, m_albedo;
   float m_eccentricity = 0;
   std::size_t m_count = 0;
+  bool m_overflowed = false;  ///< a source was left out (more than kMaxSources at once)
   std::array<std::uint32_t, kMaxSources> m_sources{};
 };
 

@@ -31,13 +31,14 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
   // medium absorbs there (rayparticipate() for a shadow ray).
   std::optional<Medium> here;
   if (medium != nullptr && (!medium->absent() || !scene.mists().empty())) here = *medium;
-  if (!here) {
-    if (!scene.occluded(ray)) return Rgb(1.0f);
-    if (!scene.has_straight_transmitters() && !back_faces_pass) return {};
-  }
+  // Nothing in the way crossed no mist either (their boundaries are surfaces).
+  if (!scene.occluded(ray)) return here ? here->transmittance(ray.tfar, true) : Rgb(1.0f);
+  if (!here && !scene.has_straight_transmitters() && !back_faces_pass) return {};
   Rgb t(1.0f);
   const auto materials = scene.materials();
-  for (int crossings = 0; crossings < 64; ++crossings) {
+  // A mist's boundaries count among the surfaces passed: more of them in a medium.
+  const int most = here ? 64 : 16;
+  for (int crossings = 0; crossings < most; ++crossings) {
     SurfaceHit hit;
     if (!scene.intersect(ray, hit)) return here ? t * here->transmittance(ray.tfar, true) : t;
     ++counters.shadow;

@@ -652,6 +652,9 @@ struct SceneBuilder {
            "medium's absorption is not applied");
     } else if (t == "mist") {
       // m_mist.c: [extinction rgb [albedo rgb [eccentricity]]], the sources by name.
+      if (o.strings.size() > Mist::kMaxSources)
+        return unexpected(object_error(o, ErrorCode::invalid_input,
+                                       fmt::format("too many sources in list: at most {}", Mist::kMaxSources)));
       Mist mist;
       if (r.size() > 2) mist.extinction = rgb(0);
       if (r.size() > 5) {

@@ -127,6 +127,7 @@ struct FlatMirror {
 /// light of the `sources` it names scatter there. Its surfaces are invisible to every ray
 /// (Material::mist points here); `ic` changes a ray's medium where it crosses one.
 struct Mist {
+  static constexpr std::size_t kMaxSources = 32;  // m_mist.c's MAXSLIST: more names are refused
   Rgb extinction;                      ///< its first three reals (0 without)
   bool sets_albedo = false;            ///< six reals or more
   Rgb albedo;
