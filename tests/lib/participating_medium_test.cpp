@@ -84,16 +84,22 @@ TEST(ParticipatingMedium, ScatteringBringsInTheAmbientValueTimesTheAlbedo) {
   expect_rgb_near(test::ic_trace(*scene, Ray{{0, 0, 0}, {0, -1, 0}}, s), av * a, 1e-6);
 }
 
+/// `light` over an 18 m grey floor at z = 0, and the ray that sees the floor's origin from
+/// 1 m up and 1 m aside.
+std::string grey_floor(const std::string& light) {
+  return light + "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+                 "grey polygon floor\n0\n0\n12 -9 -9 0 9 -9 0 9 9 0 -9 9 0\n";
+}
+const Ray kFloorRay{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
+
 TEST(ParticipatingMedium, AShadowRayLosesOnlyWhatTheMediumAbsorbs) {
   // A small sphere lamp 3 m above a grey floor, seen from 1 m up and 1 m aside: with the
   // medium, the floor's radiance falls by exp(-sigma sqrt 2) on the way to the eye and by
   // exp(-sigma (1 - albedo) 2.9) on the light's way from the lamp's near side.
-  const auto scene = scene_of("MediumShadow",
-                              "void light lamp\n0\n0\n3 100 100 100\nlamp sphere bulb\n0\n0\n4 0 0 3 0.1\n"
-                              "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
-                              "grey polygon floor\n0\n0\n12 -9 -9 0 9 -9 0 9 9 0 -9 9 0\n");
+  const auto scene =
+      scene_of("MediumShadow", grey_floor("void light lamp\n0\n0\n3 100 100 100\nlamp sphere bulb\n0\n0\n4 0 0 3 0.1\n"));
   ASSERT_NE(scene, nullptr);
-  const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
+  const Ray& ray = kFloorRay;
   const double clear = test::ic_trace(*scene, ray, test::ic_direct_settings()).g;
   // The closed form without a medium: rho / pi times E = pi L sin^2 alpha (sin alpha = r / d).
   EXPECT_NEAR(clear, 0.5 * 100 * (0.1 / 3) * (0.1 / 3), 0.01 * clear);
@@ -108,12 +114,10 @@ TEST(ParticipatingMedium, AShadowRayLosesOnlyWhatTheMediumAbsorbs) {
 TEST(ParticipatingMedium, TheSunReachesNothingThroughAnEndlessAbsorbingMedium) {
   // rayparticipate(): a shadow ray to a distant source is endless, so any absorption
   // takes all of it; with albedo 1 nothing is absorbed and the floor is sunlit.
-  const auto scene = scene_of("MediumSun",
-                              "void light sunlum\n0\n0\n3 1000 1000 1000\nsunlum source sun\n0\n0\n4 0 0 1 0.5\n"
-                              "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
-                              "grey polygon floor\n0\n0\n12 -9 -9 0 9 -9 0 9 9 0 -9 9 0\n");
+  const auto scene = scene_of(
+      "MediumSun", grey_floor("void light sunlum\n0\n0\n3 1000 1000 1000\nsunlum source sun\n0\n0\n4 0 0 1 0.5\n"));
   ASSERT_NE(scene, nullptr);
-  const Ray ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})};
+  const Ray& ray = kFloorRay;
   const double clear = test::ic_trace(*scene, ray, test::ic_direct_settings()).g;
   // Without a medium: rho / pi times L omega (the sun overhead).
   const double omega = 2 * M_PI * (1 - std::cos(0.25 * M_PI / 180));
@@ -182,6 +186,25 @@ TEST(ParticipatingMedium, LeavingAMistRestoresTheScenesAlbedo) {
   const double t1 = std::exp(-0.1 * 8), t2 = std::exp(-0.4 * 4), t3 = t1;
   const double glow = 0.2 * (1 - t1) + t1 * (0.9 * (1 - t2) + t2 * 0.2 * (1 - t3));
   expect_rgb_near(got, Rgb{1, 2, 4} * float(t1 * t2 * t3) + Rgb(float(glow)), 1e-4);
+}
+
+TEST(ParticipatingMedium, ARayThatAMistTakesBelowMinusLwSeesNothingBeyond) {
+  // rayorigin(): a ray's weight falls by exp(-extinction x length); m_mist.c's ray on past
+  // the boundary is not traced below -lw. A 2 m chord at extinction 4 leaves exp(-8) =
+  // 3.4e-4 of the weight, above -lw 1e-4, and the wall shows through, dimmed so; at 5,
+  // exp(-10) = 4.5e-5, below: nothing.
+  for (const double sigma : {4.0, 5.0}) {
+    SCOPED_TRACE(fmt::format("extinction {}", sigma));
+    const auto scene = scene_of(sigma < 4.5 ? "MistWeightAbove" : "MistWeightBelow",
+                                fmt::format("void mist fog\n0\n0\n3 {0} {0} {0}\nfog sphere ball\n0\n0\n4 0 2 0 1\n",
+                                            sigma) +
+                                    glow_wall(5));
+    ASSERT_NE(scene, nullptr);
+    IcSettings s = medium_settings(Rgb{}, Rgb{});
+    s.limits.min_weight = 1e-4f;
+    const Rgb got = test::ic_trace(*scene, Ray{{0, 0, 0}, {0, 1, 0}}, s);
+    expect_rgb_near(got, sigma < 4.5 ? Rgb{1, 2, 4} * exp_rgb(Rgb(float(sigma)), 2) : Rgb{}, 1e-3);
+  }
 }
 
 TEST(ParticipatingMedium, InScatteringTakesOneSampleEveryMsUpTo16) {

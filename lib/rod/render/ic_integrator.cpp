@@ -45,6 +45,7 @@ class Tracer {
     float travelled = 0;
     // A participating medium (-me, mists): each stretch of the ray loses and gains light
     // there (rayparticipate()), and a mist's boundary changes the medium beyond it.
+    // Each stretch also lowers the weight of the rays spawned past it (rayorigin()).
     std::optional<Medium> here;
     if (m_media) here = *m_volume;
     Rgb gain(1.0f), gained;
@@ -53,6 +54,7 @@ class Tracer {
       const Participation p = participate(m_c.scene, *here, r, length, m_c.settings.ambient_value, m_scatter, m_s, m_rays);
       gained += gain * p.gained;
       gain *= p.transmittance;
+      weight *= here->weight_factor(length);
     };
     const auto result = [&](const Rgb& value) { return here ? gained + gain * value : value; };
     for (int guard = 0; guard < 64; ++guard) {  // invisible surfaces passed straight
@@ -84,6 +86,10 @@ class Tracer {
           const Medium next = crossed_mist(*here, hit, m, ray.dir, travelled);
           stretch(ray, hit.t);
           *here = next;
+          // m_mist.c's ray on through the boundary is rayorigin()'s: not traced once the
+          // medium has taken its weight to 0 or below -lw (so it sees nothing beyond).
+          const float least = m_c.settings.limits.min_weight;
+          if (!(weight > 0) || (least > 0 && weight < least)) return result({});
         } else {
           stretch(ray, hit.t);
         }

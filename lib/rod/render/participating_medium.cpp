@@ -92,6 +92,12 @@ Medium Medium::crossed(const Mist& mist, const Rgb& extinction, bool entering) {
   return next;
 }
 
+float Medium::weight_factor(float length) const {
+  const float re = m_extinction.min_component() * std::min(length, kHuge);
+  if (!(re > 0.1f)) return 1;
+  return re > 92 ? 0.0f : std::exp(-re);
+}
+
 Rgb Medium::transmittance(float length, bool shadow) const {
   if (absent()) return Rgb(1.0f);
   const Rgb e = shadow ? m_extinction * (Rgb(1.0f) - m_albedo) : m_extinction;

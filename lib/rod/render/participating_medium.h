@@ -56,6 +56,12 @@ class Medium {
   /// exp(-extinction (1 - albedo) length).
   Rgb transmittance(float length, bool shadow) const;
 
+  /// What rayorigin() leaves of the weight of a ray spawned at the end of `length` in
+  /// this medium: exp(-least extinction x length) once that exponent passes 0.1 (1 below,
+  /// 0 past 92), so that rays far into a fog count less against -lw and the ambient
+  /// records' division counts.
+  float weight_factor(float length) const;
+
  private:
   void add(std::span<const std::uint32_t> sources);
   bool remove(std::uint32_t source);
