@@ -12,6 +12,10 @@ it. Cases:
                  -ms .1): the sunbeam through the opening, single scattering sampled along
                  every ray with a shadow ray to the sun
   shaft_forward  the same with Henyey-Greenstein eccentricity .6 (forward scattering)
+  relayed        shaft's mist with mirror_peer.py's light shelves, naming also the sun
+                 that they relay (`shelf_in>sun`, `shelf_out>sun`): rpict scatters the
+                 beams the mirrors send up to the ceiling, RoD does not (it warns; the
+                 case shows what is lost)
 
 Both renderers trace the same primary rays per pixel (rpict_peer.py), OPTS default
 "-ab 2 -aa .1 -ad 1024 -as 256 -ar 64". Writes bench/results/medium_peer.{csv,md,png}
@@ -26,7 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bsdf_peer import room_shell  # noqa: E402
-from mirror_peer import VIEW  # noqa: E402
+from mirror_peer import VIEW, shelves  # noqa: E402
 from rpict_peer import Case, arguments, run_cases  # noqa: E402
 
 
@@ -49,12 +53,16 @@ def main() -> int:
     args = arguments(__doc__, "/tmp/rod_medium_peer")
     shaft = "void mist beam\n1 sun\n0\n6 .04 .04 .04 .9 .9 .9\n" + mist_box("beam")
     forward = "void mist beam\n1 sun\n0\n7 .04 .04 .04 .9 .9 .9 .6\n" + mist_box("beam")
-    files = {"fog.rad": room_shell(), "shaft.rad": room_shell() + shaft, "forward.rad": room_shell() + forward}
+    relayed = ("void mirror shelf_mat\n0\n0\n3 .9 .9 .9\n" + shelves("shelf_mat") +
+               "void mist beam\n3 sun shelf_in>sun shelf_out>sun\n0\n6 .04 .04 .04 .9 .9 .9\n" + mist_box("beam"))
+    files = {"fog.rad": room_shell(), "shaft.rad": room_shell() + shaft, "forward.rad": room_shell() + forward,
+             "relayed.rad": room_shell() + relayed}
     fog = ["-me", ".04", ".04", ".04", "-ma", ".7", ".7", ".7", "-av", ".5", ".5", ".5"]
     sampled = ["-ms", ".1"]
     cases = [Case("fog", "fog.rad", rod_opts=fog, rpict_opts=fog),
              Case("shaft", "shaft.rad", rod_opts=sampled, rpict_opts=sampled),
-             Case("shaft_forward", "forward.rad", rod_opts=sampled, rpict_opts=sampled)]
+             Case("shaft_forward", "forward.rad", rod_opts=sampled, rpict_opts=sampled),
+             Case("relayed", "relayed.rad", rod_opts=sampled, rpict_opts=sampled)]
     run_cases(cases, VIEW, args.opts, size=args.size, spp=args.spp, runs=args.runs, work=args.work, rod=args.rod,
               stem="medium_peer", label="case", title="Participating media", files=files)
     return 0

@@ -288,9 +288,10 @@ def side_by_side(rows: list[dict], work: Path, path: Path, size: tuple[float, fl
     plt.close(fig)
 
 
-def chart(rows: list[dict], path: Path, subtitle: str) -> None:
+def chart(rows: list[dict], path: Path, subtitle: str, title: str = "Radiance's test/renders") -> None:
     """Time against difference: RoD's seconds over rpict's, and its mean-luminance ratio
-    and box relMSE against rpict's picture, a point per test."""
+    and box relMSE against rpict's picture, a point per test (luminance on a log axis only
+    when the ratios span more than 1.5 times)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -304,13 +305,15 @@ def chart(rows: list[dict], path: Path, subtitle: str) -> None:
         b.scatter(x, float(r["relmse_box"]), color="C1")
         b.annotate(r["test"], (x, float(r["relmse_box"])), fontsize=7, xytext=(3, 3), textcoords="offset points")
     a.axhline(1, color="grey", lw=0.5)
-    a.set_yscale("log")
+    ratios = [max(float(r["lum_ratio"]), 1e-3) for r in rows] or [1.0]
+    if max(ratios) / min(ratios) > 1.5:
+        a.set_yscale("log")
     a.set_xlabel("time, RoD ic / rpict (one thread each)")
     a.set_ylabel("mean luminance, RoD / rpict")
     b.set_xlabel("time, RoD ic / rpict")
     b.set_ylabel("relMSE against rpict, 4 × 4 boxes")
     b.set_yscale("log")
-    fig.suptitle(f"Radiance's test/renders: RoD against rpict ({subtitle})", fontsize=9)
+    fig.suptitle(f"{title}: RoD against rpict ({subtitle})", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

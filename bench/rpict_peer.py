@@ -102,5 +102,5 @@ def run_cases(cases: list[Case], view: list[str], opts: str, *, size: int, spp: 
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     side_by_side(rows, work, out / f"{stem}.png", (6, 2.6))
-    chart(rows, out / f"{stem}_time_error.png", f"{title}, {size}², {machine['cpu']}")
+    chart(rows, out / f"{stem}_time_error.png", f"{size}², {machine['cpu']}", title=title)
     return rows
