@@ -207,9 +207,36 @@ TEST(ParticipatingMedium, ARayThatAMistTakesBelowMinusLwSeesNothingBeyond) {
   }
 }
 
+TEST(ParticipatingMedium, AHitFarIntoAFogKeepsItsOwnWeightAndItsRaysLoseIt) {
+  // rayorigin() lowers the weight of the rays a hit spawns, not the hit's own: a wall 10 m
+  // into a fog of extinction .3 (exp(-3) = 0.05 of the weight left) makes its ambient
+  // record with all of -ad, as it does in clear air (Radiance's doambient() takes the
+  // shaded ray's weight); with -lw .04 its ambient rays, weighing 0.05 x 0.5, are cut.
+  const auto scene = scene_of("FogWeight", "void plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
+                                           "grey polygon wall\n0\n0\n12 -60 10 -60 60 10 -60 60 10 60 -60 10 60\n");
+  ASSERT_NE(scene, nullptr);
+  const auto ambient_rays = [&](float sigma, float lw) {
+    IcSettings s = medium_settings(Rgb(sigma), Rgb{});
+    s.ambient_bounces = 1;
+    s.accuracy = 0;
+    s.divisions = 64;
+    s.super_samples = 0;
+    s.limits.min_weight = lw;
+    RayCounters counted;
+    test::ic_trace(*scene, Ray{{0, 0, 0}, {0, 1, 0}}, s, 0, &counted);
+    return counted.bounce;
+  };
+  const auto clear = ambient_rays(0, 1e-4f);
+  EXPECT_GE(clear, 48);
+  EXPECT_EQ(ambient_rays(0.3f, 1e-4f), clear);
+  EXPECT_EQ(ambient_rays(0.3f, 0.04f), 0);
+  EXPECT_EQ(ambient_rays(0, 0.04f), clear);
+}
+
 TEST(ParticipatingMedium, InScatteringTakesOneSampleEveryMsUpTo16) {
   // A 4 m chord through a mist that scatters the sun: each sample's shadow ray (which
-  // crosses the mist's boundary once) -ms 0: 1 sample; -ms 1: 4; -ms .05: 80, taken 16.
+  // crosses the mist's boundary once) -ms 0: 1 sample; -ms 1: 4; -ms 1.6: 3; -ms .05: 80,
+  // taken 16.
   const auto scene = scene_of("MistSamples", "void light sunlum\n0\n0\n3 1000 1000 1000\n"
                                              "sunlum source sun\n0\n0\n4 0 .6 .8 0.5\n"
                                              "void mist shaft\n1 sun\n0\n6 .3 .3 .3 .8 .8 .8\n"
@@ -225,6 +252,7 @@ TEST(ParticipatingMedium, InScatteringTakesOneSampleEveryMsUpTo16) {
   const auto one = shadow_rays(0);
   ASSERT_GT(one, 0u);
   EXPECT_EQ(shadow_rays(1), 4 * one);
+  EXPECT_EQ(shadow_rays(1.6f), 3 * one);  // 4 / 1.6 + 1/2, rounded down
   EXPECT_EQ(shadow_rays(0.05f), 16 * one);
 }
 

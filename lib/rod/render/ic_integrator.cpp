@@ -45,7 +45,9 @@ class Tracer {
     float travelled = 0;
     // A participating medium (-me, mists): each stretch of the ray loses and gains light
     // there (rayparticipate()), and a mist's boundary changes the medium beyond it.
-    // Each stretch also lowers the weight of the rays spawned past it (rayorigin()).
+    // rayorigin(): a ray spawned past a stretch weighs less by what the medium took
+    // there: the ray on through a boundary, and the rays of the hit (m_spawn), not the
+    // hit's own shading.
     std::optional<Medium> here;
     if (m_media) here = *m_volume;
     Rgb gain(1.0f), gained;
@@ -54,7 +56,6 @@ class Tracer {
       const Participation p = participate(m_c.scene, *here, r, length, m_c.settings.ambient_value, m_scatter, m_s, m_rays);
       gained += gain * p.gained;
       gain *= p.transmittance;
-      weight *= here->weight_factor(length);
     };
     const auto result = [&](const Rgb& value) { return here ? gained + gain * value : value; };
     for (int guard = 0; guard < 64; ++guard) {  // invisible surfaces passed straight
@@ -83,14 +84,21 @@ class Tracer {
       }
       if (passes(m, kind, ray.dir, hit.normal)) {
         if (here && m.mist >= 0) {  // m_mist.c: the medium changes here; it counted up to here first
+          // Its ray on through the boundary is rayorigin()'s, weighed by the medium before
+          // the change, and not traced at weight 0 or below -lw: then it sees nothing
+          // beyond, and the medium is not mended either.
+          weight *= here->weight_factor(hit.t);
+          const float least = m_c.settings.limits.min_weight;
+          if (!(weight > 0) || (least > 0 && weight < least)) {
+            if (first) *first = SampleHit{travelled, hit.normal};
+            stretch(ray, hit.t);
+            return result({});
+          }
           const Medium next = crossed_mist(*here, hit, m, ray.dir, travelled);
           stretch(ray, hit.t);
           *here = next;
-          // m_mist.c's ray on through the boundary is rayorigin()'s: not traced once the
-          // medium has taken its weight to 0 or below -lw (so it sees nothing beyond).
-          const float least = m_c.settings.limits.min_weight;
-          if (!(weight > 0) || (least > 0 && weight < least)) return result({});
         } else {
+          if (here) weight *= here->weight_factor(hit.t);  // raytrans()'s ray is rayorigin()'s too
           stretch(ray, hit.t);
         }
         ray = pass_ray(m_c.scene, hit, ray.dir);
@@ -99,9 +107,14 @@ class Tracer {
       if (first) *first = SampleHit{travelled, hit.normal};
       stretch(ray, hit.t);
       const Medium* outer = m_volume;
-      if (here) m_volume = &*here;  // the medium of this hit, for the rays it spawns
+      const float outer_spawn = m_spawn;
+      if (here) {  // the medium of this hit, and what it left of the weight, for the rays it spawns
+        m_volume = &*here;
+        m_spawn = here->weight_factor(hit.t);
+      }
       const Rgb value = attenuation * shade(ray, hit, m, kind, weight, level, reflections, medium, travelled);
       m_volume = outer;
+      m_spawn = outer_spawn;
       return result(value);
     }
     return {};
@@ -219,7 +232,7 @@ class Tracer {
   /// Radiance's mirror.rif. The depth of the recursion keeps its own cap.
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false) {
-    float w = weight * coef.max_component();
+    float w = weight * m_spawn * coef.max_component();
     float scale = 1;
     const int bounced = reflections + (straight || transmitted ? 0 : 1);
     if (!(w > 0) || m_depth >= kMaxRecursion || !continue_ray(w, bounced, scale)) return {};
@@ -423,7 +436,7 @@ class Tracer {
     // -av and makes no record (samp_hemi()'s "utter failure", multambient()'s dumbamb).
     // A record of those cut samples would be black with the largest reach, served to
     // every ray of its weight around it.
-    if (cut_off(weight * kAverageReflectance, reflections + (through ? 0 : 1))) return ambient_value();
+    if (cut_off(weight * m_spawn * kAverageReflectance, reflections + (through ? 0 : 1))) return ambient_value();
     // A new record, with Radiance's weight (ambient.c, makeambient): 0.5^level, less
     // for rays that matter little. Radiance's test takes the ray's weight, not times the
     // surface's reflectance: with the reflectance, more records were coarse, and the lookup's
@@ -435,7 +448,7 @@ class Tracer {
     hs.divisions = int(float(st.divisions) * record_weight);
     hs.super_samples = int(float(st.super_samples) * record_weight);
     hs.min_reach = camera_distance >= 0 ? footprint(camera_distance) : 0.0f;
-    const float sample_weight = weight * kAverageReflectance;
+    const float sample_weight = weight * m_spawn * kAverageReflectance;
     const Vec3f origin_normal = n;
     const int bounced = reflections + (through ? 0 : 1);  // a TAMBIENT ray is no reflection
     auto trace_sample = [&](const Vec3f& dir, SampleHit& first) {
@@ -503,6 +516,9 @@ class Tracer {
   const bool m_media;           ///< a medium anywhere (-me, or a mist): rays look at it
   /// The medium at the point being shaded, which the rays it spawns start in.
   const Medium* m_volume = &m_scene_medium;
+  /// What the medium left of the weight of the rays spawned at the point being shaded
+  /// (rayorigin(); 1 without a medium); the point's own shading keeps its ray's weight.
+  float m_spawn = 1;
   DirectSettings m_scatter;     ///< the in-scattering samples' shadow rays (-dj, -bv)
 };
 
