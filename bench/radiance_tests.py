@@ -26,7 +26,9 @@ file this checkout lacks.
 
 Figures per test, medians over --runs interleaved runs (the machine is noisy):
   seconds        wall clock of each process (RoD's includes parsing and the Embree build)
-  lum_ratio      RoD's mean luminance over rpict's (0.265 R + 0.670 G + 0.065 B)
+  lum_ratio      RoD's mean luminance over rpict's (0.265 R + 0.670 G + 0.065 B), the
+                 median of each run's pair of pictures; lum_ratio_min/_max their range
+                 (rpict's own pictures differ by a few per cent between runs, -u+)
   relmse_box     relMSE of RoD's luminance against rpict's on 4 x 4 pixel boxes (both
                  renderers' sampling noise tamed): how far the pictures differ, not which
                  one is right; rpict is the peer here, not a reference
@@ -192,6 +194,7 @@ def main() -> int:
     runs: dict[tuple[str, str], list[float]] = {}
     warnings: dict[str, list[str]] = {}
     failed: dict[str, str] = {}
+    figures: dict[str, list[dict]] = {}
     for run in range(args.runs):  # round-robin: a change of load touches every test alike
         for name, files, view in tests:
             if name in failed:
@@ -214,6 +217,10 @@ def main() -> int:
             im.write_exr(work / f"rp_{name}.exr", box_mean(big, k))
             runs.setdefault((name, "rpict"), []).append(t1 - t0)
             runs.setdefault((name, "rod"), []).append(t2 - t1)
+            # Each run's pair of pictures: rpict's own spread between runs (-u+, a fresh
+            # ambient cache each time) reaches several per cent, so one pair says little.
+            figures.setdefault(name, []).append(
+                peer_figures(im.read_image(work / f"rod_{name}.exr"), im.read_image(work / f"rp_{name}.exr")))
             warnings[name] = [l for l in rod.stderr.splitlines() if "warning" in l]
             print(f"run {run} {name}: rpict {t1 - t0:.2f} s, rod {t2 - t1:.2f} s", flush=True)
 
@@ -224,13 +231,15 @@ def main() -> int:
         if name in failed:
             rows.append({"test": name, "failed": failed[name]})
             continue
-        ref = im.read_image(work / f"rp_{name}.exr")
-        ours = im.read_image(work / f"rod_{name}.exr")
+        ratios = [f["lum_ratio"] for f in figures[name]]
         rows.append({
             "test": name,
             "rpict_s": statistics.median(runs[(name, "rpict")]),
             "rod_s": statistics.median(runs[(name, "rod")]),
-            **peer_figures(ours, ref),
+            "lum_ratio": statistics.median(ratios),
+            "lum_ratio_min": min(ratios),
+            "lum_ratio_max": max(ratios),
+            "relmse_box": statistics.median(f["relmse_box"] for f in figures[name]),
             "warnings": len(warnings.get(name, [])),
             "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
                                               for w in warnings.get(name, [])})),
@@ -238,7 +247,8 @@ def main() -> int:
         })
     out = ROOT / "bench/results"
     bench_env.write_csv(out / "radiance_tests.csv", rows,
-                        ["test", "rpict_s", "rod_s", "lum_ratio", "relmse_box", "warnings", "approximated",
+                        ["test", "rpict_s", "rod_s", "lum_ratio", "lum_ratio_min", "lum_ratio_max", "relmse_box",
+                         "warnings", "approximated",
                          "options", "runs", "failed", "commit", "cpu"])
 
     ok = [r for r in rows if "failed" not in r]
@@ -250,14 +260,15 @@ def main() -> int:
              ""]
     if stand_ins:
         lines += ["Stand-ins: " + "; ".join(stand_ins) + ".", ""]
-    lines += ["| test | rpict s | RoD s | RoD / rpict time | mean luminance, RoD / rpict | relMSE (4 × 4 boxes) | "
-              "RoD warns of |", "|---|---|---|---|---|---|---|"]
+    lines += ["| test | rpict s | RoD s | RoD / rpict time | mean luminance, RoD / rpict (runs' range) | "
+              "relMSE (4 × 4 boxes) | RoD warns of |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "failed" in r:
             lines.append(f"| {r['test']} | failed: {r['failed']} | | | | | |")
             continue
         lines.append(f"| {r['test']} | {r['rpict_s']:.2f} | {r['rod_s']:.2f} | {r['rod_s'] / r['rpict_s']:.2f} | "
-                     f"{r['lum_ratio']:.3f} | {r['relmse_box']:.4f} | {r['approximated'] or '—'} |")
+                     f"{r['lum_ratio']:.3f} ({r['lum_ratio_min']:.3f}–{r['lum_ratio_max']:.3f}) | "
+                     f"{r['relmse_box']:.4f} | {r['approximated'] or '—'} |")
     (out / "radiance_tests.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
