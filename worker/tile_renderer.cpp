@@ -25,6 +25,7 @@ Expected<void> TileRenderer::add_job(const rod::v1::JobForWorker& message) {
     const Scene& s = *job.scene.scene;
     job.cache = std::make_unique<IrradianceCache>(s.bounds_min(), s.bounds_max(),
                                                   cache_settings_for(s, job.settings.render.ic));
+    job.virtual_sources = VirtualSources::make(s, job.settings.render.ic.relays, job.settings.render.ic.pretest);
   }
   std::lock_guard lock(m_mutex);
   job.last_used = ++m_clock;
@@ -69,6 +70,7 @@ Expected<TileOutput> TileRenderer::render(const rod::v1::TileLease& lease) {
   settings.threads = m_threads;
   settings.frame = std::uint32_t(std::max(0, job.spec->frames(f).number()));
   settings.cache = job.cache.get();
+  if (job.cache) settings.virtual_sources = &job.virtual_sources;
   // A lease's per-pixel map into the frame-sized `map`; an error names the lease.
   const auto unpack = [&](const std::string& packed, std::vector<std::uint16_t>& map,
                           const char* what) -> Expected<void> {

@@ -16,6 +16,7 @@
 #include "farm/bundle.h"
 #include "farm/job_settings.h"
 #include "rod/cache/irradiance_cache.h"
+#include "rod/render/virtual_sources.h"
 #include "rod/v1/worker_service.pb.h"
 
 namespace rod::worker {
@@ -51,6 +52,7 @@ class TileRenderer {
     farm::JobSettings settings;
     farm::LoadedScene scene;
     std::unique_ptr<IrradianceCache> cache;
+    VirtualSources virtual_sources;    ///< ic: made once for the job, not per tile (their -dp pretest)
     Image frame;                       ///< render_rect's target, sized per frame
     std::vector<std::uint16_t> rays;   ///< rays per pixel of the frame; only the lease's rect is set
     std::vector<std::uint16_t> first_sample;  ///< likewise, an adaptive second pass's first samples

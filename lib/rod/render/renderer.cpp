@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <string>
 
 #include <fmt/format.h>
@@ -205,8 +206,12 @@ void render_rect(const Scene& scene, const View& view, ImageSize size,
   // Several passes into one RenderStats (adaptive sampling) count from the first.
   if (ic && stats.samples == 0) stats.records_before = std::int64_t(settings.cache->size());
   AmbientAverage average;
-  // The lights seen in planar mirrors: geometry only (no pretest), made for each call.
-  const VirtualSources virtuals = ic ? VirtualSources::make(scene, settings.ic.relays, settings.ic.pretest) : VirtualSources{};
+  // The lights seen in planar mirrors (with the -dp pretest), made for this call unless
+  // the caller made them once for its scene.
+  std::optional<VirtualSources> made;
+  if (settings.virtual_sources == nullptr)
+    made = ic ? VirtualSources::make(scene, settings.ic.relays, settings.ic.pretest) : VirtualSources{};
+  const VirtualSources& virtuals = settings.virtual_sources != nullptr ? *settings.virtual_sources : *made;
   if (ic && settings.ic.relays > 0 && scene.unrelayed_mirrors() > 0) {
     static std::atomic<bool> warned{false};
     if (!warned.exchange(true))

@@ -35,6 +35,10 @@ struct RenderSettings {
   IcSettings ic;
   /// ic: the cache to read and extend (required for Method::ic; kept across frames).
   IrradianceCache* cache = nullptr;
+  /// ic: the scene's virtual light sources at ic.relays and ic.pretest, made once by a
+  /// caller that renders many rects of one scene (a farm worker's tiles); null: each
+  /// render_rect() makes them.
+  const VirtualSources* virtual_sources = nullptr;
   /// ic: the same image for any thread count. An overture at an eighth of the
   /// resolution fills the cache on one thread; then every tile of the final pass reads
   /// the cache and writes only a tile-local one; the tiles' records are merged in tile
