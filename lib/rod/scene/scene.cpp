@@ -8,6 +8,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 
 #include <fmt/format.h>
@@ -775,6 +776,18 @@ struct SceneBuilder {
   /// warned of and left out, as Radiance does; so is a relayed source ("mirror>name"),
   /// which RoD does not scatter.
   void resolve_mist_sources() {
+    if (mist_names.empty()) return;
+    // In one pass over the lights: the last source surface of each name, and the lights
+    // each surface became (made together, so a run of them).
+    std::unordered_map<std::string_view, std::uint32_t> last_by_name;
+    std::unordered_map<std::uint32_t, ScatterSource> lights_of;
+    for (std::size_t i = 0; i < scene.m_lights.size(); ++i) {
+      const std::uint32_t object = scene.m_lights[i].object;
+      auto [named, fresh] = last_by_name.try_emplace(objects[object].name, object);
+      if (!fresh) named->second = std::max(named->second, object);
+      auto [run, first] = lights_of.try_emplace(object, ScatterSource{std::uint32_t(i), 0});
+      run->second.count = std::uint32_t(i + 1) - run->second.first;
+    }
     std::unordered_map<std::uint32_t, std::uint32_t> by_object;  // source object -> scatter source
     for (const auto& [mist, object, names] : mist_names) {
       const RadObject& o = objects[object];
@@ -784,23 +797,14 @@ struct SceneBuilder {
                                       "\" is not scattered by RoD (a virtual source's light); left out");
           continue;
         }
-        std::int64_t last = -1;
-        for (const Light& l : scene.m_lights)
-          if (objects[l.object].name == name) last = std::max<std::int64_t>(last, l.object);
-        if (last < 0) {
+        const auto named = last_by_name.find(name);
+        if (named == last_by_name.end()) {
           logger()->warn("{}: unknown source \"{}\"", describe(o), name);
           continue;
         }
-        auto [it, added] = by_object.try_emplace(std::uint32_t(last), std::uint32_t(scene.m_scatter_sources.size()));
-        if (added) {
-          ScatterSource src;
-          for (std::size_t i = 0; i < scene.m_lights.size(); ++i) {
-            if (scene.m_lights[i].object != std::uint32_t(last)) continue;
-            if (src.count == 0) src.first = std::uint32_t(i);
-            src.count = std::uint32_t(i + 1) - src.first;  // a surface's lights are made together
-          }
-          scene.m_scatter_sources.push_back(src);
-        }
+        const std::uint32_t last = named->second;
+        auto [it, added] = by_object.try_emplace(last, std::uint32_t(scene.m_scatter_sources.size()));
+        if (added) scene.m_scatter_sources.push_back(lights_of.at(last));
         auto& list = scene.m_mists[std::size_t(mist)].sources;
         if (std::find(list.begin(), list.end(), it->second) != list.end()) {
           logger()->warn("{}: duplicate source \"{}\"", describe(o), name);
