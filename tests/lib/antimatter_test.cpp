@@ -138,7 +138,8 @@ TEST(Antimatter, LightPassesTheHoleOnly) {
   EXPECT_EQ(seen(2.0f), 0.0);    // behind the wall
 }
 
-// The types RoD approximates: each loads, as the kind and arguments its warning names.
+// The types RoD approximates: each loads, as the kind and arguments its warning names
+// (the function materials are evaluated: brdf_function_test.cpp).
 TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
   struct Case {
     std::string type;
@@ -148,11 +149,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
     float roughness;
   };
   const std::vector<Case> cases{
-      {"plasfunc", {0.5, 0.5, 0.5, 0.1}, {"refl", "."}, MaterialKind::plastic, 0.2f},
-      {"metdata", {0.5, 0.5, 0.5, 0.1}, {"f", "d.dat", ".", "x"}, MaterialKind::metal, 0.2f},
-      {"transfunc", {0.5, 0.5, 0.5, 0.1, 0.5, 0.3}, {"brtd", "."}, MaterialKind::trans, 0.2f},
-      {"BRTDfunc", {0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2}, {"0", "0", "0", "0", "0", "0", "0", "0", "0", "."},
-       MaterialKind::trans, 0.0f},
       {"interface", {0.9, 0.8, 0.7, 1.5, 1, 1, 1, 1.2}, {}, MaterialKind::dielectric, 0.0f},
   };
   for (const Case& c : cases) {
@@ -169,11 +165,6 @@ TEST(ApproximatedMaterials, EachTypeBecomesTheNearestKindRoDHas) {
     EXPECT_NEAR(mat.roughness, c.roughness, 1e-4f);
     if (c.type == "interface") {
       EXPECT_NEAR(mat.ior, 1.25f, 1e-6f);  // n1 / n2
-    }
-    if (c.type == "BRTDfunc") {
-      // Diffuse reflectance 0.3 and transmittance 0.2 as trans: colour 0.5, 40 % through.
-      EXPECT_NEAR(mat.color.g, 0.5f, 1e-6f);
-      EXPECT_NEAR(mat.transmissivity, 0.4f, 1e-6f);
     }
   }
   // A mist's surface is kept, invisible, where rays change medium (participating_medium_test.cpp).

@@ -195,7 +195,34 @@ KlemsThrough bsdf_through(const Material& m, const Vec3f& n_front, const Vec3f& 
   return tinted_through(m, l, to_klems(l, wo));
 }
 
+namespace {
+
+/// A brdf_function's lobes as Scene::shade() computed them (m_brdf.c): the diffuse parts,
+/// BRTDfunc's mirror and straight rays as pure specular lobes, and the function.
+NormalLobes brdf_function_lobes(const Material& m) {
+  const BrdfShade& b = m.brdf;
+  NormalLobes l;
+  l.pure = true;
+  l.function = b.functions != nullptr ? &b : nullptr;
+  l.diffuse_reflect = b.diffuse_reflect;
+  l.diffuse_transmit = b.diffuse_transmit;
+  l.specular_reflect = b.mirror;
+  l.specular_transmit = b.through;
+  // The function's share of path's samples: its scale's brightness (its albedo is not
+  // known without integrating it).
+  const float fr = l.function && b.reflects() ? std::max(0.0f, brightness(b.reflect_scale)) : 0.0f;
+  const float ft = l.function && b.transmits() ? std::max(0.0f, brightness(b.transmit_scale)) : 0.0f;
+  const float w[4] = {std::max(0.0f, brightness(l.diffuse_reflect)) + fr, std::max(0.0f, brightness(l.specular_reflect)),
+                      std::max(0.0f, brightness(l.diffuse_transmit)) + ft, std::max(0.0f, brightness(l.specular_transmit))};
+  const float total = w[0] + w[1] + w[2] + w[3];
+  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? w[i] / total : 0;
+  return l;
+}
+
+}  // namespace
+
 NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, bool through_apart) {
+  if (m.kind == MaterialKind::brdf_function) return brdf_function_lobes(m);
   const float d = dot(n_front, wo);
   if (m.kind != MaterialKind::bsdf_data || m.klems == nullptr) return normal_lobes(m, std::max(std::fabs(d), 0.001f));
   // m_bsdf.c: seen from the front, rf, tf and the front's Lambertian parts; from the
@@ -295,13 +322,16 @@ Rgb eval_klems(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3
 }
 
 /// f |cos| of the lobes and the pdf of sample_bsdf(); the specular values with roughness
-/// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own.
+/// `a2r` (reflection) and `a2t` (transmission), the pdf with the lobes' own; `omega` the
+/// source's solid angle, which a brdf_function's functions get.
 Rgb eval_normal(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, const Vec3f& wi,
-                float cos_o, float& pdf, float a2r, float a2t) {
+                float cos_o, float& pdf, float a2r, float a2t, float omega = 0) {
   if (l.klems) return eval_klems(l, n, wo, wi, pdf, 0.0f, false);  // path: no source size
   const float cos_i = dot(n, wi);
   Rgb value;
   pdf = 0;
+  // m_brdf.c's dirbrdf(): nothing within FTINY of grazing.
+  if (l.function && std::fabs(cos_i) > kTiny) value += l.function->value(wi, omega, cos_i > 0) * std::fabs(cos_i);
   if (cos_i > 0) {
     value += l.diffuse_reflect * (cos_i / kPi * (l.ashikhmin ? 1 - schlick(cos_i) : 1.0f));
     pdf += l.p[0] * cos_i / kPi;
@@ -386,7 +416,7 @@ Rgb eval_lobes(const NormalLobes& lobes, const Vec3f& n, const Vec3f& wo, const 
   float pdf = 0;
   if (lobes.klems) return eval_klems(lobes, n, wo, wi, pdf, source_omega, true);
   const float a2r = lobes.alpha2 + (flat ? source_omega / (4 * kPi) : 0.0f);
-  return eval_normal(lobes, n, wo, wi, cos_o, pdf, a2r, lobes.alpha2 + source_omega / kPi);
+  return eval_normal(lobes, n, wo, wi, cos_o, pdf, a2r, lobes.alpha2 + source_omega / kPi, source_omega);
 }
 
 bool sample_rough_specular(const NormalLobes& l, const Vec3f& n, const Vec3f& wo, bool transmit,
@@ -471,6 +501,8 @@ Rgb straight_transmittance(const Material& m, float cos_incidence) {
       const NormalLobes l = normal_lobes(m, std::max(cos_incidence, 0.001f));
       return l.pure ? l.specular_transmit : Rgb{};
     }
+    case MaterialKind::brdf_function:  // BRTDfunc's straight ray, as shaded (m_brdf() passes shadow rays so)
+      return m.brdf.through;
     case MaterialKind::invisible:
     case MaterialKind::antimatter:  // Scene::intersect() passes it; never met here
       return Rgb(1.0f);
@@ -501,7 +533,8 @@ Rgb eval_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, const Ve
     case MaterialKind::plastic:
     case MaterialKind::metal:
     case MaterialKind::trans:
-    case MaterialKind::bsdf_data: {
+    case MaterialKind::bsdf_data:
+    case MaterialKind::brdf_function: {
       const Vec3f n = dot(n_front, wo) < 0 ? -n_front : n_front;  // two-sided, as Radiance
       const float cos_o = std::max(dot(n, wo), 0.001f);            // normal.c's pdot floor
       return eval_normal(lobes_at(m, n_front, wo, true), n, wo, wi, cos_o, pdf);
@@ -521,7 +554,8 @@ bool sample_bsdf(const Material& m, const Vec3f& n_front, const Vec3f& wo, Sampl
     case MaterialKind::plastic:
     case MaterialKind::metal:
     case MaterialKind::trans:
-    case MaterialKind::bsdf_data: {
+    case MaterialKind::bsdf_data:
+    case MaterialKind::brdf_function: {
       const float pdot = std::max(cos_o, 0.001f);
       const NormalLobes l = lobes_at(m, n_front, wo, true);
       const float u = s.next();

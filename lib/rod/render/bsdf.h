@@ -60,6 +60,17 @@ struct NormalLobes {
   /// (transmission) counts: a proxy's direct light, computed in two halves (m_bsdf.c's
   /// dir_brdf() and dir_btdf()).
   bool only_reflect = false, only_transmit = false;
+  /// brdf_function: its shading at the point, whose function of the light's direction
+  /// adds f |cos| (BrdfShade::value()) to the diffuse lobes' values; `path` samples it by
+  /// the diffuse lobes' cosine distribution on its side (p[0] and p[2] include its share).
+  /// The specular lobes are BRTDfunc's mirror and straight-through rays (`pure`).
+  const BrdfShade* function = nullptr;
+  /// Whether any light from the other side than wo's counts (diffuse or specular
+  /// transmission, or a function that transmits).
+  bool transmits() const {
+    return !diffuse_transmit.is_black() || !specular_transmit.is_black() ||
+           (function != nullptr && function->transmits());
+  }
 };
 
 /// The lobes of a plastic/metal/trans material seen at cos(n, wo) = `cos_o` (> 0).

@@ -410,7 +410,7 @@ Rgb direct_light(const Scene& scene, const Material& material, const SurfaceHit&
   m.shade_n = m.n;
   m.cos_o = std::max(dot(m.n, wo), 0.001f);
   m.lobes = lobes != nullptr ? *lobes : lobes_at(material, hit.normal, wo);
-  m.transmits = !m.lobes.diffuse_transmit.is_black() || !m.lobes.specular_transmit.is_black();
+  m.transmits = m.lobes.transmits();
   // Rays that matter less get coarser pieces: srcsamp.c's flatpart() splits while a
   // part's half side / distance exceeds ds / (2 weight), so that its side is at most
   // ds / weight of its distance.

@@ -103,14 +103,13 @@ bool out_of_budget(EvalScratch& t, int depth, std::int32_t size) {
 
 // The ray's variables (func.c), with the index CalProgram's Op::ray nodes carry. Patterns
 // are evaluated before textures move the normal.
-constexpr std::array<std::string_view, 31> kRayNames{
+constexpr std::array<std::string_view, 34> kRayNames{
     "Dx", "Dy", "Dz", "Nx", "Ny", "Nz", "Px", "Py", "Pz", "T", "Ts", "Rdot", "S",
     "Tx", "Ty", "Tz", "Ix", "Iy", "Iz", "Jx", "Jy", "Jz", "Kx", "Ky", "Kz",
-    "NxP", "NyP", "NzP", "RdotP", "Lu", "Lv"};
+    "NxP", "NyP", "NzP", "RdotP", "Lu", "Lv", "CrP", "CgP", "CbP"};
 
 /// Where ray variable k (kRayNames) lies in a CalRay, in bytes; -1 for Lu and Lv (only
-/// meshes have (u, v)), which are 0. The perturbed values of *func materials (NxP,
-/// RdotP) are the unperturbed ones.
+/// meshes have (u, v)), which are 0.
 constexpr std::ptrdiff_t ray_slot(int k) {
   constexpr std::ptrdiff_t d = sizeof(double);
   if (k < 3) return std::ptrdiff_t(offsetof(CalRay, D)) + k * d;
@@ -122,8 +121,9 @@ constexpr std::ptrdiff_t ray_slot(int k) {
   if (k == 12) return offsetof(CalRay, S);
   if (k < 16) return std::ptrdiff_t(offsetof(CalRay, origin)) + (k - 13) * d;
   if (k < 25) return std::ptrdiff_t(offsetof(CalRay, axes)) + (k - 16) * d;
-  if (k < 28) return std::ptrdiff_t(offsetof(CalRay, N)) + (k - 25) * d;
-  if (k == 28) return offsetof(CalRay, Rdot);
+  if (k < 28) return std::ptrdiff_t(offsetof(CalRay, NP)) + (k - 25) * d;
+  if (k == 28) return offsetof(CalRay, RdotP);
+  if (k >= 31 && k < 34) return std::ptrdiff_t(offsetof(CalRay, CP)) + (k - 31) * d;
   return -1;
 }
 

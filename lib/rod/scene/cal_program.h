@@ -36,6 +36,12 @@ struct CalRay {
   double S = 1;             ///< the pattern transform's scale
   double origin[3] = {0, 0, 0};   ///< Tx Ty Tz: the world origin in the pattern's frame
   double axes[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};  ///< I J K: world axes in it
+  /// NxP NyP NzP, RdotP: the perturbed normal, turned to the ray's side, and -D . it
+  /// (m_brdf.c's materials; a pattern sees N and Rdot there); CrP CgP CbP: the material's
+  /// colour times its patterns'.
+  double NP[3] = {0, 0, 1};
+  double RdotP = 1;
+  double CP[3] = {1, 1, 1};
   std::span<const double> args;   ///< arg(1)... (arg(0): their count)
 };
 

@@ -12,6 +12,43 @@
 
 namespace rod {
 
+class PatternSet;
+class Transform;
+
+/// What m_brdf.c's functions see at a point of a `brdf_function` surface, in the frame of
+/// the surface's placement (an instance's own coordinates).
+struct BrdfPoint {
+  Vec3f position, normal{0, 0, 1}, dir{0, 0, -1};  ///< the hit, its unperturbed front normal, the ray (unit)
+  float t = 0;                                    ///< the ray's length to the hit
+  Vec3f perturbed{0, 0, 1};  ///< NxP NyP NzP: the shading normal, turned to the ray's side
+  float perturbed_dot = 1;   ///< RdotP: -dir . perturbed
+  Rgb color{1.0f};           ///< CrP CgP CbP: the material's colour times its patterns'
+};
+
+/// A `brdf_function` material shaded at one point for one ray (Scene::shade()): its
+/// lobes as m_brdf.c computes them.
+struct BrdfShade {
+  const PatternSet* functions = nullptr;  ///< nullptr: not shaded yet
+  std::uint32_t entry = 0;                ///< the material's functions in `functions`
+  BrdfPoint at;
+  const Transform* to_local = nullptr;  ///< world to the placement's frame (nullptr: the world's)
+  Rgb diffuse_reflect, diffuse_transmit;
+  /// BRTDfunc: the specular reflection (a mirror ray about the shading normal) and
+  /// transmission (a ray on straight) coefficients.
+  Rgb mirror, through;
+  /// What the function's value is multiplied by for light on the side of the ray
+  /// (`reflect`) and from the other side: rspec and tspec, times the colour for metfunc's
+  /// reflection and transfunc's transmission.
+  Rgb reflect_scale, transmit_scale;
+  bool reflects() const { return !reflect_scale.is_black(); }
+  bool transmits() const { return !transmit_scale.is_black(); }
+  /// f (per steradian) for light from the unit world direction `wi` of solid angle
+  /// `omega`, on the ray's side when `reflected`, scaled: black where the functions fail or
+  /// their value's brightness is at most 1e-7 (m_brdf.c's dirbrdf()); a negative channel
+  /// counts as 0.
+  Rgb value(const Vec3f& wi, float omega, bool reflected) const;
+};
+
 enum class MaterialKind : std::uint8_t {
   plastic,     ///< diffuse colour + uncoloured specular (Ward isotropic Gaussian)
   metal,       ///< as plastic, specular coloured by the material colour
@@ -36,7 +73,17 @@ enum class MaterialKind : std::uint8_t {
   /// file's matrices less their Lambertian parts (`klems`), those parts and the extra
   /// diffuse arguments as diffuse lobes; `color` holds the pattern's colour (1 without)
   bsdf_data,
+  /// Radiance's plasfunc, metfunc, transfunc, plasdata, metdata, transdata and BRTDfunc
+  /// (m_brdf.c): diffuse parts, a function of the light's direction that only direct
+  /// light sees (`path` samples it too), and BRTDfunc's mirror and straight-through
+  /// rays; Scene::shade() computes them into `brdf`
+  brdf_function,
 };
+
+/// Which of m_brdf.c's materials a brdf_function is: its reflection coloured (metfunc,
+/// metdata), its transmission (transfunc, transdata), neither (plasfunc, plasdata), or
+/// BRTDfunc.
+enum class BrdfType : std::uint8_t { plastic, metal, trans, brtd };
 
 const char* to_string(MaterialKind kind);
 
@@ -108,7 +155,15 @@ struct Material {
   /// arguments add on the front and the back, and the diffuse transmittance they add.
   /// Its up vector is `orientation`'s, shaded into aniso_u (the local y; x = y x n).
   const KlemsBsdf* klems = nullptr;
+  /// BRTDfunc (brdf_function): its front and back diffuse reflectances and diffuse
+  /// transmittance.
   Rgb extra_front{0.0f}, extra_back{0.0f}, extra_transmit{0.0f};
+  /// brdf_function: its entry in the scene's PatternSet, its type; plasfunc .. transdata
+  /// keep their colour, specularity and (transfunc, transdata) trans and tspec in `color`,
+  /// `specularity`, `transmissivity`, `transmitted_specular`. Shaded, `brdf` is filled in.
+  std::int32_t brdf_entry = -1;
+  BrdfType brdf_type = BrdfType::plastic;
+  BrdfShade brdf;
   /// aBSDF: a strong "through" component is split off (m_bsdf.c's compute_through()):
   /// view rays go on straight with it, shadow rays pass with it.
   bool through = false;
@@ -146,7 +201,7 @@ struct Material {
     return !back_face_kept &&
            (kind == MaterialKind::plastic || kind == MaterialKind::metal || kind == MaterialKind::trans ||
             kind == MaterialKind::mirror || kind == MaterialKind::glass || kind == MaterialKind::light ||
-            kind == MaterialKind::glow || kind == MaterialKind::bsdf_data);
+            kind == MaterialKind::glow || kind == MaterialKind::bsdf_data || kind == MaterialKind::brdf_function);
   }
   /// The reflector that an irradiance render (-i) puts in place of this material:
   /// raytrace.c's Lamb, a plastic of colour pi (white, 1 times pi), no specular.

@@ -257,6 +257,9 @@ PatternFileSlots pattern_file_slots(std::string_view type) {
   if (type == "mixpict") return {3, 4};      // foreground background func picture funcfile u v
   if (type == "BSDF") return {1, 5};         // thickness xmlfile ux uy uz funcfile
   if (type == "aBSDF") return {0, 4};        // xmlfile ux uy uz funcfile
+  if (type == "plasfunc" || type == "metfunc" || type == "transfunc") return {none, 1};  // func funcfile
+  if (is_brdf_data_material(type)) return {1, 2};  // func datafile funcfile x1 .. xN
+  if (type == "BRTDfunc") return {none, 9};  // 6 expressions, 3 functions, funcfile
   return {none, 3};  // colorfunc, texfunc; mixfunc (fore back vname funcfile); plastic2 .. ashik2 (ux uy uz funcfile)
 }
 
@@ -274,7 +277,7 @@ Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
   auto scan = [&](const std::vector<RadObject>& objects) -> Expected<void> {
     for (const RadObject& o : objects)
       if (is_evaluated_pattern(o.type) || is_evaluated_mixture(o.type) || is_evaluated_prism(o.type) ||
-          is_oriented_material(o.type) || is_bsdf_material(o.type))
+          is_oriented_material(o.type) || is_bsdf_material(o.type) || is_brdf_function_material(o.type))
         if (auto ok = visit(o); !ok) return ok;
     return {};
   };

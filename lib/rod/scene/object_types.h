@@ -66,6 +66,19 @@ constexpr bool is_oriented_material(std::string_view type) {
 /// texture's (their function file after the three functions).
 constexpr bool is_bsdf_material(std::string_view type) { return type == "BSDF" || type == "aBSDF"; }
 
+/// True for the materials whose scattering towards the light sources function files give
+/// (m_brdf.c): plasfunc, metfunc, transfunc, their data forms plasdata, metdata and
+/// transdata, and BRTDfunc.
+constexpr bool is_brdf_function_material(std::string_view type) {
+  return type == "plasfunc" || type == "metfunc" || type == "transfunc" || type == "plasdata" ||
+         type == "metdata" || type == "transdata" || type == "BRTDfunc";
+}
+/// plasdata, metdata, transdata: a data file read where functions of the light's
+/// direction say.
+constexpr bool is_brdf_data_material(std::string_view type) {
+  return type == "plasdata" || type == "metdata" || type == "transdata";
+}
+
 /// Where an evaluated pattern's string arguments name files: its function file after its
 /// one (brightfunc) or three functions; brightdata's data file and colorpict's picture
 /// just before it (`data`, npos for the others). The text types: the font file (`data`)
@@ -81,9 +94,9 @@ PatternFileSlots pattern_file_slots(std::string_view type);
 /// strings are cut short.
 std::vector<std::string> pattern_file_names(const RadObject& o);
 
-/// Calls `visit` for every pattern (and evaluated mixture, prism and oriented material) RoD
-/// evaluates in `desc`: the scene's objects in order,
-/// then each prototype's (octrees and meshes). Stops at the first error it returns.
+/// Calls `visit` for every pattern (and evaluated mixture, prism, and material with a
+/// function file) RoD evaluates in `desc`: the scene's objects in order, then each
+/// prototype's (octrees and meshes). Stops at the first error it returns.
 Expected<void> for_each_evaluated_pattern(const SceneDescription& desc,
                                           const std::function<Expected<void>(const RadObject&)>& visit);
 

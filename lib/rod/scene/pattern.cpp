@@ -56,6 +56,23 @@ D(i) = select(i, Dx, Dy, Dz);
 N(i) = select(i, Nx, Ny, Nz);
 P(i) = select(i, Px, Py, Pz);
 dot(u, v) : u(1)*v(1) + u(2)*v(2) + u(3)*v(3);
+{ The *func and *data materials' local frame: z the perturbed normal, x the up vector that
+  the last three real arguments give, made perpendicular to it, y = z cross x; Ldx, Ldy,
+  Ldz a direction away from the surface in it, Idx, Idy, Idz the incident ray's reverse. }
+rod`upx = arg(AC-2); rod`upy = arg(AC-1); rod`upz = arg(AC);
+rod`yx = rod`upy*NzP - rod`upz*NyP;
+rod`yy = rod`upz*NxP - rod`upx*NzP;
+rod`yz = rod`upx*NyP - rod`upy*NxP;
+rod`ylen = sqrt(rod`yx*rod`yx + rod`yy*rod`yy + rod`yz*rod`yz);
+rod`xx = (NyP*rod`yz - NzP*rod`yy)/rod`ylen;
+rod`xy = (NzP*rod`yx - NxP*rod`yz)/rod`ylen;
+rod`xz = (NxP*rod`yy - NyP*rod`yx)/rod`ylen;
+Ldx(dx, dy, dz) = dx*rod`xx + dy*rod`xy + dz*rod`xz;
+Ldy(dx, dy, dz) = (dx*rod`yx + dy*rod`yy + dz*rod`yz)/rod`ylen;
+Ldz(dx, dy, dz) = dx*NxP + dy*NyP + dz*NzP;
+Idx = Ldx(-Dx, -Dy, -Dz);
+Idy = Ldy(-Dx, -Dy, -Dz);
+Idz = RdotP;
 )cal";
 
 namespace {
@@ -112,18 +129,64 @@ Expected<void> PatternSet::load_file(const std::string& name, const std::filesys
   return {};
 }
 
+Expected<void> PatternSet::load_prelude(const FileMap& files) {
+  if (m_prelude_loaded) return {};
+  // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
+  // search path has none.
+  m_prelude_loaded = true;
+  if (auto it = files.find("rayinit.cal"); it != files.end()) return load_file("rayinit.cal", it->second);
+  return m_program.load(kCalPrelude, "(RoD's rayinit.cal)");
+}
+
+Expected<std::string> PatternSet::set_frame(Pattern& p, const RadObject& o, std::size_t file_at, std::size_t words_at,
+                                            const FileMap& files) {
+  const std::string& file = o.strings[file_at];
+  const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
+  if (file != ".") {
+    auto found = found_file(files, o, file, "function file");
+    if (!found) return unexpected(found.error());
+    if (auto ok = load_file(file, *found); !ok) return unexpected(ok.error());
+  }
+  const std::span<const std::string> words(o.strings.data() + words_at, o.strings.size() - words_at);
+  XfTransform xf;
+  auto used = parse_xf(words, xf);
+  if (!used) return fail(ErrorCode::invalid_input, describe(o) + ": " + used.error().message);
+  if (*used != words.size())
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: \"{}\" is not a transform (after the function file)", describe(o), words[*used]));
+  p.from_world = inverse_similarity(xf.xfm);
+  p.identity = p.from_world.is_identity();
+  p.to_world = xf.xfm;
+  p.scale = 1 / xf.xfm.scale_factor();
+  // What the ray variables hold for every ray: S, the world origin and axes (Tx.., I J K)
+  // in the pattern's frame.
+  p.frame.S = p.scale;
+  const Vec3d origin = p.from_world.point(Vec3d{0, 0, 0});
+  p.frame.origin[0] = origin.x, p.frame.origin[1] = origin.y, p.frame.origin[2] = origin.z;
+  const Vec3d axes[3] = {unit(p.from_world.vector(Vec3d{1, 0, 0})), unit(p.from_world.vector(Vec3d{0, 1, 0})),
+                         unit(p.from_world.vector(Vec3d{0, 0, 1}))};
+  for (int a = 0; a < 3; ++a) {
+    p.frame.axes[a][0] = axes[a].x;
+    p.frame.axes[a][1] = axes[a].y;
+    p.frame.axes[a][2] = axes[a].z;
+  }
+  p.args = o.reals;
+  return context;
+}
+
+Expected<std::int32_t> PatternSet::define_in(const RadObject& o, const std::string& context, const std::string& name,
+                                             const std::string& params, const std::string& body) {
+  // Each expression argument (a variable's name at its simplest) becomes a definition of its
+  // own, parsed in the function file's context and linked with the files.
+  // In parentheses: the string is one expression, not statements that could redefine names.
+  if (auto ok = m_program.load(fmt::format("{}`{} = ({});", name, params, body), to_string(o.where), context); !ok)
+    return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", describe(o), body, ok.error().message));
+  return m_program.find(name);
+}
+
 Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files) {
   if (o.type == "brighttext" || o.type == "colortext" || o.type == "mixtext") return add_text(o, files);
-  if (!m_prelude_loaded) {
-    // Radiance reads rayinit.cal before any function file; RoD's own stand-in when the
-    // search path has none.
-    m_prelude_loaded = true;
-    if (auto it = files.find("rayinit.cal"); it != files.end()) {
-      if (auto ok = load_file("rayinit.cal", it->second); !ok) return unexpected(ok.error());
-    } else if (auto ok = m_program.load(kCalPrelude, "(RoD's rayinit.cal)"); !ok) {
-      return unexpected(ok.error());
-    }
-  }
+  if (auto ok = load_prelude(files); !ok) return unexpected(ok.error());
   Pattern p;
   p.label = describe(o);
   // Where the string arguments are: `exprs` expressions from `first`, the function file at
@@ -193,45 +256,10 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
   if (o.strings.size() < words_at)
     return fail(ErrorCode::invalid_input,
                 fmt::format("{}: {} string arguments, expected at least {}", describe(o), o.strings.size(), words_at));
-  const std::string& file = o.strings[file_at];
-  const std::string context = file == "." ? std::string() : CalProgram::context_of(file);
-  if (file != ".") {
-    auto found = found_file(files, o, file, "function file");
-    if (!found) return unexpected(found.error());
-    if (auto ok = load_file(file, *found); !ok) return unexpected(ok.error());
-  }
-  const std::span<const std::string> words(o.strings.data() + words_at, o.strings.size() - words_at);
-  XfTransform xf;
-  auto used = parse_xf(words, xf);
-  if (!used) return fail(ErrorCode::invalid_input, describe(o) + ": " + used.error().message);
-  if (*used != words.size())
-    return fail(ErrorCode::invalid_input,
-                fmt::format("{}: \"{}\" is not a transform (after the function file)", describe(o), words[*used]));
-  p.from_world = inverse_similarity(xf.xfm);
-  p.identity = p.from_world.is_identity();
-  p.to_world = xf.xfm;
-  p.scale = 1 / xf.xfm.scale_factor();
-  // What the ray variables hold for every ray: S, the world origin and axes (Tx.., I J K)
-  // in the pattern's frame.
-  p.frame.S = p.scale;
-  const Vec3d origin = p.from_world.point(Vec3d{0, 0, 0});
-  p.frame.origin[0] = origin.x, p.frame.origin[1] = origin.y, p.frame.origin[2] = origin.z;
-  const Vec3d axes[3] = {unit(p.from_world.vector(Vec3d{1, 0, 0})), unit(p.from_world.vector(Vec3d{0, 1, 0})),
-                         unit(p.from_world.vector(Vec3d{0, 0, 1}))};
-  for (int a = 0; a < 3; ++a) {
-    p.frame.axes[a][0] = axes[a].x;
-    p.frame.axes[a][1] = axes[a].y;
-    p.frame.axes[a][2] = axes[a].z;
-  }
-  p.args = o.reals;
-  // Each expression argument (a variable's name at its simplest) becomes a definition of its
-  // own, parsed in the function file's context and linked with the files.
-  const auto define = [&](const std::string& name, const std::string& params, const std::string& body)
-      -> Expected<std::int32_t> {
-    // In parentheses: the string is one expression, not statements that could redefine names.
-    if (auto ok = m_program.load(fmt::format("{}`{} = ({});", name, params, body), to_string(o.where), context); !ok)
-      return fail(ErrorCode::invalid_input, fmt::format("{}: \"{}\": {}", describe(o), body, ok.error().message));
-    return m_program.find(name);
+  auto context = set_frame(p, o, file_at, words_at, files);
+  if (!context) return unexpected(context.error());
+  const auto define = [&](const std::string& name, const std::string& params, const std::string& body) {
+    return define_in(o, *context, name, params, body);
   };
   const std::string tag = fmt::format("rod`pattern{}", m_patterns.size());
   for (std::size_t k = 0; k < exprs; ++k) {
@@ -254,7 +282,7 @@ Expected<std::uint32_t> PatternSet::add(const RadObject& o, const FileMap& files
     // texdata's always take the three.
     for (std::size_t c = 0; c < 3; ++c) {
       const std::string& f = o.strings[shift == 0 ? c : shift];
-      const std::int32_t known = m_program.find_visible(f, context);
+      const std::int32_t known = m_program.find_visible(f, *context);
       const bool three_args = p.kind == PatternKind::texdata || known < 0 || m_program.arity(known) >= 3;
       const char* channel = c == 0 ? "rod`r" : c == 1 ? "rod`g" : "rod`b";
       auto id = define(fmt::format("{}.c{}", tag, c), "(rod`r, rod`g, rod`b)",
@@ -399,6 +427,46 @@ Rgb PatternSet::tint(std::int32_t chain, const Vec3f& p, const Vec3f& n, const V
   return out;
 }
 
+CalRay PatternSet::ray_for(const Pattern& pat, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const {
+  CalRay r = pat.frame;
+  r.args = pat.args;
+  Vec3d pp{p.x, p.y, p.z}, dd{dir.x, dir.y, dir.z}, nn{n.x, n.y, n.z};
+  if (!pat.identity) {
+    pp = pat.from_world.point(pp);
+    dd = pat.from_world.vector(dd);
+    nn = pat.from_world.vector(nn);
+  }
+  dd = unit(dd);
+  nn = unit(nn);
+  r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
+  r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
+  r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;
+  r.Rdot = std::clamp(-double(dot(dir, n)), -1.0, 1.0);  // not transformed, as Radiance's
+  // A pattern sees the unperturbed normal as NxP (only m_brdf.c's materials set it).
+  r.NP[0] = r.N[0], r.NP[1] = r.N[1], r.NP[2] = r.N[2];
+  r.RdotP = r.Rdot;
+  // A distant source is met at Radiance's FHUGE.
+  r.T = (std::isfinite(t) ? double(t) : 1e10) * pat.scale;
+  r.Ts = r.T;
+  return r;
+}
+
+bool PatternSet::evaluate(std::uint32_t k, const CalRay& r, const std::int32_t* ids, std::size_t n,
+                          std::span<const double> args, double* out, bool& same_ray) const {
+  for (std::size_t c = 0; c < n; ++c) {
+    bool failed = false;
+    out[c] = m_program.eval(ids[c], r, args, &failed, same_ray);
+    same_ray = true;
+    if (!failed && std::isfinite(out[c])) continue;
+    // Asked at once: the next channel's evaluation would reset it.
+    if (CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
+      logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
+                     m_patterns[k].label);
+    return false;
+  }
+  return true;
+}
+
 bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t, Rgb& tint,
                        Vec3f& perturbation) const {
   tint = Rgb(1.0f);
@@ -415,41 +483,12 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     // A division by zero or a domain error skips the pattern, as Radiance's "compute
     // error" does; a pattern too costly to evaluate is skipped from then on.
     if (m_disabled[k].load(std::memory_order_relaxed)) continue;
-    CalRay r = pat.frame;
-    r.args = pat.args;
-    Vec3d pp{p.x, p.y, p.z}, dd{dir.x, dir.y, dir.z}, nn{n.x, n.y, n.z};
-    if (!pat.identity) {
-      pp = pat.from_world.point(pp);
-      dd = pat.from_world.vector(dd);
-      nn = pat.from_world.vector(nn);
-    }
-    dd = unit(dd);
-    nn = unit(nn);
-    r.P[0] = pp.x, r.P[1] = pp.y, r.P[2] = pp.z;
-    r.D[0] = dd.x, r.D[1] = dd.y, r.D[2] = dd.z;
-    r.N[0] = nn.x, r.N[1] = nn.y, r.N[2] = nn.z;
-    r.Rdot = std::clamp(-double(dot(dir, n)), -1.0, 1.0);  // not transformed, as Radiance's
-    // A distant source is met at Radiance's FHUGE.
-    r.T = (std::isfinite(t) ? double(t) : 1e10) * pat.scale;
-    r.Ts = r.T;
+    const CalRay r = ray_for(pat, p, n, dir, t);
     double v[3] = {0, 0, 0};
-    // Evaluates definitions ids[0..n) with `args` into out; false when one fails (and the
-    // pattern given up on when it ran out of budget).
     // The pattern's evaluations share one ray: its variables are computed once for all.
     bool same_ray = false;
-    const auto evaluate = [&](const std::int32_t* ids, std::size_t n, std::span<const double> args, double* out) {
-      for (std::size_t c = 0; c < n; ++c) {
-        bool failed = false;
-        out[c] = m_program.eval(ids[c], r, args, &failed, same_ray);
-        same_ray = true;
-        if (!failed && std::isfinite(out[c])) continue;
-        // Asked at once: the next channel's evaluation would reset it.
-        if (CalProgram::last_eval_exhausted() && !m_disabled[k].exchange(true))
-          logger()->warn("{}: its functions recurse too deep or take too long; the pattern is skipped from here on",
-                         pat.label);
-        return false;
-      }
-      return true;
+    const auto evaluate = [&](const std::int32_t* ids, std::size_t count, std::span<const double> args, double* out) {
+      return this->evaluate(k, r, ids, count, args, out, same_ray);
     };
     if (pat.kind == PatternKind::brightdata) {
       double at[8];  // a table has at most 6 dimensions
@@ -488,6 +527,155 @@ bool PatternSet::apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const
     }
   }
   return textured;
+}
+
+Expected<std::int32_t> PatternSet::define_call(const RadObject& o, const std::string& context,
+                                               const std::string& wrapper, const std::vector<std::string>& params,
+                                               const std::string& name) {
+  // As calcomp's funvalue(): a function gets the arguments it takes (a variable none),
+  // one not defined yet all of them.
+  const std::int32_t known = m_program.find_visible(name, context);
+  const std::size_t takes = known < 0 ? params.size() : std::min<std::size_t>(std::size_t(m_program.arity(known)), params.size());
+  std::string list, call;
+  for (std::size_t k = 0; k < params.size(); ++k) list += (k ? ", " : "") + params[k];
+  for (std::size_t k = 0; k < takes; ++k) call += (k ? ", " : "") + params[k];
+  return define_in(o, context, wrapper, "(" + list + ")", takes ? name + "(" + call + ")" : name);
+}
+
+Expected<std::uint32_t> PatternSet::add_brdf(const RadObject& o, const FileMap& files) {
+  if (auto ok = load_prelude(files); !ok) return unexpected(ok.error());
+  const bool brtd = o.type == "BRTDfunc", data = is_brdf_data_material(o.type);
+  Pattern p;
+  p.kind = PatternKind::brdf;
+  p.label = describe(o);
+  const std::size_t file_at = brtd ? 9 : data ? 2 : 1;
+  const auto too_few = [&](std::size_t needed, std::string_view what) {
+    return fail(ErrorCode::invalid_input, fmt::format("{}: {} string arguments, expected at least {} ({})",
+                                                      describe(o), o.strings.size(), needed, what));
+  };
+  if (o.strings.size() <= file_at)
+    return too_few(file_at + 1, brtd   ? "six coefficients, three functions and a function file"
+                                : data ? "function, data file and function file"
+                                       : "function and function file");
+  std::size_t words_at = file_at + 1;
+  if (data) {
+    auto loaded = load_grid(files, o, o.strings[1]);
+    if (!loaded) return unexpected(loaded.error());
+    p.grid = *loaded;
+    words_at += m_grids[std::size_t(p.grid)].second.dimensions();
+    if (o.strings.size() < words_at) return too_few(words_at, "a coordinate function per dimension of the data");
+  }
+  auto context = set_frame(p, o, file_at, words_at, files);
+  if (!context) return unexpected(context.error());
+  const std::string tag = fmt::format("rod`brdf{}", m_patterns.size());
+  // Parameter names with a context mark: no function file can name them.
+  const std::vector<std::string> light{"rod`x", "rod`y", "rod`z", "rod`o"};
+  if (brtd) {
+    for (std::size_t k = 0; k < 6; ++k) {  // expressions, as getfunc()'s flagged arguments
+      auto id = define_in(o, *context, fmt::format("{}.s{}", tag, k), "", o.strings[k]);
+      if (!id) return unexpected(id.error());
+      p.specular[k] = *id;
+    }
+    for (std::size_t c = 0; c < 3; ++c) {
+      const std::string& f = o.strings[6 + c];
+      if (f == "0") continue;  // m_brdf.c's special case: no function
+      const std::size_t same = f == o.strings[6] ? 0 : f == o.strings[7] ? 1 : c;
+      if (same < c) {
+        p.functions[c] = p.functions[same];
+        continue;
+      }
+      auto id = define_call(o, *context, fmt::format("{}.f{}", tag, c), light, f);
+      if (!id) return unexpected(id.error());
+      p.functions[c] = *id;
+    }
+  } else {
+    std::vector<std::string> params = light;
+    if (data) {
+      for (std::size_t k = 3; k < words_at; ++k) {
+        auto id = define_call(o, *context, fmt::format("{}.x{}", tag, k - 3), light, o.strings[k]);
+        if (!id) return unexpected(id.error());
+        p.coordinates.push_back(*id);
+      }
+      params.insert(params.begin(), "rod`v");
+    }
+    auto id = define_call(o, *context, tag + ".f", params, o.strings[0]);
+    if (!id) return unexpected(id.error());
+    p.functions = {*id, *id, *id};
+  }
+  m_patterns.push_back(std::move(p));
+  return std::uint32_t(m_patterns.size() - 1);
+}
+
+namespace {
+
+/// The ray variables m_brdf.c's setbrdfunc() adds (the perturbed normal in the function's
+/// frame, made unit as it divides by the transform's scale; RdotP; the colour).
+void set_brdf_variables(CalRay& r, const Pattern& pat, const BrdfPoint& at) {
+  Vec3d np{at.perturbed.x, at.perturbed.y, at.perturbed.z};
+  if (!pat.identity) np = unit(pat.from_world.vector(np));
+  r.NP[0] = np.x, r.NP[1] = np.y, r.NP[2] = np.z;
+  r.RdotP = std::clamp(double(at.perturbed_dot), -1.0, 1.0);
+  r.CP[0] = at.color.r, r.CP[1] = at.color.g, r.CP[2] = at.color.b;
+}
+
+}  // namespace
+
+Rgb PatternSet::brdf_value(std::uint32_t k, const BrdfPoint& at, const Vec3f& wi, float omega) const {
+  const Pattern& pat = m_patterns[k];
+  if (m_disabled[k].load(std::memory_order_relaxed)) return {};
+  CalRay r = ray_for(pat, at.position, at.normal, at.dir, at.t);
+  set_brdf_variables(r, pat, at);
+  Vec3d l{wi.x, wi.y, wi.z};
+  if (!pat.identity) l = unit(pat.from_world.vector(l));
+  double args[5] = {0, l.x, l.y, l.z, double(omega)};
+  const std::span<const double> light(args + 1, 4);
+  bool same_ray = false;
+  double v[3] = {0, 0, 0};
+  if (pat.grid >= 0) {  // the data forms: the table where the coordinates say, then the function of its value
+    double x[8];  // a table has at most 6 dimensions
+    if (!evaluate(k, r, pat.coordinates.data(), pat.coordinates.size(), light, x, same_ray)) return {};
+    args[0] = m_grids[std::size_t(pat.grid)].second.value(std::span<const double>(x, pat.coordinates.size()));
+    if (!evaluate(k, r, pat.functions.data(), 1, args, v, same_ray)) return {};
+    v[1] = v[2] = v[0];
+  } else {
+    for (std::size_t c = 0; c < 3; ++c) {
+      const std::int32_t id = pat.functions[c];
+      if (id < 0) continue;
+      if (c > 0 && id == pat.functions[c - 1]) v[c] = v[c - 1];
+      else if (c > 1 && id == pat.functions[0]) v[c] = v[0];
+      else if (!evaluate(k, r, &id, 1, light, v + c, same_ray)) return {};
+    }
+  }
+  const Rgb value{float(v[0]), float(v[1]), float(v[2])};
+  if (!std::isfinite(value.r) || !std::isfinite(value.g) || !std::isfinite(value.b)) return {};
+  return value;
+}
+
+void PatternSet::brdf_specular(std::uint32_t k, const BrdfPoint& at, Rgb& reflect, Rgb& transmit) const {
+  const Pattern& pat = m_patterns[k];
+  reflect = transmit = Rgb{};
+  if (pat.specular[0] < 0 || m_disabled[k].load(std::memory_order_relaxed)) return;
+  CalRay r = ray_for(pat, at.position, at.normal, at.dir, at.t);
+  set_brdf_variables(r, pat, at);
+  bool same_ray = false;
+  double v[3];
+  const auto coefficients = [&](std::size_t first, Rgb& out) {
+    if (!evaluate(k, r, pat.specular.data() + first, 3, {}, v, same_ray)) return;
+    const Rgb c{float(v[0]), float(v[1]), float(v[2])};
+    if (std::isfinite(c.r) && std::isfinite(c.g) && std::isfinite(c.b))
+      out = Rgb(std::max(c.r, 0.0f), std::max(c.g, 0.0f), std::max(c.b, 0.0f));
+  };
+  coefficients(3, transmit);  // m_brdf(): the transmitted ray's first
+  coefficients(0, reflect);
+}
+
+Rgb BrdfShade::value(const Vec3f& wi, float omega, bool reflected) const {
+  const Rgb& scale = reflected ? reflect_scale : transmit_scale;
+  if (functions == nullptr || scale.is_black()) return {};
+  const Vec3f local = to_local != nullptr ? Vec3f(normalize(to_local->vector(Vec3d(wi)))) : wi;
+  const Rgb f = functions->brdf_value(entry, at, local, omega);
+  if (brightness(f) <= 1e-7f) return {};
+  return Rgb(std::max(f.r, 0.0f), std::max(f.g, 0.0f), std::max(f.b, 0.0f)) * scale;
 }
 
 }  // namespace rod

@@ -26,13 +26,16 @@
 #include "rod/math/vec.h"
 #include "rod/scene/cal_program.h"
 #include "rod/scene/data_grid.h"
+#include "rod/scene/material.h"
 #include "rod/scene/polygon_text.h"
 #include "rod/scene/scene_description.h"
 
 namespace rod {
 
 
-enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata, text };
+/// brdf: a material's functions of the light's direction (m_brdf.c), evaluated by
+/// PatternSet::brdf_value() and brdf_specular(), never in a chain.
+enum class PatternKind : std::uint8_t { brightfunc, colorfunc, texfunc, brightdata, colorpict, colordata, texdata, text, brdf };
 
 struct Pattern {
   PatternKind kind = PatternKind::brightfunc;
@@ -43,6 +46,11 @@ struct Pattern {
   std::array<std::int32_t, 3> grids{-1, -1, -1};  ///< colordata, texdata: a table per channel
   std::vector<std::int32_t> coordinates;  ///< brightdata, colorpict: where the table is read
   std::int32_t text = -1;                 ///< text: its TextPattern
+  /// brdf: `functions` the value per channel, f(lx, ly, lz, omega) (-1: 0; the data
+  /// forms: f(value, lx, ly, lz, omega) of the table `grid` read at `coordinates`, each
+  /// a function of the light's direction); BRTDfunc's six specular coefficients (-1:
+  /// none), variables of the point.
+  std::array<std::int32_t, 6> specular{-1, -1, -1, -1, -1, -1};
   /// World to the pattern's frame (the inverse of its transform words), and back for
   /// directions.
   Transform from_world;
@@ -83,8 +91,49 @@ class PatternSet {
   bool apply(std::int32_t chain, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t, Rgb& tint,
              Vec3f& perturbation) const;
 
+  /// Compiles the functions of material `o`, one of m_brdf.c's (plasfunc, metfunc,
+  /// transfunc: `func funcfile transform`; plasdata, metdata, transdata: `func datafile
+  /// funcfile x1 .. xN transform`; BRTDfunc: `rrefl grefl brefl rtrns gtrns btrns rbrtd
+  /// gbrtd bbrtd funcfile transform`), loading its files once per file. A function of the
+  /// light's direction is called with (lx, ly, lz, omega), or as many of them as it takes;
+  /// the data forms' function with the table's value first. Returns its entry for
+  /// brdf_value(). Errors: invalid_input with the object's file:line.
+  [[nodiscard]] Expected<std::uint32_t> add_brdf(const RadObject& o, const FileMap& files);
+  /// Entry `k`'s value per steradian for light from the unit direction `wi` (the frame of
+  /// `at`) of solid angle `omega` seen at `at`; black where an evaluation fails (Radiance's
+  /// "compute error"). A channel whose function is "0" is 0.
+  Rgb brdf_value(std::uint32_t k, const BrdfPoint& at, const Vec3f& wi, float omega) const;
+  /// Whether entry `k` has a function of the light's direction (BRTDfunc's may be "0").
+  bool brdf_has_function(std::uint32_t k) const {
+    const auto& f = m_patterns[k].functions;
+    return f[0] >= 0 || f[1] >= 0 || f[2] >= 0;
+  }
+  /// BRTDfunc's specular reflection and transmission coefficients at `at`, each black
+  /// where its expressions fail (Radiance's "compute error": no ray).
+  void brdf_specular(std::uint32_t k, const BrdfPoint& at, Rgb& reflect, Rgb& transmit) const;
+
  private:
   Expected<void> load_file(const std::string& name, const std::filesystem::path& path);
+  /// rayinit.cal from the search path, or RoD's stand-in, before the first function file.
+  Expected<void> load_prelude(const FileMap& files);
+  /// Loads the function file at string `file_at` of `o`, reads the transform words from
+  /// `words_at` into `p` and its real arguments; returns the file's context.
+  Expected<std::string> set_frame(Pattern& p, const RadObject& o, std::size_t file_at, std::size_t words_at,
+                                  const FileMap& files);
+  /// Defines `name` (with `params`, e.g. "(rod`x)") as the expression `body` in `context`.
+  Expected<std::int32_t> define_in(const RadObject& o, const std::string& context, const std::string& name,
+                                   const std::string& params, const std::string& body);
+  /// A function `name` of (up to) the parameters in `params` (as many as it takes), called
+  /// through a definition `wrapper` of all of them.
+  Expected<std::int32_t> define_call(const RadObject& o, const std::string& context, const std::string& wrapper,
+                                     const std::vector<std::string>& params, const std::string& name);
+  /// The ray variables pattern `pat` sees at world (or placement) point p, normal n, for a
+  /// ray along dir that travelled t.
+  CalRay ray_for(const Pattern& pat, const Vec3f& p, const Vec3f& n, const Vec3f& dir, float t) const;
+  /// Evaluates definitions ids[0..n) of pattern `k` for `r` with `args` into out; false
+  /// when one fails (and the pattern is given up on when it ran out of budget).
+  bool evaluate(std::uint32_t k, const CalRay& r, const std::int32_t* ids, std::size_t n,
+                std::span<const double> args, double* out, bool& same_ray) const;
   Expected<std::int32_t> load_grid(const FileMap& files, const RadObject& o, const std::string& name);
   Expected<std::int32_t> load_picture(const FileMap& files, const RadObject& o, const std::string& name);
   Expected<std::uint32_t> add_text(const RadObject& o, const FileMap& files);

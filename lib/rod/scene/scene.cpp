@@ -37,6 +37,7 @@ const char* to_string(MaterialKind kind) {
     case MaterialKind::mixture: return "mixture";
     case MaterialKind::prism: return "prism";
     case MaterialKind::bsdf_data: return "bsdf_data";
+    case MaterialKind::brdf_function: return "brdf_function";
   }
   return "?";
 }
@@ -317,6 +318,8 @@ struct SceneBuilder {
       if (auto ok = make_anisotropic(o, m); !ok) return unexpected(ok.error());
     } else if (is_bsdf_material(t)) {
       if (auto ok = make_bsdf(o, m); !ok) return unexpected(ok.error());
+    } else if (is_brdf_function_material(t)) {
+      if (auto ok = make_brdf_function(o, m); !ok) return unexpected(ok.error());
     } else if (auto approximated = approximate_material(o, m); !approximated) {
       return unexpected(approximated.error());
     } else if (!*approximated) {
@@ -525,6 +528,42 @@ struct SceneBuilder {
     return {};
   }
 
+  /// Radiance's materials whose scattering towards the light sources function files give,
+  /// as m_brdf.c reads them: plasfunc, metfunc (red green blue spec A5 ..), transfunc (red
+  /// green blue rspec trans tspec A7 ..), their data forms, and BRTDfunc (front diffuse,
+  /// back diffuse, diffuse transmittance A10 ..; its six coefficient expressions and three
+  /// functions). The functions are compiled with the patterns (PatternSet::add_brdf()).
+  Expected<void> make_brdf_function(const RadObject& o, Material& m) {
+    const std::string& t = o.type;
+    const auto& r = o.reals;
+    const bool brtd = t == "BRTDfunc", transmits = t == "transfunc" || t == "transdata";
+    const std::size_t least = brtd ? 9 : transmits ? 6 : 4;
+    if (r.size() < least)
+      return unexpected(object_error(o, ErrorCode::invalid_input,
+                                     fmt::format("{} real arguments, expected at least {}", r.size(), least)));
+    const auto rgb = [&](std::size_t k) { return Rgb(float(r[k]), float(r[k + 1]), float(r[k + 2])); };
+    m.kind = MaterialKind::brdf_function;
+    if (brtd) {
+      m.brdf_type = BrdfType::brtd;
+      m.color = Rgb(1.0f);
+      m.extra_front = rgb(0);
+      m.extra_back = rgb(3);
+      m.extra_transmit = rgb(6);
+    } else {
+      m.brdf_type = t == "metfunc" || t == "metdata" ? BrdfType::metal : transmits ? BrdfType::trans : BrdfType::plastic;
+      m.color = rgb(0);
+      m.specularity = float(r[3]);
+      if (transmits) {
+        m.transmissivity = float(r[4]);
+        m.transmitted_specular = float(r[5]);
+      }
+    }
+    auto k = scene.m_patterns.add_brdf(o, desc.pattern_files);
+    if (!k) return unexpected(k.error());
+    m.brdf_entry = std::int32_t(*k);
+    return {};
+  }
+
   /// `prism1` (coef dx dy dz funcfile transform) and `prism2` (two of those, one function
   /// file): each redirection as a chain of two patterns, a brightfunc for the coefficient
   /// and a texfunc for the direction, so that they see the ray and the transform as
@@ -604,33 +643,7 @@ struct SceneBuilder {
       m.transmissivity = m.color.average() > 0 ? passes / ((1 - m.specularity) * m.color.average()) : 0;
       m.transmitted_specular = passes > 0 ? through / passes : 0;
     };
-    if (t == "plasfunc" || t == "metfunc" || t == "plasdata" || t == "metdata") {
-      if (auto ok = at_least(4); !ok) return unexpected(ok.error());
-      m.kind = t == "plasfunc" || t == "plasdata" ? MaterialKind::plastic : MaterialKind::metal;
-      m.color = rgb(0);
-      m.specularity = float(r[3]);
-      m.roughness = 0.2f;
-      warn("its specular function or data is not evaluated: a Ward lobe of roughness 0.2 stands for it");
-    } else if (t == "transfunc" || t == "transdata") {
-      if (auto ok = at_least(6); !ok) return unexpected(ok.error());
-      m.kind = MaterialKind::trans;
-      m.color = rgb(0);
-      m.specularity = float(r[3]);
-      m.roughness = 0.2f;
-      m.transmissivity = float(r[4]);
-      m.transmitted_specular = float(r[5]);
-      warn("its distribution function or data is not evaluated: Ward lobes of roughness 0.2 stand for it");
-    } else if (t == "BRTDfunc") {
-      // Front diffuse, back diffuse, diffuse transmittance; the specular coefficients
-      // (strings 0..5) where they are numbers.
-      if (auto ok = at_least(9); !ok) return unexpected(ok.error());
-      diffuse_trans(rgb(0), rgb(6));
-      const float mirror = float((number(0, 0) + number(1, 0) + number(2, 0)) / 3);
-      const float through = float((number(3, 0) + number(4, 0) + number(5, 0)) / 3);
-      if (mirror > 0 || through > 0) add_specular(mirror, through);
-      warn("rendered as trans from its diffuse arguments and its numeric specular coefficients; "
-           "its functions and its back side's diffuse are not evaluated");
-    } else if (t == "WGMDfunc") {
+    if (t == "WGMDfunc") {
       // Strings: rs_mod rs rs_urough rs_vrough ts_mod ts ts_urough ts_vrough td_mod ...
       if (auto ok = at_least(9); !ok) return unexpected(ok.error());
       diffuse_trans(rgb(0), rgb(6));
@@ -1187,6 +1200,7 @@ struct SceneBuilder {
       if (m.kind == MaterialKind::glass || (m.kind == MaterialKind::invisible && (m.illum >= 0 || m.mist >= 0)) ||
           m.through ||
           m.is_proxy() ||
+          (m.kind == MaterialKind::brdf_function && m.brdf_type == BrdfType::brtd && m.passes_for_irradiance) ||
           (m.kind == MaterialKind::trans && m.roughness * m.roughness <= 1e-6f &&
            m.transmissivity > 0 && m.transmitted_specular > 0))
         scene.m_straight_transmitters = true;
@@ -1586,6 +1600,58 @@ bool anisotropy_axes(const Vec3f& n, const Vec3f& u, Vec3f& out_u, Vec3f& out_v)
 }
 
 }  // namespace
+
+const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                                 Material& scratch) const {
+  const Vec3f normal = hit.normal;  // Radiance's Nx..: unperturbed
+  const Material& patterned = shade_patterned(m, hit, dir, t, scratch);  // CrP..: the colour times the patterns
+  if (&patterned != &scratch) scratch = m;
+  scratch.patterns = -1;
+  BrdfShade& b = scratch.brdf;
+  const Rgb color = scratch.color;
+  const bool front = dot(dir, normal) < 0;
+  // The perturbed normal turned to the ray's side (m_brdf.c orients it so: one surface
+  // can stand for an infinitely thin object).
+  const Vec3f pn = dot(dir, hit.normal) > 0 ? -hit.normal : hit.normal;
+  BrdfPoint at;
+  at.position = hit.position, at.normal = normal, at.dir = dir, at.t = t;
+  at.perturbed = pn;
+  at.perturbed_dot = -dot(dir, pn);
+  at.color = color;
+  if (hit.frame >= 0) {  // a prototype's functions see its own coordinates (r->rox)
+    const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
+    at.position = Vec3f(pl.to_local.point(Vec3d(hit.position)));
+    at.normal = Vec3f(normalize(pl.to_local.vector(Vec3d(normal))));
+    at.dir = Vec3f(normalize(pl.to_local.vector(Vec3d(dir))));
+    at.perturbed = Vec3f(normalize(pl.to_local.vector(Vec3d(pn))));
+    at.t = t / pl.scale;
+    b.to_local = &pl.to_local;
+  }
+  b.functions = &m_patterns;
+  b.entry = std::uint32_t(m.brdf_entry);
+  b.at = at;
+  if (m.brdf_type == BrdfType::brtd) {
+    // m_brdf(): the diffuse parts (the front's or the back's reflection) times the
+    // patterns' colour; the coefficients of the mirror and the straight ray as their
+    // expressions give them; the functions as they are.
+    b.diffuse_reflect = (front ? m.extra_front : m.extra_back) * color;
+    b.diffuse_transmit = m.extra_transmit * color;
+    m_patterns.brdf_specular(b.entry, at, b.mirror, b.through);
+    b.reflect_scale = b.transmit_scale = Rgb(m_patterns.brdf_has_function(b.entry) ? 1.0f : 0.0f);
+  } else {
+    // m_brdf2(): rspec, trans = A5 (1 - rspec), tspec = trans A6; the diffuse parts and
+    // metfunc's reflection, transfunc's transmission coloured.
+    const float rspec = m.specularity;
+    const float trans = m.brdf_type == BrdfType::trans ? m.transmissivity * (1 - rspec) : 0.0f;
+    const float tspec = trans * m.transmitted_specular;
+    b.diffuse_reflect = color * std::max(0.0f, 1 - trans - rspec);
+    b.diffuse_transmit = color * std::max(0.0f, trans - tspec);
+    b.mirror = b.through = Rgb{};
+    b.reflect_scale = m.brdf_type == BrdfType::metal ? color * rspec : Rgb(rspec);
+    b.transmit_scale = m.brdf_type == BrdfType::trans ? color * tspec : Rgb(tspec);
+  }
+  return scratch;
+}
 
 const Material& Scene::shade_mixture(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                                      Material& scratch) const {

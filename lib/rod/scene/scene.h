@@ -205,6 +205,7 @@ class Scene {
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
     if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
+    if (m.kind == MaterialKind::brdf_function && m.brdf.functions == nullptr) return shade_brdf(m, hit, dir, t, scratch);
     if (m.patterns < 0 && !hit.smoothed && !m.is_spot() && m.orientation < 0) return m;
     return shade_patterned(m, hit, dir, t, scratch);
   }
@@ -274,6 +275,9 @@ class Scene {
                                 Material& scratch) const;
   const Material& shade_prism(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                               Material& scratch) const;
+  /// A brdf_function's lobes at `hit` (m_brdf.c's m_brdf() and m_brdf2()) into `scratch`.
+  const Material& shade_brdf(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                             Material& scratch) const;
   /// Chain `chain`'s tint and texture perturbation at `hit`, in the frame its placement
   /// gives (a prototype's patterns see its own coordinates); true when it has a texture.
   bool apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3f& dir, float t, Rgb& tint,
