@@ -70,6 +70,32 @@ TEST(BrdfFunction, DirectLightIsTheDiffusePartAndTheFunctionTimesItsCoefficient)
   }
 }
 
+// The irradiance cache's value (here -av 1 with -ab 0) is multiplied as m_brdf2()'s
+// multambient() calls do: colour (1 - trans) on the ray's side, colour trans from the
+// other, the specular parts counted as diffuse; BRTDfunc's by its diffuse parts.
+TEST(BrdfFunction, TheAmbientValueIsMultipliedAsRadianceMultipliesIt) {
+  const fs::path dir = test::temp_dir("BrdfAmbient");
+  test::write_text(dir / "f.cal", "f(lx, ly, lz) = 1;\n");
+  IcSettings s = test::ic_direct_settings();
+  s.ambient_value = Rgb(1.0f);
+  const struct {
+    const char* material;
+    double expected;
+  } cases[] = {
+      {"void plasfunc floor_mat\n2 f f.cal\n0\n4 .6 .5 .4 .25\n", 0.5},
+      {"void metfunc floor_mat\n2 f f.cal\n0\n4 .6 .5 .4 .7\n", 0.5},
+      {"void transfunc floor_mat\n2 f f.cal\n0\n6 .6 .5 .4 .2 .6 .5\n", 0.5},  // (1 - trans) + trans
+      {"void BRTDfunc floor_mat\n10 .3 .3 .3 0 0 0 0 0 0 .\n0\n9 .1 .2 .3 .4 .5 .6 .05 .07 .09\n", 0.2 + 0.07},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.material);
+    test::write_text(dir / "scene.rad", std::string(c.material) + "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+    const auto scene = test::scene_in(dir);
+    ASSERT_NE(scene, nullptr);
+    EXPECT_NEAR(test::ic_trace(*scene, Ray{{0, -1, 1}, normalize(Vec3f{0, 1, -1})}, s).g, c.expected, 1e-5);
+  }
+}
+
 // The function sees the light's direction in its own frame: with -rz 90 a sun towards
 // +x is towards -y there (the function is 1 for ly < -0.1, past the sun's half width).
 // And a "0" channel of BRTDfunc is 0.
@@ -112,6 +138,26 @@ TEST(BrdfFunction, BrtdfuncTracesAMirrorAndAStraightRayAndPassesShadowRays) {
   EXPECT_NEAR(v.g, 2 * 0.2 * (1 + rdot), 1e-4);
   EXPECT_NEAR(v.b, 2 * 0.3, 1e-4);
 
+  // Its straight ray: the floor seen through a pane of transmission .4 from above.
+  test::write_text(dir / "scene.rad", wall +
+                                          "void BRTDfunc pane_mat\n10 0 0 0 .4 .4 .4 0 0 0 .\n0\n9 0 0 0 0 0 0 0 0 0\n"
+                                          "pane_mat polygon pane\n0\n0\n12 -5 -5 1 5 -5 1 5 5 1 -5 5 1\n"
+                                          "void glow floor_mat\n0\n0\n4 3 3 3 0\n"
+                                          "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+  scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  EXPECT_NEAR(test::ic_trace(*scene, Ray{{0, 0, 2}, {0, 0, -1}}, test::ic_direct_settings()).g, 0.4 * 3, 1e-4);
+
+  // Its back reflectance where the ray meets the back: a sun below the floor.
+  test::write_text(dir / "scene.rad",
+                   fmt::format("void light sun_mat\n0\n0\n3 {0} {0} {0}\nsun_mat source sun\n0\n0\n4 0 0 -1 {1}\n", kSun,
+                               kSunDegrees) +
+                       "void BRTDfunc floor_mat\n10 0 0 0 0 0 0 0 0 0 .\n0\n9 .1 .1 .1 .4 .4 .4 0 0 0\n"
+                       "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+  scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  EXPECT_NEAR(seen_at_origin(*scene, {0, -1, -1}).g, 0.4 * kSun * kSunOmega / kPi, 2e-3 * 0.4 * kSun * kSunOmega / kPi);
+
   // A pane of transmission .4 (its expression) over a sunlit white floor: the floor under
   // it gets .4 of the sun; a plasfunc pane none.
   for (const auto& [pane, through] : {std::pair<std::string, double>{"void BRTDfunc pane_mat\n10 0 0 0 .4 .4 .4 0 0 0 .\n0\n"
@@ -138,10 +184,11 @@ TEST(BrdfFunction, TheFunctionsSeeThePerturbedNormalTheColourAndTheLocalFrame) {
   test::write_text(dir / "v.cal",
                    "near(a, b) = if(.001 - abs(a - b), 1, 0);\n"
                    "nz(lx, ly, lz) = near(NzP, -1);\n"             // seen from below: the normal turned down
+                   "ng(lx, ly, lz) = near(Nz, -1) * near(Rdot, sqrt(.5));\n"  // and flipped, as flipsurface()
                    "rd(lx, ly, lz) = near(RdotP, sqrt(.5));\n"
                    "cr(lx, ly, lz) = near(CrP, .25);\n"             // .5 times the pattern's .5
                    "ix(lx, ly, lz) = near(Idx, -sqrt(.5)) * near(Ldz(lx, ly, lz), -1);\n");
-  for (const char* f : {"nz", "rd", "cr", "ix"}) {
+  for (const char* f : {"nz", "ng", "rd", "cr", "ix"}) {
     SCOPED_TRACE(f);
     test::write_text(dir / "scene.rad",
                      fmt::format("void light sun_mat\n0\n0\n3 {0} {0} {0}\nsun_mat source sun\n0\n0\n4 0 0 1 {1}\n"
@@ -222,7 +269,8 @@ TEST(BrdfFunction, MalformedOnesAreRefusedWithFileAndLine) {
 // Direct light on a floor of each type, a lobe written as a function file (a Ward-like
 // Gaussian about the mirror direction in the local frame, its width an argument), against
 // rtrace -ab 0 at 49 floor points about the highlight; BRTDfunc's with its coefficients
-// given as expressions, from above and (its transmission) from below.
+// given as expressions, from above (coloured by a pattern, which its diffuse parts and,
+// through CrP, its function see) and (its transmission) from below.
 TEST(BrdfFunctionPeer, DirectLightMatchesRtrace) {
   const std::string bin = test::radiance_bin_dir("rtrace").string();
   if (bin.empty()) GTEST_SKIP() << "Radiance's rtrace not found (pip install pyradiance, or set ROD_RADIANCE_BIN)";
@@ -242,7 +290,7 @@ TEST(BrdfFunctionPeer, DirectLightMatchesRtrace) {
       {"plasfunc", "void plasfunc floor_mat\n2 lobe lobe.cal\n0\n8 .5 .4 .3 .1 .2 1 0 0\n", 2},
       {"metfunc", "void metfunc floor_mat\n2 lobe lobe.cal\n0\n8 .8 .6 .4 .7 .15 0 1 0\n", 2},
       {"transfunc from below", "void transfunc floor_mat\n2 lobe lobe.cal\n0\n10 .6 .6 .6 .05 .8 .7 .25 1 0 0\n", -2},
-      {"BRTDfunc", "void BRTDfunc floor_mat\n10 0 0 0 0 0 0 brtd brtd brtd lobe.cal\n0\n13 .1 .1 .1 .05 .05 .05 .1 .1 .1 .2 1 0 0\n", 2},
+      {"BRTDfunc, coloured by a pattern (CrP)", "void colorfunc tint\n4 .5 .8 1 .\n0\n0\ntint BRTDfunc floor_mat\n10 0 0 0 0 0 0 brtd brtd brtd lobe.cal\n0\n13 .1 .1 .1 .05 .05 .05 .1 .1 .1 .2 1 0 0\n", 2},
       {"BRTDfunc from below", "void BRTDfunc floor_mat\n10 0 0 0 0 0 0 brtd 0 brtd lobe.cal\n0\n13 .1 .1 .1 .05 .05 .05 .1 .1 .1 .3 1 0 0\n", -2},
   };
   for (const auto& c : cases) {
@@ -258,19 +306,21 @@ TEST(BrdfFunctionPeer, DirectLightMatchesRtrace) {
     const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 0 -dj 0 -ds .02 -dt 0 -dc 1");
     const auto scene = test::scene_in(dir);
     ASSERT_NE(scene, nullptr);
+    // Each channel (BRTDfunc's green from below is its "0"), within 0.5 % + 0.1 % of its peak.
     std::istringstream in(out);
-    double peak = 0;
-    std::vector<std::pair<double, double>> pairs;
+    double peak[3] = {0, 0, 0};
+    std::vector<std::pair<Rgb, Rgb>> pairs;
     for (const Ray& ray : rays) {
-      double r = 0, g = 0, b = 0;
+      float r = 0, g = 0, b = 0;
       ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;
-      pairs.emplace_back(test::ic_direct(*scene, ray).r, r);
-      peak = std::max(peak, r);
+      pairs.emplace_back(test::ic_direct(*scene, ray), Rgb(r, g, b));
+      for (int k = 0; k < 3; ++k) peak[k] = std::max(peak[k], double(pairs.back().second[k]));
     }
-    for (const auto& [ours, theirs] : pairs) EXPECT_NEAR(ours, theirs, 0.005 * theirs + 0.001 * peak);
+    for (const auto& [ours, theirs] : pairs)
+      for (int k = 0; k < 3; ++k) EXPECT_NEAR(ours[k], theirs[k], 0.005 * theirs[k] + 0.001 * peak[k]) << "channel " << k;
     const auto [lo, hi] = std::minmax_element(pairs.begin(), pairs.end(),
-                                              [](const auto& a, const auto& b) { return a.second < b.second; });
-    EXPECT_GT(hi->second, 3 * lo->second);  // the points span the highlight and its tails
+                                              [](const auto& a, const auto& b) { return a.second.r < b.second.r; });
+    EXPECT_GT(hi->second.r, 3 * lo->second.r);  // the points span the highlight and its tails
   }
 }
 

@@ -232,7 +232,10 @@ class Tracer {
   /// Radiance's mirror.rif. The depth of the recursion keeps its own cap.
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false) {
-    float w = weight * m_spawn * coef.max_component();
+    // rayorigin(): the coefficient's brightness, at most 1. Its largest channel had kept
+    // weak coloured chains alive: BRTDfunc shells passing .8 red and .1 else traced 6
+    // times Radiance's rays in its mist.rif.
+    float w = weight * m_spawn * std::min(1.0f, brightness(coef));
     float scale = 1;
     const int bounced = reflections + (straight || transmitted ? 0 : 1);
     if (!(w > 0) || m_depth >= kMaxRecursion || !continue_ray(w, bounced, scale)) return {};
@@ -333,7 +336,9 @@ class Tracer {
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
     const NormalLobes l = lobes_at(m, hit.normal, wo, !hides_sources(kind));
     Rgb sum;
-    Rgb ambient_front = l.diffuse_reflect, ambient_back = l.diffuse_transmit;
+    // A function material's cache value is multiplied as m_brdf.c's multambient() calls are.
+    Rgb ambient_front = l.function ? l.function->ambient_reflect : l.diffuse_reflect;
+    Rgb ambient_back = l.function ? l.function->ambient_transmit : l.diffuse_transmit;
     const float st = m_c.settings.specular_threshold;
     // Specular reflection and transmission: a mirror-like ray when pure; one sampled ray
     // when rough and above -st, else the lobe joins that side's ambient (normal.c's

@@ -33,6 +33,10 @@ struct BrdfShade {
   BrdfPoint at;
   const Transform* to_local = nullptr;  ///< world to the placement's frame (nullptr: the world's)
   Rgb diffuse_reflect, diffuse_transmit;
+  /// What the irradiance cache's value is multiplied by on the ray's side and from the
+  /// other: m_brdf2()'s colour (1 - trans) and colour trans (the specular parts too, as
+  /// diffuse), BRTDfunc's diffuse parts.
+  Rgb ambient_reflect, ambient_transmit;
   /// BRTDfunc: the specular reflection (a mirror ray about the shading normal) and
   /// transmission (a ray on straight) coefficients.
   Rgb mirror, through;
@@ -44,7 +48,7 @@ struct BrdfShade {
   bool transmits() const { return !transmit_scale.is_black(); }
   /// f (per steradian) for light from the unit world direction `wi` of solid angle
   /// `omega`, on the ray's side when `reflected`, scaled: black where the functions fail or
-  /// their value's brightness is at most 1e-7 (m_brdf.c's dirbrdf()); a negative channel
+  /// their value's brightness is at most 1e-6 (m_brdf.c's dirbrdf()); a negative channel
   /// counts as 0.
   Rgb value(const Vec3f& wi, float omega, bool reflected) const;
 };

@@ -674,7 +674,7 @@ Rgb BrdfShade::value(const Vec3f& wi, float omega, bool reflected) const {
   if (functions == nullptr || scale.is_black()) return {};
   const Vec3f local = to_local != nullptr ? Vec3f(normalize(to_local->vector(Vec3d(wi)))) : wi;
   const Rgb f = functions->brdf_value(entry, at, local, omega);
-  if (brightness(f) <= 1e-7f) return {};
+  if (brightness(f) <= 1e-6f) return {};  // Radiance's FTINY
   return Rgb(std::max(f.r, 0.0f), std::max(f.g, 0.0f), std::max(f.b, 0.0f)) * scale;
 }
 

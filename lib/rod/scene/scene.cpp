@@ -619,8 +619,8 @@ struct SceneBuilder {
     const auto warn = [&](const std::string& how) { warn_once("approximated-" + t, describe(o) + ": " + how); };
     // Ward's roughness of an anisotropic pair: the geometric mean keeps the lobe's solid angle.
     const auto mean_roughness = [](double u, double v) { return float(std::sqrt(std::fabs(u * v))); };
-    // A string argument that is a plain number (BRTDfunc's and WGMDfunc's coefficients
-    // often are); `fallback` when it is an expression, which RoD does not evaluate here.
+    // A string argument that is a plain number (WGMDfunc's coefficients often are);
+    // `fallback` when it is an expression, which RoD does not evaluate here.
     const auto number = [&](std::size_t k, double fallback) {
       return k < o.strings.size() ? plain_number(o.strings[k]).value_or(fallback) : fallback;
     };
@@ -1614,14 +1614,16 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
   // can stand for an infinitely thin object).
   const Vec3f pn = dot(dir, hit.normal) > 0 ? -hit.normal : hit.normal;
   BrdfPoint at;
-  at.position = hit.position, at.normal = normal, at.dir = dir, at.t = t;
+  // m_brdf2() flips a back face before its functions see it (Nx.., Rdot); m_brdf() does not.
+  at.position = hit.position, at.normal = m.brdf_type == BrdfType::brtd || front ? normal : -normal, at.dir = dir;
+  at.t = t;
   at.perturbed = pn;
   at.perturbed_dot = -dot(dir, pn);
   at.color = color;
   if (hit.frame >= 0) {  // a prototype's functions see its own coordinates (r->rox)
     const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
     at.position = Vec3f(pl.to_local.point(Vec3d(hit.position)));
-    at.normal = Vec3f(normalize(pl.to_local.vector(Vec3d(normal))));
+    at.normal = Vec3f(normalize(pl.to_local.vector(Vec3d(at.normal))));
     at.dir = Vec3f(normalize(pl.to_local.vector(Vec3d(dir))));
     at.perturbed = Vec3f(normalize(pl.to_local.vector(Vec3d(pn))));
     at.t = t / pl.scale;
@@ -1636,6 +1638,8 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
     // expressions give them; the functions as they are.
     b.diffuse_reflect = (front ? m.extra_front : m.extra_back) * color;
     b.diffuse_transmit = m.extra_transmit * color;
+    b.ambient_reflect = b.diffuse_reflect;
+    b.ambient_transmit = b.diffuse_transmit;
     m_patterns.brdf_specular(b.entry, at, b.mirror, b.through);
     b.reflect_scale = b.transmit_scale = Rgb(m_patterns.brdf_has_function(b.entry) ? 1.0f : 0.0f);
   } else {
@@ -1646,6 +1650,8 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
     const float tspec = trans * m.transmitted_specular;
     b.diffuse_reflect = color * std::max(0.0f, 1 - trans - rspec);
     b.diffuse_transmit = color * std::max(0.0f, trans - tspec);
+    b.ambient_reflect = color * (1 - trans);
+    b.ambient_transmit = color * trans;
     b.mirror = b.through = Rgb{};
     b.reflect_scale = m.brdf_type == BrdfType::metal ? color * rspec : Rgb(rspec);
     b.transmit_scale = m.brdf_type == BrdfType::trans ? color * tspec : Rgb(tspec);
