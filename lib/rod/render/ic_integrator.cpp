@@ -71,7 +71,7 @@ class Tracer {
         const Rgb& t = m_materials[std::size_t(medium)].color;
         attenuation = Rgb(std::pow(t.r, hit.t), std::pow(t.g, hit.t), std::pow(t.b, hit.t));
       }
-      Material mixed;
+      std::optional<Material> mixed;
       const Material& m = shown_material(hit, ray.dir, travelled, mixed);
       if (hides_sources(kind) && hit.light >= 0 && m_lights[std::size_t(hit.light)].illum &&
           dot(ray.dir, hit.normal) < 0) {
@@ -135,7 +135,7 @@ class Tracer {
   Rgb trace_camera_from(const Ray& ray, const SurfaceHit* hit) {
     if (m_media) return trace(ray, RayKind::camera, 1.0f, 0, 0, -1, nullptr);  // the medium on the way to `hit`
     if (!hit) return escaped(ray, RayKind::camera);
-    Material mixed;
+    std::optional<Material> mixed;
     SurfaceHit shown = *hit;
     const Material& m = shown_material(shown, ray.dir, hit->t, mixed);
     if (passes(m, RayKind::camera, ray.dir, shown.normal))
@@ -146,9 +146,9 @@ class Tracer {
  private:
   /// The material at `hit` for a ray along `dir` that travelled `t`: a mixture becomes the
   /// side it shows there (shaded into `scratch`), any other stays itself.
-  const Material& shown_material(SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
+  const Material& shown_material(SurfaceHit& hit, const Vec3f& dir, float t, std::optional<Material>& scratch) const {
     const Material& base = m_materials[hit.material];
-    return base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, dir, t, scratch) : base;
+    return base.kind == MaterialKind::mixture ? m_c.scene.shade(base, hit, dir, t, scratch.emplace()) : base;
   }
   /// Passed straight through by every ray: an invisible surface (a mixture's void side
   /// among them), or an antimatter met as a mixture's side or a cut face's material, as
@@ -250,7 +250,7 @@ class Tracer {
   Rgb shade(const Ray& ray, const SurfaceHit& geometric, const Material& base, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, float travelled) {
     SurfaceHit hit = geometric;  // its normal becomes the shading normal where a texture moves it
-    Material scratch;
+    std::optional<Material> scratch;
     std::optional<Material> lambertian;  // -i: made only then (a Material is not small)
     if (irradiance_ray(kind) && !base.emits()) lambertian = Material::lambertian_for_irradiance(base.object);
     const Material& m = m_c.scene.shade(lambertian ? *lambertian : base, hit, ray.dir, travelled, scratch);

@@ -44,7 +44,7 @@ Rgb shadow_transmittance(const Scene& scene, Ray ray, RayCounters& counters, boo
     ++counters.shadow;
     // A pattern tints what passes (a coloured pane), as for camera rays.
     SurfaceHit shaded = hit;
-    Material scratch;
+    std::optional<Material> scratch;
     const Material* met = &materials[hit.material];
     // A shadow ray sees a mirror's alternate material (m_mirror()).
     if (met->kind == MaterialKind::mirror && met->alternate >= 0) met = &materials[std::size_t(met->alternate)];

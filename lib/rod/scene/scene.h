@@ -4,6 +4,7 @@
 /// and safe to share between threads once built.
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -202,6 +203,17 @@ class Scene {
   /// one's u and v in the shading normal's plane. Returns `m` itself when it has no
   /// patterns and is no spotlight, mixture or anisotropic material, else `scratch` filled
   /// in, its patterns applied (shading it again changes nothing).
+  /// Whether shade() fills in its scratch material for `m` at `hit` (else it returns `m`).
+  bool shades(const Material& m, const SurfaceHit& hit) const {
+    return m.kind == MaterialKind::mixture || m.patterns >= 0 || hit.smoothed || m.is_spot() || m.orientation >= 0 ||
+           (m.kind == MaterialKind::brdf_function && m.brdf.functions == nullptr);
+  }
+  /// shade(), its scratch made only when needed: a Material is not small, and most hits need
+  /// none.
+  const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
+                        std::optional<Material>& scratch) const {
+    return shades(m, hit) ? shade(m, hit, dir, t, scratch.emplace()) : m;
+  }
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
     if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
     if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
