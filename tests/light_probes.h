@@ -14,8 +14,10 @@
 
 #include "rod/render/ic_integrator.h"
 #include "rod/render/path_integrator.h"
+#include "rod/scene/radiance_parser.h"
 #include "rod/scene/scene.h"
 #include "rod/scene/scene_loader.h"
+#include "test_paths.h"
 
 namespace rod::test {
 
@@ -110,6 +112,40 @@ inline std::unique_ptr<Scene> scene_in(const std::filesystem::path& dir, const c
   auto scene = Scene::build(*desc);
   EXPECT_TRUE(scene) << scene.error().message;
   return scene ? std::move(*scene) : nullptr;
+}
+
+/// A floor (modifier `floor_mat`, defined by `material`) under a small bright lamp 1.5
+/// above the origin, written to `dir`, and rays from (0, -3, eye_z) towards 49 floor
+/// points about the lamp's mirror highlight, with rtrace's output for them (OPTIONS).
+struct LampFloorProbe {
+  std::unique_ptr<Scene> scene;
+  std::vector<Ray> rays;
+  std::string rtrace;
+};
+inline LampFloorProbe lamp_floor_probe(const std::filesystem::path& bin, const std::filesystem::path& dir,
+                                       const std::string& material, double eye_z, const std::string& options) {
+  write_text(dir / "scene.rad", "void light lamp\n0\n0\n3 10000 10000 10000\nlamp sphere bulb\n0\n0\n4 0 0 1.5 .015\n" +
+                                    material + "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
+  std::vector<Vec3f> targets;
+  for (int j = 0; j < 7; ++j)
+    for (int i = 0; i < 7; ++i) targets.push_back(Vec3f{-0.9f + 0.3f * i, -2.2f + 0.3f * j, 0});
+  LampFloorProbe probe;
+  std::string text;
+  probe.rays = rays_towards({0, -3, float(eye_z)}, targets, text);
+  probe.rtrace = rtrace_rays(bin, dir, "scene.rad", text, options);
+  probe.scene = scene_in(dir);
+  return probe;
+}
+
+/// `text` (one object named "b" and anything it needs) on a unit sphere of modifier `b`,
+/// as file test.rad: it parses, the scene is refused, and the message holds `message`.
+inline void expect_build_refused(const std::string& text, const std::string& message) {
+  SCOPED_TRACE(text);
+  auto desc = parse_radiance_text(text + "b sphere s\n0\n0\n4 0 0 0 1\n", "test.rad", LoadOptions{});
+  ASSERT_TRUE(desc) << desc.error().message;
+  auto scene = Scene::build(*desc);
+  ASSERT_FALSE(scene);
+  EXPECT_NE(scene.error().message.find(message), std::string::npos) << scene.error().message;
 }
 
 }  // namespace rod::test

@@ -94,14 +94,7 @@ TEST(Anisotropic, MalformedOnesAreRefusedWithFileAndLine) {
       {"void ashik2 b\n4 1 0 0 .\n0\n8 .3 .3 .3 .1 .1 .1 -1 10\n", "test.rad:1: ashik2 \"b\": powers -1 10 out of range"},
       {"void ashik2 b\n4 1 0 0 .\n0\n6 .3 .3 .3 .1 .1 .1\n", "test.rad:1: ashik2 \"b\": 6 real arguments, expected 8"},
   };
-  for (const auto& c : cases) {
-    SCOPED_TRACE(c.text);
-    auto desc = parse_radiance_text(std::string(c.text) + "b sphere s\n0\n0\n4 0 0 0 1\n", "test.rad", LoadOptions{});
-    ASSERT_TRUE(desc) << desc.error().message;
-    auto scene = Scene::build(*desc);
-    ASSERT_FALSE(scene);
-    EXPECT_NE(scene.error().message.find(c.message), std::string::npos) << scene.error().message;
-  }
+  for (const auto& c : cases) test::expect_build_refused(c.text, c.message);
 }
 
 // Direct light on an anisotropic floor, seen from a camera at (0, -3, 2) or, through
@@ -130,26 +123,18 @@ TEST(AnisotropicPeer, DirectLightMatchesRtrace) {
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
     const fs::path dir = test::temp_dir("AnisoPeer");
-    test::write_text(dir / "scene.rad", std::string("void light lamp\n0\n0\n3 10000 10000 10000\n"
-                                                    "lamp sphere bulb\n0\n0\n4 0 0 1.5 .015\n") +
-                                            c.material + "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
-    std::vector<Vec3f> targets;
-    for (int j = 0; j < 7; ++j)
-      for (int i = 0; i < 7; ++i) targets.push_back(Vec3f{-0.9f + 0.3f * i, -2.2f + 0.3f * j, 0});
-    std::string text;
-    const std::vector<Ray> rays = test::rays_towards({0, -3, float(c.eye_z)}, targets, text);
-    const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 0 -st 1 -dj 0 -ds .02 -dt 0 -dc 1");
-    const auto scene = test::scene_in(dir);
-    ASSERT_NE(scene, nullptr);
-    std::istringstream in(out);
+    const test::LampFloorProbe probe =
+        test::lamp_floor_probe(bin, dir, c.material, c.eye_z, "-ab 0 -st 1 -dj 0 -ds .02 -dt 0 -dc 1");
+    ASSERT_NE(probe.scene, nullptr);
+    std::istringstream in(probe.rtrace);
     double peak = 0;
     std::vector<std::pair<double, double>> pairs;
-    for (const Ray& ray : rays) {
+    for (const Ray& ray : probe.rays) {
       double r = 0, g = 0, b = 0;
-      ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;
+      ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << probe.rtrace;
       IcSettings s = test::ic_direct_settings();
       s.specular_threshold = 1;  // no specular rays: the lobes by the direct computation alone
-      const double ours = test::ic_trace(*scene, ray, s).g;
+      const double ours = test::ic_trace(*probe.scene, ray, s).g;
       pairs.emplace_back(ours, g);
       peak = std::max(peak, g);
     }

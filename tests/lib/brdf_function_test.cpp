@@ -256,14 +256,7 @@ TEST(BrdfFunction, MalformedOnesAreRefusedWithFileAndLine) {
       {"void plasfunc b\n2 undefined_f .\n0\n4 .5 .5 .5 .1\n", "undefined_f"},
       {"void plasfunc b\n3 noop . -qq\n0\n4 .5 .5 .5 .1\n", "test.rad:1: plasfunc \"b\""},
   };
-  for (const auto& c : cases) {
-    SCOPED_TRACE(c.text);
-    auto desc = parse_radiance_text(std::string(c.text) + "b sphere s\n0\n0\n4 0 0 0 1\n", "test.rad", LoadOptions{});
-    ASSERT_TRUE(desc) << desc.error().message;
-    auto scene = Scene::build(*desc);
-    ASSERT_FALSE(scene);
-    EXPECT_NE(scene.error().message.find(c.message), std::string::npos) << scene.error().message;
-  }
+  for (const auto& c : cases) test::expect_build_refused(c.text, c.message);
 }
 
 // Direct light on a floor of each type, a lobe written as a function file (a Ward-like
@@ -295,25 +288,16 @@ TEST(BrdfFunctionPeer, DirectLightMatchesRtrace) {
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
-    test::write_text(dir / "scene.rad", std::string("void light lamp\n0\n0\n3 10000 10000 10000\n"
-                                                    "lamp sphere bulb\n0\n0\n4 0 0 1.5 .015\n") +
-                                            c.material + "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
-    std::vector<Vec3f> targets;
-    for (int j = 0; j < 7; ++j)
-      for (int i = 0; i < 7; ++i) targets.push_back(Vec3f{-0.9f + 0.3f * i, -2.2f + 0.3f * j, 0});
-    std::string text;
-    const std::vector<Ray> rays = test::rays_towards({0, -3, float(c.eye_z)}, targets, text);
-    const std::string out = test::rtrace_rays(bin, dir, "scene.rad", text, "-ab 0 -dj 0 -ds .02 -dt 0 -dc 1");
-    const auto scene = test::scene_in(dir);
-    ASSERT_NE(scene, nullptr);
+    const test::LampFloorProbe probe = test::lamp_floor_probe(bin, dir, c.material, c.eye_z, "-ab 0 -dj 0 -ds .02 -dt 0 -dc 1");
+    ASSERT_NE(probe.scene, nullptr);
     // Each channel (BRTDfunc's green from below is its "0"), within 0.5 % + 0.1 % of its peak.
-    std::istringstream in(out);
+    std::istringstream in(probe.rtrace);
     double peak[3] = {0, 0, 0};
     std::vector<std::pair<Rgb, Rgb>> pairs;
-    for (const Ray& ray : rays) {
+    for (const Ray& ray : probe.rays) {
       float r = 0, g = 0, b = 0;
-      ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << out;
-      pairs.emplace_back(test::ic_direct(*scene, ray), Rgb(r, g, b));
+      ASSERT_TRUE(in >> r >> g >> b) << "rtrace gave: " << probe.rtrace;
+      pairs.emplace_back(test::ic_direct(*probe.scene, ray), Rgb(r, g, b));
       for (int k = 0; k < 3; ++k) peak[k] = std::max(peak[k], double(pairs.back().second[k]));
     }
     for (const auto& [ours, theirs] : pairs)
