@@ -13,6 +13,7 @@
 #include "rod/scene/radiance_parser.h"
 #include "rod/scene/scene.h"
 #include "light_probes.h"
+#include "radiance_binary_writer.h"
 #include "test_paths.h"
 
 namespace rod {
@@ -117,6 +118,32 @@ TEST(BrdfFunction, TheFunctionSeesTheLightInItsFrame) {
   EXPECT_NEAR(v.r, e, 2e-3 * e);
   EXPECT_EQ(v.g, 0.0f);
   EXPECT_NEAR(v.b, e, 2e-3 * e);
+}
+
+// In an instanced octree the functions see the light in the prototype's frame, times the
+// function file's: the floor of a BRTDfunc whose function is 1 for ly < -0.1, turned by
+// the instance's -rz 90, sees a sun towards +x at ly = -sqrt(.5); unturned, at ly = 0.
+TEST(BrdfFunction, InAnInstanceTheFunctionsSeeThePrototypesFrame) {
+  const fs::path dir = test::temp_dir("BrdfInstance");
+  test::write_text(dir / "g.cal", "g(lx, ly, lz) = if(-ly - .1, 1, 0);\n");
+  std::vector<RadObject> v(2);
+  v[0].type = "BRTDfunc", v[0].name = "floor_mat", v[0].modifier_name = "void";
+  v[0].strings = {"0", "0", "0", "0", "0", "0", "g", "g", "g", "g.cal"};
+  v[0].reals = std::vector<double>(9, 0.0);
+  v[1].type = "polygon", v[1].name = "floor", v[1].modifier = 0, v[1].modifier_name = "floor_mat";
+  v[1].reals = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  test::write_text(dir / "floor.oct", test::RadianceBinaryWriter::octree_file(v));
+  const std::string sun = fmt::format("void light sun_mat\n0\n0\n3 {0} {0} {0}\nsun_mat source sun\n0\n0\n4 1 0 1 {1}\n",
+                                      kSun, kSunDegrees);
+  const double e = kSun * kSunOmega * std::sqrt(0.5);
+  test::write_text(dir / "scene.rad", sun + "void instance turned\n3 floor.oct -rz 90\n0\n0\n");
+  auto scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  EXPECT_NEAR(test::ic_direct(*scene, Ray{{-0.5f, 0.5f, 3}, {0, 0, -1}}).g, e, 2e-3 * e);
+  test::write_text(dir / "scene.rad", sun + "void instance straight\n1 floor.oct\n0\n0\n");
+  scene = test::scene_in(dir);
+  ASSERT_NE(scene, nullptr);
+  EXPECT_EQ(test::ic_direct(*scene, Ray{{0.5f, 0.5f, 3}, {0, 0, -1}}).g, 0.0f);
 }
 
 // BRTDfunc's coefficients are expressions of the point: its mirror ray sees a lamp
