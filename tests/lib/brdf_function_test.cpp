@@ -146,6 +146,24 @@ TEST(BrdfFunction, InAnInstanceTheFunctionsSeeThePrototypesFrame) {
   EXPECT_EQ(test::ic_direct(*scene, Ray{{0.5f, 0.5f, 3}, {0, 0, -1}}).g, 0.0f);
 }
 
+// The loader finds each function material's function and data files on the search path,
+// as a pattern's: a farm bundle carries them with the scene.
+TEST(BrdfFunction, ItsFilesAreFoundWithThePatternFiles) {
+  const fs::path dir = test::temp_dir("BrdfFiles");
+  test::write_text(dir / "f.cal", "f(x, y, z) = 1;\n");
+  test::write_text(dir / "t.dat", "1\n0 90 2\n1 1\n");
+  test::write_text(dir / "scene.rad", "void plasdata a\n4 f t.dat f.cal f\n0\n4 .5 .5 .5 .1\n"
+                                      "void BRTDfunc b\n10 0 0 0 0 0 0 f f f f.cal\n0\n9 0 0 0 0 0 0 0 0 0\n"
+                                      "a sphere s\n0\n0\n4 0 0 0 1\nb sphere t\n0\n0\n4 3 0 0 1\n");
+  LoadOptions options;
+  options.working_dir = dir;
+  auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
+  ASSERT_TRUE(desc) << desc.error().message;
+  EXPECT_EQ(desc->pattern_files.count("f.cal"), 1u);
+  EXPECT_EQ(desc->pattern_files.count("t.dat"), 1u);
+  EXPECT_TRUE(Scene::build(*desc));
+}
+
 // BRTDfunc's coefficients are expressions of the point: its mirror ray sees a lamp
 // reflected in the floor, its straight ray passes on, and shadow rays pass it with the
 // transmission coefficient (a function material stops them).
