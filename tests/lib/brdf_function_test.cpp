@@ -118,6 +118,16 @@ TEST(BrdfFunction, TheFunctionSeesTheLightInItsFrame) {
   EXPECT_NEAR(v.r, e, 2e-3 * e);
   EXPECT_EQ(v.g, 0.0f);
   EXPECT_NEAR(v.b, e, 2e-3 * e);
+  // m_brdf() computes no direct light without a diffuse part or a red function: the blue
+  // one then sees none; with a diffuse part it does.
+  const auto no_red = sunlit_floor(dir, "void BRTDfunc floor_mat\n12 0 0 0 0 0 0 0 0 g g.cal -rz 90\n0\n9 0 0 0 0 0 0 0 0 0\n",
+                                   sun_x);
+  ASSERT_NE(no_red, nullptr);
+  EXPECT_EQ(seen_at_origin(*no_red, {0, -1, 1}).b, 0.0f);
+  const auto diffuse = sunlit_floor(dir, "void BRTDfunc floor_mat\n12 0 0 0 0 0 0 0 0 g g.cal -rz 90\n0\n9 .1 .1 .1 0 0 0 0 0 0\n",
+                                    sun_x);
+  ASSERT_NE(diffuse, nullptr);
+  EXPECT_NEAR(seen_at_origin(*diffuse, {0, -1, 1}).b, e * (1 + 0.1 / kPi), 2e-3 * e);
 }
 
 // In an instanced octree the functions see the light in the prototype's frame, times the

@@ -103,11 +103,13 @@ class PatternSet {
   /// `at`) of solid angle `omega` seen at `at`; black where an evaluation fails (Radiance's
   /// "compute error"). A channel whose function is "0" is 0.
   Rgb brdf_value(std::uint32_t k, const BrdfPoint& at, const Vec3f& wi, float omega) const;
-  /// Whether entry `k` has a function of the light's direction (BRTDfunc's may be "0").
+  /// Whether entry `k` has a function of the light's direction (BRTDfunc's may be "0"),
+  /// and whether its first (red) one is.
   bool brdf_has_function(std::uint32_t k) const {
     const auto& f = m_patterns[k].functions;
     return f[0] >= 0 || f[1] >= 0 || f[2] >= 0;
   }
+  bool brdf_has_red_function(std::uint32_t k) const { return m_patterns[k].functions[0] >= 0; }
   /// BRTDfunc's specular reflection and transmission coefficients at `at`, each black
   /// where its expressions fail (Radiance's "compute error": no ray).
   void brdf_specular(std::uint32_t k, const BrdfPoint& at, Rgb& reflect, Rgb& transmit) const;

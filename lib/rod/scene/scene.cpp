@@ -1641,7 +1641,11 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
     b.ambient_reflect = b.diffuse_reflect;
     b.ambient_transmit = b.diffuse_transmit;
     m_patterns.brdf_specular(b.entry, at, b.mirror, b.through);
-    b.reflect_scale = b.transmit_scale = Rgb(m_patterns.brdf_has_function(b.entry) ? 1.0f : 0.0f);
+    // m_brdf() computes direct light only with a diffuse part or a red function: without
+    // them the green and blue ones see no light either.
+    const bool direct = brightness(b.diffuse_reflect) > 1e-6f || brightness(b.diffuse_transmit) > 1e-6f ||
+                        m_patterns.brdf_has_red_function(b.entry);
+    b.reflect_scale = b.transmit_scale = Rgb(direct && m_patterns.brdf_has_function(b.entry) ? 1.0f : 0.0f);
   } else {
     // m_brdf2(): rspec, trans = A5 (1 - rspec), tspec = trans A6; the diffuse parts and
     // metfunc's reflection, transfunc's transmission coloured.
