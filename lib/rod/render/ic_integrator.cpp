@@ -232,10 +232,8 @@ class Tracer {
   /// Radiance's mirror.rif. The depth of the recursion keeps its own cap.
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
             int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false) {
-    // rayorigin(): the coefficient's brightness, at most 1. Its largest channel had kept
-    // weak coloured chains alive: BRTDfunc shells passing .8 red and .1 else traced 6
-    // times Radiance's rays in its mist.rif.
-    float w = weight * m_spawn * std::min(1.0f, brightness(coef));
+    // rayorigin(): the coefficient's largest channel (sintens()), as Radiance weighs it.
+    float w = weight * m_spawn * coef.max_component();
     float scale = 1;
     const int bounced = reflections + (straight || transmitted ? 0 : 1);
     if (!(w > 0) || m_depth >= kMaxRecursion || !continue_ray(w, bounced, scale)) return {};
