@@ -260,6 +260,18 @@ TEST(BrdfFunction, TheFunctionsSeeThePerturbedNormalTheColourAndTheLocalFrame) {
     // tspec = trans = 1: f times the colour (.25) times the sun's irradiance.
     EXPECT_NEAR(v.g, 0.25 * kSun * kSunOmega, 2e-3 * kSun * kSunOmega) << f;
   }
+  // BRTDfunc's back face is not flipped (m_brdf() has no flipsurface()): from below, Nz
+  // is still 1 and Rdot negative; NzP is turned to the ray.
+  test::write_text(dir / "b.cal", "near(a, b) = if(.001 - abs(a - b), 1, 0);\n"
+                                  "bn(lx, ly, lz) = near(Nz, 1) * near(Rdot, -sqrt(.5)) * near(NzP, -1);\n");
+  test::write_text(dir / "scene.rad",
+                   fmt::format("void light sun_mat\n0\n0\n3 {0} {0} {0}\nsun_mat source sun\n0\n0\n4 0 0 1 {1}\n"
+                               "void BRTDfunc floor_mat\n10 0 0 0 0 0 0 bn bn bn b.cal\n0\n9 0 0 0 0 0 0 0 0 0\n"
+                               "floor_mat polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n",
+                               kSun, kSunDegrees));
+  const auto brtd = test::scene_in(dir);
+  ASSERT_NE(brtd, nullptr);
+  EXPECT_NEAR(seen_at_origin(*brtd, {-1, 0, -1}).g, kSun * kSunOmega, 2e-3 * kSun * kSunOmega);
 }
 
 // The data form: a table of the light's polar angle read where a function of the light's

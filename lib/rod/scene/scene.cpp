@@ -1643,8 +1643,8 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
     m_patterns.brdf_specular(b.entry, at, b.mirror, b.through);
     // m_brdf() computes direct light only with a diffuse part or a red function: without
     // them the green and blue ones see no light either.
-    const bool direct = brightness(b.diffuse_reflect) > 1e-6f || brightness(b.diffuse_transmit) > 1e-6f ||
-                        m_patterns.brdf_has_red_function(b.entry);
+    const bool direct = b.diffuse_reflect.max_component() > 1e-6f || b.diffuse_transmit.max_component() > 1e-6f ||
+                        m_patterns.brdf_has_red_function(b.entry);  // sintens() > FTINY, as hasrefl, hastrans
     b.reflect_scale = b.transmit_scale = Rgb(direct && m_patterns.brdf_has_function(b.entry) ? 1.0f : 0.0f);
   } else {
     // m_brdf2(): rspec, trans = A5 (1 - rspec), tspec = trans A6; the diffuse parts and

@@ -203,6 +203,13 @@ class Scene {
   /// one's u and v in the shading normal's plane. Returns `m` itself when it has no
   /// patterns and is no spotlight, mixture or anisotropic material, else `scratch` filled
   /// in, its patterns applied (shading it again changes nothing).
+  const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
+    if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
+    if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
+    if (m.kind == MaterialKind::brdf_function && m.brdf.functions == nullptr) return shade_brdf(m, hit, dir, t, scratch);
+    if (m.patterns < 0 && !hit.smoothed && !m.is_spot() && m.orientation < 0) return m;
+    return shade_patterned(m, hit, dir, t, scratch);
+  }
   /// Whether shade() fills in its scratch material for `m` at `hit` (else it returns `m`).
   bool shades(const Material& m, const SurfaceHit& hit) const {
     return m.kind == MaterialKind::mixture || m.patterns >= 0 || hit.smoothed || m.is_spot() || m.orientation >= 0 ||
@@ -213,13 +220,6 @@ class Scene {
   const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t,
                         std::optional<Material>& scratch) const {
     return shades(m, hit) ? shade(m, hit, dir, t, scratch.emplace()) : m;
-  }
-  const Material& shade(const Material& m, SurfaceHit& hit, const Vec3f& dir, float t, Material& scratch) const {
-    if (m.kind == MaterialKind::mixture) return shade_mixture(m, hit, dir, t, scratch);
-    if (m.kind == MaterialKind::prism && m.patterns >= 0) return shade_prism(m, hit, dir, t, scratch);
-    if (m.kind == MaterialKind::brdf_function && m.brdf.functions == nullptr) return shade_brdf(m, hit, dir, t, scratch);
-    if (m.patterns < 0 && !hit.smoothed && !m.is_spot() && m.orientation < 0) return m;
-    return shade_patterned(m, hit, dir, t, scratch);
   }
   /// The material whose colour is the transmission per unit length inside the dielectric
   /// that shade() gave as `shaded` for a hit on `hit_material` (a mixture's side, or the
