@@ -1,5 +1,6 @@
 #include "rod/render/bsdf.h"
 
+#include <array>
 #include <cmath>
 
 namespace rod {
@@ -89,6 +90,21 @@ void transmit_frame(const NormalLobes& l, const Vec3f& a, Vec3f& t, Vec3f& b) {
   }
 }
 
+/// The lobes' brightness, in NormalLobes::p's order: what sample_bsdf() chooses them by.
+std::array<float, 4> lobe_brightness(const NormalLobes& l) {
+  return {brightness(l.diffuse_reflect), brightness(l.specular_reflect), brightness(l.diffuse_transmit),
+          brightness(l.specular_transmit)};
+}
+
+/// Sets each lobe's selection probability to its weight's share of all weights and
+/// `through`'s (an aBSDF's through component) into through_p; a negative weight is
+/// chosen never but counts in the sum as it is.
+void choose_lobes(NormalLobes& l, const std::array<float, 4>& w, float through = 0) {
+  const float total = w[0] + w[1] + w[2] + w[3] + through;
+  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[std::size_t(i)]) / total : 0;
+  l.through_p = total > 0 ? through / total : 0;
+}
+
 }  // namespace
 
 NormalLobes normal_lobes(const Material& m, float cos_o) {
@@ -142,10 +158,7 @@ NormalLobes normal_lobes(const Material& m, float cos_o) {
   } else {
     l.specular_reflect = m.color * rspec;
   }
-  const float w[4] = {brightness(l.diffuse_reflect), brightness(l.specular_reflect),
-                      brightness(l.diffuse_transmit), brightness(l.specular_transmit)};
-  const float total = w[0] + w[1] + w[2] + w[3];
-  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[i]) / total : 0;
+  choose_lobes(l, lobe_brightness(l));
   return l;
 }
 
@@ -212,10 +225,11 @@ NormalLobes brdf_function_lobes(const Material& m) {
   // known without integrating it).
   const float fr = l.function && b.reflects() ? std::max(0.0f, brightness(b.reflect_scale)) : 0.0f;
   const float ft = l.function && b.transmits() ? std::max(0.0f, brightness(b.transmit_scale)) : 0.0f;
-  const float w[4] = {std::max(0.0f, brightness(l.diffuse_reflect)) + fr, std::max(0.0f, brightness(l.specular_reflect)),
-                      std::max(0.0f, brightness(l.diffuse_transmit)) + ft, std::max(0.0f, brightness(l.specular_transmit))};
-  const float total = w[0] + w[1] + w[2] + w[3];
-  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? w[i] / total : 0;
+  std::array<float, 4> w = lobe_brightness(l);
+  for (float& x : w) x = std::max(0.0f, x);
+  w[0] += fr;
+  w[2] += ft;
+  choose_lobes(l, w);
   return l;
 }
 
@@ -248,12 +262,7 @@ NormalLobes lobes_at(const Material& m, const Vec3f& n_front, const Vec3f& wo, b
       l.specular_transmit = Rgb(std::max(0.0f, a.r - t.r), std::max(0.0f, a.g - t.g), std::max(0.0f, a.b - t.b));
     }
   }
-  const float w[4] = {brightness(l.diffuse_reflect), brightness(l.specular_reflect),
-                      brightness(l.diffuse_transmit), brightness(l.specular_transmit)};
-  const float through = l.through_apart ? std::max(0.0f, brightness(l.through.peak)) : 0.0f;
-  const float total = w[0] + w[1] + w[2] + w[3] + through;
-  for (int i = 0; i < 4; ++i) l.p[i] = total > 0 ? std::max(0.0f, w[i]) / total : 0;
-  l.through_p = total > 0 ? through / total : 0;
+  choose_lobes(l, lobe_brightness(l), l.through_apart ? std::max(0.0f, brightness(l.through.peak)) : 0.0f);
   return l;
 }
 
