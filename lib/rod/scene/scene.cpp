@@ -67,6 +67,10 @@ struct Scene::Impl {
     std::uint32_t material = 0;    ///< the object's modifier; an invisible one when void
     bool replaces = false;         ///< that modifier is not void: it replaces the prototype's own
     std::uint32_t object = 0;
+    /// A world point, and a world direction (made unit), in the placement's own frame:
+    /// what its prototype's patterns and functions see.
+    Vec3f point_in(const Vec3f& p) const { return Vec3f(to_local.point(Vec3d(p))); }
+    Vec3f direction_in(const Vec3f& d) const { return Vec3f(normalize(to_local.vector(Vec3d(d)))); }
   };
   /// A prototype surface with modifier void: it has a material only where placed by an
   /// object with one.
@@ -1553,10 +1557,8 @@ bool Scene::apply_patterns(std::int32_t chain, const SurfaceHit& hit, const Vec3
   if (hit.frame < 0) return m_patterns.apply(chain, hit.position, hit.normal, dir, t, tint, perturbation);
   // Patterns of a prototype's own materials see its coordinates (Radiance's r->rox).
   const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
-  const Vec3f p(pl.to_local.point(Vec3d(hit.position)));
-  const Vec3f n(normalize(pl.to_local.vector(Vec3d(hit.normal))));
-  const Vec3f d(normalize(pl.to_local.vector(Vec3d(dir))));
-  const bool textured = m_patterns.apply(chain, p, n, d, t / pl.scale, tint, perturbation);
+  const bool textured = m_patterns.apply(chain, pl.point_in(hit.position), pl.direction_in(hit.normal),
+                                         pl.direction_in(dir), t / pl.scale, tint, perturbation);
   if (textured) perturbation = Vec3f(pl.to_world.vector(Vec3d(perturbation))) / pl.scale;
   return textured;
 }
@@ -1622,10 +1624,10 @@ const Material& Scene::shade_brdf(const Material& m, SurfaceHit& hit, const Vec3
   at.color = color;
   if (hit.frame >= 0) {  // a prototype's functions see its own coordinates (r->rox)
     const Impl::Placement& pl = m_impl->placements[std::size_t(hit.frame)];
-    at.position = Vec3f(pl.to_local.point(Vec3d(hit.position)));
-    at.normal = Vec3f(normalize(pl.to_local.vector(Vec3d(at.normal))));
-    at.dir = Vec3f(normalize(pl.to_local.vector(Vec3d(dir))));
-    at.perturbed = Vec3f(normalize(pl.to_local.vector(Vec3d(pn))));
+    at.position = pl.point_in(hit.position);
+    at.normal = pl.direction_in(at.normal);
+    at.dir = pl.direction_in(dir);
+    at.perturbed = pl.direction_in(pn);
     at.t = t / pl.scale;
     b.to_local = &pl.to_local;
   }
@@ -1745,8 +1747,7 @@ const Material& Scene::shade_patterned(const Material& m, SurfaceHit& hit, const
   if (m.is_spot()) {
     // A ray from outside a spotlight's cone sees it black (source.c's m_light()); in a
     // prototype the cone turns with its placement.
-    const Vec3f d = hit.frame < 0 ? dir
-                                  : Vec3f(normalize(m_impl->placements[std::size_t(hit.frame)].to_local.vector(Vec3d(dir))));
+    const Vec3f d = hit.frame < 0 ? dir : m_impl->placements[std::size_t(hit.frame)].direction_in(dir);
     if (m.outside_spot(d)) tint = Rgb(0.0f);
   } else if (m.patterns < 0 && m.orientation < 0) {
     return m;
