@@ -103,10 +103,15 @@ inline void expect_ic_matches_rtrace(const Scene& scene, const std::vector<Ray>&
   EXPECT_NEAR(sum_ours / sum_theirs, 1, mean);
 }
 
-inline std::unique_ptr<Scene> scene_in(const std::filesystem::path& dir, const char* file = "scene.rad") {
+/// The scene file `file` of `dir` loaded as `rod render` there loads it.
+inline Expected<SceneDescription> description_in(const std::filesystem::path& dir, const char* file = "scene.rad") {
   LoadOptions options;
   options.working_dir = dir;
-  auto desc = load_radiance(std::vector<std::filesystem::path>{file}, options);
+  return load_radiance(std::vector<std::filesystem::path>{file}, options);
+}
+
+inline std::unique_ptr<Scene> scene_in(const std::filesystem::path& dir, const char* file = "scene.rad") {
+  auto desc = description_in(dir, file);
   EXPECT_TRUE(desc) << desc.error().message;
   if (!desc) return nullptr;
   auto scene = Scene::build(*desc);

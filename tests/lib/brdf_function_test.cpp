@@ -165,9 +165,7 @@ TEST(BrdfFunction, ItsFilesAreFoundWithThePatternFiles) {
   test::write_text(dir / "scene.rad", "void plasdata a\n4 f t.dat f.cal f\n0\n4 .5 .5 .5 .1\n"
                                       "void BRTDfunc b\n10 0 0 0 0 0 0 f f f f.cal\n0\n9 0 0 0 0 0 0 0 0 0\n"
                                       "a sphere s\n0\n0\n4 0 0 0 1\nb sphere t\n0\n0\n4 3 0 0 1\n");
-  LoadOptions options;
-  options.working_dir = dir;
-  auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
+  auto desc = test::description_in(dir);
   ASSERT_TRUE(desc) << desc.error().message;
   EXPECT_EQ(desc->pattern_files.count("f.cal"), 1u);
   EXPECT_EQ(desc->pattern_files.count("t.dat"), 1u);

@@ -153,9 +153,7 @@ TEST(TextPattern, BadArgumentsAndFilesAreRefusedWithFileAndLine) {
     test::write_text(dir / "scene.rad", std::string(c.pattern) +
                                             "\nwords plastic grey\n0\n0\n5 .5 .5 .5 0 0\n"
                                             "grey polygon floor\n0\n0\n12 -5 -5 0 5 -5 0 5 5 0 -5 5 0\n");
-    LoadOptions options;
-    options.working_dir = dir;
-    auto desc = load_radiance(std::vector<fs::path>{"scene.rad"}, options);
+    auto desc = test::description_in(dir);
     ASSERT_TRUE(desc) << desc.error().message;
     auto scene = Scene::build(*desc);
     ASSERT_FALSE(scene);
