@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "rod/render/bsdf.h"
 #include "rod/render/direct_lighting.h"
@@ -95,6 +96,71 @@ TEST(IcIntegrator, MinusLrCountsReflectionsNotPassesThroughGlass) {
   // of the sky (R L each, a bound).
   EXPECT_GT(seen[0], 0.99 * through);
   EXPECT_LT(seen[0], through + 3 * refl.g * sky_l);
+}
+
+// An ambient sample's distance is what it sees (Radiance's raydistance()): through a
+// pane whose straight transmission outweighs its diffuse parts, the surface beyond; in a
+// flat mirror, what the mirror shows, as far as its image. With Ward's harmonic-mean
+// records a floor under a ceiling at height H gets the radius H / mean(cos) = 1.5 H (its
+// planes 30 times wider than high, so that next to no sample escapes past them), and
+// a pane at 0.4 in between must not change it; a pane that is mostly diffuse must (1.5 x
+// 0.4). A mirror ceiling at 0.5 over the floor shows the floor as far as 1.0: the radius
+// under a plain ceiling at 1.0. No lights; -av lights every surface the samples meet.
+double floor_record_radius(const std::function<void(test::SceneWriter&)>& cover) {
+  test::SceneWriter w;
+  const int grey = w.add(-1, "plastic", "grey", {0.5, 0.5, 0.5, 0, 0});
+  w.add(grey, "polygon", "floor", {-30, -30, 0, 30, -30, 0, 30, 30, 0, -30, 30, 0});
+  cover(w);
+  auto scene = Scene::build(w.description);
+  EXPECT_TRUE(scene) << scene.error().message;
+  if (!scene) return 0;
+  IcSettings s;
+  s.ambient_bounces = 1;
+  s.ambient_value = Rgb(1.0f);
+  s.super_samples = 0;  // the strata alone: the same directions under every cover
+  s.resolution = 128;   // -ar: the least radius 60 / 128, under the mostly diffuse pane's 0.6
+  s.records = RecordModel::ward;
+  s.guards = CacheGuards{false, false, false, false, false, false};
+  auto cache = cache_for(**scene, s);
+  trace_once(**scene, s, Ray{{0.1f, 0.2f, 0.3f}, {0, 0, -1}}, *cache);
+  const auto records = cache->records_since(0);
+  EXPECT_EQ(records.size(), 1u);
+  if (records.size() != 1) return 0;
+  EXPECT_GT(records[0].radius, cache->settings().min_radius * 1.01f);  // not clamped
+  EXPECT_LT(records[0].radius, cache->settings().max_radius * 0.99f);
+  return records[0].radius;
+}
+
+void add_plane(test::SceneWriter& w, int material, const char* name, double z) {
+  w.add(material, "polygon", name, {-30, -30, z, -30, 30, z, 30, 30, z, 30, -30, z});  // facing down
+}
+
+TEST(IcIntegrator, AnAmbientSampleSeesThroughClearPanesAndIntoFlatMirrors) {
+  const auto ceiling_at = [](double h) {
+    return [h](test::SceneWriter& w) { add_plane(w, w.add(-1, "plastic", "white", {0.8, 0.8, 0.8, 0, 0}), "ceiling", h); };
+  };
+  const double open = floor_record_radius(ceiling_at(1.0));
+  EXPECT_NEAR(open, 1.5, 0.03);
+  const auto under = [&](const char* type, std::vector<double> reals, std::vector<std::string> strings = {}) {
+    return floor_record_radius([&](test::SceneWriter& w) {
+      ceiling_at(1.0)(w);
+      add_plane(w, w.add(-1, type, "pane_material", reals, strings), "pane", 0.4);
+    });
+  };
+  // Glass's samples near the horizon, where its reflection outweighs its transmission, see
+  // the floor's image in the pane instead, at 0.8 of the ceiling's distance: 0.05 %.
+  EXPECT_NEAR(under("glass", {1, 1, 1}), open, 2e-3 * open) << "glass";
+  EXPECT_NEAR(under("trans", {0.9, 0.9, 0.9, 0, 0, 0.9, 1}), open, 1e-3 * open) << "trans, all specular";
+  EXPECT_NEAR(under("BRTDfunc", {0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.05, 0.05, 0.05},
+                    {"0", "0", "0", "0.8", "0.8", "0.8", "0", "0", "0", "."}),
+              open, 1e-3 * open)
+      << "BRTDfunc's straight ray";
+  // trans 0.5 of which a fifth specular: 0.1 straight against 0.4 + 0.5 diffuse.
+  EXPECT_NEAR(under("trans", {0.8, 0.8, 0.8, 0, 0, 0.5, 0.2}), 1.5 * 0.4, 0.03 * 0.4) << "trans, mostly diffuse";
+  const double mirrored = floor_record_radius([](test::SceneWriter& w) {
+    add_plane(w, w.add(-1, "mirror", "silver", {0.9, 0.9, 0.9}), "mirror_ceiling", 0.5);
+  });
+  EXPECT_NEAR(mirrored, open, 1e-3 * open) << "a flat mirror at half the height";
 }
 
 // ...and -lr still cuts reflections: a periscope of two mirrors shows a glow wall (no

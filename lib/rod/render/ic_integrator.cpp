@@ -36,8 +36,35 @@ class Tracer {
     m_scatter.back_faces_pass = !c.settings.limits.back_faces_visible;
   }
 
-  /// Radiance along `ray`; `first` (when given) gets the distance to the first hit and
-  /// its normal (infinity if none). `weight`: the ray's weight in the image; `level`:
+  /// What a ray sees how far away (ray.h's raydistance()): the hit's distance, or where
+  /// the surface's own rays found what the ray shows: past a straight transmission that
+  /// outweighs the surface's diffuse parts (rxt), or, when a pure reflection is more than
+  /// half the ray's value, in a flat mirror (rmt). An ambient sample's distance is this:
+  /// a record under a window or among BRTDfunc shells is sized by what lies beyond them,
+  /// not by the pane or shell in front (Radiance's gymbal.rad: records on its shells had
+  /// the least radius, 13 x as many as rpict's and 2,900 rays each).
+  struct Reach {
+    explicit Reach(float at) : through(at) {}
+    float through;                                        ///< rxt
+    float mirror = std::numeric_limits<float>::infinity();  ///< rmt
+    Rgb mirrored;                                         ///< mcol: the pure reflection's value
+    float distance(const Rgb& value) const {
+      return brightness(mirrored) > 0.5f * brightness(value) ? mirror : through;
+    }
+    /// A pure reflection's value `got`, and (`beyond` >= 0) the distance its ray saw,
+    /// counted only from a flat surface.
+    void reflected(const Rgb& got, float at, bool flat, float beyond) {
+      mirrored = got;
+      mirror = at + (flat && beyond >= 0 ? beyond : 0.0f);
+    }
+    /// A straight or redirected ray's distance `beyond` (< 0: not traced).
+    void passed(float at, float beyond) {
+      if (beyond >= 0) through = at + beyond;
+    }
+  };
+
+  /// Radiance along `ray`; `first` (when given) gets the distance it sees (Reach) and, when
+  /// that is its hit's, the hit's normal (infinity if none). `weight`: the ray's weight in the image; `level`:
   /// ambient bounces so far.
   /// The ray starts in the medium of the point it leaves (m_volume).
   Rgb trace(Ray ray, RayKind kind, float weight, int level, int reflections, std::int32_t medium,
@@ -112,7 +139,13 @@ class Tracer {
         m_volume = &*here;
         m_spawn = here->weight_factor(hit.t);
       }
-      const Rgb value = attenuation * shade(ray, hit, m, kind, weight, level, reflections, medium, travelled);
+      Reach reach(travelled);
+      const Rgb shaded = shade(ray, hit, m, kind, weight, level, reflections, medium, travelled, first ? &reach : nullptr);
+      if (first) {
+        const float seen = reach.distance(shaded);
+        if (seen != travelled) *first = SampleHit{seen, {}};  // a point seen beyond the hit: its normal unknown
+      }
+      const Rgb value = attenuation * shaded;
       m_volume = outer;
       m_spawn = outer_spawn;
       return result(value);
@@ -230,8 +263,11 @@ class Tracer {
   /// each counted, camera rays through a dielectric cube and its bubble had made records
   /// whose own rays -lr cut short, too dark by 70 times, black patches on the floor of
   /// Radiance's mirror.rif. The depth of the recursion keeps its own cap.
+  /// `seen` (when given): the distance the ray saw (Reach), left as it was when the ray is
+  /// not traced.
   Rgb child(const SurfaceHit& hit, const Vec3f& dir, const Rgb& coef, RayKind kind, float weight,
-            int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false) {
+            int level, int reflections, std::int32_t medium, bool straight = false, bool transmitted = false,
+            float* seen = nullptr) {
     // rayorigin(): the coefficient's largest channel (sintens()), as Radiance weighs it.
     float w = weight * m_spawn * coef.max_component();
     float scale = 1;
@@ -240,13 +276,16 @@ class Tracer {
     ++m_rays.bounce;
     const Ray r = straight ? pass_ray(m_c.scene, hit, dir) : spawn_ray(m_c.scene, hit.position, hit.normal, dir);
     ++m_depth;
-    const Rgb got = trace(r, kind, w, level, bounced, medium, nullptr);
+    SampleHit beyond;
+    const Rgb got = trace(r, kind, w, level, bounced, medium, seen ? &beyond : nullptr);
     --m_depth;
+    if (seen) *seen = beyond.distance;
     return coef * scale * got;
   }
 
+  /// `reach` (when given) gets what the ray sees how far away (Reach).
   Rgb shade(const Ray& ray, const SurfaceHit& geometric, const Material& base, RayKind kind, float weight,
-            int level, int reflections, std::int32_t medium, float travelled) {
+            int level, int reflections, std::int32_t medium, float travelled, Reach* reach = nullptr) {
     SurfaceHit hit = geometric;  // its normal becomes the shading normal where a texture moves it
     std::optional<Material> scratch;
     std::optional<Material> lambertian;  // -i: made only then (a Material is not small)
@@ -271,31 +310,46 @@ class Tracer {
           // light (VirtualSources::transmittance()) the mirror always.
           const Material& alt = m_materials[std::size_t(m.alternate)];
           if (alt.kind != MaterialKind::invisible && (!front || !hides_sources(kind) || alt.passes_for_irradiance))
-            return shade(ray, geometric, alt, kind, weight, level, reflections, medium, travelled);
+            return shade(ray, geometric, alt, kind, weight, level, reflections, medium, travelled, reach);
         }
         if (!front) return {};  // m_mirror(): its back is black (with -bv-, passed before here)
         // A mirror that relays lights (virtual sources, -dr) keeps an ambient ray's kind:
         // the lights it shows that ray are direct_light()'s (badcomponent()). Any other
         // shows them to every ray, RoD's stand-in for the virtual sources it lacks.
         const bool relays = m_c.virtual_sources != nullptr && m_c.virtual_sources->relays(hit);
-        return child(hit, reflect(wo, hit.normal), m.color, relays ? pure_child(kind) : RayKind::reflected, weight,
-                     level, reflections, medium);
+        float beyond = -1;
+        const Rgb got = child(hit, reflect(wo, hit.normal), m.color, relays ? pure_child(kind) : RayKind::reflected,
+                              weight, level, reflections, medium, false, false, reach && hit.flat ? &beyond : nullptr);
+        if (reach) reach->reflected(got, travelled, hit.flat, beyond);
+        return got;
       }
       case MaterialKind::prism: {  // each redirection a child, as m_prism.c traces them
         Rgb sum;
-        for (std::size_t b = 0; b < 2; ++b)
-          if (m.redirect_coef[b] > 0)
-            sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
-                         medium, false, true);  // m_direct.c's redirect(): a TRANS ray either way
+        for (std::size_t b = 0; b < 2; ++b) {
+          if (!(m.redirect_coef[b] > 0)) continue;
+          float beyond = -1;  // m_direct.c: from a flat surface each redirection sets rxt, the last one kept
+          sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
+                       medium, false, true, reach && hit.flat ? &beyond : nullptr);  // redirect(): a TRANS ray
+          if (reach) reach->passed(travelled, beyond);
+        }
         return sum;
       }
       case MaterialKind::glass: {
         Rgb refl, trans;
         const Vec3f n = front ? hit.normal : -hit.normal;
         thin_glass(m.color, m.ior, std::fabs(dot(wo, n)), refl, trans);
-        // The straight pass keeps the ray's kind: glass does not deflect sources.
-        return child(hit, reflect(wo, n), refl, pure_child(kind), weight, level, reflections, medium) +
-               child(hit, -wo, trans, kind, weight, level, reflections, medium, true);
+        // The straight pass first, as glass.c traces them; it keeps the ray's kind: glass
+        // does not deflect sources.
+        float through = -1, mirror = -1;
+        const Rgb passed = child(hit, -wo, trans, kind, weight, level, reflections, medium, true, false,
+                                 reach ? &through : nullptr);
+        const Rgb got = child(hit, reflect(wo, n), refl, pure_child(kind), weight, level, reflections, medium, false,
+                              false, reach && hit.flat ? &mirror : nullptr);
+        if (reach) {
+          reach->passed(travelled, through);
+          reach->reflected(got, travelled, hit.flat, mirror);
+        }
+        return got + passed;
       }
       case MaterialKind::dielectric: {
         const Vec3f n = front ? hit.normal : -hit.normal;
@@ -303,11 +357,20 @@ class Tracer {
         float cos_t = 0;
         const float cos_o = std::fabs(dot(wo, n));
         const float f = fresnel_dielectric(cos_o, eta, cos_t);
-        Rgb sum = child(hit, reflect(wo, n), Rgb(f), pure_child(kind), weight, level, reflections, medium);
+        // dielectric.c: the distances beyond count from a flat surface only.
+        float mirror = -1, through = -1;
+        const Rgb got = child(hit, reflect(wo, n), Rgb(f), pure_child(kind), weight, level, reflections, medium,
+                              false, false, reach && hit.flat ? &mirror : nullptr);
+        Rgb sum = got;
         if (f < 1) {
           const Vec3f t = normalize(-wo / eta + n * (cos_o / eta - cos_t));
           sum += child(hit, t, Rgb(1 - f), pure_child(kind), weight, level, reflections,
-                       front ? m_c.scene.medium_of(m, hit.material) : -1, false, true);
+                       front ? m_c.scene.medium_of(m, hit.material) : -1, false, true,
+                       reach && hit.flat ? &through : nullptr);
+        }
+        if (reach) {
+          reach->passed(travelled, through);
+          reach->reflected(got, travelled, hit.flat, mirror);
         }
         return sum;
       }
@@ -316,9 +379,9 @@ class Tracer {
           // A BSDF proxy met by a ray that scatters: its transmission from beyond it.
           SurfaceHit beyond = hit;
           beyond.position = m_c.scene.proxy_beyond(geometric, m);
-          return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, &beyond);
+          return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, &beyond, reach);
         }
-        return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled);
+        return shade_normal(hit, m, wo, kind, weight, level, reflections, medium, travelled, nullptr, reach);
       }
     }
   }
@@ -327,9 +390,10 @@ class Tracer {
 
   /// `travelled`: the ray's length to `hit` (a camera ray's sets the pixel's footprint).
   /// `beyond` (a BSDF proxy): where its transmission is computed from.
+  /// `reach`: as shade()'s.
   Rgb shade_normal(const SurfaceHit& hit, const Material& m, const Vec3f& wo, RayKind kind, float weight,
                    int level, int reflections, std::int32_t medium, float travelled,
-                   const SurfaceHit* beyond = nullptr) {
+                   const SurfaceHit* beyond = nullptr, Reach* reach = nullptr) {
     const SurfaceHit& far = beyond != nullptr ? *beyond : hit;
     const Vec3f n = dot(wo, hit.normal) >= 0 ? hit.normal : -hit.normal;
     const NormalLobes l = lobes_at(m, hit.normal, wo, !hides_sources(kind));
@@ -344,7 +408,17 @@ class Tracer {
     auto specular = [&](const Rgb& lobe, bool transmit, const Vec3f& pure_dir, Rgb& ambient_side) {
       if (lobe.max_component() <= 1e-6f) return;
       if (l.pure) {
-        sum += child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium, transmit);
+        // normal.c and m_brdf.c: a straight ray that outweighs the diffuse parts (BRTDfunc's
+        // stands at 1, its dummy) says how far the ray sees; a reflection from a flat surface too.
+        const bool counts = transmit ? (l.function ? 1.0f : brightness(lobe)) >
+                                           brightness(l.diffuse_transmit) + brightness(l.diffuse_reflect)
+                                     : hit.flat;
+        float seen = -1;
+        const Rgb got = child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium, transmit,
+                              false, reach && counts ? &seen : nullptr);
+        sum += got;
+        if (reach && transmit) reach->passed(travelled, seen);
+        if (reach && !transmit) reach->reflected(got, travelled, hit.flat, seen);
       } else if (brightness(lobe) > st) {
         Vec3f wi;
         Rgb w;
@@ -359,7 +433,12 @@ class Tracer {
     specular(l.specular_transmit, true, -wo, ambient_back);
     // An aBSDF's through component, for a view ray (not one descended from an ambient or
     // rough-specular ray): on straight, keeping its kind (sample_sdf()'s view sample).
-    if (l.through_apart) sum += child(hit, -wo, l.through.peak, kind, weight, level, reflections, medium, true);
+    if (l.through_apart) {  // m_bsdf.c: its distance beyond always counts
+      float seen = -1;
+      sum += child(hit, -wo, l.through.peak, kind, weight, level, reflections, medium, true, false,
+                   reach ? &seen : nullptr);
+      if (reach) reach->passed(travelled, seen);
+    }
     if (!m_lights.empty()) {
       DirectSettings ds = m_c.settings.direct;
       ds.back_faces_pass = !m_c.settings.limits.back_faces_visible;  // -bv- (one setting, in limits)
