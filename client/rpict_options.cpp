@@ -5,11 +5,13 @@
 #include <cstdlib>
 #include <map>
 #include <span>
+#include <sstream>
 #include <string_view>
 
 #include <fmt/format.h>
 
 #include "rod/render/virtual_sources.h"
+#include "rod/scene/pattern.h"
 
 namespace rod::cli {
 namespace {
@@ -125,10 +127,58 @@ std::optional<Expected<int>> take_ambient_option(const std::vector<std::string>&
   return std::nullopt;
 }
 
+/// rpict's expandarg(): a word "@FILE" stands for the whitespace-separated words of FILE
+/// (an options file such as a .rif's render.opt), "$NAME" for those of the environment
+/// variable NAME, and their words are expanded again where they begin so.
+Expected<void> expand_word(const std::string& word, int depth, std::vector<std::string>& out) {
+  constexpr int kMaxDepth = 16;
+  constexpr std::size_t kMaxWords = 1 << 16;  // rpict stops at 4096 (MAXARGEXP)
+  const bool file = word.size() > 1 && word[0] == '@';
+  const bool variable = word.size() > 1 && word[0] == '$';
+  if (!file && !variable) {
+    if (out.size() >= kMaxWords)
+      return fail(ErrorCode::limit_exceeded, fmt::format("options expand to more than {} words", kMaxWords));
+    out.push_back(word);
+    return {};
+  }
+  if (depth >= kMaxDepth)
+    return fail(ErrorCode::invalid_input,
+                fmt::format("{}: options files nested more than {} deep (does one name itself?)", word, kMaxDepth));
+  std::string text;
+  if (file) {
+    auto read = read_whole(word.substr(1), "options");
+    if (!read) return unexpected(read.error());
+    text = std::move(*read);
+  } else {
+    const char* value = std::getenv(word.c_str() + 1);
+    if (value == nullptr) return fail(ErrorCode::not_found, fmt::format("{}: no such environment variable", word));
+    text = value;
+  }
+  std::istringstream in(text);
+  for (std::string w; in >> w;)
+    if (auto ok = expand_word(w, depth + 1, out); !ok) return ok;
+  return {};
+}
+
 }  // namespace
 
-Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::string>& args,
+Expected<std::vector<std::string>> expand_options(const std::vector<std::string>& given) {
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < given.size(); ++i) {
+    if (given[i] == "--") {  // what follows is positional, as written
+      out.insert(out.end(), given.begin() + std::ptrdiff_t(i), given.end());
+      break;
+    }
+    if (auto ok = expand_word(given[i], 0, out); !ok) return unexpected(ok.error());
+  }
+  return out;
+}
+
+Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::string>& given,
                                                       RpictOptions& out) {
+  auto expanded = expand_options(given);
+  if (!expanded) return unexpected(expanded.error());
+  const std::vector<std::string>& args = *expanded;
   std::vector<std::string> rest;
   const std::span<const std::string> words(args);
   for (std::size_t i = 0; i < args.size();) {
@@ -222,6 +272,7 @@ Expected<std::vector<std::string>> take_rpict_options(const std::vector<std::str
 
 std::string rpict_options_help() {
   return R"(rpict options (same names and meanings as rpict(1)):
+  @FILE $VAR   the words of options file FILE or of environment variable VAR, in place
   -vt{v|l|c|h|a|s} -vp X Y Z -vd X Y Z -vu X Y Z -vh DEG -vv DEG -vo D -va D -vs S -vl L
   -vf FILE     view file (lines starting rview/rpict/VIEW=; the last one counts)
   -x N -y N    maximum picture size (default 512 x 512), shrunk to keep -pa

@@ -48,10 +48,15 @@ struct RpictOptions {
   std::vector<std::string> not_used;
 };
 
-/// Takes rpict's options out of `args` (in order, as rpict applies them) and returns the
-/// remaining words for the CLI parser. A malformed value is an error naming the option.
+/// `given` with every "@FILE" and "$VAR" word before a "--" replaced by the words of that
+/// file or environment variable, themselves expanded again (rpict's expandarg()).
+[[nodiscard]] Expected<std::vector<std::string>> expand_options(const std::vector<std::string>& given);
+
+/// Takes rpict's options out of `given` (expanded by expand_options(); in order, as rpict
+/// applies them) and returns the remaining words for the CLI parser. A malformed value is
+/// an error naming the option.
 [[nodiscard]] Expected<std::vector<std::string>> take_rpict_options(
-    const std::vector<std::string>& args, RpictOptions& out);
+    const std::vector<std::string>& given, RpictOptions& out);
 
 /// One line per rpict option, for `rod render --help`.
 std::string rpict_options_help();

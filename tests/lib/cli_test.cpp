@@ -125,6 +125,38 @@ TEST(Cli, RendersAndWritesStats) {
     EXPECT_TRUE(j.contains(key)) << key;
 }
 
+// rpict's options files and variables (expandarg()): "@FILE" stands for the file's words,
+// "$VAR" for the variable's, expanded again where they begin so; a missing file or
+// variable, or a file that names itself, is a one-line error with exit status 2.
+TEST(Cli, OptionsFromFilesAndVariables) {
+  const fs::path dir = test::temp_dir("options_files");
+  write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
+  write(dir / "view.opt", "-vp 0 -3 1 -vd 0 1 0\n  -vh 40 -vv 40 @size.opt\n");
+  write(dir / "size.opt", "-x 6\t-y 4 $ROD_TEST_MORE");
+  ASSERT_EQ(setenv("ROD_TEST_MORE", "--spp 2 -pa 0", 1), 0);
+  const CliRun r = run_rod("render ok.rad @view.opt -q -o out.exr --stats s.json", dir);
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::ifstream in(dir / "s.json");
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["width"], 6);
+  EXPECT_EQ(j["height"], 4);
+  EXPECT_EQ(j["spp"], 2);
+  write(dir / "self.opt", "-x 8 @self.opt\n");
+  for (const auto& [args, names] : std::vector<std::pair<std::string, std::string>>{
+           {"@nowhere.opt", "nowhere.opt"}, {"@self.opt", "@self.opt"}, {"'$ROD_TEST_UNSET'", "$ROD_TEST_UNSET"}}) {
+    unsetenv("ROD_TEST_UNSET");
+    const CliRun bad = run_rod("render ok.rad " + args + " -o bad.exr", dir);
+    EXPECT_EQ(bad.status, 2) << args << ": " << bad.err;
+    EXPECT_EQ(bad.err.find('\n'), bad.err.size() - 1) << "one line: " << bad.err;
+    EXPECT_NE(bad.err.find(names), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir / "bad.exr")) << args;
+  }
+  // After "--" a word is a scene file as written.
+  write(dir / "@odd.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
+  const CliRun odd = run_rod(std::string("render ") + kView + " -q -o odd.exr -- @odd.rad", dir);
+  EXPECT_EQ(odd.status, 0) << odd.err;
+}
+
 // rpict's order, options first and the scene last: `-o` and `--task` take one value each,
 // and the files after them are scenes (a greedy -o once took the scene for an image).
 TEST(Cli, ScenesAfterOutputAndTaskOptionsStayScenes) {
