@@ -242,7 +242,8 @@ def main() -> int:
             "relmse_box": statistics.median(f["relmse_box"] for f in figures[name]),
             "warnings": len(warnings.get(name, [])),
             "approximated": "; ".join(sorted({re.sub(r'^rod: warning: [^ ]+ ([a-zA-Z0-9]+) .*', r'\1', w)
-                                              for w in warnings.get(name, [])})),
+                                              for w in warnings.get(name, [])
+                                              if "rpict options not used" not in w})),
             "options": " ".join(view), "runs": len(runs[(name, "rod")]), "commit": commit, "cpu": machine["cpu"],
         })
     out = ROOT / "bench/results"
