@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 #include <span>
 #include <sstream>
@@ -146,7 +147,14 @@ Expected<void> expand_word(const std::string& word, int depth, std::vector<std::
                 fmt::format("{}: options files nested more than {} deep (does one name itself?)", word, kMaxDepth));
   std::string text;
   if (file) {
-    auto read = read_whole(word.substr(1), "options");
+    // A regular file of at most 1 MiB: "@/dev/zero" must not read forever.
+    std::error_code ec;
+    const std::string name = word.substr(1);
+    if (std::filesystem::is_regular_file(name, ec) && std::filesystem::file_size(name, ec) > (1u << 20))
+      return fail(ErrorCode::limit_exceeded, fmt::format("{}: options file over 1 MiB", name));
+    if (std::filesystem::exists(name, ec) && !std::filesystem::is_regular_file(name, ec))
+      return fail(ErrorCode::invalid_input, fmt::format("{}: options file is not a regular file", name));
+    auto read = read_whole(name, "options");
     if (!read) return unexpected(read.error());
     text = std::move(*read);
   } else {

@@ -127,7 +127,8 @@ TEST(Cli, RendersAndWritesStats) {
 
 // rpict's options files and variables (expandarg()): "@FILE" stands for the file's words,
 // "$VAR" for the variable's, expanded again where they begin so; a missing file or
-// variable, or a file that names itself, is a one-line error with exit status 2.
+// variable, a file that names itself or one that is no regular file (/dev/zero would
+// never end), is a one-line error with exit status 2.
 TEST(Cli, OptionsFromFilesAndVariables) {
   const fs::path dir = test::temp_dir("options_files");
   write(dir / "ok.rad", kMat + "grey sphere s 0 0 4 0 0 1 0.5\n");
@@ -143,7 +144,8 @@ TEST(Cli, OptionsFromFilesAndVariables) {
   EXPECT_EQ(j["spp"], 2);
   write(dir / "self.opt", "-x 8 @self.opt\n");
   for (const auto& [args, names] : std::vector<std::pair<std::string, std::string>>{
-           {"@nowhere.opt", "nowhere.opt"}, {"@self.opt", "@self.opt"}, {"'$ROD_TEST_UNSET'", "$ROD_TEST_UNSET"}}) {
+           {"@nowhere.opt", "nowhere.opt"}, {"@self.opt", "@self.opt"}, {"'$ROD_TEST_UNSET'", "$ROD_TEST_UNSET"},
+           {"@/dev/zero", "/dev/zero"}}) {
     unsetenv("ROD_TEST_UNSET");
     const CliRun bad = run_rod("render ok.rad " + args + " -o bad.exr", dir);
     EXPECT_EQ(bad.status, 2) << args << ": " << bad.err;

@@ -64,8 +64,8 @@ class Tracer {
   };
 
   /// Radiance along `ray`; `first` (when given) gets the distance it sees (Reach) and, when
-  /// that is its hit's, the hit's normal (infinity if none). `weight`: the ray's weight in the image; `level`:
-  /// ambient bounces so far.
+  /// that is its hit's, the hit's normal (infinity if none). `weight`: the ray's weight in
+  /// the image; `level`: ambient bounces so far.
   /// The ray starts in the medium of the point it leaves (m_volume).
   Rgb trace(Ray ray, RayKind kind, float weight, int level, int reflections, std::int32_t medium,
             SampleHit* first) {
