@@ -150,10 +150,11 @@ Expected<void> expand_word(const std::string& word, int depth, std::vector<std::
     // A regular file of at most 1 MiB: "@/dev/zero" must not read forever.
     std::error_code ec;
     const std::string name = word.substr(1);
-    if (std::filesystem::is_regular_file(name, ec) && std::filesystem::file_size(name, ec) > (1u << 20))
-      return fail(ErrorCode::limit_exceeded, fmt::format("{}: options file over 1 MiB", name));
-    if (std::filesystem::exists(name, ec) && !std::filesystem::is_regular_file(name, ec))
+    const auto status = std::filesystem::status(name, ec);
+    if (std::filesystem::exists(status) && !std::filesystem::is_regular_file(status))
       return fail(ErrorCode::invalid_input, fmt::format("{}: options file is not a regular file", name));
+    if (std::filesystem::is_regular_file(status) && std::filesystem::file_size(name, ec) > (1u << 20))
+      return fail(ErrorCode::limit_exceeded, fmt::format("{}: options file over 1 MiB", name));
     auto read = read_whole(name, "options");
     if (!read) return unexpected(read.error());
     text = std::move(*read);

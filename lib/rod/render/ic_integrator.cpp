@@ -43,22 +43,25 @@ class Tracer {
   /// a record under a window or among BRTDfunc shells is sized by what lies beyond them,
   /// not by the pane or shell in front (Radiance's gymbal.rad: records on its shells had
   /// the least radius, 13 x as many as rpict's and 2,900 rays each).
+  /// The callers ask a child for its distance (child()'s `seen`) only where it counts:
+  /// a reflection's from a flat surface, a transmission's by the material's rule.
   struct Reach {
-    explicit Reach(float at) : through(at) {}
+    explicit Reach(float hit) : at(hit), through(hit) {}
+    float at;                                             ///< rot: the hit's distance
     float through;                                        ///< rxt
     float mirror = std::numeric_limits<float>::infinity();  ///< rmt
     Rgb mirrored;                                         ///< mcol: the pure reflection's value
     float distance(const Rgb& value) const {
       return brightness(mirrored) > 0.5f * brightness(value) ? mirror : through;
     }
-    /// A pure reflection's value `got`, and (`beyond` >= 0) the distance its ray saw,
-    /// counted only from a flat surface.
-    void reflected(const Rgb& got, float at, bool flat, float beyond) {
+    /// A pure reflection's value `got` and the distance `beyond` its ray saw (< 0: not
+    /// asked for, or the ray not traced).
+    void reflected(const Rgb& got, float beyond) {
       mirrored = got;
-      mirror = at + (flat && beyond >= 0 ? beyond : 0.0f);
+      mirror = at + std::max(beyond, 0.0f);
     }
-    /// A straight or redirected ray's distance `beyond` (< 0: not traced).
-    void passed(float at, float beyond) {
+    /// A straight or redirected ray's distance `beyond` (< 0: not asked for, or not traced).
+    void passed(float beyond) {
       if (beyond >= 0) through = at + beyond;
     }
   };
@@ -320,7 +323,7 @@ class Tracer {
         float beyond = -1;
         const Rgb got = child(hit, reflect(wo, hit.normal), m.color, relays ? pure_child(kind) : RayKind::reflected,
                               weight, level, reflections, medium, false, false, reach && hit.flat ? &beyond : nullptr);
-        if (reach) reach->reflected(got, travelled, hit.flat, beyond);
+        if (reach) reach->reflected(got, beyond);
         return got;
       }
       case MaterialKind::prism: {  // each redirection a child, as m_prism.c traces them
@@ -330,7 +333,7 @@ class Tracer {
           float beyond = -1;  // m_direct.c: from a flat surface each redirection sets rxt, the last one kept
           sum += child(hit, m.redirect[b], Rgb(m.redirect_coef[b]), pure_child(kind), weight, level, reflections,
                        medium, false, true, reach && hit.flat ? &beyond : nullptr);  // redirect(): a TRANS ray
-          if (reach) reach->passed(travelled, beyond);
+          if (reach) reach->passed(beyond);
         }
         return sum;
       }
@@ -346,8 +349,8 @@ class Tracer {
         const Rgb got = child(hit, reflect(wo, n), refl, pure_child(kind), weight, level, reflections, medium, false,
                               false, reach && hit.flat ? &mirror : nullptr);
         if (reach) {
-          reach->passed(travelled, through);
-          reach->reflected(got, travelled, hit.flat, mirror);
+          reach->passed(through);
+          reach->reflected(got, mirror);
         }
         return got + passed;
       }
@@ -369,8 +372,8 @@ class Tracer {
                        reach && hit.flat ? &through : nullptr);
         }
         if (reach) {
-          reach->passed(travelled, through);
-          reach->reflected(got, travelled, hit.flat, mirror);
+          reach->passed(through);
+          reach->reflected(got, mirror);
         }
         return sum;
       }
@@ -417,8 +420,8 @@ class Tracer {
         const Rgb got = child(hit, pure_dir, lobe, pure_child(kind), weight, level, reflections, medium, transmit,
                               false, reach && counts ? &seen : nullptr);
         sum += got;
-        if (reach && transmit) reach->passed(travelled, seen);
-        if (reach && !transmit) reach->reflected(got, travelled, hit.flat, seen);
+        if (reach && transmit) reach->passed(seen);
+        if (reach && !transmit) reach->reflected(got, seen);
       } else if (brightness(lobe) > st) {
         Vec3f wi;
         Rgb w;
@@ -437,7 +440,7 @@ class Tracer {
       float seen = -1;
       sum += child(hit, -wo, l.through.peak, kind, weight, level, reflections, medium, true, false,
                    reach ? &seen : nullptr);
-      if (reach) reach->passed(travelled, seen);
+      if (reach) reach->passed(seen);
     }
     if (!m_lights.empty()) {
       DirectSettings ds = m_c.settings.direct;
